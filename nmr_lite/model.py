@@ -1,0 +1,307 @@
+"""The neural filter (paper Sec. 4.3, Fig. 6) and the NMR network.
+
+``E`` (edge feature embedding, eq. 5) maps each half-flap to a C-dimensional
+edge feature, ``G`` (graph attention aggregation, eqs. 6-9) pools the six edge
+features of a new vertex, ``V`` (vertex repositioning, eq. 10) predicts a
+residual in the local frame. Sizes follow Table 1: 25,827 parameters.
+"""
+
+import numpy as np
+import torch
+from torch import nn
+
+from nmr_lite.descriptor import FEATURES, feature_dim, half_flap_input, vertex_features
+from nmr_lite.topology import subdivision_levels
+
+AGGREGATIONS = ("attention", "average", "max", "concat")
+"""Feature aggregations of the Table 6 ablation."""
+
+ATTENTION_INPUTS = ("v_j", "centre_l2")
+"""What the attention MLP sees beside the edge features (eq. 7).
+
+``"v_j"``: the normalised position of each edge's far vertex, as the paper
+writes it (the default for models trained here). ``"centre_l2"``: columns 3-5
+of the half-flap input, the centre's second-order Laplacian, the same for all
+six edges; this is what the authors' released code feeds, so their
+checkpoints need it (GUIDE Sec. 2).
+"""
+
+
+class MLP(nn.Module):
+    """A plain MLP: ``layer_in``, ``hidden`` layers, ``layer_out``, no activation at the end.
+
+    Parameters
+    ----------
+    sizes : sequence of int
+        Widths, input first: ``(33, 64, 64, 64)`` is three linear layers.
+    activation : nn.Module
+        Applied after every layer but the last.
+    """
+
+    def __init__(self, sizes, activation):
+        super().__init__()
+        self.layer_in = nn.Linear(sizes[0], sizes[1])
+        self.hidden = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[1:-2], sizes[2:-1]))
+        self.layer_out = nn.Linear(sizes[-2], sizes[-1])
+        self.activation = activation
+
+    def forward(self, x):
+        x = self.activation(self.layer_in(x))
+        for layer in self.hidden:
+            x = self.activation(layer(x))
+        return self.layer_out(x)
+
+
+class EdgeFeatureEmbedding(nn.Module):
+    """``E``: half-flap input to latent edge feature, eq. 5 (MLP 33-64-64-64, ReLU)."""
+
+    def __init__(self, in_dim=33, channels=64):
+        super().__init__()
+        self.mlp = MLP((in_dim, channels, channels, channels), nn.ReLU())
+
+    def forward(self, X):
+        """(n, 6, in_dim) -> (n, 6, C)."""
+        return self.mlp(X)
+
+
+def channel_normalize(f, eps=1e-10):
+    """Eq. 6: normalise each channel over the six edges of a vertex.
+
+    Uses the unbiased variance plus ``eps`` inside the square root, as the
+    authors' code does.
+
+    Parameters
+    ----------
+    f : (n, 6, C) tensor
+
+    Returns
+    -------
+    (n, 6, C) tensor
+    """
+    mu = f.mean(dim=1, keepdim=True)
+    var = f.var(dim=1, unbiased=True, keepdim=True)
+    return (f - mu) / torch.sqrt(var + eps)
+
+
+class GraphAttentionAggregation(nn.Module):
+    """``G``: pool six edge features into one vertex feature.
+
+    Parameters
+    ----------
+    channels : int
+        C, the edge feature width.
+    aggregation : {"attention", "average", "max", "concat"}
+        ``"attention"`` is eqs. 6-9 (MLP 67-64-64-64, LeakyReLU 0.2, softmax over
+        the six edges per channel); the others are the Table 6 ablation:
+        mean, channel-wise max, and the six features concatenated through an
+        MLP (6C-C-C, ReLU).
+    """
+
+    def __init__(self, channels=64, aggregation="attention"):
+        super().__init__()
+        if aggregation not in AGGREGATIONS:
+            raise ValueError(f"unknown aggregation {aggregation!r}; choose one of {AGGREGATIONS}")
+        self.aggregation = aggregation
+        if aggregation == "attention":
+            self.mlp = MLP((3 + channels, channels, channels, channels), nn.LeakyReLU(0.2))
+        elif aggregation == "concat":
+            self.mlp = MLP((6 * channels, channels, channels), nn.ReLU())
+
+    def attention_weights(self, f, spatial):
+        """Eqs. 6-8: the softmax weights ``a~`` of every edge and channel.
+
+        Parameters
+        ----------
+        f : (n, 6, C) tensor
+            Edge features from ``E``.
+        spatial : (n, 6, 3) tensor
+            The spatial vectors of eq. 7.
+
+        Returns
+        -------
+        (n, 6, C) tensor, summing to 1 over the six edges.
+        """
+        a = self.mlp(torch.cat([spatial, channel_normalize(f)], dim=2))  # eq. 7
+        return torch.softmax(a, dim=1)  # eq. 8
+
+    def forward(self, f, spatial):
+        """(n, 6, C), (n, 6, 3) -> (n, C)."""
+        if self.aggregation == "attention":
+            return (self.attention_weights(f, spatial) * f).sum(dim=1)  # eq. 9, un-normalised f
+        if self.aggregation == "average":
+            return f.mean(dim=1)
+        if self.aggregation == "max":
+            return f.amax(dim=1)
+        return self.mlp(f.reshape(len(f), -1))
+
+
+class VertexRepositioning(nn.Module):
+    """``V``: vertex feature to residual in the local frame (MLP 64-32-16-3, ReLU)."""
+
+    def __init__(self, channels=64):
+        super().__init__()
+        self.mlp = MLP((channels, 32, 16, 3), nn.ReLU())
+
+    def forward(self, f):
+        """(n, C) -> (n, 3)."""
+        return self.mlp(f)
+
+
+class NMR(nn.Module):
+    """The neural mesh refinement network: midpoint subdivision + neural filter, per level.
+
+    Parameters
+    ----------
+    features : {"p", "p+l1", "p+l1+l2"}
+        Vertex features of the descriptor (Table 5 ablation).
+    aggregation : {"attention", "average", "max", "concat"}
+        How ``G`` pools edge features (Table 6 ablation).
+    attention_input : {"v_j", "centre_l2"}
+        See :data:`ATTENTION_INPUTS`; ``"centre_l2"`` needs ``features="p+l1+l2"``.
+    channels : int
+        Edge / vertex feature width C (64 in Table 1).
+    """
+
+    def __init__(self, features="p+l1+l2", aggregation="attention", attention_input="v_j", channels=64):
+        super().__init__()
+        if attention_input not in ATTENTION_INPUTS:
+            raise ValueError(f"unknown attention_input {attention_input!r}; choose one of {ATTENTION_INPUTS}")
+        if attention_input == "centre_l2" and features != "p+l1+l2":
+            raise ValueError("attention_input='centre_l2' reads the centre's l2 and needs features='p+l1+l2'")
+        self.config = dict(features=features, aggregation=aggregation, attention_input=attention_input, channels=channels)
+        self.features = features
+        self.attention_input = attention_input
+        self.edge_feature_embedding = EdgeFeatureEmbedding(feature_dim(features), channels)
+        self.graph_attention_aggregation = GraphAttentionAggregation(channels, aggregation)
+        self.vertex_reposition = VertexRepositioning(channels)
+
+    def spatial_vectors(self, X):
+        """The spatial input of eq. 7, taken from the half-flap input ``X`` (n, 6, D)."""
+        if self.attention_input == "centre_l2":
+            return X[:, :, 3:6]
+        start = 3 * FEATURES[self.features] - 3  # v_j's position follows the centre's features
+        return X[:, :, start:start + 3]
+
+    def filter(self, X):
+        """``V(G(E(X)))``: the residual of every new vertex in its local frame, (n, 6, D) -> (n, 3)."""
+        f = self.edge_feature_embedding(X)
+        return self.vertex_reposition(self.graph_attention_aggregation(f, self.spatial_vectors(X)))
+
+    def refine_level(self, P, level, chunk_size=None):
+        """One level: subdivide ``P`` with ``level``'s topology and move the new vertices.
+
+        Parameters
+        ----------
+        P : (nV, 3) float tensor
+            Coarse positions.
+        level : nmr_lite.topology.Level
+        chunk_size : int, optional
+            Run the descriptor and filter on this many new vertices at a time
+            (bounds memory when no gradient is needed).
+
+        Returns
+        -------
+        (nV + nE, 3) float tensor
+            Old vertices unchanged, new vertex ``nV + e`` moved by eq. 10.
+        """
+        edges = torch.as_tensor(level.edges, device=P.device)
+        P1 = torch.cat([P, (P[edges[:, 0]] + P[edges[:, 1]]) * 0.5])
+        f = vertex_features(P1, level.faces, self.features)
+        flaps = torch.as_tensor(level.flaps, device=P.device)
+        step = chunk_size or len(flaps)
+        moved = []
+        for start in range(0, len(flaps), step):
+            X, R, s = half_flap_input(P1, f, flaps[start:start + step])
+            r = self.filter(X)
+            # eq. 10: back to world coordinates, p + s R^T r
+            moved.append(P1[flaps[start:start + step, 0, 0]] + s[:, None] * torch.einsum("nab,na->nb", R, r))
+        return torch.cat([P, *moved])
+
+    def forward(self, V, F, levels=3, topology=None, chunk_size=None):
+        """Refine ``levels`` times; return the positions of every level.
+
+        Parameters
+        ----------
+        V : (nV, 3) float tensor
+        F : (nF, 3) int array
+        levels : int
+        topology : list of Level, optional
+            ``subdivision_levels(F, levels)``, to reuse across calls.
+        chunk_size : int, optional
+            See :meth:`refine_level`.
+
+        Returns
+        -------
+        list of tensors
+            Positions of levels 1..levels; faces are ``topology[l].faces``.
+        """
+        topology = topology or subdivision_levels(np.asarray(F), levels)
+        out = []
+        P = V
+        for level in topology[:levels]:
+            P = self.refine_level(P, level, chunk_size)
+            out.append(P)
+        return out
+
+
+def count_parameters(model):
+    """Number of trainable parameters of a module."""
+    return sum(p.numel() for p in model.parameters() if p.requires_grad)
+
+
+_OFFICIAL_PREFIXES = ("edge_feature_embedding.", "graph_attention_aggregation.", "vertex_reposition.")
+
+
+def _from_official_state_dict(state_dict):
+    """Rename the authors' keys (``layerIn``, ``hidden.0``, ``layerOut``) to this package's."""
+    renamed = {}
+    for key, value in state_dict.items():
+        module, rest = key.split(".", 1)
+        rest = rest.replace("layerIn.", "layer_in.").replace("layerOut.", "layer_out.")
+        renamed[f"{module}.mlp.{rest}"] = value
+    return renamed
+
+
+def save_checkpoint(path, model, **metadata):
+    """Save ``model`` in nmr_lite's format: state_dict, config and any metadata.
+
+    Parameters
+    ----------
+    path : str or Path
+    model : NMR or nmr_lite.neural_subdivision.NeuralSubdivision
+    **metadata
+        Anything JSON-like worth keeping (data hash, epochs, seed, versions, ...).
+    """
+    torch.save({"format": "nmr_lite", "architecture": type(model).__name__, "config": model.config,
+                "state_dict": model.state_dict(), "metadata": metadata}, path)
+
+
+def model_from_checkpoint_dict(ckpt, source):
+    """Build the network a loaded checkpoint describes (nmr_lite or the authors' format).
+
+    Parameters
+    ----------
+    ckpt : dict
+        What ``torch.load`` returned.
+    source : str
+        Where it came from, for error messages.
+
+    Returns
+    -------
+    nn.Module, in eval mode
+    """
+    if isinstance(ckpt, dict) and ckpt.get("format") == "nmr_lite":
+        architectures = {"NMR": NMR}
+        if ckpt["architecture"] not in architectures:
+            raise ValueError(f"{source}: unknown architecture {ckpt['architecture']!r}")
+        model = architectures[ckpt["architecture"]](**ckpt["config"])
+        model.load_state_dict(ckpt["state_dict"])
+        model.metadata = ckpt.get("metadata", {})
+    elif isinstance(ckpt, dict) and ckpt and all(k.startswith(_OFFICIAL_PREFIXES) for k in ckpt):
+        # the authors' released checkpoints were trained with the released code's attention input
+        model = NMR(features="p+l1+l2", aggregation="attention", attention_input="centre_l2")
+        model.load_state_dict(_from_official_state_dict(ckpt))
+        model.metadata = {"source": "authors' release"}
+    else:
+        raise ValueError(f"{source}: not an NMR checkpoint (neither nmr_lite's format nor the authors' state_dict)")
+    return model.eval()

@@ -1,0 +1,41 @@
+import subprocess
+import sys
+
+import numpy as np
+import trimesh
+
+from nmr_lite.cli import main
+from nmr_lite.mesh import load_mesh, save_mesh
+
+
+def test_refine_midpoint_writes_all_levels(tmp_path, capsys):
+    box = trimesh.creation.box()
+    save_mesh(tmp_path / "box.obj", box.vertices, box.faces)
+    assert main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "out.obj"), "--levels", "2", "--method", "midpoint", "--all-levels"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("level 1: 48 faces") and lines[1].startswith("level 2: 192 faces")
+    V, F = load_mesh(tmp_path / "out.obj")
+    assert len(F) == 192 and (tmp_path / "out_L1.obj").is_file() and (tmp_path / "out_L2.obj").is_file()
+    assert np.allclose(np.sort(V.max(axis=0)), 0.5)  # midpoint stays inside the box
+
+
+def test_refine_with_official_checkpoint(tmp_path, official):
+    out = tmp_path / "sphere3.obj"
+    assert main(["refine", str(official / "meshes" / "sphere.obj"), "-o", str(out), "--levels", "2",
+                 "--checkpoint", str(official / "ckpt" / "bunny_netparams.dat")]) == 0
+    assert len(load_mesh(out)[1]) == 220 * 16
+
+
+def test_bad_input_exits_nonzero_with_the_mesh_error(tmp_path):
+    (tmp_path / "open.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    result = subprocess.run([sys.executable, "-m", "nmr_lite.cli", "refine", str(tmp_path / "open.obj"), "-o", str(tmp_path / "x.obj"), "--method", "midpoint"],
+                            capture_output=True, text=True)
+    assert result.returncode == 1
+    assert "open.obj" in result.stderr and "boundary edges" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_nmr_without_checkpoint_says_what_to_do(tmp_path, capsys):
+    box = trimesh.creation.box()
+    save_mesh(tmp_path / "box.obj", box.vertices, box.faces)
+    code = main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--method", "nmr"])
+    assert code == 1 and "--checkpoint" in capsys.readouterr().err

@@ -1,0 +1,106 @@
+import numpy as np
+import pytest
+import torch
+import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from nmr_lite.descriptor import (
+    feature_dim,
+    intrinsic_descriptor,
+    intrinsic_descriptor_loop,
+    local_frames,
+    local_frames_loop,
+    uniform_laplacian,
+    uniform_laplacian_loop,
+)
+from nmr_lite.topology import midpoint_subdivide, subdivision_levels
+
+ICO = trimesh.creation.icosphere(1)
+
+
+def subdivided(V, F):
+    level = subdivision_levels(F, 1)[0]
+    V1, F1, _ = midpoint_subdivide(V, F)
+    return V1, F1, level.flaps
+
+
+def test_uniform_laplacian_loop_and_vectorized_agree(closed_mesh):
+    _, V, F = closed_mesh
+    for order in (1, 2):
+        expected = uniform_laplacian_loop(V, F, order)
+        assert np.allclose(uniform_laplacian(torch.tensor(V), F, order).numpy(), expected, atol=1e-12)
+
+
+def test_uniform_laplacian_of_regular_tet_points_outward():
+    V = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], float)
+    F = np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]])
+    l1 = uniform_laplacian(torch.tensor(V), F).numpy()
+    assert np.allclose(l1, V * 4 / 3)  # p - mean of the other three = p + p/3
+    l2 = uniform_laplacian(torch.tensor(V), F, 2).numpy()
+    assert np.allclose(l2, l1 * 4 / 3)
+
+
+def test_local_frames_loop_and_vectorized_agree(closed_mesh):
+    _, V, F = closed_mesh
+    V1, _, flaps = subdivided(V, F)
+    R, s = local_frames(torch.tensor(V1), flaps)
+    R2, s2 = local_frames_loop(V1, flaps)
+    assert np.allclose(R.numpy(), R2, atol=1e-12) and np.allclose(s.numpy(), s2)
+    assert np.allclose(R.numpy() @ R.numpy().transpose(0, 2, 1), np.eye(3), atol=1e-12)  # orthonormal
+    assert np.allclose(np.linalg.det(R.numpy()), 1)  # right-handed
+
+
+@pytest.mark.parametrize("features", ["p", "p+l1", "p+l1+l2"])
+def test_descriptor_loop_and_vectorized_agree(closed_mesh, features):
+    _, V, F = closed_mesh
+    V1, F1, flaps = subdivided(V, F)
+    X, _, _ = intrinsic_descriptor(torch.tensor(V1), F1, flaps, features)
+    X2, _, _ = intrinsic_descriptor_loop(V1, F1, flaps, features)
+    assert X.shape == (len(flaps), 6, feature_dim(features))
+    assert np.allclose(X.numpy(), X2, atol=1e-12)
+
+
+def test_descriptor_layout(closed_mesh):
+    _, V, F = closed_mesh
+    V1, F1, flaps = subdivided(V, F)
+    X, _, _ = intrinsic_descriptor(torch.tensor(V1), F1, flaps)
+    X = X.numpy()
+    # the centre's Laplacians (columns 0-5) are the same for all six half-flaps
+    assert np.allclose(X[:, :, :6].std(axis=1), 0)
+    # v_j lies on the unit sphere for the longest edge, inside it for the others (eq. 2)
+    r = np.linalg.norm(X[:, :, 6:9], axis=2)
+    assert np.all(r <= 1 + 1e-12) and np.allclose(r.max(axis=1), 1)
+    # and a longest half-edge is the x axis
+    assert np.all(np.isclose(X[:, :, 6:9], [1, 0, 0], atol=1e-12).all(axis=2).any(axis=1))
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    scale=st.floats(0.01, 100.0),
+    shift=st.tuples(*[st.floats(-100, 100)] * 3),
+)
+def test_descriptor_is_invariant_to_similarity_transforms(seed, scale, shift):
+    rng = np.random.default_rng(seed)
+    V = np.asarray(ICO.vertices) * (1 + 0.2 * rng.random((len(ICO.vertices), 1)))
+    V1, F1, flaps = subdivided(V, ICO.faces)
+    rotation = Rotation.random(random_state=seed).as_matrix()
+    W1 = scale * V1 @ rotation.T + np.asarray(shift)
+    X, _, s = intrinsic_descriptor(torch.tensor(V1), F1, flaps)
+    Y, _, t = intrinsic_descriptor(torch.tensor(W1), F1, flaps)
+    assert np.allclose(t.numpy(), scale * s.numpy())
+    # The two halves of a split edge have the same length in exact arithmetic;
+    # where they are the longest, rounding alone picks the frame's x axis, so
+    # the descriptor is defined up to that choice. Elsewhere it must not move.
+    lengths = np.sort(np.linalg.norm(V1[flaps[:, :, 1]] - V1[flaps[:, :, 0]], axis=2), axis=1)
+    tied = lengths[:, -1] - lengths[:, -2] < 1e-9 * lengths[:, -1]
+    assert tied.mean() < 0.5
+    assert np.allclose(Y.numpy()[~tied], X.numpy()[~tied], atol=1e-5)
+    # a tied vertex keeps its descriptor or takes the other half as x: the same
+    # faces give z, so that is a half-turn about z, (x, y, z) -> (-x, -y, z)
+    half_turn = np.tile([-1.0, -1.0, 1.0], 11)
+    for n in np.flatnonzero(tied):
+        same = np.allclose(Y[n].numpy(), X[n].numpy(), atol=1e-5)
+        assert same or np.allclose(Y[n].numpy(), X[n].numpy() * half_turn, atol=1e-5)

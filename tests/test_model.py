@@ -1,0 +1,109 @@
+import numpy as np
+import pytest
+import torch
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from nmr_lite.model import (
+    AGGREGATIONS,
+    NMR,
+    GraphAttentionAggregation,
+    channel_normalize,
+    count_parameters,
+    model_from_checkpoint_dict,
+    save_checkpoint,
+)
+from nmr_lite.topology import subdivision_levels
+
+
+def test_table1_sizes_give_25827_parameters():
+    model = NMR()
+    assert count_parameters(model) == 25_827
+    assert count_parameters(model.edge_feature_embedding) == 33 * 64 + 64 + 2 * (64 * 64 + 64)
+    assert count_parameters(model.graph_attention_aggregation) == 67 * 64 + 64 + 2 * (64 * 64 + 64)
+    assert count_parameters(model.vertex_reposition) == 64 * 32 + 32 + 32 * 16 + 16 + 16 * 3 + 3
+
+
+def test_channel_normalize_uses_unbiased_std():
+    f = torch.randn(5, 6, 8, dtype=torch.float64)
+    g = channel_normalize(f)
+    assert torch.allclose(g.mean(dim=1), torch.zeros(5, 8, dtype=torch.float64), atol=1e-12)
+    assert torch.allclose(g.std(dim=1, unbiased=True), torch.ones(5, 8, dtype=torch.float64), atol=1e-6)
+
+
+def test_attention_weights_are_a_softmax_over_the_six_edges():
+    torch.manual_seed(0)
+    g = GraphAttentionAggregation(64)
+    f, spatial = torch.randn(10, 6, 64), torch.randn(10, 6, 3)
+    a = g.attention_weights(f, spatial)
+    assert torch.allclose(a.sum(dim=1), torch.ones(10, 64), atol=1e-6) and (a > 0).all()
+    assert torch.allclose(g(f, spatial), (a * f).sum(dim=1))  # eq. 9 weights the un-normalised features
+
+
+@pytest.mark.parametrize("aggregation", AGGREGATIONS)
+@pytest.mark.parametrize("features", ["p", "p+l1", "p+l1+l2"])
+def test_every_variant_refines_and_keeps_old_vertices(closed_mesh, aggregation, features):
+    _, V, F = closed_mesh
+    torch.manual_seed(0)
+    model = NMR(features=features, aggregation=aggregation)
+    topology = subdivision_levels(F, 2)
+    out = model(torch.tensor(V, dtype=torch.float32), F, 2, topology)
+    for P, level in zip(out, topology):
+        assert P.shape == (level.n_coarse + len(level.edges), 3) and torch.isfinite(P).all()
+    assert torch.equal(out[0][: len(V)], torch.tensor(V, dtype=torch.float32))
+    assert torch.equal(out[1][: len(out[0])], out[0])
+
+
+def test_chunking_does_not_change_the_result(closed_mesh):
+    _, V, F = closed_mesh
+    torch.manual_seed(0)
+    model = NMR()
+    P = torch.tensor(V, dtype=torch.float64)
+    model = model.double()
+    a = model(P, F, 2)
+    b = model(P, F, 2, chunk_size=7)
+    assert all(torch.allclose(x, y, atol=1e-12) for x, y in zip(a, b))
+
+
+def test_network_output_is_similarity_equivariant():
+    """Scale, rotate and translate the input: the refined mesh follows (the paper's claim)."""
+    mesh = trimesh.creation.icosphere(1)
+    rng = np.random.default_rng(3)
+    V = mesh.vertices * (1 + 0.2 * rng.random((len(mesh.vertices), 1)))
+    torch.manual_seed(0)
+    model = NMR().double()
+    Q = Rotation.random(random_state=4).as_matrix()
+    W = 7.5 * V @ Q.T + [1.0, -2.0, 3.0]
+    with torch.no_grad():
+        (a,) = model(torch.tensor(V), mesh.faces, 1)
+        (b,) = model(torch.tensor(W), mesh.faces, 1)
+    expected = 7.5 * a.numpy() @ Q.T + [1.0, -2.0, 3.0]
+    # new vertices follow the transform wherever the longest half-edge is unambiguous
+    level = subdivision_levels(mesh.faces, 1)[0]
+    P1 = np.concatenate([V, (V[level.edges[:, 0]] + V[level.edges[:, 1]]) / 2])
+    lengths = np.sort(np.linalg.norm(P1[level.flaps[:, :, 1]] - P1[level.flaps[:, :, 0]], axis=2), axis=1)
+    clear = lengths[:, -1] - lengths[:, -2] > 1e-9 * lengths[:, -1]
+    assert clear.mean() > 0.5
+    assert np.allclose(b.numpy()[: len(V)], W)
+    assert np.allclose(b.numpy()[len(V):][clear], expected[len(V):][clear], atol=1e-9)
+
+
+def test_checkpoint_roundtrip(tmp_path):
+    torch.manual_seed(0)
+    model = NMR(aggregation="max", features="p+l1")
+    save_checkpoint(tmp_path / "m.pt", model, seed=1)
+    ckpt = torch.load(tmp_path / "m.pt", weights_only=True)
+    loaded = model_from_checkpoint_dict(ckpt, "m.pt")
+    assert loaded.config == model.config and loaded.metadata == {"seed": 1}
+    for (k, v), (k2, v2) in zip(model.state_dict().items(), loaded.state_dict().items()):
+        assert k == k2 and torch.equal(v, v2)
+
+
+def test_not_a_checkpoint():
+    with pytest.raises(ValueError, match="not an NMR checkpoint"):
+        model_from_checkpoint_dict({"foo": torch.zeros(1)}, "x.pt")
+
+
+def test_released_attention_input_needs_l2():
+    with pytest.raises(ValueError, match="needs features"):
+        NMR(features="p", attention_input="centre_l2")

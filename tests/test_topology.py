@@ -1,0 +1,103 @@
+import numpy as np
+import pytest
+
+from nmr_lite.topology import (
+    edge_topology,
+    half_flaps,
+    half_flaps_loop,
+    midpoint_subdivide,
+    midpoint_subdivide_loop,
+    new_vertex_half_flaps,
+    new_vertex_half_flaps_loop,
+    subdivision_levels,
+    vertex_valence,
+)
+
+
+def test_edge_topology_order_matches_numpy_unique(closed_mesh):
+    _, _, F = closed_mesh
+    E, FE = edge_topology(F)
+    pairs = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    expected, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    assert np.array_equal(E, expected)
+    assert np.array_equal(FE, inverse.reshape(3, -1).T)
+
+
+def test_midpoint_loop_and_vectorized_agree(closed_mesh):
+    _, V, F = closed_mesh
+    V1, F1, S = midpoint_subdivide(V, F)
+    V2, F2, S2 = midpoint_subdivide_loop(V, F)
+    assert np.array_equal(V1, V2) and np.array_equal(F1, F2)
+    assert abs(S - S2).max() == 0
+
+
+def test_midpoint_structure(closed_mesh):
+    _, V, F = closed_mesh
+    E, _ = edge_topology(F)
+    V1, F1, S = midpoint_subdivide(V, F)
+    assert V1.shape == (len(V) + len(E), 3) and F1.shape == (4 * len(F), 3)
+    assert np.array_equal(V1[: len(V)], V)  # old vertices keep their indices
+    assert np.allclose(S @ V, V1)
+    assert np.allclose(V1[len(V):], (V[E[:, 0]] + V[E[:, 1]]) / 2)
+    valence = vertex_valence(F1)
+    assert np.all(valence[len(V):] == 6)  # every new vertex has valence 6
+    assert np.array_equal(valence[: len(V)], vertex_valence(F))
+    # Euler characteristic is preserved
+    assert len(V) - len(E) + len(F) == len(V1) - len(edge_topology(F1)[0]) + len(F1)
+
+
+def test_face_order_follows_the_authors():
+    F = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    _, F1, _ = midpoint_subdivide(np.eye(4, 3), F)
+    E, FE = edge_topology(F)
+    a, b, c = F[0]
+    ab, bc, ca = FE[0] + 4
+    assert F1[0].tolist() == [a, ab, ca]
+    assert F1[4].tolist() == [b, bc, ab]
+    assert F1[8].tolist() == [c, ca, bc]
+    assert F1[12].tolist() == [bc, ca, ab]
+
+
+def test_half_flaps_loop_and_vectorized_agree(closed_mesh):
+    _, _, F = closed_mesh
+    assert np.array_equal(half_flaps(F), half_flaps_loop(F))
+
+
+def test_half_flap_definition(closed_mesh):
+    _, _, F = closed_mesh
+    faces = {tuple(np.roll(f, r)) for f in F.tolist() for r in range(3)}
+    for i, j, k, l in half_flaps(F).tolist():
+        assert (i, j, k) in faces and (j, i, l) in faces
+
+
+def test_new_vertex_half_flaps(closed_mesh):
+    _, V, F = closed_mesh
+    E, FE = edge_topology(F)
+    flaps = new_vertex_half_flaps(F, E, FE)
+    assert np.array_equal(flaps, new_vertex_half_flaps_loop(F, E))
+    assert flaps.shape == (len(E), 6, 4)
+    assert np.array_equal(flaps[:, :, 0], np.repeat(len(V) + np.arange(len(E))[:, None], 6, axis=1))
+    _, F1, _ = midpoint_subdivide(V, F)
+    # the six are exactly the half-flaps of the subdivided mesh that leave the new vertices
+    all_flaps = half_flaps(F1)
+    expected = {tuple(h) for h in all_flaps.tolist() if h[0] >= len(V)}
+    assert {tuple(h) for h in flaps.reshape(-1, 4).tolist()} == expected
+    # ring order: the first target is the edge's lower end, the fourth its upper end
+    assert np.array_equal(flaps[:, 0, 1], E[:, 0]) and np.array_equal(flaps[:, 3, 1], E[:, 1])
+
+
+def test_subdivision_levels(closed_mesh):
+    _, V, F = closed_mesh
+    levels = subdivision_levels(F, 3)
+    Vl, Fl = V, F
+    for level in levels:
+        Vl, Fl, _ = midpoint_subdivide(Vl, Fl)
+        assert np.array_equal(level.faces, Fl)
+        assert level.flaps.shape == (len(level.edges), 6, 4)
+    assert len(levels[-1].faces) == 64 * len(F)
+
+
+def test_open_mesh_is_rejected_by_half_flaps():
+    F = np.array([[0, 1, 2]])
+    with pytest.raises(IndexError):
+        half_flaps(F)

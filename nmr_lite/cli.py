@@ -46,6 +46,7 @@ def build_parser():
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     p.add_argument("--all-levels", action="store_true", help="also write OUTPUT_L1 .. OUTPUT_LN")
     p.set_defaults(func=_refine)
+    # further sub-commands (eval, make-data, train) add their parsers here
     return parser
 
 

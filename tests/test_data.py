@@ -1,0 +1,45 @@
+import numpy as np
+import pytest
+import trimesh
+
+from nmr_lite.data import TrainingPair, level_vertex_counts, load_pair, load_training_set, save_pair
+from nmr_lite.mesh import MeshError
+from nmr_lite.topology import subdivision_levels
+
+
+def sphere_pair(levels=2):
+    """Coarse icosphere; ground truth = midpoints pushed onto the unit sphere."""
+    ico = trimesh.creation.icosphere(1)
+    V = ico.vertices
+    for level in subdivision_levels(ico.faces, levels):
+        mid = V[level.edges].mean(axis=1)
+        V = np.concatenate([V, mid / np.linalg.norm(mid, axis=1, keepdims=True)])
+    return TrainingPair("sphere", ico.vertices.astype(np.float32), ico.faces, V.astype(np.float32), levels)
+
+
+def test_level_vertex_counts_match_subdivision():
+    ico = trimesh.creation.icosphere(1)
+    counts = level_vertex_counts(len(ico.vertices), len(ico.faces), 3)
+    levels = subdivision_levels(ico.faces, 3)
+    assert counts == [len(ico.vertices)] + [lv.n_coarse + len(lv.edges) for lv in levels]
+
+
+def test_roundtrip_and_levels(tmp_path):
+    pair = sphere_pair()
+    save_pair(tmp_path / "a.npz", pair)
+    loaded = load_training_set(tmp_path)[0]
+    assert loaded.name == "a" and loaded.levels == 2
+    assert np.array_equal(loaded.gt, pair.gt)
+    assert np.array_equal(loaded.gt_level(1), pair.gt[: level_vertex_counts(42, 80, 1)[-1]])
+
+
+def test_bad_pairs_are_named(tmp_path):
+    pair = sphere_pair()
+    save_pair(tmp_path / "short.npz", pair._replace(gt=pair.gt[:-1]))
+    with pytest.raises(MeshError, match="short.npz.*gt has shape"):
+        load_pair(tmp_path / "short.npz")
+    (tmp_path / "junk.npz").write_bytes(b"nope")
+    with pytest.raises(MeshError, match="junk.npz: not a training pair"):
+        load_pair(tmp_path / "junk.npz")
+    with pytest.raises(MeshError, match="no training pairs"):
+        load_training_set(tmp_path / "empty")

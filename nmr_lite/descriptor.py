@@ -14,8 +14,15 @@ numpy arrays one vertex at a time and read like the paper.
 import numpy as np
 import torch
 
-FEATURES = {"p": 1, "p+l1": 2, "p+l1+l2": 3}
-"""Vertex features (Table 5 ablation) and how many 3-vectors each holds."""
+FEATURES = {"p": 1, "p+l1": 2, "p+l1+l2": 3, "meshcnn": 1}
+"""Input features (Table 5 ablation) and how many 3-vectors of vertex features each reads.
+
+``"meshcnn"`` reads positions only and describes each half-flap by MeshCNN's
+five edge features (:func:`meshcnn_features`) instead of the vertex features.
+"""
+
+MESHCNN_DIM = 5
+"""Dihedral angle, two inner angles, two height / base ratios (Hanocka et al. 2019)."""
 
 
 def feature_dim(features):
@@ -23,15 +30,17 @@ def feature_dim(features):
 
     Parameters
     ----------
-    features : {"p", "p+l1", "p+l1+l2"}
+    features : {"p", "p+l1", "p+l1+l2", "meshcnn"}
 
     Returns
     -------
     int
-        9, 21 or 33.
+        9, 21 or 33; 5 for ``"meshcnn"``.
     """
     if features not in FEATURES:
         raise ValueError(f"unknown features {features!r}; choose one of {sorted(FEATURES)}")
+    if features == "meshcnn":
+        return MESHCNN_DIM
     return 4 * 3 * FEATURES[features] - 3
 
 
@@ -104,7 +113,7 @@ def local_frames(P, flaps):
     s : (n,) float tensor
         Length of the longest outgoing half-edge (the paper's ``s^i``).
     """
-    flaps = torch.as_tensor(np.asarray(flaps), dtype=torch.long, device=P.device)
+    flaps = torch.as_tensor(flaps, dtype=torch.long, device=P.device)
     p_i = P[flaps[:, 0, 0]]
     lengths = torch.linalg.vector_norm(P[flaps[:, :, 1]] - p_i[:, None], dim=-1)
     longest = torch.argmax(lengths, dim=1)  # the first of equal lengths wins
@@ -144,12 +153,13 @@ def vertex_features(P, F, features="p+l1+l2"):
     ----------
     P : (nV, 3) float tensor
     F : (nF, 3) int array
-    features : {"p", "p+l1", "p+l1+l2"}
+    features : {"p", "p+l1", "p+l1+l2", "meshcnn"}
 
     Returns
     -------
     (nV, 3 * k) float tensor
-        ``k = 1, 2, 3`` blocks of three: position, then Laplacians of order 1, 2.
+        ``k = 1, 2, 3`` blocks of three: position, then Laplacians of order 1, 2
+        (``"meshcnn"``: the position alone).
     """
     blocks = [P]
     if FEATURES[features] >= 2:
@@ -170,7 +180,8 @@ def half_flap_input(P, f, flaps):
     f : (nV, 3 k) float tensor
         Vertex features from :func:`vertex_features`.
     flaps : (n, 6, 4) int array or tensor
-        Outgoing half-flaps of the new vertices to describe (any subset).
+        Outgoing half-flaps of the new vertices to describe (any subset), in
+        one-ring order as :func:`nmr_lite.topology.new_vertex_half_flaps` gives them.
 
     Returns
     -------
@@ -182,14 +193,92 @@ def half_flap_input(P, f, flaps):
     R : (n, 3, 3) float tensor
     s : (n,) float tensor
     """
-    flaps = torch.as_tensor(np.asarray(flaps), dtype=torch.long, device=P.device)
+    flaps = torch.as_tensor(flaps, dtype=torch.long, device=P.device)
     R, s = local_frames(P, flaps)
     n, k = len(flaps), f.shape[1] // 3
-    g = f[flaps].reshape(n, 6, 4, k, 3)  # (n, 6 flaps, 4 vertices, k blocks, xyz)
-    g[..., 0, :] = g[..., 0, :] - P[flaps[:, 0, 0]][:, None, None]  # eq. 2: positions relative to v_i
-    g = torch.einsum("nab,nfvkb->nfvka", R, g) / s[:, None, None, None, None]  # eqs. 2-4
-    g = g.reshape(n, 6, 4, 3 * k)
-    return torch.cat([g[:, :, 0, 3:], g[:, :, 1:].reshape(n, 6, 9 * k)], dim=2), R, s
+    # Half-flap t of a ring-ordered vertex is (v_i, ring[t], ring[t+1], ring[t-1]):
+    # normalise the centre and its six neighbours once, then pick the corners.
+    centre, ring = flaps[:, 0, 0], flaps[:, :, 1]
+    if not (torch.equal(flaps[:, :, 2], ring.roll(-1, 1)) and torch.equal(flaps[:, :, 3], ring.roll(1, 1))):
+        raise ValueError("flaps must be in one-ring order, as nmr_lite.topology.new_vertex_half_flaps returns them")
+    g = f[torch.cat([centre[:, None], ring], dim=1)]  # (n, 7, 3k)
+    g[:, :, :3] -= P[centre][:, None]  # eq. 2: positions relative to v_i
+    # eqs. 2-4: every 3-vector times R^i / s^i, one batched matrix product per vertex
+    g = torch.bmm(g.reshape(n, 7 * k, 3), (R / s[:, None, None]).transpose(1, 2)).reshape(n, 7 * 3 * k)
+    return g[:, _flap_columns(k, P.device)], R, s
+
+
+def _flap_columns(k, device):
+    """Columns of the seven normalised features ``(centre, ring[0..5])`` that make each half-flap's input."""
+    width = 3 * k
+    columns = []
+    for t in range(6):
+        corners = [1 + t, 1 + (t + 1) % 6, 1 + (t - 1) % 6]  # v_j, v_k, v_l
+        columns.append(list(range(3, width)) + [c * width + d for c in corners for d in range(width)])
+    return torch.tensor(columns, device=device)
+
+
+def _angle(a, b):
+    """Angle between vectors (..., 3) -> (...), as atan2: accurate and differentiable at 0 and pi."""
+    return torch.atan2(torch.linalg.vector_norm(torch.linalg.cross(a, b), dim=-1), (a * b).sum(dim=-1))
+
+
+def meshcnn_features(P, flaps):
+    """MeshCNN's five features of the edge ``(i, j)`` of every half-flap (Table 5 ablation).
+
+    Hanocka et al. 2019 describe an edge by the dihedral angle between its two
+    faces (pi where flat), the two inner angles opposite it, and the two ratios
+    height / base of its faces (their code divides the height over the edge by
+    the edge length); each pair is sorted, as MeshCNN does, so an edge and its
+    twin give the same features. All five are invariant to rotation,
+    translation and uniform scale.
+
+    Parameters
+    ----------
+    P : (nV, 3) float tensor
+    flaps : (..., 4) int array or tensor
+        Half-flaps ``(i, j, k, l)``: ``k`` opposite ``i -> j`` in face ``(i, j, k)``,
+        ``l`` opposite ``j -> i`` in face ``(j, i, l)``.
+
+    Returns
+    -------
+    (..., 5) float tensor, dtype and device of ``P``
+        Dihedral angle, smaller and larger inner angle, smaller and larger ratio.
+    """
+    flaps = torch.as_tensor(flaps, dtype=torch.long, device=P.device)
+    p_i, p_j, p_k, p_l = (P[flaps[..., c]] for c in range(4))
+    e = p_j - p_i
+    n_ijk = torch.linalg.cross(e, p_k - p_i)  # normal of face (i, j, k), length 2 area
+    n_jil = torch.linalg.cross(p_l - p_i, e)  # normal of face (j, i, l)
+    dihedral = torch.pi - _angle(n_ijk, n_jil)
+    inner = torch.stack([_angle(p_i - p_k, p_j - p_k), _angle(p_i - p_l, p_j - p_l)], dim=-1)
+    base2 = (e * e).sum(dim=-1, keepdim=True)
+    ratios = torch.stack([n_ijk, n_jil], dim=-2).norm(dim=-1) / base2  # height / base = 2 area / base^2
+    return torch.cat([dihedral[..., None], inner.sort(dim=-1).values, ratios.sort(dim=-1).values], dim=-1)
+
+
+def meshcnn_features_loop(P, flaps):
+    """Explicit-loop twin of :func:`meshcnn_features` on numpy arrays, written as MeshCNN defines them."""
+    P = np.asarray(P)
+    flaps = np.asarray(flaps)
+
+    def unit(v):
+        return v / np.linalg.norm(v)
+
+    def angle(a, b):
+        return np.arccos(np.clip(unit(a) @ unit(b), -1.0, 1.0))
+
+    out = []
+    for i, j, k, l in flaps.reshape(-1, 4).tolist():
+        dihedral = np.pi - angle(np.cross(P[j] - P[i], P[k] - P[i]), np.cross(P[i] - P[j], P[l] - P[j]))
+        inner = sorted([angle(P[i] - P[k], P[j] - P[k]), angle(P[i] - P[l], P[j] - P[l])])
+        base = np.linalg.norm(P[j] - P[i])
+        ratios = []
+        for o in (k, l):  # height: distance from the opposite vertex to its foot on the edge
+            foot = P[i] + (P[o] - P[i]) @ unit(P[j] - P[i]) * unit(P[j] - P[i])
+            ratios.append(np.linalg.norm(P[o] - foot) / base)
+        out.append([dihedral, *inner, *sorted(ratios)])
+    return np.asarray(out).reshape(*flaps.shape[:-1], MESHCNN_DIM)
 
 
 def intrinsic_descriptor(P, F, flaps, features="p+l1+l2"):
@@ -203,20 +292,26 @@ def intrinsic_descriptor(P, F, flaps, features="p+l1+l2"):
         Faces of the subdivided mesh.
     flaps : (n, 6, 4) int array
         Outgoing half-flaps of the new vertices.
-    features : {"p", "p+l1", "p+l1+l2"}
+    features : {"p", "p+l1", "p+l1+l2", "meshcnn"}
 
     Returns
     -------
     X, R, s
-        As :func:`half_flap_input`.
+        As :func:`half_flap_input`; for ``"meshcnn"``, ``X`` is
+        :func:`meshcnn_features` (n, 6, 5) and ``R, s`` still come from
+        :func:`local_frames` (eq. 10 needs them).
     """
     feature_dim(features)
+    if features == "meshcnn":
+        return (meshcnn_features(P, flaps), *local_frames(P, flaps))
     return half_flap_input(P, vertex_features(P, F, features), flaps)
 
 
 def intrinsic_descriptor_loop(P, F, flaps, features="p+l1+l2"):
     """Explicit-loop twin of :func:`intrinsic_descriptor` on numpy arrays."""
     P = np.asarray(P)
+    if features == "meshcnn":
+        return (meshcnn_features_loop(P, flaps), *local_frames_loop(P, flaps))
     k = FEATURES[features]
     blocks = [P]
     if k >= 2:

@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from nmr_lite.descriptor import FEATURES, feature_dim, half_flap_input, vertex_features
+from nmr_lite.descriptor import FEATURES, feature_dim, half_flap_input, meshcnn_features, vertex_features
 from nmr_lite.topology import subdivision_levels
 
 AGGREGATIONS = ("attention", "average", "max", "concat")
@@ -78,9 +78,11 @@ def channel_normalize(f, eps=1e-10):
     -------
     (n, 6, C) tensor
     """
-    mu = f.mean(dim=1, keepdim=True)
-    var = f.var(dim=1, unbiased=True, keepdim=True)
-    return (f - mu) / torch.sqrt(var + eps)
+    centred = f - f.mean(dim=1, keepdim=True)
+    # unbiased variance over the six edges, written out: torch.var over a middle
+    # dimension of size 6 is several times slower
+    var = (centred * centred).sum(dim=1, keepdim=True) / (f.shape[1] - 1)
+    return centred / torch.sqrt(var + eps)
 
 
 class GraphAttentionAggregation(nn.Module):
@@ -152,8 +154,11 @@ class NMR(nn.Module):
 
     Parameters
     ----------
-    features : {"p", "p+l1", "p+l1+l2"}
-        Vertex features of the descriptor (Table 5 ablation).
+    features : {"p", "p+l1", "p+l1+l2", "meshcnn"}
+        Input features of ``E`` (Table 5 ablation): vertex features of the
+        descriptor, or MeshCNN's five edge features of each half-flap's edge
+        (then eq. 7's spatial vector is still ``v_j``'s position in the local
+        frame, divided by ``s``, though ``E`` never sees it).
     aggregation : {"attention", "average", "max", "concat"}
         How ``G`` pools edge features (Table 6 ablation).
     attention_input : {"v_j", "centre_l2"}
@@ -176,16 +181,24 @@ class NMR(nn.Module):
         self.vertex_reposition = VertexRepositioning(channels)
 
     def spatial_vectors(self, X):
-        """The spatial input of eq. 7, taken from the half-flap input ``X`` (n, 6, D)."""
+        """The spatial input of eq. 7, taken from :func:`half_flap_input`'s ``X`` (n, 6, D)."""
         if self.attention_input == "centre_l2":
             return X[:, :, 3:6]
         start = 3 * FEATURES[self.features] - 3  # v_j's position follows the centre's features
         return X[:, :, start:start + 3]
 
-    def filter(self, X):
-        """``V(G(E(X)))``: the residual of every new vertex in its local frame, (n, 6, D) -> (n, 3)."""
+    def filter(self, X, spatial=None):
+        """``V(G(E(X)))``: the residual of every new vertex in its local frame, (n, 6, D) -> (n, 3).
+
+        ``spatial`` (n, 6, 3) is eq. 7's input; by default read from ``X``,
+        which ``features="meshcnn"`` cannot do (its ``X`` holds no position).
+        """
+        if spatial is None:
+            if self.features == "meshcnn":
+                raise ValueError("features='meshcnn': X holds no position, pass spatial (v_j in the local frame)")
+            spatial = self.spatial_vectors(X)
         f = self.edge_feature_embedding(X)
-        return self.vertex_reposition(self.graph_attention_aggregation(f, self.spatial_vectors(X)))
+        return self.vertex_reposition(self.graph_attention_aggregation(f, spatial))
 
     def refine_level(self, P, level, chunk_size=None):
         """One level: subdivide ``P`` with ``level``'s topology and move the new vertices.
@@ -212,7 +225,10 @@ class NMR(nn.Module):
         moved = []
         for start in range(0, len(flaps), step):
             X, R, s = half_flap_input(P1, f, flaps[start:start + step])
-            r = self.filter(X)
+            spatial = self.spatial_vectors(X)
+            if self.features == "meshcnn":  # Table 5: MeshCNN's edge features replace the descriptor as E's input
+                X = meshcnn_features(P1, flaps[start:start + step])
+            r = self.filter(X, spatial)
             # eq. 10: back to world coordinates, p + s R^T r
             moved.append(P1[flaps[start:start + step, 0, 0]] + s[:, None] * torch.einsum("nab,na->nb", R, r))
         return torch.cat([P, *moved])
@@ -291,7 +307,9 @@ def model_from_checkpoint_dict(ckpt, source):
     nn.Module, in eval mode
     """
     if isinstance(ckpt, dict) and ckpt.get("format") == "nmr_lite":
-        architectures = {"NMR": NMR}
+        from nmr_lite.neural_subdivision import NeuralSubdivision  # here: that module imports this one
+
+        architectures = {"NMR": NMR, "NeuralSubdivision": NeuralSubdivision}
         if ckpt["architecture"] not in architectures:
             raise ValueError(f"{source}: unknown architecture {ckpt['architecture']!r}")
         model = architectures[ckpt["architecture"]](**ckpt["config"])

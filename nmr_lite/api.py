@@ -45,7 +45,7 @@ def load_checkpoint(path_or_name, device="cpu"):
 
 
 def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<array>"):
-    """Refine a closed triangle mesh with a trained NMR network, one level at a time.
+    """Refine a closed triangle mesh with a trained network (NMR or neural subdivision), level by level.
 
     The mesh is validated, moved into the unit cube in float32 as the authors
     do, refined in float32, and mapped back.
@@ -82,17 +82,18 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         raise ValueError(f"levels must be at least 1, got {levels}")
     F = np.asarray(F, dtype=np.int64)
     validate_mesh(V, F, name)
-    P, offset, scale = normalize_unit_cube(V)
-    P = torch.as_tensor(P, device=device)
+    Vn, offset, scale = normalize_unit_cube(V)
+    topology = subdivision_levels(F, levels)
     model = model.to(device)
-    for level in subdivision_levels(F, levels):
-        with torch.no_grad():
-            P = model.refine_level(P, level, chunk_size)
+    steps = model.iter_levels(torch.as_tensor(Vn, device=device), F, levels, topology, chunk_size)
+    for level in topology:
+        with torch.no_grad():  # per step: the caller's grad mode is untouched between levels
+            P = next(steps)
         yield denormalize(P.cpu().numpy(), offset, scale), level.faces
 
 
 def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<array>"):
-    """Refine a closed triangle mesh with a trained NMR network.
+    """Refine a closed triangle mesh with a trained network.
 
     Parameters and results as :func:`iter_refine`, all levels in a list.
     """

@@ -104,7 +104,9 @@ def local_frames(P, flaps):
     P : (nV, 3) float tensor
         Positions of the subdivided mesh.
     flaps : (n, 6, 4) int array
-        Outgoing half-flaps, from :func:`nmr_lite.topology.new_vertex_half_flaps`.
+        Outgoing half-flaps, from :func:`nmr_lite.topology.new_vertex_half_flaps`
+        (``(n, 1, 4)`` gives the frame of each single half-flap, as neural
+        subdivision uses).
 
     Returns
     -------

@@ -233,8 +233,8 @@ class NMR(nn.Module):
             moved.append(P1[flaps[start:start + step, 0, 0]] + s[:, None] * torch.einsum("nab,na->nb", R, r))
         return torch.cat([P, *moved])
 
-    def forward(self, V, F, levels=3, topology=None, chunk_size=None):
-        """Refine ``levels`` times; return the positions of every level.
+    def iter_levels(self, V, F, levels=3, topology=None, chunk_size=None):
+        """Refine ``levels`` times, yielding the positions of every level as it is made.
 
         Parameters
         ----------
@@ -246,18 +246,20 @@ class NMR(nn.Module):
         chunk_size : int, optional
             See :meth:`refine_level`.
 
-        Returns
-        -------
-        list of tensors
+        Yields
+        ------
+        tensor
             Positions of levels 1..levels; faces are ``topology[l].faces``.
         """
         topology = topology or subdivision_levels(np.asarray(F), levels)
-        out = []
         P = V
         for level in topology[:levels]:
             P = self.refine_level(P, level, chunk_size)
-            out.append(P)
-        return out
+            yield P
+
+    def forward(self, V, F, levels=3, topology=None, chunk_size=None):
+        """All levels of :meth:`iter_levels` in a list."""
+        return list(self.iter_levels(V, F, levels, topology, chunk_size))
 
 
 def count_parameters(model):

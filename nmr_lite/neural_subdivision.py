@@ -1,0 +1,205 @@
+"""Neural subdivision (Liu, Kim, Chaudhuri, Aigerman, Jacobson, SIGGRAPH 2020), the baseline NMR compares with.
+
+Every vertex carries a feature vector ``h = (position, latent)`` of width D.
+One refinement level is two half-flap MLPs on the coarse mesh (Liu et al. Sec. 5):
+
+* **vertex step**: every half-flap ``(i, j, k, l)`` of the coarse mesh is put
+  in its own local frame (x along ``i -> j``, z the normalised sum of the two
+  faces' unit normals), an MLP maps it to ``(displacement, latent)``, the displacement is
+  rotated back to world coordinates, and the outputs of a vertex's outgoing
+  half-flaps are averaged onto it: old vertices move and get new latents;
+* **edge step**: the same on the moved mesh with a second MLP, averaged over
+  the two half-flaps of each edge and added to the edge's midpoint: the new
+  vertex ``nV + e`` of :func:`nmr_lite.topology.midpoint_faces`' topology.
+
+Before the first level an **initialization step** (a third MLP, same scheme)
+turns the input features ``(p, l1)`` into the first ``h`` and moves the input
+vertices. Positions are translated to ``v_i`` and rotated into the frame but
+*not* divided by any length: the network is rigid-motion equivariant and not
+scale equivariant, which is NMR's point against it (paper Sec. 3).
+
+What this module implements, exactly (GUIDE Sec. 4, NMR paper Sec. 5.1.3):
+
+* input features ``(p, l1)``: ``l1 = p_i - mean_{j in N(i)} p_j``, the uniform
+  Laplacian of :func:`nmr_lite.descriptor.uniform_laplacian`. This *is* Liu et
+  al.'s "differential coordinate" input (their code averages ``v_i - v_j``
+  over the outgoing half-edges), computed on the input mesh and, as theirs,
+  rotated into each half-flap's frame in the initialization step only;
+* MLPs ``21 - H - H - D`` (initialization) and ``(4D - 3) - H - H - D``
+  (vertex, edge), ReLU, with NMR's ``H = 64`` (Liu et al. used 32) and Liu et
+  al.'s latent width ``D = 32``, of which the first three are the displacement;
+* average pooling onto vertices and edges, as Liu et al.; trained with L2.
+
+Departures from Liu et al.: this package's vertex and face numbering (the
+same 1-to-4 split as their Loop topology, numbered differently); the level-0 output of the initialization step is not returned, so a
+loss over :meth:`NeuralSubdivision.forward`'s levels 1..L (NMR's eq. 11
+pipeline) supervises it only through later levels. There is no
+``refine_level(P, level)``: a level needs the latent features of the previous
+one, not only positions.
+"""
+
+import numpy as np
+import torch
+from torch import nn
+
+from nmr_lite.descriptor import local_frames, vertex_features
+from nmr_lite.model import MLP
+from nmr_lite.topology import edge_topology, half_flaps, subdivision_levels
+
+
+def rigid_half_flap_input(h, flaps, rotate_features=False):
+    """Half-flap features in the half-flap's own frame, translated and rotated, not scaled.
+
+    Parameters
+    ----------
+    h : (nV, D) float tensor
+        Per vertex: position (columns 0-2), then features.
+    flaps : (m, 4) long tensor
+        Half-flaps ``(i, j, k, l)``.
+    rotate_features : bool
+        Also rotate columns 3-5 into the frame (for vector features such as
+        ``l1``; D must be 6). Latent features are left as they are.
+
+    Returns
+    -------
+    X : (m, 4 D - 3) float tensor
+        The four vertices' features concatenated, without ``v_i``'s position (always 0).
+    R : (m, 3, 3) float tensor
+        Rows are the frame's x, y, z axes: x along ``i -> j``.
+    """
+    R, _ = local_frames(h[:, :3], flaps[:, None])  # one half-flap: its own edge is the "longest"; length unused
+    g = h[flaps]  # (m, 4, D)
+    p = torch.einsum("mab,mvb->mva", R, g[..., :3] - g[:, :1, :3])
+    rest = torch.einsum("mab,mvb->mva", R, g[..., 3:]) if rotate_features else g[..., 3:]
+    return torch.cat([p, rest], dim=2).reshape(len(flaps), -1)[:, 3:], R
+
+
+def mean_pool(values, index, n):
+    """Average the rows of ``values`` (m, D) that share ``index`` (m,) into ``n`` rows."""
+    total = torch.zeros(n, values.shape[1], dtype=values.dtype, device=values.device).index_add_(0, index, values)
+    count = torch.bincount(index, minlength=n).to(values.dtype)
+    return total / count[:, None]
+
+
+class NeuralSubdivision(nn.Module):
+    """Liu et al.'s subdivision network with the interface of :class:`nmr_lite.model.NMR`.
+
+    Parameters
+    ----------
+    hidden : int
+        Hidden width H of the three MLPs (64, as NMR trains it; Liu et al. 32).
+    latent : int
+        Width D of the per-vertex feature: 3 position + D - 3 latent (32).
+    """
+
+    def __init__(self, hidden=64, latent=32):
+        super().__init__()
+        self.config = dict(hidden=hidden, latent=latent)
+        self.initialization = MLP((4 * 6 - 3, hidden, hidden, latent), nn.ReLU())
+        self.vertex_step = MLP((4 * latent - 3, hidden, hidden, latent), nn.ReLU())
+        self.edge_step = MLP((4 * latent - 3, hidden, hidden, latent), nn.ReLU())
+        for layer in self.modules():
+            if isinstance(layer, nn.Linear):
+                nn.init.xavier_normal_(layer.weight)  # as Liu et al. initialise; biases keep PyTorch's default
+
+    @staticmethod
+    def half_flap_step(mlp, h, flaps, rotate_features=False, chunk_size=None):
+        """Run ``mlp`` on every half-flap; return ``(displacement in world coordinates, latent)``.
+
+        Parameters
+        ----------
+        mlp : MLP
+        h : (nV, D) float tensor
+        flaps : (m, 4) long tensor
+        rotate_features : bool
+            See :func:`rigid_half_flap_input`.
+        chunk_size : int, optional
+            Half-flaps per MLP call (bounds memory when no gradient is needed).
+
+        Returns
+        -------
+        (m, D_out) float tensor
+        """
+        step = chunk_size or len(flaps)
+        out = []
+        for start in range(0, len(flaps), step):
+            X, R = rigid_half_flap_input(h, flaps[start:start + step], rotate_features)
+            y = mlp(X)
+            out.append(torch.cat([torch.einsum("mab,ma->mb", R, y[:, :3]), y[:, 3:]], dim=1))  # frame -> world
+        return torch.cat(out)
+
+    def initialize(self, V, F, chunk_size=None):
+        """Initialization step: input features ``(p, l1)`` to the first ``h``, input vertices moved.
+
+        Parameters
+        ----------
+        V : (nV, 3) float tensor
+        F : (nF, 3) int array
+
+        Returns
+        -------
+        (nV, D) float tensor
+            Moved positions, then latent features.
+        """
+        flaps = torch.as_tensor(half_flaps(F), device=V.device)
+        f = vertex_features(V, F, "p+l1")
+        y = mean_pool(self.half_flap_step(self.initialization, f, flaps, True, chunk_size), flaps[:, 0], len(V))
+        return torch.cat([V + y[:, :3], y[:, 3:]], dim=1)
+
+    def subdivide_level(self, h, F, chunk_size=None):
+        """One level: vertex step on the coarse mesh, then edge step for the new vertices.
+
+        Parameters
+        ----------
+        h : (nV, D) float tensor
+            Features of the coarse mesh (from :meth:`initialize` or the previous level).
+        F : (nF, 3) int array
+            Coarse faces.
+
+        Returns
+        -------
+        (nV + nE, D) float tensor
+            Features of the midpoint-subdivided mesh: old vertices first, then
+            new vertex ``nV + e`` of edge ``e`` of :func:`nmr_lite.topology.edge_topology`.
+        """
+        E, FE = edge_topology(F)
+        flaps = torch.as_tensor(half_flaps(F), device=h.device)  # half-edge 3 f + c lies on edge FE[f, c]
+        edge_of = torch.as_tensor(FE.ravel(), device=h.device)
+        n = len(h)
+        # vertex step: average the outgoing half-flaps onto each old vertex
+        y = mean_pool(self.half_flap_step(self.vertex_step, h, flaps, chunk_size=chunk_size), flaps[:, 0], n)
+        h = torch.cat([h[:, :3] + y[:, :3], y[:, 3:]], dim=1)
+        # edge step, on the moved mesh: average the two half-flaps of each edge onto its midpoint
+        y = mean_pool(self.half_flap_step(self.edge_step, h, flaps, chunk_size=chunk_size), edge_of, len(E))
+        E = torch.as_tensor(E, device=h.device)
+        midpoints = (h[E[:, 0], :3] + h[E[:, 1], :3]) * 0.5
+        return torch.cat([h, torch.cat([midpoints + y[:, :3], y[:, 3:]], dim=1)])
+
+    def iter_levels(self, V, F, levels=3, topology=None, chunk_size=None):
+        """Refine ``levels`` times, yielding the positions of every level as it is made.
+
+        Parameters
+        ----------
+        V : (nV, 3) float tensor
+        F : (nF, 3) int array
+        levels : int
+        topology : list of Level, optional
+            ``subdivision_levels(F, levels)``, to reuse across calls.
+        chunk_size : int, optional
+            See :meth:`half_flap_step`.
+
+        Yields
+        ------
+        tensor
+            Positions of levels 1..levels (all vertices move); faces are ``topology[l].faces``.
+        """
+        topology = topology or subdivision_levels(np.asarray(F), levels)
+        coarse_faces = [np.asarray(F)] + [level.faces for level in topology[:levels - 1]]
+        h = self.initialize(V, coarse_faces[0], chunk_size)
+        for faces in coarse_faces:
+            h = self.subdivide_level(h, faces, chunk_size)
+            yield h[:, :3]
+
+    def forward(self, V, F, levels=3, topology=None, chunk_size=None):
+        """All levels of :meth:`iter_levels` in a list."""
+        return list(self.iter_levels(V, F, levels, topology, chunk_size))

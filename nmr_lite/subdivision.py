@@ -1,13 +1,28 @@
 """Classic subdivision schemes on the midpoint topology (the baselines of Sec. 5).
 
 Every scheme returns the same connectivity as :func:`nmr_lite.topology.midpoint_subdivide`
-(old vertices first, new vertex ``nV + e`` on edge ``e``) and differs only in
-where it puts the vertices.
+(old vertices first, new vertex ``nV + e`` on edge ``e`` of
+:func:`nmr_lite.topology.edge_topology`, faces from
+:func:`nmr_lite.topology.midpoint_faces`) and differs only in where it puts the
+vertices. All of them assume a closed, edge-manifold, consistently oriented mesh
+(``load_mesh`` / ``validate_mesh`` check that before any of this runs).
+
+Each scheme beyond midpoint (whose twins live in :mod:`nmr_lite.topology`)
+exists twice, like the topology update: ``*_subdivide_loop`` walks
+the mesh with Python loops and dictionaries and reads like the papers;
+``*_subdivide`` does the same with numpy on half-edge arrays, with no Python
+loop over mesh elements. The tests assert that each pair agrees.
+
+Half-edges, as in :func:`nmr_lite.topology.half_flaps`: half-edge ``h = 3 f + c``
+runs from ``F[f, c]`` to ``F[f, (c+1) % 3]``; its face's next and previous
+half-edges are ``3 f + (c+1) % 3`` and ``3 f + (c+2) % 3``; ``twin[h]`` runs the
+other way. Rotating an outgoing half-edge ``a -> x`` counter-clockwise about
+``a`` gives ``twin[prev[h]]``, the half-edge ``a -> opposite(a -> x)``.
 """
 
 import numpy as np
 
-from nmr_lite.topology import midpoint_subdivide
+from nmr_lite.topology import edge_topology, midpoint_faces, midpoint_subdivide, midpoint_subdivide_loop
 
 
 def midpoint(V, F):
@@ -27,7 +42,345 @@ def midpoint(V, F):
     return V1, F1
 
 
-SCHEMES = {"midpoint": midpoint}
+# --------------------------------------------------------------------------
+# half-edge arrays (vectorized versions) and dictionaries (loop versions)
+
+
+def half_edge_twins(F):
+    """The opposite half-edge of every half-edge of a closed mesh.
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+        Closed, edge-manifold, consistently oriented.
+
+    Returns
+    -------
+    (3 nF,) int64 array
+        ``twin[h]`` runs from the end of ``h`` to its start.
+    """
+    F = np.asarray(F, dtype=np.int64)
+    n = int(F.max()) + 1
+    src, dst = F.ravel(), F[:, [1, 2, 0]].ravel()
+    key = src * n + dst
+    order = np.argsort(key)
+    return order[np.searchsorted(key[order], dst * n + src)]
+
+
+def _next(h):
+    return h - h % 3 + (h + 1) % 3
+
+
+def _prev(h):
+    return h - h % 3 + (h + 2) % 3
+
+
+def _edge_half_edges(F, FE, n_edges):
+    """For every edge ``(a, b)``, ``a < b``, the half-edge ``a -> b``."""
+    F = np.asarray(F, dtype=np.int64)
+    forward = np.flatnonzero(F.ravel() < F[:, [1, 2, 0]].ravel())
+    h = np.empty(n_edges, dtype=np.int64)
+    h[FE.ravel()[forward]] = forward
+    return h
+
+
+def _opposite_dict(F):
+    """``{(i, j): k}``: the vertex opposite each half-edge ``i -> j``."""
+    opposite = {}
+    for a, b, c in np.asarray(F).tolist():
+        for i, j, k in ((a, b, c), (b, c, a), (c, a, b)):
+            opposite[(i, j)] = k
+    return opposite
+
+
+def _one_ring(opposite, a, start):
+    """Neighbours of ``a`` counter-clockwise, from ``start``: ``x -> opposite[(a, x)]``."""
+    ring = [start]
+    while (nxt := opposite[(a, ring[-1])]) != start:
+        ring.append(nxt)
+    return ring
+
+
+# --------------------------------------------------------------------------
+# Loop (1987)
+
+
+def loop_beta(n, rule="loop"):
+    """Weight of each of the ``n`` neighbours of an old vertex in Loop subdivision.
+
+    The old vertex moves to ``(1 - n beta) v + beta * sum(neighbours)``.
+
+    Parameters
+    ----------
+    n : int or int array
+        Valence(s).
+    rule : {"loop", "warren"}
+        ``"loop"``: Loop's original (1987) ``beta = (5/8 - (3/8 + cos(2 pi/n)/4)^2) / n``.
+        ``"warren"``: Warren's simplification ``beta = 3/16`` for ``n = 3`` and
+        ``3 / (8 n)`` otherwise; this is what ``igl.loop`` (libigl 2.6) uses. The
+        two agree for ``n = 3`` and ``n = 6`` and differ for every other valence.
+
+    Returns
+    -------
+    float or float64 array
+    """
+    n = np.asarray(n, dtype=np.float64)
+    if rule == "loop":
+        return (5 / 8 - (3 / 8 + np.cos(2 * np.pi / n) / 4) ** 2) / n
+    if rule == "warren":
+        return np.where(n == 3, 3 / 16, 3 / (8 * n))
+    raise ValueError(f"unknown Loop weight rule {rule!r}; choose 'loop' or 'warren'")
+
+
+def loop_subdivide(V, F, rule="loop"):
+    """One level of Loop subdivision (Loop 1987), vectorized.
+
+    New vertex on edge ``(a, b)`` with opposite vertices ``o0, o1``:
+    ``3/8 (a + b) + 1/8 (o0 + o1)``. Old vertex of valence ``n``:
+    ``(1 - n beta) v + beta sum(neighbours)``, ``beta`` from :func:`loop_beta`.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+        Closed, edge-manifold, consistently oriented.
+    rule : {"loop", "warren"}
+        The ``beta`` of :func:`loop_beta`; ``"warren"`` reproduces ``igl.loop``.
+
+    Returns
+    -------
+    V1 : (nV + nE, 3) float64 array
+    F1 : (4 nF, 3) int64 array
+        Same order as :func:`nmr_lite.topology.midpoint_subdivide`.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    E, FE = edge_topology(F)
+    src, dst, opp = F.ravel(), F[:, [1, 2, 0]].ravel(), F[:, [2, 0, 1]].ravel()
+    h = _edge_half_edges(F, FE, len(E))
+    twin = half_edge_twins(F)
+    edge_points = 3 / 8 * (V[src[h]] + V[dst[h]]) + 1 / 8 * (V[opp[h]] + V[opp[twin[h]]])
+    # every neighbour of v is the end of exactly one half-edge leaving v
+    valence = np.bincount(src, minlength=len(V))
+    ring_sum = np.zeros_like(V)
+    np.add.at(ring_sum, src, V[dst])
+    beta = loop_beta(valence, rule)[:, None]
+    vertex_points = (1 - valence[:, None] * beta) * V + beta * ring_sum
+    return np.concatenate([vertex_points, edge_points]), midpoint_faces(F, FE, len(V))
+
+
+def loop_subdivide_loop(V, F, rule="loop"):
+    """Explicit-loop twin of :func:`loop_subdivide` (for teaching)."""
+    V = np.asarray(V, dtype=np.float64)
+    V1, F1, _ = midpoint_subdivide_loop(V, F)
+    n = len(V)
+    opposite = _opposite_dict(F)
+    edges = sorted((a, b) for a, b in opposite if a < b)  # the order of edge_topology
+    for e, (a, b) in enumerate(edges):
+        V1[n + e] = 3 / 8 * (V[a] + V[b]) + 1 / 8 * (V[opposite[(a, b)]] + V[opposite[(b, a)]])
+    some_neighbour = {a: b for a, b in opposite}
+    for v in range(n):
+        ring = _one_ring(opposite, v, some_neighbour[v])
+        beta = float(loop_beta(len(ring), rule))
+        V1[v] = (1 - len(ring) * beta) * V[v] + beta * sum(V[x] for x in ring)
+    return V1, F1
+
+
+# --------------------------------------------------------------------------
+# butterfly (Dyn, Levin, Gregory 1990)
+
+
+def butterfly_subdivide(V, F, w=1 / 16):
+    """One level of butterfly subdivision (Dyn, Levin, Gregory 1990), vectorized.
+
+    Interpolating: old vertices stay. The new vertex on edge ``(a, b)`` uses the
+    8-point "butterfly" stencil on the edge's two faces ``(a, b, o0)`` and
+    ``(b, a, o1)`` and the four "wing" vertices across their other edges::
+
+        1/2 (a + b) + 2w (o0 + o1) - w (wings)
+
+    This is Dyn, Levin and Gregory's parametrisation; their ``w = 1/16`` gives
+    the classic weights ``1/2, 1/8, -1/16``. Zorin et al. and GUIDE Sec. 4 write
+    the same family as ``1/2, 1/8 + 2t, -1/16 - t`` with ``t = w - 1/16``, in
+    which the classic stencil is ``t = 0``. The same rule is used at every
+    valence, which is what PyMeshLab's ``meshing_surface_subdivision_butterfly``
+    computes (vcglib ``MidPointButterfly``).
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+        Closed, edge-manifold, consistently oriented.
+    w : float
+        Tension; ``0`` is midpoint subdivision.
+
+    Returns
+    -------
+    V1 : (nV + nE, 3) float64 array
+    F1 : (4 nF, 3) int64 array
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    E, FE = edge_topology(F)
+    src, dst, opp = F.ravel(), F[:, [1, 2, 0]].ravel(), F[:, [2, 0, 1]].ravel()
+    twin = half_edge_twins(F)
+    h = _edge_half_edges(F, FE, len(E))
+    t = twin[h]
+    wings = sum(V[opp[twin[g]]] for g in (_next(h), _prev(h), _next(t), _prev(t)))
+    edge_points = 1 / 2 * (V[src[h]] + V[dst[h]]) + 2 * w * (V[opp[h]] + V[opp[t]]) - w * wings
+    return np.concatenate([V, edge_points]), midpoint_faces(F, FE, len(V))
+
+
+def _wings(opposite, a, b):
+    """The four wing vertices of edge ``(a, b)``: across the other edges of its two faces."""
+    o0, o1 = opposite[(a, b)], opposite[(b, a)]
+    return [opposite[(o0, b)], opposite[(a, o0)], opposite[(o1, a)], opposite[(b, o1)]]
+
+
+def butterfly_subdivide_loop(V, F, w=1 / 16):
+    """Explicit-loop twin of :func:`butterfly_subdivide` (for teaching)."""
+    V = np.asarray(V, dtype=np.float64)
+    V1, F1, _ = midpoint_subdivide_loop(V, F)
+    opposite = _opposite_dict(F)
+    edges = sorted((a, b) for a, b in opposite if a < b)
+    for e, (a, b) in enumerate(edges):
+        wings = sum(V[x] for x in _wings(opposite, a, b))
+        V1[len(V) + e] = 1 / 2 * (V[a] + V[b]) + 2 * w * (V[opposite[(a, b)]] + V[opposite[(b, a)]]) - w * wings
+    return V1, F1
+
+
+# --------------------------------------------------------------------------
+# modified butterfly (Zorin, Schroeder, Sweldens 1996)
+
+
+def modified_butterfly_weights(K, j):
+    """Weight of neighbour ``j`` of an extraordinary vertex of valence ``K``.
+
+    Zorin, Schroeder and Sweldens (1996): the new vertex on an edge from an
+    end ``v`` of valence ``K != 6`` is ``3/4 v + sum_j s_j v_j``, with ``v_0`` the
+    edge's other end and ``v_1 .. v_{K-1}`` the following neighbours of ``v``
+    around it. ``K = 3``: ``5/12, -1/12, -1/12``; ``K = 4``: ``3/8, 0, -1/8, 0``;
+    ``K >= 5``: ``s_j = (1/4 + cos(2 pi j/K) + 1/2 cos(4 pi j/K)) / K``. The
+    weights are symmetric in ``j <-> K - j``, so the sense of rotation does not
+    matter, and they sum to ``1/4``.
+
+    Parameters
+    ----------
+    K : int or int array
+        Valence(s), at least 3.
+    j : int or int array
+        Neighbour position(s) ``0 .. K-1``, broadcast against ``K``.
+
+    Returns
+    -------
+    float64 array
+    """
+    K, j = np.broadcast_arrays(np.asarray(K, dtype=np.int64), np.asarray(j, dtype=np.int64))
+    angle = 2 * np.pi * j / K
+    general = (1 / 4 + np.cos(angle) + 1 / 2 * np.cos(2 * angle)) / K
+    k3 = np.where(j == 0, 5 / 12, -1 / 12)
+    k4 = np.select([j == 0, j == 2], [3 / 8, -1 / 8], 0.0)
+    return np.select([K == 3, K == 4], [k3, k4], general)
+
+
+def modified_butterfly_subdivide(V, F, w=0.0):
+    """One level of modified butterfly subdivision (Zorin et al. 1996), vectorized.
+
+    Interpolating: old vertices stay. A new vertex on an edge whose ends both
+    have valence 6 uses the regular 10-point stencil ``1/2 - w`` for the ends,
+    ``1/8 + 2w`` for the two opposite vertices, ``-1/16 - w`` for the four wings
+    and ``w`` for the two vertices beyond the ends (the neighbour of each end
+    straight across from the other end); with ``w = 0`` this is the classic
+    8-point butterfly. An edge with one end of valence ``K != 6`` uses that
+    end's ``K``-point rule (:func:`modified_butterfly_weights`); with two such
+    ends, the average of both rules.
+
+    PyMeshLab's "butterfly" filter is not this scheme: it uses the 8-point
+    stencil at every valence (see :func:`butterfly_subdivide`). The two agree
+    on edges whose ends both have valence 6 (with ``w = 0``).
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+        Closed, edge-manifold, consistently oriented.
+    w : float
+        Tension of the regular 10-point stencil.
+
+    Returns
+    -------
+    V1 : (nV + nE, 3) float64 array
+    F1 : (4 nF, 3) int64 array
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    E, FE = edge_topology(F)
+    src, dst, opp = F.ravel(), F[:, [1, 2, 0]].ravel(), F[:, [2, 0, 1]].ravel()
+    twin = half_edge_twins(F)
+    valence = np.bincount(src, minlength=len(V))
+
+    def rotate(g):  # a -> x becomes a -> (the next neighbour of a, counter-clockwise)
+        return twin[_prev(g)]
+
+    def far(g):  # the neighbour of a straight across from x, for valence 6
+        return dst[rotate(rotate(rotate(g)))]
+
+    h = _edge_half_edges(F, FE, len(E))
+    t = twin[h]
+    wings = sum(V[opp[twin[g]]] for g in (_next(h), _prev(h), _next(t), _prev(t)))
+    edge_points = ((1 / 2 - w) * (V[src[h]] + V[dst[h]]) + (1 / 8 + 2 * w) * (V[opp[h]] + V[opp[t]])
+                   - (1 / 16 + w) * wings + w * (V[far(h)] + V[far(t)]))
+
+    # extraordinary ends: 3/4 v + sum_j s_j v_j over the one-ring from the other end,
+    # all such (edge, end) pairs at once, one rotation step per ring position j
+    outgoing = np.concatenate([h, t])  # a -> b, then b -> a
+    K = valence[src[outgoing]]
+    pick = np.flatnonzero(K != 6)
+    g, K = outgoing[pick], K[pick]
+    points = 3 / 4 * V[src[g]]
+    for j in range(int(K.max(initial=0))):
+        active = j < K
+        points[active] += modified_butterfly_weights(K[active], j)[:, None] * V[dst[g[active]]]
+        g = rotate(g)
+    total = np.zeros((len(E), 3))
+    count = np.zeros(len(E))
+    edge = pick % len(E)
+    np.add.at(total, edge, points)
+    np.add.at(count, edge, 1)
+    irregular = count > 0
+    edge_points[irregular] = total[irregular] / count[irregular, None]
+    return np.concatenate([V, edge_points]), midpoint_faces(F, FE, len(V))
+
+
+def modified_butterfly_subdivide_loop(V, F, w=0.0):
+    """Explicit-loop twin of :func:`modified_butterfly_subdivide` (for teaching)."""
+    V = np.asarray(V, dtype=np.float64)
+    V1, F1, _ = midpoint_subdivide_loop(V, F)
+    opposite = _opposite_dict(F)
+    edges = sorted((a, b) for a, b in opposite if a < b)
+    for e, (a, b) in enumerate(edges):
+        ring_a, ring_b = _one_ring(opposite, a, b), _one_ring(opposite, b, a)
+        if len(ring_a) == 6 and len(ring_b) == 6:
+            wings = sum(V[x] for x in _wings(opposite, a, b))
+            p = ((1 / 2 - w) * (V[a] + V[b]) + (1 / 8 + 2 * w) * (V[opposite[(a, b)]] + V[opposite[(b, a)]])
+                 - (1 / 16 + w) * wings + w * (V[ring_a[3]] + V[ring_b[3]]))
+        else:
+            rules = []
+            for v, ring in ((a, ring_a), (b, ring_b)):
+                if len(ring) != 6:
+                    s = [float(modified_butterfly_weights(len(ring), j)) for j in range(len(ring))]
+                    rules.append(3 / 4 * V[v] + sum(sj * V[x] for sj, x in zip(s, ring)))
+            p = sum(rules) / len(rules)
+        V1[len(V) + e] = p
+    return V1, F1
+
+
+SCHEMES = {
+    "midpoint": midpoint,
+    "loop": loop_subdivide,
+    "butterfly": butterfly_subdivide,
+    "modified-butterfly": modified_butterfly_subdivide,
+}
 """Classic schemes by name: ``name -> function(V, F) -> (V1, F1)`` for one level."""
 
 

@@ -1,0 +1,84 @@
+"""Seconds per training epoch on this machine, against the number of meshes joined per step.
+
+    python benchmarks/bench_train.py                                  # 200 meshes, batches 1, 8, 32
+    python benchmarks/bench_train.py --meshes 12 --batch 1 4 12       # a fish-sized set
+    python benchmarks/bench_train.py --data data_small/fish_train      # real pairs instead
+
+Synthetic pairs: a bumpy icosphere decimated to about ``--faces`` faces by
+libigl (irregular valences, like real coarse meshes); the ground truth is the
+midpoint subdivision plus noise (its values do not change the cost). Every
+setting trains ``--epochs`` epochs with the paper's recipe (no validation set)
+and prints the median wall-clock seconds per epoch, the CPU seconds per epoch
+(``time.process_time``, the whole run divided by its epochs: on a shared machine
+this is the figure that does not depend on what else runs; with ``--threads 1``
+it is what an idle core would take) and the wall time extrapolated to 500 epochs.
+"""
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import igl
+import numpy as np
+import torch
+import trimesh
+
+from nmr_lite.data import TrainingPair, save_pair
+from nmr_lite.topology import subdivision_levels
+from nmr_lite.train import TrainConfig, train
+
+
+def synthetic_pair(seed, faces, levels):
+    """A decimated bumpy sphere of about ``faces`` faces and a plausible ground truth."""
+    rng = np.random.default_rng(seed)
+    ico = trimesh.creation.icosphere(4)
+    V = ico.vertices * (1 + 0.05 * rng.standard_normal((len(ico.vertices), 1)))
+    V, F, _, _ = igl.decimate(np.asfortranarray(V), np.asfortranarray(ico.faces, dtype=np.int32), faces)
+    F = np.asarray(F, dtype=np.int64)
+    P = V
+    for level in subdivision_levels(F, levels):
+        P = np.concatenate([P, P[level.edges].mean(axis=1)])
+    gt = P + 0.01 * rng.standard_normal(P.shape)
+    return TrainingPair(f"s{seed}", V.astype(np.float32), F, gt.astype(np.float32), levels)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--meshes", type=int, default=200)
+    parser.add_argument("--faces", type=int, default=500)
+    parser.add_argument("--levels", type=int, default=3)
+    parser.add_argument("--batch", type=int, nargs="+", default=[1, 8, 32])
+    parser.add_argument("--epochs", type=int, default=2)
+    parser.add_argument("--model", default="nmr", choices=["nmr", "ns"])
+    parser.add_argument("--data", help="a folder of training pairs instead of synthetic ones")
+    parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    parser.add_argument("--threads", type=int, help="torch intra-op threads (torch's default if omitted)")
+    args = parser.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    with tempfile.TemporaryDirectory() as tmp:
+        data = Path(args.data) if args.data else Path(tmp) / "pairs"
+        if not args.data:
+            data.mkdir()
+            tic = time.perf_counter()
+            for i in range(args.meshes):
+                save_pair(data / f"s{i:04d}.npz", synthetic_pair(i, args.faces, args.levels))
+            print(f"made {args.meshes} synthetic pairs of ~{args.faces} faces in {time.perf_counter() - tic:.1f} s")
+        n = len(list(data.glob("*.npz")))
+        print(f"{n} meshes, L={args.levels}, model {args.model}, device {args.device}, "
+              f"torch threads {torch.get_num_threads()}, torch {torch.__version__}")
+        print(f"{'meshes/step':>11} {'wall s/epoch':>12} {'CPU s/epoch':>11} {'wall ms/mesh':>12} {'500 epochs':>10}")
+        for k in args.batch:
+            config = TrainConfig(model=args.model, epochs=args.epochs, levels=args.levels, batch_meshes=k,
+                                 device=args.device)
+            cpu = time.process_time()
+            result = train(config, data, None, Path(tmp) / f"run{k}", progress=False)
+            cpu = (time.process_time() - cpu) / args.epochs
+            wall = statistics.median(row["seconds"] for row in result.history)
+            print(f"{k:>11} {wall:>12.2f} {cpu:>11.2f} {1000 * wall / n:>12.1f} {500 * wall / 3600:>9.2f}h", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,146 @@
+"""The paper's ablations (Sec. 6, Tables 5-7) in small: train every variant, score it, write the tables.
+
+Each variant is the paper's NMR with one switch changed: the input features
+(Table 5), the feature aggregation (Table 6) or the loss (Table 7). All train
+with the same shorter schedule (60 epochs, lr halved every 20 by default) on
+the same training pairs, and are scored on a benchmark folder
+(``NAME_coarse.*`` / ``NAME_gt.*``, :mod:`nmr_lite.benchmark`) at one level.
+The default NMR ("Ours") appears in all three tables and is trained once::
+
+    python -m nmr_lite.ablations data_small/fish_train --val data_small/fish_val \\
+        --test data_small/fish_test -o runs/ablations [--epochs 60 --step 20 --tables loss]
+
+Writes ``ablations.md`` (the three tables), per table the benchmark's report
+folder, and per variant its run folder under ``runs/``.
+"""
+
+import argparse
+from dataclasses import replace
+from pathlib import Path
+
+from nmr_lite.benchmark import markdown_table, run_benchmark
+from nmr_lite.train import TrainConfig, train
+
+OURS = {}
+"""The paper's NMR: p+l1+l2 features, graph attention aggregation, Charbonnier loss."""
+
+TABLES = {
+    "features": ("Table 5 Ablation on different input features", {
+        "MeshCNN": {"features": "meshcnn"},
+        "PointNet (p)": {"features": "p"},
+        "Neural subdivision (p & l1)": {"features": "p+l1"},
+        "Ours (p & l1 & l2)": OURS,
+    }),
+    "aggregation": ("Table 6 Ablation on different feature aggregation methods", {
+        "Average pooling": {"aggregation": "average"},
+        "Max pooling": {"aggregation": "max"},
+        "Concatenation&MLP": {"aggregation": "concat"},
+        "Ours (graph attention)": OURS,
+    }),
+    "loss": ("Table 7 Ablation on different loss functions", {
+        "L2": {"loss": "l2"},
+        "Charbonnier": OURS,
+    }),
+}
+"""Table name -> (caption, {row label: what differs from NMR}); ``loss`` is a training setting,
+everything else goes to the network."""
+
+
+def variant_config(base, change):
+    """``base`` with one ablation switch changed (``loss`` or a model keyword)."""
+    change = dict(change)
+    loss = change.pop("loss", base.loss)
+    return replace(base, loss=loss, model_kwargs={**base.model_kwargs, **change})
+
+
+def _slug(change):
+    """A file-name-safe name of a variant: ``ours``, ``features-p+l1``, ``loss-l2``, ..."""
+    return "-".join(f"{k}-{v}" for k, v in sorted(change.items())) or "ours"
+
+
+def run_ablations(train_dir, val_dir, test_dir, out_dir, tables=tuple(TABLES), epochs=60, step=20, levels=3,
+                  eval_level=3, batch_meshes=4, seed=0, n_samples=100_000, device="cpu", progress=True):
+    """Train and score the variants of the chosen tables; write them as Markdown.
+
+    Parameters
+    ----------
+    train_dir, val_dir : str or Path
+        Training and validation pairs (``.npz``, :mod:`nmr_lite.data`); ``val_dir`` may be None.
+    test_dir : str or Path
+        Benchmark folder of ``NAME_coarse.*`` / ``NAME_gt.*`` meshes.
+    out_dir : str or Path
+    tables : sequence of {"features", "aggregation", "loss"}
+    epochs, step : int
+        The shorter schedule: lr 0.002 halved every ``step`` epochs.
+    levels : int
+        Levels trained (deep supervision).
+    eval_level : int
+        Level scored (the paper scores level 3).
+    batch_meshes, seed, device
+        As in :class:`nmr_lite.train.TrainConfig`.
+    n_samples : int
+        Surface samples per mesh for the metrics.
+    progress : bool
+
+    Returns
+    -------
+    dict
+        Table name -> Markdown (caption and table); all of them also in ``out_dir/ablations.md``.
+    """
+    unknown = set(tables) - set(TABLES)
+    if unknown:
+        raise ValueError(f"unknown ablation tables {sorted(unknown)}; choose from {list(TABLES)}")
+    out_dir = Path(out_dir)
+    base = TrainConfig(epochs=epochs, step=step, levels=levels, batch_meshes=batch_meshes, seed=seed, device=device)
+    checkpoints = {}  # slug -> best.pt, each variant trained once even if several tables show it
+    markdown = {}
+    for name in tables:
+        caption, rows = TABLES[name]
+        for change in rows.values():
+            slug = _slug(change)
+            if slug not in checkpoints:
+                run = out_dir / "runs" / slug
+                train(variant_config(base, change), train_dir, val_dir, run, progress=progress)
+                checkpoints[slug] = run / "best.pt"
+        labelled = out_dir / "checkpoints"  # the benchmark labels a checkpoint by its file name
+        labelled.mkdir(parents=True, exist_ok=True)
+        paths = []
+        for change in rows.values():
+            path = labelled / f"{_slug(change)}.pt"
+            path.write_bytes(checkpoints[_slug(change)].read_bytes())
+            paths.append(path)
+        result = run_benchmark(test_dir, paths, [eval_level], out_dir / name, n_samples=n_samples, device=device,
+                               progress=progress)
+        label_of = {_slug(change): label for label, change in rows.items()}
+        summary = [{**s, "method": label_of[s["method"]]} for s in result.summary]
+        markdown[name] = f"**{caption}** ({epochs} epochs, lr step {step}, trained on {Path(train_dir).name})\n\n" \
+                         + markdown_table(summary, eval_level)
+    text = "\n".join(markdown.values())
+    (out_dir / "ablations.md").write_text(text, encoding="utf-8")
+    return markdown
+
+
+def main(argv=None):
+    """``python -m nmr_lite.ablations``."""
+    p = argparse.ArgumentParser(prog="python -m nmr_lite.ablations", description=__doc__.splitlines()[0])
+    p.add_argument("train_dir")
+    p.add_argument("--val", help="validation pairs (best.pt of each variant keeps the lowest validation loss)")
+    p.add_argument("--test", required=True, help="benchmark folder of NAME_coarse.* / NAME_gt.* meshes")
+    p.add_argument("-o", "--output", required=True)
+    p.add_argument("--tables", nargs="+", default=list(TABLES), choices=list(TABLES))
+    p.add_argument("--epochs", type=int, default=60)
+    p.add_argument("--step", type=int, default=20)
+    p.add_argument("--levels", type=int, default=3)
+    p.add_argument("--eval-level", type=int, default=3)
+    p.add_argument("--batch-meshes", type=int, default=4)
+    p.add_argument("--samples", type=int, default=100_000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    args = p.parse_args(argv)
+    markdown = run_ablations(args.train_dir, args.val, args.test, args.output, args.tables, args.epochs, args.step,
+                             args.levels, args.eval_level, args.batch_meshes, args.seed, args.samples, args.device)
+    print("\n".join(markdown.values()))
+
+
+if __name__ == "__main__":
+    main()

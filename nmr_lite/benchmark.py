@@ -1,0 +1,340 @@
+"""A Table-2-style benchmark: refine coarse meshes with many methods, score them.
+
+A data folder holds pairs ``NAME_coarse.*`` / ``NAME_gt.*`` (any suffix that
+:func:`nmr_lite.mesh.load_mesh` reads). Every coarse mesh is refined once, to the
+highest level asked for, with every method (a classic scheme of
+:data:`nmr_lite.subdivision.SCHEMES` or an NMR checkpoint), every requested level
+is scored against the ground truth with :func:`nmr_lite.metrics.evaluate`, and
+the means over meshes are written as the paper's tables (``HD x1e-2``,
+``CD/P2P/P2F x1e-6``, PSNRs in dB; best in bold) with CSVs and plots.
+"""
+
+import csv
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from matplotlib.figure import Figure  # draws to files without touching pyplot's backend
+from tqdm.auto import tqdm
+
+from nmr_lite.api import PRETRAINED, iter_refine, load_checkpoint
+from nmr_lite.mesh import SUPPORTED_SUFFIXES, load_mesh
+from nmr_lite.metrics import METRICS, evaluate
+from nmr_lite.subdivision import SCHEMES, iter_subdivide
+
+COLUMNS = (  # (metric key, table header, scale, higher is better)
+    ("HD", "HD (x1e-2) ↓", 1e2, False),
+    ("CD", "CD (x1e-6) ↓", 1e6, False),
+    ("P2P", "P2P (x1e-6) ↓", 1e6, False),
+    ("P2F", "P2F (x1e-6) ↓", 1e6, False),
+    ("P2P_PSNR", "P2P-PSNR (dB) ↑", 1.0, True),
+    ("P2F_PSNR", "P2F-PSNR (dB) ↑", 1.0, True),
+)
+"""The columns of the paper's Table 2, with the scale each is printed at."""
+
+
+class Method(NamedTuple):
+    """A refinement method: a classic scheme by name, or a loaded NMR network."""
+
+    label: str
+    scheme: str | None = None
+    model: object | None = None
+
+
+class Benchmark(NamedTuple):
+    """What :func:`run_benchmark` returns.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One per (mesh, method, level): ``mesh, method, level``, the six metrics
+        (unscaled) and ``seconds`` (refinement from the coarse mesh to that level).
+    summary : list of dict
+        One per (level, method): the means over meshes, ``meshes`` their count.
+    tables : dict
+        ``level -> Markdown table`` as printed in the paper.
+    files : list of Path
+        Everything written.
+    """
+
+    rows: list
+    summary: list
+    tables: dict
+    files: list
+
+
+def find_pairs(data_dir):
+    """The ``(name, coarse_path, gt_path)`` triples of a benchmark folder, by name.
+
+    Parameters
+    ----------
+    data_dir : str or Path
+        A folder with files ``NAME_coarse.EXT`` and ``NAME_gt.EXT``.
+
+    Returns
+    -------
+    list of (str, Path, Path)
+
+    Raises
+    ------
+    FileNotFoundError
+        If the folder is missing or holds no pair, or a coarse mesh has no ground truth.
+    """
+    data_dir = Path(data_dir)
+    if not data_dir.is_dir():
+        raise FileNotFoundError(f"{data_dir}: no such folder")
+    meshes = [p for p in sorted(data_dir.iterdir()) if p.suffix.lower() in SUPPORTED_SUFFIXES]
+    coarse = {p.stem[: -len("_coarse")]: p for p in meshes if p.stem.endswith("_coarse")}
+    gt = {}
+    for p in meshes:
+        if p.stem.endswith("_gt"):
+            name = p.stem[: -len("_gt")]
+            if name in gt:
+                raise FileNotFoundError(f"{data_dir}: two ground truths for {name!r}: {gt[name].name} and {p.name}")
+            gt[name] = p
+    if not coarse:
+        raise FileNotFoundError(f"{data_dir}: no NAME_coarse.* / NAME_gt.* mesh pairs ({', '.join(SUPPORTED_SUFFIXES)})")
+    missing = sorted(set(coarse) - set(gt))
+    if missing:
+        raise FileNotFoundError(f"{coarse[missing[0]]}: no ground truth {missing[0]}_gt.* beside it")
+    return [(name, coarse[name], gt[name]) for name in sorted(coarse)]
+
+
+def resolve_methods(methods, device="cpu"):
+    """Turn method names and checkpoints into :class:`Method` s, loading networks once.
+
+    Parameters
+    ----------
+    methods : list of str or Path
+        Names of :data:`~nmr_lite.subdivision.SCHEMES`, checkpoint files (labelled
+        by their stem) or names of :data:`~nmr_lite.api.PRETRAINED` models.
+    device : str
+
+    Returns
+    -------
+    list of Method
+    """
+    out = []
+    for spec in methods:
+        spec = str(spec)
+        if spec in SCHEMES:
+            out.append(Method(spec, scheme=spec))
+        else:
+            label = spec if spec in PRETRAINED else Path(spec).stem
+            out.append(Method(label, model=load_checkpoint(spec, device)))
+    labels = [m.label for m in out]
+    if len(set(labels)) < len(labels):
+        raise ValueError(f"two methods share a label: {labels}; rename a checkpoint file")
+    if not out:
+        raise ValueError("no methods given")
+    return out
+
+
+def refine_timed(V, F, method, levels, device="cpu", name="<array>"):
+    """Refine with one method to ``levels``, timing each level from the coarse mesh.
+
+    Returns
+    -------
+    list of (V_l, F_l, seconds)
+        Levels 1..levels; ``seconds`` is the time from the coarse mesh to that level.
+    """
+    if method.scheme is not None:
+        steps = iter_subdivide(V, F, levels, method.scheme)
+    else:
+        steps = iter_refine(V, F, levels, model=method.model, device=device, name=name)
+    out, start = [], time.perf_counter()
+    for Vl, Fl in steps:
+        out.append((Vl, Fl, time.perf_counter() - start))
+    return out
+
+
+def summarize(rows):
+    """Means over meshes of every figure, per (level, method), in first-seen order.
+
+    Parameters
+    ----------
+    rows : list of dict
+        As in :attr:`Benchmark.rows`.
+
+    Returns
+    -------
+    list of dict
+        ``level, method, meshes``, the six metrics and ``seconds``.
+    """
+    groups = {}
+    for row in rows:
+        groups.setdefault((row["level"], row["method"]), []).append(row)
+    summary = []
+    for (level, method), group in sorted(groups.items(), key=lambda kv: kv[0][0]):
+        entry = {"level": level, "method": method, "meshes": len(group)}
+        for key in (*METRICS, "seconds"):
+            entry[key] = float(np.mean([r[key] for r in group]))
+        summary.append(entry)
+    return summary
+
+
+def markdown_table(summary, level):
+    """The paper's Table 2 for one level: rows = methods, best of each column in bold.
+
+    Parameters
+    ----------
+    summary : list of dict
+        From :func:`summarize`.
+    level : int
+
+    Returns
+    -------
+    str
+    """
+    entries = [s for s in summary if s["level"] == level]
+    header = ["Method", *(c[1] for c in COLUMNS), "refine (s)"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
+    # compare the printed values, so that equal-looking entries are all bold
+    printed = {key: [round(s[key] * scale, 3) for s in entries] for key, _, scale, _ in COLUMNS}
+    best = {key: (max if higher else min)(printed[key]) for key, _, _, higher in COLUMNS}
+    for i, s in enumerate(entries):
+        cells = [s["method"]]
+        for key, _, _, _ in COLUMNS:
+            text = f"{printed[key][i]:.3f}"
+            cells.append(f"**{text}**" if printed[key][i] == best[key] else text)
+        cells.append(f"{s['seconds']:.3f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    n = entries[0]["meshes"] if entries else 0
+    return "\n".join(lines) + f"\n\nLevel {level}, mean over {n} meshes; best in bold.\n"
+
+
+def _write_csv(path, rows, fields):
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows({k: row[k] for k in fields} for row in rows)
+
+
+def _bar_chart(path, entries, level):
+    fig = Figure(figsize=(1.2 + 1.1 * len(entries), 3.2))
+    ax = fig.subplots()
+    labels = [s["method"] for s in entries]
+    values = [s["P2F_PSNR"] for s in entries]
+    ax.bar(labels, values, color="tab:blue")
+    for i, v in enumerate(values):
+        ax.text(i, v, f"{v:.2f}", ha="center", va="bottom", fontsize=8)
+    finite = [v for v in values if np.isfinite(v)]
+    if finite:
+        ax.set_ylim(min(finite) - 3, max(finite) + 2)
+    ax.set_ylabel("P2F-PSNR (dB)")
+    ax.set_title(f"P2F-PSNR at level {level}")
+    ax.tick_params(axis="x", rotation=20)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def _level_plot(path, summary):
+    fig = Figure(figsize=(5, 3.5))
+    ax = fig.subplots()
+    for method in dict.fromkeys(s["method"] for s in summary):
+        points = [(s["level"], s["P2F_PSNR"]) for s in summary if s["method"] == method]
+        ax.plot(*zip(*points), marker="o", label=method)
+    ax.set_xlabel("level")
+    ax.set_ylabel("P2F-PSNR (dB)")
+    ax.set_xticks(sorted({s["level"] for s in summary}))
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def write_report(rows, out_dir):
+    """Write the tables, CSVs and plots of a benchmark.
+
+    Files: ``per_mesh.csv`` (every row, unscaled), and per level ``L``:
+    ``table_L{L}.md``, ``table_L{L}.csv`` (the table's scaled columns),
+    ``p2f_psnr_L{L}.png``; with several levels also ``p2f_psnr_vs_level.png``.
+
+    Returns
+    -------
+    summary : list of dict
+    tables : dict
+        ``level -> Markdown``.
+    files : list of Path
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = summarize(rows)
+    files = [out_dir / "per_mesh.csv"]
+    _write_csv(files[0], rows, ["mesh", "method", "level", *METRICS, "seconds"])
+    tables = {}
+    levels = sorted({s["level"] for s in summary})
+    for level in levels:
+        entries = [s for s in summary if s["level"] == level]
+        tables[level] = markdown_table(summary, level)
+        (out_dir / f"table_L{level}.md").write_text(tables[level], encoding="utf-8")
+        scaled = [{"method": s["method"], "meshes": s["meshes"], **{h: s[k] * c for k, h, c, _ in COLUMNS},
+                   "refine (s)": s["seconds"]} for s in entries]
+        _write_csv(out_dir / f"table_L{level}.csv", scaled, ["method", "meshes", *(c[1] for c in COLUMNS), "refine (s)"])
+        _bar_chart(out_dir / f"p2f_psnr_L{level}.png", entries, level)
+        files += [out_dir / f"table_L{level}.md", out_dir / f"table_L{level}.csv", out_dir / f"p2f_psnr_L{level}.png"]
+    if len(levels) > 1:
+        _level_plot(out_dir / "p2f_psnr_vs_level.png", summary)
+        files.append(out_dir / "p2f_psnr_vs_level.png")
+    return summary, tables, files
+
+
+def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device="cpu", seed=0, progress=True):
+    """Refine every coarse mesh of a folder with every method and score every level.
+
+    Each mesh is refined once per method, to ``max(levels)``; every level in
+    ``levels`` is scored against the mesh's ground truth with
+    :func:`nmr_lite.metrics.evaluate`. Results go to ``out_dir`` (:func:`write_report`).
+
+    Parameters
+    ----------
+    data_dir : str or Path
+        Folder of ``NAME_coarse.*`` / ``NAME_gt.*`` pairs (:func:`find_pairs`).
+    methods : list of str or Path
+        Scheme names, checkpoint files, or shipped model names (:func:`resolve_methods`).
+    levels : int or list of int
+        Levels to score, each at least 1.
+    out_dir : str or Path
+    n_samples : int
+        Surface samples per mesh for the metrics.
+    device : str
+        Where NMR networks run (the metrics run on the CPU).
+    seed : int
+        Sampling seed of :func:`~nmr_lite.metrics.evaluate`.
+    progress : bool
+        Show a tqdm bar over meshes.
+
+    Returns
+    -------
+    Benchmark
+    """
+    levels = sorted({int(level) for level in np.atleast_1d(levels)})
+    if not levels or levels[0] < 1:
+        raise ValueError(f"levels must be at least 1, got {levels}")
+    pairs = find_pairs(data_dir)
+    resolved = resolve_methods(methods, device)
+    rows = []
+    for name, coarse_path, gt_path in tqdm(pairs, desc="meshes", unit="mesh", disable=not progress):
+        V, F = load_mesh(coarse_path)
+        V_gt, F_gt = load_mesh(gt_path, validate=False)
+        for method in resolved:
+            refined = refine_timed(V, F, method, levels[-1], device, name=str(coarse_path))
+            for level in levels:
+                Vl, Fl, seconds = refined[level - 1]
+                try:
+                    metrics = evaluate(Vl, Fl, V_gt, F_gt, n_samples, seed)
+                except ValueError as exc:
+                    raise ValueError(f"{name} ({method.label}, level {level}; ground truth {gt_path}): {exc}") from exc
+                rows.append({"mesh": name, "method": method.label, "level": level, **metrics, "seconds": seconds})
+    summary, tables, files = write_report(rows, out_dir)
+    return Benchmark(rows, summary, tables, files)
+
+
+def eval_command(args):
+    """``nmr-lite eval``: run :func:`run_benchmark` from parsed arguments and print the tables."""
+    result = run_benchmark(args.data_dir, args.methods, args.levels, args.output, n_samples=args.samples,
+                           device=args.device, seed=args.seed)
+    for level, table in result.tables.items():
+        print(table)
+    print("wrote " + ", ".join(str(p) for p in result.files))

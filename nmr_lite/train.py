@@ -1,0 +1,537 @@
+"""Training (paper Sec. 4.4 and 5.1.3): the recipe, batching over meshes, resume, DDP.
+
+The paper's recipe is the default: Adam, learning rate 0.002 halved every 100
+epochs, 500 epochs, the Charbonnier loss against every level's ground truth
+summed over levels (deep supervision, eq. 11).
+
+One training step runs the network once on a *batch* of K meshes joined into
+one disjoint union (:func:`collate`), so a large data set does not cost one
+Python call per mesh per step. The topology of every mesh is computed once
+(it does not depend on positions); joining it into a batch is only index
+offsetting, so batches are re-drawn every epoch. Gradients flow through the
+geometry of earlier levels (level 2's descriptor depends on level 1's output):
+that is the recursive refinement the paper trains, and it is kept.
+
+A run writes into its folder: ``history.csv`` / ``history.json`` (losses per
+level, train and validation, every epoch), ``best.pt`` (lowest validation
+loss) and ``last.pt`` (both load with :func:`nmr_lite.load_checkpoint`), and
+``resume.pt`` (optimizer and scheduler state for ``resume=True``).
+
+Under ``torchrun`` (``WORLD_SIZE`` set) the same code trains with
+DistributedDataParallel: every rank takes its share of the meshes of each
+epoch, gradients are averaged, and only rank 0 validates and writes files::
+
+    python -m torch.distributed.run --nproc_per_node 2 -m nmr_lite.train DATA --val VAL -o RUN
+
+For short runs (notebooks, CI with ``NMR_LITE_QUICK=1``) use :func:`quick_config`.
+"""
+
+import csv
+import hashlib
+import json
+import os
+import random
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from tqdm.auto import tqdm
+
+import nmr_lite
+from nmr_lite.data import load_training_set
+from nmr_lite.loss import LOSSES, deep_supervision
+from nmr_lite.mesh import MeshError, normalize_unit_cube
+from nmr_lite.model import NMR, save_checkpoint
+from nmr_lite.topology import Level, subdivision_levels
+
+MODELS = ("nmr", "ns")
+"""Trainable networks: NMR and the neural subdivision baseline."""
+
+
+@dataclass
+class TrainConfig:
+    """Everything that defines a training run; the defaults are the paper's recipe.
+
+    Attributes
+    ----------
+    model : {"nmr", "ns"}
+        :class:`nmr_lite.model.NMR` or ``nmr_lite.neural_subdivision.NeuralSubdivision``.
+    model_kwargs : dict
+        Passed to the network's constructor (``features``, ``aggregation``, ...).
+    epochs : int
+        Total epochs (500).
+    lr, step, gamma : float, int, float
+        Adam's learning rate (0.002), multiplied by ``gamma`` (0.5) every ``step`` (100) epochs.
+    levels : int
+        Refinement levels L trained with deep supervision (3); independent of
+        how many levels the trained network is later run for.
+    loss : {"charbonnier", "l2"}
+    batch_meshes : int
+        Meshes per step, joined into one disjoint union.
+    seed : int
+        Seeds initialisation and the order of meshes. CPU runs with the same
+        seed repeat bit for bit given the same torch thread count (another
+        count rounds matrix products differently).
+    device : {"cpu", "cuda"}
+    """
+
+    model: str = "nmr"
+    model_kwargs: dict = field(default_factory=dict)
+    epochs: int = 500
+    lr: float = 0.002
+    step: int = 100
+    gamma: float = 0.5
+    levels: int = 3
+    loss: str = "charbonnier"
+    batch_meshes: int = 1
+    seed: int = 0
+    device: str = "cpu"
+
+    def check(self):
+        """Raise ``ValueError`` naming the first bad field."""
+        if self.model not in MODELS:
+            raise ValueError(f"unknown model {self.model!r}; choose one of {MODELS}")
+        if self.loss not in LOSSES:
+            raise ValueError(f"unknown loss {self.loss!r}; choose one of {sorted(LOSSES)}")
+        if self.device not in ("cpu", "cuda"):
+            raise ValueError(f"device must be 'cpu' or 'cuda', got {self.device!r}")
+        for name in ("epochs", "step", "levels", "batch_meshes"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if not self.lr > 0:
+            raise ValueError(f"lr must be positive, got {self.lr}")
+
+
+def quick_config(**overrides):
+    """A short run for notebooks and CI: 4 epochs, lr halved every 2, 2 levels, 4 meshes a step.
+
+    A handful of ~500-face meshes trains in well under a minute on a laptop
+    CPU. Notebooks use it when ``NMR_LITE_QUICK=1``, as CI sets.
+    """
+    return TrainConfig(**{"epochs": 4, "step": 2, "levels": 2, "batch_meshes": 4, **overrides})
+
+
+def build_model(config):
+    """The untrained network ``config`` names (seed torch first for a repeatable initialisation)."""
+    if config.model == "nmr":
+        return NMR(**config.model_kwargs)
+    from nmr_lite.neural_subdivision import NeuralSubdivision  # the baseline; imported only when asked for
+
+    return NeuralSubdivision(**config.model_kwargs)
+
+
+# ---------------------------------------------------------------- data
+
+
+class Sample(NamedTuple):
+    """One training pair ready for the network, in its coarse mesh's unit cube.
+
+    Attributes
+    ----------
+    name : str
+    V : (nV0, 3) float32 tensor
+    F : (nF0, 3) int64 array
+    gt : (nV_L, 3) float32 tensor
+        Ground truth of level L (earlier levels are its first rows).
+    topology : list of Level
+        ``subdivision_levels(F, L)``.
+    """
+
+    name: str
+    V: torch.Tensor
+    F: np.ndarray
+    gt: torch.Tensor
+    topology: list
+
+
+def load_samples(folder, levels):
+    """Read a folder of training pairs and precompute their topology.
+
+    Each pair is moved into its coarse mesh's unit cube, as
+    :func:`nmr_lite.refine` moves its input, so training sees what inference sees.
+
+    Parameters
+    ----------
+    folder : str or Path
+    levels : int
+        L; every pair must hold ground truth for at least that many levels.
+
+    Returns
+    -------
+    list of Sample
+    """
+    samples = []
+    for pair in load_training_set(folder):
+        if pair.levels < levels:
+            raise MeshError(f"{Path(folder) / pair.name}.npz: ground truth for {pair.levels} levels, "
+                            f"training asks for {levels}")
+        V, offset, scale = normalize_unit_cube(pair.V)
+        gt = (pair.gt_level(levels) - offset) / scale
+        samples.append(Sample(pair.name, torch.as_tensor(V), pair.F, torch.as_tensor(gt, dtype=torch.float32),
+                              subdivision_levels(pair.F, levels)))
+    return samples
+
+
+def data_fingerprint(folder):
+    """Where the data came from and a SHA-256 of its ``.npz`` files (names and bytes), for checkpoints."""
+    digest = hashlib.sha256()
+    files = sorted(Path(folder).glob("*.npz"))
+    for f in files:
+        digest.update(f.name.encode())
+        digest.update(f.read_bytes())
+    return {"path": str(Path(folder).resolve()), "sha256": digest.hexdigest(), "files": len(files)}
+
+
+class Batch(NamedTuple):
+    """K meshes as one disjoint union, with the weights that make every mesh count once.
+
+    Attributes
+    ----------
+    V : (sum nV0, 3) float tensor
+    F : (sum nF0, 3) int64 array
+    gt : (sum nV_L, 3) float tensor
+        Ground truth in the union's vertex order.
+    topology : list of Level
+        The union's refinement topology, level by level.
+    weights : list of (sum nV_l,) float tensors
+        ``1 / (K nV_l(k))`` for the vertices of mesh k: eq. 11's mean over the batch.
+    size : int
+        K.
+    """
+
+    V: torch.Tensor
+    F: np.ndarray
+    gt: torch.Tensor
+    topology: list
+    weights: list
+    size: int
+
+
+def collate(samples, device="cpu"):
+    """Join samples into one disjoint union, reusing each mesh's precomputed topology.
+
+    The union's levels are what :func:`nmr_lite.topology.subdivision_levels`
+    gives for the union's faces (the same edges in the same lexicographic
+    order, so the same new-vertex numbering; faces may be listed in another
+    order), but they are built by index offsetting alone: ``maps[k]`` sends
+    mesh k's local vertex indices to union indices, level by level.
+
+    Parameters
+    ----------
+    samples : list of Sample
+        All with the same number of topology levels.
+    device : str
+
+    Returns
+    -------
+    Batch
+    """
+    K = len(samples)
+    starts = np.cumsum([0] + [len(s.V) for s in samples])
+    maps = [np.arange(a, a + len(s.V)) for a, s in zip(starts, samples)]  # local -> union index
+    F = np.concatenate([m[s.F] for m, s in zip(maps, samples)])
+    n, topology, weights = starts[-1], [], []
+    for l in range(len(samples[0].topology)):
+        levels = [s.topology[l] for s in samples]
+        edges = np.concatenate([m[lv.edges] for m, lv in zip(maps, levels)])  # a < b kept: maps are increasing
+        order = np.lexsort((edges[:, 1], edges[:, 0]))  # lexicographic, as edge_topology sorts them
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        first = np.cumsum([0] + [len(lv.edges) for lv in levels])
+        maps = [np.concatenate([m, n + rank[a:b]]) for m, a, b in zip(maps, first, first[1:])]
+        faces = np.concatenate([m[lv.faces] for m, lv in zip(maps, levels)])
+        flaps = np.concatenate([m[lv.flaps] for m, lv in zip(maps, levels)])[order]
+        topology.append(Level(edges[order], faces, flaps, int(n)))
+        n += len(edges)
+        w = np.empty(n, dtype=np.float32)
+        for m in maps:
+            w[m] = 1.0 / (K * len(m))
+        weights.append(torch.as_tensor(w, device=device))
+    gt = torch.empty((n, 3), dtype=torch.float32)
+    for m, s in zip(maps, samples):
+        gt[torch.as_tensor(m)] = s.gt
+    V = torch.cat([s.V for s in samples])
+    return Batch(V.to(device), F, gt.to(device), topology, weights, K)
+
+
+def epoch_order(n, epoch, seed, rank=0, world=1):
+    """The meshes one rank trains on in one epoch, in order: a seeded shuffle, sharded.
+
+    Like ``torch.utils.data.DistributedSampler``: the shuffle depends only on
+    ``(seed, epoch)``, is padded by wrapping around to a multiple of ``world``,
+    and rank ``r`` takes every ``world``-th index from ``r``, so all ranks run
+    the same number of steps.
+
+    Returns
+    -------
+    (ceil(n / world),) int array
+    """
+    order = np.random.default_rng([seed, epoch]).permutation(n)
+    total = -(-n // world) * world
+    order = np.concatenate([order, order[: total - n]])
+    return order[rank::world]
+
+
+# ---------------------------------------------------------------- training
+
+
+class TrainResult(NamedTuple):
+    """What :func:`train` returns.
+
+    Attributes
+    ----------
+    model : nn.Module
+        The network after the last epoch (every rank), in eval mode.
+    history : list of dict
+        One row per epoch, as in ``history.json``.
+    run_dir : Path
+    best_epoch : int
+        The epoch whose weights are in ``best.pt``.
+    best_loss : float
+        Its validation loss (training loss when there is no validation set).
+    """
+
+    model: torch.nn.Module
+    history: list
+    run_dir: Path
+    best_epoch: int
+    best_loss: float
+
+
+@contextmanager
+def _seeded(seed, device):
+    """Seed python, numpy and torch and switch on deterministic algorithms; restore the switch after."""
+    before = torch.are_deterministic_algorithms_enabled()
+    if device == "cuda":
+        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    try:
+        yield
+    finally:
+        torch.use_deterministic_algorithms(before)
+
+
+def _distributed(device):
+    """``(rank, world, device, started)`` from torchrun's environment; starts the process group if needed."""
+    world = int(os.environ.get("WORLD_SIZE", 1))
+    if world == 1:
+        return 0, 1, device, False
+    started = not dist.is_initialized()
+    if started:
+        dist.init_process_group("nccl" if device == "cuda" else "gloo")
+    if device == "cuda":
+        device = f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}"
+        torch.cuda.set_device(device)
+    return dist.get_rank(), world, device, started
+
+
+def run_epoch(model, batches, loss, levels, optimizer=None):
+    """One pass over ``batches``; a training step per batch when ``optimizer`` is given.
+
+    Returns
+    -------
+    (levels + 1,) float64 tensor
+        Sum over meshes of each level's loss, then the mesh count.
+    """
+    totals = torch.zeros(levels + 1, dtype=torch.float64)
+    for batch in batches:
+        with torch.set_grad_enabled(optimizer is not None):
+            pred = model(batch.V, batch.F, levels, topology=batch.topology)
+            total, per_level = deep_supervision(pred, batch.gt, loss, batch.weights)  # eq. 11
+        if optimizer is not None:
+            optimizer.zero_grad()
+            total.backward()
+            optimizer.step()
+        totals += torch.cat([torch.stack(per_level).detach().cpu().double() * batch.size,
+                             torch.tensor([batch.size], dtype=torch.float64)])
+    return totals
+
+
+def _means(totals, prefix):
+    per_level = (totals[:-1] / totals[-1]).tolist()
+    return {prefix: sum(per_level), **{f"{prefix}_L{l}": v for l, v in enumerate(per_level, 1)}}
+
+
+def write_history(run_dir, history):
+    """Write the loss history as ``history.json`` and ``history.csv`` in ``run_dir``."""
+    run_dir = Path(run_dir)
+    (run_dir / "history.json").write_text(json.dumps(history, indent=1))
+    with open(run_dir / "history.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(history[0]))
+        writer.writeheader()
+        writer.writerows(history)
+
+
+def plot_history(history, ax=None, title=None):
+    """Plot the loss per level, training (solid) and validation (dashed), on a log scale.
+
+    Parameters
+    ----------
+    history : list of dict or str or Path
+        What :func:`train` returns as ``history``, or a run folder / ``history.json``.
+    ax : matplotlib Axes, optional
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if not isinstance(history, list):
+        path = Path(history)
+        history = json.loads((path / "history.json" if path.is_dir() else path).read_text())
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4))
+    epochs = [row["epoch"] for row in history]
+    for key in history[0]:
+        if key.startswith(("train_L", "val_L")):
+            split, level = key.split("_L")
+            ax.plot(epochs, [row[key] for row in history], "-" if split == "train" else "--",
+                    label=f"{split}, level {level}")
+    ax.set(xlabel="epoch", ylabel="loss per vertex", yscale="log", title=title)
+    ax.legend()
+    return ax
+
+
+def _checkpoint_metadata(config, data, epoch, loss_value):
+    return {"train_config": asdict(config), "data": data, "epochs_done": epoch, "seed": config.seed,
+            "loss": loss_value, "nmr_lite_version": nmr_lite.__version__, "torch_version": str(torch.__version__),
+            "torch_threads": torch.get_num_threads()}
+
+
+def _resume_state(run_dir, config, data):
+    """Load ``resume.pt`` and check it belongs to the same run (all settings but ``epochs`` and ``device``)."""
+    path = Path(run_dir) / "resume.pt"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: nothing to resume (no resume.pt in the run folder)")
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    saved = state["train_config"]
+    for f in fields(TrainConfig):
+        if f.name not in ("epochs", "device") and saved[f.name] != getattr(config, f.name):
+            raise ValueError(f"{path}: run was trained with {f.name}={saved[f.name]!r}, "
+                             f"resuming with {getattr(config, f.name)!r}")
+    if state["data"] != data:
+        raise ValueError(f"{path}: run was trained on other data ({state['data']['train']['path']}, "
+                         f"sha256 {state['data']['train']['sha256'][:12]}); the data changed")
+    return state
+
+
+def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress=True):
+    """Train a network on a folder of training pairs.
+
+    Parameters
+    ----------
+    config : TrainConfig
+    train_dir : str or Path
+        Folder of ``.npz`` training pairs (:mod:`nmr_lite.data`).
+    val_dir : str or Path, optional
+        Folder of validation pairs; ``best.pt`` keeps the epoch of lowest
+        validation loss. Without it, the lowest training loss decides.
+    out_dir : str or Path
+        The run folder (created).
+    resume : bool
+        Continue the run in ``out_dir`` from its ``resume.pt`` up to
+        ``config.epochs``; the result equals an uninterrupted run.
+    progress : bool
+        Show a tqdm bar with the current losses.
+
+    Returns
+    -------
+    TrainResult
+    """
+    config.check()
+    if config.device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device 'cuda' asked for, but torch sees no GPU")
+    rank, world, device, started = _distributed(config.device)
+    run_dir = Path(out_dir)
+    loss = LOSSES[config.loss]
+    try:
+        with _seeded(config.seed, config.device):
+            train_set = load_samples(train_dir, config.levels)
+            val_batches = []
+            if val_dir is not None and rank == 0:
+                val_set = load_samples(val_dir, config.levels)
+                val_batches = [collate(val_set[i:i + config.batch_meshes], device)
+                               for i in range(0, len(val_set), config.batch_meshes)]
+            data = {"train": data_fingerprint(train_dir),
+                    "val": data_fingerprint(val_dir) if val_dir is not None else None}
+            model = build_model(config).to(device)
+            optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+            scheduler = torch.optim.lr_scheduler.StepLR(optimizer, config.step, config.gamma)
+            history, best_epoch, best_loss, start = [], 0, float("inf"), 0
+            if resume:
+                state = _resume_state(run_dir, config, data)
+                model.load_state_dict(state["model"])
+                optimizer.load_state_dict(state["optimizer"])
+                scheduler.load_state_dict(state["scheduler"])
+                history, best_epoch, best_loss, start = (state["history"], state["best_epoch"],
+                                                         state["best_loss"], state["epochs_done"])
+            net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+            if rank == 0:
+                run_dir.mkdir(parents=True, exist_ok=True)
+            bar = tqdm(range(start, config.epochs), initial=start, total=config.epochs,
+                       desc=f"train {config.model}", disable=not progress or rank != 0)
+            for epoch in bar:
+                tic = time.perf_counter()
+                order = epoch_order(len(train_set), epoch, config.seed, rank, world)
+                batches = (collate([train_set[i] for i in order[j:j + config.batch_meshes]], device)
+                           for j in range(0, len(order), config.batch_meshes))
+                model.train()
+                totals = run_epoch(net, batches, loss, config.levels, optimizer)
+                if world > 1:
+                    dist.all_reduce(totals)
+                if not torch.isfinite(totals).all():
+                    raise ValueError(f"epoch {epoch + 1}: training loss is not finite; lower lr or check the data")
+                row = {"epoch": epoch + 1, "lr": optimizer.param_groups[0]["lr"], **_means(totals, "train")}
+                scheduler.step()
+                if rank != 0:
+                    continue
+                if val_batches:
+                    model.eval()
+                    row.update(_means(run_epoch(model, val_batches, loss, config.levels), "val"))
+                row["seconds"] = time.perf_counter() - tic
+                history.append(row)
+                score = row["val"] if val_batches else row["train"]
+                bar.set_postfix(loss=f"{row['train']:.3g}", **({"val": f"{row['val']:.3g}"} if val_batches else {}))
+                meta = _checkpoint_metadata(config, data, epoch + 1, score)
+                if score < best_loss:
+                    best_epoch, best_loss = epoch + 1, score
+                    save_checkpoint(run_dir / "best.pt", model, **meta)
+                save_checkpoint(run_dir / "last.pt", model, **meta)
+                torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(),
+                            "scheduler": scheduler.state_dict(), "history": history, "best_epoch": best_epoch,
+                            "best_loss": best_loss, **meta}, run_dir / "resume.pt")
+                write_history(run_dir, history)
+    finally:
+        if started:
+            dist.destroy_process_group()
+    return TrainResult(model.eval(), history, run_dir, best_epoch, best_loss)
+
+
+def train_command(args):
+    """``nmr-lite train``: build the config from parsed arguments, train, print where things went."""
+    model_kwargs = {k: getattr(args, k) for k in ("features", "aggregation", "attention_input")
+                    if getattr(args, k) is not None}
+    config = TrainConfig(model=args.model, model_kwargs=model_kwargs, epochs=args.epochs, lr=args.lr,
+                         step=args.step, gamma=args.gamma, levels=args.levels, loss=args.loss,
+                         batch_meshes=args.batch_meshes, seed=args.seed, device=args.device)
+    result = train(config, args.data_dir, args.val, args.output, resume=args.resume)
+    if int(os.environ.get("RANK", 0)) == 0:
+        print(f"best epoch {result.best_epoch}: loss {result.best_loss:.6g}; wrote {result.run_dir}/best.pt, "
+              f"last.pt, history.csv")
+
+
+if __name__ == "__main__":  # the torchrun entry point: same arguments as ``nmr-lite train``
+    from nmr_lite.cli import main
+
+    sys.exit(main(["train", *sys.argv[1:]]))

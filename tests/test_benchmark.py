@@ -1,0 +1,136 @@
+"""The Table-2-style benchmark and ``nmr-lite eval``, on small folders made here."""
+
+import csv
+
+import numpy as np
+import pytest
+import trimesh
+
+from nmr_lite import benchmark
+from nmr_lite.benchmark import COLUMNS, find_pairs, markdown_table, resolve_methods, run_benchmark, summarize
+from nmr_lite.cli import main
+from nmr_lite.mesh import save_mesh
+from nmr_lite.metrics import METRICS
+from nmr_lite.subdivision import SCHEMES
+
+CLASSIC = ["midpoint", "loop", "butterfly", "modified-butterfly"]
+
+
+@pytest.fixture
+def data_dir(tmp_path):
+    """Two pairs: a coarse icosphere / fine sphere, and the same stretched to an ellipsoid (OBJ and PLY)."""
+    folder = tmp_path / "data"
+    folder.mkdir()
+    for name, stretch, suffix in (("sphere", [1, 1, 1], ".obj"), ("ellipsoid", [1.5, 1, 0.6], ".ply")):
+        coarse, fine = trimesh.creation.icosphere(1), trimesh.creation.icosphere(4)
+        save_mesh(folder / f"{name}_coarse{suffix}", coarse.vertices * stretch, coarse.faces)
+        save_mesh(folder / f"{name}_gt.obj", fine.vertices * stretch, fine.faces)
+    (folder / "notes.txt").write_text("not a mesh")
+    return folder
+
+
+def test_find_pairs(data_dir, tmp_path):
+    pairs = find_pairs(data_dir)
+    assert [(n, c.name, g.name) for n, c, g in pairs] == [
+        ("ellipsoid", "ellipsoid_coarse.ply", "ellipsoid_gt.obj"), ("sphere", "sphere_coarse.obj", "sphere_gt.obj")]
+    (data_dir / "sphere_gt.obj").unlink()
+    with pytest.raises(FileNotFoundError, match=r"sphere_coarse\.obj: no ground truth"):
+        find_pairs(data_dir)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match="no NAME_coarse"):
+        find_pairs(tmp_path / "empty")
+    with pytest.raises(FileNotFoundError, match="no such folder"):
+        find_pairs(tmp_path / "missing")
+
+
+def test_resolve_methods_labels_checkpoints_by_file_stem(official):
+    methods = resolve_methods(["loop", str(official / "ckpt" / "bunny_netparams.dat")])
+    assert [m.label for m in methods] == ["loop", "bunny_netparams"]
+    assert methods[0].scheme == "loop" and methods[1].model is not None
+
+
+def test_resolve_methods_errors():
+    with pytest.raises(FileNotFoundError, match="no_such_model"):
+        resolve_methods(["no_such_model"])
+    with pytest.raises(ValueError, match="share a label"):
+        resolve_methods(["loop", "loop"])
+
+
+def _row(mesh, method, level, p2f, seconds=1.0):
+    return {"mesh": mesh, "method": method, "level": level, "HD": 10 * p2f, "CD": 2 * p2f, "P2P": p2f,
+            "P2F": p2f, "P2P_PSNR": -p2f, "P2F_PSNR": -p2f, "seconds": seconds}
+
+
+def test_summary_means_and_bold_best():
+    rows = [_row("a", "x", 1, 1.0), _row("b", "x", 1, 3.0), _row("a", "y", 1, 1.0), _row("b", "y", 1, 1.0, 3.0)]
+    summary = summarize(rows)
+    assert [(s["method"], s["meshes"], s["P2F"], s["seconds"]) for s in summary] == [("x", 2, 2.0, 1.0), ("y", 2, 1.0, 2.0)]
+    table = markdown_table(summary, 1).splitlines()
+    assert table[0].split("|")[1:-1] == [" Method ", *(f" {c[1]} " for c in COLUMNS), " refine (s) "]
+    x, y = table[2], table[3]
+    # y has the lower distances and (here, by construction) the higher PSNRs: all bold; x none
+    assert "**" not in x and y.count("**") == 2 * len(COLUMNS)
+    assert f"{2.0 * 1e6:.3f}" in x  # P2F printed x1e6
+
+
+def _read_csv(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_cli_eval_end_to_end(data_dir, tmp_path, capsys, monkeypatch):
+    calls = []
+    original = benchmark.refine_timed
+    monkeypatch.setattr(benchmark, "refine_timed", lambda *a, **k: calls.append(a[3]) or original(*a, **k))
+    out = tmp_path / "out"
+    assert main(["eval", str(data_dir), "--methods", *CLASSIC, "--levels", "1", "2", "-o", str(out), "--samples", "3000"]) == 0
+    printed = capsys.readouterr().out
+    # every mesh refined once per method, straight to the highest level
+    assert calls == [2] * (2 * len(CLASSIC))
+    for name in ("per_mesh.csv", "table_L1.md", "table_L1.csv", "p2f_psnr_L1.png", "table_L2.md", "table_L2.csv",
+                 "p2f_psnr_L2.png", "p2f_psnr_vs_level.png"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    per_mesh = _read_csv(out / "per_mesh.csv")
+    assert len(per_mesh) == 2 * len(CLASSIC) * 2
+    assert list(per_mesh[0]) == ["mesh", "method", "level", *METRICS, "seconds"]
+    table = (out / "table_L2.md").read_text()
+    assert table in printed
+    lines = [ln for ln in table.splitlines() if ln.startswith("| ")][1:]
+    assert [ln.split("|")[1].strip() for ln in lines] == CLASSIC
+    # the bold cell of each column is the best mean of the per-mesh rows
+    level2 = [r for r in per_mesh if r["level"] == "2"]
+    for c, (key, _, _, higher) in enumerate(COLUMNS, start=2):
+        means = {m: np.mean([float(r[key]) for r in level2 if r["method"] == m]) for m in CLASSIC}
+        best = (max if higher else min)(means, key=means.get)
+        bold = [ln.split("|")[1].strip() for ln in lines if ln.split("|")[c].strip().startswith("**")]
+        assert best in bold, key
+    # on spheres and ellipsoids: Loop shrinks more than midpoint, butterfly beats both (paper, Sec. 5.2)
+    p2f = {m: np.mean([float(r["P2F"]) for r in level2 if r["method"] == m]) for m in CLASSIC}
+    assert p2f["butterfly"] < p2f["midpoint"] < p2f["loop"]
+    scaled = _read_csv(out / "table_L2.csv")
+    assert [r["method"] for r in scaled] == CLASSIC
+    assert float(scaled[0]["P2F (x1e-6) ↓"]) == pytest.approx(1e6 * p2f["midpoint"])
+    # refinement time is cumulative from the coarse mesh
+    seconds = {(r["mesh"], r["method"], r["level"]): float(r["seconds"]) for r in per_mesh}
+    assert all(seconds[(m, k, "2")] >= seconds[(m, k, "1")] for m, k, _ in seconds)
+
+
+def test_run_benchmark_with_a_checkpoint(data_dir, tmp_path, official):
+    ckpt = official / "ckpt" / "thingi10k_netparams.dat"
+    result = run_benchmark(data_dir, ["midpoint", ckpt], 1, tmp_path / "out", n_samples=2000, progress=False)
+    assert [(r["mesh"], r["method"]) for r in result.rows] == [
+        ("ellipsoid", "midpoint"), ("ellipsoid", "thingi10k_netparams"), ("sphere", "midpoint"), ("sphere", "thingi10k_netparams")]
+    assert set(result.tables) == {1} and "thingi10k_netparams" in result.tables[1]
+    assert not (tmp_path / "out" / "p2f_psnr_vs_level.png").exists()  # one level: no level plot
+    assert all(np.isfinite(r["P2F_PSNR"]) for r in result.rows)
+
+
+def test_eval_errors_name_the_problem(data_dir, tmp_path, capsys, monkeypatch):
+    assert main(["eval", str(tmp_path), "--methods", "loop", "-o", str(tmp_path / "o")]) == 1
+    assert "no NAME_coarse" in capsys.readouterr().err
+    assert main(["eval", str(data_dir), "--methods", "loop", "nosuch.dat", "-o", str(tmp_path / "o")]) == 1
+    assert "nosuch.dat: no such checkpoint file" in capsys.readouterr().err
+    # a method that produces NaN is reported with the mesh, method and level
+    monkeypatch.setitem(SCHEMES, "broken", lambda V, F: (np.full((len(V) + 3 * len(F) // 2, 3), np.nan), SCHEMES["midpoint"](V, F)[1]))
+    with pytest.raises(ValueError, match=r"ellipsoid \(broken, level 1.*NaN"):
+        run_benchmark(data_dir, ["broken"], 1, tmp_path / "o", n_samples=100, progress=False)

@@ -1,0 +1,136 @@
+"""The six metrics against cases with known answers."""
+
+import numpy as np
+import pytest
+import trimesh
+
+import nmr_lite
+from nmr_lite.metrics import METRICS, evaluate, psnr, sample_surface, unit_cube
+
+from conftest import MESHES
+
+
+def test_sample_surface_is_uniform_by_area_and_deterministic():
+    # two triangles of area 1/2 and 3/2 in the plane z = 0
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [4, 0, 0], [0, 1, 0]], dtype=float)
+    F = np.array([[0, 1, 2], [1, 3, 4]])
+    P = sample_surface(V, F, 20_000, seed=3)
+    assert P.shape == (20_000, 3) and np.all(P[:, 2] == 0)
+    in_first = P[:, 0] + P[:, 1] <= 1 + 1e-12
+    in_second = (P[:, 0] + 4 * P[:, 1] <= 4 + 1e-12) & ~in_first
+    assert np.all(in_first | in_second) and np.all(P[:, :2] >= -1e-12)
+    # binomial standard error sqrt(0.25 * 0.75 / 20000) = 0.003: allow 4 of them
+    assert abs(in_first.mean() - 0.25) < 0.012
+    # uniform inside a triangle: the mean is its centroid (standard error ~0.002)
+    assert np.allclose(P[in_first, :2].mean(axis=0), [1 / 3, 1 / 3], atol=0.01)
+    assert np.array_equal(P, sample_surface(V, F, 20_000, seed=3))
+    assert not np.array_equal(P, sample_surface(V, F, 20_000, seed=4))
+
+
+def test_unit_cube_and_psnr():
+    offset, scale = unit_cube(np.array([[1.0, 2.0, 3.0], [2.0, 6.0, 4.0]]))
+    assert np.allclose(offset, [1, 2, 3]) and scale == 4.0
+    assert psnr(3e-6) == pytest.approx(60.0) and psnr(3e-4) == pytest.approx(40.0)
+    assert psnr(0.0) == np.inf
+    with pytest.raises(ValueError, match="zero extent"):
+        unit_cube(np.ones((4, 3)))
+
+
+def test_concentric_spheres():
+    """Sphere of radius 1.02 against the unit sphere: every distance is 0.02 / scale.
+
+    Both are the same 5,120-face icosphere, one scaled about the centre, so a
+    point r q (q on a unit-sphere face) is r - 1 = 0.02 |q| from the other mesh,
+    and |q| >= 1 - 1e-3 (the sagitta of these faces): the figures match the
+    analytic sphere to 0.2%; 1% leaves room for the sampling.
+    """
+    ico = trimesh.creation.icosphere(4)
+    V, F = np.asarray(ico.vertices), np.asarray(ico.faces)
+    _, scale = unit_cube(V)
+    d = 0.02 / scale
+    m = evaluate(1.02 * V, F, V, F, n_samples=20_000)
+    assert set(m) == set(METRICS)
+    assert m["HD"] == pytest.approx(d, rel=0.01)
+    assert m["P2F"] == pytest.approx(d**2, rel=0.01)
+    assert m["P2F_PSNR"] == pytest.approx(10 * np.log10(3 / d**2), abs=0.05)
+    # the nearest sample is never nearer than the nearest surface point
+    assert m["P2P"] >= m["P2F"] and m["CD"] >= m["P2P"]
+    assert m["P2P_PSNR"] == pytest.approx(psnr(m["P2P"])) and m["P2P_PSNR"] <= m["P2F_PSNR"]
+
+
+def test_mesh_against_itself():
+    V, F = np.asarray(MESHES["bumpy"].vertices), np.asarray(MESHES["bumpy"].faces)
+    m = evaluate(V, F, V, F, n_samples=20_000)
+    assert m["HD"] < 1e-12 and m["P2F"] < 1e-24 and m["P2F_PSNR"] > 200
+    # nearest-sample distances stay positive: the two sample sets differ
+    assert 0 < m["P2P"] < 1e-3 and m["CD"] == pytest.approx(2 * m["P2P"], rel=0.1)
+
+
+def test_translated_box_at_the_default_sample_count():
+    """Unit box translated by d along x, against itself: known P2F and HD.
+
+    From the moved box to the original: the outer x-face is d away (d^2); the
+    inner x-face, inside the box, is min(d, distance to a side) away, mean
+    d^2 - 8/3 d^3 + 2 d^4; each of the four side faces is 0 except its last
+    strip of width d, mean d^3 / 3. Over the area 6:
+    P2F = d^2 / 3 - 2/9 d^3 + d^4 / 3, the same both ways; HD = d. The box's
+    extent is 1, so the unit cube changes nothing. With 100,000 samples the
+    relative standard error of P2F is about 0.5%: allow 1.5%.
+    """
+    box = trimesh.creation.box()
+    V, F = np.asarray(box.vertices), np.asarray(box.faces)
+    d = 0.01
+    m = evaluate(V + [d, 0, 0], F, V, F)
+    assert m["HD"] == pytest.approx(d, rel=1e-6)
+    assert m["P2F"] == pytest.approx(d**2 / 3 - 2 / 9 * d**3 + d**4 / 3, rel=0.015)
+    assert m["P2F_PSNR"] == pytest.approx(10 * np.log10(3 / (d**2 / 3)), abs=0.1)
+
+
+def test_figures_are_stable_across_seeds():
+    """Unit icosphere against the noisy 'bumpy' sphere, 20,000 samples, 4 seeds.
+
+    Measured spread over 5 seeds: P2F-PSNR 0.11 dB, P2F 2.6%, HD 2%: the
+    bounds below allow about twice that. The same seed gives the same numbers.
+    """
+    ico = trimesh.creation.icosphere(3)
+    bumpy = MESHES["bumpy"]
+    runs = [evaluate(ico.vertices, ico.faces, bumpy.vertices, bumpy.faces, n_samples=20_000, seed=s) for s in range(4)]
+    values = {k: np.array([r[k] for r in runs]) for k in METRICS}
+    assert np.ptp(values["P2F_PSNR"]) < 0.25 and np.ptp(values["P2P_PSNR"]) < 0.25
+    for k in ("P2F", "P2P", "CD", "HD"):
+        assert np.ptp(values[k]) / values[k].mean() < 0.06, k
+    assert np.ptp(values["P2F"]) > 0  # the seed does change the samples
+    assert evaluate(ico.vertices, ico.faces, bumpy.vertices, bumpy.faces, n_samples=20_000, seed=2) == runs[2]
+
+
+def test_bad_input_names_the_mesh():
+    ico = trimesh.creation.icosphere(1)
+    V, F = np.array(ico.vertices), np.asarray(ico.faces)
+    V[3, 1] = np.nan
+    with pytest.raises(ValueError, match="mesh to evaluate: 1 vertices with NaN"):
+        evaluate(V, F, ico.vertices, F, n_samples=100)
+    with pytest.raises(ValueError, match="ground-truth mesh: face indices"):
+        evaluate(ico.vertices, F, ico.vertices[:10], F, n_samples=100)
+
+
+def test_our_refinement_matches_the_authors_output(official):
+    """Elephant, 3 levels, Thingi10K checkpoint: ours against the authors' released output.
+
+    About 29% of level-3 vertices differ from theirs beyond 1e-5, because exact
+    length ties between the two halves of a split edge are broken differently
+    (reference README), so a vertex-wise check cannot be the criterion. Two
+    surface-level ones are: (1) with their level 3 as the "ground truth", our
+    P2F-PSNR is very high (measured 80.2 dB; a 1e-3 offset in the unit cube would
+    give about 65 dB); (2) against a common reference, the coarse input itself
+    (how far refinement moved from it), our figure and theirs agree within a few
+    hundredths of a dB (measured difference 0.011 dB).
+    """
+    V, F = nmr_lite.load_mesh(official / "meshes" / "elephant.obj")
+    model = nmr_lite.load_checkpoint(official / "ckpt" / "thingi10k_netparams.dat")
+    ours, F3 = nmr_lite.refine(V, F, 3, model=model)[-1]
+    theirs, F_theirs = nmr_lite.load_mesh(official / "outputs" / "elephant_thingi10k" / "elephant_subd3.obj")
+    assert np.array_equal(F3, F_theirs)
+    assert evaluate(ours, F3, theirs, F_theirs)["P2F_PSNR"] > 60
+    ours_vs_coarse = evaluate(ours, F3, V, F, n_samples=50_000)["P2F_PSNR"]
+    theirs_vs_coarse = evaluate(theirs, F_theirs, V, F, n_samples=50_000)["P2F_PSNR"]
+    assert abs(ours_vs_coarse - theirs_vs_coarse) < 0.05

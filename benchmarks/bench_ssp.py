@@ -1,0 +1,75 @@
+"""Speed of successive self-parameterization (SSP) training-data generation.
+
+    python benchmarks/bench_ssp.py                  # the 30,020-face fish to 500 faces
+    python benchmarks/bench_ssp.py --faces 20000 --target 500 --levels 3
+
+Builds the procedural fish at ``--faces`` faces, then times, separately:
+
+* decimation with the local LSCM flattenings (tqdm bar), greedy (QEM) and
+  random (seeded) order: collapses made, collapses refused, seconds;
+* the map back to the fine surface of every vertex of levels 0..L;
+* the closest-point alternative (``method="project"``) for the same points;
+* the whole ``make_pair`` call.
+
+and the flipped-subface fraction of the resulting ground truth per level.
+"""
+
+import argparse
+import time
+
+import igl
+import numpy as np
+
+from nmr_lite import ssp
+from nmr_lite.mesh import normalize_unit_cube
+from nmr_lite.shapes import fish
+
+
+def flipped_fractions(pair):
+    """Per level, the fraction of gt subfaces whose normal opposes their coarse face's."""
+    def normals(P, F):
+        n = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+    _, _, faces, parents = ssp.subdivision_barycentric(pair.F, pair.levels)
+    coarse = normals(pair.V.astype(np.float64), pair.F)
+    return [float(((normals(pair.gt.astype(np.float64), Fl) * coarse[p]).sum(1) <= 0).mean()) for Fl, p in zip(faces, parents)]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--faces", type=int, default=31500, help="fine fish face count asked for (31,500 gives 30,020)")
+    parser.add_argument("--target", type=int, default=500, help="coarse face count")
+    parser.add_argument("--levels", type=int, default=3)
+    args = parser.parse_args()
+
+    start = time.perf_counter()
+    V, F = fish(args.faces)
+    print(f"fine fish: {len(F)} faces, {len(V)} vertices, built in {time.perf_counter() - start:.1f} s")
+    Vn = normalize_unit_cube(V)[0].astype(np.float64)
+
+    for seed in (None, 0):
+        start = time.perf_counter()
+        dec = ssp.decimate(Vn, F, args.target, seed=seed, progress=True)
+        t_dec = time.perf_counter() - start
+        order = "QEM greedy" if seed is None else f"random (seed {seed})"
+        print(f"decimate {order}: {len(F)} -> {len(dec.F)} faces, {len(dec.collapses)} collapses ({dec.refused} refused) in {t_dec:.1f} s "
+              f"({1e3 * t_dec / len(dec.collapses):.2f} ms per collapse)")
+
+    face_ids, W, _, _ = ssp.subdivision_barycentric(dec.F, args.levels)
+    start = time.perf_counter()
+    ssp.map_to_fine(dec, face_ids, W)
+    t_map = time.perf_counter() - start
+    mid = np.einsum("kc,kcd->kd", W, dec.V[dec.F[face_ids]])
+    start = time.perf_counter()
+    igl.point_mesh_squared_distance(mid, Vn, F)
+    t_proj = time.perf_counter() - start
+    print(f"map {len(W)} level-0..{args.levels} vertices to the fine surface: SSP {t_map:.2f} s, closest point {t_proj:.2f} s")
+
+    start = time.perf_counter()
+    pair = ssp.make_pair(V, F, args.target, levels=args.levels, seed=0, progress=False)
+    print(f"make_pair (ssp, seed 0): {time.perf_counter() - start:.1f} s; flipped gt subfaces per level: "
+          + ", ".join(f"L{l} {100 * f:.2f}%" for l, f in enumerate(flipped_fractions(pair), 1)))
+
+
+if __name__ == "__main__":
+    main()

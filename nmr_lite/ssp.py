@@ -1,0 +1,829 @@
+"""Training data with correspondences: successive self-parameterization (SSP).
+
+NMR's ground truth (paper Sec. 4, after Liu et al. 2020, "Neural subdivision",
+Sec. 4) needs, for every vertex of the L-times midpoint-subdivided coarse mesh,
+a point on the fine surface that it "is". SSP builds that correspondence while
+decimating:
+
+1. **Decimate** the fine mesh by edge collapses in quadric-error order
+   (Garland and Heckbert 1997), or in random order among the cheapest edges.
+2. **Flatten** the one-ring of every collapsed edge ``(i, j)`` (all faces
+   touching ``i`` or ``j``) to the plane with a least-squares conformal map
+   (``igl.lscm``, ``i`` and ``j`` pinned), collapse ``j`` into ``i`` there and
+   place ``i`` again by LSCM with the ring's boundary held fixed. Before and
+   after the collapse the ring tiles the same plane polygon, so a point of the
+   new faces has a unique preimage among the old faces: a bijection.
+3. **Map back.** A point of the coarse mesh, given as (face, barycentric),
+   walks the collapses in reverse order (Liu et al.'s direction): at every
+   collapse whose new faces hold it, its plane position is located among the
+   old faces and re-expressed in barycentric coordinates there. After the
+   first collapse it is a fine face and barycentric, hence a 3D point on the
+   fine surface. The walk is vectorized over all points at each collapse.
+   This direction needs only each collapse's two plane tilings, stored during
+   decimation, and serves any query points afterwards; tracking fine
+   vertices forward would give the inverse map, fine -> coarse, which would
+   then need point location on the coarse mesh to answer coarse queries.
+
+A collapse is refused (and retried later if its neighbourhood changes) if it
+breaks the link condition (manifoldness), flips or badly shapes a face in 3D,
+or gives a folded or badly shaped flattening before or after.
+
+:func:`make_pair` subdivides the coarse mesh and maps every vertex of every
+level, giving a :class:`nmr_lite.data.TrainingPair`; ``method="project"`` uses
+the closest fine-surface point instead, the cheap alternative.
+"""
+
+import heapq
+import time
+import warnings
+from pathlib import Path
+from typing import NamedTuple
+
+import igl
+import numpy as np
+import scipy.sparse
+from tqdm.auto import tqdm
+
+from nmr_lite.data import TrainingPair, save_pair
+from nmr_lite.mesh import MeshError, denormalize, load_mesh, normalize_unit_cube, save_mesh, validate_mesh
+from nmr_lite.topology import midpoint_subdivide
+
+
+class Collapse(NamedTuple):
+    """The local parameterization of one edge collapse ``j -> i``.
+
+    Attributes
+    ----------
+    kept : int
+        The surviving vertex ``i`` (fine-mesh numbering).
+    ids : (n,) int64 array
+        Sorted vertices of the one-ring of the edge, ``i`` and ``j`` included.
+    uv : (n, 2) float64 array
+        Their plane positions before the collapse.
+    faces : (m, 3) int64 array
+        The one-ring's faces before the collapse, as indices into ``ids``.
+    uv_kept : (2,) float64 array
+        The plane position of ``i`` after the collapse (all others stay).
+    """
+
+    kept: int
+    ids: np.ndarray
+    uv: np.ndarray
+    faces: np.ndarray
+    uv_kept: np.ndarray
+
+
+class Decimation(NamedTuple):
+    """A coarse mesh and the successive map from it back to the fine mesh.
+
+    Attributes
+    ----------
+    V : (nVc, 3) float64 array
+        Coarse vertex positions where the collapses placed them (quadric
+        optimum; off the fine surface in general).
+    F : (nFc, 3) int64 array
+        Coarse faces, indices into ``V``.
+    vertex_ids : (nVc,) int64 array
+        Fine-mesh index of every coarse vertex (collapses keep one endpoint).
+    collapses : list of Collapse
+        In the order they were made.
+    V_fine : (nV, 3) float64 array
+    F_fine : (nF, 3) int64 array
+    refused : int
+        Collapses tried and refused by the checks.
+    """
+
+    V: np.ndarray
+    F: np.ndarray
+    vertex_ids: np.ndarray
+    collapses: list
+    V_fine: np.ndarray
+    F_fine: np.ndarray
+    refused: int
+
+
+# ---------------------------------------------------------------------------
+# small geometric helpers (plain column arithmetic: np.cross and np.linalg.norm
+# cost more in call overhead than in work on the few faces of a one-ring)
+
+def _cross(u, v):
+    """Row-wise cross products of (m, 3) arrays."""
+    return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1],
+                     u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
+                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]], axis=1)
+
+
+def _unit(u):
+    """Rows scaled to unit length (zero rows stay zero)."""
+    return u / np.maximum(np.sqrt((u * u).sum(1)), 1e-300)[:, None]
+
+
+def triangle_quality(P, faces):
+    """Shape quality ``4 sqrt(3) area / (l0^2 + l1^2 + l2^2)``: 1 equilateral, 0 degenerate.
+
+    Parameters
+    ----------
+    P : (n, 2) or (n, 3) float array
+        Positions (plane or space).
+    faces : (m, 3) int array
+
+    Returns
+    -------
+    (m,) float64 array
+    """
+    a, b, c = P[faces[:, 0]], P[faces[:, 1]], P[faces[:, 2]]
+    if P.shape[1] == 2:
+        area = 0.5 * np.abs(signed_area(P, faces))
+    else:
+        n = _cross(b - a, c - a)
+        area = 0.5 * np.sqrt((n * n).sum(1))
+    lengths = ((b - a) ** 2).sum(1) + ((c - b) ** 2).sum(1) + ((a - c) ** 2).sum(1)
+    return 4.0 * np.sqrt(3.0) * area / np.maximum(lengths, 1e-300)
+
+
+def signed_area(uv, faces):
+    """Twice the signed area of plane triangles (positive: counter-clockwise).
+
+    Parameters
+    ----------
+    uv : (n, 2) float array
+    faces : (m, 3) int array
+
+    Returns
+    -------
+    (m,) float64 array
+    """
+    a, b, c = uv[faces[:, 0]], uv[faces[:, 1]], uv[faces[:, 2]]
+    return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+
+
+def angle_sum(uv, faces, vertex):
+    """Sum of the plane angles at local vertex ``vertex`` over the faces that hold it.
+
+    ``2 pi`` for an interior vertex of an embedded patch; more means the
+    flattening winds around it more than once (a fold).
+    """
+    rows, cols = np.nonzero(faces == vertex)
+    f = faces[rows]
+    p = uv[vertex]
+    u = uv[f[np.arange(len(rows)), (cols + 1) % 3]] - p
+    w = uv[f[np.arange(len(rows)), (cols + 2) % 3]] - p
+    cos = (_unit(u) * _unit(w)).sum(1)
+    return float(np.arccos(np.clip(cos, -1.0, 1.0)).sum())
+
+
+def plane_barycentric(points, uv, faces):
+    """Barycentric coordinates of plane points in every one of a few triangles.
+
+    Parameters
+    ----------
+    points : (k, 2) float array
+    uv : (n, 2) float array
+    faces : (m, 3) int array
+
+    Returns
+    -------
+    (k, m, 3) float64 array
+        ``[p, t]`` are the coordinates of ``points[p]`` in triangle ``t``.
+    """
+    a, b, c = uv[faces[:, 0]], uv[faces[:, 1]], uv[faces[:, 2]]
+    d = signed_area(uv, faces)
+    q = points[:, None, :]
+    # each coordinate is the signed area of the sub-triangle opposite its corner
+    wa = ((b - q)[..., 0] * (c - q)[..., 1] - (b - q)[..., 1] * (c - q)[..., 0]) / d
+    wb = ((c - q)[..., 0] * (a - q)[..., 1] - (c - q)[..., 1] * (a - q)[..., 0]) / d
+    return np.stack([wa, wb, 1.0 - wa - wb], axis=-1)
+
+
+# ---------------------------------------------------------------------------
+# quadric error metric (Garland and Heckbert 1997)
+
+def vertex_quadrics(V, F):
+    """Area-weighted sums of the plane quadrics of the faces around each vertex.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+
+    Returns
+    -------
+    (nV, 4, 4) float64 array
+        ``Q[v]``; the squared-distance error of position ``p`` is ``[p 1] Q [p 1]^T``.
+    """
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    n = np.cross(b - a, c - a)
+    double_area = np.linalg.norm(n, axis=1)
+    n = n / np.maximum(double_area, 1e-300)[:, None]
+    plane = np.concatenate([n, -(n * a).sum(1, keepdims=True)], axis=1)
+    Kf = 0.5 * double_area[:, None, None] * plane[:, :, None] * plane[:, None, :]
+    Q = np.zeros((len(V), 4, 4))
+    for k in range(3):
+        np.add.at(Q, F[:, k], Kf)
+    return Q
+
+
+def collapse_cost(Q, pa, pb):
+    """Quadric cost and position of collapsing edges ``(a, b)`` into one vertex.
+
+    The position is the best of: the quadric's minimiser (where it is well
+    conditioned and within one edge length of the midpoint; far minimisers of
+    nearly flat quadrics make slivers), the two ends and the midpoint.
+
+    Parameters
+    ----------
+    Q : (k, 4, 4) float array
+        ``Q[a] + Q[b]`` per edge (eq. of Garland and Heckbert: error ``[p 1] Q [p 1]^T``).
+    pa, pb : (k, 3) float arrays
+        End positions.
+
+    Returns
+    -------
+    cost : (k,) float64 array
+    position : (k, 3) float64 array
+    """
+    A, rhs = Q[:, :3, :3], -Q[:, :3, 3]
+    mid = 0.5 * (pa + pb)
+    length = np.linalg.norm(pb - pa, axis=1)
+    det = np.linalg.det(A)
+    scale = np.einsum("kii->k", A) / 3.0
+    ok = np.abs(det) > 1e-9 * np.maximum(scale, 1e-300) ** 3
+    opt = mid.copy()
+    if ok.any():
+        opt[ok] = np.linalg.solve(A[ok], rhs[ok][..., None])[..., 0]
+    ok &= np.linalg.norm(opt - mid, axis=1) <= length
+    candidates = np.stack([np.where(ok[:, None], opt, mid), pa, pb, mid], axis=1)  # (k, 4, 3)
+    h = np.concatenate([candidates, np.ones(candidates.shape[:2] + (1,))], axis=2)
+    costs = np.einsum("kci,kij,kcj->kc", h, Q, h)
+    best = costs.argmin(axis=1)
+    k = np.arange(len(best))
+    return np.maximum(costs[k, best], 0.0), candidates[k, best]
+
+
+# ---------------------------------------------------------------------------
+# decimation with the local parameterizations
+
+class _Mesh:
+    """Mutable mesh for edge collapses: Python lists of faces, vertex-face sets."""
+
+    def __init__(self, V, F):
+        self.V = np.array(V, dtype=np.float64)
+        self.F = F.tolist()
+        self.face_alive = [True] * len(F)
+        self.vf = [set() for _ in range(len(V))]
+        for f, tri in enumerate(self.F):
+            for v in tri:
+                self.vf[v].add(f)
+        self.n_faces = len(F)
+
+    def ring(self, v):
+        """Vertices adjacent to ``v``."""
+        out = {u for f in self.vf[v] for u in self.F[f]}
+        out.discard(v)
+        return out
+
+
+def _try_collapse(mesh, a, b, position, min_quality, min_normal_dot, min_uv_quality):
+    """Check collapsing ``b`` into ``a`` at ``position`` without changing the mesh.
+
+    Returns
+    -------
+    None if refused, else ``(Collapse, kept_faces, shared)``: the record for
+    the map, the faces that survive (renamed ``b -> a``) and the two that go.
+    """
+    fa, fb = mesh.vf[a], mesh.vf[b]
+    shared = fa & fb
+    if len(shared) != 2:
+        return None
+    ring_a, ring_b = mesh.ring(a), mesh.ring(b)
+    if len(ring_a & ring_b) != 2:  # link condition (Dey et al. 1999): keeps the mesh manifold
+        return None
+    ring_faces = sorted(fa | fb)
+    kept_faces = [f for f in ring_faces if f not in shared]
+    tri = np.array([mesh.F[f] for f in ring_faces], dtype=np.int64)
+    ids = np.unique(tri)
+    local = np.searchsorted(ids, tri)
+    la, lb = int(np.searchsorted(ids, a)), int(np.searchsorted(ids, b))
+    keep = np.array([f not in shared for f in ring_faces])
+    before_faces = local[keep]
+    after = before_faces.copy()
+    after[after == lb] = la
+
+    # 3D: no flipped normal, no bad triangle
+    P = mesh.V[ids]
+    Pnew = P.copy()
+    Pnew[la] = position
+    n0 = _unit(_cross(P[before_faces[:, 1]] - P[before_faces[:, 0]], P[before_faces[:, 2]] - P[before_faces[:, 0]]))
+    n1 = _unit(_cross(Pnew[after[:, 1]] - Pnew[after[:, 0]], Pnew[after[:, 2]] - Pnew[after[:, 0]]))
+    if np.any((n0 * n1).sum(1) < min_normal_dot) or np.any(triangle_quality(Pnew, after) < min_quality):
+        return None
+
+    # flatten the one-ring, i and j pinned on the x axis (LSCM, Levy et al. 2002)
+    length = float(np.linalg.norm(P[lb] - P[la]))
+    uv, _ = igl.lscm(P, local, np.array([la, lb]), np.array([[0.0, 0.0], [length, 0.0]]))
+    if not np.all(np.isfinite(uv)) or np.any(signed_area(uv, local) <= 1e-12 * length**2):
+        return None
+    if angle_sum(uv, local, la) > 2 * np.pi + 1e-6 or angle_sum(uv, local, lb) > 2 * np.pi + 1e-6:
+        return None
+
+    # collapse in the plane: i moves, the ring's boundary stays (LSCM again)
+    others = np.array([k for k in range(len(ids)) if k != lb])
+    remap = np.full(len(ids), -1)
+    remap[others] = np.arange(len(others))
+    boundary = np.array([k for k in others if k != la])
+    uv_new, _ = igl.lscm(Pnew[others], remap[after], remap[boundary], uv[boundary])
+    uv_after = uv.copy()
+    uv_after[la] = uv_new[remap[la]]
+    if not np.all(np.isfinite(uv_after)) or np.any(signed_area(uv_after, after) <= 1e-12 * length**2):
+        return None
+    if angle_sum(uv_after, after, la) > 2 * np.pi + 1e-6 or np.any(triangle_quality(uv_after, after) < min_uv_quality):
+        return None
+    return Collapse(a, ids, uv, local, uv_after[la]), kept_faces, shared
+
+
+def _apply_collapse(mesh, a, b, position, kept_faces, shared):
+    """Collapse ``b`` into ``a`` at ``position`` (checked by :func:`_try_collapse`)."""
+    for f in shared:
+        mesh.face_alive[f] = False
+        for v in mesh.F[f]:
+            mesh.vf[v].discard(f)
+    for f in kept_faces:
+        mesh.F[f] = [a if v == b else v for v in mesh.F[f]]
+        mesh.vf[a].add(f)
+    mesh.vf[b] = set()
+    mesh.V[a] = position
+    mesh.n_faces -= 2
+
+
+def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0.2,
+             min_uv_quality=0.1, progress=True):
+    """Decimate a closed manifold mesh by edge collapses, keeping the SSP map.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+        Fine vertex positions.
+    F : (nF, 3) int array
+        Fine faces (closed, edge-manifold, oriented).
+    n_faces : int
+        Target face count (reached unless no valid collapse is left; then a
+        warning says how far it got).
+    seed : int or None
+        None: greedy quadric-error order. An int: at every step one of the
+        ``pool`` cheapest valid edges is drawn at random (seeded), so different
+        seeds give different coarse meshes of the same shape.
+    pool : int
+        Candidate pool size of the random order.
+    min_quality : float
+        Smallest shape quality (:func:`triangle_quality`) of a new face in 3D.
+    min_normal_dot : float
+        Smallest cosine between a face's normal before and after a collapse.
+    min_uv_quality : float
+        Smallest shape quality of a new face in the flattened one-ring.
+    progress : bool
+        Show a tqdm bar.
+
+    Returns
+    -------
+    Decimation
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    validate_mesh(V, F, "decimate input")
+    if n_faces >= len(F):
+        raise ValueError(f"target of {n_faces} faces is not below the mesh's {len(F)} faces")
+    rng = np.random.default_rng(seed) if seed is not None else None
+    mesh = _Mesh(V, F)
+    Q = vertex_quadrics(V, F)
+    version = np.zeros(len(V), dtype=np.int64)
+    heap, rejected = [], set()
+    counter = iter(range(1 << 62))  # unique tie-breaker: heap entries never compare positions
+
+    def push(edges):
+        if not edges:
+            return
+        e = np.array(edges, dtype=np.int64)
+        cost, pos = collapse_cost(Q[e[:, 0]] + Q[e[:, 1]], mesh.V[e[:, 0]], mesh.V[e[:, 1]])
+        for (x, y), c, p in zip(edges, cost.tolist(), pos):
+            heapq.heappush(heap, (c, x, y, int(version[x]), int(version[y]), next(counter), p))
+
+    def fresh(entry):
+        _, x, y, vx, vy, _, _ = entry
+        return version[x] == vx and version[y] == vy and mesh.vf[x] and mesh.vf[y]
+
+    E = np.unique(np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    push([tuple(e) for e in E.tolist()])
+    collapses, refused = [], 0
+    bar = tqdm(total=(len(F) - n_faces) // 2, desc="SSP decimation", disable=not progress, unit="collapse")
+    while mesh.n_faces > n_faces and heap:
+        if rng is None:
+            entry = heapq.heappop(heap)
+            if not fresh(entry):
+                continue
+        else:
+            candidates = []
+            while heap and len(candidates) < pool:
+                entry = heapq.heappop(heap)
+                if fresh(entry):
+                    candidates.append(entry)
+            if not candidates:
+                break
+            entry = candidates.pop(int(rng.integers(len(candidates))))
+            for other in candidates:
+                heapq.heappush(heap, other)
+        # which end survives does not matter: the new faces and both flattenings agree up to a similarity
+        _, a, b, _, _, _, position = entry
+        result = _try_collapse(mesh, a, b, position, min_quality, min_normal_dot, min_uv_quality)
+        if result is None:
+            rejected.add((a, b))
+            refused += 1
+            continue
+        record, kept_faces, shared = result
+        _apply_collapse(mesh, a, b, position, kept_faces, shared)
+        collapses.append(record)
+        Q[a] += Q[b]
+        version[a] += 1
+        version[b] += 1
+        ring = sorted(mesh.ring(a))
+        new_edges = [(min(a, u), max(a, u)) for u in ring]
+        rejected.difference_update(new_edges)
+        # edges refused before may pass now that their neighbourhood changed
+        for u in ring:
+            for w in mesh.ring(u):
+                e = (min(u, w), max(u, w))
+                if e in rejected:
+                    rejected.discard(e)
+                    new_edges.append(e)
+        push(new_edges)
+        bar.update(1)
+    bar.close()
+    if mesh.n_faces > n_faces:
+        warnings.warn(f"decimation stopped at {mesh.n_faces} faces (target {n_faces}): no valid collapse left")
+
+    alive = np.flatnonzero(mesh.face_alive)
+    Fc_fine_ids = np.array([mesh.F[f] for f in alive], dtype=np.int64)
+    vertex_ids = np.unique(Fc_fine_ids)
+    Fc = np.searchsorted(vertex_ids, Fc_fine_ids)
+    return Decimation(mesh.V[vertex_ids], Fc, vertex_ids, collapses, V, F, refused)
+
+
+# ---------------------------------------------------------------------------
+# the successive map, coarse -> fine
+
+def map_to_fine_faces(decimation, face_ids, barycentric):
+    """Carry points of the coarse mesh back through the collapses to fine faces.
+
+    Parameters
+    ----------
+    decimation : Decimation
+    face_ids : (k,) int array
+        Coarse faces (rows of ``decimation.F``).
+    barycentric : (k, 3) float array
+        Coordinates in those faces (non-negative, summing to 1).
+
+    Returns
+    -------
+    corners : (k, 3) int64 array
+        Fine-mesh vertex indices of the face each point lands in.
+    barycentric : (k, 3) float64 array
+        Its coordinates there.
+    """
+    T = decimation.vertex_ids[decimation.F[np.asarray(face_ids, dtype=np.int64)]]
+    W = np.array(barycentric, dtype=np.float64)
+    holders = [set() for _ in range(len(decimation.V_fine))]  # vertex -> points on a face at it
+    for p, tri in enumerate(T.tolist()):
+        for v in tri:
+            holders[v].add(p)
+    for c in reversed(decimation.collapses):
+        if not holders[c.kept]:
+            continue
+        # the points on faces at the kept vertex lie in this collapse's new faces
+        hit = np.fromiter(holders[c.kept], dtype=np.int64)
+        uv_after = c.uv.copy()
+        uv_after[np.searchsorted(c.ids, c.kept)] = c.uv_kept
+        q = np.einsum("kc,kcd->kd", W[hit], uv_after[np.searchsorted(c.ids, T[hit])])
+        B = plane_barycentric(q, c.uv, c.faces)
+        # the containing old face (largest smallest coordinate; rounding can put a
+        # point a hair outside all of them, then the nearest is clipped onto)
+        best = B.min(axis=2).argmax(axis=1)
+        w = np.clip(B[np.arange(len(hit)), best], 0.0, None)
+        W[hit] = w / w.sum(axis=1, keepdims=True)
+        before = c.ids[c.faces[best]]
+        for p, old, tri in zip(hit.tolist(), T[hit].tolist(), before.tolist()):
+            for v in old:
+                holders[v].discard(p)
+            for v in tri:
+                holders[v].add(p)
+        T[hit] = before
+    return T, W
+
+
+def map_to_fine(decimation, face_ids, barycentric):
+    """Points on the fine surface that coarse points correspond to under SSP.
+
+    Parameters
+    ----------
+    decimation : Decimation
+    face_ids : (k,) int array
+        Coarse faces.
+    barycentric : (k, 3) float array
+
+    Returns
+    -------
+    (k, 3) float64 array
+    """
+    T, W = map_to_fine_faces(decimation, face_ids, barycentric)
+    return np.einsum("kc,kcd->kd", W, decimation.V_fine[T])
+
+
+def subdivision_barycentric(F, levels):
+    """Where every vertex of the ``levels``-times midpoint-subdivided mesh sits on the coarse mesh.
+
+    Midpoint subdivision of a coarse face stays inside it, so each subdivided
+    vertex is a coarse face and barycentric coordinates, read off the product
+    of the subdivision operators.
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+        Coarse faces.
+    levels : int
+
+    Returns
+    -------
+    face_ids : (nV_L,) int64 array
+        A coarse face holding each vertex of level ``levels``.
+    barycentric : (nV_L, 3) float64 array
+    faces : list of (4^l nF, 3) int64 arrays
+        Faces of levels 1..levels.
+    parents : list of (4^l nF,) int64 arrays
+        The coarse face each of those faces lies in.
+    """
+    F = np.asarray(F, dtype=np.int64)
+    n = int(F.max()) + 1
+    S = scipy.sparse.identity(n, format="csr")
+    Fl, parent = F, np.arange(len(F))
+    faces, parents = [], []
+    for _ in range(levels):
+        dummy = np.zeros((int(Fl.max()) + 1, 1))
+        _, Fl, Sl = midpoint_subdivide(dummy, Fl)
+        S = (Sl @ S).tocsr()
+        parent = np.tile(parent, 4)  # children c * nF + f of face f (topology.midpoint_faces)
+        faces.append(Fl)
+        parents.append(parent)
+    nv = S.shape[0]
+    first = np.full(nv, -1)
+    order = np.arange(Fl.size)[::-1]
+    first[Fl.ravel()[order]] = order // 3  # some face of the finest level holding the vertex
+    face_ids = parent[first]
+    corners = F[face_ids]
+    W = np.asarray(S[np.repeat(np.arange(nv), 3), corners.ravel()]).reshape(nv, 3)
+    if not np.allclose(W.sum(axis=1), 1.0):
+        raise AssertionError("subdivided vertex outside its coarse face")
+    return face_ids, W, faces, parents
+
+
+def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True):
+    """One training pair: a coarse mesh and the fine-surface ground truth of its subdivisions.
+
+    Parameters
+    ----------
+    V_fine : (nV, 3) float array
+    F_fine : (nF, 3) int array
+        Closed, edge-manifold fine mesh.
+    n_faces : int
+        Face count of the coarse mesh.
+    levels : int
+        Subdivision levels ``L`` of the ground truth.
+    seed : int or None
+        Collapse order (see :func:`decimate`).
+    method : {"ssp", "project"}
+        ``"ssp"``: ground truth through the successive map (coarse vertices too);
+        ``"project"``: the closest point on the fine surface of the coarse
+        vertices and then of the midpoints of those.
+    name : str
+    progress : bool
+
+    Returns
+    -------
+    TrainingPair
+        ``V`` (float32) is the ground truth of the coarse vertices (on the fine
+        surface, ``V == gt[:nV0]``), everything in the fine mesh's unit cube.
+    """
+    if method not in ("ssp", "project"):
+        raise ValueError(f"method must be 'ssp' or 'project', got {method!r}")
+    Vn = normalize_unit_cube(V_fine)[0].astype(np.float64)
+    F_fine = np.asarray(F_fine, dtype=np.int64)
+    dec = decimate(Vn, F_fine, n_faces, seed=seed, progress=progress)
+    face_ids, W, _, _ = subdivision_barycentric(dec.F, levels)
+    nc = len(dec.V)
+    if method == "ssp":
+        gt = map_to_fine(dec, face_ids, W)
+    else:
+        Vc = igl.point_mesh_squared_distance(dec.V, Vn, F_fine)[2]
+        mid = np.einsum("kc,kcd->kd", W, Vc[dec.F[face_ids]])
+        gt = igl.point_mesh_squared_distance(mid, Vn, F_fine)[2]
+        gt[:nc] = Vc
+    return TrainingPair(name, gt[:nc].astype(np.float32), dec.F, gt.astype(np.float32), levels)
+
+
+def face_counts(n_faces, spread, count, rng):
+    """``count`` even coarse face counts drawn uniformly in ``n_faces * (1 +- spread)``.
+
+    Even, because a closed triangle mesh has an even face count.
+    """
+    return 2 * np.round(n_faces * (1 + spread * rng.uniform(-1, 1, count)) / 2).astype(int)
+
+
+def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, seed=0, method="ssp",
+                      face_spread=0.1, prefix=None, progress=True):
+    """Write ``n_pairs`` random decimations of one fine mesh as training pairs.
+
+    Parameters
+    ----------
+    fine_mesh : str or Path or tuple
+        A mesh file (read with :func:`nmr_lite.mesh.load_mesh`) or ``(V, F)``.
+    out_dir : str or Path
+        Folder for ``PREFIX_000.npz`` ... (created).
+    n_pairs : int
+    n_faces : int
+        Mean coarse face count; pair ``k`` draws it uniformly within
+        ``n_faces * (1 +- face_spread)`` (even).
+    levels : int
+    seed : int
+        Pair ``k`` uses collapse seed ``seed + k``.
+    method : {"ssp", "project"}
+    face_spread : float
+    prefix : str or None
+        File name prefix; the mesh file's stem by default.
+    progress : bool
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    if isinstance(fine_mesh, (str, Path)):
+        V, F = load_mesh(fine_mesh)
+        prefix = prefix or Path(fine_mesh).stem
+    else:
+        V, F = fine_mesh
+        prefix = prefix or "mesh"
+    if n_faces >= len(F):
+        raise MeshError(f"{prefix}: asked for {n_faces}-face coarse meshes of a mesh with only {len(F)} faces")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    counts = face_counts(n_faces, face_spread, n_pairs, np.random.default_rng(seed))
+    paths = []
+    for k in range(n_pairs):
+        name = f"{prefix}_{k:03d}"
+        pair = make_pair(V, F, int(counts[k]), levels, seed=seed + k, method=method, name=name, progress=progress)
+        path = out_dir / f"{name}.npz"
+        save_pair(path, pair)
+        paths.append(path)
+    return paths
+
+
+# ---------------------------------------------------------------------------
+# the small dataset of this repository (data_small/)
+
+def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
+    """A coarse test input: SSP decimation with its vertices mapped onto the fine surface.
+
+    Parameters
+    ----------
+    V_fine : (nV, 3) float array
+    F_fine : (nF, 3) int array
+    n_faces : int
+    seed : int or None
+    progress : bool
+
+    Returns
+    -------
+    V : (nVc, 3) float64 array
+        In the fine mesh's unit cube.
+    F : (nFc, 3) int64 array
+    V_fine : (nV, 3) float64 array
+        The fine mesh in its unit cube.
+    """
+    pair = make_pair(V_fine, F_fine, n_faces, levels=0, seed=seed, progress=progress)
+    return pair.V.astype(np.float64), pair.F, normalize_unit_cube(V_fine)[0].astype(np.float64)
+
+
+def _fish_pair_job(job):
+    """Worker: one fish training pair (module level so that a process pool can run it)."""
+    V, F, path, n_faces, levels, seed = job
+    save_pair(path, make_pair(V, F, n_faces, levels, seed=seed, name=Path(path).stem, progress=False))
+    return path
+
+
+def _test_shape_job(job):
+    """Worker: an unseen test shape's fine mesh and coarse input."""
+    from nmr_lite.shapes import SHAPES  # shapes needs pymeshlab, which only data making does
+    name, folder, fine_faces, n_faces, seed = job
+    V, F = SHAPES[name](fine_faces)
+    Vc, Fc, Vn = coarse_mesh(V, F, n_faces, seed)
+    save_mesh(Path(folder) / f"{name}_coarse.obj", Vc, Fc)
+    save_mesh(Path(folder) / f"{name}_gt.obj", Vn, F)
+    return name
+
+
+def _pose_job(job):
+    """Worker: one held-out coarse fish, posed and edited with its fine fish (paper Figs. 9, 10)."""
+    from nmr_lite.shapes import POSES
+    V, F, folder, n_faces, seed = job
+    Vc, Fc, _ = coarse_mesh(V, F, n_faces, seed)
+    _, offset, scale = normalize_unit_cube(V)
+    Vc = denormalize(Vc, offset, scale)  # back to the fish's own frame, where the poses are defined
+    for name, pose in {"fish_rest": lambda P: P, **POSES}.items():
+        gt = pose(V)
+        Vn, offset, scale = normalize_unit_cube(gt)
+        save_mesh(Path(folder) / f"{name}_coarse.obj", (pose(Vc) - offset.astype(np.float64)) / float(scale), Fc)
+        save_mesh(Path(folder) / f"{name}_gt.obj", Vn, F)
+    return "poses"
+
+
+def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, workers=2, seed=0):
+    """Build the repository's small dataset (``nmr-lite make-data data_small``).
+
+    Layout under ``out_dir``:
+
+    * ``fish_fine.obj``: the procedural training fish (:func:`nmr_lite.shapes.fish`).
+    * ``fish_train/fish_NNN.npz``: ``n_train`` SSP pairs, random decimations
+      (seeds ``seed + k``) to 400-600 faces, ground truth of levels 1..``levels``.
+    * ``fish_val/fish_NNN.npz``: ``n_val`` more with seeds from ``seed + 100``.
+    * ``test/NAME_coarse.obj``, ``test/NAME_gt.obj``: every unseen shape of
+      :data:`nmr_lite.shapes.TEST_SHAPES`, coarse input (``n_faces``) and fine truth.
+    * ``poses/NAME_coarse.obj``, ``poses/NAME_gt.obj``: one held-out coarse fish
+      (seed ``seed + 1000``) at rest and under :data:`nmr_lite.shapes.POSES`,
+      the same map applied to the coarse and the fine fish.
+
+    Every file is in its fine mesh's unit cube. The run is deterministic.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+    n_train, n_val : int
+    n_faces : int
+        Coarse face count (training pairs spread it by +-20%).
+    levels : int
+    fine_faces : int
+        Face count of the fine meshes.
+    workers : int
+        Processes to run the jobs on (results do not depend on it).
+    seed : int
+
+    Returns
+    -------
+    dict
+        Counts of what was written.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    from nmr_lite.shapes import POSES, TEST_SHAPES, fish
+
+    out = Path(out_dir)
+    for sub in ("fish_train", "fish_val", "test", "poses"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    V, F = fish(fine_faces)
+    save_mesh(out / "fish_fine.obj", V, F)
+    rng = np.random.default_rng(seed)
+    jobs = []
+    for folder, count, first in (("fish_train", n_train, seed), ("fish_val", n_val, seed + 100)):
+        faces = face_counts(n_faces, 0.2, count, rng)
+        for k in range(count):
+            path = out / folder / f"fish_{first + k:03d}.npz"
+            jobs.append((_fish_pair_job, (V, F, path, int(faces[k]), levels, first + k)))
+    jobs.append((_pose_job, (V, F, out / "poses", n_faces, seed + 1000)))
+    jobs += [(_test_shape_job, (name, out / "test", fine_faces, n_faces, seed)) for name in TEST_SHAPES]
+    bar = tqdm(total=len(jobs), desc="make-data", unit="job")
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            for _ in pool.map(_run_job, jobs):
+                bar.update(1)
+    else:
+        for job in jobs:
+            _run_job(job)
+            bar.update(1)
+    bar.close()
+    return {"train": n_train, "val": n_val, "test": len(TEST_SHAPES), "poses": 1 + len(POSES)}
+
+
+def _run_job(job):
+    """Worker entry: ``(function, arguments)``."""
+    fn, args = job
+    return fn(args)
+
+
+def make_data_command(args):
+    """The ``nmr-lite make-data`` sub-command (arguments from :mod:`nmr_lite.cli`)."""
+    start = time.perf_counter()
+    if args.from_mesh:
+        paths = make_training_set(args.from_mesh, args.out, n_pairs=args.pairs, n_faces=args.faces,
+                                  levels=args.levels, seed=args.seed, method=args.method)
+        print(f"wrote {len(paths)} training pairs ({args.method}) to {args.out} in {time.perf_counter() - start:.1f} s")
+    else:
+        if args.method != "ssp":
+            raise ValueError("--method project applies to --from-mesh only; the built-in dataset uses SSP")
+        counts = make_data_small(args.out, n_faces=args.faces, levels=args.levels, workers=args.workers, seed=args.seed)
+        print(f"wrote {counts} to {args.out} in {time.perf_counter() - start:.1f} s")

@@ -1,0 +1,206 @@
+"""Successive self-parameterization: decimation, the coarse-to-fine map, training pairs."""
+
+import igl
+import numpy as np
+import pytest
+import trimesh
+
+from nmr_lite import ssp
+from nmr_lite.data import level_vertex_counts, load_training_set
+from nmr_lite.mesh import MeshError, normalize_unit_cube, save_mesh, validate_mesh
+from nmr_lite.topology import subdivision_levels
+
+
+def bumpy_sphere():
+    """A smooth closed surface with curvature everywhere: 1,280 faces."""
+    m = trimesh.creation.icosphere(3)
+    V = np.asarray(m.vertices)
+    V = V * (1 + 0.08 * np.sin(5 * V[:, :1]) * np.cos(4 * V[:, 1:2]))
+    return V, np.asarray(m.faces, dtype=np.int64)
+
+
+def bumpy_torus():
+    """Genus one, 1,600 faces."""
+    m = trimesh.creation.torus(1.0, 0.4, major_sections=50, minor_sections=16)
+    V = np.asarray(m.vertices)
+    return V * (1 + 0.03 * np.sin(7 * np.arctan2(V[:, 1:2], V[:, :1]))), np.asarray(m.faces, dtype=np.int64)
+
+
+MESHES = {"sphere": bumpy_sphere(), "torus": bumpy_torus()}
+
+
+@pytest.fixture(scope="module", params=sorted(MESHES))
+def pair(request):
+    V, F = MESHES[request.param]
+    return request.param, V, F, ssp.make_pair(V, F, 160, levels=3, seed=1, progress=False)
+
+
+def face_normals(P, F):
+    n = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def test_decimation_reaches_target_and_stays_manifold():
+    V, F = MESHES["torus"]
+    for seed in (None, 3):
+        dec = ssp.decimate(V, F, 200, seed=seed, progress=False)
+        assert len(dec.F) == 200
+        validate_mesh(dec.V, dec.F, "coarse torus")
+        assert len(dec.collapses) == (len(F) - 200) // 2
+        # the genus survives (link condition): V - E + F = 0
+        assert len(dec.V) - 3 * len(dec.F) // 2 + len(dec.F) == 0
+
+
+def test_ground_truth_on_fine_surface_and_in_fine_faces(pair):
+    name, V, F, p = pair
+    Vn = normalize_unit_cube(V)[0].astype(np.float64)
+    d2 = igl.point_mesh_squared_distance(p.gt.astype(np.float64), Vn, F)[0]
+    assert np.sqrt(d2.max()) <= 1e-6, name
+    assert np.array_equal(p.V, p.gt[: len(p.V)])
+    # the map lands in real fine faces with valid barycentric coordinates
+    dec = ssp.decimate(Vn, F, 160, seed=1, progress=False)
+    face_ids, W, _, _ = ssp.subdivision_barycentric(dec.F, 2)
+    T, B = ssp.map_to_fine_faces(dec, face_ids, W)
+    fine_faces = {tuple(sorted(f)) for f in F.tolist()}
+    assert all(tuple(sorted(t)) in fine_faces for t in T.tolist())
+    assert B.min() >= 0 and np.allclose(B.sum(1), 1)
+
+
+def test_ground_truth_faces_not_flipped(pair):
+    """Gt subfaces face the way their coarse face does.
+
+    Where a coarse face spans strong curvature (the torus's inner ring at 160
+    faces has coarse edges longer than the tube radius) a subface can turn
+    past 90 degrees legitimately. Measured: sphere 0 flips, torus 1 of 2,560
+    at level 2; the fish of data_small 0.05% / 0.14% / 0.28% at levels 1-3.
+    A broken map flips about half.
+    """
+    name, V, F, p = pair
+    _, _, faces, parents = ssp.subdivision_barycentric(p.F, p.levels)
+    coarse_n = face_normals(p.V.astype(np.float64), p.F)
+    for level, (Fl, parent) in enumerate(zip(faces, parents), 1):
+        dots = (face_normals(p.gt.astype(np.float64), Fl) * coarse_n[parent]).sum(1)
+        assert (dots <= 0).mean() <= 0.002, f"{name} level {level}: {(dots <= 0).sum()} of {len(dots)} flipped"
+
+
+def test_map_is_close_to_projection(pair):
+    """SSP and closest-point ground truth agree to a small fraction of a coarse edge."""
+    name, V, F, p = pair
+    q = ssp.make_pair(V, F, 160, levels=3, seed=1, method="project", progress=False)
+    assert np.array_equal(q.F, p.F)
+    E = subdivision_levels(p.F, 1)[0].edges
+    edge = np.linalg.norm(p.V[E[:, 0]] - p.V[E[:, 1]], axis=1).mean()
+    gap = np.linalg.norm(q.gt - p.gt, axis=1)
+    assert gap.mean() < 0.05 * edge and gap.max() < 0.5 * edge, (name, gap.mean() / edge, gap.max() / edge)
+
+
+def test_pair_shapes_and_determinism():
+    V, F = MESHES["sphere"]
+    a = ssp.make_pair(V, F, 150, levels=2, seed=4, progress=False)
+    b = ssp.make_pair(V, F, 150, levels=2, seed=4, progress=False)
+    c = ssp.make_pair(V, F, 150, levels=2, seed=5, progress=False)
+    assert a.gt.shape == (level_vertex_counts(len(a.V), len(a.F), 2)[-1], 3)
+    assert a.gt.dtype == np.float32 and a.V.dtype == np.float32
+    assert np.array_equal(a.V, b.V) and np.array_equal(a.F, b.F) and np.array_equal(a.gt, b.gt)
+    assert not (a.F.shape == c.F.shape and np.array_equal(a.F, c.F))
+
+
+def test_subdivision_barycentric_reproduces_midpoints():
+    ico = trimesh.creation.icosahedron()
+    V, F = np.asarray(ico.vertices), np.asarray(ico.faces, dtype=np.int64)
+    face_ids, W, faces, parents = ssp.subdivision_barycentric(F, 2)
+    P = np.einsum("kc,kcd->kd", W, V[F[face_ids]])
+    expected = V
+    for level in subdivision_levels(F, 2):
+        expected = np.concatenate([expected, expected[level.edges].mean(axis=1)])
+    assert np.allclose(P, expected)
+    assert np.array_equal(faces[-1], subdivision_levels(F, 2)[-1].faces)
+    assert len(parents[-1]) == 16 * len(F) and np.bincount(parents[-1]).tolist() == [16] * len(F)
+
+
+def test_collapse_cost_prefers_flat_collapses():
+    V, F = MESHES["sphere"]
+    Q = ssp.vertex_quadrics(V, F)
+    # on a plane the quadric of a vertex is zero at every point of the plane
+    plane = trimesh.creation.box().subdivide().subdivide()
+    Qp = ssp.vertex_quadrics(np.asarray(plane.vertices), np.asarray(plane.faces))
+    p = np.asarray(plane.vertices)
+    a = int(np.flatnonzero((np.abs(p[:, 2] - 0.5) < 1e-9) & (np.abs(p[:, :2]).max(1) < 0.3))[0])
+    cost, _ = ssp.collapse_cost(Qp[[a]] * 2, p[[a]], p[[a]] + [0.1, 0, 0])
+    assert cost[0] == pytest.approx(0.0, abs=1e-12)
+    cost, pos = ssp.collapse_cost(Q[F[:, 0]] + Q[F[:, 1]], V[F[:, 0]], V[F[:, 1]])
+    assert np.all(cost >= 0) and np.all(np.isfinite(pos))
+    assert np.all(np.linalg.norm(pos - 0.5 * (V[F[:, 0]] + V[F[:, 1]]), axis=1)
+                  <= np.linalg.norm(V[F[:, 1]] - V[F[:, 0]], axis=1) + 1e-12)
+
+
+def test_plane_barycentric_and_checks():
+    uv = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    faces = np.array([[0, 1, 2], [1, 3, 2]])
+    B = ssp.plane_barycentric(np.array([[0.25, 0.25], [0.75, 0.75]]), uv, faces)
+    assert np.allclose(B[0, 0], [0.5, 0.25, 0.25]) and B[0, 1].min() < 0
+    assert np.allclose(B[1, 1], [0.25, 0.5, 0.25]) and B[1, 0].min() < 0
+    assert np.all(ssp.signed_area(uv, faces) > 0) and np.all(ssp.signed_area(uv, faces[:, ::-1]) < 0)
+    fan = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1]])
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    assert ssp.angle_sum(square, fan, 0) == pytest.approx(2 * np.pi)
+    assert ssp.triangle_quality(np.array([[0, 0, 0], [1, 0, 0], [0.5, np.sqrt(3) / 2, 0]]), faces[:1])[0] == pytest.approx(1)
+
+
+def test_make_training_set_from_file(tmp_path):
+    V, F = MESHES["sphere"]
+    save_mesh(tmp_path / "mine.obj", V, F)
+    paths = ssp.make_training_set(tmp_path / "mine.obj", tmp_path / "out", n_pairs=2, n_faces=150, levels=2, seed=7, progress=False)
+    assert [p.name for p in paths] == ["mine_000.npz", "mine_001.npz"]
+    pairs = load_training_set(tmp_path / "out")
+    assert all(134 <= len(p.F) <= 166 and p.levels == 2 for p in pairs)
+    again = ssp.make_training_set(tmp_path / "mine.obj", tmp_path / "again", n_pairs=2, n_faces=150, levels=2, seed=7, progress=False)
+    for a, b in zip(pairs, load_training_set(tmp_path / "again")):
+        assert np.array_equal(a.gt, b.gt) and np.array_equal(a.F, b.F)
+    with pytest.raises(MeshError, match="only 1280 faces"):
+        ssp.make_training_set(tmp_path / "mine.obj", tmp_path / "x", n_faces=2000, progress=False)
+    with pytest.raises(MeshError, match="missing.obj: no such file"):
+        ssp.make_training_set(tmp_path / "missing.obj", tmp_path / "x", progress=False)
+
+
+def test_bad_arguments():
+    V, F = MESHES["sphere"]
+    with pytest.raises(ValueError, match="not below"):
+        ssp.decimate(V, F, len(F), progress=False)
+    with pytest.raises(ValueError, match="method"):
+        ssp.make_pair(V, F, 200, method="nearest", progress=False)
+    with pytest.raises(MeshError, match="boundary edges"):
+        ssp.decimate(V, F[1:], 200, progress=False)
+
+
+def test_make_data_command_from_mesh(tmp_path, capsys):
+    from nmr_lite.cli import main
+    V, F = MESHES["sphere"]
+    save_mesh(tmp_path / "mine.obj", V, F)
+    out = tmp_path / "pairs"
+    assert main(["make-data", str(out), "--from-mesh", str(tmp_path / "mine.obj"), "--pairs", "1",
+                 "--faces", "150", "--levels", "1", "--method", "project"]) == 0
+    assert "wrote 1 training pairs (project)" in capsys.readouterr().out
+    assert load_training_set(out)[0].levels == 1
+    assert main(["make-data", str(out), "--from-mesh", str(tmp_path / "none.obj")]) == 1
+    assert "none.obj: no such file" in capsys.readouterr().err
+
+
+def test_face_counts_even_and_in_range():
+    counts = ssp.face_counts(500, 0.2, 200, np.random.default_rng(0))
+    assert np.all(counts % 2 == 0) and counts.min() >= 400 and counts.max() <= 600 and len(set(counts)) > 20
+
+
+def test_coarse_mesh_and_pose_files(tmp_path):
+    from nmr_lite.mesh import load_mesh
+    V, F = MESHES["sphere"]
+    Vc, Fc, Vn = ssp.coarse_mesh(V, F, 150, seed=2)
+    assert len(Fc) == 150 and Vn.min() == 0 and Vn.max() == 1
+    assert np.sqrt(igl.point_mesh_squared_distance(Vc, Vn, F)[0].max()) < 1e-6
+    ssp._pose_job((V, F, tmp_path, 150, 2))
+    for name in ("fish_rest", "fish_bend_left", "fish_stretch", "fish_bulge"):
+        Wc, Gc = load_mesh(tmp_path / f"{name}_coarse.obj")
+        Wg, Gg = load_mesh(tmp_path / f"{name}_gt.obj")
+        assert np.array_equal(Gc, Fc) and np.array_equal(Gg, F)
+        # the coarse mesh was posed with the same map as the fine one: it still lies on it
+        assert np.sqrt(igl.point_mesh_squared_distance(Wc, Wg, Gg)[0].max()) < 0.02, name

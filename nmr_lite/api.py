@@ -10,8 +10,15 @@ from nmr_lite.mesh import denormalize, normalize_unit_cube, validate_mesh
 from nmr_lite.model import model_from_checkpoint_dict
 from nmr_lite.topology import subdivision_levels
 
-PRETRAINED = {}
-"""Models shipped inside the package, by name -> file in ``nmr_lite/weights``."""
+PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt"}
+"""Models shipped inside the package, by name -> file in ``nmr_lite/weights``.
+
+``nmr-fish``: NMR trained on data_small's single fish with the paper's recipe;
+``ns-fish``: the neural subdivision baseline trained on the same pairs (README).
+"""
+
+DEFAULT_MODEL = "nmr-fish"
+"""What :func:`refine` and ``nmr-lite refine`` use when no model is given."""
 
 
 def load_checkpoint(path_or_name, device="cpu"):
@@ -57,8 +64,8 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     levels : int
         Number of refinement levels.
     model : torch.nn.Module or str or Path, optional
-        A network, or what :func:`load_checkpoint` accepts; the first shipped
-        model by default.
+        A network, or what :func:`load_checkpoint` accepts; :data:`DEFAULT_MODEL`
+        if omitted.
     device : str
         ``"cpu"`` or ``"cuda"``.
     chunk_size : int
@@ -73,9 +80,7 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         coordinates and ``(nF_l, 3)`` int64 faces.
     """
     if model is None:
-        if not PRETRAINED:
-            raise ValueError("no default model is shipped yet: pass model=load_checkpoint(PATH)")
-        model = next(iter(PRETRAINED))
+        model = DEFAULT_MODEL
     if not isinstance(model, torch.nn.Module):
         model = load_checkpoint(model, device)
     if levels < 1:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import torch
 
-from nmr_lite.api import PRETRAINED, iter_refine, load_checkpoint
+from nmr_lite.api import DEFAULT_MODEL, PRETRAINED, iter_refine, load_checkpoint
 from nmr_lite.benchmark import eval_command
 from nmr_lite.loss import LOSSES
 from nmr_lite.mesh import MeshError, load_mesh, save_mesh
@@ -19,10 +19,7 @@ from nmr_lite.train import MODELS, TrainConfig, train_command
 def _refine(args):
     V, F = load_mesh(args.input)
     if args.method == "nmr":
-        checkpoint = args.checkpoint or (next(iter(PRETRAINED)) if PRETRAINED else None)
-        if checkpoint is None:
-            raise ValueError("--method nmr needs --checkpoint PATH (no default model is shipped yet)")
-        model = load_checkpoint(checkpoint, args.device)
+        model = load_checkpoint(args.checkpoint, args.device)
         levels = iter_refine(V, F, args.levels, model=model, device=args.device, name=str(args.input))
     else:
         levels = iter_subdivide(V, F, args.levels, args.method)
@@ -46,7 +43,8 @@ def build_parser():
     p.add_argument("-o", "--output", required=True, help="where to write the finest level")
     p.add_argument("--levels", type=int, default=3)
     p.add_argument("--method", default="nmr", choices=["nmr", *SCHEMES])
-    p.add_argument("--checkpoint", help=f"checkpoint file or shipped name ({', '.join(PRETRAINED) or 'none yet'})")
+    p.add_argument("--checkpoint", default=DEFAULT_MODEL,
+                   help=f"checkpoint file or shipped name ({', '.join(PRETRAINED)}; default {DEFAULT_MODEL})")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     p.add_argument("--all-levels", action="store_true", help="also write OUTPUT_L1 .. OUTPUT_LN")
     p.set_defaults(func=_refine)

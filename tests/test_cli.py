@@ -34,8 +34,11 @@ def test_bad_input_exits_nonzero_with_the_mesh_error(tmp_path):
     assert "open.obj" in result.stderr and "boundary edges" in result.stderr and "Traceback" not in result.stderr
 
 
-def test_nmr_without_checkpoint_says_what_to_do(tmp_path, capsys):
+def test_default_model_refines_and_a_missing_checkpoint_is_named(tmp_path, capsys):
     box = trimesh.creation.box()
     save_mesh(tmp_path / "box.obj", box.vertices, box.faces)
-    code = main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--method", "nmr"])
-    assert code == 1 and "--checkpoint" in capsys.readouterr().err
+    assert main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--levels", "2"]) == 0  # nmr-fish
+    assert len(load_mesh(tmp_path / "o.obj")[1]) == 12 * 16
+    code = main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--checkpoint", str(tmp_path / "none.pt")])
+    err = capsys.readouterr().err
+    assert code == 1 and "none.pt: no such checkpoint file" in err and "nmr-fish" in err

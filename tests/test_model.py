@@ -107,3 +107,21 @@ def test_not_a_checkpoint():
 def test_released_attention_input_needs_l2():
     with pytest.raises(ValueError, match="needs features"):
         NMR(features="p", attention_input="centre_l2")
+
+
+def test_shipped_models_load_and_refine():
+    from nmr_lite import load_checkpoint, refine
+    from nmr_lite.api import PRETRAINED
+    from nmr_lite.neural_subdivision import NeuralSubdivision
+
+    nmr, ns = load_checkpoint("nmr-fish"), load_checkpoint("ns-fish")
+    assert set(PRETRAINED) == {"nmr-fish", "ns-fish"}
+    assert isinstance(nmr, NMR) and count_parameters(nmr) == 25_827 and nmr.attention_input == "v_j"
+    assert isinstance(ns, NeuralSubdivision)
+    assert nmr.metadata["train_config"]["epochs"] == 500 and nmr.metadata["seed"] == 0
+    mesh = trimesh.creation.icosphere(1)
+    for model in (None, ns):  # None: the default, nmr-fish
+        (V1, F1), (V2, F2) = refine(mesh.vertices, mesh.faces, 2, model=model)
+        assert len(F2) == 16 * len(mesh.faces) and np.isfinite(V2).all()
+        # a refined sphere stays close to the sphere
+        assert np.abs(np.linalg.norm(V2, axis=1) - 1).max() < 0.1

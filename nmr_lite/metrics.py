@@ -84,6 +84,31 @@ def _check(V, F, what):
     return V, F
 
 
+def vertex_distances(V, V_gt, F_gt):
+    """Distance of every vertex to the ground-truth surface, in the ground truth's unit cube.
+
+    What the per-vertex error heat maps of the notebooks show; its maximum is the
+    one-sided (vertices to surface) Hausdorff distance of the vertex set.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+        Vertices of a mesh to score (for example a refined one).
+    V_gt, F_gt : (mV, 3) float array, (mF, 3) int array
+        The ground-truth surface.
+
+    Returns
+    -------
+    (nV,) float64 array
+    """
+    V = np.asarray(V, dtype=np.float64)
+    if V.ndim != 2 or V.shape[1] != 3 or not np.all(np.isfinite(V)):
+        raise ValueError(f"vertices to score: need finite (nV, 3) coordinates, got shape {V.shape}")
+    V_gt, F_gt = _check(V_gt, F_gt, "ground-truth mesh")
+    offset, scale = unit_cube(V_gt)
+    return np.sqrt(igl.point_mesh_squared_distance((V - offset) / scale, (V_gt - offset) / scale, F_gt)[0])
+
+
 def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
     """Compare a mesh with its ground truth by the paper's six figures.
 

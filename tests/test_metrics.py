@@ -5,7 +5,7 @@ import pytest
 import trimesh
 
 import nmr_lite
-from nmr_lite.metrics import METRICS, evaluate, psnr, sample_surface, unit_cube
+from nmr_lite.metrics import METRICS, evaluate, psnr, sample_surface, unit_cube, vertex_distances
 
 from conftest import MESHES
 
@@ -56,6 +56,19 @@ def test_concentric_spheres():
     # the nearest sample is never nearer than the nearest surface point
     assert m["P2P"] >= m["P2F"] and m["CD"] >= m["P2P"]
     assert m["P2P_PSNR"] == pytest.approx(psnr(m["P2P"])) and m["P2P_PSNR"] <= m["P2F_PSNR"]
+
+
+def test_vertex_distances_of_a_scaled_sphere():
+    """Vertices of the 1.02-scaled icosphere are 0.02 / scale from the unit one (up to the faces' sagitta)."""
+    ico = trimesh.creation.icosphere(4)
+    V, F = np.asarray(ico.vertices), np.asarray(ico.faces)
+    _, scale = unit_cube(V)
+    assert vertex_distances(V, V, F).max() < 1e-12
+    d = vertex_distances(1.02 * V, V, F)
+    assert d.shape == (len(V),)
+    assert np.allclose(d, 0.02 / scale, rtol=0.01)
+    with pytest.raises(ValueError, match="vertices to score"):
+        vertex_distances(np.full((3, 3), np.nan), V, F)
 
 
 def test_mesh_against_itself():

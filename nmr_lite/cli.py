@@ -24,6 +24,7 @@ def _refine(args):
     else:
         levels = iter_subdivide(V, F, args.levels, args.method)
     output = Path(args.output)
+    output.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     for l, (Vl, Fl) in enumerate(levels, 1):
         print(f"level {l}: {len(Fl)} faces, {len(Vl)} vertices, {time.perf_counter() - start:.3f} s ({args.method})")
@@ -99,7 +100,7 @@ def main(argv=None):
         return 2
     try:
         args.func(args)
-    except (MeshError, FileNotFoundError, ValueError) as exc:
+    except (MeshError, OSError, ValueError) as exc:
         print(f"nmr-lite: error: {exc}", file=sys.stderr)
         return 1
     return 0

@@ -11,11 +11,12 @@ from nmr_lite.mesh import load_mesh, save_mesh
 def test_refine_midpoint_writes_all_levels(tmp_path, capsys):
     box = trimesh.creation.box()
     save_mesh(tmp_path / "box.obj", box.vertices, box.faces)
-    assert main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "out.obj"), "--levels", "2", "--method", "midpoint", "--all-levels"]) == 0
+    out = tmp_path / "new_folder" / "out.obj"  # the output folder is made if missing
+    assert main(["refine", str(tmp_path / "box.obj"), "-o", str(out), "--levels", "2", "--method", "midpoint", "--all-levels"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("level 1: 48 faces") and lines[1].startswith("level 2: 192 faces")
-    V, F = load_mesh(tmp_path / "out.obj")
-    assert len(F) == 192 and (tmp_path / "out_L1.obj").is_file() and (tmp_path / "out_L2.obj").is_file()
+    V, F = load_mesh(out)
+    assert len(F) == 192 and (out.parent / "out_L1.obj").is_file() and (out.parent / "out_L2.obj").is_file()
     assert np.allclose(np.sort(V.max(axis=0)), 0.5)  # midpoint stays inside the box
 
 

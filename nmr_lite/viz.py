@@ -17,6 +17,7 @@ first (closed, outward-oriented meshes), which halves the work.
 """
 
 import importlib.util
+import os
 from pathlib import Path
 
 import igl
@@ -427,6 +428,10 @@ def render_compare(meshes, titles=None, c=None, view=(20, -60), up="y", cmap="vi
 def save_figure(fig, path, dpi=150):
     """Save a Figure, creating its folder (e.g. ``docs/figures/``) if needed.
 
+    Under ``NMR_LITE_QUICK=1`` (the short runs of CI and tests) nothing is
+    written: the committed figures come from full runs, and a quick run must
+    not replace them with its smaller versions.
+
     Parameters
     ----------
     fig : matplotlib.figure.Figure
@@ -435,9 +440,13 @@ def save_figure(fig, path, dpi=150):
 
     Returns
     -------
-    Path
+    Path or None
+        Where the figure was written, or None under ``NMR_LITE_QUICK=1``.
     """
     path = Path(path)
+    if os.environ.get("NMR_LITE_QUICK") == "1":
+        print(f"NMR_LITE_QUICK=1: not writing {path} (figures are saved by full runs)")
+        return None
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
     return path

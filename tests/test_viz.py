@@ -197,10 +197,18 @@ def test_render_without_culling_draws_every_face(ico):
     matplotlib.pyplot.close(fig)
 
 
-def test_render_compare_and_save_figure(ico, tmp_path):
+def test_render_compare_and_save_figure(ico, tmp_path, monkeypatch):
+    monkeypatch.delenv("NMR_LITE_QUICK", raising=False)
     V, F = ico
     fig = viz.render_compare([(V, F), (V, F)], titles=["coarse", "fine"], c=[None, np.arange(len(F))])
     assert len(fig.axes) == 2 and fig.axes[1].get_title() == "fine"
     path = viz.save_figure(fig, tmp_path / "docs" / "figures" / "pair.png")
     assert path.is_file() and path.stat().st_size > 1000
+    matplotlib.pyplot.close(fig)
+
+
+def test_save_figure_writes_nothing_in_quick_runs(ico, tmp_path, monkeypatch):
+    monkeypatch.setenv("NMR_LITE_QUICK", "1")
+    fig = viz.render(*ico)
+    assert viz.save_figure(fig, tmp_path / "f.png") is None and not (tmp_path / "f.png").exists()
     matplotlib.pyplot.close(fig)

@@ -67,6 +67,16 @@ def half_edge_twins(F):
     return order[np.searchsorted(key[order], dst * n + src)]
 
 
+def _half_edges(V, F):
+    """What the vectorized schemes share: float64 ``V``, int64 ``F``, ``edge_topology(F)``,
+    and per half-edge its start, end, opposite vertex and twin."""
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    E, FE = edge_topology(F)
+    src, dst, opp = F.ravel(), F[:, [1, 2, 0]].ravel(), F[:, [2, 0, 1]].ravel()
+    return V, F, E, FE, src, dst, opp, half_edge_twins(F)
+
+
 def _next(h):
     return h - h % 3 + (h + 1) % 3
 
@@ -153,12 +163,8 @@ def loop_subdivide(V, F, rule="loop"):
     F1 : (4 nF, 3) int64 array
         Same order as :func:`nmr_lite.topology.midpoint_subdivide`.
     """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    E, FE = edge_topology(F)
-    src, dst, opp = F.ravel(), F[:, [1, 2, 0]].ravel(), F[:, [2, 0, 1]].ravel()
+    V, F, E, FE, src, dst, opp, twin = _half_edges(V, F)
     h = _edge_half_edges(F, FE, len(E))
-    twin = half_edge_twins(F)
     edge_points = 3 / 8 * (V[src[h]] + V[dst[h]]) + 1 / 8 * (V[opp[h]] + V[opp[twin[h]]])
     # every neighbour of v is the end of exactly one half-edge leaving v
     valence = np.bincount(src, minlength=len(V))
@@ -219,11 +225,7 @@ def butterfly_subdivide(V, F, w=1 / 16):
     V1 : (nV + nE, 3) float64 array
     F1 : (4 nF, 3) int64 array
     """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    E, FE = edge_topology(F)
-    src, dst, opp = F.ravel(), F[:, [1, 2, 0]].ravel(), F[:, [2, 0, 1]].ravel()
-    twin = half_edge_twins(F)
+    V, F, E, FE, src, dst, opp, twin = _half_edges(V, F)
     h = _edge_half_edges(F, FE, len(E))
     t = twin[h]
     wings = sum(V[opp[twin[g]]] for g in (_next(h), _prev(h), _next(t), _prev(t)))
@@ -312,11 +314,7 @@ def modified_butterfly_subdivide(V, F, w=0.0):
     V1 : (nV + nE, 3) float64 array
     F1 : (4 nF, 3) int64 array
     """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    E, FE = edge_topology(F)
-    src, dst, opp = F.ravel(), F[:, [1, 2, 0]].ravel(), F[:, [2, 0, 1]].ravel()
-    twin = half_edge_twins(F)
+    V, F, E, FE, src, dst, opp, twin = _half_edges(V, F)
     valence = np.bincount(src, minlength=len(V))
 
     def rotate(g):  # a -> x becomes a -> (the next neighbour of a, counter-clockwise)

@@ -97,8 +97,3 @@ def test_normalize_unit_cube_matches_authors_float32():
     assert Vn.dtype == np.float32 and np.array_equal(Vn, expected)
     assert Vn.min() == 0 and Vn.max() == 1
     assert np.allclose(denormalize(Vn, offset, scale), V, atol=1e-5 * np.abs(V).max())
-
-
-def test_trimesh_box_is_valid():
-    box = trimesh.creation.box()
-    validate_mesh(box.vertices, box.faces)

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-import trimesh
 
 from nmr_lite.mesh import MeshError, denormalize, load_mesh, non_manifold_vertices, normalize_unit_cube, save_mesh, validate_mesh
 

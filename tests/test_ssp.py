@@ -154,7 +154,7 @@ def test_make_training_set_from_file(tmp_path):
     assert [p.name for p in paths] == ["mine_000.npz", "mine_001.npz"]
     pairs = load_training_set(tmp_path / "out")
     assert all(134 <= len(p.F) <= 166 and p.levels == 2 for p in pairs)
-    again = ssp.make_training_set(tmp_path / "mine.obj", tmp_path / "again", n_pairs=2, n_faces=150, levels=2, seed=7, progress=False)
+    ssp.make_training_set(tmp_path / "mine.obj", tmp_path / "again", n_pairs=2, n_faces=150, levels=2, seed=7, progress=False)
     for a, b in zip(pairs, load_training_set(tmp_path / "again")):
         assert np.array_equal(a.gt, b.gt) and np.array_equal(a.F, b.F)
     with pytest.raises(MeshError, match="only 1280 faces"):

@@ -30,7 +30,7 @@ def flipped_fractions(pair):
     def normals(P, F):
         n = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
         return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
-    _, _, faces, parents = ssp.subdivision_barycentric(pair.F, pair.levels)
+    _, _, faces, parents = subdivision_barycentric(pair.F, pair.levels)
     coarse = normals(pair.V.astype(np.float64), pair.F)
     return [float(((normals(pair.gt.astype(np.float64), Fl) * coarse[p]).sum(1) <= 0).mean()) for Fl, p in zip(faces, parents)]
 
@@ -55,7 +55,7 @@ def main():
         print(f"decimate {order}: {len(F)} -> {len(dec.F)} faces, {len(dec.collapses)} collapses ({dec.refused} refused) in {t_dec:.1f} s "
               f"({1e3 * t_dec / len(dec.collapses):.2f} ms per collapse)")
 
-    face_ids, W, _, _ = ssp.subdivision_barycentric(dec.F, args.levels)
+    face_ids, W, _, _ = subdivision_barycentric(dec.F, args.levels)
     start = time.perf_counter()
     ssp.map_to_fine(dec, face_ids, W)
     t_map = time.perf_counter() - start
@@ -66,7 +66,7 @@ def main():
     print(f"map {len(W)} level-0..{args.levels} vertices to the fine surface: SSP {t_map:.2f} s, closest point {t_proj:.2f} s")
 
     start = time.perf_counter()
-    pair = ssp.make_pair(V, F, args.target, levels=args.levels, seed=0, progress=False)
+    pair = make_pair(V, F, args.target, levels=args.levels, seed=0, progress=False)
     print(f"make_pair (ssp, seed 0): {time.perf_counter() - start:.1f} s; flipped gt subfaces per level: "
           + ", ".join(f"L{l} {100 * f:.2f}%" for l, f in enumerate(flipped_fractions(pair), 1)))
 

@@ -7,14 +7,13 @@ the same training pairs, and are scored on a benchmark folder
 (``NAME_coarse.*`` / ``NAME_gt.*``, :mod:`nmr_lite.benchmark`) at one level.
 The default NMR ("Ours") appears in all three tables and is trained once::
 
-    python -m nmr_lite.ablations data_small/fish_train --val data_small/fish_val \\
-        --test data_small/fish_test -o runs/ablations [--epochs 60 --step 20 --tables loss]
+    nmr-lite ablations data_small/fish_train --val data_small/fish_val \\
+        --test data_small/test -o runs/ablations [--epochs 60 --step 20 --tables loss]
 
 Writes ``ablations.md`` (the three tables), per table the benchmark's report
 folder, and per variant its run folder under ``runs/``.
 """
 
-import argparse
 from dataclasses import replace
 from pathlib import Path
 
@@ -46,6 +45,10 @@ TABLES = {
 everything else goes to the network."""
 
 
+SHORT_SCHEDULE = {"epochs": 60, "step": 20, "levels": 3, "batch_meshes": 4}
+"""The default shared settings: lr halved every 20 of 60 epochs (the paper's is 100 of 500)."""
+
+
 def variant_config(base, change):
     """``base`` with one ablation switch changed (``loss`` or a model keyword)."""
     change = dict(change)
@@ -58,8 +61,8 @@ def _slug(change):
     return "-".join(f"{k}-{v}" for k, v in sorted(change.items())) or "ours"
 
 
-def run_ablations(train_dir, val_dir, test_dir, out_dir, tables=tuple(TABLES), epochs=60, step=20, levels=3,
-                  eval_level=3, batch_meshes=4, seed=0, n_samples=100_000, device="cpu", progress=True):
+def run_ablations(train_dir, val_dir, test_dir, out_dir, base=None, *, tables=tuple(TABLES), eval_level=3,
+                  n_samples=100_000, progress=True):
     """Train and score the variants of the chosen tables; write them as Markdown.
 
     Parameters
@@ -69,15 +72,13 @@ def run_ablations(train_dir, val_dir, test_dir, out_dir, tables=tuple(TABLES), e
     test_dir : str or Path
         Benchmark folder of ``NAME_coarse.*`` / ``NAME_gt.*`` meshes.
     out_dir : str or Path
+    base : TrainConfig, optional
+        The settings every variant shares (the schedule, levels, batch, seed,
+        device); each variant changes one switch of it. By default the shorter
+        schedule of :data:`SHORT_SCHEDULE`.
     tables : sequence of {"features", "aggregation", "loss"}
-    epochs, step : int
-        The shorter schedule: lr 0.002 halved every ``step`` epochs.
-    levels : int
-        Levels trained (deep supervision).
     eval_level : int
         Level scored (the paper scores level 3).
-    batch_meshes, seed, device
-        As in :class:`nmr_lite.train.TrainConfig`.
     n_samples : int
         Surface samples per mesh for the metrics.
     progress : bool
@@ -87,11 +88,12 @@ def run_ablations(train_dir, val_dir, test_dir, out_dir, tables=tuple(TABLES), e
     dict
         Table name -> Markdown (caption and table); all of them also in ``out_dir/ablations.md``.
     """
+    base = base or TrainConfig(**SHORT_SCHEDULE)
+    epochs, step, device = base.epochs, base.step, base.device
     unknown = set(tables) - set(TABLES)
     if unknown:
         raise ValueError(f"unknown ablation tables {sorted(unknown)}; choose from {list(TABLES)}")
     out_dir = Path(out_dir)
-    base = TrainConfig(epochs=epochs, step=step, levels=levels, batch_meshes=batch_meshes, seed=seed, device=device)
     checkpoints = {}  # slug -> best.pt, each variant trained once even if several tables show it
     markdown = {}
     for name in tables:
@@ -118,29 +120,3 @@ def run_ablations(train_dir, val_dir, test_dir, out_dir, tables=tuple(TABLES), e
     text = "\n".join(markdown.values())
     (out_dir / "ablations.md").write_text(text, encoding="utf-8")
     return markdown
-
-
-def main(argv=None):
-    """``python -m nmr_lite.ablations``."""
-    p = argparse.ArgumentParser(prog="python -m nmr_lite.ablations", description=__doc__.splitlines()[0])
-    p.add_argument("train_dir")
-    p.add_argument("--val", help="validation pairs (best.pt of each variant keeps the lowest validation loss)")
-    p.add_argument("--test", required=True, help="benchmark folder of NAME_coarse.* / NAME_gt.* meshes")
-    p.add_argument("-o", "--output", required=True)
-    p.add_argument("--tables", nargs="+", default=list(TABLES), choices=list(TABLES))
-    p.add_argument("--epochs", type=int, default=60)
-    p.add_argument("--step", type=int, default=20)
-    p.add_argument("--levels", type=int, default=3)
-    p.add_argument("--eval-level", type=int, default=3)
-    p.add_argument("--batch-meshes", type=int, default=4)
-    p.add_argument("--samples", type=int, default=100_000)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
-    args = p.parse_args(argv)
-    markdown = run_ablations(args.train_dir, args.val, args.test, args.output, args.tables, args.epochs, args.step,
-                             args.levels, args.eval_level, args.batch_meshes, args.seed, args.samples, args.device)
-    print("\n".join(markdown.values()))
-
-
-if __name__ == "__main__":
-    main()

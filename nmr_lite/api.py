@@ -1,54 +1,14 @@
-"""The user-facing entry points: :func:`refine` and :func:`load_checkpoint`."""
+"""The user-facing entry points: :func:`refine` and :func:`iter_refine`.
 
-from importlib import resources
-from pathlib import Path
+Taught in notebooks 03-05.
+"""
 
 import numpy as np
 import torch
 
+from nmr_lite.checkpoint import DEFAULT_MODEL, load_checkpoint
 from nmr_lite.mesh import denormalize, normalize_unit_cube, validate_mesh
-from nmr_lite.model import model_from_checkpoint_dict
 from nmr_lite.topology import subdivision_levels
-
-PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt"}
-"""Models shipped inside the package, by name -> file in ``nmr_lite/weights``.
-
-``nmr-fish``: NMR trained on data_small's single fish with the paper's recipe;
-``ns-fish``: the neural subdivision baseline trained on the same pairs (README).
-"""
-
-DEFAULT_MODEL = "nmr-fish"
-"""What :func:`refine` and ``nmr-lite refine`` use when no model is given."""
-
-
-def load_checkpoint(path_or_name, device="cpu"):
-    """Load a trained network from a file or by the name of a shipped model.
-
-    Reads nmr_lite's own checkpoints and the authors' released ``.dat``
-    state_dicts (which switch on their attention input, GUIDE Sec. 2).
-
-    Parameters
-    ----------
-    path_or_name : str or Path
-        A checkpoint file, or a key of :data:`PRETRAINED`.
-    device : str
-        Where to put the network.
-
-    Returns
-    -------
-    torch.nn.Module
-        The network in eval mode, with a ``metadata`` dict.
-    """
-    if str(path_or_name) in PRETRAINED:
-        path = resources.files("nmr_lite") / "weights" / PRETRAINED[str(path_or_name)]
-    else:
-        path = Path(path_or_name)
-        if not path.is_file():
-            names = ", ".join(sorted(PRETRAINED)) or "none yet"
-            raise FileNotFoundError(f"{path_or_name}: no such checkpoint file (shipped models: {names})")
-    with open(path, "rb") as fh:
-        ckpt = torch.load(fh, map_location="cpu", weights_only=True)
-    return model_from_checkpoint_dict(ckpt, str(path_or_name)).to(device)
 
 
 def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<array>"):

@@ -18,7 +18,8 @@ import numpy as np
 from matplotlib.figure import Figure  # draws to files without touching pyplot's backend
 from tqdm.auto import tqdm
 
-from nmr_lite.api import PRETRAINED, iter_refine, load_checkpoint
+from nmr_lite.api import iter_refine
+from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
 from nmr_lite.mesh import SUPPORTED_SUFFIXES, load_mesh
 from nmr_lite.metrics import METRICS, evaluate
 from nmr_lite.subdivision import SCHEMES, iter_subdivide
@@ -108,7 +109,7 @@ def resolve_methods(methods, device="cpu"):
     ----------
     methods : list of str or Path
         Names of :data:`~nmr_lite.subdivision.SCHEMES`, checkpoint files (labelled
-        by their stem) or names of :data:`~nmr_lite.api.PRETRAINED` models.
+        by their stem) or names of :data:`~nmr_lite.checkpoint.PRETRAINED` models.
     device : str
 
     Returns
@@ -329,12 +330,3 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
                 rows.append({"mesh": name, "method": method.label, "level": level, **metrics, "seconds": seconds})
     summary, tables, files = write_report(rows, out_dir)
     return Benchmark(rows, summary, tables, files)
-
-
-def eval_command(args):
-    """``nmr-lite eval``: run :func:`run_benchmark` from parsed arguments and print the tables."""
-    result = run_benchmark(args.data_dir, args.methods, args.levels, args.output, n_samples=args.samples,
-                           device=args.device, seed=args.seed)
-    for level, table in result.tables.items():
-        print(table)
-    print("wrote " + ", ".join(str(p) for p in result.files))

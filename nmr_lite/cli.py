@@ -1,22 +1,37 @@
-"""The ``nmr-lite`` command line."""
+"""The ``nmr-lite`` command line: every sub-command's arguments and the adapter that runs it.
+
+The library functions do the work; this module only parses, calls them and
+prints. ``python -m nmr_lite.cli`` is the same program (torchrun uses it:
+``python -m torch.distributed.run --nproc_per_node 2 -m nmr_lite.cli train ...``).
+"""
 
 import argparse
+import os
 import sys
 import time
+from dataclasses import MISSING, fields
 from pathlib import Path
 
 import torch
 
-from nmr_lite.api import DEFAULT_MODEL, PRETRAINED, iter_refine, load_checkpoint
-from nmr_lite.benchmark import eval_command
-from nmr_lite.loss import LOSSES
+from nmr_lite.ablations import SHORT_SCHEDULE, TABLES, run_ablations
+from nmr_lite.api import iter_refine
+from nmr_lite.benchmark import run_benchmark
+from nmr_lite.checkpoint import (
+    DEFAULT_MODEL,
+    PRETRAINED,
+    CheckpointError,
+    load_checkpoint,
+)
+from nmr_lite.data import make_training_set
+from nmr_lite.datasets import make_data_small
 from nmr_lite.mesh import MeshError, load_mesh, save_mesh
-from nmr_lite.ssp import make_data_command
 from nmr_lite.subdivision import SCHEMES, iter_subdivide
-from nmr_lite.train import MODELS, TrainConfig, train_command
+from nmr_lite.train import TrainConfig, train
 
 
-def _refine(args):
+def refine_command(args):
+    """``nmr-lite refine``: refine one mesh file with a network or a classic scheme and write it."""
     V, F = load_mesh(args.input)
     if args.method == "nmr":
         model = load_checkpoint(args.checkpoint, args.device)
@@ -35,10 +50,80 @@ def _refine(args):
     print(f"wrote {output}")
 
 
+def add_config_arguments(parser, config_class):
+    """One ``--flag`` per field of a settings dataclass, from the field's type, default and metadata.
+
+    A field whose metadata has ``"options"`` (a dict of keyword -> help) is a
+    dict of keyword arguments: each keyword becomes its own flag, left out of
+    the dict when not given.
+    """
+    for f in fields(config_class):
+        if "options" in f.metadata:
+            for key, help_text in f.metadata["options"].items():
+                parser.add_argument(f"--{key.replace('_', '-')}", dest=f"{f.name}.{key}", help=help_text)
+            continue
+        default = f.default if f.default is not MISSING else f.default_factory()
+        parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(default), default=default,
+                            choices=f.metadata.get("choices"), help=f"{f.metadata.get('help', '')} (default {default})")
+
+
+def config_from_arguments(args, config_class):
+    """The dataclass that :func:`add_config_arguments`' flags describe, from parsed arguments."""
+    values = {}
+    for f in fields(config_class):
+        if "options" in f.metadata:
+            values[f.name] = {key: getattr(args, f"{f.name}.{key}") for key in f.metadata["options"]
+                              if getattr(args, f"{f.name}.{key}") is not None}
+        else:
+            values[f.name] = getattr(args, f.name)
+    return config_class(**values)
+
+
+def train_command(args):
+    """``nmr-lite train``: build the config from parsed arguments, train, print where things went."""
+    config = config_from_arguments(args, TrainConfig)
+    result = train(config, args.data_dir, args.val, args.output, resume=args.resume)
+    if int(os.environ.get("RANK", 0)) == 0:
+        print(f"best epoch {result.best_epoch}: loss {result.best_loss:.6g}; wrote {result.run_dir}/best.pt, "
+              f"last.pt, history.csv")
+
+
+def eval_command(args):
+    """``nmr-lite eval``: run the benchmark and print the tables."""
+    result = run_benchmark(args.data_dir, args.methods, args.levels, args.output, n_samples=args.samples,
+                           device=args.device, seed=args.seed)
+    for table in result.tables.values():
+        print(table)
+    print("wrote " + ", ".join(str(p) for p in result.files))
+
+
+def make_data_command(args):
+    """``nmr-lite make-data``: the built-in dataset, or pairs from the user's own fine mesh."""
+    start = time.perf_counter()
+    if args.from_mesh:
+        paths = make_training_set(args.from_mesh, args.out, n_pairs=args.pairs, n_faces=args.faces,
+                                  levels=args.levels, seed=args.seed, method=args.method)
+        print(f"wrote {len(paths)} training pairs ({args.method}) to {args.out} in {time.perf_counter() - start:.1f} s")
+    else:
+        if args.method != "ssp":
+            raise ValueError("--method project applies to --from-mesh only; the built-in dataset uses SSP")
+        counts = make_data_small(args.out, n_faces=args.faces, levels=args.levels, workers=args.workers, seed=args.seed)
+        print(f"wrote {counts} to {args.out} in {time.perf_counter() - start:.1f} s")
+
+
+def ablations_command(args):
+    """``nmr-lite ablations``: train and score the variants of Tables 5-7."""
+    base = config_from_arguments(args, TrainConfig)
+    markdown = run_ablations(args.data_dir, args.val, args.test, args.output, base, tables=args.tables,
+                             eval_level=args.eval_level, n_samples=args.samples)
+    print("\n".join(markdown.values()))
+
+
 def build_parser():
-    """The argument parser of ``nmr-lite`` (sub-commands register themselves here)."""
+    """The argument parser of ``nmr-lite``."""
     parser = argparse.ArgumentParser(prog="nmr-lite", description="Neural mesh refinement, small and readable.")
     sub = parser.add_subparsers(dest="command", required=True)
+
     p = sub.add_parser("refine", help="refine a closed triangle mesh")
     p.add_argument("input", help="OBJ/PLY/STL/OFF mesh")
     p.add_argument("-o", "--output", required=True, help="where to write the finest level")
@@ -48,27 +133,16 @@ def build_parser():
                    help=f"checkpoint file or shipped name ({', '.join(PRETRAINED)}; default {DEFAULT_MODEL})")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     p.add_argument("--all-levels", action="store_true", help="also write OUTPUT_L1 .. OUTPUT_LN")
-    p.set_defaults(func=_refine)
-    d = TrainConfig()
+    p.set_defaults(func=refine_command)
+
     p = sub.add_parser("train", help="train NMR (or the neural subdivision baseline) on a folder of training pairs")
     p.add_argument("data_dir", help="folder of .npz training pairs")
     p.add_argument("--val", help="folder of .npz validation pairs (best.pt keeps the lowest validation loss)")
     p.add_argument("-o", "--output", required=True, help="run folder: best.pt, last.pt, resume.pt, history.csv/json")
-    p.add_argument("--model", default=d.model, choices=MODELS, help="nmr, or ns (neural subdivision)")
-    p.add_argument("--features", help="vertex features, e.g. p, p+l1, p+l1+l2 (the model's default if omitted)")
-    p.add_argument("--aggregation", help="attention, average, max or concat (the model's default if omitted)")
-    p.add_argument("--attention-input", help="v_j (the paper's eq. 7) or centre_l2 (the released code's)")
-    p.add_argument("--epochs", type=int, default=d.epochs)
-    p.add_argument("--lr", type=float, default=d.lr)
-    p.add_argument("--step", type=int, default=d.step, help="epochs between learning-rate decays")
-    p.add_argument("--gamma", type=float, default=d.gamma, help="learning-rate decay factor")
-    p.add_argument("--levels", type=int, default=d.levels, help="refinement levels trained (deep supervision)")
-    p.add_argument("--loss", default=d.loss, choices=sorted(LOSSES))
-    p.add_argument("--batch-meshes", type=int, default=d.batch_meshes, help="meshes joined into one step")
-    p.add_argument("--seed", type=int, default=d.seed)
-    p.add_argument("--device", default=d.device, choices=["cpu", "cuda"])
     p.add_argument("--resume", action="store_true", help="continue the run in --output from its resume.pt")
+    add_config_arguments(p, TrainConfig)
     p.set_defaults(func=train_command)
+
     p = sub.add_parser("eval", help="Table-2-style benchmark: refine NAME_coarse.* meshes, score against NAME_gt.*")
     p.add_argument("data_dir", help="folder of NAME_coarse.* / NAME_gt.* mesh pairs")
     p.add_argument("--methods", nargs="+", required=True,
@@ -79,6 +153,7 @@ def build_parser():
     p.add_argument("--seed", type=int, default=0, help="sampling seed")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     p.set_defaults(func=eval_command)
+
     p = sub.add_parser("make-data", help="make training pairs with SSP: the built-in fish dataset, or from your own fine mesh")
     p.add_argument("out", help="output folder (e.g. data_small)")
     p.add_argument("--from-mesh", help="a closed fine mesh of yours: write --pairs random decimations of it to OUT")
@@ -89,6 +164,17 @@ def build_parser():
     p.add_argument("--method", default="ssp", choices=["ssp", "project"], help="ground truth by the SSP map or by closest points")
     p.add_argument("--workers", type=int, default=2, help="processes for the built-in dataset")
     p.set_defaults(func=make_data_command)
+
+    p = sub.add_parser("ablations", help="the paper's Tables 5-7: train every variant, score it, write the tables")
+    p.add_argument("data_dir", help="folder of .npz training pairs")
+    p.add_argument("--val", help="validation pairs (best.pt of each variant keeps the lowest validation loss)")
+    p.add_argument("--test", required=True, help="benchmark folder of NAME_coarse.* / NAME_gt.* meshes")
+    p.add_argument("-o", "--output", required=True)
+    p.add_argument("--tables", nargs="+", default=list(TABLES), choices=list(TABLES))
+    p.add_argument("--eval-level", type=int, default=3)
+    p.add_argument("--samples", type=int, default=100_000)
+    add_config_arguments(p, TrainConfig)
+    p.set_defaults(func=ablations_command, **SHORT_SCHEDULE)
     return parser
 
 
@@ -100,7 +186,7 @@ def main(argv=None):
         return 2
     try:
         args.func(args)
-    except (MeshError, OSError, ValueError) as exc:
+    except (MeshError, CheckpointError, OSError, ValueError) as exc:
         print(f"nmr-lite: error: {exc}", file=sys.stderr)
         return 1
     return 0

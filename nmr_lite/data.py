@@ -11,14 +11,21 @@ One pair is one ``.npz`` file holding
 
 All positions are in the fine mesh's unit cube (the paper scales every mesh to
 a unit cube before making data). A training set is a folder of such files.
+
+:func:`make_pair` and :func:`make_training_set` make pairs from a fine mesh
+with successive self-parameterization (:mod:`nmr_lite.ssp`). Taught in
+notebook 04.
 """
 
 from pathlib import Path
 from typing import NamedTuple
 
+import igl
 import numpy as np
 
-from nmr_lite.mesh import MeshError, validate_mesh
+from nmr_lite.mesh import MeshError, load_mesh, normalize_unit_cube, validate_mesh
+from nmr_lite.ssp import decimate, map_to_fine
+from nmr_lite.topology import subdivision_barycentric
 
 
 class TrainingPair(NamedTuple):
@@ -105,3 +112,127 @@ def load_training_set(folder):
     if not files:
         raise MeshError(f"{folder}: no training pairs (*.npz) found")
     return [load_pair(f) for f in files]
+
+
+def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True):
+    """One training pair: a coarse mesh and the fine-surface ground truth of its subdivisions.
+
+    Parameters
+    ----------
+    V_fine : (nV, 3) float array
+    F_fine : (nF, 3) int array
+        Closed, edge-manifold fine mesh.
+    n_faces : int
+        Face count of the coarse mesh.
+    levels : int
+        Subdivision levels ``L`` of the ground truth.
+    seed : int or None
+        Collapse order (see :func:`decimate`).
+    method : {"ssp", "project"}
+        ``"ssp"``: ground truth through the successive map (coarse vertices too);
+        ``"project"``: the closest point on the fine surface of the coarse
+        vertices and then of the midpoints of those.
+    name : str
+    progress : bool
+
+    Returns
+    -------
+    TrainingPair
+        ``V`` (float32) is the ground truth of the coarse vertices (on the fine
+        surface, ``V == gt[:nV0]``), everything in the fine mesh's unit cube.
+    """
+    if method not in ("ssp", "project"):
+        raise ValueError(f"method must be 'ssp' or 'project', got {method!r}")
+    Vn = normalize_unit_cube(V_fine)[0].astype(np.float64)
+    F_fine = np.asarray(F_fine, dtype=np.int64)
+    dec = decimate(Vn, F_fine, n_faces, seed=seed, progress=progress)
+    face_ids, W, _, _ = subdivision_barycentric(dec.F, levels)
+    nc = len(dec.V)
+    if method == "ssp":
+        gt = map_to_fine(dec, face_ids, W)
+    else:
+        Vc = igl.point_mesh_squared_distance(dec.V, Vn, F_fine)[2]
+        mid = np.einsum("kc,kcd->kd", W, Vc[dec.F[face_ids]])
+        gt = igl.point_mesh_squared_distance(mid, Vn, F_fine)[2]
+        gt[:nc] = Vc
+    return TrainingPair(name, gt[:nc].astype(np.float32), dec.F, gt.astype(np.float32), levels)
+
+
+def face_counts(n_faces, spread, count, rng):
+    """``count`` even coarse face counts drawn uniformly in ``n_faces * (1 +- spread)``.
+
+    Even, because a closed triangle mesh has an even face count.
+    """
+    return 2 * np.round(n_faces * (1 + spread * rng.uniform(-1, 1, count)) / 2).astype(int)
+
+
+def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, seed=0, method="ssp",
+                      face_spread=0.1, prefix=None, progress=True):
+    """Write ``n_pairs`` random decimations of one fine mesh as training pairs.
+
+    Parameters
+    ----------
+    fine_mesh : str or Path or tuple
+        A mesh file (read with :func:`nmr_lite.mesh.load_mesh`) or ``(V, F)``.
+    out_dir : str or Path
+        Folder for ``PREFIX_000.npz`` ... (created).
+    n_pairs : int
+    n_faces : int
+        Mean coarse face count; pair ``k`` draws it uniformly within
+        ``n_faces * (1 +- face_spread)`` (even).
+    levels : int
+    seed : int
+        Pair ``k`` uses collapse seed ``seed + k``.
+    method : {"ssp", "project"}
+    face_spread : float
+    prefix : str or None
+        File name prefix; the mesh file's stem by default.
+    progress : bool
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    if isinstance(fine_mesh, (str, Path)):
+        V, F = load_mesh(fine_mesh)
+        prefix = prefix or Path(fine_mesh).stem
+    else:
+        V, F = fine_mesh
+        prefix = prefix or "mesh"
+    if n_faces >= len(F):
+        raise MeshError(f"{prefix}: asked for {n_faces}-face coarse meshes of a mesh with only {len(F)} faces")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    counts = face_counts(n_faces, face_spread, n_pairs, np.random.default_rng(seed))
+    paths = []
+    for k in range(n_pairs):
+        name = f"{prefix}_{k:03d}"
+        pair = make_pair(V, F, int(counts[k]), levels, seed=seed + k, method=method, name=name, progress=progress)
+        path = out_dir / f"{name}.npz"
+        save_pair(path, pair)
+        paths.append(path)
+    return paths
+
+
+def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
+    """A coarse test input: SSP decimation with its vertices mapped onto the fine surface.
+
+    Parameters
+    ----------
+    V_fine : (nV, 3) float array
+    F_fine : (nF, 3) int array
+    n_faces : int
+    seed : int or None
+    progress : bool
+
+    Returns
+    -------
+    V : (nVc, 3) float64 array
+        In the fine mesh's unit cube.
+    F : (nFc, 3) int64 array
+    V_fine : (nV, 3) float64 array
+        The fine mesh in its unit cube.
+    """
+    pair = make_pair(V_fine, F_fine, n_faces, levels=0, seed=seed, progress=progress)
+    return pair.V.astype(np.float64), pair.F, normalize_unit_cube(V_fine)[0].astype(np.float64)

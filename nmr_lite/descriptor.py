@@ -7,7 +7,7 @@ edge's length ``s``. The result is invariant to rotation, translation and
 uniform scale of the mesh.
 
 The vectorized functions work on ``torch`` tensors (so gradients flow through
-the geometry during training, on any device); their ``*_loop`` twins work on
+the geometry during training, on any device); their ``*_explicit`` twins work on
 numpy arrays one vertex at a time and read like the paper.
 """
 
@@ -75,7 +75,7 @@ def uniform_laplacian(P, F, order=1):
     return L
 
 
-def uniform_laplacian_loop(P, F, order=1):
+def uniform_laplacian_explicit(P, F, order=1):
     """Explicit-loop twin of :func:`uniform_laplacian` on numpy arrays."""
     neighbours = [set() for _ in range(len(P))]
     for a, b, c in np.asarray(F).tolist():
@@ -131,7 +131,7 @@ def local_frames(P, flaps):
     return torch.stack([x, y, z], dim=1), s
 
 
-def local_frames_loop(P, flaps):
+def local_frames_explicit(P, flaps):
     """Explicit-loop twin of :func:`local_frames` on numpy arrays."""
     P = np.asarray(P)
     R, s = [], []
@@ -259,7 +259,7 @@ def meshcnn_features(P, flaps):
     return torch.cat([dihedral[..., None], inner.sort(dim=-1).values, ratios.sort(dim=-1).values], dim=-1)
 
 
-def meshcnn_features_loop(P, flaps):
+def meshcnn_features_explicit(P, flaps):
     """Explicit-loop twin of :func:`meshcnn_features` on numpy arrays, written as MeshCNN defines them."""
     P = np.asarray(P)
     flaps = np.asarray(flaps)
@@ -309,18 +309,18 @@ def intrinsic_descriptor(P, F, flaps, features="p+l1+l2"):
     return half_flap_input(P, vertex_features(P, F, features), flaps)
 
 
-def intrinsic_descriptor_loop(P, F, flaps, features="p+l1+l2"):
+def intrinsic_descriptor_explicit(P, F, flaps, features="p+l1+l2"):
     """Explicit-loop twin of :func:`intrinsic_descriptor` on numpy arrays."""
     P = np.asarray(P)
     if features == "meshcnn":
-        return (meshcnn_features_loop(P, flaps), *local_frames_loop(P, flaps))
+        return (meshcnn_features_explicit(P, flaps), *local_frames_explicit(P, flaps))
     k = FEATURES[features]
     blocks = [P]
     if k >= 2:
-        blocks.append(uniform_laplacian_loop(P, F, 1))
+        blocks.append(uniform_laplacian_explicit(P, F, 1))
     if k == 3:
-        blocks.append(uniform_laplacian_loop(blocks[1], F, 1))
-    R, s = local_frames_loop(P, flaps)
+        blocks.append(uniform_laplacian_explicit(blocks[1], F, 1))
+    R, s = local_frames_explicit(P, flaps)
     X = []
     for n, six in enumerate(np.asarray(flaps).tolist()):
         rows = []

@@ -13,6 +13,8 @@ import scipy.sparse
 import scipy.sparse.csgraph
 import trimesh
 
+from nmr_lite.topology import edge_topology, half_edge_twins, next_half_edge
+
 SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".off")
 
 REPAIR_HINT = (
@@ -123,33 +125,51 @@ def edge_face_incidence(F):
     Returns
     -------
     E : (nE, 2) int64 array
-        Unique edges ``(a, b)`` with ``a < b``, sorted lexicographically.
+        Unique edges ``(a, b)`` with ``a < b``, sorted lexicographically
+        (:func:`nmr_lite.topology.edge_topology`).
     counts : (nE,) int64 array
         Number of faces containing each edge.
+
+    Examples
+    --------
+    >>> E, counts = edge_face_incidence(np.array([[0, 1, 2]]))
+    >>> counts.tolist()  # a single triangle: three boundary edges
+    [1, 1, 1]
     """
-    F = np.asarray(F, dtype=np.int64)
-    pairs = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    E, counts = np.unique(pairs, axis=0, return_counts=True)
-    return E, counts
+    E, FE = edge_topology(F)
+    return E, np.bincount(FE.ravel(), minlength=len(E))
 
 
-def validate_mesh(V, F, name="<array>"):
-    """Check that ``(V, F)`` is a closed, manifold, oriented triangle mesh.
+def check_arrays(V, F, name="<array>"):
+    """Check the shapes, types and ranges of a triangle mesh's arrays (nothing about its surface).
+
+    The one array check of the package: :func:`validate_mesh`, the metrics and
+    the viewers all start with it.
 
     Parameters
     ----------
     V : (nV, 3) float array
     F : (nF, 3) int array
     name : str
-        Where the mesh came from (a file name), used in error messages.
+        Where the arrays came from, used in error messages.
+
+    Returns
+    -------
+    V : (nV, 3) float64 array
+    F : (nF, 3) int64 array
 
     Raises
     ------
     MeshError
-        Naming the first problem found: no faces, non-triangle faces, NaN/inf
-        coordinates, out-of-range indices, unreferenced vertices, zero-area
-        faces, boundary edges, non-manifold edges, inconsistent orientation,
-        non-manifold vertices.
+        Naming ``name`` and the first problem: wrong shape, no faces, non-integer
+        or non-numeric arrays, NaN/inf coordinates, out-of-range indices.
+
+    Examples
+    --------
+    >>> check_arrays(np.zeros((3, 3)), [[0, 1, 3]], "tri")
+    Traceback (most recent call last):
+    ...
+    nmr_lite.mesh.MeshError: tri: face 0 has vertex index out of range 0..2: [0, 1, 3]
     """
     V = np.asarray(V)
     F = np.asarray(F)
@@ -161,17 +181,51 @@ def validate_mesh(V, F, name="<array>"):
         raise MeshError(f"{name}: non-triangle faces (face array of shape {F.shape}); NMR refines triangle meshes only")
     if not np.issubdtype(F.dtype, np.integer):
         raise MeshError(f"{name}: face indices must be integers, got {F.dtype}")
+    if not np.issubdtype(V.dtype, np.number):
+        raise MeshError(f"{name}: vertex coordinates must be numbers, got {V.dtype}")
     if not np.all(np.isfinite(V)):
         bad = int(np.flatnonzero(~np.isfinite(V).all(axis=1))[0])
         raise MeshError(f"{name}: NaN or infinite coordinates (vertex {bad} is {V[bad].tolist()})")
     if F.min() < 0 or F.max() >= len(V):
         bad = int(np.flatnonzero((F < 0).any(axis=1) | (F >= len(V)).any(axis=1))[0])
         raise MeshError(f"{name}: face {bad} has vertex index out of range 0..{len(V) - 1}: {F[bad].tolist()}")
+    return V.astype(np.float64), F.astype(np.int64)
+
+
+def validate_mesh(V, F, name="<array>"):
+    """Check that ``(V, F)`` is a closed, manifold, oriented triangle mesh.
+
+    Taught in notebook 01.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+    name : str
+        Where the mesh came from (a file name), used in error messages.
+
+    Raises
+    ------
+    MeshError
+        Naming the first problem found: the array problems of
+        :func:`check_arrays`, unreferenced vertices, zero-area faces,
+        non-manifold edges, boundary edges, inconsistent orientation,
+        non-manifold vertices.
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> validate_mesh(V, [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])  # a tetrahedron: no error
+    >>> validate_mesh(V, [[0, 2, 1], [0, 1, 3], [0, 3, 2]], "open.obj")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    nmr_lite.mesh.MeshError: open.obj: 3 boundary edges (first: [1, 2]); the mesh is not closed. ...
+    """
+    V, F = check_arrays(V, F, name)
     used = np.zeros(len(V), dtype=bool)
     used[F.ravel()] = True
     if not used.all():
         raise MeshError(f"{name}: {int((~used).sum())} unreferenced vertices (first: {int(np.flatnonzero(~used)[0])}); remove them before refining")
-    F = F.astype(np.int64)
     a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
     double_area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
     extent = float(np.ptp(V, axis=0).max())
@@ -216,13 +270,10 @@ def non_manifold_vertices(F):
     n_faces = len(F)
     n = int(F.max()) + 1
     src = F.ravel()
-    dst = np.roll(F, -1, axis=1).ravel()
     corner = np.arange(3 * n_faces)
-    # the corner at dst of the half-edge (src, dst): next corner in the same face
-    next_corner = (corner // 3) * 3 + (corner % 3 + 1) % 3
-    key = src * n + dst
-    order = np.argsort(key)
-    twin = order[np.searchsorted(key[order], dst * n + src)]
+    # the corner at dst of the half-edge (src, dst): the next corner in the same face
+    next_corner = next_half_edge(corner)
+    twin = half_edge_twins(F)
     # corner (f, k) at v and corner next_corner(twin) sit at the same vertex across an edge
     graph = scipy.sparse.coo_matrix((np.ones(3 * n_faces), (corner, next_corner[twin])), shape=(3 * n_faces,) * 2)
     n_comp, labels = scipy.sparse.csgraph.connected_components(graph, directed=False)

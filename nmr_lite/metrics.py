@@ -10,6 +10,8 @@ import igl
 import numpy as np
 from scipy.spatial import cKDTree
 
+from nmr_lite.mesh import check_arrays
+
 METRICS = ("HD", "CD", "P2P", "P2F", "P2P_PSNR", "P2F_PSNR")
 """Keys of :func:`evaluate`, in the column order of Table 2."""
 
@@ -72,18 +74,6 @@ def psnr(mse):
         return float(10 * np.log10(3 / np.float64(mse)))
 
 
-def _check(V, F, what):
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3 or len(F) == 0:
-        raise ValueError(f"{what}: need (nV, 3) vertices and (nF, 3) triangles, got {V.shape} and {F.shape}")
-    if not np.all(np.isfinite(V)):
-        raise ValueError(f"{what}: {int((~np.isfinite(V).all(axis=1)).sum())} vertices with NaN or infinite coordinates")
-    if F.min() < 0 or F.max() >= len(V):
-        raise ValueError(f"{what}: face indices outside 0..{len(V) - 1}")
-    return V, F
-
-
 def vertex_distances(V, V_gt, F_gt):
     """Distance of every vertex to the ground-truth surface, in the ground truth's unit cube.
 
@@ -104,7 +94,7 @@ def vertex_distances(V, V_gt, F_gt):
     V = np.asarray(V, dtype=np.float64)
     if V.ndim != 2 or V.shape[1] != 3 or not np.all(np.isfinite(V)):
         raise ValueError(f"vertices to score: need finite (nV, 3) coordinates, got shape {V.shape}")
-    V_gt, F_gt = _check(V_gt, F_gt, "ground-truth mesh")
+    V_gt, F_gt = check_arrays(V_gt, F_gt, "ground-truth mesh")
     offset, scale = unit_cube(V_gt)
     return np.sqrt(igl.point_mesh_squared_distance((V - offset) / scale, (V_gt - offset) / scale, F_gt)[0])
 
@@ -140,8 +130,8 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
         (tables print HD x1e-2 and CD, P2P, P2F x1e-6). PSNRs are ``inf`` when
         the MSE is exactly 0.
     """
-    V, F = _check(V, F, "mesh to evaluate")
-    V_gt, F_gt = _check(V_gt, F_gt, "ground-truth mesh")
+    V, F = check_arrays(V, F, "mesh to evaluate")
+    V_gt, F_gt = check_arrays(V_gt, F_gt, "ground-truth mesh")
     offset, scale = unit_cube(V_gt)
     A, B = (V - offset) / scale, (V_gt - offset) / scale
     samples_a = sample_surface(A, F, n_samples, seed)

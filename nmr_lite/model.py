@@ -1,5 +1,7 @@
 """The neural filter (paper Sec. 4.3, Fig. 6) and the NMR network.
 
+Taught in notebook 03 (``03_attention_aggregation``).
+
 ``E`` (edge feature embedding, eq. 5) maps each half-flap to a C-dimensional
 edge feature, ``G`` (graph attention aggregation, eqs. 6-9) pools the six edge
 features of a new vertex, ``V`` (vertex repositioning, eq. 10) predicts a
@@ -10,7 +12,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from nmr_lite.descriptor import FEATURES, feature_dim, half_flap_input, meshcnn_features, vertex_features
+from nmr_lite.descriptor import (
+    FEATURES,
+    feature_dim,
+    half_flap_input,
+    meshcnn_features,
+    vertex_features,
+)
 from nmr_lite.topology import subdivision_levels
 
 AGGREGATIONS = ("attention", "average", "max", "concat")
@@ -23,7 +31,7 @@ ATTENTION_INPUTS = ("v_j", "centre_l2")
 writes it (the default for models trained here). ``"centre_l2"``: columns 3-5
 of the half-flap input, the centre's second-order Laplacian, the same for all
 six edges; this is what the authors' released code feeds, so their
-checkpoints need it (GUIDE Sec. 2).
+checkpoints need it (``docs/reference.md``).
 """
 
 
@@ -149,7 +157,60 @@ class VertexRepositioning(nn.Module):
         return self.mlp(f)
 
 
-class NMR(nn.Module):
+class RefinementNetwork(nn.Module):
+    """What the two refining networks share: refine level by level, yielding each level.
+
+    A subclass says how a level is made, :meth:`refine_level`, and what it
+    carries from one level to the next (NMR: positions; neural subdivision:
+    positions and latent features), through :meth:`initial_state` and
+    :meth:`positions`. ``iter_levels`` and ``forward`` are written once, here.
+    """
+
+    def initial_state(self, V, F, chunk_size=None):
+        """What level 1 starts from; the coarse positions ``V`` unless a subclass needs more."""
+        return V
+
+    def positions(self, state):
+        """The vertex positions held in a state."""
+        return state
+
+    def refine_level(self, state, coarse_faces, level, chunk_size=None):
+        """One level: the state of the subdivided mesh from the coarse one (subclasses implement this)."""
+        raise NotImplementedError
+
+    def iter_levels(self, V, F, levels=3, topology=None, chunk_size=None):
+        """Refine ``levels`` times, yielding the positions of every level as it is made.
+
+        Parameters
+        ----------
+        V : (nV, 3) float tensor
+        F : (nF, 3) int array
+        levels : int
+        topology : list of Level, optional
+            ``subdivision_levels(F, levels)``, to reuse across calls.
+        chunk_size : int, optional
+            New vertices (or half-flaps) per network call; bounds memory when
+            no gradient is needed.
+
+        Yields
+        ------
+        tensor
+            Positions of levels 1..levels; faces are ``topology[l].faces``.
+        """
+        topology = topology or subdivision_levels(np.asarray(F), levels)
+        faces = np.asarray(F)
+        state = self.initial_state(V, faces, chunk_size)
+        for level in topology[:levels]:
+            state = self.refine_level(state, faces, level, chunk_size)
+            faces = level.faces
+            yield self.positions(state)
+
+    def forward(self, V, F, levels=3, topology=None, chunk_size=None):
+        """All levels of :meth:`iter_levels` in a list."""
+        return list(self.iter_levels(V, F, levels, topology, chunk_size))
+
+
+class NMR(RefinementNetwork):
     """The neural mesh refinement network: midpoint subdivision + neural filter, per level.
 
     Parameters
@@ -200,13 +261,15 @@ class NMR(nn.Module):
         f = self.edge_feature_embedding(X)
         return self.vertex_reposition(self.graph_attention_aggregation(f, spatial))
 
-    def refine_level(self, P, level, chunk_size=None):
+    def refine_level(self, P, coarse_faces, level, chunk_size=None):
         """One level: subdivide ``P`` with ``level``'s topology and move the new vertices.
 
         Parameters
         ----------
         P : (nV, 3) float tensor
             Coarse positions.
+        coarse_faces : (nF, 3) int array
+            Unused: ``level`` holds all the topology NMR needs.
         level : nmr_lite.topology.Level
         chunk_size : int, optional
             Run the descriptor and filter on this many new vertices at a time
@@ -233,95 +296,7 @@ class NMR(nn.Module):
             moved.append(P1[flaps[start:start + step, 0, 0]] + s[:, None] * torch.einsum("nab,na->nb", R, r))
         return torch.cat([P, *moved])
 
-    def iter_levels(self, V, F, levels=3, topology=None, chunk_size=None):
-        """Refine ``levels`` times, yielding the positions of every level as it is made.
-
-        Parameters
-        ----------
-        V : (nV, 3) float tensor
-        F : (nF, 3) int array
-        levels : int
-        topology : list of Level, optional
-            ``subdivision_levels(F, levels)``, to reuse across calls.
-        chunk_size : int, optional
-            See :meth:`refine_level`.
-
-        Yields
-        ------
-        tensor
-            Positions of levels 1..levels; faces are ``topology[l].faces``.
-        """
-        topology = topology or subdivision_levels(np.asarray(F), levels)
-        P = V
-        for level in topology[:levels]:
-            P = self.refine_level(P, level, chunk_size)
-            yield P
-
-    def forward(self, V, F, levels=3, topology=None, chunk_size=None):
-        """All levels of :meth:`iter_levels` in a list."""
-        return list(self.iter_levels(V, F, levels, topology, chunk_size))
-
 
 def count_parameters(model):
     """Number of trainable parameters of a module."""
     return sum(p.numel() for p in model.parameters() if p.requires_grad)
-
-
-_OFFICIAL_PREFIXES = ("edge_feature_embedding.", "graph_attention_aggregation.", "vertex_reposition.")
-
-
-def _from_official_state_dict(state_dict):
-    """Rename the authors' keys (``layerIn``, ``hidden.0``, ``layerOut``) to this package's."""
-    renamed = {}
-    for key, value in state_dict.items():
-        module, rest = key.split(".", 1)
-        rest = rest.replace("layerIn.", "layer_in.").replace("layerOut.", "layer_out.")
-        renamed[f"{module}.mlp.{rest}"] = value
-    return renamed
-
-
-def save_checkpoint(path, model, **metadata):
-    """Save ``model`` in nmr_lite's format: state_dict, config and any metadata.
-
-    Parameters
-    ----------
-    path : str or Path
-    model : NMR or nmr_lite.neural_subdivision.NeuralSubdivision
-    **metadata
-        Anything JSON-like worth keeping (data hash, epochs, seed, versions, ...).
-    """
-    torch.save({"format": "nmr_lite", "architecture": type(model).__name__, "config": model.config,
-                "state_dict": model.state_dict(), "metadata": metadata}, path)
-
-
-def model_from_checkpoint_dict(ckpt, source):
-    """Build the network a loaded checkpoint describes (nmr_lite or the authors' format).
-
-    Parameters
-    ----------
-    ckpt : dict
-        What ``torch.load`` returned.
-    source : str
-        Where it came from, for error messages.
-
-    Returns
-    -------
-    nn.Module, in eval mode
-    """
-    if isinstance(ckpt, dict) and ckpt.get("format") == "nmr_lite":
-        from nmr_lite.neural_subdivision import NeuralSubdivision  # here: that module imports this one
-
-        architectures = {"NMR": NMR, "NeuralSubdivision": NeuralSubdivision}
-        if ckpt["architecture"] not in architectures:
-            raise ValueError(f"{source}: unknown architecture {ckpt['architecture']!r}")
-        model = architectures[ckpt["architecture"]](**ckpt["config"])
-        model.load_state_dict(ckpt["state_dict"])
-        model.metadata = ckpt.get("metadata", {})
-    elif isinstance(ckpt, dict) and ckpt and all(k.startswith(_OFFICIAL_PREFIXES) for k in ckpt):
-        # the authors' released checkpoints were trained with the released code's attention input
-        model = NMR(features="p+l1+l2", aggregation="attention", attention_input="centre_l2")
-        model.load_state_dict(_from_official_state_dict(ckpt))
-        model.metadata = {"source": "authors' release"}
-    else:
-        raise ValueError(f"{source}: not an NMR checkpoint (neither nmr_lite's format nor the authors' state_dict)")
-    return model.eval()

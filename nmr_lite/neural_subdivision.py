@@ -18,7 +18,7 @@ vertices. Positions are translated to ``v_i`` and rotated into the frame but
 *not* divided by any length: the network is rigid-motion equivariant and not
 scale equivariant, which is NMR's point against it (paper Sec. 3).
 
-What this module implements, exactly (GUIDE Sec. 4, NMR paper Sec. 5.1.3):
+What this module implements, exactly (NMR paper Sec. 5.1.3; ``docs/reference.md``):
 
 * input features ``(p, l1)``: ``l1 = p_i - mean_{j in N(i)} p_j``, the uniform
   Laplacian of :func:`nmr_lite.descriptor.uniform_laplacian`. This *is* Liu et
@@ -33,18 +33,19 @@ What this module implements, exactly (GUIDE Sec. 4, NMR paper Sec. 5.1.3):
 Departures from Liu et al.: this package's vertex and face numbering (the
 same 1-to-4 split as their Loop topology, numbered differently); the level-0 output of the initialization step is not returned, so a
 loss over :meth:`NeuralSubdivision.forward`'s levels 1..L (NMR's eq. 11
-pipeline) supervises it only through later levels. There is no
-``refine_level(P, level)``: a level needs the latent features of the previous
-one, not only positions.
+pipeline) supervises it only through later levels. Its per-level state (the
+base class :class:`nmr_lite.model.RefinementNetwork`) is ``h``, not positions
+alone: a level needs the latent features of the previous one.
+
+Taught in notebook 05 (the baseline beside NMR).
 """
 
-import numpy as np
 import torch
 from torch import nn
 
 from nmr_lite.descriptor import local_frames, vertex_features
-from nmr_lite.model import MLP
-from nmr_lite.topology import edge_topology, half_flaps, subdivision_levels
+from nmr_lite.model import MLP, RefinementNetwork
+from nmr_lite.topology import edge_topology, half_flaps
 
 
 def rigid_half_flap_input(h, flaps, rotate_features=False):
@@ -81,7 +82,7 @@ def mean_pool(values, index, n):
     return total / count[:, None]
 
 
-class NeuralSubdivision(nn.Module):
+class NeuralSubdivision(RefinementNetwork):
     """Liu et al.'s subdivision network with the interface of :class:`nmr_lite.model.NMR`.
 
     Parameters
@@ -128,7 +129,7 @@ class NeuralSubdivision(nn.Module):
             out.append(torch.cat([torch.einsum("mab,ma->mb", R, y[:, :3]), y[:, 3:]], dim=1))  # frame -> world
         return torch.cat(out)
 
-    def initialize(self, V, F, chunk_size=None):
+    def initial_state(self, V, F, chunk_size=None):
         """Initialization step: input features ``(p, l1)`` to the first ``h``, input vertices moved.
 
         Parameters
@@ -146,15 +147,17 @@ class NeuralSubdivision(nn.Module):
         y = mean_pool(self.half_flap_step(self.initialization, f, flaps, True, chunk_size), flaps[:, 0], len(V))
         return torch.cat([V + y[:, :3], y[:, 3:]], dim=1)
 
-    def subdivide_level(self, h, F, chunk_size=None):
+    def refine_level(self, h, F, level=None, chunk_size=None):
         """One level: vertex step on the coarse mesh, then edge step for the new vertices.
 
         Parameters
         ----------
         h : (nV, D) float tensor
-            Features of the coarse mesh (from :meth:`initialize` or the previous level).
+            Features of the coarse mesh (from :meth:`initial_state` or the previous level).
         F : (nF, 3) int array
             Coarse faces.
+        level : nmr_lite.topology.Level, optional
+            Unused: the edges are recomputed from ``F`` (the same as ``level.edges``).
 
         Returns
         -------
@@ -175,31 +178,6 @@ class NeuralSubdivision(nn.Module):
         midpoints = (h[E[:, 0], :3] + h[E[:, 1], :3]) * 0.5
         return torch.cat([h, torch.cat([midpoints + y[:, :3], y[:, 3:]], dim=1)])
 
-    def iter_levels(self, V, F, levels=3, topology=None, chunk_size=None):
-        """Refine ``levels`` times, yielding the positions of every level as it is made.
-
-        Parameters
-        ----------
-        V : (nV, 3) float tensor
-        F : (nF, 3) int array
-        levels : int
-        topology : list of Level, optional
-            ``subdivision_levels(F, levels)``, to reuse across calls.
-        chunk_size : int, optional
-            See :meth:`half_flap_step`.
-
-        Yields
-        ------
-        tensor
-            Positions of levels 1..levels (all vertices move); faces are ``topology[l].faces``.
-        """
-        topology = topology or subdivision_levels(np.asarray(F), levels)
-        coarse_faces = [np.asarray(F)] + [level.faces for level in topology[:levels - 1]]
-        h = self.initialize(V, coarse_faces[0], chunk_size)
-        for faces in coarse_faces:
-            h = self.subdivide_level(h, faces, chunk_size)
-            yield h[:, :3]
-
-    def forward(self, V, F, levels=3, topology=None, chunk_size=None):
-        """All levels of :meth:`iter_levels` in a list."""
-        return list(self.iter_levels(V, F, levels, topology, chunk_size))
+    def positions(self, state):
+        """Columns 0-2 of the per-vertex features ``h``."""
+        return state[:, :3]

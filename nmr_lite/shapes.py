@@ -12,11 +12,13 @@ edge-manifold, outward-oriented ``(V, F)`` that passes
 :func:`nmr_lite.mesh.validate_mesh`.
 
 Units: shapes fit in a box of about 2-3 across; normalise before use.
+Taught in notebook 04 (the training fish and the unseen shapes).
 """
+
+import importlib
 
 import igl
 import numpy as np
-import pymeshlab
 import scipy.spatial
 import trimesh
 
@@ -125,6 +127,10 @@ def remesh(V, F, n_faces, iterations=8):
     V : (nV', 3) float64 array
     F : (nF', 3) int64 array
     """
+    try:  # imported here: only data making needs it (the ``[data]`` extra)
+        pymeshlab = importlib.import_module("pymeshlab")
+    except ImportError as exc:
+        raise ImportError("making the procedural shapes needs pymeshlab: pip install 'nmr_lite[data]'") from exc
     area = trimesh.Trimesh(V, F, process=False).area
     length = np.sqrt(4.0 * area / (np.sqrt(3.0) * n_faces))
     ms = pymeshlab.MeshSet()

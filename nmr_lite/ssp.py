@@ -28,25 +28,22 @@ A collapse is refused (and retried later if its neighbourhood changes) if it
 breaks the link condition (manifoldness), flips or badly shapes a face in 3D,
 or gives a folded or badly shaped flattening before or after.
 
-:func:`make_pair` subdivides the coarse mesh and maps every vertex of every
-level, giving a :class:`nmr_lite.data.TrainingPair`; ``method="project"`` uses
-the closest fine-surface point instead, the cheap alternative.
+:func:`nmr_lite.data.make_pair` subdivides the coarse mesh and maps every
+vertex of every level through this map, giving a training pair.
+
+Taught in notebook 04 (``04_train_single_fish``).
 """
 
 import heapq
-import time
 import warnings
-from pathlib import Path
 from typing import NamedTuple
 
 import igl
 import numpy as np
-import scipy.sparse
 from tqdm.auto import tqdm
 
-from nmr_lite.data import TrainingPair, save_pair
-from nmr_lite.mesh import MeshError, denormalize, load_mesh, normalize_unit_cube, save_mesh, validate_mesh
-from nmr_lite.topology import midpoint_subdivide
+from nmr_lite.mesh import validate_mesh
+from nmr_lite.topology import edge_topology
 
 
 class Collapse(NamedTuple):
@@ -411,7 +408,7 @@ def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0
         _, x, y, vx, vy, _, _ = entry
         return version[x] == vx and version[y] == vy and mesh.vf[x] and mesh.vf[y]
 
-    E = np.unique(np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    E, _ = edge_topology(F)
     push([tuple(e) for e in E.tolist()])
     collapses, refused = [], 0
     bar = tqdm(total=(len(F) - n_faces) // 2, desc="SSP decimation", disable=not progress, unit="collapse")
@@ -534,296 +531,3 @@ def map_to_fine(decimation, face_ids, barycentric):
     """
     T, W = map_to_fine_faces(decimation, face_ids, barycentric)
     return np.einsum("kc,kcd->kd", W, decimation.V_fine[T])
-
-
-def subdivision_barycentric(F, levels):
-    """Where every vertex of the ``levels``-times midpoint-subdivided mesh sits on the coarse mesh.
-
-    Midpoint subdivision of a coarse face stays inside it, so each subdivided
-    vertex is a coarse face and barycentric coordinates, read off the product
-    of the subdivision operators.
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-        Coarse faces.
-    levels : int
-
-    Returns
-    -------
-    face_ids : (nV_L,) int64 array
-        A coarse face holding each vertex of level ``levels``.
-    barycentric : (nV_L, 3) float64 array
-    faces : list of (4^l nF, 3) int64 arrays
-        Faces of levels 1..levels.
-    parents : list of (4^l nF,) int64 arrays
-        The coarse face each of those faces lies in.
-    """
-    F = np.asarray(F, dtype=np.int64)
-    n = int(F.max()) + 1
-    S = scipy.sparse.identity(n, format="csr")
-    Fl, parent = F, np.arange(len(F))
-    faces, parents = [], []
-    for _ in range(levels):
-        dummy = np.zeros((int(Fl.max()) + 1, 1))
-        _, Fl, Sl = midpoint_subdivide(dummy, Fl)
-        S = (Sl @ S).tocsr()
-        parent = np.tile(parent, 4)  # children c * nF + f of face f (topology.midpoint_faces)
-        faces.append(Fl)
-        parents.append(parent)
-    nv = S.shape[0]
-    first = np.full(nv, -1)
-    order = np.arange(Fl.size)[::-1]
-    first[Fl.ravel()[order]] = order // 3  # some face of the finest level holding the vertex
-    face_ids = parent[first]
-    corners = F[face_ids]
-    W = np.asarray(S[np.repeat(np.arange(nv), 3), corners.ravel()]).reshape(nv, 3)
-    if not np.allclose(W.sum(axis=1), 1.0):
-        raise AssertionError("subdivided vertex outside its coarse face")
-    return face_ids, W, faces, parents
-
-
-def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True):
-    """One training pair: a coarse mesh and the fine-surface ground truth of its subdivisions.
-
-    Parameters
-    ----------
-    V_fine : (nV, 3) float array
-    F_fine : (nF, 3) int array
-        Closed, edge-manifold fine mesh.
-    n_faces : int
-        Face count of the coarse mesh.
-    levels : int
-        Subdivision levels ``L`` of the ground truth.
-    seed : int or None
-        Collapse order (see :func:`decimate`).
-    method : {"ssp", "project"}
-        ``"ssp"``: ground truth through the successive map (coarse vertices too);
-        ``"project"``: the closest point on the fine surface of the coarse
-        vertices and then of the midpoints of those.
-    name : str
-    progress : bool
-
-    Returns
-    -------
-    TrainingPair
-        ``V`` (float32) is the ground truth of the coarse vertices (on the fine
-        surface, ``V == gt[:nV0]``), everything in the fine mesh's unit cube.
-    """
-    if method not in ("ssp", "project"):
-        raise ValueError(f"method must be 'ssp' or 'project', got {method!r}")
-    Vn = normalize_unit_cube(V_fine)[0].astype(np.float64)
-    F_fine = np.asarray(F_fine, dtype=np.int64)
-    dec = decimate(Vn, F_fine, n_faces, seed=seed, progress=progress)
-    face_ids, W, _, _ = subdivision_barycentric(dec.F, levels)
-    nc = len(dec.V)
-    if method == "ssp":
-        gt = map_to_fine(dec, face_ids, W)
-    else:
-        Vc = igl.point_mesh_squared_distance(dec.V, Vn, F_fine)[2]
-        mid = np.einsum("kc,kcd->kd", W, Vc[dec.F[face_ids]])
-        gt = igl.point_mesh_squared_distance(mid, Vn, F_fine)[2]
-        gt[:nc] = Vc
-    return TrainingPair(name, gt[:nc].astype(np.float32), dec.F, gt.astype(np.float32), levels)
-
-
-def face_counts(n_faces, spread, count, rng):
-    """``count`` even coarse face counts drawn uniformly in ``n_faces * (1 +- spread)``.
-
-    Even, because a closed triangle mesh has an even face count.
-    """
-    return 2 * np.round(n_faces * (1 + spread * rng.uniform(-1, 1, count)) / 2).astype(int)
-
-
-def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, seed=0, method="ssp",
-                      face_spread=0.1, prefix=None, progress=True):
-    """Write ``n_pairs`` random decimations of one fine mesh as training pairs.
-
-    Parameters
-    ----------
-    fine_mesh : str or Path or tuple
-        A mesh file (read with :func:`nmr_lite.mesh.load_mesh`) or ``(V, F)``.
-    out_dir : str or Path
-        Folder for ``PREFIX_000.npz`` ... (created).
-    n_pairs : int
-    n_faces : int
-        Mean coarse face count; pair ``k`` draws it uniformly within
-        ``n_faces * (1 +- face_spread)`` (even).
-    levels : int
-    seed : int
-        Pair ``k`` uses collapse seed ``seed + k``.
-    method : {"ssp", "project"}
-    face_spread : float
-    prefix : str or None
-        File name prefix; the mesh file's stem by default.
-    progress : bool
-
-    Returns
-    -------
-    list of Path
-        The files written.
-    """
-    if isinstance(fine_mesh, (str, Path)):
-        V, F = load_mesh(fine_mesh)
-        prefix = prefix or Path(fine_mesh).stem
-    else:
-        V, F = fine_mesh
-        prefix = prefix or "mesh"
-    if n_faces >= len(F):
-        raise MeshError(f"{prefix}: asked for {n_faces}-face coarse meshes of a mesh with only {len(F)} faces")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    counts = face_counts(n_faces, face_spread, n_pairs, np.random.default_rng(seed))
-    paths = []
-    for k in range(n_pairs):
-        name = f"{prefix}_{k:03d}"
-        pair = make_pair(V, F, int(counts[k]), levels, seed=seed + k, method=method, name=name, progress=progress)
-        path = out_dir / f"{name}.npz"
-        save_pair(path, pair)
-        paths.append(path)
-    return paths
-
-
-# ---------------------------------------------------------------------------
-# the small dataset of this repository (data_small/)
-
-def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
-    """A coarse test input: SSP decimation with its vertices mapped onto the fine surface.
-
-    Parameters
-    ----------
-    V_fine : (nV, 3) float array
-    F_fine : (nF, 3) int array
-    n_faces : int
-    seed : int or None
-    progress : bool
-
-    Returns
-    -------
-    V : (nVc, 3) float64 array
-        In the fine mesh's unit cube.
-    F : (nFc, 3) int64 array
-    V_fine : (nV, 3) float64 array
-        The fine mesh in its unit cube.
-    """
-    pair = make_pair(V_fine, F_fine, n_faces, levels=0, seed=seed, progress=progress)
-    return pair.V.astype(np.float64), pair.F, normalize_unit_cube(V_fine)[0].astype(np.float64)
-
-
-def _fish_pair_job(job):
-    """Worker: one fish training pair (module level so that a process pool can run it)."""
-    V, F, path, n_faces, levels, seed = job
-    save_pair(path, make_pair(V, F, n_faces, levels, seed=seed, name=Path(path).stem, progress=False))
-    return path
-
-
-def _test_shape_job(job):
-    """Worker: an unseen test shape's fine mesh and coarse input."""
-    from nmr_lite.shapes import SHAPES  # shapes needs pymeshlab, which only data making does
-    name, folder, fine_faces, n_faces, seed = job
-    V, F = SHAPES[name](fine_faces)
-    Vc, Fc, Vn = coarse_mesh(V, F, n_faces, seed)
-    save_mesh(Path(folder) / f"{name}_coarse.obj", Vc, Fc)
-    save_mesh(Path(folder) / f"{name}_gt.obj", Vn, F)
-    return name
-
-
-def _pose_job(job):
-    """Worker: one held-out coarse fish, posed and edited with its fine fish (paper Figs. 9, 10)."""
-    from nmr_lite.shapes import POSES
-    V, F, folder, n_faces, seed = job
-    Vc, Fc, _ = coarse_mesh(V, F, n_faces, seed)
-    _, offset, scale = normalize_unit_cube(V)
-    Vc = denormalize(Vc, offset, scale)  # back to the fish's own frame, where the poses are defined
-    for name, pose in {"fish_rest": lambda P: P, **POSES}.items():
-        gt = pose(V)
-        Vn, offset, scale = normalize_unit_cube(gt)
-        save_mesh(Path(folder) / f"{name}_coarse.obj", (pose(Vc) - offset.astype(np.float64)) / float(scale), Fc)
-        save_mesh(Path(folder) / f"{name}_gt.obj", Vn, F)
-    return "poses"
-
-
-def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, workers=2, seed=0):
-    """Build the repository's small dataset (``nmr-lite make-data data_small``).
-
-    Layout under ``out_dir``:
-
-    * ``fish_fine.obj``: the procedural training fish (:func:`nmr_lite.shapes.fish`).
-    * ``fish_train/fish_NNN.npz``: ``n_train`` SSP pairs, random decimations
-      (seeds ``seed + k``) to 400-600 faces, ground truth of levels 1..``levels``.
-    * ``fish_val/fish_NNN.npz``: ``n_val`` more with seeds from ``seed + 100``.
-    * ``test/NAME_coarse.obj``, ``test/NAME_gt.obj``: every unseen shape of
-      :data:`nmr_lite.shapes.TEST_SHAPES`, coarse input (``n_faces``) and fine truth.
-    * ``poses/NAME_coarse.obj``, ``poses/NAME_gt.obj``: one held-out coarse fish
-      (seed ``seed + 1000``) at rest and under :data:`nmr_lite.shapes.POSES`,
-      the same map applied to the coarse and the fine fish.
-
-    Every file is in its fine mesh's unit cube. The run is deterministic.
-
-    Parameters
-    ----------
-    out_dir : str or Path
-    n_train, n_val : int
-    n_faces : int
-        Coarse face count (training pairs spread it by +-20%).
-    levels : int
-    fine_faces : int
-        Face count of the fine meshes.
-    workers : int
-        Processes to run the jobs on (results do not depend on it).
-    seed : int
-
-    Returns
-    -------
-    dict
-        Counts of what was written.
-    """
-    from concurrent.futures import ProcessPoolExecutor
-
-    from nmr_lite.shapes import POSES, TEST_SHAPES, fish
-
-    out = Path(out_dir)
-    for sub in ("fish_train", "fish_val", "test", "poses"):
-        (out / sub).mkdir(parents=True, exist_ok=True)
-    V, F = fish(fine_faces)
-    save_mesh(out / "fish_fine.obj", V, F)
-    rng = np.random.default_rng(seed)
-    jobs = []
-    for folder, count, first in (("fish_train", n_train, seed), ("fish_val", n_val, seed + 100)):
-        faces = face_counts(n_faces, 0.2, count, rng)
-        for k in range(count):
-            path = out / folder / f"fish_{first + k:03d}.npz"
-            jobs.append((_fish_pair_job, (V, F, path, int(faces[k]), levels, first + k)))
-    jobs.append((_pose_job, (V, F, out / "poses", n_faces, seed + 1000)))
-    jobs += [(_test_shape_job, (name, out / "test", fine_faces, n_faces, seed)) for name in TEST_SHAPES]
-    bar = tqdm(total=len(jobs), desc="make-data", unit="job")
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            for _ in pool.map(_run_job, jobs):
-                bar.update(1)
-    else:
-        for job in jobs:
-            _run_job(job)
-            bar.update(1)
-    bar.close()
-    return {"train": n_train, "val": n_val, "test": len(TEST_SHAPES), "poses": 1 + len(POSES)}
-
-
-def _run_job(job):
-    """Worker entry: ``(function, arguments)``."""
-    fn, args = job
-    return fn(args)
-
-
-def make_data_command(args):
-    """The ``nmr-lite make-data`` sub-command (arguments from :mod:`nmr_lite.cli`)."""
-    start = time.perf_counter()
-    if args.from_mesh:
-        paths = make_training_set(args.from_mesh, args.out, n_pairs=args.pairs, n_faces=args.faces,
-                                  levels=args.levels, seed=args.seed, method=args.method)
-        print(f"wrote {len(paths)} training pairs ({args.method}) to {args.out} in {time.perf_counter() - start:.1f} s")
-    else:
-        if args.method != "ssp":
-            raise ValueError("--method project applies to --from-mesh only; the built-in dataset uses SSP")
-        counts = make_data_small(args.out, n_faces=args.faces, levels=args.levels, workers=args.workers, seed=args.seed)
-        print(f"wrote {counts} to {args.out} in {time.perf_counter() - start:.1f} s")

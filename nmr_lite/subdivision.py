@@ -8,21 +8,30 @@ vertices. All of them assume a closed, edge-manifold, consistently oriented mesh
 (``load_mesh`` / ``validate_mesh`` check that before any of this runs).
 
 Each scheme beyond midpoint (whose twins live in :mod:`nmr_lite.topology`)
-exists twice, like the topology update: ``*_subdivide_loop`` walks
+exists twice, like the topology update: ``*_subdivide_explicit`` walks
 the mesh with Python loops and dictionaries and reads like the papers;
 ``*_subdivide`` does the same with numpy on half-edge arrays, with no Python
 loop over mesh elements. The tests assert that each pair agrees.
 
-Half-edges, as in :func:`nmr_lite.topology.half_flaps`: half-edge ``h = 3 f + c``
-runs from ``F[f, c]`` to ``F[f, (c+1) % 3]``; its face's next and previous
-half-edges are ``3 f + (c+1) % 3`` and ``3 f + (c+2) % 3``; ``twin[h]`` runs the
-other way. Rotating an outgoing half-edge ``a -> x`` counter-clockwise about
-``a`` gives ``twin[prev[h]]``, the half-edge ``a -> opposite(a -> x)``.
+Half-edges, twins and one-rings come from :mod:`nmr_lite.topology`'s building blocks.
+Taught in notebook 05 (the baselines beside NMR).
 """
 
 import numpy as np
 
-from nmr_lite.topology import edge_topology, midpoint_faces, midpoint_subdivide, midpoint_subdivide_loop
+from nmr_lite.topology import (
+    edge_half_edges,
+    edge_topology,
+    half_edge_twins,
+    half_edges,
+    midpoint_faces,
+    midpoint_subdivide,
+    midpoint_subdivide_explicit,
+    next_half_edge,
+    one_ring_explicit,
+    opposite_vertex_dict,
+    prev_half_edge,
+)
 
 
 def midpoint(V, F):
@@ -42,73 +51,19 @@ def midpoint(V, F):
     return V1, F1
 
 
-# --------------------------------------------------------------------------
-# half-edge arrays (vectorized versions) and dictionaries (loop versions)
-
-
-def half_edge_twins(F):
-    """The opposite half-edge of every half-edge of a closed mesh.
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-        Closed, edge-manifold, consistently oriented.
-
-    Returns
-    -------
-    (3 nF,) int64 array
-        ``twin[h]`` runs from the end of ``h`` to its start.
-    """
-    F = np.asarray(F, dtype=np.int64)
-    n = int(F.max()) + 1
-    src, dst = F.ravel(), F[:, [1, 2, 0]].ravel()
-    key = src * n + dst
-    order = np.argsort(key)
-    return order[np.searchsorted(key[order], dst * n + src)]
-
-
-def _half_edges(V, F):
+def _half_edge_arrays(V, F):
     """What the vectorized schemes share: float64 ``V``, int64 ``F``, ``edge_topology(F)``,
     and per half-edge its start, end, opposite vertex and twin."""
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     E, FE = edge_topology(F)
-    src, dst, opp = F.ravel(), F[:, [1, 2, 0]].ravel(), F[:, [2, 0, 1]].ravel()
+    src, dst, opp = half_edges(F)
     return V, F, E, FE, src, dst, opp, half_edge_twins(F)
 
 
-def _next(h):
-    return h - h % 3 + (h + 1) % 3
-
-
-def _prev(h):
-    return h - h % 3 + (h + 2) % 3
-
-
-def _edge_half_edges(F, FE, n_edges):
-    """For every edge ``(a, b)``, ``a < b``, the half-edge ``a -> b``."""
-    F = np.asarray(F, dtype=np.int64)
-    forward = np.flatnonzero(F.ravel() < F[:, [1, 2, 0]].ravel())
-    h = np.empty(n_edges, dtype=np.int64)
-    h[FE.ravel()[forward]] = forward
-    return h
-
-
-def _opposite_dict(F):
-    """``{(i, j): k}``: the vertex opposite each half-edge ``i -> j``."""
-    opposite = {}
-    for a, b, c in np.asarray(F).tolist():
-        for i, j, k in ((a, b, c), (b, c, a), (c, a, b)):
-            opposite[(i, j)] = k
-    return opposite
-
-
-def _one_ring(opposite, a, start):
-    """Neighbours of ``a`` counter-clockwise, from ``start``: ``x -> opposite[(a, x)]``."""
-    ring = [start]
-    while (nxt := opposite[(a, ring[-1])]) != start:
-        ring.append(nxt)
-    return ring
+def _wing_sum(V, opp, twin, h, t):
+    """Sum of the four butterfly wings of the edges with half-edges ``h`` and twins ``t``."""
+    return sum(V[opp[twin[g]]] for g in (next_half_edge(h), prev_half_edge(h), next_half_edge(t), prev_half_edge(t)))
 
 
 # --------------------------------------------------------------------------
@@ -163,8 +118,8 @@ def loop_subdivide(V, F, rule="loop"):
     F1 : (4 nF, 3) int64 array
         Same order as :func:`nmr_lite.topology.midpoint_subdivide`.
     """
-    V, F, E, FE, src, dst, opp, twin = _half_edges(V, F)
-    h = _edge_half_edges(F, FE, len(E))
+    V, F, E, FE, src, dst, opp, twin = _half_edge_arrays(V, F)
+    h = edge_half_edges(F, FE, len(E))
     edge_points = 3 / 8 * (V[src[h]] + V[dst[h]]) + 1 / 8 * (V[opp[h]] + V[opp[twin[h]]])
     # every neighbour of v is the end of exactly one half-edge leaving v
     valence = np.bincount(src, minlength=len(V))
@@ -175,18 +130,18 @@ def loop_subdivide(V, F, rule="loop"):
     return np.concatenate([vertex_points, edge_points]), midpoint_faces(F, FE, len(V))
 
 
-def loop_subdivide_loop(V, F, rule="loop"):
+def loop_subdivide_explicit(V, F, rule="loop"):
     """Explicit-loop twin of :func:`loop_subdivide` (for teaching)."""
     V = np.asarray(V, dtype=np.float64)
-    V1, F1, _ = midpoint_subdivide_loop(V, F)
+    V1, F1, _ = midpoint_subdivide_explicit(V, F)
     n = len(V)
-    opposite = _opposite_dict(F)
+    opposite = opposite_vertex_dict(F)
     edges = sorted((a, b) for a, b in opposite if a < b)  # the order of edge_topology
     for e, (a, b) in enumerate(edges):
         V1[n + e] = 3 / 8 * (V[a] + V[b]) + 1 / 8 * (V[opposite[(a, b)]] + V[opposite[(b, a)]])
     some_neighbour = {a: b for a, b in opposite}
     for v in range(n):
-        ring = _one_ring(opposite, v, some_neighbour[v])
+        ring = one_ring_explicit(opposite, v, some_neighbour[v])
         beta = float(loop_beta(len(ring), rule))
         V1[v] = (1 - len(ring) * beta) * V[v] + beta * sum(V[x] for x in ring)
     return V1, F1
@@ -225,10 +180,10 @@ def butterfly_subdivide(V, F, w=1 / 16):
     V1 : (nV + nE, 3) float64 array
     F1 : (4 nF, 3) int64 array
     """
-    V, F, E, FE, src, dst, opp, twin = _half_edges(V, F)
-    h = _edge_half_edges(F, FE, len(E))
+    V, F, E, FE, src, dst, opp, twin = _half_edge_arrays(V, F)
+    h = edge_half_edges(F, FE, len(E))
     t = twin[h]
-    wings = sum(V[opp[twin[g]]] for g in (_next(h), _prev(h), _next(t), _prev(t)))
+    wings = _wing_sum(V, opp, twin, h, t)
     edge_points = 1 / 2 * (V[src[h]] + V[dst[h]]) + 2 * w * (V[opp[h]] + V[opp[t]]) - w * wings
     return np.concatenate([V, edge_points]), midpoint_faces(F, FE, len(V))
 
@@ -239,11 +194,11 @@ def _wings(opposite, a, b):
     return [opposite[(o0, b)], opposite[(a, o0)], opposite[(o1, a)], opposite[(b, o1)]]
 
 
-def butterfly_subdivide_loop(V, F, w=1 / 16):
+def butterfly_subdivide_explicit(V, F, w=1 / 16):
     """Explicit-loop twin of :func:`butterfly_subdivide` (for teaching)."""
     V = np.asarray(V, dtype=np.float64)
-    V1, F1, _ = midpoint_subdivide_loop(V, F)
-    opposite = _opposite_dict(F)
+    V1, F1, _ = midpoint_subdivide_explicit(V, F)
+    opposite = opposite_vertex_dict(F)
     edges = sorted((a, b) for a, b in opposite if a < b)
     for e, (a, b) in enumerate(edges):
         wings = sum(V[x] for x in _wings(opposite, a, b))
@@ -314,18 +269,18 @@ def modified_butterfly_subdivide(V, F, w=0.0):
     V1 : (nV + nE, 3) float64 array
     F1 : (4 nF, 3) int64 array
     """
-    V, F, E, FE, src, dst, opp, twin = _half_edges(V, F)
+    V, F, E, FE, src, dst, opp, twin = _half_edge_arrays(V, F)
     valence = np.bincount(src, minlength=len(V))
 
     def rotate(g):  # a -> x becomes a -> (the next neighbour of a, counter-clockwise)
-        return twin[_prev(g)]
+        return twin[prev_half_edge(g)]
 
     def far(g):  # the neighbour of a straight across from x, for valence 6
         return dst[rotate(rotate(rotate(g)))]
 
-    h = _edge_half_edges(F, FE, len(E))
+    h = edge_half_edges(F, FE, len(E))
     t = twin[h]
-    wings = sum(V[opp[twin[g]]] for g in (_next(h), _prev(h), _next(t), _prev(t)))
+    wings = _wing_sum(V, opp, twin, h, t)
     edge_points = ((1 / 2 - w) * (V[src[h]] + V[dst[h]]) + (1 / 8 + 2 * w) * (V[opp[h]] + V[opp[t]])
                    - (1 / 16 + w) * wings + w * (V[far(h)] + V[far(t)]))
 
@@ -350,14 +305,14 @@ def modified_butterfly_subdivide(V, F, w=0.0):
     return np.concatenate([V, edge_points]), midpoint_faces(F, FE, len(V))
 
 
-def modified_butterfly_subdivide_loop(V, F, w=0.0):
+def modified_butterfly_subdivide_explicit(V, F, w=0.0):
     """Explicit-loop twin of :func:`modified_butterfly_subdivide` (for teaching)."""
     V = np.asarray(V, dtype=np.float64)
-    V1, F1, _ = midpoint_subdivide_loop(V, F)
-    opposite = _opposite_dict(F)
+    V1, F1, _ = midpoint_subdivide_explicit(V, F)
+    opposite = opposite_vertex_dict(F)
     edges = sorted((a, b) for a, b in opposite if a < b)
     for e, (a, b) in enumerate(edges):
-        ring_a, ring_b = _one_ring(opposite, a, b), _one_ring(opposite, b, a)
+        ring_a, ring_b = one_ring_explicit(opposite, a, b), one_ring_explicit(opposite, b, a)
         if len(ring_a) == 6 and len(ring_b) == 6:
             wings = sum(V[x] for x in _wings(opposite, a, b))
             p = ((1 / 2 - w) * (V[a] + V[b]) + (1 / 8 + 2 * w) * (V[opposite[(a, b)]] + V[opposite[(b, a)]])

@@ -1,12 +1,23 @@
-"""Topology update (paper Sec. 4.1): midpoint subdivision and half-flaps.
+"""Topology update (paper Sec. 4.1): half-edges, midpoint subdivision and half-flaps.
 
-Every function here exists twice: a ``*_loop`` version written with explicit
-Python loops that reads like the paper, for teaching, and a vectorized version
-(no Python loop over mesh elements) that the rest of the package uses. The
-tests assert that each pair agrees.
+Taught in notebook 01 (``01_topology_update``).
 
-Conventions, matching the authors' released code:
+The half-edge building blocks at the top of this module are the one place
+where the package finds twins, next/previous half-edges, opposite vertices,
+edge lists and one-rings; :mod:`nmr_lite.mesh`, :mod:`nmr_lite.subdivision`
+and :mod:`nmr_lite.ssp` import them from here.
 
+Every topology-update function exists twice: an ``*_explicit`` version written
+with explicit Python loops that reads like the paper, for teaching, and a
+vectorized version (no Python loop over mesh elements) that the rest of the
+package uses. The tests assert that each pair agrees.
+
+Conventions, matching the authors' released code (``docs/reference.md``):
+
+* Half-edge ``h = 3 f + c`` runs from ``F[f, c]`` to ``F[f, (c+1) % 3]``; its
+  face's next and previous half-edges are ``3 f + (c+1) % 3`` and
+  ``3 f + (c+2) % 3``; ``twin[h]`` runs the other way. Rotating an outgoing
+  half-edge ``a -> x`` counter-clockwise about ``a`` gives ``twin[prev[h]]``.
 * Edges are the unique sorted vertex pairs of ``F[:, [0,1]]``, ``F[:, [1,2]]``,
   ``F[:, [2,0]]`` in lexicographic order; new vertex ``nV + e`` sits on edge ``e``.
 * Old vertices keep their indices. The faces of the subdivided mesh are, for
@@ -21,6 +32,110 @@ from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse
+
+# ---------------------------------------------------------------------------
+# half-edge building blocks
+
+
+def half_edges(F):
+    """Start, end and opposite vertex of every half-edge.
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+
+    Returns
+    -------
+    src, dst, opp : (3 nF,) int64 arrays
+        Half-edge ``3 f + c`` runs ``src -> dst`` = ``F[f, c] -> F[f, (c+1) % 3]``;
+        ``opp`` is the third corner of its face.
+
+    Examples
+    --------
+    >>> src, dst, opp = half_edges(np.array([[0, 1, 2]]))
+    >>> src.tolist(), dst.tolist(), opp.tolist()
+    ([0, 1, 2], [1, 2, 0], [2, 0, 1])
+    """
+    F = np.asarray(F, dtype=np.int64)
+    return F.ravel(), F[:, [1, 2, 0]].ravel(), F[:, [2, 0, 1]].ravel()
+
+
+def next_half_edge(h):
+    """The next half-edge in the same face (counter-clockwise): ``3 f + (c+1) % 3``."""
+    return h - h % 3 + (h + 1) % 3
+
+
+def prev_half_edge(h):
+    """The previous half-edge in the same face: ``3 f + (c+2) % 3``."""
+    return h - h % 3 + (h + 2) % 3
+
+
+def half_edge_twins(F):
+    """The opposite half-edge of every half-edge of a closed mesh.
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+        Closed, edge-manifold, consistently oriented.
+
+    Returns
+    -------
+    (3 nF,) int64 array
+        ``twin[h]`` runs from the end of ``h`` to its start.
+
+    Examples
+    --------
+    >>> tet = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> twin = half_edge_twins(tet)
+    >>> bool((twin[twin] == np.arange(12)).all())
+    True
+    """
+    src, dst, _ = half_edges(F)
+    n = int(max(src.max(), dst.max())) + 1
+    key = src * n + dst
+    order = np.argsort(key)
+    return order[np.searchsorted(key[order], dst * n + src)]
+
+
+def opposite_vertex_dict(F):
+    """``{(i, j): k}``: the vertex opposite each half-edge ``i -> j``, for the explicit-loop twins.
+
+    Examples
+    --------
+    >>> opposite_vertex_dict([[0, 1, 2]])
+    {(0, 1): 2, (1, 2): 0, (2, 0): 1}
+    """
+    opposite = {}
+    for a, b, c in np.asarray(F).tolist():
+        for i, j, k in ((a, b, c), (b, c, a), (c, a, b)):
+            opposite[(i, j)] = k
+    return opposite
+
+
+def one_ring_explicit(opposite, a, start):
+    """Neighbours of ``a`` counter-clockwise from ``start``: the one after ``x`` is ``opposite[(a, x)]``.
+
+    Parameters
+    ----------
+    opposite : dict
+        From :func:`opposite_vertex_dict` of a closed mesh.
+    a, start : int
+        The centre and one of its neighbours.
+
+    Returns
+    -------
+    list of int
+
+    Examples
+    --------
+    >>> tet = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
+    >>> one_ring_explicit(opposite_vertex_dict(tet), 0, 1)
+    [1, 2, 3]
+    """
+    ring = [start]
+    while (nxt := opposite[(a, ring[-1])]) != start:
+        ring.append(nxt)
+    return ring
 
 
 def edge_topology(F):
@@ -117,7 +232,7 @@ def midpoint_subdivide(V, F):
     return V1, midpoint_faces(F, FE, len(V)), S
 
 
-def midpoint_subdivide_loop(V, F):
+def midpoint_subdivide_explicit(V, F):
     """Explicit-loop twin of :func:`midpoint_subdivide` (for teaching).
 
     Walks the faces, gives every edge seen for the first time a key, then
@@ -165,30 +280,46 @@ def half_flaps(F):
     (3 nF, 4) int64 array
         ``i, j`` the half-edge's ends, ``k`` the vertex opposite it in its face,
         ``l`` the vertex opposite its twin ``j -> i``.
+
+    Examples
+    --------
+    >>> tet = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> half_flaps(tet)[0].tolist()  # 0 -> 1: opposite 2 here, 3 across
+    [0, 1, 2, 3]
     """
-    F = np.asarray(F, dtype=np.int64)
-    n = int(F.max()) + 1
-    i = F.ravel()
-    j = F[:, [1, 2, 0]].ravel()
-    k = F[:, [2, 0, 1]].ravel()
-    key = i * n + j
-    order = np.argsort(key)
-    twin = order[np.searchsorted(key[order], j * n + i)]
-    return np.stack([i, j, k, k[twin]], axis=1)
+    i, j, k = half_edges(F)
+    return np.stack([i, j, k, k[half_edge_twins(F)]], axis=1)
 
 
-def half_flaps_loop(F):
+def half_flaps_explicit(F):
     """Explicit-loop twin of :func:`half_flaps` (for teaching)."""
-    F = np.asarray(F).tolist()
-    opposite = {}
-    for a, b, c in F:
-        for i, j, k in ((a, b, c), (b, c, a), (c, a, b)):
-            opposite[(i, j)] = k
+    opposite = opposite_vertex_dict(F)
     flaps = []
-    for a, b, c in F:
+    for a, b, c in np.asarray(F).tolist():
         for i, j, k in ((a, b, c), (b, c, a), (c, a, b)):
             flaps.append((i, j, k, opposite[(j, i)]))
     return np.asarray(flaps, dtype=np.int64)
+
+
+def edge_half_edges(F, FE, n_edges):
+    """For every edge ``(a, b)``, ``a < b``, the half-edge ``a -> b`` (closed meshes have one each).
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+    FE : (nF, 3) int array
+        From :func:`edge_topology`.
+    n_edges : int
+
+    Returns
+    -------
+    (n_edges,) int64 array
+    """
+    src, dst, _ = half_edges(F)
+    forward = np.flatnonzero(src < dst)
+    h = np.empty(n_edges, dtype=np.int64)
+    h[np.asarray(FE).ravel()[forward]] = forward
+    return h
 
 
 def new_vertex_half_flaps(F, E, FE):
@@ -229,7 +360,7 @@ def new_vertex_half_flaps(F, E, FE):
     return np.stack([centre, ring, np.roll(ring, -1, axis=1), np.roll(ring, 1, axis=1)], axis=2)
 
 
-def new_vertex_half_flaps_loop(F, E):
+def new_vertex_half_flaps_explicit(F, E):
     """Explicit-loop twin of :func:`new_vertex_half_flaps` (for teaching).
 
     Subdivides, then walks each new vertex's one-ring in the fine mesh:
@@ -237,17 +368,12 @@ def new_vertex_half_flaps_loop(F, E):
     half-edge ``m -> j``.
     """
     n = int(np.asarray(F).max()) + 1
-    _, F1, _ = midpoint_subdivide_loop(np.zeros((n, 3)), F)
-    opposite = {}
-    for a, b, c in F1.tolist():
-        for i, j, k in ((a, b, c), (b, c, a), (c, a, b)):
-            opposite[(i, j)] = k
+    _, F1, _ = midpoint_subdivide_explicit(np.zeros((n, 3)), F)
+    opposite = opposite_vertex_dict(F1)
     flaps = []
     for e, (a, _) in enumerate(np.asarray(E).tolist()):
         m = n + e
-        ring = [a]
-        while len(ring) < 6:
-            ring.append(opposite[(m, ring[-1])])
+        ring = one_ring_explicit(opposite, m, a)
         flaps.append([(m, ring[t], ring[(t + 1) % 6], ring[t - 1]) for t in range(6)])
     return np.asarray(flaps, dtype=np.int64)
 
@@ -310,3 +436,108 @@ def subdivision_levels(F, levels):
         out.append(Level(E, F1, new_vertex_half_flaps(F, E, FE), n))
         F, n = F1, n + len(E)
     return out
+
+
+def subdivision_barycentric(F, levels):
+    """Where every vertex of the ``levels``-times midpoint-subdivided mesh sits on the coarse mesh.
+
+    Midpoint subdivision of a coarse face stays inside it, so each subdivided
+    vertex is a coarse face and barycentric coordinates, read off the product
+    of the subdivision operators. Taught in notebook 04 (training pairs).
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+        Coarse faces.
+    levels : int
+
+    Returns
+    -------
+    face_ids : (nV_L,) int64 array
+        A coarse face holding each vertex of level ``levels``.
+    barycentric : (nV_L, 3) float64 array
+    faces : list of (4^l nF, 3) int64 arrays
+        Faces of levels 1..levels.
+    parents : list of (4^l nF,) int64 arrays
+        The coarse face each of those faces lies in.
+
+    Examples
+    --------
+    >>> face_ids, W, _, _ = subdivision_barycentric(np.array([[0, 1, 2], [0, 2, 1]]), 1)
+    >>> W[3].tolist()  # the midpoint of edge (0, 1)
+    [0.5, 0.5, 0.0]
+    """
+    F = np.asarray(F, dtype=np.int64)
+    n = int(F.max()) + 1
+    S = scipy.sparse.identity(n, format="csr")
+    Fl, parent = F, np.arange(len(F))
+    faces, parents = [], []
+    for _ in range(levels):
+        E, FE = edge_topology(Fl)
+        Sl = subdivision_operator(E, int(Fl.max()) + 1)
+        Fl = midpoint_faces(Fl, FE, int(Fl.max()) + 1)
+        S = (Sl @ S).tocsr()
+        parent = np.tile(parent, 4)  # children c * nF + f of face f (midpoint_faces)
+        faces.append(Fl)
+        parents.append(parent)
+    nv = S.shape[0]
+    first = np.full(nv, -1)
+    order = np.arange(Fl.size)[::-1]
+    first[Fl.ravel()[order]] = order // 3  # some face of the finest level holding the vertex
+    face_ids = parent[first]
+    corners = F[face_ids]
+    W = np.asarray(S[np.repeat(np.arange(nv), 3), corners.ravel()]).reshape(nv, 3)
+    if not np.allclose(W.sum(axis=1), 1.0):
+        raise AssertionError("subdivided vertex outside its coarse face")
+    return face_ids, W, faces, parents
+
+
+def join_levels(meshes):
+    """Join several meshes and their precomputed levels into one disjoint union.
+
+    The union's levels are what :func:`subdivision_levels` gives for the
+    union's faces (the same edges in the same lexicographic order, so the
+    same new-vertex numbering; faces may be listed in another order), but
+    they are built by index offsetting alone. Training uses this to batch
+    meshes (:func:`nmr_lite.train.collate`).
+
+    Parameters
+    ----------
+    meshes : list of (n_vertices, F, levels)
+        Each mesh's vertex count, faces, and ``subdivision_levels(F, L)``, all
+        with the same ``L``.
+
+    Returns
+    -------
+    F : (sum nF, 3) int64 array
+        The union's coarse faces.
+    levels : list of Level
+        The union's topology, level by level.
+    maps : list of int64 arrays
+        ``maps[k]`` sends mesh ``k``'s vertex indices at the finest level to
+        union indices (its first ``n_l`` entries serve level ``l``).
+
+    Examples
+    --------
+    >>> tet = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> F, levels, maps = join_levels([(4, tet, subdivision_levels(tet, 1))] * 2)
+    >>> len(F), len(levels[0].edges), maps[1][:4].tolist()
+    (8, 12, [4, 5, 6, 7])
+    """
+    starts = np.cumsum([0] + [n for n, _, _ in meshes])
+    maps = [np.arange(a, a + n) for a, (n, _, _) in zip(starts, meshes)]  # local -> union index
+    F = np.concatenate([m[np.asarray(f)] for m, (_, f, _) in zip(maps, meshes)])
+    n, out = int(starts[-1]), []
+    for l in range(len(meshes[0][2])):
+        levels = [lv[l] for _, _, lv in meshes]
+        edges = np.concatenate([m[lv.edges] for m, lv in zip(maps, levels)])  # a < b kept: maps are increasing
+        order = np.lexsort((edges[:, 1], edges[:, 0]))  # lexicographic, as edge_topology sorts them
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        first = np.cumsum([0] + [len(lv.edges) for lv in levels])
+        maps = [np.concatenate([m, n + rank[a:b]]) for m, a, b in zip(maps, first, first[1:])]
+        faces = np.concatenate([m[lv.faces] for m, lv in zip(maps, levels)])
+        flaps = np.concatenate([m[lv.flaps] for m, lv in zip(maps, levels)])[order]
+        out.append(Level(edges[order], faces, flaps, n))
+        n += len(edges)
+    return F, out, maps

@@ -1,5 +1,7 @@
 """Training (paper Sec. 4.4 and 5.1.3): the recipe, batching over meshes, resume, DDP.
 
+Taught in notebook 04 (``04_train_single_fish``); ``nmr-lite train`` runs it.
+
 The paper's recipe is the default: Adam, learning rate 0.002 halved every 100
 epochs, 500 epochs, the Charbonnier loss against every level's ground truth
 summed over levels (deep supervision, eq. 11).
@@ -21,7 +23,7 @@ Under ``torchrun`` (``WORLD_SIZE`` set) the same code trains with
 DistributedDataParallel: every rank takes its share of the meshes of each
 epoch, gradients are averaged, and only rank 0 validates and writes files::
 
-    python -m torch.distributed.run --nproc_per_node 2 -m nmr_lite.train DATA --val VAL -o RUN
+    python -m torch.distributed.run --nproc_per_node 2 -m nmr_lite.cli train DATA --val VAL -o RUN
 
 For short runs (notebooks, CI with ``NMR_LITE_QUICK=1``) use :func:`quick_config`.
 """
@@ -31,10 +33,10 @@ import hashlib
 import json
 import os
 import random
-import sys
 import time
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields
+from importlib.metadata import version
 from pathlib import Path
 from typing import NamedTuple
 
@@ -43,15 +45,23 @@ import torch
 import torch.distributed as dist
 from tqdm.auto import tqdm
 
-import nmr_lite
+from nmr_lite.checkpoint import save_checkpoint
 from nmr_lite.data import load_training_set
 from nmr_lite.loss import LOSSES, deep_supervision
 from nmr_lite.mesh import MeshError, normalize_unit_cube
-from nmr_lite.model import NMR, save_checkpoint
-from nmr_lite.topology import Level, subdivision_levels
+from nmr_lite.model import NMR
+from nmr_lite.neural_subdivision import NeuralSubdivision
+from nmr_lite.topology import join_levels, subdivision_levels
 
 MODELS = ("nmr", "ns")
 """Trainable networks: NMR and the neural subdivision baseline."""
+
+NETWORK_OPTIONS = {
+    "features": "vertex features, e.g. p, p+l1, p+l1+l2 (the network's default if omitted)",
+    "aggregation": "attention, average, max or concat (the network's default if omitted)",
+    "attention_input": "v_j (the paper's eq. 7) or centre_l2 (the released code's)",
+}
+"""The keys of :attr:`TrainConfig.model_kwargs` the command line sets, with their help."""
 
 
 @dataclass
@@ -81,17 +91,17 @@ class TrainConfig:
     device : {"cpu", "cuda"}
     """
 
-    model: str = "nmr"
-    model_kwargs: dict = field(default_factory=dict)
-    epochs: int = 500
-    lr: float = 0.002
-    step: int = 100
-    gamma: float = 0.5
-    levels: int = 3
-    loss: str = "charbonnier"
-    batch_meshes: int = 1
-    seed: int = 0
-    device: str = "cpu"
+    model: str = field(default="nmr", metadata={"help": "nmr, or ns (neural subdivision)", "choices": MODELS})
+    model_kwargs: dict = field(default_factory=dict, metadata={"options": NETWORK_OPTIONS})
+    epochs: int = field(default=500, metadata={"help": "total epochs"})
+    lr: float = field(default=0.002, metadata={"help": "Adam's learning rate"})
+    step: int = field(default=100, metadata={"help": "epochs between learning-rate decays"})
+    gamma: float = field(default=0.5, metadata={"help": "learning-rate decay factor"})
+    levels: int = field(default=3, metadata={"help": "refinement levels trained (deep supervision)"})
+    loss: str = field(default="charbonnier", metadata={"help": "eq. 11's per-vertex loss", "choices": tuple(LOSSES)})
+    batch_meshes: int = field(default=1, metadata={"help": "meshes joined into one step"})
+    seed: int = field(default=0, metadata={"help": "initialisation and mesh order"})
+    device: str = field(default="cpu", metadata={"help": "where to train", "choices": ("cpu", "cuda")})
 
     def check(self):
         """Raise ``ValueError`` naming the first bad field."""
@@ -119,11 +129,7 @@ def quick_config(**overrides):
 
 def build_model(config):
     """The untrained network ``config`` names (seed torch first for a repeatable initialisation)."""
-    if config.model == "nmr":
-        return NMR(**config.model_kwargs)
-    from nmr_lite.neural_subdivision import NeuralSubdivision  # the baseline; imported only when asked for
-
-    return NeuralSubdivision(**config.model_kwargs)
+    return (NMR if config.model == "nmr" else NeuralSubdivision)(**config.model_kwargs)
 
 
 # ---------------------------------------------------------------- data
@@ -216,11 +222,9 @@ class Batch(NamedTuple):
 def collate(samples, device="cpu"):
     """Join samples into one disjoint union, reusing each mesh's precomputed topology.
 
-    The union's levels are what :func:`nmr_lite.topology.subdivision_levels`
-    gives for the union's faces (the same edges in the same lexicographic
-    order, so the same new-vertex numbering; faces may be listed in another
-    order), but they are built by index offsetting alone: ``maps[k]`` sends
-    mesh k's local vertex indices to union indices, level by level.
+    The topology is joined by :func:`nmr_lite.topology.join_levels` (index
+    offsetting alone); this adds the ground truth in the union's vertex order
+    and eq. 11's per-mesh weights.
 
     Parameters
     ----------
@@ -233,27 +237,15 @@ def collate(samples, device="cpu"):
     Batch
     """
     K = len(samples)
-    starts = np.cumsum([0] + [len(s.V) for s in samples])
-    maps = [np.arange(a, a + len(s.V)) for a, s in zip(starts, samples)]  # local -> union index
-    F = np.concatenate([m[s.F] for m, s in zip(maps, samples)])
-    n, topology, weights = starts[-1], [], []
-    for l in range(len(samples[0].topology)):
-        levels = [s.topology[l] for s in samples]
-        edges = np.concatenate([m[lv.edges] for m, lv in zip(maps, levels)])  # a < b kept: maps are increasing
-        order = np.lexsort((edges[:, 1], edges[:, 0]))  # lexicographic, as edge_topology sorts them
-        rank = np.empty_like(order)
-        rank[order] = np.arange(len(order))
-        first = np.cumsum([0] + [len(lv.edges) for lv in levels])
-        maps = [np.concatenate([m, n + rank[a:b]]) for m, a, b in zip(maps, first, first[1:])]
-        faces = np.concatenate([m[lv.faces] for m, lv in zip(maps, levels)])
-        flaps = np.concatenate([m[lv.flaps] for m, lv in zip(maps, levels)])[order]
-        topology.append(Level(edges[order], faces, flaps, int(n)))
-        n += len(edges)
-        w = np.empty(n, dtype=np.float32)
-        for m in maps:
-            w[m] = 1.0 / (K * len(m))
+    F, topology, maps = join_levels([(len(s.V), s.F, s.topology) for s in samples])
+    weights = []
+    for l, level in enumerate(topology):
+        w = np.empty(level.n_coarse + len(level.edges), dtype=np.float32)
+        for m, s in zip(maps, samples):
+            n_l = s.topology[l].n_coarse + len(s.topology[l].edges)
+            w[m[:n_l]] = 1.0 / (K * n_l)
         weights.append(torch.as_tensor(w, device=device))
-    gt = torch.empty((n, 3), dtype=torch.float32)
+    gt = torch.empty((len(weights[-1]), 3), dtype=torch.float32)
     for m, s in zip(maps, samples):
         gt[torch.as_tensor(m)] = s.gt
     V = torch.cat([s.V for s in samples])
@@ -371,41 +363,9 @@ def write_history(run_dir, history):
         writer.writerows(history)
 
 
-def plot_history(history, ax=None, title=None):
-    """Plot the loss per level, training (solid) and validation (dashed), on a log scale.
-
-    Parameters
-    ----------
-    history : list of dict or str or Path
-        What :func:`train` returns as ``history``, or a run folder / ``history.json``.
-    ax : matplotlib Axes, optional
-    title : str, optional
-
-    Returns
-    -------
-    matplotlib Axes
-    """
-    import matplotlib.pyplot as plt
-
-    if not isinstance(history, list):
-        path = Path(history)
-        history = json.loads((path / "history.json" if path.is_dir() else path).read_text())
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6, 4))
-    epochs = [row["epoch"] for row in history]
-    for key in history[0]:
-        if key.startswith(("train_L", "val_L")):
-            split, level = key.split("_L")
-            ax.plot(epochs, [row[key] for row in history], "-" if split == "train" else "--",
-                    label=f"{split}, level {level}")
-    ax.set(xlabel="epoch", ylabel="loss per vertex", yscale="log", title=title)
-    ax.legend()
-    return ax
-
-
 def _checkpoint_metadata(config, data, epoch, loss_value):
     return {"train_config": asdict(config), "data": data, "epochs_done": epoch, "seed": config.seed,
-            "loss": loss_value, "nmr_lite_version": nmr_lite.__version__, "torch_version": str(torch.__version__),
+            "loss": loss_value, "nmr_lite_version": version("nmr_lite"), "torch_version": str(torch.__version__),
             "torch_threads": torch.get_num_threads()}
 
 
@@ -516,22 +476,3 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
         if started:
             dist.destroy_process_group()
     return TrainResult(model.eval(), history, run_dir, best_epoch, best_loss)
-
-
-def train_command(args):
-    """``nmr-lite train``: build the config from parsed arguments, train, print where things went."""
-    model_kwargs = {k: getattr(args, k) for k in ("features", "aggregation", "attention_input")
-                    if getattr(args, k) is not None}
-    config = TrainConfig(model=args.model, model_kwargs=model_kwargs, epochs=args.epochs, lr=args.lr,
-                         step=args.step, gamma=args.gamma, levels=args.levels, loss=args.loss,
-                         batch_meshes=args.batch_meshes, seed=args.seed, device=args.device)
-    result = train(config, args.data_dir, args.val, args.output, resume=args.resume)
-    if int(os.environ.get("RANK", 0)) == 0:
-        print(f"best epoch {result.best_epoch}: loss {result.best_loss:.6g}; wrote {result.run_dir}/best.pt, "
-              f"last.pt, history.csv")
-
-
-if __name__ == "__main__":  # the torchrun entry point: same arguments as ``nmr-lite train``
-    from nmr_lite.cli import main
-
-    sys.exit(main(["train", *sys.argv[1:]]))

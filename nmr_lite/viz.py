@@ -16,63 +16,36 @@ matplotlib's ``Poly3DCollection``; faces turned away from the camera are culled
 first (closed, outward-oriented meshes), which halves the work.
 """
 
+import importlib
 import importlib.util
-import os
+import json
 from pathlib import Path
 
 import igl
-import ipywidgets as widgets
 import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+from nmr_lite.mesh import check_arrays
 from nmr_lite.topology import edge_topology
 
 BASE_COLOR = (0.62, 0.74, 0.90)
 """RGB of a mesh drawn without colours (a light blue, as in the paper's figures)."""
 
 
+def _widgets():
+    """ipywidgets, imported when a viewer is built: ``import nmr_lite`` works without the notebook extras."""
+    try:
+        return importlib.import_module("ipywidgets")
+    except ImportError as exc:
+        raise ImportError("the interactive viewers need ipywidgets and pythreejs: "
+                          "pip install 'nmr_lite[notebooks]'") from exc
+
+
 def default_backend():
     """``"meshplot"`` when meshplot is importable, else ``"pythreejs"``."""
     return "meshplot" if importlib.util.find_spec("meshplot") is not None else "pythreejs"
-
-
-def check_mesh(V, F, name="mesh"):
-    """Check the shapes of a triangle mesh given to a viewer.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    name : str
-        Used in error messages.
-
-    Returns
-    -------
-    V : (nV, 3) float64 array
-    F : (nF, 3) int64 array
-
-    Raises
-    ------
-    ValueError
-        Naming ``name`` and the problem: wrong shape, non-finite vertex, face index
-        out of range.
-    """
-    V = np.asarray(V)
-    F = np.asarray(F)
-    if V.ndim != 2 or V.shape[1] != 3 or len(V) == 0:
-        raise ValueError(f"{name}: V must have shape (nV, 3) with nV > 0, got {V.shape}")
-    if F.ndim != 2 or F.shape[1] != 3 or len(F) == 0:
-        raise ValueError(f"{name}: F must have shape (nF, 3) with nF > 0 (triangles), got {F.shape}")
-    if not np.issubdtype(F.dtype, np.integer):
-        raise ValueError(f"{name}: F must hold integer vertex indices, got dtype {F.dtype}")
-    if not np.issubdtype(V.dtype, np.number) or not np.isfinite(V).all():
-        raise ValueError(f"{name}: V must hold finite numbers")
-    if F.min() < 0 or F.max() >= len(V):
-        raise ValueError(f"{name}: F indexes vertex {int(F.max()) if F.max() >= len(V) else int(F.min())}, "
-                         f"but V has {len(V)} vertices")
-    return V.astype(np.float64), F.astype(np.int64)
 
 
 def map_colors(c, n_vertices, n_faces, cmap="viridis", vmin=None, vmax=None):
@@ -243,7 +216,8 @@ def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", b
         Controls (wireframe checkbox, level slider when there are several
         levels) above the 3D view. Attribute ``view`` is the viewer object.
     """
-    meshes = [check_mesh(V, F, f"meshes[{i}]") for i, (V, F) in enumerate(meshes)]
+    widgets = _widgets()
+    meshes = [check_arrays(V, F, f"meshes[{i}]") for i, (V, F) in enumerate(meshes)]
     if not meshes:
         raise ValueError("meshes is empty: give at least one (V, F)")
     c = [None] * len(meshes) if c is None else list(c)
@@ -309,6 +283,7 @@ def compare(meshes, titles=None, c=None, wireframe=False, shading=None, cmap="vi
     ipywidgets.HBox
         Of one :func:`plot` widget per mesh.
     """
+    widgets = _widgets()
     n = len(meshes)
     titles = [None] * n if titles is None else list(titles)
     c = [None] * n if c is None else list(c)
@@ -361,7 +336,7 @@ def render(V, F, c=None, ax=None, view=(20, -60), up="y", cmap="viridis", wirefr
     -------
     matplotlib.figure.Figure
     """
-    V, F = check_mesh(V, F)
+    V, F = check_arrays(V, F, "mesh")
     if up not in _UP:
         raise ValueError(f"up must be 'y' or 'z', got {up!r}")
     colors, per = map_colors(c, len(V), len(F), cmap, vmin, vmax)
@@ -425,28 +400,67 @@ def render_compare(meshes, titles=None, c=None, view=(20, -60), up="y", cmap="vi
     return fig
 
 
-def save_figure(fig, path, dpi=150):
+def save_figure(fig, path, dpi=150, write=True):
     """Save a Figure, creating its folder (e.g. ``docs/figures/``) if needed.
-
-    Under ``NMR_LITE_QUICK=1`` (the short runs of CI and tests) nothing is
-    written: the committed figures come from full runs, and a quick run must
-    not replace them with its smaller versions.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
     path : str or Path
     dpi : int
+    write : bool
+        False writes nothing and says so: the notebooks' quick runs (CI) pass
+        ``write=not QUICK`` so that they never replace the committed figures,
+        which come from full runs, with their smaller versions.
 
     Returns
     -------
     Path or None
-        Where the figure was written, or None under ``NMR_LITE_QUICK=1``.
+        Where the figure was written, or None when ``write`` is False.
     """
     path = Path(path)
-    if os.environ.get("NMR_LITE_QUICK") == "1":
-        print(f"NMR_LITE_QUICK=1: not writing {path} (figures are saved by full runs)")
+    if not write:
+        print(f"quick run: not writing {path} (figures are saved by full runs)")
         return None
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
     return path
+
+
+def plot_history(history, ax=None, title=None):
+    """Plot the loss per level, training (solid) and validation (dashed), on a log scale.
+
+    Taught in notebook 04.
+
+    Parameters
+    ----------
+    history : list of dict or str or Path
+        What :func:`nmr_lite.train.train` returns as ``history``, or a run
+        folder / its ``history.json``.
+    ax : matplotlib Axes, optional
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib Axes
+
+    Examples
+    --------
+    >>> ax = plot_history([{"epoch": 1, "train_L1": 1.0}, {"epoch": 2, "train_L1": 0.5}])
+    >>> len(ax.get_lines())
+    1
+    """
+    if not isinstance(history, list):
+        path = Path(history)
+        history = json.loads((path / "history.json" if path.is_dir() else path).read_text())
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4))
+    epochs = [row["epoch"] for row in history]
+    for key in history[0]:
+        if key.startswith(("train_L", "val_L")):
+            split, level = key.split("_L")
+            ax.plot(epochs, [row[key] for row in history], "-" if split == "train" else "--",
+                    label=f"{split}, level {level}")
+    ax.set(xlabel="epoch", ylabel="loss per vertex", yscale="log", title=title)
+    ax.legend()
+    return ax

@@ -7,7 +7,15 @@ import pytest
 import trimesh
 
 from nmr_lite import benchmark
-from nmr_lite.benchmark import COLUMNS, find_pairs, markdown_table, resolve_methods, run_benchmark, summarize
+from nmr_lite.benchmark import (
+    COLUMNS,
+    find_pairs,
+    markdown_table,
+    resolve_methods,
+    run_benchmark,
+    summarize,
+)
+from nmr_lite.checkpoint import CheckpointError
 from nmr_lite.cli import main
 from nmr_lite.mesh import save_mesh
 from nmr_lite.metrics import METRICS
@@ -50,7 +58,7 @@ def test_resolve_methods_labels_checkpoints_by_file_stem(official):
 
 
 def test_resolve_methods_errors():
-    with pytest.raises(FileNotFoundError, match="no_such_model"):
+    with pytest.raises(CheckpointError, match="no_such_model"):
         resolve_methods(["no_such_model"])
     with pytest.raises(ValueError, match="share a label"):
         resolve_methods(["loop", "loop"])

@@ -2,7 +2,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite.data import TrainingPair, level_vertex_counts, load_pair, load_training_set, save_pair
+from nmr_lite.data import (
+    TrainingPair,
+    level_vertex_counts,
+    load_pair,
+    load_training_set,
+    save_pair,
+)
 from nmr_lite.mesh import MeshError
 from nmr_lite.topology import subdivision_levels
 

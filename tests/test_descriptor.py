@@ -9,11 +9,11 @@ from scipy.spatial.transform import Rotation
 from nmr_lite.descriptor import (
     feature_dim,
     intrinsic_descriptor,
-    intrinsic_descriptor_loop,
+    intrinsic_descriptor_explicit,
     local_frames,
-    local_frames_loop,
+    local_frames_explicit,
     uniform_laplacian,
-    uniform_laplacian_loop,
+    uniform_laplacian_explicit,
 )
 from nmr_lite.topology import midpoint_subdivide, subdivision_levels
 
@@ -29,7 +29,7 @@ def subdivided(V, F):
 def test_uniform_laplacian_loop_and_vectorized_agree(closed_mesh):
     _, V, F = closed_mesh
     for order in (1, 2):
-        expected = uniform_laplacian_loop(V, F, order)
+        expected = uniform_laplacian_explicit(V, F, order)
         assert np.allclose(uniform_laplacian(torch.tensor(V), F, order).numpy(), expected, atol=1e-12)
 
 
@@ -46,7 +46,7 @@ def test_local_frames_loop_and_vectorized_agree(closed_mesh):
     _, V, F = closed_mesh
     V1, _, flaps = subdivided(V, F)
     R, s = local_frames(torch.tensor(V1), flaps)
-    R2, s2 = local_frames_loop(V1, flaps)
+    R2, s2 = local_frames_explicit(V1, flaps)
     assert np.allclose(R.numpy(), R2, atol=1e-12) and np.allclose(s.numpy(), s2)
     assert np.allclose(R.numpy() @ R.numpy().transpose(0, 2, 1), np.eye(3), atol=1e-12)  # orthonormal
     assert np.allclose(np.linalg.det(R.numpy()), 1)  # right-handed
@@ -57,7 +57,7 @@ def test_descriptor_loop_and_vectorized_agree(closed_mesh, features):
     _, V, F = closed_mesh
     V1, F1, flaps = subdivided(V, F)
     X, _, _ = intrinsic_descriptor(torch.tensor(V1), F1, flaps, features)
-    X2, _, _ = intrinsic_descriptor_loop(V1, F1, flaps, features)
+    X2, _, _ = intrinsic_descriptor_explicit(V1, F1, flaps, features)
     assert X.shape == (len(flaps), 6, feature_dim(features))
     assert np.allclose(X.numpy(), X2, atol=1e-12)
 

@@ -1,7 +1,15 @@
 import numpy as np
 import pytest
 
-from nmr_lite.mesh import MeshError, denormalize, load_mesh, non_manifold_vertices, normalize_unit_cube, save_mesh, validate_mesh
+from nmr_lite.mesh import (
+    MeshError,
+    denormalize,
+    load_mesh,
+    non_manifold_vertices,
+    normalize_unit_cube,
+    save_mesh,
+    validate_mesh,
+)
 
 TETRA_V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
 TETRA_F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])

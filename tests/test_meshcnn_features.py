@@ -6,15 +6,16 @@ import torch
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from nmr_lite.checkpoint import model_from_checkpoint_dict, save_checkpoint
 from nmr_lite.descriptor import (
     feature_dim,
     intrinsic_descriptor,
-    intrinsic_descriptor_loop,
+    intrinsic_descriptor_explicit,
     local_frames,
     meshcnn_features,
-    meshcnn_features_loop,
+    meshcnn_features_explicit,
 )
-from nmr_lite.model import NMR, count_parameters, model_from_checkpoint_dict, save_checkpoint
+from nmr_lite.model import NMR, count_parameters
 from nmr_lite.topology import half_flaps, midpoint_subdivide, subdivision_levels
 
 
@@ -37,18 +38,18 @@ def test_known_values_on_a_hinge_and_a_tetrahedron():
     assert np.allclose(f, [np.arccos(1 / 3), np.pi / 3, np.pi / 3, np.sqrt(3) / 2, np.sqrt(3) / 2])
 
 
-def test_loop_and_vectorized_agree(closed_mesh):
+def test_explicit_and_vectorized_agree(closed_mesh):
     _, V, F = closed_mesh
     V1, F1, _ = midpoint_subdivide(V, F)
     flaps = subdivision_levels(F, 1)[0].flaps
     X, R, s = intrinsic_descriptor(torch.tensor(V1), F1, flaps, "meshcnn")
-    X2, R2, s2 = intrinsic_descriptor_loop(V1, F1, flaps, "meshcnn")
+    X2, R2, s2 = intrinsic_descriptor_explicit(V1, F1, flaps, "meshcnn")
     assert X.shape == (len(flaps), 6, feature_dim("meshcnn")) == (len(flaps), 6, 5)
     assert np.allclose(X.numpy(), X2, atol=1e-7)  # arccos (loop) loses ~1e-8 near 0 and pi; atan2 does not
     assert np.allclose(R.numpy(), R2, atol=1e-12) and np.allclose(s.numpy(), s2)
     # a half-edge and its twin describe the same edge
     flaps = half_flaps(F)
-    assert np.allclose(meshcnn_features_loop(V, flaps), meshcnn_features_loop(V, flaps[:, [1, 0, 3, 2]]))
+    assert np.allclose(meshcnn_features_explicit(V, flaps), meshcnn_features_explicit(V, flaps[:, [1, 0, 3, 2]]))
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -79,7 +80,7 @@ def test_nmr_meshcnn_sizes_and_wiring():
     V, F = bumpy_icosphere()
     level = subdivision_levels(F, 1)[0]
     with torch.no_grad():
-        out = model.refine_level(torch.tensor(V), level)
+        out = model.refine_level(torch.tensor(V), None, level)
         # by hand: MeshCNN features into E, v_j in the longest half-edge's frame (over s) into G, eq. 10
         V1 = torch.tensor(midpoint_subdivide(V, F)[0])
         flaps = torch.as_tensor(level.flaps)

@@ -3,11 +3,17 @@
 import numpy as np
 import pytest
 import trimesh
+from conftest import MESHES
 
 import nmr_lite
-from nmr_lite.metrics import METRICS, evaluate, psnr, sample_surface, unit_cube, vertex_distances
-
-from conftest import MESHES
+from nmr_lite.metrics import (
+    METRICS,
+    evaluate,
+    psnr,
+    sample_surface,
+    unit_cube,
+    vertex_distances,
+)
 
 
 def test_sample_surface_is_uniform_by_area_and_deterministic():
@@ -120,9 +126,9 @@ def test_bad_input_names_the_mesh():
     ico = trimesh.creation.icosphere(1)
     V, F = np.array(ico.vertices), np.asarray(ico.faces)
     V[3, 1] = np.nan
-    with pytest.raises(ValueError, match="mesh to evaluate: 1 vertices with NaN"):
+    with pytest.raises(ValueError, match="mesh to evaluate: NaN or infinite coordinates"):
         evaluate(V, F, ico.vertices, F, n_samples=100)
-    with pytest.raises(ValueError, match="ground-truth mesh: face indices"):
+    with pytest.raises(ValueError, match=r"ground-truth mesh: face \d+ has vertex index out of range"):
         evaluate(ico.vertices, F, ico.vertices[:10], F, n_samples=100)
 
 

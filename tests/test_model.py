@@ -4,15 +4,21 @@ import torch
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from nmr_lite import load_checkpoint, refine
+from nmr_lite.checkpoint import (
+    PRETRAINED,
+    CheckpointError,
+    model_from_checkpoint_dict,
+    save_checkpoint,
+)
 from nmr_lite.model import (
     AGGREGATIONS,
     NMR,
     GraphAttentionAggregation,
     channel_normalize,
     count_parameters,
-    model_from_checkpoint_dict,
-    save_checkpoint,
 )
+from nmr_lite.neural_subdivision import NeuralSubdivision
 from nmr_lite.topology import subdivision_levels
 
 
@@ -100,7 +106,7 @@ def test_checkpoint_roundtrip(tmp_path):
 
 
 def test_not_a_checkpoint():
-    with pytest.raises(ValueError, match="not an NMR checkpoint"):
+    with pytest.raises(CheckpointError, match="not an NMR checkpoint"):
         model_from_checkpoint_dict({"foo": torch.zeros(1)}, "x.pt")
 
 
@@ -110,10 +116,6 @@ def test_released_attention_input_needs_l2():
 
 
 def test_shipped_models_load_and_refine():
-    from nmr_lite import load_checkpoint, refine
-    from nmr_lite.api import PRETRAINED
-    from nmr_lite.neural_subdivision import NeuralSubdivision
-
     nmr, ns = load_checkpoint("nmr-fish"), load_checkpoint("ns-fish")
     assert set(PRETRAINED) == {"nmr-fish", "ns-fish"}
     assert isinstance(nmr, NMR) and count_parameters(nmr) == 25_827 and nmr.attention_input == "v_j"

@@ -4,9 +4,14 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from nmr_lite import load_checkpoint
+from nmr_lite.checkpoint import save_checkpoint
 from nmr_lite.descriptor import uniform_laplacian
-from nmr_lite.model import count_parameters, save_checkpoint
-from nmr_lite.neural_subdivision import NeuralSubdivision, mean_pool, rigid_half_flap_input
+from nmr_lite.model import count_parameters
+from nmr_lite.neural_subdivision import (
+    NeuralSubdivision,
+    mean_pool,
+    rigid_half_flap_input,
+)
 from nmr_lite.topology import half_flaps, midpoint_subdivide, subdivision_levels
 
 ICO = trimesh.creation.icosphere(1)

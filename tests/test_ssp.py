@@ -5,10 +5,17 @@ import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite import ssp
-from nmr_lite.data import level_vertex_counts, load_training_set
+from nmr_lite import datasets, ssp
+from nmr_lite.data import (
+    coarse_mesh,
+    face_counts,
+    level_vertex_counts,
+    load_training_set,
+    make_pair,
+    make_training_set,
+)
 from nmr_lite.mesh import MeshError, normalize_unit_cube, save_mesh, validate_mesh
-from nmr_lite.topology import subdivision_levels
+from nmr_lite.topology import subdivision_barycentric, subdivision_levels
 
 
 def bumpy_sphere():
@@ -32,7 +39,7 @@ MESHES = {"sphere": bumpy_sphere(), "torus": bumpy_torus()}
 @pytest.fixture(scope="module", params=sorted(MESHES))
 def pair(request):
     V, F = MESHES[request.param]
-    return request.param, V, F, ssp.make_pair(V, F, 160, levels=3, seed=1, progress=False)
+    return request.param, V, F, make_pair(V, F, 160, levels=3, seed=1, progress=False)
 
 
 def face_normals(P, F):
@@ -59,7 +66,7 @@ def test_ground_truth_on_fine_surface_and_in_fine_faces(pair):
     assert np.array_equal(p.V, p.gt[: len(p.V)])
     # the map lands in real fine faces with valid barycentric coordinates
     dec = ssp.decimate(Vn, F, 160, seed=1, progress=False)
-    face_ids, W, _, _ = ssp.subdivision_barycentric(dec.F, 2)
+    face_ids, W, _, _ = subdivision_barycentric(dec.F, 2)
     T, B = ssp.map_to_fine_faces(dec, face_ids, W)
     fine_faces = {tuple(sorted(f)) for f in F.tolist()}
     assert all(tuple(sorted(t)) in fine_faces for t in T.tolist())
@@ -76,7 +83,7 @@ def test_ground_truth_faces_not_flipped(pair):
     A broken map flips about half.
     """
     name, V, F, p = pair
-    _, _, faces, parents = ssp.subdivision_barycentric(p.F, p.levels)
+    _, _, faces, parents = subdivision_barycentric(p.F, p.levels)
     coarse_n = face_normals(p.V.astype(np.float64), p.F)
     for level, (Fl, parent) in enumerate(zip(faces, parents), 1):
         dots = (face_normals(p.gt.astype(np.float64), Fl) * coarse_n[parent]).sum(1)
@@ -86,7 +93,7 @@ def test_ground_truth_faces_not_flipped(pair):
 def test_map_is_close_to_projection(pair):
     """SSP and closest-point ground truth agree to a small fraction of a coarse edge."""
     name, V, F, p = pair
-    q = ssp.make_pair(V, F, 160, levels=3, seed=1, method="project", progress=False)
+    q = make_pair(V, F, 160, levels=3, seed=1, method="project", progress=False)
     assert np.array_equal(q.F, p.F)
     E = subdivision_levels(p.F, 1)[0].edges
     edge = np.linalg.norm(p.V[E[:, 0]] - p.V[E[:, 1]], axis=1).mean()
@@ -96,9 +103,9 @@ def test_map_is_close_to_projection(pair):
 
 def test_pair_shapes_and_determinism():
     V, F = MESHES["sphere"]
-    a = ssp.make_pair(V, F, 150, levels=2, seed=4, progress=False)
-    b = ssp.make_pair(V, F, 150, levels=2, seed=4, progress=False)
-    c = ssp.make_pair(V, F, 150, levels=2, seed=5, progress=False)
+    a = make_pair(V, F, 150, levels=2, seed=4, progress=False)
+    b = make_pair(V, F, 150, levels=2, seed=4, progress=False)
+    c = make_pair(V, F, 150, levels=2, seed=5, progress=False)
     assert a.gt.shape == (level_vertex_counts(len(a.V), len(a.F), 2)[-1], 3)
     assert a.gt.dtype == np.float32 and a.V.dtype == np.float32
     assert np.array_equal(a.V, b.V) and np.array_equal(a.F, b.F) and np.array_equal(a.gt, b.gt)
@@ -108,7 +115,7 @@ def test_pair_shapes_and_determinism():
 def test_subdivision_barycentric_reproduces_midpoints():
     ico = trimesh.creation.icosahedron()
     V, F = np.asarray(ico.vertices), np.asarray(ico.faces, dtype=np.int64)
-    face_ids, W, faces, parents = ssp.subdivision_barycentric(F, 2)
+    face_ids, W, faces, parents = subdivision_barycentric(F, 2)
     P = np.einsum("kc,kcd->kd", W, V[F[face_ids]])
     expected = V
     for level in subdivision_levels(F, 2):
@@ -150,17 +157,17 @@ def test_plane_barycentric_and_checks():
 def test_make_training_set_from_file(tmp_path):
     V, F = MESHES["sphere"]
     save_mesh(tmp_path / "mine.obj", V, F)
-    paths = ssp.make_training_set(tmp_path / "mine.obj", tmp_path / "out", n_pairs=2, n_faces=150, levels=2, seed=7, progress=False)
+    paths = make_training_set(tmp_path / "mine.obj", tmp_path / "out", n_pairs=2, n_faces=150, levels=2, seed=7, progress=False)
     assert [p.name for p in paths] == ["mine_000.npz", "mine_001.npz"]
     pairs = load_training_set(tmp_path / "out")
     assert all(134 <= len(p.F) <= 166 and p.levels == 2 for p in pairs)
-    ssp.make_training_set(tmp_path / "mine.obj", tmp_path / "again", n_pairs=2, n_faces=150, levels=2, seed=7, progress=False)
+    make_training_set(tmp_path / "mine.obj", tmp_path / "again", n_pairs=2, n_faces=150, levels=2, seed=7, progress=False)
     for a, b in zip(pairs, load_training_set(tmp_path / "again")):
         assert np.array_equal(a.gt, b.gt) and np.array_equal(a.F, b.F)
     with pytest.raises(MeshError, match="only 1280 faces"):
-        ssp.make_training_set(tmp_path / "mine.obj", tmp_path / "x", n_faces=2000, progress=False)
+        make_training_set(tmp_path / "mine.obj", tmp_path / "x", n_faces=2000, progress=False)
     with pytest.raises(MeshError, match="missing.obj: no such file"):
-        ssp.make_training_set(tmp_path / "missing.obj", tmp_path / "x", progress=False)
+        make_training_set(tmp_path / "missing.obj", tmp_path / "x", progress=False)
 
 
 def test_bad_arguments():
@@ -168,7 +175,7 @@ def test_bad_arguments():
     with pytest.raises(ValueError, match="not below"):
         ssp.decimate(V, F, len(F), progress=False)
     with pytest.raises(ValueError, match="method"):
-        ssp.make_pair(V, F, 200, method="nearest", progress=False)
+        make_pair(V, F, 200, method="nearest", progress=False)
     with pytest.raises(MeshError, match="boundary edges"):
         ssp.decimate(V, F[1:], 200, progress=False)
 
@@ -187,17 +194,17 @@ def test_make_data_command_from_mesh(tmp_path, capsys):
 
 
 def test_face_counts_even_and_in_range():
-    counts = ssp.face_counts(500, 0.2, 200, np.random.default_rng(0))
+    counts = face_counts(500, 0.2, 200, np.random.default_rng(0))
     assert np.all(counts % 2 == 0) and counts.min() >= 400 and counts.max() <= 600 and len(set(counts)) > 20
 
 
 def test_coarse_mesh_and_pose_files(tmp_path):
     from nmr_lite.mesh import load_mesh
     V, F = MESHES["sphere"]
-    Vc, Fc, Vn = ssp.coarse_mesh(V, F, 150, seed=2)
+    Vc, Fc, Vn = coarse_mesh(V, F, 150, seed=2)
     assert len(Fc) == 150 and Vn.min() == 0 and Vn.max() == 1
     assert np.sqrt(igl.point_mesh_squared_distance(Vc, Vn, F)[0].max()) < 1e-6
-    ssp._pose_job((V, F, tmp_path, 150, 2))
+    datasets._pose_job((V, F, tmp_path, 150, 2))
     for name in ("fish_rest", "fish_bend_left", "fish_stretch", "fish_bulge"):
         Wc, Gc = load_mesh(tmp_path / f"{name}_coarse.obj")
         Wg, Gg = load_mesh(tmp_path / f"{name}_gt.obj")

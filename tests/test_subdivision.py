@@ -12,21 +12,21 @@ from nmr_lite.mesh import load_mesh, save_mesh, validate_mesh
 from nmr_lite.subdivision import (
     SCHEMES,
     butterfly_subdivide,
-    butterfly_subdivide_loop,
+    butterfly_subdivide_explicit,
     loop_beta,
     loop_subdivide,
-    loop_subdivide_loop,
+    loop_subdivide_explicit,
     modified_butterfly_subdivide,
-    modified_butterfly_subdivide_loop,
+    modified_butterfly_subdivide_explicit,
     modified_butterfly_weights,
     subdivide,
 )
 from nmr_lite.topology import edge_topology, midpoint_subdivide, vertex_valence
 
 TWINS = {
-    "loop": (loop_subdivide, loop_subdivide_loop, [{}, {"rule": "warren"}]),
-    "butterfly": (butterfly_subdivide, butterfly_subdivide_loop, [{}, {"w": 0.02}]),
-    "modified-butterfly": (modified_butterfly_subdivide, modified_butterfly_subdivide_loop, [{}, {"w": 0.03}]),
+    "loop": (loop_subdivide, loop_subdivide_explicit, [{}, {"rule": "warren"}]),
+    "butterfly": (butterfly_subdivide, butterfly_subdivide_explicit, [{}, {"w": 0.02}]),
+    "modified-butterfly": (modified_butterfly_subdivide, modified_butterfly_subdivide_explicit, [{}, {"w": 0.03}]),
 }
 
 
@@ -89,7 +89,7 @@ def _meshes(closed_mesh):
 
 
 @pytest.mark.parametrize("scheme", sorted(TWINS))
-def test_loop_and_vectorized_versions_agree(closed_mesh, scheme):
+def test_explicit_and_vectorized_versions_agree(closed_mesh, scheme):
     vectorized, looped, options = TWINS[scheme]
     for name, V, F in _meshes(closed_mesh):
         for kw in options:

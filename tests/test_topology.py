@@ -4,11 +4,11 @@ import pytest
 from nmr_lite.topology import (
     edge_topology,
     half_flaps,
-    half_flaps_loop,
+    half_flaps_explicit,
     midpoint_subdivide,
-    midpoint_subdivide_loop,
+    midpoint_subdivide_explicit,
     new_vertex_half_flaps,
-    new_vertex_half_flaps_loop,
+    new_vertex_half_flaps_explicit,
     subdivision_levels,
     vertex_valence,
 )
@@ -23,10 +23,10 @@ def test_edge_topology_order_matches_numpy_unique(closed_mesh):
     assert np.array_equal(FE, inverse.reshape(3, -1).T)
 
 
-def test_midpoint_loop_and_vectorized_agree(closed_mesh):
+def test_midpoint_explicit_and_vectorized_agree(closed_mesh):
     _, V, F = closed_mesh
     V1, F1, S = midpoint_subdivide(V, F)
-    V2, F2, S2 = midpoint_subdivide_loop(V, F)
+    V2, F2, S2 = midpoint_subdivide_explicit(V, F)
     assert np.array_equal(V1, V2) and np.array_equal(F1, F2)
     assert abs(S - S2).max() == 0
 
@@ -60,7 +60,7 @@ def test_face_order_follows_the_authors():
 
 def test_half_flaps_loop_and_vectorized_agree(closed_mesh):
     _, _, F = closed_mesh
-    assert np.array_equal(half_flaps(F), half_flaps_loop(F))
+    assert np.array_equal(half_flaps(F), half_flaps_explicit(F))
 
 
 def test_half_flap_definition(closed_mesh):
@@ -74,7 +74,7 @@ def test_new_vertex_half_flaps(closed_mesh):
     _, V, F = closed_mesh
     E, FE = edge_topology(F)
     flaps = new_vertex_half_flaps(F, E, FE)
-    assert np.array_equal(flaps, new_vertex_half_flaps_loop(F, E))
+    assert np.array_equal(flaps, new_vertex_half_flaps_explicit(F, E))
     assert flaps.shape == (len(E), 6, 4)
     assert np.array_equal(flaps[:, :, 0], np.repeat(len(V) + np.arange(len(E))[:, None], 6, axis=1))
     _, F1, _ = midpoint_subdivide(V, F)

@@ -15,7 +15,16 @@ from nmr_lite.cli import main
 from nmr_lite.data import TrainingPair, save_pair
 from nmr_lite.mesh import MeshError
 from nmr_lite.topology import subdivision_levels
-from nmr_lite.train import TrainConfig, build_model, collate, epoch_order, load_samples, plot_history, quick_config, train
+from nmr_lite.train import (
+    TrainConfig,
+    build_model,
+    collate,
+    epoch_order,
+    load_samples,
+    quick_config,
+    train,
+)
+from nmr_lite.viz import plot_history
 
 matplotlib.use("Agg")
 
@@ -211,8 +220,8 @@ def test_ablation_smoke_run_writes_the_tables(data, tmp_path):
         pair = ellipsoid_pair(f"t{i}", 200 + i, levels=1)
         save_mesh(test / f"t{i}_coarse.obj", pair.V, pair.F)
         save_mesh(test / f"t{i}_gt.obj", pair.gt, subdivision_levels(pair.F, 1)[0].faces)
-    tables = run_ablations(*data, test, tmp_path / "abl", tables=["loss"], epochs=1, step=1, levels=1,
-                           eval_level=1, n_samples=2000, progress=False)
+    tables = run_ablations(*data, test, tmp_path / "abl", TrainConfig(epochs=1, step=1, levels=1, batch_meshes=4),
+                           tables=["loss"], eval_level=1, n_samples=2000, progress=False)
     text = (tmp_path / "abl" / "ablations.md").read_text()
     assert text == tables["loss"] and "Table 7" in text and "| L2 |" in text and "| Charbonnier |" in text
     assert load_checkpoint(tmp_path / "abl" / "runs" / "loss-l2" / "best.pt").metadata["train_config"]["loss"] == "l2"

@@ -68,11 +68,11 @@ def test_map_colors_rejects_bad_colours(ico, c, message):
 
 
 @pytest.mark.parametrize("V, F, message", [
-    (np.zeros((4, 2)), [[0, 1, 2]], r"V must have shape \(nV, 3\)"),
-    (np.zeros((4, 3)), [[0, 1, 2, 3]], r"F must have shape \(nF, 3\)"),
-    (np.zeros((4, 3)), [[0, 1, 4]], "F indexes vertex 4, but V has 4 vertices"),
+    (np.zeros((4, 2)), [[0, 1, 2]], r"vertices must be an \(nV, 3\) array"),
+    (np.zeros((4, 3)), [[0, 1, 2, 3]], r"non-triangle faces \(face array of shape \(1, 4\)\)"),
+    (np.zeros((4, 3)), [[0, 1, 4]], r"face 0 has vertex index out of range 0..3"),
     (np.zeros((4, 3)), [[0.0, 1.0, 2.0]], "integer"),
-    (np.full((4, 3), np.inf), [[0, 1, 2]], "finite"),
+    (np.full((4, 3), np.inf), [[0, 1, 2]], "NaN or infinite"),
 ])
 def test_bad_meshes_give_a_clear_value_error(V, F, message):
     for draw in (viz.plot, viz.render):
@@ -197,8 +197,7 @@ def test_render_without_culling_draws_every_face(ico):
     matplotlib.pyplot.close(fig)
 
 
-def test_render_compare_and_save_figure(ico, tmp_path, monkeypatch):
-    monkeypatch.delenv("NMR_LITE_QUICK", raising=False)
+def test_render_compare_and_save_figure(ico, tmp_path):
     V, F = ico
     fig = viz.render_compare([(V, F), (V, F)], titles=["coarse", "fine"], c=[None, np.arange(len(F))])
     assert len(fig.axes) == 2 and fig.axes[1].get_title() == "fine"
@@ -207,8 +206,7 @@ def test_render_compare_and_save_figure(ico, tmp_path, monkeypatch):
     matplotlib.pyplot.close(fig)
 
 
-def test_save_figure_writes_nothing_in_quick_runs(ico, tmp_path, monkeypatch):
-    monkeypatch.setenv("NMR_LITE_QUICK", "1")
+def test_save_figure_writes_nothing_when_told_not_to(ico, tmp_path):
     fig = viz.render(*ico)
-    assert viz.save_figure(fig, tmp_path / "f.png") is None and not (tmp_path / "f.png").exists()
+    assert viz.save_figure(fig, tmp_path / "f.png", write=False) is None and not (tmp_path / "f.png").exists()
     matplotlib.pyplot.close(fig)

@@ -1,0 +1,245 @@
+"""Trained networks on disk: nmr_lite's checkpoints, the authors' released ones, the shipped models.
+
+* :func:`save_checkpoint` / :func:`load_checkpoint`: nmr_lite's format, a
+  dict with the state_dict, the network's config and metadata (data hash,
+  epochs, seed, versions).
+* The authors' released ``.dat`` files (plain state_dicts with their own key
+  names) load through the same :func:`load_checkpoint`; they switch on the
+  released code's attention input (``docs/reference.md``). Those files are not
+  part of nmr_lite: :func:`authors_release` finds a copy of the authors'
+  repository when one is on the machine.
+* :data:`PRETRAINED`: the models shipped inside the package, by name.
+
+Every way a checkpoint can be unusable (missing, empty, truncated, not a
+PyTorch file, another program's file, weights that do not fit the network)
+raises one :class:`CheckpointError` that names the file and the problem.
+"""
+
+import os
+import pickle
+import zipfile
+from importlib import resources
+from pathlib import Path
+
+import torch
+
+from nmr_lite.model import NMR
+from nmr_lite.neural_subdivision import NeuralSubdivision
+
+PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt"}
+"""Models shipped inside the package, by name -> file in ``nmr_lite/weights``.
+
+``nmr-fish``: NMR trained on data_small's single fish with the paper's recipe;
+``ns-fish``: the neural subdivision baseline trained on the same pairs (README).
+"""
+
+DEFAULT_MODEL = "nmr-fish"
+"""What :func:`nmr_lite.refine` and ``nmr-lite refine`` use when no model is given."""
+
+ARCHITECTURES = {"NMR": NMR, "NeuralSubdivision": NeuralSubdivision}
+"""The networks a checkpoint of nmr_lite's format can hold, by class name."""
+
+AUTHORS_RELEASE_ENV = "NMR_LITE_AUTHORS_RELEASE"
+"""The one setting for the authors' released files: a folder laid out like their repository
+(``ckpt/*.dat``, ``meshes/*.obj``, ``outputs/NAME_CKPT/``)."""
+
+_AUTHORS_FALLBACK = Path(__file__).resolve().parents[2] / "shared" / "reference" / "official_nmr"
+
+_OFFICIAL_PREFIXES = ("edge_feature_embedding.", "graph_attention_aggregation.", "vertex_reposition.")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used; the message names the file and what is wrong with it."""
+
+
+def authors_release():
+    """The folder of the authors' released checkpoints and outputs, or None if there is none.
+
+    Read from the environment variable :data:`AUTHORS_RELEASE_ENV`; when it is
+    unset, ``../shared/reference/official_nmr`` beside the repository is used
+    if it exists. Tests and notebooks that need these files skip, printing
+    why, when this returns None.
+
+    Returns
+    -------
+    Path or None
+
+    Raises
+    ------
+    CheckpointError
+        If the variable is set but names no folder (a typo should not pass as "absent").
+
+    Examples
+    --------
+    >>> folder = authors_release()
+    >>> folder is None or (folder / "ckpt").is_dir()
+    True
+    """
+    value = os.environ.get(AUTHORS_RELEASE_ENV)
+    if value:
+        folder = Path(value)
+        if not folder.is_dir():
+            raise CheckpointError(f"{AUTHORS_RELEASE_ENV}={value}: no such folder")
+        return folder
+    return _AUTHORS_FALLBACK if _AUTHORS_FALLBACK.is_dir() else None
+
+
+def save_checkpoint(path, model, **metadata):
+    """Save ``model`` in nmr_lite's format: state_dict, config and any metadata.
+
+    Parameters
+    ----------
+    path : str or Path
+    model : NMR or NeuralSubdivision
+    **metadata
+        Anything JSON-like worth keeping (data hash, epochs, seed, versions, ...).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> path = Path(tempfile.mkdtemp()) / "m.pt"
+    >>> save_checkpoint(path, NMR(), note="untrained")
+    >>> load_checkpoint(path).metadata
+    {'note': 'untrained'}
+    """
+    torch.save({"format": "nmr_lite", "architecture": type(model).__name__, "config": model.config,
+                "state_dict": model.state_dict(), "metadata": metadata}, path)
+
+
+def _from_official_state_dict(state_dict):
+    """Rename the authors' keys (``layerIn``, ``hidden.0``, ``layerOut``) to this package's."""
+    renamed = {}
+    for key, value in state_dict.items():
+        module, rest = key.split(".", 1)
+        rest = rest.replace("layerIn.", "layer_in.").replace("layerOut.", "layer_out.")
+        renamed[f"{module}.mlp.{rest}"] = value
+    return renamed
+
+
+def model_from_checkpoint_dict(ckpt, source):
+    """Build the network a loaded checkpoint describes (nmr_lite or the authors' format).
+
+    Parameters
+    ----------
+    ckpt : dict
+        What ``torch.load`` returned.
+    source : str
+        Where it came from, for error messages.
+
+    Returns
+    -------
+    nn.Module, in eval mode, with a ``metadata`` dict
+
+    Raises
+    ------
+    CheckpointError
+        For another program's file, an unknown architecture, or weights that do
+        not fit the network the checkpoint describes.
+    """
+    if isinstance(ckpt, dict) and ckpt.get("format") == "nmr_lite":
+        if ckpt.get("architecture") not in ARCHITECTURES:
+            raise CheckpointError(f"{source}: unknown architecture {ckpt.get('architecture')!r}; "
+                                  f"nmr_lite knows {sorted(ARCHITECTURES)}")
+        try:
+            model = ARCHITECTURES[ckpt["architecture"]](**ckpt["config"])
+            model.load_state_dict(ckpt["state_dict"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+            raise CheckpointError(f"{source}: the weights do not fit the {ckpt['architecture']} network "
+                                  f"the checkpoint describes ({str(exc).splitlines()[0]})") from exc
+        model.metadata = ckpt.get("metadata", {})
+    elif isinstance(ckpt, dict) and ckpt and all(isinstance(k, str) and k.startswith(_OFFICIAL_PREFIXES) for k in ckpt):
+        # the authors' released checkpoints were trained with the released code's attention input
+        model = NMR(features="p+l1+l2", aggregation="attention", attention_input="centre_l2")
+        try:
+            model.load_state_dict(_from_official_state_dict(ckpt))
+        except RuntimeError as exc:
+            raise CheckpointError(f"{source}: looks like the authors' format, but its weights do not fit "
+                                  f"their network ({str(exc).splitlines()[0]})") from exc
+        model.metadata = {"source": "authors' release"}
+    else:
+        raise CheckpointError(f"{source}: not an NMR checkpoint (neither nmr_lite's format nor the authors' state_dict)")
+    return model.eval()
+
+
+def checkpoint_path(path_or_name):
+    """The file behind a checkpoint argument: a shipped model's name or a path.
+
+    Raises
+    ------
+    CheckpointError
+        If it is neither a shipped name nor an existing file.
+    """
+    if str(path_or_name) in PRETRAINED:
+        return Path(str(resources.files("nmr_lite") / "weights" / PRETRAINED[str(path_or_name)]))
+    path = Path(path_or_name)
+    if not path.is_file():
+        raise CheckpointError(f"{path_or_name}: no such checkpoint file (shipped models: {', '.join(sorted(PRETRAINED))})")
+    return path
+
+
+def read_checkpoint(path):
+    """``torch.load`` a checkpoint file safely (tensors and plain containers only), or a named error.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    object
+        What the file holds.
+
+    Raises
+    ------
+    CheckpointError
+        Naming the file for an empty, truncated, corrupt or non-PyTorch file,
+        and never advising to unpickle it unsafely.
+    """
+    path = Path(path)
+    if path.stat().st_size == 0:
+        raise CheckpointError(f"{path}: empty file (0 bytes), not a checkpoint")
+    try:
+        with open(path, "rb") as fh:
+            return torch.load(fh, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, EOFError, zipfile.BadZipFile, RuntimeError, OSError, ValueError,
+            TypeError, AttributeError, IndexError, KeyError) as exc:
+        # torch's own message advises unpickling untrusted files unsafely: not repeated here
+        raise CheckpointError(f"{path}: cannot be read as a checkpoint: truncated, corrupt, or not a PyTorch "
+                              f"file of tensors and plain containers ({type(exc).__name__})") from None
+
+
+def load_checkpoint(path_or_name, device="cpu"):
+    """Load a trained network from a file or by the name of a shipped model.
+
+    Reads nmr_lite's own checkpoints and the authors' released ``.dat``
+    state_dicts (which switch on their attention input, ``docs/reference.md``).
+    Taught in notebooks 03 and 05.
+
+    Parameters
+    ----------
+    path_or_name : str or Path
+        A checkpoint file, or a key of :data:`PRETRAINED`.
+    device : str
+        Where to put the network.
+
+    Returns
+    -------
+    torch.nn.Module
+        The network in eval mode, with a ``metadata`` dict and a ``name``
+        (the shipped name or the path it was loaded from).
+
+    Raises
+    ------
+    CheckpointError
+        For a missing, unreadable, truncated, empty, foreign or mismatched file.
+
+    Examples
+    --------
+    >>> model = load_checkpoint("nmr-fish")
+    >>> model.name, type(model).__name__
+    ('nmr-fish', 'NMR')
+    """
+    path = checkpoint_path(path_or_name)
+    model = model_from_checkpoint_dict(read_checkpoint(path), str(path_or_name))
+    model.name = str(path_or_name)
+    return model.to(device)

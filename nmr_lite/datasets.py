@@ -1,0 +1,115 @@
+"""The recipe of the repository's small dataset, ``data_small/`` (``nmr-lite make-data data_small``).
+
+Procedural shapes (:mod:`nmr_lite.shapes`) made into SSP training pairs
+(:mod:`nmr_lite.data`) and test meshes, in a process pool. Deterministic:
+the same command writes the same arrays.
+"""
+
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from nmr_lite.data import coarse_mesh, face_counts, make_pair, save_pair
+from nmr_lite.mesh import denormalize, normalize_unit_cube, save_mesh
+from nmr_lite.shapes import POSES, SHAPES, TEST_SHAPES, fish
+
+
+def _fish_pair_job(job):
+    """Worker: one fish training pair (module level so that a process pool can run it)."""
+    V, F, path, n_faces, levels, seed = job
+    save_pair(path, make_pair(V, F, n_faces, levels, seed=seed, name=Path(path).stem, progress=False))
+    return path
+
+
+def _test_shape_job(job):
+    """Worker: an unseen test shape's fine mesh and coarse input."""
+    name, folder, fine_faces, n_faces, seed = job
+    V, F = SHAPES[name](fine_faces)
+    Vc, Fc, Vn = coarse_mesh(V, F, n_faces, seed)
+    save_mesh(Path(folder) / f"{name}_coarse.obj", Vc, Fc)
+    save_mesh(Path(folder) / f"{name}_gt.obj", Vn, F)
+    return name
+
+
+def _pose_job(job):
+    """Worker: one held-out coarse fish, posed and edited with its fine fish (paper Figs. 9, 10)."""
+    V, F, folder, n_faces, seed = job
+    Vc, Fc, _ = coarse_mesh(V, F, n_faces, seed)
+    _, offset, scale = normalize_unit_cube(V)
+    Vc = denormalize(Vc, offset, scale)  # back to the fish's own frame, where the poses are defined
+    for name, pose in {"fish_rest": lambda P: P, **POSES}.items():
+        gt = pose(V)
+        Vn, offset, scale = normalize_unit_cube(gt)
+        save_mesh(Path(folder) / f"{name}_coarse.obj", (pose(Vc) - offset.astype(np.float64)) / float(scale), Fc)
+        save_mesh(Path(folder) / f"{name}_gt.obj", Vn, F)
+    return "poses"
+
+
+def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, workers=2, seed=0):
+    """Build the repository's small dataset (``nmr-lite make-data data_small``).
+
+    Layout under ``out_dir``:
+
+    * ``fish_fine.obj``: the procedural training fish (:func:`nmr_lite.shapes.fish`).
+    * ``fish_train/fish_NNN.npz``: ``n_train`` SSP pairs, random decimations
+      (seeds ``seed + k``) to 400-600 faces, ground truth of levels 1..``levels``.
+    * ``fish_val/fish_NNN.npz``: ``n_val`` more with seeds from ``seed + 100``.
+    * ``test/NAME_coarse.obj``, ``test/NAME_gt.obj``: every unseen shape of
+      :data:`nmr_lite.shapes.TEST_SHAPES`, coarse input (``n_faces``) and fine truth.
+    * ``poses/NAME_coarse.obj``, ``poses/NAME_gt.obj``: one held-out coarse fish
+      (seed ``seed + 1000``) at rest and under :data:`nmr_lite.shapes.POSES`,
+      the same map applied to the coarse and the fine fish.
+
+    Every file is in its fine mesh's unit cube. The run is deterministic.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+    n_train, n_val : int
+    n_faces : int
+        Coarse face count (training pairs spread it by +-20%).
+    levels : int
+    fine_faces : int
+        Face count of the fine meshes.
+    workers : int
+        Processes to run the jobs on (results do not depend on it).
+    seed : int
+
+    Returns
+    -------
+    dict
+        Counts of what was written.
+    """
+    out = Path(out_dir)
+    for sub in ("fish_train", "fish_val", "test", "poses"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    V, F = fish(fine_faces)
+    save_mesh(out / "fish_fine.obj", V, F)
+    rng = np.random.default_rng(seed)
+    jobs = []
+    for folder, count, first in (("fish_train", n_train, seed), ("fish_val", n_val, seed + 100)):
+        faces = face_counts(n_faces, 0.2, count, rng)
+        for k in range(count):
+            path = out / folder / f"fish_{first + k:03d}.npz"
+            jobs.append((_fish_pair_job, (V, F, path, int(faces[k]), levels, first + k)))
+    jobs.append((_pose_job, (V, F, out / "poses", n_faces, seed + 1000)))
+    jobs += [(_test_shape_job, (name, out / "test", fine_faces, n_faces, seed)) for name in TEST_SHAPES]
+    bar = tqdm(total=len(jobs), desc="make-data", unit="job")
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            for _ in pool.map(_run_job, jobs):
+                bar.update(1)
+    else:
+        for job in jobs:
+            _run_job(job)
+            bar.update(1)
+    bar.close()
+    return {"train": n_train, "val": n_val, "test": len(TEST_SHAPES), "poses": 1 + len(POSES)}
+
+
+def _run_job(job):
+    """Worker entry: ``(function, arguments)``."""
+    fn, args = job
+    return fn(args)

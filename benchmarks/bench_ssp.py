@@ -21,8 +21,10 @@ import igl
 import numpy as np
 
 from nmr_lite import ssp
+from nmr_lite.data import make_pair
 from nmr_lite.mesh import normalize_unit_cube
 from nmr_lite.shapes import fish
+from nmr_lite.topology import subdivision_barycentric
 
 
 def flipped_fractions(pair):

@@ -61,7 +61,7 @@ def one_level_timings(model, V, F, tmp):
     V, F = load_mesh(tmp / "in.obj")
     t_in = time.perf_counter() - t0
     Vn, _, _ = normalize_unit_cube(V)
-    P = torch.as_tensor(Vn)
+    P = torch.as_tensor(Vn, dtype=torch.float32)
     with torch.no_grad():
         t0 = time.perf_counter()
         (level,) = subdivision_levels(F, 1)

@@ -15,6 +15,7 @@ PyTorch file, another program's file, weights that do not fit the network)
 raises one :class:`CheckpointError` that names the file and the problem.
 """
 
+import io
 import os
 import pickle
 import zipfile
@@ -23,6 +24,7 @@ from pathlib import Path
 
 import torch
 
+from nmr_lite.mesh import atomic_write
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
 
@@ -102,8 +104,15 @@ def save_checkpoint(path, model, **metadata):
     >>> load_checkpoint(path).metadata
     {'note': 'untrained'}
     """
-    torch.save({"format": "nmr_lite", "architecture": type(model).__name__, "config": model.config,
-                "state_dict": model.state_dict(), "metadata": metadata}, path)
+    save_torch(path, {"format": "nmr_lite", "architecture": type(model).__name__, "config": model.config,
+                      "state_dict": model.state_dict(), "metadata": metadata})
+
+
+def save_torch(path, obj):
+    """``torch.save`` through :func:`nmr_lite.mesh.atomic_write`: an interrupted save leaves the old file whole."""
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    atomic_write(path, buffer.getvalue())
 
 
 def _from_official_state_dict(state_dict):
@@ -155,6 +164,7 @@ def model_from_checkpoint_dict(ckpt, source):
         except RuntimeError as exc:
             raise CheckpointError(f"{source}: looks like the authors' format, but its weights do not fit "
                                   f"their network ({str(exc).splitlines()[0]})") from exc
+        model.tie_tolerance = 0.0  # their code breaks longest-edge ties by float rounding
         model.metadata = {"source": "authors' release"}
     else:
         raise CheckpointError(f"{source}: not an NMR checkpoint (neither nmr_lite's format nor the authors' state_dict)")

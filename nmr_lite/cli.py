@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 
 from nmr_lite.ablations import SHORT_SCHEDULE, TABLES, run_ablations
-from nmr_lite.api import iter_refine
+from nmr_lite.api import RefinementError, check_refinement_size, iter_refine
 from nmr_lite.benchmark import run_benchmark
 from nmr_lite.checkpoint import (
     DEFAULT_MODEL,
@@ -25,29 +25,52 @@ from nmr_lite.checkpoint import (
 )
 from nmr_lite.data import make_training_set
 from nmr_lite.datasets import make_data_small
-from nmr_lite.mesh import MeshError, load_mesh, save_mesh
+from nmr_lite.mesh import STL_NOTE, MeshError, check_output_path, load_mesh, save_mesh
 from nmr_lite.subdivision import SCHEMES, iter_subdivide
 from nmr_lite.train import TrainConfig, train
 
 
+def _check_device(device):
+    """Refuse ``--device cuda`` where torch sees no GPU (called only where a network runs)."""
+    if device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda asked for, but torch sees no GPU")
+
+
 def refine_command(args):
-    """``nmr-lite refine``: refine one mesh file with a network or a classic scheme and write it."""
+    """``nmr-lite refine``: refine one mesh file with a network or a classic scheme and write it.
+
+    Everything that can be checked before the work is checked first: the
+    levels, the output names (suffix, writable folder, not the input), the
+    device, the checkpoint, the mesh and the memory the levels need.
+    """
+    if args.levels < 1:
+        raise ValueError(f"--levels must be at least 1, got {args.levels}")
+    output = Path(args.output)
+    outputs = [output.with_name(f"{output.stem}_L{l}{output.suffix}") for l in range(1, args.levels + 1)]
+    for path in [output, *outputs] if args.all_levels else [output]:
+        check_output_path(path, inputs=[args.input])
+    if args.method == "nmr":
+        _check_device(args.device)
+        model = load_checkpoint(args.checkpoint, args.device)
+        label = model.name
+    else:
+        label = args.method
     V, F = load_mesh(args.input)
     if args.method == "nmr":
-        model = load_checkpoint(args.checkpoint, args.device)
-        levels = iter_refine(V, F, args.levels, model=model, device=args.device, name=str(args.input))
+        levels = iter_refine(V, F, args.levels, model=model, device=args.device, name=str(args.input), force=args.force)
     else:
+        check_refinement_size(len(F), args.levels, "scheme", args.force, str(args.input))
         levels = iter_subdivide(V, F, args.levels, args.method)
-    output = Path(args.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     for l, (Vl, Fl) in enumerate(levels, 1):
-        print(f"level {l}: {len(Fl)} faces, {len(Vl)} vertices, {time.perf_counter() - start:.3f} s ({args.method})")
+        print(f"level {l}: {len(Fl)} faces, {len(Vl)} vertices, {time.perf_counter() - start:.3f} s ({label})")
         if args.all_levels:
-            save_mesh(output.with_name(f"{output.stem}_L{l}{output.suffix}"), Vl, Fl)
+            save_mesh(outputs[l - 1], Vl, Fl)
         start = time.perf_counter()
     save_mesh(output, Vl, Fl)
-    print(f"wrote {output}")
+    if output.suffix.lower() == ".stl":
+        print(f"note: {STL_NOTE}")
+    print(f"wrote {output}" + (f" and {outputs[0].name} .. {outputs[-1].name}" if args.all_levels else ""))
 
 
 def add_config_arguments(parser, config_class):
@@ -82,7 +105,8 @@ def config_from_arguments(args, config_class):
 def train_command(args):
     """``nmr-lite train``: build the config from parsed arguments, train, print where things went."""
     config = config_from_arguments(args, TrainConfig)
-    result = train(config, args.data_dir, args.val, args.output, resume=args.resume)
+    _check_device(config.device)
+    result = train(config, args.data_dir, args.val, args.output, resume=args.resume, overwrite=args.overwrite)
     if int(os.environ.get("RANK", 0)) == 0:
         print(f"best epoch {result.best_epoch}: loss {result.best_loss:.6g}; wrote {result.run_dir}/best.pt, "
               f"last.pt, history.csv")
@@ -90,6 +114,8 @@ def train_command(args):
 
 def eval_command(args):
     """``nmr-lite eval``: run the benchmark and print the tables."""
+    if any(str(m) not in SCHEMES for m in args.methods):
+        _check_device(args.device)
     result = run_benchmark(args.data_dir, args.methods, args.levels, args.output, n_samples=args.samples,
                            device=args.device, seed=args.seed)
     for table in result.tables.values():
@@ -102,18 +128,20 @@ def make_data_command(args):
     start = time.perf_counter()
     if args.from_mesh:
         paths = make_training_set(args.from_mesh, args.out, n_pairs=args.pairs, n_faces=args.faces,
-                                  levels=args.levels, seed=args.seed, method=args.method)
+                                  levels=args.levels, seed=args.seed, method=args.method, overwrite=args.overwrite)
         print(f"wrote {len(paths)} training pairs ({args.method}) to {args.out} in {time.perf_counter() - start:.1f} s")
     else:
         if args.method != "ssp":
             raise ValueError("--method project applies to --from-mesh only; the built-in dataset uses SSP")
-        counts = make_data_small(args.out, n_faces=args.faces, levels=args.levels, workers=args.workers, seed=args.seed)
+        counts = make_data_small(args.out, n_faces=args.faces, levels=args.levels, workers=args.workers, seed=args.seed,
+                                 overwrite=args.overwrite)
         print(f"wrote {counts} to {args.out} in {time.perf_counter() - start:.1f} s")
 
 
 def ablations_command(args):
     """``nmr-lite ablations``: train and score the variants of Tables 5-7."""
     base = config_from_arguments(args, TrainConfig)
+    _check_device(base.device)
     markdown = run_ablations(args.data_dir, args.val, args.test, args.output, base, tables=args.tables,
                              eval_level=args.eval_level, n_samples=args.samples)
     print("\n".join(markdown.values()))
@@ -133,6 +161,7 @@ def build_parser():
                    help=f"checkpoint file or shipped name ({', '.join(PRETRAINED)}; default {DEFAULT_MODEL})")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     p.add_argument("--all-levels", action="store_true", help="also write OUTPUT_L1 .. OUTPUT_LN")
+    p.add_argument("--force", action="store_true", help="refine even if the levels need more memory than is available")
     p.set_defaults(func=refine_command)
 
     p = sub.add_parser("train", help="train NMR (or the neural subdivision baseline) on a folder of training pairs")
@@ -140,6 +169,7 @@ def build_parser():
     p.add_argument("--val", help="folder of .npz validation pairs (best.pt keeps the lowest validation loss)")
     p.add_argument("-o", "--output", required=True, help="run folder: best.pt, last.pt, resume.pt, history.csv/json")
     p.add_argument("--resume", action="store_true", help="continue the run in --output from its resume.pt")
+    p.add_argument("--overwrite", action="store_true", help="replace the run already in --output")
     add_config_arguments(p, TrainConfig)
     p.set_defaults(func=train_command)
 
@@ -163,6 +193,7 @@ def build_parser():
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--method", default="ssp", choices=["ssp", "project"], help="ground truth by the SSP map or by closest points")
     p.add_argument("--workers", type=int, default=2, help="processes for the built-in dataset")
+    p.add_argument("--overwrite", action="store_true", help="replace what is already in OUT")
     p.set_defaults(func=make_data_command)
 
     p = sub.add_parser("ablations", help="the paper's Tables 5-7: train every variant, score it, write the tables")
@@ -181,14 +212,14 @@ def build_parser():
 def main(argv=None):
     """Entry point of the ``nmr-lite`` console script."""
     args = build_parser().parse_args(argv)
-    if getattr(args, "device", "cpu") == "cuda" and not torch.cuda.is_available():
-        print("nmr-lite: --device cuda asked for, but torch sees no GPU", file=sys.stderr)
-        return 2
     try:
         args.func(args)
-    except (MeshError, CheckpointError, OSError, ValueError) as exc:
+    except (MeshError, CheckpointError, RefinementError, OSError, ValueError) as exc:
         print(f"nmr-lite: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("nmr-lite: interrupted; files already written are complete, nothing is half-written", file=sys.stderr)
+        return 130
     return 0
 
 

@@ -17,13 +17,20 @@ with successive self-parameterization (:mod:`nmr_lite.ssp`). Taught in
 notebook 04.
 """
 
+import io
 from pathlib import Path
 from typing import NamedTuple
 
 import igl
 import numpy as np
 
-from nmr_lite.mesh import MeshError, load_mesh, normalize_unit_cube, validate_mesh
+from nmr_lite.mesh import (
+    MeshError,
+    atomic_write,
+    load_mesh,
+    normalize_unit_cube,
+    validate_mesh,
+)
 from nmr_lite.ssp import decimate, map_to_fine
 from nmr_lite.topology import subdivision_barycentric
 
@@ -67,9 +74,48 @@ def level_vertex_counts(n_vertices, n_faces, levels):
 
 
 def save_pair(path, pair):
-    """Write a :class:`TrainingPair` to ``path`` (``.npz``)."""
-    np.savez_compressed(path, V=pair.V.astype(np.float32), F=pair.F.astype(np.int64),
+    """Write a :class:`TrainingPair` to ``path`` (``.npz``), atomically."""
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, V=pair.V.astype(np.float32), F=pair.F.astype(np.int64),
                         gt=pair.gt.astype(np.float32), levels=np.int64(pair.levels))
+    atomic_write(path, buffer.getvalue())
+
+
+def claim_output_folder(folder, patterns, overwrite):
+    """Refuse to mix new results with earlier ones in ``folder``; with ``overwrite``, remove the earlier ones.
+
+    Parameters
+    ----------
+    folder : str or Path
+    patterns : sequence of str
+        Glob patterns (relative to ``folder``) of what a run writes, e.g. ``["*.npz"]``.
+    overwrite : bool
+
+    Raises
+    ------
+    ValueError
+        Naming what would be replaced, when something matches and ``overwrite`` is False.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> _ = (folder / "old.npz").write_bytes(b"")
+    >>> claim_output_folder(folder, ["*.npz"], overwrite=False)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: ...: already holds 1 file(s) this would replace (old.npz); pass --overwrite ...
+    """
+    folder = Path(folder)
+    found = sorted(p for pattern in patterns for p in folder.glob(pattern) if p.is_file())
+    if not found:
+        return
+    if not overwrite:
+        names = ", ".join(str(p.relative_to(folder)) for p in found[:5]) + (", ..." if len(found) > 5 else "")
+        raise ValueError(f"{folder}: already holds {len(found)} file(s) this would replace ({names}); "
+                         "pass --overwrite (overwrite=True) to replace them")
+    for p in found:
+        p.unlink()
 
 
 def load_pair(path):
@@ -143,7 +189,7 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
     """
     if method not in ("ssp", "project"):
         raise ValueError(f"method must be 'ssp' or 'project', got {method!r}")
-    Vn = normalize_unit_cube(V_fine)[0].astype(np.float64)
+    Vn = normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
     F_fine = np.asarray(F_fine, dtype=np.int64)
     dec = decimate(Vn, F_fine, n_faces, seed=seed, progress=progress)
     face_ids, W, _, _ = subdivision_barycentric(dec.F, levels)
@@ -167,7 +213,7 @@ def face_counts(n_faces, spread, count, rng):
 
 
 def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, seed=0, method="ssp",
-                      face_spread=0.1, prefix=None, progress=True):
+                      face_spread=0.1, prefix=None, progress=True, overwrite=False):
     """Write ``n_pairs`` random decimations of one fine mesh as training pairs.
 
     Parameters
@@ -188,6 +234,9 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     prefix : str or None
         File name prefix; the mesh file's stem by default.
     progress : bool
+    overwrite : bool
+        Replace the pairs (``*.npz``) already in ``out_dir``; without it they
+        are an error, so new and stale pairs never mix.
 
     Returns
     -------
@@ -203,6 +252,7 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     if n_faces >= len(F):
         raise MeshError(f"{prefix}: asked for {n_faces}-face coarse meshes of a mesh with only {len(F)} faces")
     out_dir = Path(out_dir)
+    claim_output_folder(out_dir, ["*.npz"], overwrite)
     out_dir.mkdir(parents=True, exist_ok=True)
     counts = face_counts(n_faces, face_spread, n_pairs, np.random.default_rng(seed))
     paths = []
@@ -235,4 +285,4 @@ def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
         The fine mesh in its unit cube.
     """
     pair = make_pair(V_fine, F_fine, n_faces, levels=0, seed=seed, progress=progress)
-    return pair.V.astype(np.float64), pair.F, normalize_unit_cube(V_fine)[0].astype(np.float64)
+    return pair.V.astype(np.float64), pair.F, normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made

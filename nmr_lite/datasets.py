@@ -11,9 +11,18 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from nmr_lite.data import coarse_mesh, face_counts, make_pair, save_pair
+from nmr_lite.data import (
+    claim_output_folder,
+    coarse_mesh,
+    face_counts,
+    make_pair,
+    save_pair,
+)
 from nmr_lite.mesh import denormalize, normalize_unit_cube, save_mesh
 from nmr_lite.shapes import POSES, SHAPES, TEST_SHAPES, fish
+
+DATASET_FILES = ("fish_fine.obj", "fish_train/*.npz", "fish_val/*.npz", "test/*.obj", "poses/*.obj")
+"""What :func:`make_data_small` writes, as glob patterns under its folder."""
 
 
 def _fish_pair_job(job):
@@ -37,17 +46,18 @@ def _pose_job(job):
     """Worker: one held-out coarse fish, posed and edited with its fine fish (paper Figs. 9, 10)."""
     V, F, folder, n_faces, seed = job
     Vc, Fc, _ = coarse_mesh(V, F, n_faces, seed)
-    _, offset, scale = normalize_unit_cube(V)
+    _, offset, scale = normalize_unit_cube(V, authors=True)  # as data_small was made
     Vc = denormalize(Vc, offset, scale)  # back to the fish's own frame, where the poses are defined
     for name, pose in {"fish_rest": lambda P: P, **POSES}.items():
         gt = pose(V)
-        Vn, offset, scale = normalize_unit_cube(gt)
+        Vn, offset, scale = normalize_unit_cube(gt, authors=True)
         save_mesh(Path(folder) / f"{name}_coarse.obj", (pose(Vc) - offset.astype(np.float64)) / float(scale), Fc)
         save_mesh(Path(folder) / f"{name}_gt.obj", Vn, F)
     return "poses"
 
 
-def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, workers=2, seed=0):
+def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, workers=2, seed=0,
+                    overwrite=False):
     """Build the repository's small dataset (``nmr-lite make-data data_small``).
 
     Layout under ``out_dir``:
@@ -76,6 +86,9 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
     workers : int
         Processes to run the jobs on (results do not depend on it).
     seed : int
+    overwrite : bool
+        Replace an earlier dataset in ``out_dir`` (its meshes and pairs; other
+        files such as a README stay); without it an earlier one is an error.
 
     Returns
     -------
@@ -83,6 +96,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         Counts of what was written.
     """
     out = Path(out_dir)
+    claim_output_folder(out, DATASET_FILES, overwrite)
     for sub in ("fish_train", "fish_val", "test", "poses"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     V, F = fish(fine_faces)

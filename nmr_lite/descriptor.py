@@ -88,16 +88,50 @@ def uniform_laplacian_explicit(P, F, order=1):
     return L
 
 
-def _normalize(x):
-    return x / torch.linalg.vector_norm(x, dim=-1, keepdim=True)
+TIE_TOLERANCE = 1e-3
+"""Half-edges within this fraction of the longest count as equally long; the first in ring order wins.
+
+Midpoint subdivision makes exact ties (the two halves of a split edge), which
+float rounding would otherwise break one way or the other depending on where
+the mesh sits. The authors' code breaks them by rounding (tolerance 0), which
+:func:`nmr_lite.checkpoint.load_checkpoint` keeps for their checkpoints
+(``docs/reference.md``, "Tie-breaking")."""
+
+FOLD_TOLERANCE = 1e-3
+"""Below this length the sum of the two unit face normals counts as vanished (a flap folded onto itself)."""
 
 
-def local_frames(P, flaps):
+def _unit(x):
+    """``x / |x|`` along the last axis; the zero vector where ``|x| = 0`` (never NaN)."""
+    norm = torch.linalg.vector_norm(x, dim=-1, keepdim=True)
+    return x / torch.where(norm > 0, norm, torch.ones_like(norm))
+
+
+def _perpendicular(x):
+    """A unit vector perpendicular to each unit ``x``: the coordinate axis least aligned with it, orthogonalised."""
+    axis = torch.nn.functional.one_hot(x.abs().argmin(dim=-1), 3).to(x.dtype)
+    return _unit(axis - (axis * x).sum(dim=-1, keepdim=True) * x)
+
+
+def local_frames(P, flaps, tie_tolerance=TIE_TOLERANCE):
     """Local frame and scale of every new vertex, from its longest half-edge.
 
-    x runs along the longest outgoing half-edge ``i -> j`` (the first of equal
-    lengths wins), z is the normalised sum of the unit normals of the two faces
-    beside it, ``y = z x x``.
+    x runs along the longest outgoing half-edge ``i -> j`` (lengths within
+    ``tie_tolerance`` of the longest tie, and the first of them in ring order
+    wins), z is the normalised sum of the unit normals of the two faces beside
+    it, ``y = z x x``. Taught in notebook 02.
+
+    The frame stays defined where the paper's is not, by a fixed fallback:
+
+    * a flap folded onto itself (the two normals cancel, ``|n_ijk + n_jil| <``
+      :data:`FOLD_TOLERANCE`) or with one zero-area face: z is the unit normal
+      of face ``(i, j, k)``, else of ``(j, i, l)``;
+    * both faces of zero area: z is the coordinate axis least aligned with x,
+      made perpendicular to it;
+    * all neighbours on the centre (``s = 0``): x is the first coordinate axis.
+
+    Every fallback but the last two keeps the frame rotation-equivariant; those
+    two apply only to flaps with no area, where no direction is defined.
 
     Parameters
     ----------
@@ -107,44 +141,72 @@ def local_frames(P, flaps):
         Outgoing half-flaps, from :func:`nmr_lite.topology.new_vertex_half_flaps`
         (``(n, 1, 4)`` gives the frame of each single half-flap, as neural
         subdivision uses).
+    tie_tolerance : float
+        See :data:`TIE_TOLERANCE`; 0 breaks ties by float rounding, as the authors' code.
 
     Returns
     -------
     R : (n, 3, 3) float tensor
-        Rows are the unit x, y, z axes (the paper's ``R^i``).
+        Rows are the unit x, y, z axes (the paper's ``R^i``); always finite.
     s : (n,) float tensor
-        Length of the longest outgoing half-edge (the paper's ``s^i``).
+        Length of the chosen half-edge (the paper's ``s^i``).
+
+    Examples
+    --------
+    >>> P = torch.tensor([[0.0, 0, 0], [2, 0, 0], [0, 1, 0], [0, -1, 0]])
+    >>> R, s = local_frames(P, [[[0, 1, 2, 3]]])
+    >>> R[0].tolist(), s.tolist()  # x along 0 -> 1, z the normal of the flat flap
+    ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [2.0])
     """
     flaps = torch.as_tensor(flaps, dtype=torch.long, device=P.device)
     p_i = P[flaps[:, 0, 0]]
     lengths = torch.linalg.vector_norm(P[flaps[:, :, 1]] - p_i[:, None], dim=-1)
-    longest = torch.argmax(lengths, dim=1)  # the first of equal lengths wins
+    near = lengths >= lengths.max(dim=1, keepdim=True).values * (1 - tie_tolerance)
+    longest = torch.argmax(near.to(torch.uint8), dim=1)  # the first near-longest in ring order
     rows = torch.arange(len(flaps), device=P.device)
     s = lengths[rows, longest]
     j, k, l = (flaps[rows, longest, c] for c in (1, 2, 3))
     p_j, p_k, p_l = P[j], P[k], P[l]
-    x = (p_j - p_i) / s[:, None]
-    n_ijk = _normalize(torch.linalg.cross(p_j - p_i, p_k - p_i))
-    n_jil = _normalize(torch.linalg.cross(p_i - p_j, p_l - p_j))
-    z = _normalize(n_ijk + n_jil)
+    x = (p_j - p_i) / torch.where(s > 0, s, torch.ones_like(s))[:, None]
+    x = torch.where((s > 0)[:, None], x, torch.eye(3, dtype=P.dtype, device=P.device)[0])
+    n_ijk = _unit(torch.linalg.cross(p_j - p_i, p_k - p_i))
+    n_jil = _unit(torch.linalg.cross(p_i - p_j, p_l - p_j))
+    both = n_ijk + n_jil
+    # the paper's z, then the fallbacks in order (see above)
+    z = torch.where((torch.linalg.vector_norm(both, dim=-1) >= FOLD_TOLERANCE)[:, None], _unit(both),
+                    torch.where((n_ijk != 0).any(dim=-1, keepdim=True), n_ijk,
+                                torch.where((n_jil != 0).any(dim=-1, keepdim=True), n_jil, _perpendicular(x))))
     y = torch.linalg.cross(z, x)
     return torch.stack([x, y, z], dim=1), s
 
 
-def local_frames_explicit(P, flaps):
-    """Explicit-loop twin of :func:`local_frames` on numpy arrays."""
+def local_frames_explicit(P, flaps, tie_tolerance=TIE_TOLERANCE):
+    """Explicit-loop twin of :func:`local_frames` on numpy arrays, fallbacks written out."""
     P = np.asarray(P)
+
+    def unit(v):
+        norm = np.linalg.norm(v)
+        return v / norm if norm > 0 else np.zeros(3)
+
     R, s = [], []
     for six in np.asarray(flaps).tolist():
         lengths = [np.linalg.norm(P[j] - P[i]) for i, j, _, _ in six]
-        i, j, k, l = six[int(np.argmax(lengths))]  # np.argmax: the first of equal values
-        x = (P[j] - P[i]) / lengths[int(np.argmax(lengths))]
-        n1 = np.cross(P[j] - P[i], P[k] - P[i])
-        n2 = np.cross(P[i] - P[j], P[l] - P[j])
-        z = n1 / np.linalg.norm(n1) + n2 / np.linalg.norm(n2)
-        z = z / np.linalg.norm(z)
+        t = next(t for t, length in enumerate(lengths) if length >= max(lengths) * (1 - tie_tolerance))
+        i, j, k, l = six[t]
+        x = (P[j] - P[i]) / lengths[t] if lengths[t] > 0 else np.eye(3)[0]
+        n1 = unit(np.cross(P[j] - P[i], P[k] - P[i]))
+        n2 = unit(np.cross(P[i] - P[j], P[l] - P[j]))
+        if np.linalg.norm(n1 + n2) >= FOLD_TOLERANCE:
+            z = unit(n1 + n2)
+        elif np.any(n1 != 0):
+            z = n1  # a folded flap, or (j, i, l) has no area
+        elif np.any(n2 != 0):
+            z = n2
+        else:
+            axis = np.eye(3)[int(np.argmin(np.abs(x)))]
+            z = unit(axis - (axis @ x) * x)
         R.append(np.stack([x, np.cross(z, x), z]))
-        s.append(max(lengths))
+        s.append(lengths[t])
     return np.asarray(R), np.asarray(s)
 
 
@@ -172,7 +234,7 @@ def vertex_features(P, F, features="p+l1+l2"):
     return torch.cat(blocks, dim=1)
 
 
-def half_flap_input(P, f, flaps):
+def half_flap_input(P, f, flaps, tie_tolerance=TIE_TOLERANCE):
     """Normalise the features of the half-flaps of some new vertices (eqs. 2-5).
 
     Parameters
@@ -184,6 +246,8 @@ def half_flap_input(P, f, flaps):
     flaps : (n, 6, 4) int array or tensor
         Outgoing half-flaps of the new vertices to describe (any subset), in
         one-ring order as :func:`nmr_lite.topology.new_vertex_half_flaps` gives them.
+    tie_tolerance : float
+        Passed to :func:`local_frames`.
 
     Returns
     -------
@@ -196,7 +260,7 @@ def half_flap_input(P, f, flaps):
     s : (n,) float tensor
     """
     flaps = torch.as_tensor(flaps, dtype=torch.long, device=P.device)
-    R, s = local_frames(P, flaps)
+    R, s = local_frames(P, flaps, tie_tolerance)
     n, k = len(flaps), f.shape[1] // 3
     # Half-flap t of a ring-ordered vertex is (v_i, ring[t], ring[t+1], ring[t-1]):
     # normalise the centre and its six neighbours once, then pick the corners.
@@ -206,7 +270,8 @@ def half_flap_input(P, f, flaps):
     g = f[torch.cat([centre[:, None], ring], dim=1)]  # (n, 7, 3k)
     g[:, :, :3] -= P[centre][:, None]  # eq. 2: positions relative to v_i
     # eqs. 2-4: every 3-vector times R^i / s^i, one batched matrix product per vertex
-    g = torch.bmm(g.reshape(n, 7 * k, 3), (R / s[:, None, None]).transpose(1, 2)).reshape(n, 7 * 3 * k)
+    scale = torch.where(s > 0, s, torch.ones_like(s))  # s = 0: every neighbour on the centre, nothing to scale
+    g = torch.bmm(g.reshape(n, 7 * k, 3), (R / scale[:, None, None]).transpose(1, 2)).reshape(n, 7 * 3 * k)
     return g[:, _flap_columns(k, P.device)], R, s
 
 
@@ -331,7 +396,7 @@ def intrinsic_descriptor_explicit(P, F, flaps, features="p+l1+l2"):
                     vec = block[v] - P[flap[0]] if b == 0 else block[v]  # eq. 2 (position) or eqs. 3-4
                     if t == 0 and b == 0:
                         continue  # the centre's own position is always zero
-                    row.extend(R[n] @ vec / s[n])
+                    row.extend(R[n] @ vec / (s[n] if s[n] > 0 else 1.0))
             rows.append(row)
         X.append(rows)
     return np.asarray(X), R, s

@@ -6,6 +6,8 @@ which refuses anything else with one :class:`MeshError` naming the problem and
 the file, before any geometry code sees the arrays.
 """
 
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -27,36 +29,70 @@ class MeshError(ValueError):
     """A mesh that NMR cannot refine; the message names the problem and the source."""
 
 
-def _raw_polygon_sizes(path):
-    """Vertex counts of the faces as written in an OBJ or OFF file, or None.
+def _read_obj(path):
+    """Positions and triangles of an OBJ file, read strictly (``v`` and ``f`` records only).
 
-    trimesh triangulates polygons on load without saying so; this reads just the
-    face records so that :func:`load_mesh` can refuse non-triangle input.
+    trimesh's OBJ reader repairs silently (index 0 read as vertex 1, texture
+    seams split into separate vertices), so OBJ is parsed here: ``#`` comments
+    are dropped, ``f`` corners may carry ``/vt/vn`` (the position index is
+    used), negative indices count back from the last vertex (OBJ's relative
+    indices), and anything else wrong is an error naming the line.
     """
-    suffix = path.suffix.lower()
-    if suffix == ".obj":
-        sizes = []
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            for line in fh:
-                if line.startswith("f ") or line.startswith("f\t"):
-                    sizes.append(len(line.split()) - 1)
-        return np.asarray(sizes, dtype=np.int64)
-    if suffix == ".off":
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            tokens = [ln.split("#")[0].split() for ln in fh]
-        tokens = [t for t in tokens if t]
-        if not tokens or not tokens[0][0].upper().endswith("OFF"):
-            return None
-        header = tokens[0][1:] if len(tokens[0]) > 1 else tokens[1]
-        start = 1 if len(tokens[0]) > 1 else 2
-        n_vertices, n_faces = int(header[0]), int(header[1])
-        faces = tokens[start + n_vertices:start + n_vertices + n_faces]
-        return np.asarray([int(t[0]) for t in faces], dtype=np.int64)
+    V, F = [], []
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        for number, line in enumerate(fh, 1):
+            tokens = line.split("#", 1)[0].split()
+            if not tokens:
+                continue
+            if tokens[0] == "v":
+                try:
+                    if len(tokens) < 4:
+                        raise ValueError
+                    V.append([float(t) for t in tokens[1:4]])
+                except ValueError:
+                    raise MeshError(f"{path}:{number}: a vertex needs 3 numbers: {line.strip()!r}") from None
+            elif tokens[0] == "f":
+                corners = []
+                for t in tokens[1:]:
+                    try:
+                        index = int(t.split("/", 1)[0])
+                    except ValueError:
+                        raise MeshError(f"{path}:{number}: face corner {t!r} is not an integer index") from None
+                    if index == 0:
+                        raise MeshError(f"{path}:{number}: face index 0; OBJ indices start at 1")
+                    corners.append(index - 1 if index > 0 else len(V) + index)
+                if len(corners) != 3:
+                    raise MeshError(f"{path}:{number}: non-triangle face ({len(corners)} corners); "
+                                    "NMR refines triangle meshes only")
+                F.append(corners)
+    return np.asarray(V, dtype=np.float64).reshape(-1, 3), np.asarray(F, dtype=np.int64).reshape(-1, 3)
+
+
+def _declared_face_count(path):
+    """The face count a PLY or OFF header declares, or None; trimesh triangulates polygons without saying so."""
+    with open(path, "rb") as fh:
+        head = fh.read(65536).decode("latin-1")
+    if path.suffix.lower() == ".ply":
+        for line in head.splitlines():
+            parts = line.split()
+            if len(parts) == 3 and parts[:2] == ["element", "face"] and parts[2].isdigit():
+                return int(parts[2])
+            if line.strip() == "end_header":
+                return None
+        return None
+    tokens = [t for line in head.splitlines() for t in line.split("#", 1)[0].split()]
+    if len(tokens) >= 3 and tokens[0].upper().endswith("OFF") and tokens[1].isdigit() and tokens[2].isdigit():
+        return int(tokens[2])
     return None
 
 
 def load_mesh(path, validate=True):
-    """Read a triangle mesh with trimesh, without trimesh's silent repairs.
+    """Read a triangle mesh without silent repairs.
+
+    OBJ is parsed strictly here (``#`` comments and ``/vt/vn`` corners are
+    read, index 0 and polygons refused); PLY, OFF and STL are read with
+    trimesh, without its processing, and refused if trimesh had to
+    triangulate polygons. Taught in notebook 01.
 
     Parameters
     ----------
@@ -76,43 +112,182 @@ def load_mesh(path, validate=True):
     Raises
     ------
     MeshError
-        If the file is missing, unreadable, or fails validation.
+        If the file is missing, unreadable, holds polygons or bad indices, or
+        fails validation.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> path = Path(tempfile.mkdtemp()) / "quad.obj"
+    >>> _ = path.write_text("v 0 0 0\\nv 1 0 0\\nv 1 1 0\\nv 0 1 0\\nf 1 2 3 4\\n")
+    >>> load_mesh(path)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    nmr_lite.mesh.MeshError: ...quad.obj:5: non-triangle face (4 corners); NMR refines triangle meshes only
     """
     path = Path(path)
     if not path.is_file():
         raise MeshError(f"{path}: no such file")
-    if path.suffix.lower() not in SUPPORTED_SUFFIXES:
+    suffix = path.suffix.lower()
+    if suffix not in SUPPORTED_SUFFIXES:
         raise MeshError(f"{path}: unsupported format {path.suffix!r}; use one of {', '.join(SUPPORTED_SUFFIXES)}")
-    sizes = _raw_polygon_sizes(path)
-    if sizes is not None and np.any(sizes != 3):
-        bad = int(np.flatnonzero(sizes != 3)[0])
-        raise MeshError(f"{path}: non-triangle faces (face {bad} has {sizes[bad]} vertices); NMR refines triangle meshes only")
-    try:
-        mesh = trimesh.load(path, process=False, maintain_order=True, force="mesh")
-    except Exception as exc:  # trimesh raises many types; report them as one
-        raise MeshError(f"{path}: could not be read as a mesh ({exc})") from exc
-    if path.suffix.lower() == ".stl":
-        # STL stores every triangle with its own corners: join coincident
-        # positions, the one step the format itself needs
-        mesh.merge_vertices()
-    V = np.asarray(mesh.vertices, dtype=np.float64)
-    F = np.asarray(mesh.faces, dtype=np.int64)
+    if suffix == ".obj":
+        V, F = _read_obj(path)
+    else:
+        try:
+            mesh = trimesh.load(path, process=False, maintain_order=True, force="mesh")
+        except Exception as exc:  # trimesh raises many types; report them as one
+            raise MeshError(f"{path}: could not be read as a mesh ({exc})") from exc
+        if suffix == ".stl":
+            # STL stores every triangle with its own corners: join coincident
+            # positions, the one step the format itself needs
+            mesh.merge_vertices()
+        V = np.asarray(mesh.vertices, dtype=np.float64)
+        F = np.asarray(mesh.faces, dtype=np.int64)
+        declared = _declared_face_count(path) if suffix in (".ply", ".off") else None
+        if declared is not None and declared != len(F):
+            raise MeshError(f"{path}: non-triangle faces ({declared} faces declared, {len(F)} triangles after "
+                            "triangulation); NMR refines triangle meshes only")
     if validate:
         validate_mesh(V, F, name=str(path))
     return V, F
 
 
-def save_mesh(path, V, F):
-    """Write ``(V, F)`` with trimesh, keeping the vertex and face order.
+STL_NOTE = "STL stores float32 coordinates (about 7 significant digits); use OBJ, PLY or OFF to keep float64"
+"""Why STL output is the one format that does not keep a result exactly."""
+
+
+def check_output_path(path, inputs=()):
+    """Check, before any work, that a mesh can be written to ``path``.
 
     Parameters
     ----------
     path : str or Path
-        Output file; the suffix picks the format.
+    inputs : sequence of str or Path
+        Files the run reads: writing over one of them is refused.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    MeshError
+        For an unsupported suffix, an output that is one of the inputs or a
+        folder, or a folder that cannot be written.
+
+    Examples
+    --------
+    >>> check_output_path("out.xyz")
+    Traceback (most recent call last):
+    ...
+    nmr_lite.mesh.MeshError: out.xyz: unsupported output format '.xyz'; use one of .obj, .ply, .stl, .off
+    """
+    path = Path(path)
+    if path.suffix.lower() not in SUPPORTED_SUFFIXES:
+        raise MeshError(f"{path}: unsupported output format {path.suffix!r}; use one of {', '.join(SUPPORTED_SUFFIXES)}")
+    if any(path.resolve() == Path(other).resolve() for other in inputs):
+        raise MeshError(f"{path}: is also the input; write the result to another file")
+    if path.is_dir():
+        raise MeshError(f"{path}: is a folder; give a file name")
+    folder = path.resolve().parent
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir() or not os.access(folder, os.W_OK):
+        raise MeshError(f"{path}: cannot write in {folder}")
+    return path
+
+
+def _mesh_bytes(suffix, V, F):
+    """The file contents of ``(V, F)`` in a format; float64 kept exactly except in STL."""
+    if suffix == ".obj":
+        lines = ["# nmr_lite"] + [f"v {x!r} {y!r} {z!r}" for x, y, z in V.tolist()]
+        lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in F.tolist()]
+        return ("\n".join(lines) + "\n").encode()
+    if suffix == ".off":
+        lines = ["OFF", f"{len(V)} {len(F)} 0"] + [f"{x!r} {y!r} {z!r}" for x, y, z in V.tolist()]
+        lines += [f"3 {a} {b} {c}" for a, b, c in F.tolist()]
+        return ("\n".join(lines) + "\n").encode()
+    if suffix == ".ply":  # binary PLY with double coordinates (trimesh's exporter writes float32)
+        header = (f"ply\nformat binary_little_endian 1.0\ncomment nmr_lite\nelement vertex {len(V)}\n"
+                  "property double x\nproperty double y\nproperty double z\n"
+                  f"element face {len(F)}\nproperty list uchar int vertex_indices\nend_header\n")
+        faces = np.zeros(len(F), dtype=[("n", "u1"), ("v", "<i4", (3,))])
+        faces["n"], faces["v"] = 3, F
+        return header.encode() + V.astype("<f8").tobytes() + faces.tobytes()
+    return trimesh.Trimesh(V, F, process=False).export(file_type="stl")
+
+
+def save_mesh(path, V, F):
+    """Write ``(V, F)`` atomically, keeping the vertex and face order and float64 precision.
+
+    OBJ and OFF are written as text with every float64 digit (``repr``), PLY as
+    binary with double coordinates: all three read back bit for bit. STL can
+    only hold float32 (:data:`STL_NOTE`). The bytes go to a temporary file in
+    the same folder, which is then renamed over ``path``: an interruption
+    leaves either the old file or the new one, never a partial one. Taught in
+    notebook 01.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file; the suffix picks the format. Its folder is created.
     V : (nV, 3) float array
     F : (nF, 3) int array
+
+    Raises
+    ------
+    MeshError
+        For an unsupported suffix or non-finite coordinates (nothing is written).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> V = np.array([[1e-30, 0, 0], [0, 1e30, 0], [0, 0, 1 / 3]])
+    >>> path = Path(tempfile.mkdtemp()) / "tri.obj"
+    >>> save_mesh(path, V, [[0, 1, 2]])
+    >>> bool((load_mesh(path, validate=False)[0] == V).all())
+    True
     """
-    trimesh.Trimesh(np.asarray(V, dtype=np.float64), np.asarray(F), process=False).export(path)
+    path = check_output_path(path)
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    if not np.all(np.isfinite(V)):
+        raise MeshError(f"{path}: refusing to write {int((~np.isfinite(V).all(axis=1)).sum())} non-finite vertices")
+    atomic_write(path, _mesh_bytes(path.suffix.lower(), V, F))
+
+
+def atomic_write(path, data):
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
+
+    An interruption at any point leaves either the old file or the new one,
+    never a partial one. The folder is created.
+
+    Parameters
+    ----------
+    path : str or Path
+    data : bytes
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> path = Path(tempfile.mkdtemp()) / "a" / "b.txt"
+    >>> atomic_write(path, b"hello")
+    >>> path.read_bytes()
+    b'hello'
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def edge_face_incidence(F):
@@ -282,33 +457,49 @@ def non_manifold_vertices(F):
     return np.flatnonzero(counts > 1)
 
 
-def normalize_unit_cube(V):
-    """Move a mesh into the unit cube exactly as the authors' code does.
+def normalize_unit_cube(V, authors=False):
+    """Move a mesh into the unit cube: subtract the per-axis minimum, divide by the largest extent.
 
-    Cast to float32 first, subtract the per-axis minimum, divide by the largest
-    coordinate of the result, all in float32 (GUIDE Sec. 2): the largest
-    bounding-box extent becomes 1.
+    In float64 by default, so the result does not depend on where the mesh
+    sits or how big it is: a mesh at 1e6 or of size 1e-9 normalises to the
+    same unit-cube coordinates as at the origin. ``authors=True`` does what the
+    authors' code does instead (cast to float32 first, then subtract and
+    divide in float32; ``docs/reference.md``): needed only to reproduce their
+    released outputs bit for bit, and inaccurate far from the origin.
+    Taught in notebook 02.
 
     Parameters
     ----------
     V : (nV, 3) float array
+    authors : bool
 
     Returns
     -------
-    Vn : (nV, 3) float32 array
-        Normalised positions.
-    offset : (3,) float32 array
+    Vn : (nV, 3) float64 array (float32 with ``authors=True``)
+        Normalised positions: the largest bounding-box extent becomes 1.
+    offset : (3,) array
         The per-axis minimum that was subtracted.
-    scale : float32
+    scale : float
         The divisor.
+
+    Raises
+    ------
+    MeshError
+        If all vertices coincide.
+
+    Examples
+    --------
+    >>> Vn, offset, scale = normalize_unit_cube(np.array([[1e6, 0, 0], [1e6 + 2, 1, 0], [1e6, 0, 1]]))
+    >>> Vn.tolist(), offset.tolist(), scale
+    ([[0.0, 0.0, 0.0], [1.0, 0.5, 0.0], [0.0, 0.0, 0.5]], [1000000.0, 0.0, 0.0], 2.0)
     """
-    V = np.asarray(V).astype(np.float32)
+    V = np.asarray(V).astype(np.float32 if authors else np.float64)
     offset = V.min(axis=0)
     Vn = V - offset
     scale = Vn.max()
     if not scale > 0:
         raise MeshError("the mesh has zero extent: all vertices coincide")
-    return Vn / scale, offset, scale
+    return Vn / scale, offset, scale.item() if not authors else scale
 
 
 def denormalize(Vn, offset, scale):

@@ -8,18 +8,21 @@ features of a new vertex, ``V`` (vertex repositioning, eq. 10) predicts a
 residual in the local frame. Sizes follow Table 1: 25,827 parameters.
 """
 
+import itertools
+
 import numpy as np
 import torch
 from torch import nn
 
 from nmr_lite.descriptor import (
     FEATURES,
+    TIE_TOLERANCE,
     feature_dim,
     half_flap_input,
     meshcnn_features,
     vertex_features,
 )
-from nmr_lite.topology import subdivision_levels
+from nmr_lite.topology import iter_subdivision_levels
 
 AGGREGATIONS = ("attention", "average", "max", "concat")
 """Feature aggregations of the Table 6 ablation."""
@@ -186,8 +189,9 @@ class RefinementNetwork(nn.Module):
         V : (nV, 3) float tensor
         F : (nF, 3) int array
         levels : int
-        topology : list of Level, optional
-            ``subdivision_levels(F, levels)``, to reuse across calls.
+        topology : iterable of Level, optional
+            ``subdivision_levels(F, levels)``, to reuse across calls (a list),
+            or any iterable of levels; computed level by level if omitted.
         chunk_size : int, optional
             New vertices (or half-flaps) per network call; bounds memory when
             no gradient is needed.
@@ -197,10 +201,10 @@ class RefinementNetwork(nn.Module):
         tensor
             Positions of levels 1..levels; faces are ``topology[l].faces``.
         """
-        topology = topology or subdivision_levels(np.asarray(F), levels)
         faces = np.asarray(F)
+        topology = iter_subdivision_levels(faces, levels) if topology is None else topology
         state = self.initial_state(V, faces, chunk_size)
-        for level in topology[:levels]:
+        for level in itertools.islice(topology, levels):
             state = self.refine_level(state, faces, level, chunk_size)
             faces = level.faces
             yield self.positions(state)
@@ -240,6 +244,7 @@ class NMR(RefinementNetwork):
         self.edge_feature_embedding = EdgeFeatureEmbedding(feature_dim(features), channels)
         self.graph_attention_aggregation = GraphAttentionAggregation(channels, aggregation)
         self.vertex_reposition = VertexRepositioning(channels)
+        self.tie_tolerance = TIE_TOLERANCE  # 0 for the authors' checkpoints, as their code (docs/reference.md)
 
     def spatial_vectors(self, X):
         """The spatial input of eq. 7, taken from :func:`half_flap_input`'s ``X`` (n, 6, D)."""
@@ -287,7 +292,7 @@ class NMR(RefinementNetwork):
         step = chunk_size or len(flaps)
         moved = []
         for start in range(0, len(flaps), step):
-            X, R, s = half_flap_input(P1, f, flaps[start:start + step])
+            X, R, s = half_flap_input(P1, f, flaps[start:start + step], self.tie_tolerance)
             spatial = self.spatial_vectors(X)
             if self.features == "meshcnn":  # Table 5: MeshCNN's edge features replace the descriptor as E's input
                 X = meshcnn_features(P1, flaps[start:start + step])

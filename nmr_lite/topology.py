@@ -413,6 +413,38 @@ class Level(NamedTuple):
     n_coarse: int
 
 
+def iter_subdivision_levels(F, levels):
+    """The topology of ``levels`` successive midpoint subdivisions, one level at a time.
+
+    Each level is computed when it is asked for, so a caller that times or
+    stops between levels pays only for the levels it takes.
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+        Coarse faces.
+    levels : int
+
+    Yields
+    ------
+    Level
+        Coarsest first.
+
+    Examples
+    --------
+    >>> tet = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> [len(level.faces) for level in iter_subdivision_levels(tet, 3)]
+    [16, 64, 256]
+    """
+    F = np.asarray(F, dtype=np.int64)
+    n = int(F.max()) + 1
+    for _ in range(levels):
+        E, FE = edge_topology(F)
+        F1 = midpoint_faces(F, FE, n)
+        yield Level(E, F1, new_vertex_half_flaps(F, E, FE), n)
+        F, n = F1, n + len(E)
+
+
 def subdivision_levels(F, levels):
     """Precompute the topology of ``levels`` successive midpoint subdivisions.
 
@@ -425,17 +457,16 @@ def subdivision_levels(F, levels):
     Returns
     -------
     list of Level
-        One per level, coarsest first.
+        One per level, coarsest first (:func:`iter_subdivision_levels` in a list).
+
+    Examples
+    --------
+    >>> tet = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> level = subdivision_levels(tet, 1)[0]
+    >>> level.edges.shape, level.faces.shape, level.flaps.shape, level.n_coarse
+    ((6, 2), (16, 3), (6, 6, 4), 4)
     """
-    out = []
-    F = np.asarray(F, dtype=np.int64)
-    n = int(F.max()) + 1
-    for _ in range(levels):
-        E, FE = edge_topology(F)
-        F1 = midpoint_faces(F, FE, n)
-        out.append(Level(E, F1, new_vertex_half_flaps(F, E, FE), n))
-        F, n = F1, n + len(E)
-    return out
+    return list(iter_subdivision_levels(F, levels))
 
 
 def subdivision_barycentric(F, levels):

@@ -30,6 +30,7 @@ For short runs (notebooks, CI with ``NMR_LITE_QUICK=1``) use :func:`quick_config
 
 import csv
 import hashlib
+import io
 import json
 import os
 import random
@@ -45,10 +46,15 @@ import torch
 import torch.distributed as dist
 from tqdm.auto import tqdm
 
-from nmr_lite.checkpoint import save_checkpoint
+from nmr_lite.checkpoint import (
+    CheckpointError,
+    read_checkpoint,
+    save_checkpoint,
+    save_torch,
+)
 from nmr_lite.data import load_training_set
 from nmr_lite.loss import LOSSES, deep_supervision
-from nmr_lite.mesh import MeshError, normalize_unit_cube
+from nmr_lite.mesh import MeshError, atomic_write, normalize_unit_cube
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
 from nmr_lite.topology import join_levels, subdivision_levels
@@ -177,9 +183,9 @@ def load_samples(folder, levels):
         if pair.levels < levels:
             raise MeshError(f"{Path(folder) / pair.name}.npz: ground truth for {pair.levels} levels, "
                             f"training asks for {levels}")
-        V, offset, scale = normalize_unit_cube(pair.V)
+        V, offset, scale = normalize_unit_cube(pair.V)  # float64, as refine does, then float32
         gt = (pair.gt_level(levels) - offset) / scale
-        samples.append(Sample(pair.name, torch.as_tensor(V), pair.F, torch.as_tensor(gt, dtype=torch.float32),
+        samples.append(Sample(pair.name, torch.as_tensor(V, dtype=torch.float32), pair.F, torch.as_tensor(gt, dtype=torch.float32),
                               subdivision_levels(pair.F, levels)))
     return samples
 
@@ -354,13 +360,14 @@ def _means(totals, prefix):
 
 
 def write_history(run_dir, history):
-    """Write the loss history as ``history.json`` and ``history.csv`` in ``run_dir``."""
+    """Write the loss history as ``history.json`` and ``history.csv`` in ``run_dir`` (each atomically)."""
     run_dir = Path(run_dir)
-    (run_dir / "history.json").write_text(json.dumps(history, indent=1))
-    with open(run_dir / "history.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(history[0]))
-        writer.writeheader()
-        writer.writerows(history)
+    atomic_write(run_dir / "history.json", json.dumps(history, indent=1).encode())
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=list(history[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(history)
+    atomic_write(run_dir / "history.csv", text.getvalue().encode())
 
 
 def _checkpoint_metadata(config, data, epoch, loss_value):
@@ -374,7 +381,10 @@ def _resume_state(run_dir, config, data):
     path = Path(run_dir) / "resume.pt"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: nothing to resume (no resume.pt in the run folder)")
-    state = torch.load(path, map_location="cpu", weights_only=True)
+    state = read_checkpoint(path)
+    missing = RESUME_KEYS - set(state) if isinstance(state, dict) else RESUME_KEYS
+    if missing:
+        raise CheckpointError(f"{path}: not a resume.pt of an nmr_lite run (missing {sorted(missing)})")
     saved = state["train_config"]
     for f in fields(TrainConfig):
         if f.name not in ("epochs", "device") and saved[f.name] != getattr(config, f.name):
@@ -386,7 +396,27 @@ def _resume_state(run_dir, config, data):
     return state
 
 
-def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress=True):
+RUN_FILES = ("best.pt", "last.pt", "resume.pt", "history.csv", "history.json")
+"""What a run writes into its folder."""
+
+RESUME_KEYS = {"model", "optimizer", "scheduler", "history", "best_epoch", "best_loss", "train_config", "data",
+               "epochs_done"}
+"""What ``resume.pt`` holds."""
+
+
+def _claim_run_folder(run_dir, resume, overwrite):
+    """Refuse to write over an earlier run unless asked to; with ``overwrite``, clear its files first."""
+    existing = [name for name in RUN_FILES if (Path(run_dir) / name).exists()]
+    if not existing or resume:
+        return
+    if not overwrite:
+        raise ValueError(f"{run_dir}: already holds a training run ({', '.join(existing)}); pass --overwrite "
+                         "(overwrite=True) to replace it, or --resume to continue it")
+    for name in existing:
+        (Path(run_dir) / name).unlink()
+
+
+def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress=True, overwrite=False):
     """Train a network on a folder of training pairs.
 
     Parameters
@@ -402,6 +432,9 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
     resume : bool
         Continue the run in ``out_dir`` from its ``resume.pt`` up to
         ``config.epochs``; the result equals an uninterrupted run.
+    overwrite : bool
+        Replace a run already in ``out_dir``; without it (and without
+        ``resume``) an earlier run there is an error, never lost.
     progress : bool
         Show a tqdm bar with the current losses.
 
@@ -431,13 +464,18 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
             history, best_epoch, best_loss, start = [], 0, float("inf"), 0
             if resume:
                 state = _resume_state(run_dir, config, data)
-                model.load_state_dict(state["model"])
-                optimizer.load_state_dict(state["optimizer"])
-                scheduler.load_state_dict(state["scheduler"])
+                try:
+                    model.load_state_dict(state["model"])
+                    optimizer.load_state_dict(state["optimizer"])
+                    scheduler.load_state_dict(state["scheduler"])
+                except (RuntimeError, ValueError, KeyError) as exc:
+                    raise CheckpointError(f"{run_dir / 'resume.pt'}: its state does not fit this run "
+                                          f"({str(exc).splitlines()[0]})") from exc
                 history, best_epoch, best_loss, start = (state["history"], state["best_epoch"],
                                                          state["best_loss"], state["epochs_done"])
             net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
             if rank == 0:
+                _claim_run_folder(run_dir, resume, overwrite)
                 run_dir.mkdir(parents=True, exist_ok=True)
             bar = tqdm(range(start, config.epochs), initial=start, total=config.epochs,
                        desc=f"train {config.model}", disable=not progress or rank != 0)
@@ -468,9 +506,10 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
                     best_epoch, best_loss = epoch + 1, score
                     save_checkpoint(run_dir / "best.pt", model, **meta)
                 save_checkpoint(run_dir / "last.pt", model, **meta)
-                torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(),
-                            "scheduler": scheduler.state_dict(), "history": history, "best_epoch": best_epoch,
-                            "best_loss": best_loss, **meta}, run_dir / "resume.pt")
+                save_torch(run_dir / "resume.pt", {
+                    "model": model.state_dict(), "optimizer": optimizer.state_dict(),
+                    "scheduler": scheduler.state_dict(), "history": history, "best_epoch": best_epoch,
+                    "best_loss": best_loss, **meta})
                 write_history(run_dir, history)
     finally:
         if started:

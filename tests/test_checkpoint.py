@@ -30,8 +30,8 @@ def test_official_checkpoint_loads_with_released_attention_input(official):
 def test_thingi10k_checkpoint_reproduces_the_released_outputs(official, name):
     model = load_checkpoint(official / "ckpt" / "thingi10k_netparams.dat")
     V, F = load_mesh(official / "meshes" / f"{name}.obj")
-    Vn, _, scale = normalize_unit_cube(V)
-    levels = refine(V, F, 3, model=model)
+    Vn, _, scale = normalize_unit_cube(V, authors=True)
+    levels = refine(V, F, 3, model=model, normalization="authors")
     fractions = []
     for l, (Vl, Fl) in enumerate(levels, 1):
         Vr, Fr = load_mesh(official / "outputs" / f"{name}_thingi10k" / f"{name}_subd{l}.obj", validate=False)

@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from nmr_lite.descriptor import (
+    TIE_TOLERANCE,
     feature_dim,
     intrinsic_descriptor,
     intrinsic_descriptor_explicit,
@@ -69,10 +70,11 @@ def test_descriptor_layout(closed_mesh):
     X = X.numpy()
     # the centre's Laplacians (columns 0-5) are the same for all six half-flaps
     assert np.allclose(X[:, :, :6].std(axis=1), 0)
-    # v_j lies on the unit sphere for the longest edge, inside it for the others (eq. 2)
+    # v_j lies on the unit sphere for the chosen edge, inside it for the others (eq. 2), up to the
+    # tie tolerance: a half-edge at most TIE_TOLERANCE shorter than the longest may be the chosen one
     r = np.linalg.norm(X[:, :, 6:9], axis=2)
-    assert np.all(r <= 1 + 1e-12) and np.allclose(r.max(axis=1), 1)
-    # and a longest half-edge is the x axis
+    assert np.all(r <= 1 / (1 - TIE_TOLERANCE) + 1e-12) and np.allclose(np.abs(r - 1).min(axis=1), 0)
+    # and the chosen half-edge is the x axis
     assert np.all(np.isclose(X[:, :, 6:9], [1, 0, 0], atol=1e-12).all(axis=2).any(axis=1))
 
 

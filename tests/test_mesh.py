@@ -98,7 +98,7 @@ def test_missing_and_unsupported(tmp_path):
 def test_normalize_unit_cube_matches_authors_float32():
     rng = np.random.default_rng(1)
     V = rng.normal(size=(50, 3)) * [3, 1, 2] + 10
-    Vn, offset, scale = normalize_unit_cube(V)
+    Vn, offset, scale = normalize_unit_cube(V, authors=True)
     V32 = V.astype(np.float32)
     expected = (V32 - V32.min(0)) / (V32 - V32.min(0)).max()
     assert Vn.dtype == np.float32 and np.array_equal(Vn, expected)

@@ -106,9 +106,9 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
                 normalization="float64", force=False):
     """Refine a closed triangle mesh with a trained network (NMR or neural subdivision), level by level.
 
-    The mesh is validated, moved into the unit cube in float64, refined in
-    float32, and mapped back in float64; each level's topology is built when
-    that level is made.
+    The mesh is validated, moved into the unit cube in float64, refined with
+    float64 geometry and the network's float32 MLPs, and mapped back in
+    float64; each level's topology is built when that level is made.
 
     Parameters
     ----------
@@ -159,7 +159,9 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     model = model.to(device)
     topology = iter_subdivision_levels(F, levels)
     levels_made = []  # the Level of each step, in order, as the network takes them from the generator
-    steps = model.iter_levels(torch.as_tensor(Vn, dtype=torch.float32, device=device), F, levels,
+    # float64 geometry (float32 to reproduce the authors' outputs); the MLPs run in the network's float32
+    dtype = torch.float32 if normalization == "authors" else torch.float64
+    steps = model.iter_levels(torch.as_tensor(Vn, dtype=dtype, device=device), F, levels,
                               _recording(topology, levels_made), chunk_size)
     for l in range(1, levels + 1):
         try:

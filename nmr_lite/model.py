@@ -263,11 +263,17 @@ class NMR(RefinementNetwork):
             if self.features == "meshcnn":
                 raise ValueError("features='meshcnn': X holds no position, pass spatial (v_j in the local frame)")
             spatial = self.spatial_vectors(X)
-        f = self.edge_feature_embedding(X)
-        return self.vertex_reposition(self.graph_attention_aggregation(f, spatial))
+        dtype = self.edge_feature_embedding.mlp.layer_in.weight.dtype  # float64 geometry meets float32 weights
+        f = self.edge_feature_embedding(X.to(dtype))
+        return self.vertex_reposition(self.graph_attention_aggregation(f, spatial.to(dtype))).to(X.dtype)
 
     def refine_level(self, P, coarse_faces, level, chunk_size=None):
         """One level: subdivide ``P`` with ``level``'s topology and move the new vertices.
+
+        Positions may be float64 while the network is float32: the geometry
+        (descriptor, frames, eq. 10) is then computed in float64, which keeps
+        the longest-edge choice stable under rigid motions, and only the MLPs
+        run in float32 (:func:`nmr_lite.refine` does this).
 
         Parameters
         ----------

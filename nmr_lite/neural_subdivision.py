@@ -125,7 +125,7 @@ class NeuralSubdivision(RefinementNetwork):
         out = []
         for start in range(0, len(flaps), step):
             X, R = rigid_half_flap_input(h, flaps[start:start + step], rotate_features)
-            y = mlp(X)
+            y = mlp(X.to(mlp.layer_in.weight.dtype)).to(X.dtype)  # float64 geometry, float32 weights
             out.append(torch.cat([torch.einsum("mab,ma->mb", R, y[:, :3]), y[:, 3:]], dim=1))  # frame -> world
         return torch.cat(out)
 

@@ -1,0 +1,332 @@
+"""Every way a user was once given a wrong result with exit status 0, or a raw traceback: one test each.
+
+Each test reproduces a case that used to fail and asserts the behaviour now:
+a correct result to the precision the input had, or a clear, named refusal,
+with nothing half-written and nothing earlier lost.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from nmr_lite import refine
+from nmr_lite.api import (
+    RefinementError,
+    check_refinement_size,
+    iter_refine,
+    refinement_size,
+)
+from nmr_lite.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from nmr_lite.cli import main
+from nmr_lite.data import make_training_set
+from nmr_lite.descriptor import local_frames, local_frames_explicit
+from nmr_lite.mesh import MeshError, load_mesh, save_mesh
+from nmr_lite.model import NMR
+from nmr_lite.subdivision import subdivide
+
+ICO = trimesh.creation.icosphere(2)
+V_ICO, F_ICO = np.asarray(ICO.vertices), np.asarray(ICO.faces)
+PILLOW = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2], [0, 2, 1]])
+
+
+def write(path, V=V_ICO, F=F_ICO):
+    save_mesh(path, V, F)
+    return str(path)
+
+
+# ---------------------------------------------------------------- precision
+
+
+@pytest.mark.parametrize("model", ["nmr-fish", "ns-fish"])
+def test_a_mesh_far_from_the_origin_refines_like_at_the_origin(model):
+    at_origin = refine(V_ICO, F_ICO, 2, model=model)[-1][0]
+    for offset in (1e5, 1e6, 1e8):
+        moved = refine(V_ICO + offset, F_ICO, 2, model=model)[-1][0]
+        assert np.isfinite(moved).all()
+        assert np.abs(moved - offset - at_origin).max() / 2 < 1e-5  # extent 2
+
+
+def test_a_ten_metre_mesh_in_world_coordinates_keeps_its_place():
+    V = V_ICO * 5 + [4.5e5, 5.2e6, 100]
+    fine = refine(V, F_ICO, 1)[-1][0]
+    at_origin = refine(V_ICO * 5, F_ICO, 1)[-1][0]
+    assert np.abs(fine - [4.5e5, 5.2e6, 100] - at_origin).max() < 1e-4  # 0.26 m before: now sub-millimetre
+
+
+@pytest.mark.parametrize("scale", [1e-12, 1e-6, 1e6, 1e12])
+def test_tiny_and_huge_meshes_refine_alike(scale):
+    at_one = refine(V_ICO, F_ICO, 2)[-1][0]
+    scaled = refine(V_ICO * scale, F_ICO, 2)[-1][0]
+    assert np.abs(scaled / scale - at_one).max() / 2 < 1e-5
+
+
+def test_a_shifted_mesh_is_not_called_zero_extent(tmp_path):
+    path = write(tmp_path / "far.obj", V_ICO * 1e-3 + 1e6)
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "1"]) == 0
+
+
+# ---------------------------------------------------------------- no NaN
+
+
+@pytest.mark.parametrize("model", ["nmr-fish", "ns-fish"])
+def test_the_closed_pillow_refines_to_finite_positions(model):
+    for Vl, Fl in refine(*PILLOW, 3, model=model):
+        assert np.isfinite(Vl).all()
+
+
+def test_neural_subdivision_on_the_folded_gear_stays_finite():
+    V, F = load_mesh(os.path.join(os.path.dirname(__file__), "..", "data_small", "test", "gear_coarse.obj"))
+    for Vl, _ in refine(V, F, 3, model="ns-fish"):
+        assert np.isfinite(Vl).all()
+
+
+def test_frames_of_folded_flat_and_empty_flaps_are_defined_in_both_twins():
+    P = np.array([[0.0, 0, 0], [1, 0, 0], [0.5, 1, 0], [0.5, 1, 1e-9],  # 0-1 with a flap folded onto itself
+                  [2, 0, 0], [3, 0, 0]])  # 4-5: a zero-length, zero-area flap beside
+    flaps = np.array([[[0, 1, 2, 3]], [[0, 1, 2, 2]], [[4, 4, 4, 4]], [[0, 1, 0, 1]]])
+    R, s = local_frames(torch.tensor(P), flaps)
+    R2, s2 = local_frames_explicit(P, flaps)
+    assert torch.isfinite(R).all() and np.allclose(R.numpy(), R2) and np.allclose(s.numpy(), s2)
+    assert np.allclose(R.numpy() @ R.numpy().transpose(0, 2, 1), np.eye(3), atol=1e-9)  # still rotations
+    assert np.allclose(R[0, 2].numpy(), [0, 0, 1])  # folded: the normal of face (i, j, k)
+
+
+def test_a_non_finite_level_is_an_error_never_a_result(monkeypatch):
+    model = load_checkpoint("nmr-fish")
+    monkeypatch.setattr(model, "refine_level", lambda P, F, level, chunk=None: torch.full(
+        (level.n_coarse + len(level.edges), 3), float("nan")))
+    with pytest.raises(RefinementError, match=r"mine\.obj: level 1: 642 of 642 vertices are not finite"):
+        refine(V_ICO, F_ICO, 2, model=model, name="mine.obj")
+
+
+# ---------------------------------------------------------------- output
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply", ".off"])
+@pytest.mark.parametrize("scale", [1e-30, 1e-8, 1.0, 1e30])
+def test_files_keep_every_digit(tmp_path, suffix, scale):
+    V = np.random.default_rng(0).normal(size=(len(V_ICO), 3)) * scale
+    save_mesh(tmp_path / f"m{suffix}", V, F_ICO)
+    V2, F2 = load_mesh(tmp_path / f"m{suffix}", validate=False)
+    assert np.array_equal(V2, V) and np.array_equal(F2, F_ICO)
+
+
+def test_an_interrupted_write_leaves_the_old_file(tmp_path):
+    old = write(tmp_path / "out.obj")
+    before = open(old, "rb").read()
+    script = textwrap.dedent(f"""
+        import os, signal, numpy as np
+        from nmr_lite import mesh
+        real = mesh.os.fsync
+        def die(fd):
+            os.kill(os.getpid(), signal.SIGKILL)  # killed mid-write, before the rename
+        mesh.os.fsync = die
+        mesh.save_mesh({old!r}, np.random.rand(2000, 3), np.zeros((1, 3), int))
+    """)
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True)
+    assert result.returncode == -signal.SIGKILL
+    assert open(old, "rb").read() == before  # the old file, whole
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name != "out.obj"]
+    assert all(name.startswith(".out.obj.") for name in leftovers)  # at most a hidden temporary file
+
+
+def test_an_unknown_output_suffix_is_refused_before_any_work(tmp_path, capsys):
+    path = write(tmp_path / "in.obj")
+    assert main(["refine", path, "-o", str(tmp_path / "out.xyz")]) == 1
+    assert "unsupported output format '.xyz'" in capsys.readouterr().err
+    assert not (tmp_path / "out.xyz").exists()
+
+
+def test_writing_over_the_input_is_refused(tmp_path, capsys):
+    path = write(tmp_path / "in.obj")
+    before = open(path, "rb").read()
+    assert main(["refine", path, "-o", path, "--method", "loop"]) == 1
+    assert "is also the input" in capsys.readouterr().err and open(path, "rb").read() == before
+
+
+def test_the_output_folder_is_not_made_when_the_arguments_are_wrong(tmp_path):
+    path = write(tmp_path / "in.obj")
+    assert main(["refine", path, "-o", str(tmp_path / "new" / "o.obj"), "--checkpoint", "nope.pt"]) == 1
+    assert not (tmp_path / "new").exists()
+
+
+# ---------------------------------------------------------------- size before work
+
+
+def test_too_many_levels_are_refused_with_the_numbers(tmp_path, capsys):
+    path = write(tmp_path / "in.obj", *[np.asarray(a) for a in (trimesh.creation.icosphere(3).vertices,
+                                                              trimesh.creation.icosphere(3).faces)])
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "9"]) == 1
+    err = capsys.readouterr().err
+    assert "level 9 has 335,544,320 faces" in err and "GiB is available" in err and "largest level that fits" in err
+    with pytest.raises(RefinementError, match="--force"):
+        check_refinement_size(1280, 9, "scheme")
+    check_refinement_size(1280, 9, "scheme", force=True)  # the user's call
+    assert [f for f, _ in refinement_size(1280, 2)] == [5120, 20480]
+
+
+def test_the_level_1_time_measures_level_1(tmp_path, capsys):
+    big = trimesh.creation.icosphere(4)
+    path = write(tmp_path / "in.obj", big.vertices, big.faces)
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "3", "--method", "midpoint"]) == 0
+    times = [float(line.split(", ")[2].split()[0]) for line in capsys.readouterr().out.splitlines()[:3]]
+    assert times[0] < times[2]  # level 3 has 16 times the faces of level 1
+
+
+def test_out_of_memory_names_the_level(monkeypatch):
+    model = load_checkpoint("nmr-fish")
+
+    def oom(*args):
+        raise RuntimeError("[enforce fail at alloc_cpu.cpp] DefaultCPUAllocator: not enough memory")
+    monkeypatch.setattr(model, "refine_level", oom)
+    with pytest.raises(RefinementError, match=r"m\.obj: out of memory at level 1 \(1,280 faces\)"):
+        refine(V_ICO, F_ICO, 1, model=model, name="m.obj")
+
+
+# ---------------------------------------------------------------- named errors
+
+
+def test_levels_below_one_are_refused_for_every_method(tmp_path, capsys):
+    path = write(tmp_path / "in.obj")
+    for method in ("nmr", "midpoint", "loop", "butterfly", "modified-butterfly"):
+        assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "0", "--method", method]) == 1
+        assert "--levels must be at least 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"", "empty file"),
+    (os.urandom(4096), "cannot be read as a checkpoint"),
+    (b"PK\x03\x04" + b"\x00" * 100, "cannot be read as a checkpoint"),
+])
+def test_unreadable_checkpoints_are_one_named_error(tmp_path, capsys, content, message):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(content)
+    with pytest.raises(CheckpointError, match=message) as info:
+        load_checkpoint(bad)
+    assert str(bad) in str(info.value) and "weights_only=False" not in str(info.value)
+    assert main(["refine", write(tmp_path / "in.obj"), "-o", str(tmp_path / "o.obj"), "--checkpoint", str(bad)]) == 1
+    assert message in capsys.readouterr().err
+
+
+def test_truncated_and_mismatched_checkpoints_are_named(tmp_path):
+    good = tmp_path / "good.pt"
+    save_checkpoint(good, NMR())
+    (tmp_path / "cut.pt").write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    with pytest.raises(CheckpointError, match=r"cut\.pt: cannot be read"):
+        load_checkpoint(tmp_path / "cut.pt")
+    ckpt = torch.load(good, weights_only=True)
+    ckpt["config"]["channels"] = 32
+    torch.save(ckpt, tmp_path / "mismatch.pt")
+    with pytest.raises(CheckpointError, match="do not fit the NMR network"):
+        load_checkpoint(tmp_path / "mismatch.pt")
+    torch.save({"format": "nmr_lite", "architecture": "Transformer"}, tmp_path / "foreign.pt")
+    with pytest.raises(CheckpointError, match="unknown architecture 'Transformer'"):
+        load_checkpoint(tmp_path / "foreign.pt")
+
+
+def test_cuda_is_checked_only_where_a_network_runs(tmp_path, capsys):
+    path = write(tmp_path / "in.obj")
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--method", "loop", "--device", "cuda"]) == 0
+    if not torch.cuda.is_available():
+        assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--device", "cuda"]) == 1
+        assert "torch sees no GPU" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- no silent repairs
+
+
+@pytest.mark.parametrize("text, message", [
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 0 1 2\n", "face index 0; OBJ indices start at 1"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n", "face corner 'x' is not an integer"),
+    ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n", "non-triangle face (4 corners)"),
+    ("v 0 0\n", "a vertex needs 3 numbers"),
+])
+def test_bad_obj_records_are_refused_with_their_line(tmp_path, text, message):
+    (tmp_path / "m.obj").write_text(text)
+    with pytest.raises(MeshError, match=f"m.obj:[0-9]+: {message}".replace("(", r"\(").replace(")", r"\)")):
+        load_mesh(tmp_path / "m.obj")
+
+
+def test_obj_comments_and_texture_indices_are_read(tmp_path):
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in V_ICO.tolist()] + [f"vt 0.{i} 0.5" for i in range(3)]
+    lines += [f"f {a + 1}/{1 + a % 3}/1 {b + 1}/{1 + b % 3} {c + 1}//1 # face" for a, b, c in F_ICO.tolist()]
+    (tmp_path / "m.obj").write_text("# a comment\n" + "\n".join(lines) + "\n")
+    V, F = load_mesh(tmp_path / "m.obj")
+    assert np.array_equal(V, V_ICO) and np.array_equal(F, F_ICO)
+
+
+def test_ply_quads_are_refused(tmp_path):
+    box = trimesh.creation.box()
+    quads = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]])
+    header = "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\n" \
+             "element face 6\nproperty list uchar int vertex_indices\nend_header\n"
+    body = "\n".join(" ".join(map(str, v)) for v in box.vertices) + "\n"
+    body += "\n".join("4 " + " ".join(map(str, q)) for q in quads) + "\n"
+    (tmp_path / "q.ply").write_text(header + body)
+    with pytest.raises(MeshError, match=r"non-triangle faces \(6 faces declared, 12 triangles"):
+        load_mesh(tmp_path / "q.ply")
+
+
+def test_fractional_face_indices_are_refused_not_truncated():
+    with pytest.raises(MeshError, match="face indices must be whole numbers; face 0"):
+        refine(V_ICO, F_ICO.astype(float) + 0.5, 1)
+    (V1, F1), = refine(V_ICO, F_ICO.astype(float), 1)  # whole numbers in a float array are fine
+    assert len(F1) == 4 * len(F_ICO)
+
+
+# ---------------------------------------------------------------- no lost work
+
+
+def test_make_data_refuses_a_folder_with_earlier_pairs(tmp_path):
+    box = trimesh.creation.icosphere(3)
+    kwargs = dict(n_pairs=1, n_faces=200, levels=1, progress=False)
+    make_training_set((box.vertices, box.faces), tmp_path, prefix="old", **kwargs)
+    with pytest.raises(ValueError, match=r"already holds 1 file\(s\) this would replace \(old_000\.npz\)"):
+        make_training_set((box.vertices, box.faces), tmp_path, prefix="new", **kwargs)
+    make_training_set((box.vertices, box.faces), tmp_path, prefix="new", overwrite=True, **kwargs)
+    assert sorted(p.name for p in tmp_path.glob("*.npz")) == ["new_000.npz"]  # no stale pair left mixed in
+
+
+def test_train_refuses_an_existing_run_and_names_a_corrupt_resume(tmp_path, capsys):
+    from tests.test_train import (
+        write_set,  # the small ellipsoid pairs of the training tests
+    )
+
+    data = write_set(tmp_path / "train", 2)
+    run = tmp_path / "run"
+    args = ["train", str(data), "-o", str(run), "--epochs", "1", "--levels", "1", "--step", "1"]
+    assert main(args) == 0
+    best = (run / "best.pt").read_bytes()
+    assert main(args) == 1
+    assert "already holds a training run" in capsys.readouterr().err and (run / "best.pt").read_bytes() == best
+    (run / "resume.pt").write_bytes(os.urandom(1000))
+    assert main(args + ["--resume", "--epochs", "2"]) == 1
+    assert "resume.pt: cannot be read as a checkpoint" in capsys.readouterr().err
+    assert main(args + ["--overwrite"]) == 0
+
+
+# ---------------------------------------------------------------- honest labels
+
+
+def test_the_cli_names_the_model_it_ran(tmp_path, capsys):
+    path = write(tmp_path / "in.obj")
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "1", "--checkpoint", "ns-fish"]) == 0
+    assert "(ns-fish)" in capsys.readouterr().out
+    save_checkpoint(tmp_path / "mine.pt", NMR())
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "1", "--checkpoint",
+                 str(tmp_path / "mine.pt")]) == 0
+    assert f"({tmp_path / 'mine.pt'})" in capsys.readouterr().out
+
+
+def test_classic_schemes_stay_in_float64_far_away():
+    at_origin = subdivide(V_ICO, F_ICO, 2, "loop")[-1][0]
+    far = subdivide(V_ICO + 1e8, F_ICO, 2, "loop")[-1][0]
+    assert np.abs(far - 1e8 - at_origin).max() < 1e-7
+    assert list(iter_refine(V_ICO, F_ICO, 1))[0][1].shape == (1280, 3)

@@ -217,6 +217,10 @@ def main(argv=None):
     except (MeshError, CheckpointError, RefinementError, OSError, ValueError) as exc:
         print(f"nmr-lite: error: {exc}", file=sys.stderr)
         return 1
+    except MemoryError:
+        print(f"nmr-lite: error: out of memory in {args.command}; ask for fewer levels or a smaller input",
+              file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("nmr-lite: interrupted; files already written are complete, nothing is half-written", file=sys.stderr)
         return 130

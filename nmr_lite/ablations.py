@@ -12,6 +12,9 @@ The default NMR ("Ours") appears in all three tables and is trained once::
 
 Writes ``ablations.md`` (the three tables), per table the benchmark's report
 folder, and per variant its run folder under ``runs/``.
+
+Notebook 03 runs the aggregation ablation (Table 6) in small and points here
+for the full comparison; the README reports the three tables.
 """
 
 from dataclasses import replace
@@ -50,7 +53,30 @@ SHORT_SCHEDULE = {"epochs": 60, "step": 20, "levels": 3, "batch_meshes": 4}
 
 
 def variant_config(base, change):
-    """``base`` with one ablation switch changed (``loss`` or a model keyword)."""
+    """``base`` with one ablation switch changed (``loss`` or a model keyword).
+
+    Not called in the notebooks: :func:`run_ablations` builds every variant
+    with it (notebook 03 trains its aggregation variants the same way).
+
+    Parameters
+    ----------
+    base : nmr_lite.train.TrainConfig
+    change : dict
+        One row of :data:`TABLES`: ``{"loss": ...}`` or network keywords.
+
+    Returns
+    -------
+    nmr_lite.train.TrainConfig
+        A copy; ``base`` is unchanged.
+
+    Examples
+    --------
+    >>> base = TrainConfig(**SHORT_SCHEDULE)
+    >>> variant_config(base, {"loss": "l2"}).loss, variant_config(base, {"aggregation": "max"}).model_kwargs
+    ('l2', {'aggregation': 'max'})
+    >>> base.loss, base.model_kwargs
+    ('charbonnier', {})
+    """
     change = dict(change)
     loss = change.pop("loss", base.loss)
     return replace(base, loss=loss, model_kwargs={**base.model_kwargs, **change})
@@ -87,6 +113,26 @@ def run_ablations(train_dir, val_dir, test_dir, out_dir, base=None, *, tables=tu
     -------
     dict
         Table name -> Markdown (caption and table); all of them also in ``out_dir/ablations.md``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown table name (before anything is trained).
+
+    Not called in the notebooks: ``nmr-lite ablations`` runs it; notebook 03
+    runs the aggregation ablation in small and points here.
+
+    Examples
+    --------
+    Every run trains networks (minutes), so this example only shows what a
+    table trains, and the check that comes first:
+
+    >>> TABLES["loss"]
+    ('Table 7 Ablation on different loss functions', {'L2': {'loss': 'l2'}, 'Charbonnier': {}})
+    >>> run_ablations("train", None, "test", "out", tables=["losses"])
+    Traceback (most recent call last):
+        ...
+    ValueError: unknown ablation tables ['losses']; choose from ['features', 'aggregation', 'loss']
     """
     base = base or TrainConfig(**SHORT_SCHEDULE)
     epochs, step, device = base.epochs, base.step, base.device

@@ -6,7 +6,12 @@ highest level asked for, with every method (a classic scheme of
 :data:`nmr_lite.subdivision.SCHEMES` or an NMR checkpoint), every requested level
 is scored against the ground truth with :func:`nmr_lite.metrics.evaluate`, and
 the means over meshes are written as the paper's tables (``HD x1e-2``,
-``CD/P2P/P2F x1e-6``, PSNRs in dB; best in bold) with CSVs and plots.
+``CD/P2P/P2F x1e-6``, PSNRs in dB; best in bold) with CSVs and plots. The
+metrics are defined in ``docs/reference.md``, "Metrics".
+
+Taught in notebook 04 (the benchmark on unseen shapes, poses and edits) and
+notebook 05 (the metrics against the level); ``nmr-lite eval`` runs
+:func:`run_benchmark`.
 """
 
 import csv
@@ -36,7 +41,24 @@ COLUMNS = (  # (metric key, table header, scale, higher is better)
 
 
 class Method(NamedTuple):
-    """A refinement method: a classic scheme by name, or a loaded NMR network."""
+    """A refinement method: a classic scheme by name, or a loaded NMR network.
+
+    Attributes
+    ----------
+    label : str
+        The name in the tables.
+    scheme : str or None
+        A key of :data:`nmr_lite.subdivision.SCHEMES`, or None for a network.
+    model : torch.nn.Module or None
+        A loaded network (NMR or neural subdivision), or None for a scheme.
+
+    Made by :func:`resolve_methods`, which notebooks 04 and 05 call.
+
+    Examples
+    --------
+    >>> Method("loop", scheme="loop")
+    Method(label='loop', scheme='loop', model=None)
+    """
 
     label: str
     scheme: str | None = None
@@ -57,6 +79,13 @@ class Benchmark(NamedTuple):
         ``level -> Markdown table`` as printed in the paper.
     files : list of Path
         Everything written.
+
+    Used in notebooks 04 and 05 (its ``summary`` and ``tables``).
+
+    Examples
+    --------
+    >>> Benchmark._fields
+    ('rows', 'summary', 'tables', 'files')
     """
 
     rows: list
@@ -81,6 +110,20 @@ def find_pairs(data_dir):
     ------
     FileNotFoundError
         If the folder is missing or holds no pair, or a coarse mesh has no ground truth.
+
+    Not called in the notebooks: :func:`run_benchmark` (notebooks 04 and 05)
+    and ``nmr-lite eval`` read their folder with it.
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> from nmr_lite.mesh import save_mesh
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> for name, detail in (("ball_coarse.obj", 0), ("ball_gt.obj", 3)):  # an icosahedron and a fine sphere
+    ...     ico = trimesh.creation.icosphere(detail)
+    ...     save_mesh(folder / name, ico.vertices, ico.faces)
+    >>> [(name, coarse.name, gt.name) for name, coarse, gt in find_pairs(folder)]
+    [('ball', 'ball_coarse.obj', 'ball_gt.obj')]
     """
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
@@ -115,6 +158,20 @@ def resolve_methods(methods, device="cpu"):
     Returns
     -------
     list of Method
+
+    Raises
+    ------
+    ValueError
+        If no method is given or two share a label.
+    nmr_lite.checkpoint.CheckpointError
+        For a name that is neither a scheme nor a loadable checkpoint.
+
+    Used in notebooks 04 and 05 (the methods of the comparisons).
+
+    Examples
+    --------
+    >>> [(m.label, m.scheme, type(m.model).__name__) for m in resolve_methods(["midpoint", "nmr-fish"])]
+    [('midpoint', 'midpoint', 'NoneType'), ('nmr-fish', None, 'NMR')]
     """
     out = []
     for spec in methods:
@@ -135,10 +192,31 @@ def resolve_methods(methods, device="cpu"):
 def refine_timed(V, F, method, levels, device="cpu", name="<array>"):
     """Refine with one method to ``levels``, timing each level from the coarse mesh.
 
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+    method : Method
+    levels : int
+    device : str
+        Where a network runs.
+    name : str
+        Where the mesh came from, for error messages.
+
     Returns
     -------
     list of (V_l, F_l, seconds)
         Levels 1..levels; ``seconds`` is the time from the coarse mesh to that level.
+
+    Used in notebooks 04 and 05 (the surfaces shown beside the tables).
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+    >>> levels = refine_timed(V, F, Method("loop", scheme="loop"), 2)
+    >>> [(Vl.shape, Fl.shape) for Vl, Fl, _ in levels], levels[0][2] <= levels[1][2]
+    ([((10, 3), (16, 3)), ((34, 3), (64, 3))], True)
     """
     if method.scheme is not None:
         steps = iter_subdivide(V, F, levels, method.scheme)
@@ -162,6 +240,18 @@ def summarize(rows):
     -------
     list of dict
         ``level, method, meshes``, the six metrics and ``seconds``.
+
+    Not called in the notebooks: :func:`write_report` (through
+    :func:`run_benchmark`, notebooks 04 and 05) makes the summary with it.
+
+    Examples
+    --------
+    >>> def row(mesh, method, p2f_psnr):  # one row as run_benchmark makes them (the other metrics 0)
+    ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(METRICS, 0.0),
+    ...             "P2F_PSNR": p2f_psnr, "seconds": 0.5}
+    >>> rows = [row("blob", "loop", 46.0), row("gear", "loop", 44.0), row("blob", "nmr", 56.0), row("gear", "nmr", 50.0)]
+    >>> [(s["method"], s["meshes"], s["P2F_PSNR"]) for s in summarize(rows)]
+    [('loop', 2, 45.0), ('nmr', 2, 53.0)]
     """
     groups = {}
     for row in rows:
@@ -187,6 +277,24 @@ def markdown_table(summary, level):
     Returns
     -------
     str
+
+    Not called in the notebooks: :func:`run_benchmark` (notebooks 04 and 05)
+    and :mod:`nmr_lite.ablations` print their tables with it.
+
+    Examples
+    --------
+    >>> def row(mesh, method, p2f_psnr):  # one row as run_benchmark makes them (the other metrics 0)
+    ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(METRICS, 0.0),
+    ...             "P2F_PSNR": p2f_psnr, "seconds": 0.5}
+    >>> rows = [row("blob", "loop", 46.0), row("gear", "loop", 44.0), row("blob", "nmr", 56.0), row("gear", "nmr", 50.0)]
+    >>> print(markdown_table(summarize(rows), 1))
+    | Method | HD (x1e-2) ↓ | CD (x1e-6) ↓ | P2P (x1e-6) ↓ | P2F (x1e-6) ↓ | P2P-PSNR (dB) ↑ | P2F-PSNR (dB) ↑ | refine (s) |
+    |---|---:|---:|---:|---:|---:|---:|---:|
+    | loop | **0.000** | **0.000** | **0.000** | **0.000** | **0.000** | 45.000 | 0.500 |
+    | nmr | **0.000** | **0.000** | **0.000** | **0.000** | **0.000** | **53.000** | 0.500 |
+    <BLANKLINE>
+    Level 1, mean over 2 meshes; best in bold.
+    <BLANKLINE>
     """
     entries = [s for s in summary if s["level"] == level]
     header = ["Method", *(c[1] for c in COLUMNS), "refine (s)"]
@@ -252,12 +360,33 @@ def write_report(rows, out_dir):
     ``table_L{L}.md``, ``table_L{L}.csv`` (the table's scaled columns),
     ``p2f_psnr_L{L}.png``; with several levels also ``p2f_psnr_vs_level.png``.
 
+    Parameters
+    ----------
+    rows : list of dict
+        As in :attr:`Benchmark.rows`.
+    out_dir : str or Path
+        Created if needed.
+
     Returns
     -------
     summary : list of dict
     tables : dict
         ``level -> Markdown``.
     files : list of Path
+
+    Not called in the notebooks: :func:`run_benchmark` (notebooks 04 and 05)
+    writes its report with it.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> def row(mesh, method, p2f_psnr):  # one row as run_benchmark makes them (the other metrics 0)
+    ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(METRICS, 0.0),
+    ...             "P2F_PSNR": p2f_psnr, "seconds": 0.5}
+    >>> rows = [row("blob", "loop", 46.0), row("gear", "loop", 44.0), row("blob", "nmr", 56.0), row("gear", "nmr", 50.0)]
+    >>> summary, tables, files = write_report(rows, Path(tempfile.mkdtemp()))
+    >>> [f.name for f in files]
+    ['per_mesh.csv', 'table_L1.md', 'table_L1.csv', 'p2f_psnr_L1.png']
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -309,6 +438,24 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
     Returns
     -------
     Benchmark
+
+    Taught in notebooks 04 (Table 2 style, unseen shapes, poses and edits) and
+    05 (P2F-PSNR against the level); ``nmr-lite eval`` is this function.
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> from nmr_lite.mesh import save_mesh
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> for name, detail in (("ball_coarse.obj", 0), ("ball_gt.obj", 3)):  # an icosahedron and a fine sphere
+    ...     ico = trimesh.creation.icosphere(detail)
+    ...     save_mesh(folder / name, ico.vertices, ico.faces)
+    >>> result = run_benchmark(folder, ["midpoint", "loop"], [1], folder / "out", n_samples=2000, progress=False)
+    >>> [(s["method"], s["level"], s["meshes"]) for s in result.summary]
+    [('midpoint', 1, 1), ('loop', 1, 1)]
+    >>> psnr = {s["method"]: s["P2F_PSNR"] for s in result.summary}
+    >>> psnr["midpoint"] > psnr["loop"]  # Loop shrinks the coarse icosahedron
+    True
     """
     levels = sorted({int(level) for level in np.atleast_1d(levels)})
     if not levels or levels[0] < 1:

@@ -5,6 +5,9 @@ Every loss compares predicted and ground-truth positions vertex by vertex
 each vertex's error to one number, and averages over vertices, optionally
 with weights (a batch of several meshes weighs each mesh's vertices by
 ``1 / (K nV_k)`` so that every mesh counts once, eq. 11's ``1/N``).
+
+Taught in notebook 04 (training with deep supervision); the Table 7 ablation
+(:mod:`nmr_lite.ablations`) compares the two losses.
 """
 
 import torch
@@ -18,7 +21,10 @@ def _reduce(per_vertex, weight):
 def charbonnier(pred, target, eps=1e-3, weight=None):
     """Charbonnier penalty ``rho(x) = sqrt(||x||_1^2 + eps^2)`` per vertex (eq. 11), averaged.
 
-    Note the L1 norm, squared, under the root (GUIDE Sec. 1).
+    Note the L1 norm, squared, under the root, as eq. 11 writes it (not the
+    more common L2 form; ``docs/reference.md``, "The authors' released code and
+    where it departs from the paper"). Taught in notebook 04 (training); it is
+    :func:`deep_supervision`'s default loss, which notebooks 03 and 04 call.
 
     Parameters
     ----------
@@ -30,6 +36,15 @@ def charbonnier(pred, target, eps=1e-3, weight=None):
     Returns
     -------
     scalar tensor
+
+    Examples
+    --------
+    >>> pred = torch.zeros(2, 3)
+    >>> target = torch.tensor([[1.0, 2.0, -2.0], [0.0, 0.0, 0.0]])  # L1 errors 5 and 0
+    >>> round(float(charbonnier(pred, target)), 6)  # (sqrt(25 + 1e-6) + sqrt(1e-6)) / 2
+    2.5005
+    >>> round(float(charbonnier(pred, target, weight=torch.tensor([1.0, 0.0]))), 6)
+    5.0
     """
     l1 = (pred - target).abs().sum(dim=1)
     return _reduce(torch.sqrt(l1 * l1 + eps * eps), weight)
@@ -37,6 +52,10 @@ def charbonnier(pred, target, eps=1e-3, weight=None):
 
 def l2(pred, target, weight=None):
     """Squared Euclidean distance per vertex, averaged (neural subdivision's loss).
+
+    Not called in the notebooks; notebook 04's ``ns-fish`` baseline was
+    trained with it (``nmr-lite train --loss l2``), and the Table 7 ablation
+    (:mod:`nmr_lite.ablations`) compares it with :func:`charbonnier`.
 
     Parameters
     ----------
@@ -47,6 +66,13 @@ def l2(pred, target, weight=None):
     Returns
     -------
     scalar tensor
+
+    Examples
+    --------
+    >>> pred = torch.zeros(2, 3)
+    >>> target = torch.tensor([[1.0, 2.0, -2.0], [0.0, 0.0, 0.0]])  # squared errors 9 and 0
+    >>> float(l2(pred, target))
+    4.5
     """
     return _reduce(((pred - target) ** 2).sum(dim=1), weight)
 
@@ -57,6 +83,9 @@ LOSSES = {"charbonnier": charbonnier, "l2": l2}
 
 def deep_supervision(levels_pred, gt, loss=charbonnier, weights=None):
     """Sum of ``loss`` over refinement levels against each level's ground truth (eq. 11).
+
+    Taught in notebook 04 (training with deep supervision); notebook 03 uses
+    it for midpoint subdivision's reference loss.
 
     Parameters
     ----------
@@ -77,6 +106,14 @@ def deep_supervision(levels_pred, gt, loss=charbonnier, weights=None):
         The sum over levels.
     per_level : list of scalar tensors
         Each level's term.
+
+    Examples
+    --------
+    >>> gt = torch.ones(5, 3)  # the finest ground truth; level l is its first nV_l rows
+    >>> levels = [torch.zeros(3, 3), torch.zeros(5, 3)]
+    >>> total, per_level = deep_supervision(levels, gt, loss=l2)
+    >>> float(total), [float(t) for t in per_level]
+    (6.0, [3.0, 3.0])
     """
     if len(gt) < len(levels_pred[-1]):
         raise ValueError(f"ground truth has {len(gt)} vertices, the finest predicted level {len(levels_pred[-1])}")

@@ -1,9 +1,12 @@
-"""The six figures of the paper's Tables 2 and 3 (Sec. 5.1.2, GUIDE Sec. 3).
+"""The six figures of the paper's Tables 2 and 3 (Sec. 5.1.2; ``docs/reference.md``, "Metrics").
 
 Both meshes are put in the ground truth's unit cube, 100,000 points are sampled
 uniformly by area on each surface, and squared distances are measured from each
 sample set to the other surface (point-to-surface, libigl's AABB tree) and to
 the other sample set (nearest sample, scipy's KD-tree).
+
+Taught in notebook 04 (the benchmark on unseen shapes) and notebook 05
+(metrics against the level).
 """
 
 import igl
@@ -34,6 +37,18 @@ def sample_surface(V, F, n, seed=0):
     Returns
     -------
     (n, 3) float64 array
+
+    Not called in the notebooks directly: :func:`evaluate` samples with it
+    for the benchmarks of notebooks 04 and 05.
+
+    Examples
+    --------
+    >>> square = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]), np.array([[0, 1, 2], [0, 2, 3]])
+    >>> P = sample_surface(*square, 1000, seed=0)
+    >>> P.shape, bool(np.all(P[:, 2] == 0) and np.all((0 <= P[:, :2]) & (P[:, :2] <= 1)))
+    ((1000, 3), True)
+    >>> bool(np.array_equal(P, sample_surface(*square, 1000, seed=0)))  # same seed, same points
+    True
     """
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
@@ -59,6 +74,14 @@ def unit_cube(V_gt):
         Per-axis minimum of the ground truth.
     scale : float
         Its largest bounding-box extent.
+
+    Used in notebooks 04 and 05 (to show meshes in the ground truth's unit cube).
+
+    Examples
+    --------
+    >>> offset, scale = unit_cube(np.array([[1.0, 0, 0], [3, 1, 0], [2, 4, 1]]))
+    >>> offset.tolist(), scale
+    ([1.0, 0.0, 0.0], 4.0)
     """
     V_gt = np.asarray(V_gt, dtype=np.float64)
     offset = V_gt.min(axis=0)
@@ -69,7 +92,26 @@ def unit_cube(V_gt):
 
 
 def psnr(mse):
-    """``10 log10(3 / MSE)`` (peak 1 in the unit cube, 3 coordinates); ``inf`` for MSE 0."""
+    """``10 log10(3 / MSE)`` (peak 1 in the unit cube, 3 coordinates); ``inf`` for MSE 0.
+
+    Not called in the notebooks by name: it makes the P2P-PSNR and P2F-PSNR of
+    :func:`evaluate`, which notebooks 04 and 05 plot.
+
+    Parameters
+    ----------
+    mse : float
+        A mean squared distance in the unit cube (P2P or P2F).
+
+    Returns
+    -------
+    float
+        In dB.
+
+    Examples
+    --------
+    >>> psnr(3e-6), psnr(0.0)
+    (60.0, inf)
+    """
     with np.errstate(divide="ignore"):
         return float(10 * np.log10(3 / np.float64(mse)))
 
@@ -90,6 +132,16 @@ def vertex_distances(V, V_gt, F_gt):
     Returns
     -------
     (nV,) float64 array
+        Unsquared distances, in units of the ground truth's largest extent.
+
+    Taught in notebooks 04 and 05 (the per-vertex error heat maps).
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])  # a tetrahedron, outward
+    >>> vertex_distances(np.array([[0.2, 0.2, -0.5], [0.0, 0.0, 0.0]]), V, F).tolist()
+    [0.5, 0.0]
     """
     V = np.asarray(V, dtype=np.float64)
     if V.ndim != 2 or V.shape[1] != 3 or not np.all(np.isfinite(V)):
@@ -129,6 +181,25 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
         ``{"HD", "CD", "P2P", "P2F", "P2P_PSNR", "P2F_PSNR"}`` as floats, unscaled
         (tables print HD x1e-2 and CD, P2P, P2F x1e-6). PSNRs are ``inf`` when
         the MSE is exactly 0.
+
+    Notes
+    -----
+    The exact definitions are in ``docs/reference.md``, "Metrics". Taught in
+    notebooks 04 and 05 through :func:`nmr_lite.benchmark.run_benchmark`, which
+    calls it for every mesh, method and level.
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])  # a tetrahedron, outward
+    >>> m = evaluate(V, F, V, F, n_samples=2000)  # a mesh against itself
+    >>> list(m) == list(METRICS)
+    True
+    >>> m["HD"] < 1e-12, m["P2F"] < 1e-24, m["P2P"] > 0  # samples on the surface; sample spacing remains
+    (True, True, True)
+    >>> m = evaluate(V + [0, 0, 0.01], F, V, F, n_samples=2000)  # shifted by 1% of the extent
+    >>> round(m["HD"], 6), round(m["P2F_PSNR"])  # HD: the shift; P2F-PSNR about 50 dB
+    (0.01, 50)
     """
     V, F = check_arrays(V, F, "mesh to evaluate")
     V_gt, F_gt = check_arrays(V_gt, F_gt, "ground-truth mesh")

@@ -44,6 +44,15 @@ class MLP(nn.Module):
         Widths, input first: ``(33, 64, 64, 64)`` is three linear layers.
     activation : nn.Module
         Applied after every layer but the last.
+
+    Taught in notebook 03 (``E``, ``G`` and ``V`` are each one of these; the
+    notebook calls ``G.mlp`` for eq. 7).
+
+    Examples
+    --------
+    >>> mlp = MLP((33, 64, 64, 64), nn.ReLU())  # E's sizes (Table 1)
+    >>> mlp(torch.zeros(5, 33)).shape, count_parameters(mlp)
+    (torch.Size([5, 64]), 10496)
     """
 
     def __init__(self, sizes, activation):
@@ -61,7 +70,24 @@ class MLP(nn.Module):
 
 
 class EdgeFeatureEmbedding(nn.Module):
-    """``E``: half-flap input to latent edge feature, eq. 5 (MLP 33-64-64-64, ReLU)."""
+    """``E``: half-flap input to latent edge feature, eq. 5 (MLP 33-64-64-64, ReLU).
+
+    Taught in notebook 03 (eq. 5, as ``model.edge_feature_embedding``).
+
+    Parameters
+    ----------
+    in_dim : int
+        Length of one half-flap input (33 for ``p+l1+l2``;
+        :func:`nmr_lite.descriptor.feature_dim`).
+    channels : int
+        C, the edge feature width.
+
+    Examples
+    --------
+    >>> E = EdgeFeatureEmbedding()
+    >>> E(torch.zeros(2, 6, 33)).shape  # (new vertices, six half-flaps, C)
+    torch.Size([2, 6, 64])
+    """
 
     def __init__(self, in_dim=33, channels=64):
         super().__init__()
@@ -81,10 +107,22 @@ def channel_normalize(f, eps=1e-10):
     Parameters
     ----------
     f : (n, 6, C) tensor
+    eps : float
+        Added to the variance under the square root.
 
     Returns
     -------
     (n, 6, C) tensor
+
+    Taught in notebook 03 (eq. 6). Why the unbiased variance:
+    ``docs/reference.md``, "The authors' released code and where it departs
+    from the paper".
+
+    Examples
+    --------
+    >>> f = torch.arange(6.0).reshape(1, 6, 1)  # one vertex, one channel: mean 2.5, unbiased var 3.5
+    >>> [round(x, 4) for x in channel_normalize(f).flatten().tolist()]
+    [-1.3363, -0.8018, -0.2673, 0.2673, 0.8018, 1.3363]
     """
     centred = f - f.mean(dim=1, keepdim=True)
     # unbiased variance over the six edges, written out: torch.var over a middle
@@ -105,6 +143,22 @@ class GraphAttentionAggregation(nn.Module):
         the six edges per channel); the others are the Table 6 ablation:
         mean, channel-wise max, and the six features concatenated through an
         MLP (6C-C-C, ReLU).
+
+    Taught in notebook 03 (eqs. 6-9 on one vertex, the attention weights
+    painted on a mesh, and the aggregation ablation).
+
+    Examples
+    --------
+    >>> _ = torch.manual_seed(0)
+    >>> G = GraphAttentionAggregation()
+    >>> f, spatial = torch.randn(2, 6, 64), torch.randn(2, 6, 3)
+    >>> G(f, spatial).shape
+    torch.Size([2, 64])
+    >>> w = G.attention_weights(f, spatial)  # (2, 6, 64), a softmax over the six edges
+    >>> bool(torch.allclose(w.sum(dim=1), torch.ones(2, 64)))
+    True
+    >>> GraphAttentionAggregation(aggregation="max")(f, spatial).shape
+    torch.Size([2, 64])
     """
 
     def __init__(self, channels=64, aggregation="attention"):
@@ -146,7 +200,20 @@ class GraphAttentionAggregation(nn.Module):
 
 
 class VertexRepositioning(nn.Module):
-    """``V``: vertex feature to residual in the local frame (MLP 64-32-16-3, ReLU)."""
+    """``V``: vertex feature to residual in the local frame (MLP 64-32-16-3, ReLU).
+
+    Taught in notebook 03 (eq. 10, as ``model.vertex_reposition``).
+
+    Parameters
+    ----------
+    channels : int
+        C, the vertex feature width.
+
+    Examples
+    --------
+    >>> VertexRepositioning()(torch.zeros(4, 64)).shape  # one residual r per new vertex
+    torch.Size([4, 3])
+    """
 
     def __init__(self, channels=64):
         super().__init__()
@@ -164,6 +231,21 @@ class RefinementNetwork(nn.Module):
     carries from one level to the next (NMR: positions; neural subdivision:
     positions and latent features), through :meth:`initial_state` and
     :meth:`positions`. ``iter_levels`` and ``forward`` are written once, here.
+
+    Not used in the notebooks by name: the base class of :class:`NMR` and of
+    :class:`nmr_lite.neural_subdivision.NeuralSubdivision`, whose level-by-level
+    refinement notebook 05 follows to level 5.
+
+    Examples
+    --------
+    >>> V = torch.tensor([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+    >>> model = NMR()
+    >>> isinstance(model, RefinementNetwork)
+    True
+    >>> with torch.no_grad():
+    ...     print([tuple(P.shape) for P in model.iter_levels(V, F, levels=2)])
+    [(10, 3), (34, 3)]
     """
 
     def initial_state(self, V, F, chunk_size=None):
@@ -226,6 +308,23 @@ class NMR(RefinementNetwork):
         See :data:`ATTENTION_INPUTS`; ``"centre_l2"`` needs ``features="p+l1+l2"``.
     channels : int
         Edge / vertex feature width C (64 in Table 1).
+
+    Taught in notebook 03 (its modules, eqs. 5-10); used in notebooks 02
+    (the descriptor it reads), 04 (training) and 05 (levels 1-5).
+
+    Examples
+    --------
+    >>> V = torch.tensor([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+    >>> model = NMR()
+    >>> count_parameters(model), model.attention_input
+    (25827, 'v_j')
+    >>> with torch.no_grad():
+    ...     levels = model(V, F, levels=2)  # positions of levels 1 and 2
+    >>> [tuple(P.shape) for P in levels]
+    [(10, 3), (34, 3)]
+    >>> bool(torch.equal(levels[0][:4], V))  # old vertices do not move
+    True
     """
 
     def __init__(self, features="p+l1+l2", aggregation="attention", attention_input="v_j", channels=64):
@@ -298,5 +397,21 @@ class NMR(RefinementNetwork):
 
 
 def count_parameters(model):
-    """Number of trainable parameters of a module."""
+    """Number of trainable parameters of a module.
+
+    Used in notebook 03 (25,827 for NMR, and per aggregation of the ablation).
+
+    Parameters
+    ----------
+    model : torch.nn.Module
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> count_parameters(nn.Linear(3, 2)), count_parameters(NMR(aggregation="average"))
+    (8, 13155)
+    """
     return sum(p.numel() for p in model.parameters() if p.requires_grad)

@@ -29,7 +29,13 @@ from nmr_lite.mesh import validate_mesh
 
 
 def sd_ellipsoid(P, radii):
-    """Approximate signed distance to an axis-aligned ellipsoid at the origin (Quilez's bound)."""
+    """Approximate signed distance to an axis-aligned ellipsoid at the origin (Quilez's bound; notebook 04's data).
+
+    Examples
+    --------
+    >>> sd_ellipsoid(np.array([[2.0, 0, 0], [0.5, 0, 0]]), (1, 1, 1))  # negative inside
+    array([ 1. , -0.5])
+    """
     r = np.asarray(radii, dtype=np.float64)
     k0 = np.linalg.norm(P / r, axis=1)
     k1 = np.linalg.norm(P / r**2, axis=1)
@@ -37,26 +43,54 @@ def sd_ellipsoid(P, radii):
 
 
 def sd_box(P, half, rounding=0.0):
-    """Signed distance to an axis-aligned box with half extents ``half``, edges rounded by ``rounding``."""
+    """Signed distance to an axis-aligned box with half extents ``half``, edges rounded by ``rounding``.
+
+    A building block of the procedural shapes of notebook 04's data.
+
+    Examples
+    --------
+    >>> sd_box(np.array([[2.0, 0, 0], [0.0, 0, 0]]), (1, 1, 1))
+    array([ 1., -1.])
+    """
     q = np.abs(P) - (np.asarray(half, dtype=np.float64) - rounding)
     outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
     return outside + np.minimum(q.max(axis=1), 0.0) - rounding
 
 
 def sd_torus(P, major, minor):
-    """Signed distance to a torus around the z axis."""
+    """Signed distance to a torus around the z axis (building block of notebook 04's data).
+
+    Examples
+    --------
+    >>> sd_torus(np.array([[1.0, 0, 0], [0.0, 0, 0]]), major=1.0, minor=0.25)
+    array([-0.25,  0.75])
+    """
     q = np.stack([np.hypot(P[:, 0], P[:, 1]) - major, P[:, 2]], axis=1)
     return np.linalg.norm(q, axis=1) - minor
 
 
 def sd_cylinder(P, radius, half_height):
-    """Signed distance to a capped cylinder along the z axis."""
+    """Signed distance to a capped cylinder along the z axis (building block of notebook 04's data).
+
+    Examples
+    --------
+    >>> sd_cylinder(np.array([[0.0, 0, 0], [0.0, 0, 3]]), radius=1.0, half_height=1.0)
+    array([-1.,  2.])
+    """
     d = np.stack([np.hypot(P[:, 0], P[:, 1]) - radius, np.abs(P[:, 2]) - half_height], axis=1)
     return np.minimum(d.max(axis=1), 0.0) + np.linalg.norm(np.maximum(d, 0.0), axis=1)
 
 
 def sd_polygon(Q, polygon):
-    """Signed distance from plane points ``Q`` (n, 2) to a simple polygon (m, 2) (even-odd rule)."""
+    """Signed distance from plane points ``Q`` (n, 2) to a simple polygon (m, 2) (even-odd rule).
+
+    A building block of the procedural shapes (fins) of notebook 04's data.
+
+    Examples
+    --------
+    >>> sd_polygon(np.array([[0.5, 0.5], [2.0, 0.5]]), [(0, 0), (1, 0), (1, 1), (0, 1)])
+    array([-0.5,  1. ])
+    """
     poly = np.asarray(polygon, dtype=np.float64)
     d2 = np.full(len(Q), np.inf)
     inside = np.zeros(len(Q), dtype=bool)
@@ -75,7 +109,12 @@ def sd_plate(P, polygon, half_thickness, margin=0.15):
 
     Exact only within ``margin`` of the plate's bounding box; farther points get
     ``margin`` (a value that no union with blend radius below ``margin / 2``
-    can tell from the truth), which keeps dense grids fast.
+    can tell from the truth), which keeps dense grids fast. The fish's fins (notebook 04's data).
+
+    Examples
+    --------
+    >>> sd_plate(np.array([[0.5, 0.5, 0.0], [5.0, 5.0, 5.0]]), [(0, 0), (1, 0), (1, 1), (0, 1)], 0.1).round(12)
+    array([-0.1 ,  0.15])
     """
     poly = np.asarray(polygon, dtype=np.float64)
     near = (np.abs(P[:, 2]) < margin) & np.all((P[:, :2] > poly.min(0) - margin) & (P[:, :2] < poly.max(0) + margin), axis=1)
@@ -88,13 +127,25 @@ def sd_plate(P, polygon, half_thickness, margin=0.15):
 
 
 def smooth_union(a, b, k):
-    """Polynomial smooth minimum of two SDFs with blend radius ``k``."""
+    """Polynomial smooth minimum of two SDFs with blend radius ``k`` (building block of notebook 04's data).
+
+    Examples
+    --------
+    >>> smooth_union(np.array([1.0, 0.0]), np.array([1.0, 2.0]), 0.5)  # blended where close, else min(a, b)
+    array([0.875, 0.   ])
+    """
     h = np.clip(0.5 + 0.5 * (b - a) / k, 0.0, 1.0)
     return b * (1 - h) + a * h - k * h * (1 - h)
 
 
 def rotate(P, axis, degrees):
-    """Rotate points about the x, y or z axis (0, 1, 2) by ``degrees``."""
+    """Rotate points about the x, y or z axis (0, 1, 2) by ``degrees`` (building block of notebook 04's data).
+
+    Examples
+    --------
+    >>> rotate(np.array([[1.0, 0, 0]]), 2, 90.0).round(12)  # about z
+    array([[0., 1., 0.]])
+    """
     t = np.radians(degrees)
     c, s = np.cos(t), np.sin(t)
     i, j = [(1, 2), (2, 0), (0, 1)][axis]
@@ -126,6 +177,15 @@ def remesh(V, F, n_faces, iterations=8):
     -------
     V : (nV', 3) float64 array
     F : (nF', 3) int64 array
+
+    Used in notebook 03 (a 400-face coarse rock). Needs pymeshlab (the ``[data]`` extra).
+
+    Examples
+    --------
+    >>> from trimesh.creation import icosphere
+    >>> V, F = remesh(icosphere(2).vertices, icosphere(2).faces, 200)  # 320 faces to about 200
+    >>> V.dtype, F.dtype, 150 < len(F) < 250
+    (dtype('float64'), dtype('int64'), True)
     """
     try:  # imported here: only data making needs it (the ``[data]`` extra)
         pymeshlab = importlib.import_module("pymeshlab")
@@ -165,6 +225,14 @@ def implicit_mesh(sdf, lower, upper, spacing, n_faces, name="shape"):
     V : (nV, 3) float64 array
     F : (nF, 3) int64 array
         Closed, manifold, outward oriented (checked by :func:`validate_mesh`).
+
+    Not called in the notebooks: it makes the implicit shapes of notebook 04's data.
+
+    Examples
+    --------
+    >>> V, F = implicit_mesh(lambda P: np.linalg.norm(P, axis=1) - 1, (-1.3,) * 3, (1.3,) * 3, 0.2, 200)
+    >>> 150 < len(F) < 250, bool(np.allclose(np.linalg.norm(V, axis=1), 1.0, atol=0.05))  # a unit sphere
+    (True, True)
     """
     lower, upper = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
     n = np.ceil((upper - lower) / spacing).astype(int) + 1
@@ -205,6 +273,12 @@ def fish_sdf(P):
     Returns
     -------
     (n,) float64 array
+        Negative inside; :func:`fish` meshes it for notebook 04's training fish.
+
+    Examples
+    --------
+    >>> fish_sdf(np.array([[0.3, 0.0, 0.0], [0.0, 3.0, 0.0]])) < 0  # in the body; far above it
+    array([ True, False])
     """
     x, y, z = P[:, 0], P[:, 1], P[:, 2]
     # body: an ellipsoid narrowing towards the tail (the caudal peduncle)
@@ -249,6 +323,14 @@ def fish(n_faces=20000, spacing=0.011):
     -------
     V : (nV, 3) float64 array
     F : (nF, 3) int64 array
+
+    Taught in notebook 04: ``data_small/fish_fine.obj`` is ``fish(20000)``.
+
+    Examples
+    --------
+    >>> V, F = fish(n_faces=2000, spacing=0.04)  # a coarse grid: fast, but the thin fins come apart
+    >>> V.dtype, F.dtype, 1800 < len(F) < 2200
+    (dtype('float64'), dtype('int64'), True)
     """
     return implicit_mesh(fish_sdf, (-1.45, -0.62, -0.5), (1.08, 0.72, 0.5), spacing, n_faces, "fish")
 
@@ -274,6 +356,14 @@ def bend(V, angle):
     Returns
     -------
     (nV, 3) float64 array
+
+    Taught in notebook 04 (the poses ``fish_bend_left`` and ``fish_bend_right`` of :data:`POSES`).
+
+    Examples
+    --------
+    >>> bend(np.array([[0.5, 0.1, 0.1], [-1.0, 0.1, 0.1]]), 50.0).round(3)  # the head stays, the tail swings
+    array([[ 0.5  ,  0.1  ,  0.1  ],
+           [-0.85 ,  0.1  ,  0.355]])
     """
     V = np.asarray(V, dtype=np.float64)
     head = 0.4
@@ -296,12 +386,27 @@ def bend(V, angle):
 
 
 def stretch(V, factors):
-    """Scale each axis by its factor: a non-isometric edit (paper Fig. 10)."""
+    """Scale each axis by its factor: a non-isometric edit (paper Fig. 10; notebook 04's ``fish_stretch``).
+
+    Examples
+    --------
+    >>> stretch(np.array([[1.0, 1.0, 1.0]]), (1.35, 0.8, 1.0))
+    array([[1.35, 0.8 , 1.  ]])
+    """
     return np.asarray(V, dtype=np.float64) * np.asarray(factors, dtype=np.float64)
 
 
 def bulge(V, amount, centre=0.0, width=0.35):
-    """Inflate the cross-sections around ``x = centre`` by up to ``1 + amount`` (non-isometric, Fig. 10)."""
+    """Inflate the cross-sections around ``x = centre`` by up to ``1 + amount`` (non-isometric, Fig. 10).
+
+    Taught in notebook 04 (the edit ``fish_bulge`` of :data:`POSES`).
+
+    Examples
+    --------
+    >>> bulge(np.array([[0.0, 1.0, 1.0], [3.0, 1.0, 1.0]]), 0.5).round(6)  # full at x = centre, none far away
+    array([[0. , 1.5, 1.5],
+           [3. , 1. , 1. ]])
+    """
     V = np.asarray(V, dtype=np.float64)
     g = 1.0 + amount * np.exp(-(((V[:, 0] - centre) / width) ** 2))
     return np.stack([V[:, 0], V[:, 1] * g, V[:, 2] * g], axis=1)
@@ -323,7 +428,16 @@ POSES = {
 
 
 def blob(n_faces=20000, spacing=0.02):
-    """Smooth organic shape: a bunny-like blobby union of ellipsoids (body, head, ears, tail)."""
+    """Smooth organic shape: a bunny-like blobby union of ellipsoids (body, head, ears, tail).
+
+    Not called in the notebooks: notebooks 04 and 05 score the mesh it made in ``data_small/test``.
+
+    Examples
+    --------
+    >>> V, F = blob(n_faces=500, spacing=0.1)  # coarse, for speed
+    >>> V.dtype, F.dtype, 400 < len(F) < 600
+    (dtype('float64'), dtype('int64'), True)
+    """
     def sdf(P):
         d = sd_ellipsoid(P - [0.0, 0.0, 0.0], (0.75, 0.55, 0.5))
         d = smooth_union(d, sd_ellipsoid(P - [0.65, 0.45, 0.0], (0.38, 0.33, 0.3)), 0.2)
@@ -336,7 +450,16 @@ def blob(n_faces=20000, spacing=0.02):
 
 
 def gear(n_faces=20000, spacing=0.015, teeth=14):
-    """Sharp mechanical part: a spur gear with an axle hole and a keyway (genus 1)."""
+    """Sharp mechanical part: a spur gear with an axle hole and a keyway (genus 1).
+
+    Not called in the notebooks: notebooks 04 and 05 score the mesh it made in ``data_small/test``.
+
+    Examples
+    --------
+    >>> V, F = gear(n_faces=1000, spacing=0.05)  # coarse, for speed
+    >>> V.dtype, F.dtype, 800 < len(F) < 1200
+    (dtype('float64'), dtype('int64'), True)
+    """
     def sdf(P):
         r = np.hypot(P[:, 0], P[:, 1])
         phase = np.arctan2(P[:, 1], P[:, 0]) * teeth / (2 * np.pi)
@@ -350,7 +473,16 @@ def gear(n_faces=20000, spacing=0.015, teeth=14):
 
 
 def mug(n_faces=20000, spacing=0.012):
-    """Thin parts: a thin-walled mug with a thin handle (genus 1)."""
+    """Thin parts: a thin-walled mug with a thin handle (genus 1).
+
+    Not called in the notebooks: notebooks 04 and 05 score the mesh it made in ``data_small/test``.
+
+    Examples
+    --------
+    >>> V, F = mug(n_faces=1000, spacing=0.04)  # coarse, for speed
+    >>> V.dtype, F.dtype, 800 < len(F) < 1200
+    (dtype('float64'), dtype('int64'), True)
+    """
     def sdf(P):
         outer = sd_cylinder(P, 0.5, 0.6)
         inner = sd_cylinder(P - [0.0, 0.0, 0.12], 0.44, 0.6)
@@ -362,7 +494,16 @@ def mug(n_faces=20000, spacing=0.012):
 
 
 def pretzel(n_faces=20000, spacing=0.015):
-    """High genus: three smoothly joined tori in a row (genus 3)."""
+    """High genus: three smoothly joined tori in a row (genus 3).
+
+    Not called in the notebooks: notebooks 04 and 05 score the mesh it made in ``data_small/test``.
+
+    Examples
+    --------
+    >>> V, F = pretzel(n_faces=800, spacing=0.06)  # coarse, for speed
+    >>> V.dtype, F.dtype, 600 < len(F) < 1000
+    (dtype('float64'), dtype('int64'), True)
+    """
     def sdf(P):
         d = sd_torus(P - [-0.8, 0.0, 0.0], 0.45, 0.14)
         for cx in (0.0, 0.8):
@@ -372,7 +513,16 @@ def pretzel(n_faces=20000, spacing=0.015):
 
 
 def torus_knot(n_faces=20000, spacing=0.016, p=2, q=3, tube=0.17):
-    """High genus curve: a tube around a (p, q) torus knot (trefoil by default; genus 1, knotted)."""
+    """High genus curve: a tube around a (p, q) torus knot (trefoil by default; genus 1, knotted).
+
+    Not called in the notebooks: notebooks 04 and 05 score the mesh it made in ``data_small/test``.
+
+    Examples
+    --------
+    >>> V, F = torus_knot(n_faces=800, spacing=0.08)  # coarse, for speed
+    >>> V.dtype, F.dtype, 600 < len(F) < 1000
+    (dtype('float64'), dtype('int64'), True)
+    """
     t = np.linspace(0, 2 * np.pi, 4000, endpoint=False)
     r = 0.7 + 0.3 * np.cos(q * t)
     curve = np.stack([r * np.cos(p * t), r * np.sin(p * t), 0.3 * np.sin(q * t)], axis=1)
@@ -384,7 +534,16 @@ def torus_knot(n_faces=20000, spacing=0.016, p=2, q=3, tube=0.17):
 
 
 def rock(n_faces=20000, subdivisions=6, seed=3):
-    """A rock: an icosphere displaced by seeded multi-octave smooth noise."""
+    """A rock: an icosphere displaced by seeded multi-octave smooth noise.
+
+    Used in notebook 03 (its fine mesh); notebooks 04 and 05 score the rock in ``data_small/test``.
+
+    Examples
+    --------
+    >>> V, F = rock(n_faces=500, subdivisions=2)  # coarse, for speed
+    >>> V.dtype, F.dtype, 400 < len(F) < 600
+    (dtype('float64'), dtype('int64'), True)
+    """
     rng = np.random.default_rng(seed)
     sphere = trimesh.creation.icosphere(subdivisions)
     V, F = np.asarray(sphere.vertices), np.asarray(sphere.faces, dtype=np.int64)
@@ -401,7 +560,16 @@ def rock(n_faces=20000, subdivisions=6, seed=3):
 
 
 def bracket(n_faces=20000, spacing=0.015):
-    """Mechanical part with holes: an L-bracket with two bolt holes and a rib (genus 3)."""
+    """Mechanical part with holes: an L-bracket with two bolt holes and a rib (genus 3).
+
+    Not called in the notebooks: notebooks 04 and 05 score the mesh it made in ``data_small/test``.
+
+    Examples
+    --------
+    >>> V, F = bracket(n_faces=1000, spacing=0.05)  # coarse, for speed
+    >>> V.dtype, F.dtype, 800 < len(F) < 1200
+    (dtype('float64'), dtype('int64'), True)
+    """
     def sdf(P):
         base = sd_box(P - [0.0, 0.0, 0.0], (0.9, 0.5, 0.1), 0.03)
         wall = sd_box(P - [-0.8, 0.0, 0.5], (0.1, 0.5, 0.5), 0.03)

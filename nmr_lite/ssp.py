@@ -29,9 +29,8 @@ breaks the link condition (manifoldness), flips or badly shapes a face in 3D,
 or gives a folded or badly shaped flattening before or after.
 
 :func:`nmr_lite.data.make_pair` subdivides the coarse mesh and maps every
-vertex of every level through this map, giving a training pair.
-
-Taught in notebook 04 (``04_train_single_fish``).
+vertex of every level through this map, giving a training pair. Taught in
+notebook 04 (``04_train_single_fish``); no notebook calls this module directly.
 """
 
 import heapq
@@ -47,7 +46,7 @@ from nmr_lite.topology import edge_topology
 
 
 class Collapse(NamedTuple):
-    """The local parameterization of one edge collapse ``j -> i``.
+    """The local parameterization of one edge collapse ``j -> i`` (SSP: notebook 04's data).
 
     Attributes
     ----------
@@ -61,6 +60,13 @@ class Collapse(NamedTuple):
         The one-ring's faces before the collapse, as indices into ``ids``.
     uv_kept : (2,) float64 array
         The plane position of ``i`` after the collapse (all others stay).
+
+    Examples
+    --------
+    >>> from trimesh.creation import icosphere  # 42 vertices, 80 faces
+    >>> c = decimate(icosphere(1).vertices, icosphere(1).faces, 60, seed=0, progress=False).collapses[0]
+    >>> c.uv.shape[1], c.faces.shape[1], c.uv_kept.shape, int(c.kept) in c.ids
+    (2, 3, (2,), True)
     """
 
     kept: int
@@ -71,13 +77,12 @@ class Collapse(NamedTuple):
 
 
 class Decimation(NamedTuple):
-    """A coarse mesh and the successive map from it back to the fine mesh.
+    """A coarse mesh and the successive map from it back to the fine mesh (SSP: notebook 04's data).
 
     Attributes
     ----------
     V : (nVc, 3) float64 array
-        Coarse vertex positions where the collapses placed them (quadric
-        optimum; off the fine surface in general).
+        Coarse vertex positions where the collapses placed them (quadric optimum; off the fine surface).
     F : (nFc, 3) int64 array
         Coarse faces, indices into ``V``.
     vertex_ids : (nVc,) int64 array
@@ -88,6 +93,13 @@ class Decimation(NamedTuple):
     F_fine : (nF, 3) int64 array
     refused : int
         Collapses tried and refused by the checks.
+
+    Examples
+    --------
+    >>> from trimesh.creation import icosphere  # 42 vertices, 80 faces
+    >>> d = decimate(icosphere(1).vertices, icosphere(1).faces, 60, seed=0, progress=False)
+    >>> d.V.shape, d.F.shape, len(d.collapses), d.V_fine.shape
+    ((32, 3), (60, 3), 10, (42, 3))
     """
 
     V: np.ndarray
@@ -116,7 +128,7 @@ def _unit(u):
 
 
 def triangle_quality(P, faces):
-    """Shape quality ``4 sqrt(3) area / (l0^2 + l1^2 + l2^2)``: 1 equilateral, 0 degenerate.
+    """Shape quality ``4 sqrt(3) area / (l0^2 + l1^2 + l2^2)``: 1 equilateral, 0 degenerate (SSP, notebook 04).
 
     Parameters
     ----------
@@ -127,6 +139,11 @@ def triangle_quality(P, faces):
     Returns
     -------
     (m,) float64 array
+
+    Examples
+    --------
+    >>> triangle_quality(np.array([[0.0, 0], [1, 0], [0.5, 0.75 ** 0.5]]), np.array([[0, 1, 2]]))  # equilateral
+    array([1.])
     """
     a, b, c = P[faces[:, 0]], P[faces[:, 1]], P[faces[:, 2]]
     if P.shape[1] == 2:
@@ -139,7 +156,7 @@ def triangle_quality(P, faces):
 
 
 def signed_area(uv, faces):
-    """Twice the signed area of plane triangles (positive: counter-clockwise).
+    """Twice the signed area of plane triangles (positive: counter-clockwise); SSP, notebook 04.
 
     Parameters
     ----------
@@ -149,16 +166,27 @@ def signed_area(uv, faces):
     Returns
     -------
     (m,) float64 array
+
+    Examples
+    --------
+    >>> signed_area(np.array([[0.0, 0], [1, 0], [0, 1]]), np.array([[0, 1, 2], [0, 2, 1]])).tolist()
+    [1.0, -1.0]
     """
     a, b, c = uv[faces[:, 0]], uv[faces[:, 1]], uv[faces[:, 2]]
     return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
 
 
 def angle_sum(uv, faces, vertex):
-    """Sum of the plane angles at local vertex ``vertex`` over the faces that hold it.
+    """Sum of the plane angles at local vertex ``vertex`` over the faces that hold it (SSP, notebook 04).
 
     ``2 pi`` for an interior vertex of an embedded patch; more means the
     flattening winds around it more than once (a fold).
+
+    Examples
+    --------
+    >>> uv = np.array([[0.0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])  # a fan of four around vertex 0
+    >>> angle_sum(uv, np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1]]), 0) / np.pi
+    2.0
     """
     rows, cols = np.nonzero(faces == vertex)
     f = faces[rows]
@@ -170,7 +198,7 @@ def angle_sum(uv, faces, vertex):
 
 
 def plane_barycentric(points, uv, faces):
-    """Barycentric coordinates of plane points in every one of a few triangles.
+    """Barycentric coordinates of plane points in every one of a few triangles (SSP, notebook 04).
 
     Parameters
     ----------
@@ -182,6 +210,11 @@ def plane_barycentric(points, uv, faces):
     -------
     (k, m, 3) float64 array
         ``[p, t]`` are the coordinates of ``points[p]`` in triangle ``t``.
+
+    Examples
+    --------
+    >>> plane_barycentric(np.array([[0.25, 0.25]]), np.array([[0.0, 0], [1, 0], [0, 1]]), np.array([[0, 1, 2]])).tolist()
+    [[[0.5, 0.25, 0.25]]]
     """
     a, b, c = uv[faces[:, 0]], uv[faces[:, 1]], uv[faces[:, 2]]
     d = signed_area(uv, faces)
@@ -196,7 +229,7 @@ def plane_barycentric(points, uv, faces):
 # quadric error metric (Garland and Heckbert 1997)
 
 def vertex_quadrics(V, F):
-    """Area-weighted sums of the plane quadrics of the faces around each vertex.
+    """Area-weighted sums of the plane quadrics of the faces around each vertex (SSP, notebook 04).
 
     Parameters
     ----------
@@ -207,6 +240,13 @@ def vertex_quadrics(V, F):
     -------
     (nV, 4, 4) float64 array
         ``Q[v]``; the squared-distance error of position ``p`` is ``[p 1] Q [p 1]^T``.
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> Q = vertex_quadrics(V, np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]]))  # a tetrahedron
+    >>> Q.shape, float(np.r_[V[0], 1] @ Q[0] @ np.r_[V[0], 1])  # a vertex lies on its own planes
+    ((4, 4, 4), 0.0)
     """
     a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
     n = np.cross(b - a, c - a)
@@ -221,11 +261,10 @@ def vertex_quadrics(V, F):
 
 
 def collapse_cost(Q, pa, pb):
-    """Quadric cost and position of collapsing edges ``(a, b)`` into one vertex.
+    """Quadric cost and position of collapsing edges ``(a, b)`` into one vertex (SSP, notebook 04).
 
-    The position is the best of: the quadric's minimiser (where it is well
-    conditioned and within one edge length of the midpoint; far minimisers of
-    nearly flat quadrics make slivers), the two ends and the midpoint.
+    The position is the best of the quadric's minimiser (if well conditioned and within one edge length
+    of the midpoint; far minimisers of nearly flat quadrics make slivers), the two ends and the midpoint.
 
     Parameters
     ----------
@@ -238,6 +277,13 @@ def collapse_cost(Q, pa, pb):
     -------
     cost : (k,) float64 array
     position : (k, 3) float64 array
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])  # a flat square: every plane is z = 0
+    >>> Q = vertex_quadrics(V, np.array([[0, 1, 2], [0, 2, 3]]))
+    >>> collapse_cost((Q[0] + Q[1])[None], V[[0]], V[[1]])  # free; flat quadric: the midpoint
+    (array([0.]), array([[0.5, 0. , 0. ]]))
     """
     A, rhs = Q[:, :3, :3], -Q[:, :3, 3]
     mid = 0.5 * (pa + pb)
@@ -354,7 +400,7 @@ def _apply_collapse(mesh, a, b, position, kept_faces, shared):
 
 def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0.2,
              min_uv_quality=0.1, progress=True):
-    """Decimate a closed manifold mesh by edge collapses, keeping the SSP map.
+    """Decimate a closed manifold mesh by edge collapses, keeping the SSP map (notebook 04's data).
 
     Parameters
     ----------
@@ -363,12 +409,10 @@ def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0
     F : (nF, 3) int array
         Fine faces (closed, edge-manifold, oriented).
     n_faces : int
-        Target face count (reached unless no valid collapse is left; then a
-        warning says how far it got).
+        Target face count (reached unless no valid collapse is left; a warning then says how far it got).
     seed : int or None
-        None: greedy quadric-error order. An int: at every step one of the
-        ``pool`` cheapest valid edges is drawn at random (seeded), so different
-        seeds give different coarse meshes of the same shape.
+        None: greedy quadric-error order. An int: at every step one of the ``pool`` cheapest valid
+        edges is drawn at random (seeded), so different seeds give different coarse meshes of one shape.
     pool : int
         Candidate pool size of the random order.
     min_quality : float
@@ -383,6 +427,13 @@ def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0
     Returns
     -------
     Decimation
+
+    Examples
+    --------
+    >>> from trimesh.creation import icosphere  # 42 vertices, 80 faces
+    >>> d = decimate(icosphere(1).vertices, icosphere(1).faces, 60, seed=0, progress=False)
+    >>> d.F.shape, len(d.collapses)  # every collapse removes two faces
+    ((60, 3), 10)
     """
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
@@ -468,7 +519,7 @@ def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0
 # the successive map, coarse -> fine
 
 def map_to_fine_faces(decimation, face_ids, barycentric):
-    """Carry points of the coarse mesh back through the collapses to fine faces.
+    """Carry points of the coarse mesh back through the collapses to fine faces (SSP, notebook 04).
 
     Parameters
     ----------
@@ -484,6 +535,14 @@ def map_to_fine_faces(decimation, face_ids, barycentric):
         Fine-mesh vertex indices of the face each point lands in.
     barycentric : (k, 3) float64 array
         Its coordinates there.
+
+    Examples
+    --------
+    >>> from trimesh.creation import icosphere  # 42 vertices, 80 faces
+    >>> d = decimate(icosphere(1).vertices, icosphere(1).faces, 60, seed=0, progress=False)
+    >>> corners, W = map_to_fine_faces(d, np.arange(60), np.full((60, 3), 1 / 3))  # the face centroids
+    >>> corners.shape, bool(np.all(W >= 0) and np.allclose(W.sum(axis=1), 1))
+    ((60, 3), True)
     """
     T = decimation.vertex_ids[decimation.F[np.asarray(face_ids, dtype=np.int64)]]
     W = np.array(barycentric, dtype=np.float64)
@@ -516,7 +575,7 @@ def map_to_fine_faces(decimation, face_ids, barycentric):
 
 
 def map_to_fine(decimation, face_ids, barycentric):
-    """Points on the fine surface that coarse points correspond to under SSP.
+    """Points on the fine surface that coarse points correspond to under SSP (notebook 04's data).
 
     Parameters
     ----------
@@ -528,6 +587,14 @@ def map_to_fine(decimation, face_ids, barycentric):
     Returns
     -------
     (k, 3) float64 array
+
+    Examples
+    --------
+    >>> from trimesh.creation import icosphere  # 42 vertices, 80 faces
+    >>> d = decimate(icosphere(1).vertices, icosphere(1).faces, 60, seed=0, progress=False)
+    >>> P = map_to_fine(d, np.arange(60), np.full((60, 3), 1 / 3))  # the centroids land on the fine surface
+    >>> P.shape, bool(igl.point_mesh_squared_distance(P, d.V_fine, d.F_fine)[0].max() < 1e-20)
+    ((60, 3), True)
     """
     T, W = map_to_fine_faces(decimation, face_ids, barycentric)
     return np.einsum("kc,kcd->kd", W, decimation.V_fine[T])

@@ -14,7 +14,15 @@ the mesh with Python loops and dictionaries and reads like the papers;
 loop over mesh elements. The tests assert that each pair agrees.
 
 Half-edges, twins and one-rings come from :mod:`nmr_lite.topology`'s building blocks.
-Taught in notebook 05 (the baselines beside NMR).
+Taught in notebook 05 (the baselines beside NMR, levels 1-5); notebook 04
+compares with them too. What each scheme computes, and how it relates to
+libigl's and PyMeshLab's versions: ``docs/reference.md``, "Baselines".
+
+The examples below use the octahedron (every vertex of valence 4)::
+
+    V = [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
+
+whose first edge is ``(0, 2)``, so new vertex 6 is the one on it.
 """
 
 import numpy as np
@@ -44,8 +52,19 @@ def midpoint(V, F):
 
     Returns
     -------
-    V1 : (nV + nE, 3) float array
+    V1 : (nV + nE, 3) array, dtype of ``V``
     F1 : (4 nF, 3) int64 array
+
+    Taught in notebook 01 (the topology update alone); the ``"midpoint"``
+    baseline of notebooks 03-05 (through :func:`subdivide`).
+
+    Examples
+    --------
+    >>> V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+    >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
+    >>> V1, F1 = midpoint(V, F)
+    >>> V1.shape, F1.shape, V1[6].tolist()
+    ((18, 3), (32, 3), [0.5, 0.5, 0.0])
     """
     V1, F1, _ = midpoint_subdivide(V, F)
     return V1, F1
@@ -88,6 +107,16 @@ def loop_beta(n, rule="loop"):
     Returns
     -------
     float or float64 array
+
+    Not called in the notebooks: the weight of the ``"loop"`` baseline of
+    notebooks 04 and 05 (:func:`loop_subdivide`).
+
+    Examples
+    --------
+    >>> loop_beta(np.array([3, 4, 6])).tolist()
+    [0.1875, 0.12109375, 0.0625]
+    >>> loop_beta(np.array([3, 4, 6]), rule="warren").tolist()  # igl.loop's weights
+    [0.1875, 0.09375, 0.0625]
     """
     n = np.asarray(n, dtype=np.float64)
     if rule == "loop":
@@ -117,6 +146,21 @@ def loop_subdivide(V, F, rule="loop"):
     V1 : (nV + nE, 3) float64 array
     F1 : (4 nF, 3) int64 array
         Same order as :func:`nmr_lite.topology.midpoint_subdivide`.
+
+    Taught in notebook 05 (the ``"loop"`` baseline beside NMR, levels 1-5);
+    notebook 04 compares with it too.
+
+    Examples
+    --------
+    >>> V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+    >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
+    >>> V1, F1 = loop_subdivide(V, F)
+    >>> V1.shape, F1.shape
+    ((18, 3), (32, 3))
+    >>> V1[0].tolist(), V1[6].tolist()  # old vertex (1 - 4 beta) v + beta * 0; edge point 3/8 (a + b)
+    ([0.515625, 0.0, 0.0], [0.375, 0.375, 0.0])
+    >>> loop_subdivide(V, F, rule="warren")[0][0].tolist()  # Warren's beta = 3/32 at valence 4
+    [0.625, 0.0, 0.0]
     """
     V, F, E, FE, src, dst, opp, twin = _half_edge_arrays(V, F)
     h = edge_half_edges(F, FE, len(E))
@@ -131,7 +175,29 @@ def loop_subdivide(V, F, rule="loop"):
 
 
 def loop_subdivide_explicit(V, F, rule="loop"):
-    """Explicit-loop twin of :func:`loop_subdivide` (for teaching)."""
+    """Explicit-loop twin of :func:`loop_subdivide` (for teaching).
+
+    Not used in the notebooks (notebook 05 runs the vectorized schemes); it
+    reads like Loop's paper.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+    rule : {"loop", "warren"}
+
+    Returns
+    -------
+    V1 : (nV + nE, 3) float64 array
+    F1 : (4 nF, 3) int64 array
+
+    Examples
+    --------
+    >>> V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+    >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
+    >>> bool(np.allclose(loop_subdivide_explicit(V, F)[0], loop_subdivide(V, F)[0]))
+    True
+    """
     V = np.asarray(V, dtype=np.float64)
     V1, F1, _ = midpoint_subdivide_explicit(V, F)
     n = len(V)
@@ -161,9 +227,9 @@ def butterfly_subdivide(V, F, w=1 / 16):
         1/2 (a + b) + 2w (o0 + o1) - w (wings)
 
     This is Dyn, Levin and Gregory's parametrisation; their ``w = 1/16`` gives
-    the classic weights ``1/2, 1/8, -1/16``. Zorin et al. and GUIDE Sec. 4 write
-    the same family as ``1/2, 1/8 + 2t, -1/16 - t`` with ``t = w - 1/16``, in
-    which the classic stencil is ``t = 0``. The same rule is used at every
+    the classic weights ``1/2, 1/8, -1/16``. Zorin et al. write the same family
+    as ``1/2, 1/8 + 2t, -1/16 - t`` with ``t = w - 1/16``, in which the classic
+    stencil is ``t = 0`` (``docs/reference.md``, "Baselines"). The same rule is used at every
     valence, which is what PyMeshLab's ``meshing_surface_subdivision_butterfly``
     computes (vcglib ``MidPointButterfly``).
 
@@ -179,6 +245,18 @@ def butterfly_subdivide(V, F, w=1 / 16):
     -------
     V1 : (nV + nE, 3) float64 array
     F1 : (4 nF, 3) int64 array
+
+    Taught in notebook 05 (the ``"butterfly"`` baseline beside NMR, levels 1-5).
+
+    Examples
+    --------
+    >>> V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+    >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
+    >>> V1, F1 = butterfly_subdivide(V, F)
+    >>> V1[0].tolist(), V1[6].tolist()  # old vertices stay; 1/2 (a + b) - 1/16 (wings)
+    ([1.0, 0.0, 0.0], [0.625, 0.625, 0.0])
+    >>> butterfly_subdivide(V, F, w=0)[0][6].tolist()  # no tension: the midpoint
+    [0.5, 0.5, 0.0]
     """
     V, F, E, FE, src, dst, opp, twin = _half_edge_arrays(V, F)
     h = edge_half_edges(F, FE, len(E))
@@ -195,7 +273,29 @@ def _wings(opposite, a, b):
 
 
 def butterfly_subdivide_explicit(V, F, w=1 / 16):
-    """Explicit-loop twin of :func:`butterfly_subdivide` (for teaching)."""
+    """Explicit-loop twin of :func:`butterfly_subdivide` (for teaching).
+
+    Not used in the notebooks (notebook 05 runs the vectorized schemes); it
+    reads like Dyn, Levin and Gregory's paper.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+    w : float
+
+    Returns
+    -------
+    V1 : (nV + nE, 3) float64 array
+    F1 : (4 nF, 3) int64 array
+
+    Examples
+    --------
+    >>> V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+    >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
+    >>> bool(np.allclose(butterfly_subdivide_explicit(V, F)[0], butterfly_subdivide(V, F)[0]))
+    True
+    """
     V = np.asarray(V, dtype=np.float64)
     V1, F1, _ = midpoint_subdivide_explicit(V, F)
     opposite = opposite_vertex_dict(F)
@@ -231,6 +331,18 @@ def modified_butterfly_weights(K, j):
     Returns
     -------
     float64 array
+
+    Not called in the notebooks: the rule of the ``"modified-butterfly"``
+    baseline of notebooks 04 and 05 at extraordinary vertices.
+
+    Examples
+    --------
+    >>> modified_butterfly_weights(3, np.arange(3)).round(4).tolist()
+    [0.4167, -0.0833, -0.0833]
+    >>> modified_butterfly_weights(4, np.arange(4)).tolist()
+    [0.375, 0.0, -0.125, 0.0]
+    >>> round(float(modified_butterfly_weights(5, np.arange(5)).sum()), 12)
+    0.25
     """
     K, j = np.broadcast_arrays(np.asarray(K, dtype=np.int64), np.asarray(j, dtype=np.int64))
     angle = 2 * np.pi * j / K
@@ -268,6 +380,21 @@ def modified_butterfly_subdivide(V, F, w=0.0):
     -------
     V1 : (nV + nE, 3) float64 array
     F1 : (4 nF, 3) int64 array
+
+    Taught in notebook 05 (the ``"modified-butterfly"`` baseline beside NMR,
+    levels 1-5); notebook 04 compares with it too.
+
+    Examples
+    --------
+    On a tetrahedron every end has valence 3, so the ``K = 3`` rule replaces
+    the 8-point stencil:
+
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+    >>> butterfly_subdivide(V, F)[0][4].tolist()  # new vertex on edge (0, 1)
+    [0.5, 0.0, 0.0]
+    >>> modified_butterfly_subdivide(V, F)[0][4].round(4).tolist()
+    [0.5833, -0.0833, -0.0833]
     """
     V, F, E, FE, src, dst, opp, twin = _half_edge_arrays(V, F)
     valence = np.bincount(src, minlength=len(V))
@@ -306,7 +433,29 @@ def modified_butterfly_subdivide(V, F, w=0.0):
 
 
 def modified_butterfly_subdivide_explicit(V, F, w=0.0):
-    """Explicit-loop twin of :func:`modified_butterfly_subdivide` (for teaching)."""
+    """Explicit-loop twin of :func:`modified_butterfly_subdivide` (for teaching).
+
+    Not used in the notebooks (notebook 05 runs the vectorized schemes); it
+    reads like Zorin, Schroeder and Sweldens' paper.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+    w : float
+
+    Returns
+    -------
+    V1 : (nV + nE, 3) float64 array
+    F1 : (4 nF, 3) int64 array
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+    >>> bool(np.allclose(modified_butterfly_subdivide_explicit(V, F)[0], modified_butterfly_subdivide(V, F)[0]))
+    True
+    """
     V = np.asarray(V, dtype=np.float64)
     V1, F1, _ = midpoint_subdivide_explicit(V, F)
     opposite = opposite_vertex_dict(F)
@@ -352,6 +501,22 @@ def iter_subdivide(V, F, levels, method="midpoint"):
     ------
     (V_l, F_l)
         Levels 1..levels, float64 positions and int64 faces.
+
+    Not called in the notebooks directly: :func:`subdivide` (notebooks 03-05)
+    and the benchmark's refinement (:func:`nmr_lite.benchmark.refine_timed`,
+    notebooks 04 and 05) run it; so does ``nmr-lite refine --method``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``method`` (when the first level is asked for).
+
+    Examples
+    --------
+    >>> V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+    >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
+    >>> [Fl.shape for _, Fl in iter_subdivide(V, F, 2, "loop")]
+    [(32, 3), (128, 3)]
     """
     if method not in SCHEMES:
         raise ValueError(f"unknown subdivision method {method!r}; choose one of {sorted(SCHEMES)}")
@@ -362,5 +527,30 @@ def iter_subdivide(V, F, levels, method="midpoint"):
 
 
 def subdivide(V, F, levels, method="midpoint"):
-    """Apply a classic scheme ``levels`` times; the list of :func:`iter_subdivide`."""
+    """Apply a classic scheme ``levels`` times; the list of :func:`iter_subdivide`.
+
+    Used in notebooks 03-05 (midpoint subdivision as the reference every
+    refinement must beat); the schemes are taught in notebook 05.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+    levels : int
+    method : str
+        A key of :data:`SCHEMES`.
+
+    Returns
+    -------
+    list of (V_l, F_l)
+        Levels 1..levels, float64 positions and int64 faces.
+
+    Examples
+    --------
+    >>> V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+    >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
+    >>> levels = subdivide(V, F, 2, "modified-butterfly")
+    >>> [(Vl.shape, Fl.shape) for Vl, Fl in levels]
+    [((18, 3), (32, 3)), ((66, 3), (128, 3))]
+    """
     return list(iter_subdivide(V, F, levels, method))

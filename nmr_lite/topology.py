@@ -1,31 +1,23 @@
 """Topology update (paper Sec. 4.1): half-edges, midpoint subdivision and half-flaps.
 
-Taught in notebook 01 (``01_topology_update``).
+Taught in notebook 01 (``01_topology_update``). The half-edge building blocks at the top are the one
+place where the package finds twins, next/previous half-edges, opposite vertices, edge lists and
+one-rings (:mod:`nmr_lite.mesh`, :mod:`nmr_lite.subdivision`, :mod:`nmr_lite.ssp` import them). Every
+topology update exists twice: an ``*_explicit`` version with Python loops that reads like the paper,
+and a vectorized one (no loop over mesh elements) that the package uses; the tests check they agree.
 
-The half-edge building blocks at the top of this module are the one place
-where the package finds twins, next/previous half-edges, opposite vertices,
-edge lists and one-rings; :mod:`nmr_lite.mesh`, :mod:`nmr_lite.subdivision`
-and :mod:`nmr_lite.ssp` import them from here.
+Conventions (they match the authors' released code; ``docs/reference.md``):
 
-Every topology-update function exists twice: an ``*_explicit`` version written
-with explicit Python loops that reads like the paper, for teaching, and a
-vectorized version (no Python loop over mesh elements) that the rest of the
-package uses. The tests assert that each pair agrees.
-
-Conventions, matching the authors' released code (``docs/reference.md``):
-
-* Half-edge ``h = 3 f + c`` runs from ``F[f, c]`` to ``F[f, (c+1) % 3]``; its
-  face's next and previous half-edges are ``3 f + (c+1) % 3`` and
-  ``3 f + (c+2) % 3``; ``twin[h]`` runs the other way. Rotating an outgoing
-  half-edge ``a -> x`` counter-clockwise about ``a`` gives ``twin[prev[h]]``.
-* Edges are the unique sorted vertex pairs of ``F[:, [0,1]]``, ``F[:, [1,2]]``,
-  ``F[:, [2,0]]`` in lexicographic order; new vertex ``nV + e`` sits on edge ``e``.
-* Old vertices keep their indices. The faces of the subdivided mesh are, for
-  every input face ``(a, b, c)`` with edge vertices ``ab, bc, ca``: first all
-  ``(a, ab, ca)``, then all ``(b, bc, ab)``, then all ``(c, ca, bc)``, then all
-  ``(bc, ca, ab)``.
-* A half-flap of the half-edge ``i -> j`` is ``(i, j, k, l)``: ``k`` is opposite
-  ``i -> j`` in its face, ``l`` is opposite ``j -> i`` in the twin face.
+* Half-edge ``h = 3 f + c`` runs from ``F[f, c]`` to ``F[f, (c+1) % 3]``; its face's next and
+  previous half-edges are ``3 f + (c+1) % 3`` and ``3 f + (c+2) % 3``; ``twin[h]`` runs the other
+  way. Rotating an outgoing half-edge ``a -> x`` counter-clockwise about ``a`` gives ``twin[prev[h]]``.
+* Edges are the unique sorted vertex pairs of ``F[:, [0,1]]``, ``F[:, [1,2]]``, ``F[:, [2,0]]`` in
+  lexicographic order; new vertex ``nV + e`` sits on edge ``e``.
+* Old vertices keep their indices. The faces of the subdivided mesh are, for every input face
+  ``(a, b, c)`` with edge vertices ``ab, bc, ca``: first all ``(a, ab, ca)``, then all
+  ``(b, bc, ab)``, then all ``(c, ca, bc)``, then all ``(bc, ca, ab)``.
+* A half-flap of the half-edge ``i -> j`` is ``(i, j, k, l)``: ``k`` is opposite ``i -> j`` in its
+  face, ``l`` is opposite ``j -> i`` in the twin face.
 """
 
 from typing import NamedTuple
@@ -38,7 +30,7 @@ import scipy.sparse
 
 
 def half_edges(F):
-    """Start, end and opposite vertex of every half-edge.
+    """Start, end and opposite vertex of every half-edge (a building block of notebook 01's half-flaps).
 
     Parameters
     ----------
@@ -47,8 +39,7 @@ def half_edges(F):
     Returns
     -------
     src, dst, opp : (3 nF,) int64 arrays
-        Half-edge ``3 f + c`` runs ``src -> dst`` = ``F[f, c] -> F[f, (c+1) % 3]``;
-        ``opp`` is the third corner of its face.
+        Half-edge ``3 f + c`` runs ``src -> dst`` = ``F[f, c] -> F[f, (c+1) % 3]``; ``opp`` is its third corner.
 
     Examples
     --------
@@ -61,17 +52,29 @@ def half_edges(F):
 
 
 def next_half_edge(h):
-    """The next half-edge in the same face (counter-clockwise): ``3 f + (c+1) % 3``."""
+    """The next half-edge in the same face (counter-clockwise): ``3 f + (c+1) % 3``; see notebook 01.
+
+    Examples
+    --------
+    >>> next_half_edge(np.arange(6)).tolist()
+    [1, 2, 0, 4, 5, 3]
+    """
     return h - h % 3 + (h + 1) % 3
 
 
 def prev_half_edge(h):
-    """The previous half-edge in the same face: ``3 f + (c+2) % 3``."""
+    """The previous half-edge in the same face: ``3 f + (c+2) % 3``; see notebook 01.
+
+    Examples
+    --------
+    >>> prev_half_edge(np.arange(6)).tolist()
+    [2, 0, 1, 5, 3, 4]
+    """
     return h - h % 3 + (h + 2) % 3
 
 
 def half_edge_twins(F):
-    """The opposite half-edge of every half-edge of a closed mesh.
+    """The opposite half-edge of every half-edge of a closed mesh (a building block of notebook 01's half-flaps).
 
     Parameters
     ----------
@@ -85,10 +88,9 @@ def half_edge_twins(F):
 
     Examples
     --------
-    >>> tet = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
-    >>> twin = half_edge_twins(tet)
-    >>> bool((twin[twin] == np.arange(12)).all())
-    True
+    >>> twin = half_edge_twins([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> int(twin[0]), bool((twin[twin] == np.arange(12)).all())  # 0 -> 1 is half-edge 0, 1 -> 0 is 8
+    (8, True)
     """
     src, dst, _ = half_edges(F)
     n = int(max(src.max(), dst.max())) + 1
@@ -98,7 +100,7 @@ def half_edge_twins(F):
 
 
 def opposite_vertex_dict(F):
-    """``{(i, j): k}``: the vertex opposite each half-edge ``i -> j``, for the explicit-loop twins.
+    """``{(i, j): k}``: the vertex opposite each half-edge ``i -> j``, for notebook 01's explicit-loop twins.
 
     Examples
     --------
@@ -113,7 +115,7 @@ def opposite_vertex_dict(F):
 
 
 def one_ring_explicit(opposite, a, start):
-    """Neighbours of ``a`` counter-clockwise from ``start``: the one after ``x`` is ``opposite[(a, x)]``.
+    """Neighbours of ``a`` counter-clockwise from ``start`` (notebook 01): after ``x`` comes ``opposite[(a, x)]``.
 
     Parameters
     ----------
@@ -128,8 +130,7 @@ def one_ring_explicit(opposite, a, start):
 
     Examples
     --------
-    >>> tet = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
-    >>> one_ring_explicit(opposite_vertex_dict(tet), 0, 1)
+    >>> one_ring_explicit(opposite_vertex_dict([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]), 0, 1)
     [1, 2, 3]
     """
     ring = [start]
@@ -139,7 +140,7 @@ def one_ring_explicit(opposite, a, start):
 
 
 def edge_topology(F):
-    """Unique edges of a triangle mesh and the edges of every face.
+    """Unique edges of a triangle mesh and the edges of every face. Taught in notebook 01 (section 1).
 
     Parameters
     ----------
@@ -150,8 +151,13 @@ def edge_topology(F):
     E : (nE, 2) int64 array
         Unique undirected edges ``(a, b)``, ``a < b``, in lexicographic order.
     FE : (nF, 3) int64 array
-        ``FE[f] = (edge of (a, b), edge of (b, c), edge of (c, a))`` for face
-        ``F[f] = (a, b, c)``.
+        ``FE[f] = (edge of (a, b), edge of (b, c), edge of (c, a))`` for face ``F[f] = (a, b, c)``.
+
+    Examples
+    --------
+    >>> E, FE = edge_topology([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])  # a tetrahedron
+    >>> E.tolist(), FE[0].tolist()  # face (0, 1, 2) has edges (0, 1), (1, 2), (2, 0)
+    ([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]], [0, 3, 1])
     """
     F = np.asarray(F, dtype=np.int64)
     n = int(F.max()) + 1
@@ -165,7 +171,7 @@ def edge_topology(F):
 
 
 def subdivision_operator(E, n_vertices):
-    """The sparse midpoint-subdivision operator ``S``, new positions from old.
+    """The sparse midpoint-subdivision operator ``S``, new positions from old (notebook 01, section 2).
 
     Parameters
     ----------
@@ -178,6 +184,11 @@ def subdivision_operator(E, n_vertices):
     -------
     S : (nV + nE, nV) scipy.sparse.csr_matrix, float64
         Identity on the old vertices; row ``nV + e`` averages the ends of edge ``e``.
+
+    Examples
+    --------
+    >>> subdivision_operator([[0, 1], [1, 2]], 3).toarray().tolist()
+    [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.5, 0.5, 0.0], [0.0, 0.5, 0.5]]
     """
     n_edges = len(E)
     rows = np.concatenate([np.arange(n_vertices), np.repeat(np.arange(n_vertices, n_vertices + n_edges), 2)])
@@ -187,20 +198,23 @@ def subdivision_operator(E, n_vertices):
 
 
 def midpoint_faces(F, FE, n_vertices):
-    """Faces of the midpoint-subdivided mesh, in the authors' order.
+    """Faces of the midpoint-subdivided mesh, in the authors' order (notebook 01 shows them).
 
     Parameters
     ----------
-    F : (nF, 3) int array
-        Coarse faces.
-    FE : (nF, 3) int array
-        Edges of every face, from :func:`edge_topology`.
+    F, FE : (nF, 3) int arrays
+        Coarse faces and the edges of every face (:func:`edge_topology`).
     n_vertices : int
         Number of coarse vertices.
 
     Returns
     -------
     (4 nF, 3) int64 array
+
+    Examples
+    --------
+    >>> midpoint_faces([[0, 1, 2]], edge_topology([[0, 1, 2]])[1], 3).tolist()  # ab = 3, ca = 4, bc = 5
+    [[0, 3, 4], [1, 5, 3], [2, 4, 5], [5, 4, 3]]
     """
     F = np.asarray(F, dtype=np.int64)
     a, b, c = F.T
@@ -209,7 +223,7 @@ def midpoint_faces(F, FE, n_vertices):
 
 
 def midpoint_subdivide(V, F):
-    """Midpoint subdivision: one new vertex per edge, every face split in four.
+    """Midpoint subdivision: one new vertex per edge, every face split in four. Taught in notebook 01.
 
     Parameters
     ----------
@@ -223,6 +237,12 @@ def midpoint_subdivide(V, F):
     F1 : (4 nF, 3) int64 array
     S : (nV + nE, nV) scipy.sparse.csr_matrix
         The subdivision operator: ``V1 == S @ V``.
+
+    Examples
+    --------
+    >>> V1, F1, S = midpoint_subdivide(np.eye(4)[:, :3], [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> V1.shape, F1.shape, S.shape, V1[4].tolist()  # vertex 4 + 0 sits on edge 0 = (0, 1)
+    ((10, 3), (16, 3), (10, 4), [0.5, 0.5, 0.0])
     """
     V = np.asarray(V)
     E, FE = edge_topology(F)
@@ -235,8 +255,14 @@ def midpoint_subdivide(V, F):
 def midpoint_subdivide_explicit(V, F):
     """Explicit-loop twin of :func:`midpoint_subdivide` (for teaching).
 
-    Walks the faces, gives every edge seen for the first time a key, then
-    numbers the edges in sorted order and emits the four children of each face.
+    Walks the faces, gives every edge seen for the first time a key, then numbers the edges in sorted
+    order and emits the four children of each face. Notebook 01 (section 5) checks and times it.
+
+    Examples
+    --------
+    >>> V, F = np.eye(4)[:, :3], [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
+    >>> np.array_equal(midpoint_subdivide_explicit(V, F)[1], midpoint_subdivide(V, F)[1])
+    True
     """
     V = np.asarray(V)
     n = len(V)
@@ -266,9 +292,7 @@ def midpoint_subdivide_explicit(V, F):
 
 
 def half_flaps(F):
-    """Half-flap ``(i, j, k, l)`` of every half-edge of a closed mesh.
-
-    Half-edge ``3 f + c`` runs from ``F[f, c]`` to ``F[f, (c+1) % 3]``.
+    """Half-flap ``(i, j, k, l)`` of every half-edge ``3 f + c`` of a closed mesh (notebook 01, section 4).
 
     Parameters
     ----------
@@ -278,13 +302,12 @@ def half_flaps(F):
     Returns
     -------
     (3 nF, 4) int64 array
-        ``i, j`` the half-edge's ends, ``k`` the vertex opposite it in its face,
-        ``l`` the vertex opposite its twin ``j -> i``.
+        Row ``3 f + c`` is half-edge ``F[f, c] -> F[f, (c+1) % 3]``: ``i, j`` its ends, ``k`` the
+        vertex opposite it in its face, ``l`` the vertex opposite its twin ``j -> i``.
 
     Examples
     --------
-    >>> tet = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
-    >>> half_flaps(tet)[0].tolist()  # 0 -> 1: opposite 2 here, 3 across
+    >>> half_flaps([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])[0].tolist()  # 0 -> 1: opposite 2 here, 3 across
     [0, 1, 2, 3]
     """
     i, j, k = half_edges(F)
@@ -292,7 +315,14 @@ def half_flaps(F):
 
 
 def half_flaps_explicit(F):
-    """Explicit-loop twin of :func:`half_flaps` (for teaching)."""
+    """Explicit-loop twin of :func:`half_flaps` (for teaching; notebook 01 uses the vectorized one).
+
+    Examples
+    --------
+    >>> F = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
+    >>> np.array_equal(half_flaps_explicit(F), half_flaps(F))
+    True
+    """
     opposite = opposite_vertex_dict(F)
     flaps = []
     for a, b, c in np.asarray(F).tolist():
@@ -302,18 +332,23 @@ def half_flaps_explicit(F):
 
 
 def edge_half_edges(F, FE, n_edges):
-    """For every edge ``(a, b)``, ``a < b``, the half-edge ``a -> b`` (closed meshes have one each).
+    """For every edge ``(a, b)``, ``a < b``, the half-edge ``a -> b`` (used by notebook 05's classic schemes).
 
     Parameters
     ----------
-    F : (nF, 3) int array
-    FE : (nF, 3) int array
-        From :func:`edge_topology`.
+    F, FE : (nF, 3) int arrays
+        Faces and ``edge_topology(F)[1]``.
     n_edges : int
 
     Returns
     -------
     (n_edges,) int64 array
+
+    Examples
+    --------
+    >>> F = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
+    >>> edge_half_edges(F, edge_topology(F)[1], 6).tolist()
+    [0, 3, 6, 1, 9, 4]
     """
     src, dst, _ = half_edges(F)
     forward = np.flatnonzero(src < dst)
@@ -323,15 +358,13 @@ def edge_half_edges(F, FE, n_edges):
 
 
 def new_vertex_half_flaps(F, E, FE):
-    """The six outgoing half-flaps of every new vertex, from the coarse mesh.
+    """The six outgoing half-flaps of every new vertex, from the coarse mesh (notebook 01, section 4).
 
-    New vertex ``m = nV + e`` on edge ``e = (a, b)``, ``a < b``, has valence 6.
-    Its one-ring, counter-clockwise and starting at ``a``, is
-    ``R = (a, m(a, o1), m(o1, b), b, m(b, o0), m(o0, a))``, where ``o0`` is
-    opposite the half-edge ``a -> b`` and ``o1`` opposite ``b -> a`` in the coarse
-    mesh and ``m(x, y)`` is the new vertex on edge ``(x, y)``. Half-flap ``t`` is
-    ``(m, R[t], R[t+1], R[t-1])`` (indices mod 6): the next neighbour is opposite
-    ``m -> R[t]``, the previous one opposite ``R[t] -> m``.
+    New vertex ``m = nV + e`` on edge ``e = (a, b)``, ``a < b``, has valence 6. Its one-ring,
+    counter-clockwise and starting at ``a``, is ``R = (a, m(a, o1), m(o1, b), b, m(b, o0), m(o0, a))``,
+    where ``o0`` is opposite the half-edge ``a -> b`` and ``o1`` opposite ``b -> a`` in the coarse mesh
+    and ``m(x, y)`` is the new vertex on edge ``(x, y)``. Half-flap ``t`` is ``(m, R[t], R[t+1], R[t-1])``
+    (indices mod 6): the next neighbour is opposite ``m -> R[t]``, the previous one opposite ``R[t] -> m``.
 
     Parameters
     ----------
@@ -343,8 +376,14 @@ def new_vertex_half_flaps(F, E, FE):
     Returns
     -------
     (nE, 6, 4) int64 array
-        Row ``e`` holds the half-flaps of new vertex ``nV + e``, indices into the
-        subdivided mesh; column 0 is that vertex.
+        Row ``e``: the half-flaps of new vertex ``nV + e`` (column 0), indices into the subdivided mesh.
+
+    Examples
+    --------
+    >>> F = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
+    >>> flaps = new_vertex_half_flaps(F, *edge_topology(F))
+    >>> flaps.shape, flaps[0, :2].tolist()  # vertex 4 on edge (0, 1): ring 0, m(0, 3) = 6, m(3, 1) = 8, 1, ...
+    ((6, 6, 4), [[4, 0, 6, 5], [4, 6, 8, 0]])
     """
     F = np.asarray(F, dtype=np.int64)
     n = int(F.max()) + 1
@@ -363,9 +402,14 @@ def new_vertex_half_flaps(F, E, FE):
 def new_vertex_half_flaps_explicit(F, E):
     """Explicit-loop twin of :func:`new_vertex_half_flaps` (for teaching).
 
-    Subdivides, then walks each new vertex's one-ring in the fine mesh:
-    the neighbour after ``j`` (counter-clockwise) is the vertex opposite the
-    half-edge ``m -> j``.
+    Subdivides, then walks each new vertex's one-ring in the fine mesh: the neighbour after ``j``
+    (counter-clockwise) is the vertex opposite ``m -> j``. Notebook 01 (section 5) checks and times it.
+
+    Examples
+    --------
+    >>> F = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
+    >>> np.array_equal(new_vertex_half_flaps_explicit(F, edge_topology(F)[0]), new_vertex_half_flaps(F, *edge_topology(F)))
+    True
     """
     n = int(np.asarray(F).max()) + 1
     _, F1, _ = midpoint_subdivide_explicit(np.zeros((n, 3)), F)
@@ -379,7 +423,7 @@ def new_vertex_half_flaps_explicit(F, E):
 
 
 def vertex_valence(F):
-    """Number of neighbours of every vertex of a closed mesh.
+    """Number of neighbours of every vertex of a closed mesh. Taught in notebook 01 (section 3).
 
     Parameters
     ----------
@@ -388,12 +432,17 @@ def vertex_valence(F):
     Returns
     -------
     (nV,) int64 array
+
+    Examples
+    --------
+    >>> vertex_valence(midpoint_subdivide(np.zeros((4, 3)), [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])[1]).tolist()
+    [3, 3, 3, 3, 6, 6, 6, 6, 6, 6]
     """
     return np.bincount(np.asarray(F, dtype=np.int64).ravel())
 
 
 class Level(NamedTuple):
-    """The topology of one refinement level, independent of vertex positions.
+    """The topology of one refinement level, independent of vertex positions (notebooks 02-04 read it).
 
     Attributes
     ----------
@@ -405,6 +454,12 @@ class Level(NamedTuple):
         Outgoing half-flaps of every new vertex.
     n_coarse : int
         Vertex count of the coarse mesh.
+
+    Examples
+    --------
+    >>> level = subdivision_levels([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]], 1)[0]
+    >>> level.edges.shape, level.faces.shape, level.flaps.shape, level.n_coarse
+    ((6, 2), (16, 3), (6, 6, 4), 4)
     """
 
     edges: np.ndarray
@@ -414,7 +469,7 @@ class Level(NamedTuple):
 
 
 def subdivision_levels(F, levels):
-    """Precompute the topology of ``levels`` successive midpoint subdivisions.
+    """Precompute the topology of ``levels`` successive midpoint subdivisions (used in notebooks 02-04).
 
     Parameters
     ----------
@@ -426,6 +481,11 @@ def subdivision_levels(F, levels):
     -------
     list of Level
         One per level, coarsest first.
+
+    Examples
+    --------
+    >>> [(lv.n_coarse, len(lv.edges)) for lv in subdivision_levels([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]], 2)]
+    [(4, 6), (10, 24)]
     """
     out = []
     F = np.asarray(F, dtype=np.int64)
@@ -441,14 +501,13 @@ def subdivision_levels(F, levels):
 def subdivision_barycentric(F, levels):
     """Where every vertex of the ``levels``-times midpoint-subdivided mesh sits on the coarse mesh.
 
-    Midpoint subdivision of a coarse face stays inside it, so each subdivided
-    vertex is a coarse face and barycentric coordinates, read off the product
-    of the subdivision operators. Taught in notebook 04 (training pairs).
+    Midpoint subdivision of a coarse face stays inside it, so each subdivided vertex is a coarse face
+    and barycentric coordinates, read off the product of the subdivision operators. Not called in the
+    notebooks: :func:`nmr_lite.data.make_pair` uses it for notebook 04's training pairs.
 
     Parameters
     ----------
     F : (nF, 3) int array
-        Coarse faces.
     levels : int
 
     Returns
@@ -495,17 +554,15 @@ def subdivision_barycentric(F, levels):
 def join_levels(meshes):
     """Join several meshes and their precomputed levels into one disjoint union.
 
-    The union's levels are what :func:`subdivision_levels` gives for the
-    union's faces (the same edges in the same lexicographic order, so the
-    same new-vertex numbering; faces may be listed in another order), but
-    they are built by index offsetting alone. Training uses this to batch
-    meshes (:func:`nmr_lite.train.collate`).
+    The union's levels are what :func:`subdivision_levels` gives for the union's faces (the same edges
+    in the same lexicographic order, so the same new-vertex numbering; faces may be listed in another
+    order), but they are built by index offsetting alone. Training batches meshes with it
+    (:func:`nmr_lite.train.collate`); not used in the notebooks (notebook 04 trains).
 
     Parameters
     ----------
     meshes : list of (n_vertices, F, levels)
-        Each mesh's vertex count, faces, and ``subdivision_levels(F, L)``, all
-        with the same ``L``.
+        Each mesh's vertex count, faces and ``subdivision_levels(F, L)``, one ``L`` for all.
 
     Returns
     -------
@@ -519,7 +576,7 @@ def join_levels(meshes):
 
     Examples
     --------
-    >>> tet = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> tet = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
     >>> F, levels, maps = join_levels([(4, tet, subdivision_levels(tet, 1))] * 2)
     >>> len(F), len(levels[0].edges), maps[1][:4].tolist()
     (8, 12, [4, 5, 6, 7])

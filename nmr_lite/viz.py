@@ -14,6 +14,10 @@ code-hosting site): :func:`render`, :func:`render_compare`, :func:`save_figure`.
 Faces are Lambert-shaded by a light at the camera and depth-sorted by
 matplotlib's ``Poly3DCollection``; faces turned away from the camera are culled
 first (closed, outward-oriented meshes), which halves the work.
+
+Every notebook uses this module: the interactive viewers in notebooks 01, 03
+and 05, the static renders and :func:`save_figure` in all five, the training
+curves (:func:`plot_history`) in notebook 04.
 """
 
 import importlib
@@ -44,7 +48,20 @@ def _widgets():
 
 
 def default_backend():
-    """``"meshplot"`` when meshplot is importable, else ``"pythreejs"``."""
+    """``"meshplot"`` when meshplot is importable, else ``"pythreejs"``.
+
+    Not called in the notebooks: the viewers (:func:`plot`, notebooks 01, 03
+    and 05) pick their backend with it.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> default_backend() in ("meshplot", "pythreejs")
+    True
+    """
     return "meshplot" if importlib.util.find_spec("meshplot") is not None else "pythreejs"
 
 
@@ -72,6 +89,20 @@ def map_colors(c, n_vertices, n_faces, cmap="viridis", vmin=None, vmax=None):
     ValueError
         If the length matches neither count, values are not finite, or RGB values
         lie outside [0, 1].
+
+    Not called in the notebooks: every viewer and render maps its ``c``
+    argument with it (notebooks 01-05).
+
+    Examples
+    --------
+    >>> colors, per = map_colors(np.array([0.0, 1.0, 2.0, 3.0]), 4, 4)  # 4 scalars: per vertex
+    >>> colors.shape, colors.dtype, per
+    ((4, 3), dtype('float32'), 'vertex')
+    >>> colors, per = map_colors("red", 4, 4)
+    >>> colors[0].tolist(), per
+    ([1.0, 0.0, 0.0], 'vertex')
+    >>> map_colors(np.ones(6), 4, 6)[1]  # 6 values on a mesh of 4 vertices and 6 faces: per face
+    'face'
     """
     one_rgb = np.ndim(c) == 1 and np.size(c) == 3 and 3 not in (n_vertices, n_faces)
     if c is None or isinstance(c, str) or one_rgb:
@@ -215,6 +246,18 @@ def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", b
     ipywidgets.VBox
         Controls (wireframe checkbox, level slider when there are several
         levels) above the 3D view. Attribute ``view`` is the viewer object.
+
+    Used in notebook 01 (the levels of a subdivision, coloured by valence).
+
+    Examples
+    --------
+    >>> from nmr_lite.topology import midpoint_subdivide
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+    >>> V1, F1, _ = midpoint_subdivide(V, F)
+    >>> viewer = plot_levels([(V, F), (V1, F1)], wireframe=True, backend="pythreejs")
+    >>> type(viewer).__name__, [type(w).__name__ for w in viewer.children[0].children]
+    ('VBox', ['Checkbox', 'IntSlider'])
     """
     widgets = _widgets()
     meshes = [check_arrays(V, F, f"meshes[{i}]") for i, (V, F) in enumerate(meshes)]
@@ -260,6 +303,16 @@ def plot(V, F, c=None, wireframe=False, shading=None, cmap="viridis", backend=No
     -------
     ipywidgets.VBox
         Wireframe checkbox above the 3D view; display it (last line of a cell).
+
+    Used in notebooks 01, 03 and 05.
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+    >>> viewer = plot(V, F, c=V[:, 2], backend="pythreejs")  # coloured by height
+    >>> type(viewer).__name__, type(viewer.view).__name__
+    ('VBox', '_ThreeView')
     """
     return plot_levels([(V, F)], None if c is None else [c], wireframe, shading, cmap, backend, width, height,
                        title)
@@ -282,6 +335,17 @@ def compare(meshes, titles=None, c=None, wireframe=False, shading=None, cmap="vi
     -------
     ipywidgets.HBox
         Of one :func:`plot` widget per mesh.
+
+    Not called in the notebooks (they compare methods with the static
+    :func:`render_compare` and :func:`render`); for interactive use.
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+    >>> row = compare([(V, F), (2 * V, F)], titles=["tetrahedron", "twice as big"], backend="pythreejs")
+    >>> type(row).__name__, len(row.children)
+    ('HBox', 2)
     """
     widgets = _widgets()
     n = len(meshes)
@@ -299,7 +363,24 @@ _UP = {"y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]), "z": np.eye(3)}  # t
 
 
 def view_direction(elev, azim):
-    """Unit vector towards a camera at (elev, azim) degrees, as Axes3D.view_init."""
+    """Unit vector towards a camera at (elev, azim) degrees, as Axes3D.view_init.
+
+    Used in notebook 01 (which faces of a figure the camera sees).
+
+    Parameters
+    ----------
+    elev, azim : float
+        Degrees.
+
+    Returns
+    -------
+    (3,) float64 array
+
+    Examples
+    --------
+    >>> view_direction(0, 0).round(12).tolist(), view_direction(90, 0).round(12).tolist()
+    ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    """
     elev, azim = np.radians(elev), np.radians(azim)
     return np.array([np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim), np.sin(elev)])
 
@@ -335,6 +416,17 @@ def render(V, F, c=None, ax=None, view=(20, -60), up="y", cmap="viridis", wirefr
     Returns
     -------
     matplotlib.figure.Figure
+
+    Used in notebooks 02-05 (descriptor, attention weights, error heat maps).
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+    >>> fig = render(V, F, c=V[:, 0], wireframe=True, up="z", title="tetrahedron")
+    >>> type(fig).__name__, len(fig.axes)
+    ('Figure', 1)
+    >>> plt.close(fig)
     """
     V, F = check_arrays(V, F, "mesh")
     if up not in _UP:
@@ -387,6 +479,17 @@ def render_compare(meshes, titles=None, c=None, view=(20, -60), up="y", cmap="vi
     Returns
     -------
     matplotlib.figure.Figure
+
+    Used in notebook 01 (a tetrahedron before and after one midpoint step).
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+    >>> fig = render_compare([(V, F), (V, F[:, ::-1])], titles=["outward", "inward"], up="z")
+    >>> len(fig.axes)
+    2
+    >>> plt.close(fig)
     """
     n = len(meshes)
     titles = [None] * n if titles is None else list(titles)
@@ -417,6 +520,19 @@ def save_figure(fig, path, dpi=150, write=True):
     -------
     Path or None
         Where the figure was written, or None when ``write`` is False.
+
+    Used in notebooks 01-05 (the figures in ``docs/figures``).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> fig, _ = plt.subplots()
+    >>> path = save_figure(fig, Path(tempfile.mkdtemp()) / "figures" / "empty.png", dpi=20)
+    >>> path.name, path.is_file()
+    ('empty.png', True)
+    >>> save_figure(fig, "never.png", write=False)
+    quick run: not writing never.png (figures are saved by full runs)
+    >>> plt.close(fig)
     """
     path = Path(path)
     if not write:
@@ -430,7 +546,7 @@ def save_figure(fig, path, dpi=150, write=True):
 def plot_history(history, ax=None, title=None):
     """Plot the loss per level, training (solid) and validation (dashed), on a log scale.
 
-    Taught in notebook 04.
+    Taught in notebook 04 (the loss curves of training).
 
     Parameters
     ----------
@@ -449,6 +565,7 @@ def plot_history(history, ax=None, title=None):
     >>> ax = plot_history([{"epoch": 1, "train_L1": 1.0}, {"epoch": 2, "train_L1": 0.5}])
     >>> len(ax.get_lines())
     1
+    >>> plt.close(ax.figure)
     """
     if not isinstance(history, list):
         path = Path(history)

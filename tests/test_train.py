@@ -93,7 +93,7 @@ def test_collate_joins_meshes_into_one_disjoint_union(data):
 @pytest.mark.parametrize("kind, levels", [("nmr", 1), ("ns", 2)])
 def test_one_forward_on_a_batch_equals_one_per_mesh(data, kind, levels):
     # NMR over one level only: from level 2 on, float rounding in bigger matrix products can flip the
-    # exact longest-edge ties between the two halves of a split edge (GUIDE Sec. 2) and so the frame.
+    # exact longest-edge ties between the two halves of a split edge (docs/reference.md, Tie-breaking) and so the frame.
     # Neural subdivision has no such ties and recomputes its edges from the faces, so two levels
     # check that the union numbers new vertices as subdivision_levels would.
     samples = load_samples(data[0], levels)[:3]

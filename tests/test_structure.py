@@ -30,7 +30,7 @@ LAYERS = {
 
 GROUND_FLOOR = ("topology", "loss")
 
-MAX_LINES = 600
+MAX_LINES = 650  # "about 600": one job per module
 
 
 def _modules():

@@ -1,13 +1,10 @@
 """Shared fixtures: small closed meshes of different character."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import trimesh
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
-OFFICIAL = SHARED / "reference" / "official_nmr"
+from nmr_lite.checkpoint import AUTHORS_RELEASE_ENV, authors_release
 
 
 def _closed_meshes():
@@ -36,7 +33,9 @@ def closed_mesh(request):
 
 @pytest.fixture
 def official():
-    """Path to the authors' released artefacts, or skip with the reason."""
-    if not OFFICIAL.is_dir():
-        pytest.skip(f"the authors' reference data is not at {OFFICIAL} (../shared absent)")
-    return OFFICIAL
+    """The folder of the authors' released files (:func:`nmr_lite.checkpoint.authors_release`), or skip."""
+    folder = authors_release()
+    if folder is None:
+        pytest.skip(f"the authors' released files were not found: set {AUTHORS_RELEASE_ENV} to a folder laid out "
+                    "like their repository (ckpt/, meshes/, outputs/), or put it at ../shared/reference/official_nmr")
+    return folder

@@ -1,11 +1,12 @@
 """The user-facing entry points: :func:`refine` and :func:`iter_refine`, with their checks.
 
 Every result is either correct to the precision it was given or a named
-error: the mesh is validated and moved to the unit cube in float64, the size
-of the requested levels is checked against the machine's memory before any
-work, and a level with a non-finite vertex or an out-of-memory failure raises
-:class:`RefinementError` naming the level and the input. Taught in notebooks
-03-05.
+error: the mesh is validated and moved to the unit cube in float64 (float32
+only with ``normalization="authors"``, to reproduce the authors' outputs),
+the size of the requested levels is checked against the machine's memory
+before any work, and a level with a non-finite vertex or an out-of-memory
+failure raises :class:`RefinementError` naming the level and the input.
+Taught in notebooks 03-05.
 """
 
 import os
@@ -30,11 +31,33 @@ every level)."""
 
 
 class RefinementError(RuntimeError):
-    """A refinement that could not give a correct result; the message names the level and the input."""
+    """A refinement that could not give a correct result; the message names the level and the input.
+
+    Not used in the notebooks; :func:`iter_refine`, :func:`refine` and
+    :func:`check_refinement_size` raise it (its topic: notebook 05, deep levels).
+
+    Examples
+    --------
+    >>> issubclass(RefinementError, RuntimeError), issubclass(RefinementError, MeshError)
+    (True, False)
+    """
 
 
 def available_memory():
-    """Bytes of memory this machine can give a new allocation (``MemAvailable``, else physical memory)."""
+    """Bytes of memory this machine can give a new allocation (``MemAvailable``, else physical memory).
+
+    Not used in the notebooks; :func:`check_refinement_size` calls it (its
+    topic: notebook 05).
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> available_memory() > 0
+    True
+    """
     try:
         with open("/proc/meminfo") as fh:
             for line in fh:
@@ -48,22 +71,29 @@ def available_memory():
 def refinement_size(n_faces, levels, kind="network"):
     """Faces and estimated peak memory of every level of a refinement, before doing it.
 
+    Not used in the notebooks; :func:`check_refinement_size` calls it (its
+    topic: notebook 05).
+
     Parameters
     ----------
     n_faces : int
         Faces of the coarse mesh.
     levels : int
     kind : {"network", "scheme"}
+        A network (:func:`iter_refine`) or a classic scheme
+        (:func:`nmr_lite.subdivision.iter_subdivide`); see :data:`BYTES_PER_FACE`.
 
     Returns
     -------
-    list of (faces, bytes)
-        For levels 1..levels.
+    list of (int, int)
+        ``(faces, bytes)`` for levels 1..levels, in order.
 
     Examples
     --------
-    >>> [faces for faces, _ in refinement_size(20, 3)]
-    [80, 320, 1280]
+    >>> refinement_size(20, 3)
+    [(80, 320000), (320, 1280000), (1280, 5120000)]
+    >>> refinement_size(20, 1, kind="scheme")
+    [(80, 32000)]
     """
     return [(n_faces * 4**l, BYTES_PER_FACE[kind] * n_faces * 4**l) for l in range(1, levels + 1)]
 
@@ -71,11 +101,36 @@ def refinement_size(n_faces, levels, kind="network"):
 def check_refinement_size(n_faces, levels, kind="network", force=False, name="<array>"):
     """Refuse, before any work, a refinement whose finest level needs more memory than the machine has.
 
+    Not used in the notebooks; :func:`iter_refine` and ``nmr-lite refine`` call
+    it (its topic: notebook 05).
+
+    Parameters
+    ----------
+    n_faces : int
+        Faces of the coarse mesh.
+    levels : int
+    kind : {"network", "scheme"}
+        As :func:`refinement_size`.
+    force : bool
+        Skip the memory check (``levels`` is still checked).
+    name : str
+        Where the mesh came from, for the error message.
+
     Raises
     ------
+    ValueError
+        If ``levels < 1``.
     RefinementError
         Giving the faces and the memory needed, the memory available, and the
         largest level that fits; ``force=True`` skips the check.
+
+    Examples
+    --------
+    >>> check_refinement_size(20, 2)  # 320 faces: fits, nothing happens
+    >>> check_refinement_size(20, 30, name="ico.obj")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    nmr_lite.api.RefinementError: ico.obj: level 30 has 23,058,430,092,136,939,520 faces and needs about ...
     """
     if levels < 1:
         raise ValueError(f"levels must be at least 1, got {levels}")
@@ -108,7 +163,17 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
 
     The mesh is validated, moved into the unit cube in float64, refined with
     float64 geometry and the network's float32 MLPs, and mapped back in
-    float64; each level's topology is built when that level is made.
+    float64; each level's topology is built when that level is made. With
+    ``normalization="authors"`` the unit cube and the geometry are float32
+    instead, as in the authors' code. Before any level is made, the levels'
+    memory is checked (:func:`check_refinement_size`), then the mesh
+    (:func:`nmr_lite.mesh.validate_mesh`), then the model is loaded; being a
+    generator, it runs these checks when the first level is asked for, not
+    when it is called.
+
+    Not used in the notebooks by name; :func:`refine` and
+    :func:`nmr_lite.benchmark.run_benchmark` (notebooks 04 and 05) run it (its
+    topic: notebook 05).
 
     Parameters
     ----------
@@ -127,24 +192,37 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         Where the mesh came from, for error messages.
     normalization : {"float64", "authors"}
         ``"authors"``: the authors' float32 unit cube
-        (:func:`nmr_lite.mesh.normalize_unit_cube`), only to reproduce their
-        released outputs.
+        (:func:`nmr_lite.mesh.normalize_unit_cube` with ``authors=True``) and
+        float32 geometry, only to reproduce their released outputs.
     force : bool
         Skip the memory check of :func:`check_refinement_size`.
-
-    Raises
-    ------
-    MeshError
-        For an invalid mesh.
-    RefinementError
-        For a refinement too big for the machine, a level that ran out of
-        memory, or a level with a non-finite vertex (never returned).
 
     Yields
     ------
     (V_l, F_l)
-        For levels 1..levels: ``(nV_l, 3)`` float64 positions in the input's
-        coordinates and ``(nF_l, 3)`` int64 faces.
+        For levels 1..levels, in order: ``(nV_l, 3)`` float64 positions in the
+        input's coordinates (old vertices first, then one per edge, as
+        :func:`nmr_lite.topology.midpoint_faces` numbers them) and
+        ``(nF_l, 3)`` int64 faces.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``normalization`` or ``levels < 1``.
+    MeshError
+        For an invalid mesh.
+    CheckpointError
+        For a ``model`` that names no usable checkpoint.
+    RefinementError
+        For a refinement too big for the machine, a level that ran out of
+        memory, or a level with a non-finite vertex (never returned).
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])  # a tetrahedron
+    >>> [(Vl.shape, Vl.dtype.name, Fl.shape) for Vl, Fl in iter_refine(V, F, levels=2)]
+    [((10, 3), 'float64', (16, 3)), ((34, 3), 'float64', (64, 3))]
     """
     if normalization not in ("float64", "authors"):
         raise ValueError(f"normalization must be 'float64' or 'authors', got {normalization!r}")
@@ -193,7 +271,9 @@ def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<
            force=False):
     """Refine a closed triangle mesh with a trained network.
 
-    Parameters and results as :func:`iter_refine`, all levels in a list.
+    Parameters, errors and results as :func:`iter_refine`, all levels in a list
+    ``[(V_1, F_1), ..., (V_levels, F_levels)]``. Taught in notebook 05;
+    notebook 03 follows its steps by hand.
 
     Examples
     --------

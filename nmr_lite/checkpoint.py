@@ -5,9 +5,10 @@
   epochs, seed, versions).
 * The authors' released ``.dat`` files (plain state_dicts with their own key
   names) load through the same :func:`load_checkpoint`; they switch on the
-  released code's attention input (``docs/reference.md``). Those files are not
-  part of nmr_lite: :func:`authors_release` finds a copy of the authors'
-  repository when one is on the machine.
+  released code's attention input and tie-breaking (``docs/reference.md``,
+  "The authors' released code and where it departs from the paper"). Those
+  files are not part of nmr_lite: :func:`authors_release` finds a copy of the
+  authors' repository when one is on the machine.
 * :data:`PRETRAINED`: the models shipped inside the package, by name.
 
 Every way a checkpoint can be unusable (missing, empty, truncated, not a
@@ -51,7 +52,16 @@ _OFFICIAL_PREFIXES = ("edge_feature_embedding.", "graph_attention_aggregation.",
 
 
 class CheckpointError(ValueError):
-    """A checkpoint that cannot be used; the message names the file and what is wrong with it."""
+    """A checkpoint that cannot be used; the message names the file and what is wrong with it.
+
+    Not used in the notebooks; :func:`load_checkpoint`, :func:`read_checkpoint`
+    and resuming a training run raise it (its topic: notebook 03).
+
+    Examples
+    --------
+    >>> issubclass(CheckpointError, ValueError)  # ``except ValueError`` catches it too
+    True
+    """
 
 
 def authors_release():
@@ -60,7 +70,8 @@ def authors_release():
     Read from the environment variable :data:`AUTHORS_RELEASE_ENV`; when it is
     unset, ``../shared/reference/official_nmr`` beside the repository is used
     if it exists. Tests and notebooks that need these files skip, printing
-    why, when this returns None.
+    why, when this returns None. Taught in notebook 03 (``docs/reference.md``,
+    "The authors' files").
 
     Returns
     -------
@@ -89,6 +100,10 @@ def authors_release():
 def save_checkpoint(path, model, **metadata):
     """Save ``model`` in nmr_lite's format: state_dict, config and any metadata.
 
+    Written atomically (:func:`save_torch`). Not used in the notebooks;
+    :func:`nmr_lite.train.train` writes ``best.pt`` and ``last.pt`` with it
+    (its topic: notebook 04).
+
     Parameters
     ----------
     path : str or Path
@@ -109,7 +124,26 @@ def save_checkpoint(path, model, **metadata):
 
 
 def save_torch(path, obj):
-    """``torch.save`` through :func:`nmr_lite.mesh.atomic_write`: an interrupted save leaves the old file whole."""
+    """``torch.save`` through :func:`nmr_lite.mesh.atomic_write`: an interrupted save leaves the old file whole.
+
+    Not used in the notebooks; :func:`save_checkpoint` and training's
+    ``resume.pt`` use it (its topic: notebook 04).
+
+    Parameters
+    ----------
+    path : str or Path
+    obj : object
+        Anything ``torch.save`` takes; :func:`read_checkpoint` reads back
+        tensors and plain containers only.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> path = Path(tempfile.mkdtemp()) / "state.pt"
+    >>> save_torch(path, {"step": 3, "w": torch.ones(2)})
+    >>> read_checkpoint(path)
+    {'step': 3, 'w': tensor([1., 1.])}
+    """
     buffer = io.BytesIO()
     torch.save(obj, buffer)
     atomic_write(path, buffer.getvalue())
@@ -128,6 +162,12 @@ def _from_official_state_dict(state_dict):
 def model_from_checkpoint_dict(ckpt, source):
     """Build the network a loaded checkpoint describes (nmr_lite or the authors' format).
 
+    Not used in the notebooks; :func:`load_checkpoint` calls it (its topic:
+    notebook 03). An authors' state_dict gives their network: ``NMR`` with
+    ``attention_input="centre_l2"`` and ``tie_tolerance = 0``
+    (``docs/reference.md``, "The authors' released code and where it departs
+    from the paper" and "Tie-breaking").
+
     Parameters
     ----------
     ckpt : dict
@@ -137,13 +177,25 @@ def model_from_checkpoint_dict(ckpt, source):
 
     Returns
     -------
-    nn.Module, in eval mode, with a ``metadata`` dict
+    nn.Module
+        In eval mode, with a ``metadata`` dict.
 
     Raises
     ------
     CheckpointError
         For another program's file, an unknown architecture, or weights that do
         not fit the network the checkpoint describes.
+
+    Examples
+    --------
+    >>> ckpt = {"format": "nmr_lite", "architecture": "NMR", "config": NMR().config, "state_dict": NMR().state_dict()}
+    >>> model = model_from_checkpoint_dict(ckpt, "in memory")
+    >>> type(model).__name__, model.training, model.metadata
+    ('NMR', False, {})
+    >>> model_from_checkpoint_dict({"weights": [1, 2]}, "other.pt")
+    Traceback (most recent call last):
+    ...
+    nmr_lite.checkpoint.CheckpointError: other.pt: not an NMR checkpoint (neither nmr_lite's format nor the authors' state_dict)
     """
     if isinstance(ckpt, dict) and ckpt.get("format") == "nmr_lite":
         if ckpt.get("architecture") not in ARCHITECTURES:
@@ -174,10 +226,31 @@ def model_from_checkpoint_dict(ckpt, source):
 def checkpoint_path(path_or_name):
     """The file behind a checkpoint argument: a shipped model's name or a path.
 
+    Not used in the notebooks; :func:`load_checkpoint` calls it (its topic:
+    notebook 03).
+
+    Parameters
+    ----------
+    path_or_name : str or Path
+        A key of :data:`PRETRAINED` or a file.
+
+    Returns
+    -------
+    Path
+
     Raises
     ------
     CheckpointError
         If it is neither a shipped name nor an existing file.
+
+    Examples
+    --------
+    >>> checkpoint_path("nmr-fish").name
+    'nmr-fish.pt'
+    >>> checkpoint_path("no-such.pt")
+    Traceback (most recent call last):
+    ...
+    nmr_lite.checkpoint.CheckpointError: no-such.pt: no such checkpoint file (shipped models: nmr-fish, ns-fish)
     """
     if str(path_or_name) in PRETRAINED:
         return Path(str(resources.files("nmr_lite") / "weights" / PRETRAINED[str(path_or_name)]))
@@ -189,6 +262,10 @@ def checkpoint_path(path_or_name):
 
 def read_checkpoint(path):
     """``torch.load`` a checkpoint file safely (tensors and plain containers only), or a named error.
+
+    Tensors are loaded onto the CPU. Not used in the notebooks;
+    :func:`load_checkpoint` and resuming a training run call it (its topic:
+    notebook 03).
 
     Parameters
     ----------
@@ -204,8 +281,22 @@ def read_checkpoint(path):
     CheckpointError
         Naming the file for an empty, truncated, corrupt or non-PyTorch file,
         and never advising to unpickle it unsafely.
+    FileNotFoundError
+        For a missing file too.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> path = Path(tempfile.mkdtemp()) / "empty.pt"
+    >>> _ = path.write_bytes(b"")
+    >>> read_checkpoint(path)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    nmr_lite.checkpoint.CheckpointError: ...empty.pt: empty file (0 bytes), not a checkpoint
     """
     path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint file")
     if path.stat().st_size == 0:
         raise CheckpointError(f"{path}: empty file (0 bytes), not a checkpoint")
     try:
@@ -222,8 +313,9 @@ def load_checkpoint(path_or_name, device="cpu"):
     """Load a trained network from a file or by the name of a shipped model.
 
     Reads nmr_lite's own checkpoints and the authors' released ``.dat``
-    state_dicts (which switch on their attention input, ``docs/reference.md``).
-    Taught in notebooks 03 and 05.
+    state_dicts (which switch on their attention input and their tie-breaking,
+    ``docs/reference.md``). Taught in notebooks 03 and 05; notebook 04 loads
+    the shipped models with it.
 
     Parameters
     ----------

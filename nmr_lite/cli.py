@@ -1,7 +1,9 @@
 """The ``nmr-lite`` command line: every sub-command's arguments and the adapter that runs it.
 
 The library functions do the work; this module only parses, calls them and
-prints. ``python -m nmr_lite.cli`` is the same program (torchrun uses it:
+prints. The adapters (``_refine_command``, ``_train_command``, ...) are
+internal: :func:`main` and :func:`build_parser` are the public entry points.
+``python -m nmr_lite.cli`` is the same program (torchrun uses it:
 ``python -m torch.distributed.run --nproc_per_node 2 -m nmr_lite.cli train ...``).
 """
 
@@ -36,7 +38,7 @@ def _check_device(device):
         raise ValueError("--device cuda asked for, but torch sees no GPU")
 
 
-def refine_command(args):
+def _refine_command(args):
     """``nmr-lite refine``: refine one mesh file with a network or a classic scheme and write it.
 
     Everything that can be checked before the work is checked first: the
@@ -77,8 +79,26 @@ def add_config_arguments(parser, config_class):
     """One ``--flag`` per field of a settings dataclass, from the field's type, default and metadata.
 
     A field whose metadata has ``"options"`` (a dict of keyword -> help) is a
-    dict of keyword arguments: each keyword becomes its own flag, left out of
-    the dict when not given.
+    dict of keyword arguments: each keyword becomes its own flag (a string,
+    stored as ``FIELD.KEY``), left out of the dict when not given. Underscores
+    in names become dashes in flags.
+
+    Not used in the notebooks; :func:`build_parser` calls it for ``nmr-lite
+    train`` and ``nmr-lite ablations`` (its topic: notebook 04).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+    config_class : dataclass type
+        E.g. :class:`nmr_lite.train.TrainConfig`; every field needs a default.
+
+    Examples
+    --------
+    >>> parser = argparse.ArgumentParser()
+    >>> add_config_arguments(parser, TrainConfig)
+    >>> args = parser.parse_args(["--epochs", "1", "--batch-meshes", "2", "--aggregation", "max"])
+    >>> args.epochs, args.batch_meshes, getattr(args, "model_kwargs.aggregation"), args.lr
+    (1, 2, 'max', 0.002)
     """
     for f in fields(config_class):
         if "options" in f.metadata:
@@ -91,7 +111,29 @@ def add_config_arguments(parser, config_class):
 
 
 def config_from_arguments(args, config_class):
-    """The dataclass that :func:`add_config_arguments`' flags describe, from parsed arguments."""
+    """The dataclass that :func:`add_config_arguments`' flags describe, from parsed arguments.
+
+    Not used in the notebooks; ``nmr-lite train`` and ``nmr-lite ablations``
+    call it (its topic: notebook 04).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed by a parser that :func:`add_config_arguments` filled.
+    config_class : dataclass type
+
+    Returns
+    -------
+    config_class instance
+        Option keywords not given on the command line are left out of their dict.
+
+    Examples
+    --------
+    >>> args = build_parser().parse_args(["train", "pairs", "-o", "run", "--epochs", "1", "--aggregation", "max"])
+    >>> config = config_from_arguments(args, TrainConfig)
+    >>> config.epochs, config.model_kwargs, config.levels
+    (1, {'aggregation': 'max'}, 3)
+    """
     values = {}
     for f in fields(config_class):
         if "options" in f.metadata:
@@ -102,7 +144,7 @@ def config_from_arguments(args, config_class):
     return config_class(**values)
 
 
-def train_command(args):
+def _train_command(args):
     """``nmr-lite train``: build the config from parsed arguments, train, print where things went."""
     config = config_from_arguments(args, TrainConfig)
     _check_device(config.device)
@@ -112,7 +154,7 @@ def train_command(args):
               f"last.pt, history.csv")
 
 
-def eval_command(args):
+def _eval_command(args):
     """``nmr-lite eval``: run the benchmark and print the tables."""
     if any(str(m) not in SCHEMES for m in args.methods):
         _check_device(args.device)
@@ -123,7 +165,7 @@ def eval_command(args):
     print("wrote " + ", ".join(str(p) for p in result.files))
 
 
-def make_data_command(args):
+def _make_data_command(args):
     """``nmr-lite make-data``: the built-in dataset, or pairs from the user's own fine mesh."""
     start = time.perf_counter()
     if args.from_mesh:
@@ -138,7 +180,7 @@ def make_data_command(args):
         print(f"wrote {counts} to {args.out} in {time.perf_counter() - start:.1f} s")
 
 
-def ablations_command(args):
+def _ablations_command(args):
     """``nmr-lite ablations``: train and score the variants of Tables 5-7."""
     base = config_from_arguments(args, TrainConfig)
     _check_device(base.device)
@@ -148,7 +190,25 @@ def ablations_command(args):
 
 
 def build_parser():
-    """The argument parser of ``nmr-lite``."""
+    """The argument parser of ``nmr-lite``: sub-commands refine, train, eval, make-data and ablations.
+
+    Each sub-command stores its adapter in ``func``; ``ablations`` defaults to
+    :data:`nmr_lite.ablations.SHORT_SCHEDULE` instead of the paper's 500 epochs.
+    Not used in the notebooks; :func:`main` calls it (its topics: notebook 03
+    for ablations, 04 for train, eval and make-data, 05 for refine).
+
+    Returns
+    -------
+    argparse.ArgumentParser
+
+    Examples
+    --------
+    >>> args = build_parser().parse_args(["refine", "in.obj", "-o", "out.obj"])
+    >>> args.command, args.levels, args.method, args.checkpoint
+    ('refine', 3, 'nmr', 'nmr-fish')
+    >>> build_parser().parse_args(["ablations", "pairs", "--test", "bench", "-o", "run"]).epochs
+    60
+    """
     parser = argparse.ArgumentParser(prog="nmr-lite", description="Neural mesh refinement, small and readable.")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -162,7 +222,7 @@ def build_parser():
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     p.add_argument("--all-levels", action="store_true", help="also write OUTPUT_L1 .. OUTPUT_LN")
     p.add_argument("--force", action="store_true", help="refine even if the levels need more memory than is available")
-    p.set_defaults(func=refine_command)
+    p.set_defaults(func=_refine_command)
 
     p = sub.add_parser("train", help="train NMR (or the neural subdivision baseline) on a folder of training pairs")
     p.add_argument("data_dir", help="folder of .npz training pairs")
@@ -171,7 +231,7 @@ def build_parser():
     p.add_argument("--resume", action="store_true", help="continue the run in --output from its resume.pt")
     p.add_argument("--overwrite", action="store_true", help="replace the run already in --output")
     add_config_arguments(p, TrainConfig)
-    p.set_defaults(func=train_command)
+    p.set_defaults(func=_train_command)
 
     p = sub.add_parser("eval", help="Table-2-style benchmark: refine NAME_coarse.* meshes, score against NAME_gt.*")
     p.add_argument("data_dir", help="folder of NAME_coarse.* / NAME_gt.* mesh pairs")
@@ -182,7 +242,7 @@ def build_parser():
     p.add_argument("--samples", type=int, default=100_000, help="surface samples per mesh for the metrics")
     p.add_argument("--seed", type=int, default=0, help="sampling seed")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
-    p.set_defaults(func=eval_command)
+    p.set_defaults(func=_eval_command)
 
     p = sub.add_parser("make-data", help="make training pairs with SSP: the built-in fish dataset, or from your own fine mesh")
     p.add_argument("out", help="output folder (e.g. data_small)")
@@ -194,7 +254,7 @@ def build_parser():
     p.add_argument("--method", default="ssp", choices=["ssp", "project"], help="ground truth by the SSP map or by closest points")
     p.add_argument("--workers", type=int, default=2, help="processes for the built-in dataset")
     p.add_argument("--overwrite", action="store_true", help="replace what is already in OUT")
-    p.set_defaults(func=make_data_command)
+    p.set_defaults(func=_make_data_command)
 
     p = sub.add_parser("ablations", help="the paper's Tables 5-7: train every variant, score it, write the tables")
     p.add_argument("data_dir", help="folder of .npz training pairs")
@@ -205,12 +265,46 @@ def build_parser():
     p.add_argument("--eval-level", type=int, default=3)
     p.add_argument("--samples", type=int, default=100_000)
     add_config_arguments(p, TrainConfig)
-    p.set_defaults(func=ablations_command, **SHORT_SCHEDULE)
+    p.set_defaults(func=_ablations_command, **SHORT_SCHEDULE)
     return parser
 
 
 def main(argv=None):
-    """Entry point of the ``nmr-lite`` console script."""
+    """Entry point of the ``nmr-lite`` console script (and of ``python -m nmr_lite.cli``).
+
+    Not used in the notebooks, which call the library (notebook 04 quotes
+    ``nmr-lite make-data data_small``); its topics: notebooks 03-05, as
+    :func:`build_parser`'s sub-commands.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program name; ``sys.argv[1:]`` if omitted.
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success; 1 for an error the library names
+        (invalid mesh, checkpoint, refinement, file or value; out of memory),
+        printed to stderr as one ``nmr-lite: error:`` line; 130 when
+        interrupted. Arguments argparse rejects exit with status 2
+        (``SystemExit``).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from nmr_lite.mesh import save_mesh
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> save_mesh(folder / "tet.obj", [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]],
+    ...           [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    >>> main(["refine", str(folder / "tet.obj"), "-o", str(folder / "out.obj"), "--method", "loop", "--levels", "1"])
+    ... # doctest: +ELLIPSIS
+    level 1: 16 faces, 10 vertices, ... s (loop)
+    wrote .../out.obj
+    0
+    >>> main(["refine", str(folder / "missing.obj"), "-o", str(folder / "out.obj"), "--method", "loop"])
+    1
+    """
     args = build_parser().parse_args(argv)
     try:
         args.func(args)

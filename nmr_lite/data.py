@@ -10,7 +10,9 @@ One pair is one ``.npz`` file holding
 * ``levels`` (int): L.
 
 All positions are in the fine mesh's unit cube (the paper scales every mesh to
-a unit cube before making data). A training set is a folder of such files.
+a unit cube before making data), computed as the authors' code does (float32,
+:func:`nmr_lite.mesh.normalize_unit_cube` with ``authors=True``), as
+``data_small`` was made. A training set is a folder of such files.
 
 :func:`make_pair` and :func:`make_training_set` make pairs from a fine mesh
 with successive self-parameterization (:mod:`nmr_lite.ssp`). Taught in
@@ -36,7 +38,19 @@ from nmr_lite.topology import subdivision_barycentric
 
 
 class TrainingPair(NamedTuple):
-    """A coarse mesh ``(V, F)`` and the ground truth ``gt`` of its ``levels`` subdivisions."""
+    """A coarse mesh ``(V, F)`` and the ground truth ``gt`` of its ``levels`` subdivisions.
+
+    The arrays as in a pair file (module docstring): ``V`` (nV0, 3) and ``gt``
+    (nV_L, 3) float32, ``F`` (nF0, 3) int64. Taught in notebook 04
+    (:func:`load_training_set`'s pairs, :meth:`gt_level`).
+
+    Examples
+    --------
+    >>> F = np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
+    >>> pair = TrainingPair("tet", np.eye(4, 3), F, np.zeros((34, 3)), levels=2)
+    >>> pair.gt_level(1).shape, pair.gt_level(2).shape  # 4 + 6 vertices, then + 24
+    ((10, 3), (34, 3))
+    """
 
     name: str
     V: np.ndarray
@@ -45,7 +59,7 @@ class TrainingPair(NamedTuple):
     levels: int
 
     def gt_level(self, level):
-        """Ground-truth positions of level ``level`` (1-based): the first ``nV_level`` rows."""
+        """Ground-truth positions of level ``level`` (1-based; 0 gives the coarse vertices): the first ``nV_level`` rows."""
         return self.gt[: level_vertex_counts(len(self.V), len(self.F), level)[-1]]
 
 
@@ -53,7 +67,9 @@ def level_vertex_counts(n_vertices, n_faces, levels):
     """Vertex counts of levels 0..levels of midpoint subdivision of a closed mesh.
 
     A closed triangle mesh has ``3 nF / 2`` edges; each level adds one vertex per
-    edge and quadruples the faces.
+    edge and quadruples the faces. Not used in the notebooks;
+    :meth:`TrainingPair.gt_level` and :func:`load_pair` call it (its topic:
+    notebook 04).
 
     Parameters
     ----------
@@ -65,6 +81,11 @@ def level_vertex_counts(n_vertices, n_faces, levels):
     -------
     list of int
         ``levels + 1`` counts, the coarse mesh's first.
+
+    Examples
+    --------
+    >>> level_vertex_counts(4, 4, 3)  # a tetrahedron: 4 + 6 edges, + 24, + 96
+    [4, 10, 34, 130]
     """
     counts = [n_vertices]
     for _ in range(levels):
@@ -74,7 +95,29 @@ def level_vertex_counts(n_vertices, n_faces, levels):
 
 
 def save_pair(path, pair):
-    """Write a :class:`TrainingPair` to ``path`` (``.npz``), atomically."""
+    """Write a :class:`TrainingPair` to ``path`` (``.npz``), atomically.
+
+    Positions are stored as float32, faces as int64 (module docstring). Not
+    used in the notebooks; :func:`make_training_set` and ``nmr-lite make-data``
+    write pairs with it (its topic: notebook 04).
+
+    Parameters
+    ----------
+    path : str or Path
+    pair : TrainingPair
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from nmr_lite.topology import midpoint_subdivide
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    >>> path = Path(tempfile.mkdtemp()) / "tet.npz"
+    >>> save_pair(path, TrainingPair("tet", V, F, midpoint_subdivide(V, F)[0], 1))  # gt: the midpoints
+    >>> pair = load_pair(path)
+    >>> pair.name, pair.V.dtype, pair.gt.shape, pair.levels
+    ('tet', dtype('float32'), (10, 3), 1)
+    """
     buffer = io.BytesIO()
     np.savez_compressed(buffer, V=pair.V.astype(np.float32), F=pair.F.astype(np.int64),
                         gt=pair.gt.astype(np.float32), levels=np.int64(pair.levels))
@@ -83,6 +126,9 @@ def save_pair(path, pair):
 
 def claim_output_folder(folder, patterns, overwrite):
     """Refuse to mix new results with earlier ones in ``folder``; with ``overwrite``, remove the earlier ones.
+
+    Not used in the notebooks; :func:`make_training_set` and
+    :func:`nmr_lite.datasets.make_data_small` call it (its topic: notebook 04).
 
     Parameters
     ----------
@@ -121,11 +167,34 @@ def claim_output_folder(folder, patterns, overwrite):
 def load_pair(path):
     """Read and check one training pair.
 
+    Not used in the notebooks; :func:`load_training_set` calls it (its topic:
+    notebook 04).
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.npz`` file written by :func:`save_pair`.
+
+    Returns
+    -------
+    TrainingPair
+        Named after the file's stem, with the arrays as stored.
+
     Raises
     ------
     MeshError
         If the file is not a pair, the coarse mesh is invalid, or ``gt`` has the
         wrong size or non-finite values.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> path = Path(tempfile.mkdtemp()) / "pair.npz"
+    >>> np.savez(path, V=np.zeros((3, 3)))
+    >>> load_pair(path)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    nmr_lite.mesh.MeshError: ...pair.npz: not a training pair (.npz with V, F, gt, levels): ...
     """
     path = Path(path)
     try:
@@ -145,6 +214,8 @@ def load_pair(path):
 def load_training_set(folder):
     """All pairs in a folder, sorted by file name.
 
+    Taught in notebook 04.
+
     Parameters
     ----------
     folder : str or Path
@@ -152,6 +223,20 @@ def load_training_set(folder):
     Returns
     -------
     list of TrainingPair
+
+    Raises
+    ------
+    MeshError
+        If the folder holds no ``*.npz``, or for the first pair :func:`load_pair` refuses.
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> ico = trimesh.creation.icosphere(1)  # 80 faces
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> _ = make_training_set((ico.vertices, ico.faces), folder, n_pairs=2, n_faces=40, levels=1, progress=False)
+    >>> [(pair.name, len(pair.F), pair.gt.shape) for pair in load_training_set(folder)]
+    [('mesh_000', 42, (86, 3)), ('mesh_001', 38, (78, 3))]
     """
     folder = Path(folder)
     files = sorted(folder.glob("*.npz"))
@@ -163,6 +248,11 @@ def load_training_set(folder):
 def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True):
     """One training pair: a coarse mesh and the fine-surface ground truth of its subdivisions.
 
+    The fine mesh is first moved into its unit cube as the authors' code does
+    (float32, then used in float64), as ``data_small`` was made. Not used in
+    the notebooks; :func:`make_training_set` and ``nmr-lite make-data`` call
+    it (its topic: notebook 04).
+
     Parameters
     ----------
     V_fine : (nV, 3) float array
@@ -173,19 +263,34 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
     levels : int
         Subdivision levels ``L`` of the ground truth.
     seed : int or None
-        Collapse order (see :func:`decimate`).
+        Collapse order (see :func:`nmr_lite.ssp.decimate`).
     method : {"ssp", "project"}
         ``"ssp"``: ground truth through the successive map (coarse vertices too);
         ``"project"``: the closest point on the fine surface of the coarse
         vertices and then of the midpoints of those.
     name : str
     progress : bool
+        Show the decimation's progress bar.
 
     Returns
     -------
     TrainingPair
         ``V`` (float32) is the ground truth of the coarse vertices (on the fine
-        surface, ``V == gt[:nV0]``), everything in the fine mesh's unit cube.
+        surface, ``V == gt[:nV0]``), ``F`` int64, ``gt`` float32, everything in
+        the fine mesh's unit cube.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``method``.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> ico = trimesh.creation.icosphere(1)  # 80 faces
+    >>> pair = make_pair(ico.vertices, ico.faces, 40, levels=1, progress=False)
+    >>> pair.V.shape, pair.F.shape, pair.gt.shape, bool((pair.gt[:len(pair.V)] == pair.V).all())
+    ((22, 3), (40, 3), (82, 3), True)
     """
     if method not in ("ssp", "project"):
         raise ValueError(f"method must be 'ssp' or 'project', got {method!r}")
@@ -207,7 +312,25 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
 def face_counts(n_faces, spread, count, rng):
     """``count`` even coarse face counts drawn uniformly in ``n_faces * (1 +- spread)``.
 
-    Even, because a closed triangle mesh has an even face count.
+    Even, because a closed triangle mesh has an even face count. Not used in
+    the notebooks; :func:`make_training_set` and
+    :func:`nmr_lite.datasets.make_data_small` call it (its topic: notebook 04).
+
+    Parameters
+    ----------
+    n_faces : int
+    spread : float
+    count : int
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    (count,) int array
+
+    Examples
+    --------
+    >>> face_counts(500, 0.1, 4, np.random.default_rng(0)).tolist()
+    [514, 476, 454, 452]
     """
     return 2 * np.round(n_faces * (1 + spread * rng.uniform(-1, 1, count)) / 2).astype(int)
 
@@ -215,6 +338,9 @@ def face_counts(n_faces, spread, count, rng):
 def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, seed=0, method="ssp",
                       face_spread=0.1, prefix=None, progress=True, overwrite=False):
     """Write ``n_pairs`` random decimations of one fine mesh as training pairs.
+
+    Taught in notebook 03 (training pairs of a rock); ``nmr-lite make-data
+    --from-mesh`` calls it.
 
     Parameters
     ----------
@@ -241,7 +367,23 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     Returns
     -------
     list of Path
-        The files written.
+        The files written, in order.
+
+    Raises
+    ------
+    MeshError
+        For an invalid fine mesh, or ``n_faces`` not below its face count.
+    ValueError
+        If ``out_dir`` already holds pairs and ``overwrite`` is False.
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> ico = trimesh.creation.icosphere(1)
+    >>> paths = make_training_set((ico.vertices, ico.faces), tempfile.mkdtemp(), n_pairs=2, n_faces=40, levels=1,
+    ...                           prefix="ico", progress=False)
+    >>> [path.name for path in paths]
+    ['ico_000.npz', 'ico_001.npz']
     """
     if isinstance(fine_mesh, (str, Path)):
         V, F = load_mesh(fine_mesh)
@@ -268,6 +410,9 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
 def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
     """A coarse test input: SSP decimation with its vertices mapped onto the fine surface.
 
+    Not used in the notebooks; :func:`nmr_lite.datasets.make_data_small` makes
+    the test shapes and poses with it (its topic: notebook 04).
+
     Parameters
     ----------
     V_fine : (nV, 3) float array
@@ -279,10 +424,19 @@ def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
     Returns
     -------
     V : (nVc, 3) float64 array
-        In the fine mesh's unit cube.
+        In the fine mesh's unit cube (through float32, as :func:`make_pair`).
     F : (nFc, 3) int64 array
     V_fine : (nV, 3) float64 array
-        The fine mesh in its unit cube.
+        The fine mesh in its unit cube, computed in float32 as the authors'
+        code does (``normalize_unit_cube(V_fine, authors=True)``), then cast.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> ico = trimesh.creation.icosphere(1)
+    >>> V, F, V_fine = coarse_mesh(ico.vertices, ico.faces, 40)
+    >>> V.shape, F.shape, V_fine.shape, float(V_fine.min()), float(V_fine.max())
+    ((22, 3), (40, 3), (42, 3), 0.0, 1.0)
     """
     pair = make_pair(V_fine, F_fine, n_faces, levels=0, seed=seed, progress=progress)
     return pair.V.astype(np.float64), pair.F, normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made

@@ -60,11 +60,16 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
                     overwrite=False):
     """Build the repository's small dataset (``nmr-lite make-data data_small``).
 
+    Not called in the notebooks, which read the dataset it wrote (notebook 04
+    describes it and quotes the command; its topic: notebook 04).
+
     Layout under ``out_dir``:
 
-    * ``fish_fine.obj``: the procedural training fish (:func:`nmr_lite.shapes.fish`).
+    * ``fish_fine.obj``: the procedural training fish (:func:`nmr_lite.shapes.fish`),
+      in the fish's own frame (not normalised).
     * ``fish_train/fish_NNN.npz``: ``n_train`` SSP pairs, random decimations
-      (seeds ``seed + k``) to 400-600 faces, ground truth of levels 1..``levels``.
+      (seeds ``seed + k``) to ``n_faces * (1 +- 0.2)`` faces (400-600 by
+      default), ground truth of levels 1..``levels``.
     * ``fish_val/fish_NNN.npz``: ``n_val`` more with seeds from ``seed + 100``.
     * ``test/NAME_coarse.obj``, ``test/NAME_gt.obj``: every unseen shape of
       :data:`nmr_lite.shapes.TEST_SHAPES`, coarse input (``n_faces``) and fine truth.
@@ -72,7 +77,9 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       (seed ``seed + 1000``) at rest and under :data:`nmr_lite.shapes.POSES`,
       the same map applied to the coarse and the fine fish.
 
-    Every file is in its fine mesh's unit cube. The run is deterministic.
+    Every file but ``fish_fine.obj`` is in its fine mesh's unit cube, computed
+    as the authors' code does (float32, ``normalize_unit_cube(..., authors=True)``).
+    The run is deterministic.
 
     Parameters
     ----------
@@ -93,7 +100,26 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
     Returns
     -------
     dict
-        Counts of what was written.
+        Counts of what was written: ``{"train": ..., "val": ..., "test": ...,
+        "poses": ...}``.
+
+    Raises
+    ------
+    ValueError
+        If ``out_dir`` already holds a dataset (:data:`DATASET_FILES`) and
+        ``overwrite`` is False; checked before any work.
+
+    Examples
+    --------
+    Building it takes minutes; refusing to mix with an earlier one does not:
+
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> _ = (folder / "fish_fine.obj").write_text("")
+    >>> make_data_small(folder)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: ...: already holds 1 file(s) this would replace (fish_fine.obj); pass --overwrite ...
     """
     out = Path(out_dir)
     claim_output_folder(out, DATASET_FILES, overwrite)

@@ -8,7 +8,8 @@ uniform scale of the mesh.
 
 The vectorized functions work on ``torch`` tensors (so gradients flow through
 the geometry during training, on any device); their ``*_explicit`` twins work on
-numpy arrays one vertex at a time and read like the paper.
+numpy arrays one vertex at a time and read like the paper. Taught in
+notebook 02 (``02_descriptor_invariance``).
 """
 
 import numpy as np
@@ -28,6 +29,9 @@ MESHCNN_DIM = 5
 def feature_dim(features):
     """Length of one half-flap input: four vertex features minus the centre position.
 
+    Not used in the notebooks; :class:`nmr_lite.model.NMR` sizes its first
+    MLP with it (its topic: notebook 02).
+
     Parameters
     ----------
     features : {"p", "p+l1", "p+l1+l2", "meshcnn"}
@@ -36,6 +40,16 @@ def feature_dim(features):
     -------
     int
         9, 21 or 33; 5 for ``"meshcnn"``.
+
+    Raises
+    ------
+    ValueError
+        For unknown ``features``.
+
+    Examples
+    --------
+    >>> [feature_dim(f) for f in FEATURES]
+    [9, 21, 33, 5]
     """
     if features not in FEATURES:
         raise ValueError(f"unknown features {features!r}; choose one of {sorted(FEATURES)}")
@@ -53,6 +67,7 @@ def uniform_laplacian(P, F, order=1):
     """Uniform Laplacian coordinates of order ``order`` (eq. 1).
 
     ``l^(n+1)_i = l^(n)_i - mean_{j in N(i)} l^(n)_j`` with ``l^(0) = p``.
+    Taught in notebook 02.
 
     Parameters
     ----------
@@ -65,6 +80,13 @@ def uniform_laplacian(P, F, order=1):
     Returns
     -------
     (nV, 3) float tensor, dtype and device of ``P``
+
+    Examples
+    --------
+    >>> P = torch.tensor([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=torch.float64)
+    >>> F = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]  # a regular tetrahedron about 0
+    >>> uniform_laplacian(P, F)[0].tolist(), uniform_laplacian(P, F, order=2)[0].tolist()  # 4/3 p, (4/3)^2 p
+    ([1.3333333333333333, 1.3333333333333333, 1.3333333333333333], [1.7777777777777777, 1.7777777777777777, 1.7777777777777777])
     """
     src, dst = _directed_edges(F)
     src, dst = src.to(P.device), dst.to(P.device)
@@ -76,7 +98,22 @@ def uniform_laplacian(P, F, order=1):
 
 
 def uniform_laplacian_explicit(P, F, order=1):
-    """Explicit-loop twin of :func:`uniform_laplacian` on numpy arrays."""
+    """Explicit-loop twin of :func:`uniform_laplacian` on numpy arrays.
+
+    Not used in the notebooks; the tests check it against
+    :func:`uniform_laplacian` (its topic: notebook 02).
+
+    Returns
+    -------
+    (nV, 3) float64 array
+
+    Examples
+    --------
+    >>> V = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
+    >>> F = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]
+    >>> bool(np.allclose(uniform_laplacian_explicit(V, F, 2), uniform_laplacian(torch.as_tensor(V), F, 2)))
+    True
+    """
     neighbours = [set() for _ in range(len(P))]
     for a, b, c in np.asarray(F).tolist():
         for i, j in ((a, b), (b, c), (c, a)):
@@ -119,7 +156,8 @@ def local_frames(P, flaps, tie_tolerance=TIE_TOLERANCE):
     x runs along the longest outgoing half-edge ``i -> j`` (lengths within
     ``tie_tolerance`` of the longest tie, and the first of them in ring order
     wins), z is the normalised sum of the unit normals of the two faces beside
-    it, ``y = z x x``. Taught in notebook 02.
+    it, ``y = z x x``. Taught in notebook 02; notebook 01 uses it to draw a
+    one-ring's half-flaps in their plane.
 
     The frame stays defined where the paper's is not, by a fixed fallback:
 
@@ -181,7 +219,23 @@ def local_frames(P, flaps, tie_tolerance=TIE_TOLERANCE):
 
 
 def local_frames_explicit(P, flaps, tie_tolerance=TIE_TOLERANCE):
-    """Explicit-loop twin of :func:`local_frames` on numpy arrays, fallbacks written out."""
+    """Explicit-loop twin of :func:`local_frames` on numpy arrays, fallbacks written out.
+
+    Not used in the notebooks; the tests check it against :func:`local_frames`
+    (its topic: notebook 02).
+
+    Returns
+    -------
+    R : (n, 3, 3) float64 array
+    s : (n,) float64 array
+
+    Examples
+    --------
+    >>> P = np.array([[0.0, 0, 0], [2, 0, 0], [0, 1, 0], [0, -1, 0]])
+    >>> R, s = local_frames_explicit(P, [[[0, 1, 2, 3]]])
+    >>> R[0].tolist(), s.tolist()
+    ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [2.0])
+    """
     P = np.asarray(P)
 
     def unit(v):
@@ -213,6 +267,9 @@ def local_frames_explicit(P, flaps, tie_tolerance=TIE_TOLERANCE):
 def vertex_features(P, F, features="p+l1+l2"):
     """Per-vertex features ``f = (p, l1, l2)`` (or a prefix of them).
 
+    Not used in the notebooks; :func:`intrinsic_descriptor`, NMR and neural
+    subdivision call it (its topic: notebook 02).
+
     Parameters
     ----------
     P : (nV, 3) float tensor
@@ -224,7 +281,15 @@ def vertex_features(P, F, features="p+l1+l2"):
     (nV, 3 * k) float tensor
         ``k = 1, 2, 3`` blocks of three: position, then Laplacians of order 1, 2
         (``"meshcnn"``: the position alone).
+
+    Examples
+    --------
+    >>> P = torch.tensor([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
+    >>> F = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]
+    >>> [tuple(vertex_features(P, F, f).shape) for f in ("p", "p+l1", "p+l1+l2")]
+    [(4, 3), (4, 6), (4, 9)]
     """
+    feature_dim(features)  # a ValueError naming the choices for an unknown name
     blocks = [P]
     if FEATURES[features] >= 2:
         l1 = uniform_laplacian(P, F, 1)
@@ -236,6 +301,9 @@ def vertex_features(P, F, features="p+l1+l2"):
 
 def half_flap_input(P, f, flaps, tie_tolerance=TIE_TOLERANCE):
     """Normalise the features of the half-flaps of some new vertices (eqs. 2-5).
+
+    Not used in the notebooks by name; :func:`intrinsic_descriptor` and
+    :meth:`nmr_lite.model.NMR.refine_level` call it (its topic: notebook 02).
 
     Parameters
     ----------
@@ -254,10 +322,27 @@ def half_flap_input(P, f, flaps, tie_tolerance=TIE_TOLERANCE):
     X : (n, 6, 12 k - 3) float tensor
         Per half-flap ``(v_i, v_j, v_k, v_l)``: the normalised features of the
         four vertices concatenated, without the centre's position (always 0).
-        For ``k = 3``: columns 0-2 are the centre's ``l1``, 3-5 its ``l2``, 6-8
-        the position of ``v_j``.
+        For ``k = 3``: columns 0-2 are the centre's ``l1``, 3-5 its ``l2``, then
+        ``(p, l1, l2)`` of ``v_j`` (6-14), ``v_k`` (15-23) and ``v_l`` (24-32).
     R : (n, 3, 3) float tensor
+        As :func:`local_frames`.
     s : (n,) float tensor
+
+    Raises
+    ------
+    ValueError
+        If ``flaps`` are not in one-ring order.
+
+    Examples
+    --------
+    >>> from nmr_lite.topology import midpoint_subdivide, subdivision_levels
+    >>> V = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
+    >>> F = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]
+    >>> V1, F1, _ = midpoint_subdivide(V, F)
+    >>> P = torch.as_tensor(V1)
+    >>> X, R, s = half_flap_input(P, vertex_features(P, F1), subdivision_levels(F, 1)[0].flaps)
+    >>> tuple(X.shape), tuple(R.shape), tuple(s.shape)  # the tetrahedron's 6 new vertices
+    ((6, 6, 33), (6, 3, 3), (6,))
     """
     flaps = torch.as_tensor(flaps, dtype=torch.long, device=P.device)
     R, s = local_frames(P, flaps, tie_tolerance)
@@ -300,6 +385,10 @@ def meshcnn_features(P, flaps):
     twin give the same features. All five are invariant to rotation,
     translation and uniform scale.
 
+    Not used in the notebooks; :func:`intrinsic_descriptor` with
+    ``features="meshcnn"`` calls it, for :mod:`nmr_lite.ablations`' Table 5
+    (its topic: notebook 02).
+
     Parameters
     ----------
     P : (nV, 3) float tensor
@@ -311,6 +400,12 @@ def meshcnn_features(P, flaps):
     -------
     (..., 5) float tensor, dtype and device of ``P``
         Dihedral angle, smaller and larger inner angle, smaller and larger ratio.
+
+    Examples
+    --------
+    >>> P = torch.tensor([[0.0, 0, 0], [2, 0, 0], [0, 1, 0], [0, -1, 0]])
+    >>> [round(x, 4) for x in meshcnn_features(P, [[0, 1, 2, 3]])[0].tolist()]  # a flat flap: dihedral pi
+    [3.1416, 1.1071, 1.1071, 0.5, 0.5]
     """
     flaps = torch.as_tensor(flaps, dtype=torch.long, device=P.device)
     p_i, p_j, p_k, p_l = (P[flaps[..., c]] for c in range(4))
@@ -325,7 +420,17 @@ def meshcnn_features(P, flaps):
 
 
 def meshcnn_features_explicit(P, flaps):
-    """Explicit-loop twin of :func:`meshcnn_features` on numpy arrays, written as MeshCNN defines them."""
+    """Explicit-loop twin of :func:`meshcnn_features` on numpy arrays, written as MeshCNN defines them.
+
+    Not used in the notebooks; the tests check it against
+    :func:`meshcnn_features` (its topic: notebook 02).
+
+    Examples
+    --------
+    >>> P = np.array([[0.0, 0, 0], [2, 0, 0], [0, 1, 0], [0, -1, 0]])
+    >>> np.round(meshcnn_features_explicit(P, [[0, 1, 2, 3]]), 4).tolist()
+    [[3.1416, 1.1071, 1.1071, 0.5, 0.5]]
+    """
     P = np.asarray(P)
     flaps = np.asarray(flaps)
 
@@ -348,8 +453,12 @@ def meshcnn_features_explicit(P, flaps):
     return np.asarray(out).reshape(*flaps.shape[:-1], MESHCNN_DIM)
 
 
-def intrinsic_descriptor(P, F, flaps, features="p+l1+l2"):
+def intrinsic_descriptor(P, F, flaps, features="p+l1+l2", tie_tolerance=TIE_TOLERANCE):
     """The normalised half-flap input of every new vertex of a subdivided mesh.
+
+    ``tie_tolerance`` as in :func:`local_frames` (an NMR network passes its
+    own, 0 for the authors' checkpoints). Taught in notebook 02; notebook 03 feeds its
+    output to a network's filter step by step.
 
     Parameters
     ----------
@@ -360,6 +469,8 @@ def intrinsic_descriptor(P, F, flaps, features="p+l1+l2"):
     flaps : (n, 6, 4) int array
         Outgoing half-flaps of the new vertices.
     features : {"p", "p+l1", "p+l1+l2", "meshcnn"}
+    tie_tolerance : float
+        See :data:`TIE_TOLERANCE`.
 
     Returns
     -------
@@ -367,15 +478,46 @@ def intrinsic_descriptor(P, F, flaps, features="p+l1+l2"):
         As :func:`half_flap_input`; for ``"meshcnn"``, ``X`` is
         :func:`meshcnn_features` (n, 6, 5) and ``R, s`` still come from
         :func:`local_frames` (eq. 10 needs them).
+
+    Examples
+    --------
+    >>> from nmr_lite.topology import midpoint_subdivide, subdivision_levels
+    >>> V = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
+    >>> F = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]
+    >>> V1, F1, _ = midpoint_subdivide(V, F)
+    >>> flaps = subdivision_levels(F, 1)[0].flaps  # (6, 6, 4)
+    >>> [tuple(intrinsic_descriptor(torch.as_tensor(V1), F1, flaps, f)[0].shape) for f in ("p+l1+l2", "p", "meshcnn")]
+    [(6, 6, 33), (6, 6, 9), (6, 6, 5)]
     """
     feature_dim(features)
     if features == "meshcnn":
-        return (meshcnn_features(P, flaps), *local_frames(P, flaps))
-    return half_flap_input(P, vertex_features(P, F, features), flaps)
+        return (meshcnn_features(P, flaps), *local_frames(P, flaps, tie_tolerance))
+    return half_flap_input(P, vertex_features(P, F, features), flaps, tie_tolerance)
 
 
 def intrinsic_descriptor_explicit(P, F, flaps, features="p+l1+l2"):
-    """Explicit-loop twin of :func:`intrinsic_descriptor` on numpy arrays."""
+    """Explicit-loop twin of :func:`intrinsic_descriptor` on numpy arrays.
+
+    Not used in the notebooks; the tests check it against
+    :func:`intrinsic_descriptor` (its topic: notebook 02).
+
+    Returns
+    -------
+    X : (n, 6, 12 k - 3) float64 array (``"meshcnn"``: (n, 6, 5))
+    R : (n, 3, 3) float64 array
+    s : (n,) float64 array
+
+    Examples
+    --------
+    >>> from nmr_lite.topology import midpoint_subdivide, subdivision_levels
+    >>> V = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
+    >>> F = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]
+    >>> V1, F1, _ = midpoint_subdivide(V, F)
+    >>> flaps = subdivision_levels(F, 1)[0].flaps
+    >>> X, R, s = intrinsic_descriptor_explicit(V1, F1, flaps)
+    >>> X.shape, bool(np.allclose(X, intrinsic_descriptor(torch.as_tensor(V1), F1, flaps)[0]))
+    ((6, 6, 33), True)
+    """
     P = np.asarray(P)
     if features == "meshcnn":
         return (meshcnn_features_explicit(P, flaps), *local_frames_explicit(P, flaps))

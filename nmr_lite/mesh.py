@@ -26,7 +26,16 @@ REPAIR_HINT = (
 
 
 class MeshError(ValueError):
-    """A mesh that NMR cannot refine; the message names the problem and the source."""
+    """A mesh that NMR cannot refine; the message names the problem and the source.
+
+    Not used in the notebooks by name; :func:`load_mesh`, :func:`validate_mesh`
+    and :func:`nmr_lite.refine` raise it (its topic: notebook 01).
+
+    Examples
+    --------
+    >>> issubclass(MeshError, ValueError)  # ``except ValueError`` catches it too
+    True
+    """
 
 
 def _read_obj(path):
@@ -92,7 +101,9 @@ def load_mesh(path, validate=True):
     OBJ is parsed strictly here (``#`` comments and ``/vt/vn`` corners are
     read, index 0 and polygons refused); PLY, OFF and STL are read with
     trimesh, without its processing, and refused if trimesh had to
-    triangulate polygons. Taught in notebook 01.
+    triangulate polygons.
+
+    Used in notebooks 04 and 05 to read ``data_small`` (its topic: notebook 01).
 
     Parameters
     ----------
@@ -160,15 +171,20 @@ STL_NOTE = "STL stores float32 coordinates (about 7 significant digits); use OBJ
 def check_output_path(path, inputs=()):
     """Check, before any work, that a mesh can be written to ``path``.
 
+    Nothing is written. Not used in the notebooks; :func:`save_mesh` and
+    ``nmr-lite refine`` call it (its topic: notebook 01).
+
     Parameters
     ----------
     path : str or Path
+        The output file; its suffix must be one of :data:`SUPPORTED_SUFFIXES`.
     inputs : sequence of str or Path
         Files the run reads: writing over one of them is refused.
 
     Returns
     -------
     Path
+        ``path`` as a :class:`~pathlib.Path`.
 
     Raises
     ------
@@ -225,8 +241,11 @@ def save_mesh(path, V, F):
     binary with double coordinates: all three read back bit for bit. STL can
     only hold float32 (:data:`STL_NOTE`). The bytes go to a temporary file in
     the same folder, which is then renamed over ``path``: an interruption
-    leaves either the old file or the new one, never a partial one. Taught in
-    notebook 01.
+    leaves either the old file or the new one, never a partial one.
+
+    Not used in the notebooks; ``nmr-lite refine`` and
+    :func:`nmr_lite.datasets.make_data_small` write their meshes with it (its
+    topic: notebook 01).
 
     Parameters
     ----------
@@ -263,6 +282,9 @@ def atomic_write(path, data):
     An interruption at any point leaves either the old file or the new one,
     never a partial one. The folder is created.
 
+    Not used in the notebooks; :func:`save_mesh`, the checkpoints, the training
+    pairs and the training history are written through it (its topic: notebook 01).
+
     Parameters
     ----------
     path : str or Path
@@ -293,6 +315,9 @@ def atomic_write(path, data):
 def edge_face_incidence(F):
     """Undirected edges of a triangle soup and how many faces use each.
 
+    Not used in the notebooks; :func:`validate_mesh` calls it to find boundary
+    and non-manifold edges (its topic: notebook 01).
+
     Parameters
     ----------
     F : (nF, 3) int array
@@ -319,7 +344,8 @@ def check_arrays(V, F, name="<array>"):
     """Check the shapes, types and ranges of a triangle mesh's arrays (nothing about its surface).
 
     The one array check of the package: :func:`validate_mesh`, the metrics and
-    the viewers all start with it.
+    the viewers all start with it. Not used in the notebooks by name (its
+    topic: notebook 01).
 
     Parameters
     ----------
@@ -370,7 +396,8 @@ def check_arrays(V, F, name="<array>"):
 def validate_mesh(V, F, name="<array>"):
     """Check that ``(V, F)`` is a closed, manifold, oriented triangle mesh.
 
-    Taught in notebook 01.
+    Not used in the notebooks by name; :func:`load_mesh`, :func:`nmr_lite.refine`
+    and the training data call it (its topic: notebook 01).
 
     Parameters
     ----------
@@ -430,7 +457,8 @@ def non_manifold_vertices(F):
     Assumes every edge is shared by exactly two consistently oriented faces.
     Corner ``(f, k)`` at vertex ``F[f, k]`` is joined to the corner at the same
     vertex across the edge ``F[f, k] -> F[f, k+1]``; a manifold vertex has all
-    its corners in one connected component.
+    its corners in one connected component. Not used in the notebooks;
+    :func:`validate_mesh` calls it (its topic: notebook 01).
 
     Parameters
     ----------
@@ -440,6 +468,13 @@ def non_manifold_vertices(F):
     -------
     (m,) int64 array
         Indices of non-manifold vertices, sorted.
+
+    Examples
+    --------
+    >>> tet = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
+    >>> other = [[0, 5, 4], [0, 4, 6], [0, 6, 5], [4, 5, 6]]  # a second tetrahedron, also at vertex 0
+    >>> non_manifold_vertices(tet).tolist(), non_manifold_vertices(tet + other).tolist()
+    ([], [0])
     """
     F = np.asarray(F, dtype=np.int64)
     n_faces = len(F)
@@ -466,7 +501,9 @@ def normalize_unit_cube(V, authors=False):
     authors' code does instead (cast to float32 first, then subtract and
     divide in float32; ``docs/reference.md``): needed only to reproduce their
     released outputs bit for bit, and inaccurate far from the origin.
-    Taught in notebook 02.
+
+    Used in notebook 03 (its topic, normalisation: notebook 02);
+    :func:`nmr_lite.refine` and :func:`nmr_lite.train.load_samples` call it.
 
     Parameters
     ----------
@@ -477,9 +514,9 @@ def normalize_unit_cube(V, authors=False):
     -------
     Vn : (nV, 3) float64 array (float32 with ``authors=True``)
         Normalised positions: the largest bounding-box extent becomes 1.
-    offset : (3,) array
+    offset : (3,) float64 array (float32 with ``authors=True``)
         The per-axis minimum that was subtracted.
-    scale : float
+    scale : float (a numpy float32 with ``authors=True``)
         The divisor.
 
     Raises
@@ -503,7 +540,10 @@ def normalize_unit_cube(V, authors=False):
 
 
 def denormalize(Vn, offset, scale):
-    """Undo :func:`normalize_unit_cube`: map normalised positions back.
+    """Undo :func:`normalize_unit_cube`: map normalised positions back, in float64.
+
+    Not used in the notebooks; :func:`nmr_lite.api.iter_refine` maps every level
+    back with it (its topic: notebook 02).
 
     Parameters
     ----------
@@ -514,5 +554,12 @@ def denormalize(Vn, offset, scale):
     Returns
     -------
     (n, 3) float64 array
+        ``Vn * scale + offset``.
+
+    Examples
+    --------
+    >>> V = np.array([[1e6, 0, 0], [1e6 + 2, 1, 0], [1e6, 0, 1]])
+    >>> bool((denormalize(*normalize_unit_cube(V)) == V).all())
+    True
     """
     return np.asarray(Vn, dtype=np.float64) * float(scale) + np.asarray(offset, dtype=np.float64)

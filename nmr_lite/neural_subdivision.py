@@ -18,7 +18,8 @@ vertices. Positions are translated to ``v_i`` and rotated into the frame but
 *not* divided by any length: the network is rigid-motion equivariant and not
 scale equivariant, which is NMR's point against it (paper Sec. 3).
 
-What this module implements, exactly (NMR paper Sec. 5.1.3; ``docs/reference.md``):
+What this module implements, exactly (NMR paper Sec. 5.1.3; ``docs/reference.md``, "Neural subdivision as
+implemented here"):
 
 * input features ``(p, l1)``: ``l1 = p_i - mean_{j in N(i)} p_j``, the uniform
   Laplacian of :func:`nmr_lite.descriptor.uniform_laplacian`. This *is* Liu et
@@ -51,6 +52,10 @@ from nmr_lite.topology import edge_topology, half_flaps
 def rigid_half_flap_input(h, flaps, rotate_features=False):
     """Half-flap features in the half-flap's own frame, translated and rotated, not scaled.
 
+    Not used in the notebooks; :meth:`NeuralSubdivision.half_flap_step` calls
+    it (its topic: notebook 05; notebook 02 builds the same unscaled features
+    by hand to contrast them with NMR's).
+
     Parameters
     ----------
     h : (nV, D) float tensor
@@ -67,6 +72,17 @@ def rigid_half_flap_input(h, flaps, rotate_features=False):
         The four vertices' features concatenated, without ``v_i``'s position (always 0).
     R : (m, 3, 3) float tensor
         Rows are the frame's x, y, z axes: x along ``i -> j``.
+
+    Examples
+    --------
+    >>> from nmr_lite.topology import half_flaps
+    >>> h = torch.tensor([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> flaps = torch.as_tensor(half_flaps([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]))  # (12, 4)
+    >>> X, R = rigid_half_flap_input(h, flaps)
+    >>> tuple(X.shape), X[0, :3].tolist()  # v_j of half-edge 0 -> 2, one unit along x
+    ((12, 9), [1.0, 0.0, 0.0])
+    >>> bool(torch.allclose(rigid_half_flap_input(2 * h, flaps)[0], 2 * X))  # twice the mesh, twice the input
+    True
     """
     R, _ = local_frames(h[:, :3], flaps[:, None])  # one half-flap: its own edge is the "longest"; length unused
     g = h[flaps]  # (m, 4, D)
@@ -76,7 +92,21 @@ def rigid_half_flap_input(h, flaps, rotate_features=False):
 
 
 def mean_pool(values, index, n):
-    """Average the rows of ``values`` (m, D) that share ``index`` (m,) into ``n`` rows."""
+    """Average the rows of ``values`` (m, D) that share ``index`` (m,) into ``n`` rows.
+
+    Every row of the result needs at least one row of ``values`` (an empty one
+    is 0 / 0, NaN). Not used in the notebooks; :class:`NeuralSubdivision`'s
+    steps call it (its topic: notebook 05).
+
+    Returns
+    -------
+    (n, D) float tensor
+
+    Examples
+    --------
+    >>> mean_pool(torch.tensor([[1.0], [3.0], [5.0]]), torch.tensor([0, 0, 1]), 2).tolist()
+    [[2.0], [5.0]]
+    """
     total = torch.zeros(n, values.shape[1], dtype=values.dtype, device=values.device).index_add_(0, index, values)
     count = torch.bincount(index, minlength=n).to(values.dtype)
     return total / count[:, None]
@@ -85,12 +115,22 @@ def mean_pool(values, index, n):
 class NeuralSubdivision(RefinementNetwork):
     """Liu et al.'s subdivision network with the interface of :class:`nmr_lite.model.NMR`.
 
+    Taught in notebook 05 (the shipped ``ns-fish``, past its training level);
+    notebook 04 uses ``ns-fish`` as a baseline.
+
     Parameters
     ----------
     hidden : int
         Hidden width H of the three MLPs (64, as NMR trains it; Liu et al. 32).
     latent : int
         Width D of the per-vertex feature: 3 position + D - 3 latent (32).
+
+    Examples
+    --------
+    >>> V = torch.tensor([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
+    >>> [tuple(P.shape) for P in NeuralSubdivision()(V, F, levels=2)]  # positions of levels 1 and 2
+    [(10, 3), (34, 3)]
     """
 
     def __init__(self, hidden=64, latent=32):
@@ -136,6 +176,8 @@ class NeuralSubdivision(RefinementNetwork):
         ----------
         V : (nV, 3) float tensor
         F : (nF, 3) int array
+        chunk_size : int, optional
+            Half-flaps per MLP call.
 
         Returns
         -------
@@ -158,6 +200,8 @@ class NeuralSubdivision(RefinementNetwork):
             Coarse faces.
         level : nmr_lite.topology.Level, optional
             Unused: the edges are recomputed from ``F`` (the same as ``level.edges``).
+        chunk_size : int, optional
+            Half-flaps per MLP call.
 
         Returns
         -------

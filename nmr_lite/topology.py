@@ -472,7 +472,8 @@ def iter_subdivision_levels(F, levels):
     """The topology of ``levels`` successive midpoint subdivisions, one level at a time.
 
     Each level is computed when it is asked for, so a caller that times or
-    stops between levels pays only for the levels it takes.
+    stops between levels pays only for the levels it takes. Not called in the
+    notebooks: :func:`nmr_lite.refine` uses it (its topic: notebook 01).
 
     Parameters
     ----------

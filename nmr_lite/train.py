@@ -74,6 +74,8 @@ NETWORK_OPTIONS = {
 class TrainConfig:
     """Everything that defines a training run; the defaults are the paper's recipe.
 
+    Taught in notebooks 03 and 04; ``nmr-lite train`` has one flag per field.
+
     Attributes
     ----------
     model : {"nmr", "ns"}
@@ -95,6 +97,11 @@ class TrainConfig:
         seed repeat bit for bit given the same torch thread count (another
         count rounds matrix products differently).
     device : {"cpu", "cuda"}
+
+    Examples
+    --------
+    >>> TrainConfig().epochs, TrainConfig(model="ns").lr
+    (500, 0.002)
     """
 
     model: str = field(default="nmr", metadata={"help": "nmr, or ns (neural subdivision)", "choices": MODELS})
@@ -110,7 +117,7 @@ class TrainConfig:
     device: str = field(default="cpu", metadata={"help": "where to train", "choices": ("cpu", "cuda")})
 
     def check(self):
-        """Raise ``ValueError`` naming the first bad field."""
+        """Raise ``ValueError`` naming the first bad field; :func:`train` calls it first."""
         if self.model not in MODELS:
             raise ValueError(f"unknown model {self.model!r}; choose one of {MODELS}")
         if self.loss not in LOSSES:
@@ -128,13 +135,27 @@ def quick_config(**overrides):
     """A short run for notebooks and CI: 4 epochs, lr halved every 2, 2 levels, 4 meshes a step.
 
     A handful of ~500-face meshes trains in well under a minute on a laptop
-    CPU. Notebooks use it when ``NMR_LITE_QUICK=1``, as CI sets.
+    CPU. Notebooks use it when ``NMR_LITE_QUICK=1``, as CI sets. Taught in
+    notebook 04.
+
+    Examples
+    --------
+    >>> quick_config(seed=1)
+    TrainConfig(model='nmr', model_kwargs={}, epochs=4, lr=0.002, step=2, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=4, seed=1, device='cpu')
     """
     return TrainConfig(**{"epochs": 4, "step": 2, "levels": 2, "batch_meshes": 4, **overrides})
 
 
 def build_model(config):
-    """The untrained network ``config`` names (seed torch first for a repeatable initialisation)."""
+    """The untrained network ``config`` names (seed torch first for a repeatable initialisation).
+
+    Not used in the notebooks; :func:`train` calls it (its topic: notebook 04).
+
+    Examples
+    --------
+    >>> type(build_model(TrainConfig(model="ns"))).__name__, build_model(TrainConfig()).config["aggregation"]
+    ('NeuralSubdivision', 'attention')
+    """
     return (NMR if config.model == "nmr" else NeuralSubdivision)(**config.model_kwargs)
 
 
@@ -143,6 +164,8 @@ def build_model(config):
 
 class Sample(NamedTuple):
     """One training pair ready for the network, in its coarse mesh's unit cube.
+
+    Used in notebooks 03 and 04 (what :func:`load_samples` returns).
 
     Attributes
     ----------
@@ -153,6 +176,11 @@ class Sample(NamedTuple):
         Ground truth of level L (earlier levels are its first rows).
     topology : list of Level
         ``subdivision_levels(F, L)``.
+
+    Examples
+    --------
+    >>> Sample._fields
+    ('name', 'V', 'F', 'gt', 'topology')
     """
 
     name: str
@@ -166,7 +194,9 @@ def load_samples(folder, levels):
     """Read a folder of training pairs and precompute their topology.
 
     Each pair is moved into its coarse mesh's unit cube, as
-    :func:`nmr_lite.refine` moves its input, so training sees what inference sees.
+    :func:`nmr_lite.refine` moves its input (in float64, then stored as
+    float32), so training sees what inference sees. Taught in notebooks 03
+    and 04.
 
     Parameters
     ----------
@@ -177,6 +207,21 @@ def load_samples(folder, levels):
     Returns
     -------
     list of Sample
+        Sorted by file name.
+
+    Raises
+    ------
+    MeshError
+        For a folder without pairs, an invalid pair, or one with fewer levels.
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> from nmr_lite.data import make_training_set
+    >>> ico, folder = trimesh.creation.icosphere(1), tempfile.mkdtemp()  # 80 faces, decimated to about 40
+    >>> _ = make_training_set((ico.vertices, ico.faces), folder, n_pairs=1, n_faces=40, levels=1, progress=False)
+    >>> [(s.name, tuple(s.V.shape), tuple(s.gt.shape), s.V.dtype, len(s.topology)) for s in load_samples(folder, 1)]
+    [('mesh_000', (23, 3), (86, 3), torch.float32, 1)]
     """
     samples = []
     for pair in load_training_set(folder):
@@ -191,7 +236,17 @@ def load_samples(folder, levels):
 
 
 def data_fingerprint(folder):
-    """Where the data came from and a SHA-256 of its ``.npz`` files (names and bytes), for checkpoints."""
+    """Where the data came from and a SHA-256 of its ``.npz`` files (names and bytes), for checkpoints.
+
+    Not used in the notebooks; :func:`train` stores it in every checkpoint
+    and checks it on resume (its topic: notebook 04).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> data_fingerprint(tempfile.mkdtemp())["sha256"][:12], data_fingerprint(tempfile.mkdtemp())["files"]
+    ('e3b0c44298fc', 0)
+    """
     digest = hashlib.sha256()
     files = sorted(Path(folder).glob("*.npz"))
     for f in files:
@@ -202,6 +257,9 @@ def data_fingerprint(folder):
 
 class Batch(NamedTuple):
     """K meshes as one disjoint union, with the weights that make every mesh count once.
+
+    Not used in the notebooks; :func:`collate` makes it for :func:`train`
+    (its topic: notebook 04).
 
     Attributes
     ----------
@@ -215,6 +273,11 @@ class Batch(NamedTuple):
         ``1 / (K nV_l(k))`` for the vertices of mesh k: eq. 11's mean over the batch.
     size : int
         K.
+
+    Examples
+    --------
+    >>> Batch._fields  # made by collate
+    ('V', 'F', 'gt', 'topology', 'weights', 'size')
     """
 
     V: torch.Tensor
@@ -230,7 +293,8 @@ def collate(samples, device="cpu"):
 
     The topology is joined by :func:`nmr_lite.topology.join_levels` (index
     offsetting alone); this adds the ground truth in the union's vertex order
-    and eq. 11's per-mesh weights.
+    and eq. 11's per-mesh weights. Not used in the notebooks; :func:`train`
+    calls it every step (its topic: notebook 04).
 
     Parameters
     ----------
@@ -241,6 +305,14 @@ def collate(samples, device="cpu"):
     Returns
     -------
     Batch
+
+    Examples
+    --------
+    >>> V, F = torch.eye(4, 3), np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
+    >>> tet = Sample("tet", V, F, torch.zeros(10, 3), subdivision_levels(F, 1))
+    >>> batch = collate([tet, tet])
+    >>> tuple(batch.V.shape), batch.F.shape, tuple(batch.gt.shape), batch.size, round(float(batch.weights[0].sum()), 6)
+    ((8, 3), (8, 3), (20, 3), 2, 1.0)
     """
     K = len(samples)
     F, topology, maps = join_levels([(len(s.V), s.F, s.topology) for s in samples])
@@ -264,11 +336,17 @@ def epoch_order(n, epoch, seed, rank=0, world=1):
     Like ``torch.utils.data.DistributedSampler``: the shuffle depends only on
     ``(seed, epoch)``, is padded by wrapping around to a multiple of ``world``,
     and rank ``r`` takes every ``world``-th index from ``r``, so all ranks run
-    the same number of steps.
+    the same number of steps. Not used in the notebooks; :func:`train` calls
+    it every epoch (its topic: notebook 04).
 
     Returns
     -------
     (ceil(n / world),) int array
+
+    Examples
+    --------
+    >>> [epoch_order(5, epoch=0, seed=0, rank=r, world=2).tolist() for r in (0, 1)]  # shuffle: 2 4 3 0 1, then 2
+    [[2, 3, 1], [4, 0, 2]]
     """
     order = np.random.default_rng([seed, epoch]).permutation(n)
     total = -(-n // world) * world
@@ -282,6 +360,8 @@ def epoch_order(n, epoch, seed, rank=0, world=1):
 class TrainResult(NamedTuple):
     """What :func:`train` returns.
 
+    Used in notebooks 03 and 04 (``history``, ``best_loss``, ``best_epoch``).
+
     Attributes
     ----------
     model : nn.Module
@@ -293,6 +373,11 @@ class TrainResult(NamedTuple):
         The epoch whose weights are in ``best.pt``.
     best_loss : float
         Its validation loss (training loss when there is no validation set).
+
+    Examples
+    --------
+    >>> TrainResult._fields
+    ('model', 'history', 'run_dir', 'best_epoch', 'best_loss')
     """
 
     model: torch.nn.Module
@@ -335,10 +420,22 @@ def _distributed(device):
 def run_epoch(model, batches, loss, levels, optimizer=None):
     """One pass over ``batches``; a training step per batch when ``optimizer`` is given.
 
+    Without ``optimizer``, no gradients (validation); ``loss`` is a value of
+    :data:`nmr_lite.loss.LOSSES`. Not used in the notebooks; :func:`train`
+    calls it (its topic: notebook 04).
+
     Returns
     -------
     (levels + 1,) float64 tensor
         Sum over meshes of each level's loss, then the mesh count.
+
+    Examples
+    --------
+    >>> V, F = torch.eye(4, 3), np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
+    >>> tet = Sample("tet", V, F, torch.zeros(10, 3), subdivision_levels(F, 1))
+    >>> totals = run_epoch(NMR(), [collate([tet, tet])], LOSSES["charbonnier"], levels=1)
+    >>> tuple(totals.shape), totals[-1].item()  # level 1's loss summed over 2 meshes, then 2
+    ((2,), 2.0)
     """
     totals = torch.zeros(levels + 1, dtype=torch.float64)
     for batch in batches:
@@ -360,7 +457,19 @@ def _means(totals, prefix):
 
 
 def write_history(run_dir, history):
-    """Write the loss history as ``history.json`` and ``history.csv`` in ``run_dir`` (each atomically)."""
+    """Write the loss history as ``history.json`` and ``history.csv`` in ``run_dir`` (each atomically).
+
+    Not used in the notebooks; :func:`train` calls it every epoch (its topic:
+    notebook 04, which plots the history).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> run = Path(tempfile.mkdtemp())
+    >>> write_history(run, [{"epoch": 1, "train": 0.5}, {"epoch": 2, "train": 0.25}])
+    >>> (run / "history.csv").read_text().splitlines()
+    ['epoch,train', '1,0.5', '2,0.25']
+    """
     run_dir = Path(run_dir)
     atomic_write(run_dir / "history.json", json.dumps(history, indent=1).encode())
     text = io.StringIO()
@@ -390,7 +499,8 @@ def _resume_state(run_dir, config, data):
         if f.name not in ("epochs", "device") and saved[f.name] != getattr(config, f.name):
             raise ValueError(f"{path}: run was trained with {f.name}={saved[f.name]!r}, "
                              f"resuming with {getattr(config, f.name)!r}")
-    if state["data"] != data:
+    same = {split: None if d is None else (d["sha256"], d["files"]) for split, d in data.items()}
+    if {split: None if d is None else (d["sha256"], d["files"]) for split, d in state["data"].items()} != same:
         raise ValueError(f"{path}: run was trained on other data ({state['data']['train']['path']}, "
                          f"sha256 {state['data']['train']['sha256'][:12]}); the data changed")
     return state
@@ -419,6 +529,8 @@ def _claim_run_folder(run_dir, resume, overwrite):
 def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress=True, overwrite=False):
     """Train a network on a folder of training pairs.
 
+    Taught in notebooks 03 (the aggregation ablation) and 04.
+
     Parameters
     ----------
     config : TrainConfig
@@ -432,15 +544,33 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
     resume : bool
         Continue the run in ``out_dir`` from its ``resume.pt`` up to
         ``config.epochs``; the result equals an uninterrupted run.
+    progress : bool
+        Show a tqdm bar with the current losses.
     overwrite : bool
         Replace a run already in ``out_dir``; without it (and without
         ``resume``) an earlier run there is an error, never lost.
-    progress : bool
-        Show a tqdm bar with the current losses.
 
     Returns
     -------
     TrainResult
+
+    Raises
+    ------
+    ValueError
+        For a bad config or device, an earlier run in ``out_dir``, a resume
+        with other settings or data, or a non-finite loss.
+    MeshError, FileNotFoundError, CheckpointError
+        For bad pairs, or ``resume=True`` without a usable ``resume.pt``.
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> from nmr_lite.data import make_training_set
+    >>> ico, data, run = trimesh.creation.icosphere(1), tempfile.mkdtemp(), Path(tempfile.mkdtemp()) / "run"
+    >>> _ = make_training_set((ico.vertices, ico.faces), data, n_pairs=1, n_faces=20, levels=1, progress=False)
+    >>> result = train(TrainConfig(epochs=1, levels=1), data, out_dir=run, progress=False)  # one 20-face pair
+    >>> result.best_epoch, sorted(path.name for path in run.iterdir())
+    (1, ['best.pt', 'history.csv', 'history.json', 'last.pt', 'resume.pt'])
     """
     config.check()
     if config.device == "cuda" and not torch.cuda.is_available():

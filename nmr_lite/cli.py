@@ -103,11 +103,12 @@ def add_config_arguments(parser, config_class):
     for f in fields(config_class):
         if "options" in f.metadata:
             for key, help_text in f.metadata["options"].items():
-                parser.add_argument(f"--{key.replace('_', '-')}", dest=f"{f.name}.{key}", help=help_text)
+                parser.add_argument(f"--{key.replace('_', '-')}", dest=f"{f.name}.{key}", metavar=key.upper(),
+                                    help=help_text)
             continue
         default = f.default if f.default is not MISSING else f.default_factory()
         parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(default), default=default,
-                            choices=f.metadata.get("choices"), help=f"{f.metadata.get('help', '')} (default {default})")
+                            choices=f.metadata.get("choices"), help=f"{f.metadata.get('help', '')} (default %(default)s)")
 
 
 def config_from_arguments(args, config_class):

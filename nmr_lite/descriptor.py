@@ -495,7 +495,7 @@ def intrinsic_descriptor(P, F, flaps, features="p+l1+l2", tie_tolerance=TIE_TOLE
     return half_flap_input(P, vertex_features(P, F, features), flaps, tie_tolerance)
 
 
-def intrinsic_descriptor_explicit(P, F, flaps, features="p+l1+l2"):
+def intrinsic_descriptor_explicit(P, F, flaps, features="p+l1+l2", tie_tolerance=TIE_TOLERANCE):
     """Explicit-loop twin of :func:`intrinsic_descriptor` on numpy arrays.
 
     Not used in the notebooks; the tests check it against
@@ -520,14 +520,14 @@ def intrinsic_descriptor_explicit(P, F, flaps, features="p+l1+l2"):
     """
     P = np.asarray(P)
     if features == "meshcnn":
-        return (meshcnn_features_explicit(P, flaps), *local_frames_explicit(P, flaps))
+        return (meshcnn_features_explicit(P, flaps), *local_frames_explicit(P, flaps, tie_tolerance))
     k = FEATURES[features]
     blocks = [P]
     if k >= 2:
         blocks.append(uniform_laplacian_explicit(P, F, 1))
     if k == 3:
         blocks.append(uniform_laplacian_explicit(blocks[1], F, 1))
-    R, s = local_frames_explicit(P, flaps)
+    R, s = local_frames_explicit(P, flaps, tie_tolerance)
     X = []
     for n, six in enumerate(np.asarray(flaps).tolist()):
         rows = []

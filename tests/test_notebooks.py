@@ -9,7 +9,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").rglob("*.ipynb"))  # solutions too
 
 
 def test_there_are_notebooks():
@@ -24,3 +24,20 @@ def test_notebook_is_committed_without_outputs(path):
              if cell.cell_type == "code" and (cell.outputs or cell.execution_count is not None)]
     assert not dirty, (f"{path.name}: code cells {dirty} have outputs or execution counts; strip them with "
                        f"`jupyter nbconvert --clear-output --inplace {path}`")
+
+
+LESSONS = [p for p in NOTEBOOKS if p.parent.name == "notebooks"]
+
+
+@pytest.mark.parametrize("path", LESSONS, ids=[p.name for p in LESSONS])
+def test_every_lesson_ends_with_exercises_and_has_solutions(path):
+    nb = nbformat.read(path, as_version=4)
+    headings = [i for i, cell in enumerate(nb.cells) if cell.cell_type == "markdown"
+                and cell.source.lstrip().startswith("## Exercises")]
+    assert headings, f"{path.name}: no '## Exercises' section"
+    after = nb.cells[headings[-1] + 1:]
+    assert not any(c.cell_type == "markdown" and c.source.lstrip().startswith("## ") for c in after), \
+        f"{path.name}: the exercises are not the last section"
+    assert sum("check" in c.source for c in after if c.cell_type == "code") >= 2, f"{path.name}: too few check cells"
+    solutions = path.parent / "solutions" / f"{path.stem}_solutions.ipynb"
+    assert solutions.is_file(), f"{path.name}: no reference solutions at {solutions}"

@@ -486,7 +486,7 @@ def non_manifold_vertices(F):
     twin = half_edge_twins(F)
     # corner (f, k) at v and corner next_corner(twin) sit at the same vertex across an edge
     graph = scipy.sparse.coo_matrix((np.ones(3 * n_faces), (corner, next_corner[twin])), shape=(3 * n_faces,) * 2)
-    n_comp, labels = scipy.sparse.csgraph.connected_components(graph, directed=False)
+    _, labels = scipy.sparse.csgraph.connected_components(graph, directed=False)
     fans = np.unique(np.stack([src, labels], axis=1), axis=0)[:, 0]
     counts = np.bincount(fans, minlength=n)
     return np.flatnonzero(counts > 1)

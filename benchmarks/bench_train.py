@@ -11,7 +11,9 @@ setting trains ``--epochs`` epochs with the paper's recipe (no validation set)
 and prints the median wall-clock seconds per epoch, the CPU seconds per epoch
 (``time.process_time``, the whole run divided by its epochs: on a shared machine
 this is the figure that does not depend on what else runs; with ``--threads 1``
-it is what an idle core would take) and the wall time extrapolated to 500 epochs.
+it is what an idle core would take), the CPU microseconds per supervised vertex
+(every vertex of levels 1..L of every pair: comparable across data sets) and
+the wall time extrapolated to 500 epochs.
 """
 
 import argparse
@@ -25,7 +27,7 @@ import numpy as np
 import torch
 import trimesh
 
-from nmr_lite.data import TrainingPair, save_pair
+from nmr_lite.data import TrainingPair, level_vertex_counts, load_training_set, save_pair
 from nmr_lite.topology import subdivision_levels
 from nmr_lite.train import TrainConfig, train
 
@@ -67,9 +69,12 @@ def main():
                 save_pair(data / f"s{i:04d}.npz", synthetic_pair(i, args.faces, args.levels))
             print(f"made {args.meshes} synthetic pairs of ~{args.faces} faces in {time.perf_counter() - tic:.1f} s")
         n = len(list(data.glob("*.npz")))
-        print(f"{n} meshes, L={args.levels}, model {args.model}, device {args.device}, "
-              f"torch threads {torch.get_num_threads()}, torch {torch.__version__}")
-        print(f"{'meshes/step':>11} {'wall s/epoch':>12} {'CPU s/epoch':>11} {'wall ms/mesh':>12} {'500 epochs':>10}")
+        # supervised vertices per epoch: every vertex of every level 1..L of every pair (eq. 11 sums them)
+        supervised = sum(sum(level_vertex_counts(len(p.V), len(p.F), args.levels)[1:]) for p in load_training_set(data))
+        print(f"{n} meshes, L={args.levels}, {supervised:,} supervised vertices per epoch, model {args.model}, "
+              f"device {args.device}, torch threads {torch.get_num_threads()}, torch {torch.__version__}")
+        print(f"{'meshes/step':>11} {'wall s/epoch':>12} {'CPU s/epoch':>11} {'CPU us/vertex':>13} {'wall ms/mesh':>12} "
+              f"{'500 epochs':>10}")
         for k in args.batch:
             config = TrainConfig(model=args.model, epochs=args.epochs, levels=args.levels, batch_meshes=k,
                                  device=args.device)
@@ -77,7 +82,8 @@ def main():
             result = train(config, data, None, Path(tmp) / f"run{k}", progress=False)
             cpu = (time.process_time() - cpu) / args.epochs
             wall = statistics.median(row["seconds"] for row in result.history)
-            print(f"{k:>11} {wall:>12.2f} {cpu:>11.2f} {1000 * wall / n:>12.1f} {500 * wall / 3600:>9.2f}h", flush=True)
+            print(f"{k:>11} {wall:>12.2f} {cpu:>11.2f} {1e6 * cpu / supervised:>13.2f} {1000 * wall / n:>12.1f} "
+                  f"{500 * wall / 3600:>9.2f}h", flush=True)
 
 
 if __name__ == "__main__":

@@ -30,6 +30,9 @@ from nmr_lite.descriptor import local_frames, local_frames_explicit
 from nmr_lite.mesh import MeshError, load_mesh, save_mesh
 from nmr_lite.model import NMR
 from nmr_lite.subdivision import subdivide
+from tests.test_train import (
+    write_set,  # the small ellipsoid pairs of the training tests
+)
 
 ICO = trimesh.creation.icosphere(2)
 V_ICO, F_ICO = np.asarray(ICO.vertices), np.asarray(ICO.faces)
@@ -295,9 +298,6 @@ def test_make_data_refuses_a_folder_with_earlier_pairs(tmp_path):
 
 
 def test_train_refuses_an_existing_run_and_names_a_corrupt_resume(tmp_path, capsys):
-    from tests.test_train import (
-        write_set,  # the small ellipsoid pairs of the training tests
-    )
 
     data = write_set(tmp_path / "train", 2)
     run = tmp_path / "run"

@@ -10,8 +10,9 @@
 * memory: level 3 of a 25,600-face mesh (1.6M faces) in a fresh process,
   peak resident memory.
 
-Uses the authors' Thingi10K checkpoint when ../shared is present, otherwise a
-randomly initialised network of the same size (the cost is the same).
+Uses the authors' Thingi10K checkpoint when their files are found
+(``nmr_lite.checkpoint.authors_release``), otherwise a randomly initialised
+network of the same size (the cost is the same).
 """
 
 import argparse
@@ -28,12 +29,13 @@ import torch
 import trimesh
 
 from nmr_lite import load_checkpoint, load_mesh, refine, save_mesh
+from nmr_lite.checkpoint import authors_release
 from nmr_lite.descriptor import half_flap_input, vertex_features
 from nmr_lite.mesh import normalize_unit_cube
 from nmr_lite.model import NMR
 from nmr_lite.topology import subdivision_levels
 
-CHECKPOINT = Path(__file__).resolve().parents[2] / "shared" / "reference" / "official_nmr" / "ckpt" / "thingi10k_netparams.dat"
+RELEASE = authors_release()
 
 
 def bumpy_torus(n_faces, seed=0):
@@ -48,10 +50,10 @@ def bumpy_torus(n_faces, seed=0):
 
 
 def network():
-    if CHECKPOINT.is_file():
-        return load_checkpoint(CHECKPOINT), "authors' Thingi10K checkpoint"
+    if RELEASE is not None and (RELEASE / "ckpt" / "thingi10k_netparams.dat").is_file():
+        return load_checkpoint(RELEASE / "ckpt" / "thingi10k_netparams.dat"), "authors' Thingi10K checkpoint"
     torch.manual_seed(0)
-    return NMR().eval(), "random-init NMR (../shared absent)"
+    return NMR().eval(), "random-init NMR (the authors' files were not found)"
 
 
 def one_level_timings(model, V, F, tmp):

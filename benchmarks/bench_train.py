@@ -27,7 +27,12 @@ import numpy as np
 import torch
 import trimesh
 
-from nmr_lite.data import TrainingPair, level_vertex_counts, load_training_set, save_pair
+from nmr_lite.data import (
+    TrainingPair,
+    level_vertex_counts,
+    load_training_set,
+    save_pair,
+)
 from nmr_lite.topology import subdivision_levels
 from nmr_lite.train import TrainConfig, train
 

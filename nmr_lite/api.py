@@ -22,7 +22,6 @@ from nmr_lite.mesh import (
     normalize_unit_cube,
     validate_mesh,
 )
-from nmr_lite.topology import iter_subdivision_levels
 
 BYTES_PER_FACE = {"network": 4000, "scheme": 400}
 """Peak memory per face of the finest level, rounded up from a measurement (an icosphere of 5,120 faces
@@ -235,36 +234,23 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         model = load_checkpoint(model, device)
     Vn, offset, scale = normalize_unit_cube(V, authors=normalization == "authors")
     model = model.to(device)
-    topology = iter_subdivision_levels(F, levels)
-    levels_made = []  # the Level of each step, in order, as the network takes them from the generator
-    # float64 geometry (float32 to reproduce the authors' outputs); the MLPs run in the network's float32
     dtype = torch.float32 if normalization == "authors" else torch.float64
-    steps = model.iter_levels(torch.as_tensor(Vn, dtype=dtype, device=device), F, levels,
-                              _recording(topology, levels_made), chunk_size)
+    steps = model.iter_levels(torch.as_tensor(Vn, dtype=dtype, device=device), F, levels, chunk_size=chunk_size)
     for l in range(1, levels + 1):
         try:
             with torch.no_grad():  # per step: the caller's grad mode is untouched between levels
-                P = next(steps).cpu().numpy()
-        except (MemoryError, torch.OutOfMemoryError) as exc:
-            raise RefinementError(f"{name}: out of memory at level {l} ({len(F) * 4**l:,} faces); "
-                                  "refine fewer levels or pass a smaller chunk_size") from exc
-        except RuntimeError as exc:
-            if "memory" not in str(exc).lower():
+                P, faces = next(steps)
+        except (MemoryError, RuntimeError) as exc:  # torch.OutOfMemoryError is a RuntimeError
+            if not isinstance(exc, MemoryError) and "memory" not in str(exc).lower():
                 raise
             raise RefinementError(f"{name}: out of memory at level {l} ({len(F) * 4**l:,} faces); "
                                   "refine fewer levels or pass a smaller chunk_size") from exc
+        P = P.cpu().numpy()
         finite = np.isfinite(P).all(axis=1)
         if not finite.all():
             raise RefinementError(f"{name}: level {l}: {int((~finite).sum())} of {len(P)} vertices are not finite "
                                   f"({getattr(model, 'name', type(model).__name__)}); nothing is returned")
-        yield denormalize(P, offset, scale), levels_made[-1].faces
-
-
-def _recording(levels, made):
-    """Pass ``levels`` through, appending each to ``made`` as the network takes it (to return its faces)."""
-    for level in levels:
-        made.append(level)
-        yield level
+        yield denormalize(P, offset, scale), faces
 
 
 def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<array>", normalization="float64",

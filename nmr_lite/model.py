@@ -247,8 +247,8 @@ class RefinementNetwork(nn.Module):
     >>> isinstance(model, RefinementNetwork)
     True
     >>> with torch.no_grad():
-    ...     print([tuple(P.shape) for P in model.iter_levels(V, F, levels=2)])
-    [(10, 3), (34, 3)]
+    ...     print([(tuple(P.shape), len(faces)) for P, faces in model.iter_levels(V, F, levels=2)])
+    [((10, 3), 16), ((34, 3), 64)]
     """
 
     def initial_state(self, V, F, chunk_size=None):
@@ -264,7 +264,7 @@ class RefinementNetwork(nn.Module):
         raise NotImplementedError
 
     def iter_levels(self, V, F, levels=3, topology=None, chunk_size=None):
-        """Refine ``levels`` times, yielding the positions of every level as it is made.
+        """Refine ``levels`` times, yielding the positions and faces of every level as it is made.
 
         Parameters
         ----------
@@ -280,8 +280,8 @@ class RefinementNetwork(nn.Module):
 
         Yields
         ------
-        tensor
-            Positions of levels 1..levels; faces are ``topology[l].faces``.
+        (tensor, (nF_l, 3) int64 array)
+            Positions and faces of levels 1..levels.
         """
         faces = np.asarray(F)
         topology = iter_subdivision_levels(faces, levels) if topology is None else topology
@@ -289,11 +289,11 @@ class RefinementNetwork(nn.Module):
         for level in itertools.islice(topology, levels):
             state = self.refine_level(state, faces, level, chunk_size)
             faces = level.faces
-            yield self.positions(state)
+            yield self.positions(state), faces
 
     def forward(self, V, F, levels=3, topology=None, chunk_size=None):
-        """All levels of :meth:`iter_levels` in a list."""
-        return list(self.iter_levels(V, F, levels, topology, chunk_size))
+        """The positions of every level of :meth:`iter_levels`, in a list."""
+        return [P for P, _ in self.iter_levels(V, F, levels, topology, chunk_size)]
 
 
 class NMR(RefinementNetwork):

@@ -80,23 +80,40 @@ def test_imports_only_go_down_and_only_at_module_level():
     assert not problems, "\n".join(problems)
 
 
-def test_import_graph_is_acyclic():
-    graph = {name: {t for t, _, _ in imports} for name, imports in _graph().items()}
-    done, on_path = set(), []
+def find_cycle(graph):
+    """A cycle of ``graph`` (node -> set of nodes) as a list ``[a, b, ..., a]``, or None."""
+    done, path = set(), []
 
     def visit(node):
-        if node in on_path:
-            raise AssertionError("import cycle: " + " -> ".join(on_path[on_path.index(node):] + [node]))
+        if node in path:
+            return path[path.index(node):] + [node]
         if node in done:
-            return
-        on_path.append(node)
+            return None
+        path.append(node)
         for target in sorted(graph.get(node, ())):
-            visit(target)
-        on_path.pop()
+            cycle = visit(target)
+            if cycle:
+                return cycle
+        path.pop()
         done.add(node)
+        return None
 
     for node in sorted(graph):
-        visit(node)
+        cycle = visit(node)
+        if cycle:
+            return cycle
+    return None
+
+
+def test_find_cycle_finds_one():
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_import_graph_is_acyclic():
+    graph = {name: {t for t, _, _ in imports} for name, imports in _graph().items()}
+    cycle = find_cycle(graph)
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
 def test_ground_floor_imports_nothing_of_the_package():

@@ -279,10 +279,8 @@ def read_checkpoint(path):
     Raises
     ------
     CheckpointError
-        Naming the file for an empty, truncated, corrupt or non-PyTorch file,
-        and never advising to unpickle it unsafely.
-    FileNotFoundError
-        For a missing file too.
+        Naming the file for a missing, empty, truncated, corrupt or non-PyTorch
+        file, and never advising to unpickle it unsafely.
 
     Examples
     --------

@@ -55,11 +55,10 @@ def _read_obj(path):
                 continue
             if tokens[0] == "v":
                 try:
-                    if len(tokens) < 4:
-                        raise ValueError
-                    V.append([float(t) for t in tokens[1:4]])
+                    x, y, z = map(float, tokens[1:4])  # fewer than three numbers fails to unpack
                 except ValueError:
                     raise MeshError(f"{path}:{number}: a vertex needs 3 numbers: {line.strip()!r}") from None
+                V.append([x, y, z])
             elif tokens[0] == "f":
                 corners = []
                 for t in tokens[1:]:
@@ -516,7 +515,8 @@ def normalize_unit_cube(V, authors=False):
         Normalised positions: the largest bounding-box extent becomes 1.
     offset : (3,) float64 array (float32 with ``authors=True``)
         The per-axis minimum that was subtracted.
-    scale : float (a numpy float32 with ``authors=True``)
+    scale : float
+        The divisor (a float32 value with ``authors=True``).
         The divisor.
 
     Raises
@@ -536,7 +536,7 @@ def normalize_unit_cube(V, authors=False):
     scale = Vn.max()
     if not scale > 0:
         raise MeshError("the mesh has zero extent: all vertices coincide")
-    return Vn / scale, offset, scale.item() if not authors else scale
+    return Vn / scale, offset, float(scale)
 
 
 def denormalize(Vn, offset, scale):

@@ -499,8 +499,10 @@ def _resume_state(run_dir, config, data):
         if f.name not in ("epochs", "device") and saved[f.name] != getattr(config, f.name):
             raise ValueError(f"{path}: run was trained with {f.name}={saved[f.name]!r}, "
                              f"resuming with {getattr(config, f.name)!r}")
-    same = {split: None if d is None else (d["sha256"], d["files"]) for split, d in data.items()}
-    if {split: None if d is None else (d["sha256"], d["files"]) for split, d in state["data"].items()} != same:
+    def contents(fingerprints):  # what the data is, not where it lies: a moved folder still resumes
+        return {split: d and (d["sha256"], d["files"]) for split, d in fingerprints.items()}
+
+    if contents(state["data"]) != contents(data):
         raise ValueError(f"{path}: run was trained on other data ({state['data']['train']['path']}, "
                          f"sha256 {state['data']['train']['sha256'][:12]}); the data changed")
     return state

@@ -69,7 +69,7 @@ def one_level_timings(model, V, F, tmp):
         (level,) = subdivision_levels(F, 1)
         edges = torch.as_tensor(level.edges)
         P1 = torch.cat([P, (P[edges[:, 0]] + P[edges[:, 1]]) * 0.5])
-        X, R, s = half_flap_input(P1, vertex_features(P1, level.faces), level.flaps)
+        X, R, s = half_flap_input(vertex_features(P1, level.faces), level.flaps)
         t_pre = time.perf_counter() - t0
         t0 = time.perf_counter()
         r = model.filter(X)

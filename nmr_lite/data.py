@@ -25,6 +25,7 @@ from typing import NamedTuple
 
 import igl
 import numpy as np
+import torch
 
 from nmr_lite.mesh import (
     MeshError,
@@ -33,8 +34,9 @@ from nmr_lite.mesh import (
     normalize_unit_cube,
     validate_mesh,
 )
+from nmr_lite.operators import level_operators
 from nmr_lite.ssp import decimate, map_to_fine
-from nmr_lite.topology import subdivision_barycentric
+from nmr_lite.topology import join_levels, subdivision_barycentric, subdivision_levels
 
 
 class TrainingPair(NamedTuple):
@@ -440,3 +442,162 @@ def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
     """
     pair = make_pair(V_fine, F_fine, n_faces, levels=0, seed=seed, progress=progress)
     return pair.V.astype(np.float64), pair.F, normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
+
+
+# ---------------------------------------------------------------- pairs ready for the network
+
+
+class Sample(NamedTuple):
+    """One training pair ready for the network, in its coarse mesh's unit cube.
+
+    Used in notebooks 03 and 04 (what :func:`load_samples` returns).
+
+    Attributes
+    ----------
+    name : str
+    V : (nV0, 3) float32 tensor
+    F : (nF0, 3) int64 array
+    gt : (nV_L, 3) float32 tensor
+        Ground truth of level L (earlier levels are its first rows).
+    topology : list of LevelOperators
+        ``subdivision_levels(F, L)`` and their sparse maps
+        (:func:`nmr_lite.operators.level_operators`), built once.
+
+    Examples
+    --------
+    >>> Sample._fields
+    ('name', 'V', 'F', 'gt', 'topology')
+    """
+
+    name: str
+    V: torch.Tensor
+    F: np.ndarray
+    gt: torch.Tensor
+    topology: list
+
+
+def load_samples(folder, levels, device="cpu"):
+    """Read a folder of training pairs and precompute everything their connectivity decides.
+
+    Each pair is moved into its coarse mesh's unit cube, as
+    :func:`nmr_lite.refine` moves its input (in float64, then stored as
+    float32), so training sees what inference sees; its levels' topology and
+    sparse maps are built once, on ``device``. Taught in notebooks 03 and 04.
+
+    Parameters
+    ----------
+    folder : str or Path
+    levels : int
+        L; every pair must hold ground truth for at least that many levels.
+    device : str or torch.device
+
+    Returns
+    -------
+    list of Sample
+        Sorted by file name.
+
+    Raises
+    ------
+    MeshError
+        For a folder without pairs, an invalid pair, or one with fewer levels.
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> ico, folder = trimesh.creation.icosphere(1), tempfile.mkdtemp()  # 80 faces, decimated to about 40
+    >>> _ = make_training_set((ico.vertices, ico.faces), folder, n_pairs=1, n_faces=40, levels=1, progress=False)
+    >>> [(s.name, tuple(s.V.shape), tuple(s.gt.shape), s.V.dtype, len(s.topology)) for s in load_samples(folder, 1)]
+    [('mesh_000', (23, 3), (86, 3), torch.float32, 1)]
+    """
+    samples = []
+    for pair in load_training_set(folder):
+        if pair.levels < levels:
+            raise MeshError(f"{Path(folder) / pair.name}.npz: ground truth for {pair.levels} levels, "
+                            f"training asks for {levels}")
+        V, offset, scale = normalize_unit_cube(pair.V)  # float64, as refine does, then float32
+        gt = (pair.gt_level(levels) - offset) / scale
+        topology = [level_operators(level, torch.float32, device) for level in subdivision_levels(pair.F, levels)]
+        samples.append(Sample(pair.name, torch.as_tensor(V, dtype=torch.float32, device=device), pair.F,
+                              torch.as_tensor(gt, dtype=torch.float32, device=device), topology))
+    return samples
+
+
+class Batch(NamedTuple):
+    """K meshes as one disjoint union, with the weights that make every mesh count once.
+
+    Not used in the notebooks; :func:`collate` makes it for
+    :func:`nmr_lite.train.train` (its topic: notebook 04).
+
+    Attributes
+    ----------
+    V : (sum nV0, 3) float tensor
+    F : (sum nF0, 3) int64 array
+    gt : (sum nV_L, 3) float tensor
+        Ground truth in the union's vertex order.
+    topology : list of LevelOperators
+        The union's refinement topology and sparse maps, level by level.
+    weights : list of (sum nV_l,) float tensors
+        ``1 / (K nV_l(k))`` for the vertices of mesh k: eq. 11's mean over the batch.
+    size : int
+        K.
+
+    Examples
+    --------
+    >>> Batch._fields  # made by collate
+    ('V', 'F', 'gt', 'topology', 'weights', 'size')
+    """
+
+    V: torch.Tensor
+    F: np.ndarray
+    gt: torch.Tensor
+    topology: list
+    weights: list
+    size: int
+
+
+def collate(samples):
+    """Join samples into one disjoint union (on their device).
+
+    One sample is a batch as it is: its operators were built once. Several
+    are joined by :func:`nmr_lite.topology.join_levels` (index offsetting)
+    and the union's sparse maps are built for the step (a few milliseconds
+    per mesh). This adds the ground truth in the union's vertex order and
+    eq. 11's per-mesh weights. Not used in the notebooks;
+    :func:`nmr_lite.train.train` calls it every step (its topic: notebook 04).
+
+    Parameters
+    ----------
+    samples : list of Sample
+        All with the same number of levels, on one device.
+
+    Returns
+    -------
+    Batch
+
+    Examples
+    --------
+    >>> V, F = torch.eye(4, 3), np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
+    >>> tet = Sample("tet", V, F, torch.zeros(10, 3), [level_operators(lv) for lv in subdivision_levels(F, 1)])
+    >>> batch = collate([tet, tet])
+    >>> tuple(batch.V.shape), batch.F.shape, tuple(batch.gt.shape), batch.size, round(float(batch.weights[0].sum()), 6)
+    ((8, 3), (8, 3), (20, 3), 2, 1.0)
+    """
+    K, device = len(samples), samples[0].V.device
+    if K == 1:
+        s = samples[0]
+        weights = [torch.full((level.level.n_coarse + len(level.level.edges),), 1.0 / (level.level.n_coarse
+                   + len(level.level.edges)), device=device) for level in s.topology]
+        return Batch(s.V, s.F, s.gt, s.topology, weights, 1)
+    F, levels, maps = join_levels([(len(s.V), s.F, [lv.level for lv in s.topology]) for s in samples])
+    weights = []
+    for l, level in enumerate(levels):
+        w = np.empty(level.n_coarse + len(level.edges), dtype=np.float32)
+        for m, s in zip(maps, samples):
+            n_l = s.topology[l].level.n_coarse + len(s.topology[l].level.edges)
+            w[m[:n_l]] = 1.0 / (K * n_l)
+        weights.append(torch.as_tensor(w, device=device))
+    gt = torch.empty((len(weights[-1]), 3), dtype=torch.float32, device=device)
+    for m, s in zip(maps, samples):
+        gt[torch.as_tensor(m, device=device)] = s.gt
+    topology = [level_operators(level, torch.float32, device) for level in levels]
+    return Batch(torch.cat([s.V for s in samples]), F, gt, topology, weights, K)

@@ -199,23 +199,63 @@ def local_frames(P, flaps, tie_tolerance=TIE_TOLERANCE):
     flaps = torch.as_tensor(flaps, dtype=torch.long, device=P.device)
     p_i = P[flaps[:, 0, 0]]
     lengths = torch.linalg.vector_norm(P[flaps[:, :, 1]] - p_i[:, None], dim=-1)
-    near = lengths >= lengths.max(dim=1, keepdim=True).values * (1 - tie_tolerance)
-    longest = torch.argmax(near.to(torch.uint8), dim=1)  # the first near-longest in ring order
+    longest = _first_longest(lengths, tie_tolerance)
     rows = torch.arange(len(flaps), device=P.device)
-    s = lengths[rows, longest]
-    j, k, l = (flaps[rows, longest, c] for c in (1, 2, 3))
-    p_j, p_k, p_l = P[j], P[k], P[l]
-    x = (p_j - p_i) / torch.where(s > 0, s, torch.ones_like(s))[:, None]
-    x = torch.where((s > 0)[:, None], x, torch.eye(3, dtype=P.dtype, device=P.device)[0])
-    n_ijk = _unit(torch.linalg.cross(p_j - p_i, p_k - p_i))
-    n_jil = _unit(torch.linalg.cross(p_i - p_j, p_l - p_j))
+    j, k, l = (P[flaps[rows, longest, c]] - p_i for c in (1, 2, 3))
+    return _frame(j, k, l, lengths[rows, longest])
+
+
+def _first_longest(lengths, tie_tolerance):
+    """Index of the first half-edge in ring order within ``tie_tolerance`` of the longest, (n, m) -> (n,)."""
+    near = lengths >= lengths.max(dim=1, keepdim=True).values * (1 - tie_tolerance)
+    return torch.argmax(near.to(torch.uint8), dim=1)
+
+
+def _frame(j, k, l, s):
+    """The frame of :func:`local_frames` from ``v_j, v_k, v_l`` relative to ``v_i`` (n, 3) and ``s = |v_j|``."""
+    x = j / torch.where(s > 0, s, torch.ones_like(s))[:, None]
+    x = torch.where((s > 0)[:, None], x, torch.eye(3, dtype=j.dtype, device=j.device)[0])
+    n_ijk = _unit(torch.linalg.cross(j, k))
+    n_jil = _unit(torch.linalg.cross(-j, l - j))
     both = n_ijk + n_jil
-    # the paper's z, then the fallbacks in order (see above)
+    # the paper's z, then the fallbacks in order (see local_frames)
     z = torch.where((torch.linalg.vector_norm(both, dim=-1) >= FOLD_TOLERANCE)[:, None], _unit(both),
                     torch.where((n_ijk != 0).any(dim=-1, keepdim=True), n_ijk,
                                 torch.where((n_jil != 0).any(dim=-1, keepdim=True), n_jil, _perpendicular(x))))
     y = torch.linalg.cross(z, x)
     return torch.stack([x, y, z], dim=1), s
+
+
+def ring_frames(ring, tie_tolerance=TIE_TOLERANCE):
+    """:func:`local_frames` of new vertices from their one-rings, relative to the centre.
+
+    The same frames, from the six neighbours ``v_t - v_i`` in ring order
+    (half-flap ``t`` is ``(v_i, v_t, v_{t+1}, v_{t-1})``); the chosen half-flap
+    is picked by a one-hot product, whose backward pass is as cheap as its
+    forward. Not used in the notebooks; :func:`ring_input` calls it (its topic:
+    notebook 02).
+
+    Parameters
+    ----------
+    ring : (n, 6, 3) float tensor
+    tie_tolerance : float
+
+    Returns
+    -------
+    R : (n, 3, 3) float tensor
+    s : (n,) float tensor
+
+    Examples
+    --------
+    >>> ring = torch.tensor([[[2.0, 0, 0], [1, 1, 0], [-1, 1, 0], [-1, 0, 0], [-1, -1, 0], [1, -1, 0]]])
+    >>> R, s = ring_frames(ring)
+    >>> R[0].tolist(), s.tolist()  # x along the longest, z up: the ring is counter-clockwise
+    ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [2.0])
+    """
+    lengths = torch.linalg.vector_norm(ring, dim=-1)
+    pick = torch.nn.functional.one_hot(_first_longest(lengths, tie_tolerance), 6).to(ring.dtype)[:, :, None]
+    j, k, l = ((ring * pick.roll(shift, 1)).sum(dim=1) for shift in (0, 1, -1))
+    return _frame(j, k, l, (lengths * pick[:, :, 0]).sum(dim=1))
 
 
 def local_frames_explicit(P, flaps, tie_tolerance=TIE_TOLERANCE):
@@ -299,18 +339,17 @@ def vertex_features(P, F, features="p+l1+l2"):
     return torch.cat(blocks, dim=1)
 
 
-def half_flap_input(P, f, flaps, tie_tolerance=TIE_TOLERANCE):
+def half_flap_input(f, flaps, tie_tolerance=TIE_TOLERANCE):
     """Normalise the features of the half-flaps of some new vertices (eqs. 2-5).
 
-    Not used in the notebooks by name; :func:`intrinsic_descriptor` and
-    :meth:`nmr_lite.model.NMR.refine_level` call it (its topic: notebook 02).
+    Not used in the notebooks by name; :func:`intrinsic_descriptor` calls it
+    (its topic: notebook 02). NMR computes the same through :func:`ring_input`.
 
     Parameters
     ----------
-    P : (nV, 3) float tensor
-        Positions of the subdivided mesh.
     f : (nV, 3 k) float tensor
-        Vertex features from :func:`vertex_features`.
+        Vertex features of the subdivided mesh from :func:`vertex_features`
+        (positions first).
     flaps : (n, 6, 4) int array or tensor
         Outgoing half-flaps of the new vertices to describe (any subset), in
         one-ring order as :func:`nmr_lite.topology.new_vertex_half_flaps` gives them.
@@ -339,35 +378,55 @@ def half_flap_input(P, f, flaps, tie_tolerance=TIE_TOLERANCE):
     >>> V = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
     >>> F = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]
     >>> V1, F1, _ = midpoint_subdivide(V, F)
-    >>> P = torch.as_tensor(V1)
-    >>> X, R, s = half_flap_input(P, vertex_features(P, F1), subdivision_levels(F, 1)[0].flaps)
+    >>> X, R, s = half_flap_input(vertex_features(torch.as_tensor(V1), F1), subdivision_levels(F, 1)[0].flaps)
     >>> tuple(X.shape), tuple(R.shape), tuple(s.shape)  # the tetrahedron's 6 new vertices
     ((6, 6, 33), (6, 3, 3), (6,))
     """
-    flaps = torch.as_tensor(flaps, dtype=torch.long, device=P.device)
-    R, s = local_frames(P, flaps, tie_tolerance)
-    n, k = len(flaps), f.shape[1] // 3
-    # Half-flap t of a ring-ordered vertex is (v_i, ring[t], ring[t+1], ring[t-1]):
-    # normalise the centre and its six neighbours once, then pick the corners.
-    centre, ring = flaps[:, 0, 0], flaps[:, :, 1]
+    flaps = torch.as_tensor(flaps, dtype=torch.long, device=f.device)
+    ring = flaps[:, :, 1]
     if not (torch.equal(flaps[:, :, 2], ring.roll(-1, 1)) and torch.equal(flaps[:, :, 3], ring.roll(1, 1))):
         raise ValueError("flaps must be in one-ring order, as nmr_lite.topology.new_vertex_half_flaps returns them")
-    g = f[torch.cat([centre[:, None], ring], dim=1)]  # (n, 7, 3k)
-    g[:, :, :3] -= P[centre][:, None]  # eq. 2: positions relative to v_i
-    # eqs. 2-4: every 3-vector times R^i / s^i, one batched matrix product per vertex
+    return ring_input(f[torch.cat([flaps[:, :1, 0], ring], dim=1)], tie_tolerance)
+
+
+def ring_input(g, tie_tolerance=TIE_TOLERANCE):
+    """Eqs. 2-5 from the features of each new vertex and of its one-ring, (n, 7, 3 k) -> X, R, s.
+
+    Half-flap ``t`` of a ring-ordered vertex is ``(v_i, ring[t], ring[t+1],
+    ring[t-1])``, so the centre and its six neighbours are normalised once and
+    each half-flap's input is the centre's features beside the ring's, rolled.
+    Not used in the notebooks; :func:`half_flap_input` and
+    :meth:`nmr_lite.model.NMR.refine_level` call it (its topic: notebook 02).
+
+    Parameters
+    ----------
+    g : (n, 7, 3 k) float tensor
+        Vertex features (positions first) of each new vertex (row 0) and its
+        six neighbours in ring order.
+    tie_tolerance : float
+        Passed to :func:`ring_frames`.
+
+    Returns
+    -------
+    X, R, s
+        As :func:`half_flap_input`.
+
+    Examples
+    --------
+    >>> ring = torch.tensor([[2.0, 0, 0], [1, 1, 0], [-1, 1, 0], [-1, 0, 0], [-1, -1, 0], [1, -1, 0]])
+    >>> X, R, s = ring_input(torch.cat([torch.zeros(1, 3), ring])[None] + 5.0)  # positions only, k = 1
+    >>> tuple(X.shape), X[0, 0].tolist()  # half-flap 0: v_j = (1, 0, 0) after dividing by s = 2
+    ((1, 6, 9), [1.0, 0.0, 0.0, 0.5, 0.5, 0.0, 0.5, -0.5, 0.0])
+    """
+    n, k = len(g), g.shape[2] // 3
+    p = g[:, :, :3] - g[:, :1, :3]  # eq. 2: positions relative to v_i
+    R, s = ring_frames(p[:, 1:], tie_tolerance)
     scale = torch.where(s > 0, s, torch.ones_like(s))  # s = 0: every neighbour on the centre, nothing to scale
-    g = torch.bmm(g.reshape(n, 7 * k, 3), (R / scale[:, None, None]).transpose(1, 2)).reshape(n, 7 * 3 * k)
-    return g[:, _flap_columns(k, P.device)], R, s
-
-
-def _flap_columns(k, device):
-    """Columns of the seven normalised features ``(centre, ring[0..5])`` that make each half-flap's input."""
-    width = 3 * k
-    columns = []
-    for t in range(6):
-        corners = [1 + t, 1 + (t + 1) % 6, 1 + (t - 1) % 6]  # v_j, v_k, v_l
-        columns.append(list(range(3, width)) + [c * width + d for c in corners for d in range(width)])
-    return torch.tensor(columns, device=device)
+    # eqs. 2-4: every 3-vector of every vertex times R^i / s^i, one batched matrix product per vertex
+    g = torch.cat([p, g[:, :, 3:]], dim=2).reshape(n, 7 * k, 3)
+    g = torch.bmm(g, (R / scale[:, None, None]).transpose(1, 2)).reshape(n, 7, 3 * k)
+    centre, ring = g[:, :1, 3:].expand(n, 6, 3 * k - 3), g[:, 1:]
+    return torch.cat([centre, ring, ring.roll(-1, 1), ring.roll(1, 1)], dim=2), R, s
 
 
 def _angle(a, b):
@@ -492,7 +551,7 @@ def intrinsic_descriptor(P, F, flaps, features="p+l1+l2", tie_tolerance=TIE_TOLE
     feature_dim(features)
     if features == "meshcnn":
         return (meshcnn_features(P, flaps), *local_frames(P, flaps, tie_tolerance))
-    return half_flap_input(P, vertex_features(P, F, features), flaps, tie_tolerance)
+    return half_flap_input(vertex_features(P, F, features), flaps, tie_tolerance)
 
 
 def intrinsic_descriptor_explicit(P, F, flaps, features="p+l1+l2", tie_tolerance=TIE_TOLERANCE):

@@ -18,10 +18,10 @@ from nmr_lite.descriptor import (
     FEATURES,
     TIE_TOLERANCE,
     feature_dim,
-    half_flap_input,
     meshcnn_features,
-    vertex_features,
+    ring_input,
 )
+from nmr_lite.operators import LevelOperators, level_operators
 from nmr_lite.topology import iter_subdivision_levels
 
 AGGREGATIONS = ("attention", "average", "max", "concat")
@@ -129,9 +129,10 @@ def channel_normalize(f, eps=1e-10):
     """
     centred = f - f.mean(dim=1, keepdim=True)
     # unbiased variance over the six edges, written out: torch.var over a middle
-    # dimension of size 6 is several times slower
+    # dimension of size 6 is several times slower; one small reciprocal, then a
+    # product (cheaper to differentiate than a division of the large tensor)
     var = (centred * centred).sum(dim=1, keepdim=True) / (f.shape[1] - 1)
-    return centred / torch.sqrt(var + eps)
+    return centred * torch.rsqrt(var + eps)
 
 
 class GraphAttentionAggregation(nn.Module):
@@ -346,7 +347,7 @@ class NMR(RefinementNetwork):
         self.tie_tolerance = TIE_TOLERANCE  # 0 for the authors' checkpoints, as their code (docs/reference.md)
 
     def spatial_vectors(self, X):
-        """The spatial input of eq. 7, taken from :func:`half_flap_input`'s ``X`` (n, 6, D)."""
+        """The spatial input of eq. 7, taken from :func:`nmr_lite.descriptor.ring_input`'s ``X`` (n, 6, D)."""
         if self.attention_input == "centre_l2":
             return X[:, :, 3:6]
         start = 3 * FEATURES[self.features] - 3  # v_j's position follows the centre's features
@@ -380,7 +381,9 @@ class NMR(RefinementNetwork):
             Coarse positions.
         coarse_faces : (nF, 3) int array
             Unused: ``level`` holds all the topology NMR needs.
-        level : nmr_lite.topology.Level
+        level : nmr_lite.topology.Level or nmr_lite.operators.LevelOperators
+            A bare ``Level`` is turned into its sparse operators here;
+            training passes them built once per pair.
         chunk_size : int, optional
             Run the descriptor and filter on this many new vertices at a time
             (bounds memory when no gradient is needed).
@@ -390,20 +393,26 @@ class NMR(RefinementNetwork):
         (nV + nE, 3) float tensor
             Old vertices unchanged, new vertex ``nV + e`` moved by eq. 10.
         """
-        edges = torch.as_tensor(level.edges, device=P.device)
-        P1 = torch.cat([P, (P[edges[:, 0]] + P[edges[:, 1]]) * 0.5])
-        f = vertex_features(P1, level.faces, self.features)
-        flaps = torch.as_tensor(level.flaps, device=P.device)
-        step = chunk_size or len(flaps)
+        ops = level if isinstance(level, LevelOperators) else level_operators(level, P.dtype, P.device)
+        P1 = ops.subdivide @ P  # midpoint subdivision
+        f = [P1]
+        for _ in range(FEATURES[self.features] - 1):  # eq. 1: l1 = L p, l2 = L l1
+            f.append(ops.laplacian @ f[-1])
+        f = torch.cat(f, dim=1)
+        n = len(ops.ring)
+        step = n if chunk_size is None or torch.is_grad_enabled() else chunk_size
         moved = []
-        for start in range(0, len(flaps), step):
-            X, R, s = half_flap_input(P1, f, flaps[start:start + step], self.tie_tolerance)
+        for start in range(0, n, step):
+            ring = ops.ring[start:start + step]
+            # the centre and one-ring of every new vertex: a sparse product when gradients flow (no scatter back)
+            g = (ops.gather @ f).reshape(n, 7, -1) if step == n else f[ring]
+            X, R, s = ring_input(g, self.tie_tolerance)
             spatial = self.spatial_vectors(X)
             if self.features == "meshcnn":  # Table 5: MeshCNN's edge features replace the descriptor as E's input
-                X = meshcnn_features(P1, flaps[start:start + step])
+                X = meshcnn_features(P1, ops.level.flaps[start:start + step])
             r = self.filter(X, spatial)
             # eq. 10: back to world coordinates, p + s R^T r
-            moved.append(P1[flaps[start:start + step, 0, 0]] + s[:, None] * torch.einsum("nab,na->nb", R, r))
+            moved.append(g[:, 0, :3] + s[:, None] * torch.einsum("nab,na->nb", R, r))
         return torch.cat([P, *moved])
 
 

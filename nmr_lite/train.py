@@ -52,12 +52,11 @@ from nmr_lite.checkpoint import (
     save_checkpoint,
     save_torch,
 )
-from nmr_lite.data import load_training_set
+from nmr_lite.data import collate, load_samples
 from nmr_lite.loss import LOSSES, deep_supervision
-from nmr_lite.mesh import MeshError, atomic_write, normalize_unit_cube
+from nmr_lite.mesh import atomic_write
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
-from nmr_lite.topology import join_levels, subdivision_levels
 
 MODELS = ("nmr", "ns")
 """Trainable networks: NMR and the neural subdivision baseline."""
@@ -68,6 +67,10 @@ NETWORK_OPTIONS = {
     "attention_input": "v_j (the paper's eq. 7) or centre_l2 (the released code's)",
 }
 """The keys of :attr:`TrainConfig.model_kwargs` the command line sets, with their help."""
+
+
+MATMUL_PRECISIONS = ("medium", "high", "highest")
+"""Values of ``torch.set_float32_matmul_precision`` :class:`TrainConfig` accepts."""
 
 
 @dataclass
@@ -97,6 +100,15 @@ class TrainConfig:
         seed repeat bit for bit given the same torch thread count (another
         count rounds matrix products differently).
     device : {"cpu", "cuda"}
+    matmul_precision : {"medium", "high", "highest"}
+        ``torch.set_float32_matmul_precision`` while training. ``"medium"``
+        (the default) lets the network's dense matrix products round their
+        inputs to bfloat16 on hardware that multiplies those fast (this
+        CPU's AMX; a GPU's tensor cores), and ``"high"`` to TF32 on a GPU;
+        elsewhere they stay float32. Sums, sparse products (the geometry of
+        :mod:`nmr_lite.operators`) and the loss stay float32; the products that
+        feed or leave the network (frame rotations, eq. 10) round like the
+        network's own layers. Inference (:func:`nmr_lite.refine`) is exact float32.
 
     Examples
     --------
@@ -115,6 +127,10 @@ class TrainConfig:
     batch_meshes: int = field(default=1, metadata={"help": "meshes joined into one step"})
     seed: int = field(default=0, metadata={"help": "initialisation and mesh order"})
     device: str = field(default="cpu", metadata={"help": "where to train", "choices": ("cpu", "cuda")})
+    matmul_precision: str = field(default="medium", metadata={
+        "help": "float32 matrix products: medium lets them run in bfloat16 where the hardware has it "
+                "(AMX, tensor cores), several times faster; highest keeps them exact",
+        "choices": MATMUL_PRECISIONS})
 
     def check(self):
         """Raise ``ValueError`` naming the first bad field; :func:`train` calls it first."""
@@ -122,6 +138,8 @@ class TrainConfig:
             raise ValueError(f"unknown model {self.model!r}; choose one of {MODELS}")
         if self.loss not in LOSSES:
             raise ValueError(f"unknown loss {self.loss!r}; choose one of {sorted(LOSSES)}")
+        if self.matmul_precision not in MATMUL_PRECISIONS:
+            raise ValueError(f"unknown matmul_precision {self.matmul_precision!r}; choose one of {MATMUL_PRECISIONS}")
         if self.device not in ("cpu", "cuda"):
             raise ValueError(f"device must be 'cpu' or 'cuda', got {self.device!r}")
         for name in ("epochs", "step", "levels", "batch_meshes"):
@@ -141,7 +159,7 @@ def quick_config(**overrides):
     Examples
     --------
     >>> quick_config(seed=1)
-    TrainConfig(model='nmr', model_kwargs={}, epochs=4, lr=0.002, step=2, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=4, seed=1, device='cpu')
+    TrainConfig(model='nmr', model_kwargs={}, epochs=4, lr=0.002, step=2, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=4, seed=1, device='cpu', matmul_precision='medium')
     """
     return TrainConfig(**{"epochs": 4, "step": 2, "levels": 2, "batch_meshes": 4, **overrides})
 
@@ -162,79 +180,6 @@ def build_model(config):
 # ---------------------------------------------------------------- data
 
 
-class Sample(NamedTuple):
-    """One training pair ready for the network, in its coarse mesh's unit cube.
-
-    Used in notebooks 03 and 04 (what :func:`load_samples` returns).
-
-    Attributes
-    ----------
-    name : str
-    V : (nV0, 3) float32 tensor
-    F : (nF0, 3) int64 array
-    gt : (nV_L, 3) float32 tensor
-        Ground truth of level L (earlier levels are its first rows).
-    topology : list of Level
-        ``subdivision_levels(F, L)``.
-
-    Examples
-    --------
-    >>> Sample._fields
-    ('name', 'V', 'F', 'gt', 'topology')
-    """
-
-    name: str
-    V: torch.Tensor
-    F: np.ndarray
-    gt: torch.Tensor
-    topology: list
-
-
-def load_samples(folder, levels):
-    """Read a folder of training pairs and precompute their topology.
-
-    Each pair is moved into its coarse mesh's unit cube, as
-    :func:`nmr_lite.refine` moves its input (in float64, then stored as
-    float32), so training sees what inference sees. Taught in notebooks 03
-    and 04.
-
-    Parameters
-    ----------
-    folder : str or Path
-    levels : int
-        L; every pair must hold ground truth for at least that many levels.
-
-    Returns
-    -------
-    list of Sample
-        Sorted by file name.
-
-    Raises
-    ------
-    MeshError
-        For a folder without pairs, an invalid pair, or one with fewer levels.
-
-    Examples
-    --------
-    >>> import tempfile, trimesh
-    >>> from nmr_lite.data import make_training_set
-    >>> ico, folder = trimesh.creation.icosphere(1), tempfile.mkdtemp()  # 80 faces, decimated to about 40
-    >>> _ = make_training_set((ico.vertices, ico.faces), folder, n_pairs=1, n_faces=40, levels=1, progress=False)
-    >>> [(s.name, tuple(s.V.shape), tuple(s.gt.shape), s.V.dtype, len(s.topology)) for s in load_samples(folder, 1)]
-    [('mesh_000', (23, 3), (86, 3), torch.float32, 1)]
-    """
-    samples = []
-    for pair in load_training_set(folder):
-        if pair.levels < levels:
-            raise MeshError(f"{Path(folder) / pair.name}.npz: ground truth for {pair.levels} levels, "
-                            f"training asks for {levels}")
-        V, offset, scale = normalize_unit_cube(pair.V)  # float64, as refine does, then float32
-        gt = (pair.gt_level(levels) - offset) / scale
-        samples.append(Sample(pair.name, torch.as_tensor(V, dtype=torch.float32), pair.F, torch.as_tensor(gt, dtype=torch.float32),
-                              subdivision_levels(pair.F, levels)))
-    return samples
-
-
 def data_fingerprint(folder):
     """Where the data came from and a SHA-256 of its ``.npz`` files (names and bytes), for checkpoints.
 
@@ -253,81 +198,6 @@ def data_fingerprint(folder):
         digest.update(f.name.encode())
         digest.update(f.read_bytes())
     return {"path": str(Path(folder).resolve()), "sha256": digest.hexdigest(), "files": len(files)}
-
-
-class Batch(NamedTuple):
-    """K meshes as one disjoint union, with the weights that make every mesh count once.
-
-    Not used in the notebooks; :func:`collate` makes it for :func:`train`
-    (its topic: notebook 04).
-
-    Attributes
-    ----------
-    V : (sum nV0, 3) float tensor
-    F : (sum nF0, 3) int64 array
-    gt : (sum nV_L, 3) float tensor
-        Ground truth in the union's vertex order.
-    topology : list of Level
-        The union's refinement topology, level by level.
-    weights : list of (sum nV_l,) float tensors
-        ``1 / (K nV_l(k))`` for the vertices of mesh k: eq. 11's mean over the batch.
-    size : int
-        K.
-
-    Examples
-    --------
-    >>> Batch._fields  # made by collate
-    ('V', 'F', 'gt', 'topology', 'weights', 'size')
-    """
-
-    V: torch.Tensor
-    F: np.ndarray
-    gt: torch.Tensor
-    topology: list
-    weights: list
-    size: int
-
-
-def collate(samples, device="cpu"):
-    """Join samples into one disjoint union, reusing each mesh's precomputed topology.
-
-    The topology is joined by :func:`nmr_lite.topology.join_levels` (index
-    offsetting alone); this adds the ground truth in the union's vertex order
-    and eq. 11's per-mesh weights. Not used in the notebooks; :func:`train`
-    calls it every step (its topic: notebook 04).
-
-    Parameters
-    ----------
-    samples : list of Sample
-        All with the same number of topology levels.
-    device : str
-
-    Returns
-    -------
-    Batch
-
-    Examples
-    --------
-    >>> V, F = torch.eye(4, 3), np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
-    >>> tet = Sample("tet", V, F, torch.zeros(10, 3), subdivision_levels(F, 1))
-    >>> batch = collate([tet, tet])
-    >>> tuple(batch.V.shape), batch.F.shape, tuple(batch.gt.shape), batch.size, round(float(batch.weights[0].sum()), 6)
-    ((8, 3), (8, 3), (20, 3), 2, 1.0)
-    """
-    K = len(samples)
-    F, topology, maps = join_levels([(len(s.V), s.F, s.topology) for s in samples])
-    weights = []
-    for l, level in enumerate(topology):
-        w = np.empty(level.n_coarse + len(level.edges), dtype=np.float32)
-        for m, s in zip(maps, samples):
-            n_l = s.topology[l].n_coarse + len(s.topology[l].edges)
-            w[m[:n_l]] = 1.0 / (K * n_l)
-        weights.append(torch.as_tensor(w, device=device))
-    gt = torch.empty((len(weights[-1]), 3), dtype=torch.float32)
-    for m, s in zip(maps, samples):
-        gt[torch.as_tensor(m)] = s.gt
-    V = torch.cat([s.V for s in samples])
-    return Batch(V.to(device), F, gt.to(device), topology, weights, K)
 
 
 def epoch_order(n, epoch, seed, rank=0, world=1):
@@ -388,19 +258,21 @@ class TrainResult(NamedTuple):
 
 
 @contextmanager
-def _seeded(seed, device):
-    """Seed python, numpy and torch and switch on deterministic algorithms; restore the switch after."""
-    before = torch.are_deterministic_algorithms_enabled()
-    if device == "cuda":
+def _seeded(config):
+    """Seed python, numpy and torch, switch on deterministic algorithms, set the matmul precision; restore after."""
+    before = torch.are_deterministic_algorithms_enabled(), torch.get_float32_matmul_precision()
+    if config.device == "cuda":
         os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
-    random.seed(seed)
-    np.random.seed(seed)
-    torch.manual_seed(seed)
+    random.seed(config.seed)
+    np.random.seed(config.seed)
+    torch.manual_seed(config.seed)
     torch.use_deterministic_algorithms(True, warn_only=True)
+    torch.set_float32_matmul_precision(config.matmul_precision)
     try:
         yield
     finally:
-        torch.use_deterministic_algorithms(before)
+        torch.use_deterministic_algorithms(before[0])
+        torch.set_float32_matmul_precision(before[1])
 
 
 def _distributed(device):
@@ -432,7 +304,10 @@ def run_epoch(model, batches, loss, levels, optimizer=None):
     Examples
     --------
     >>> V, F = torch.eye(4, 3), np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
-    >>> tet = Sample("tet", V, F, torch.zeros(10, 3), subdivision_levels(F, 1))
+    >>> from nmr_lite.data import Sample
+    >>> from nmr_lite.operators import level_operators
+    >>> from nmr_lite.topology import subdivision_levels
+    >>> tet = Sample("tet", V, F, torch.zeros(10, 3), [level_operators(lv) for lv in subdivision_levels(F, 1)])
     >>> totals = run_epoch(NMR(), [collate([tet, tet])], LOSSES["charbonnier"], levels=1)
     >>> tuple(totals.shape), totals[-1].item()  # level 1's loss summed over 2 meshes, then 2
     ((2,), 2.0)
@@ -496,8 +371,9 @@ def _resume_state(run_dir, config, data):
         raise CheckpointError(f"{path}: not a resume.pt of an nmr_lite run (missing {sorted(missing)})")
     saved = state["train_config"]
     for f in fields(TrainConfig):
-        if f.name not in ("epochs", "device") and saved[f.name] != getattr(config, f.name):
-            raise ValueError(f"{path}: run was trained with {f.name}={saved[f.name]!r}, "
+        before = saved.get(f.name, f.default)  # a field added since the run started has its default
+        if f.name not in ("epochs", "device") and before != getattr(config, f.name):
+            raise ValueError(f"{path}: run was trained with {f.name}={before!r}, "
                              f"resuming with {getattr(config, f.name)!r}")
     def contents(fingerprints):  # what the data is, not where it lies: a moved folder still resumes
         return {split: d and (d["sha256"], d["files"]) for split, d in fingerprints.items()}
@@ -528,7 +404,8 @@ def _claim_run_folder(run_dir, resume, overwrite):
         (Path(run_dir) / name).unlink()
 
 
-def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress=True, overwrite=False):
+def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress=True, overwrite=False,
+          on_epoch=None):
     """Train a network on a folder of training pairs.
 
     Taught in notebooks 03 (the aggregation ablation) and 04.
@@ -551,6 +428,9 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
     overwrite : bool
         Replace a run already in ``out_dir``; without it (and without
         ``resume``) an earlier run there is an error, never lost.
+    on_epoch : callable, optional
+        Called with the history (list of dict) after every epoch's files are
+        written, on rank 0: notebook 04 redraws its loss curves with it.
 
     Returns
     -------
@@ -581,12 +461,12 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
     run_dir = Path(out_dir)
     loss = LOSSES[config.loss]
     try:
-        with _seeded(config.seed, config.device):
-            train_set = load_samples(train_dir, config.levels)
+        with _seeded(config):
+            train_set = load_samples(train_dir, config.levels, device)
             val_batches = []
             if val_dir is not None and rank == 0:
-                val_set = load_samples(val_dir, config.levels)
-                val_batches = [collate(val_set[i:i + config.batch_meshes], device)
+                val_set = load_samples(val_dir, config.levels, device)
+                val_batches = [collate(val_set[i:i + config.batch_meshes])
                                for i in range(0, len(val_set), config.batch_meshes)]
             data = {"train": data_fingerprint(train_dir),
                     "val": data_fingerprint(val_dir) if val_dir is not None else None}
@@ -614,7 +494,7 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
             for epoch in bar:
                 tic = time.perf_counter()
                 order = epoch_order(len(train_set), epoch, config.seed, rank, world)
-                batches = (collate([train_set[i] for i in order[j:j + config.batch_meshes]], device)
+                batches = (collate([train_set[i] for i in order[j:j + config.batch_meshes]])
                            for j in range(0, len(order), config.batch_meshes))
                 model.train()
                 totals = run_epoch(net, batches, loss, config.levels, optimizer)
@@ -643,6 +523,8 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
                     "scheduler": scheduler.state_dict(), "history": history, "best_epoch": best_epoch,
                     "best_loss": best_loss, **meta})
                 write_history(run_dir, history)
+                if on_epoch is not None:
+                    on_epoch(history)
     finally:
         if started:
             dist.destroy_process_group()

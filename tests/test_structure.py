@@ -16,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "nmr_lite"
 LAYERS = {
     # ground floor: geometry and losses that need nothing of the package
     "topology": 0, "loss": 0,
-    "mesh": 1, "descriptor": 1,
+    "mesh": 1, "descriptor": 1, "operators": 1,
     "metrics": 2, "subdivision": 2, "ssp": 2, "shapes": 2, "model": 2, "viz": 2,
     "data": 3, "neural_subdivision": 3,
     "checkpoint": 4, "datasets": 4,

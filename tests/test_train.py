@@ -12,15 +12,13 @@ from scipy.spatial.transform import Rotation
 from nmr_lite import load_checkpoint, save_mesh
 from nmr_lite.ablations import run_ablations, variant_config
 from nmr_lite.cli import main
-from nmr_lite.data import TrainingPair, save_pair
+from nmr_lite.data import TrainingPair, collate, load_samples, save_pair
 from nmr_lite.mesh import MeshError
 from nmr_lite.topology import subdivision_levels
 from nmr_lite.train import (
     TrainConfig,
     build_model,
-    collate,
     epoch_order,
-    load_samples,
     quick_config,
     train,
 )
@@ -77,15 +75,16 @@ def same(a, b):
 def test_collate_joins_meshes_into_one_disjoint_union(data):
     samples = load_samples(data[0], 2)[:3]
     batch = collate(samples)
-    for mine, direct in zip(batch.topology, subdivision_levels(batch.F, 2)):  # the union's own topology
+    for mine, direct in zip((ops.level for ops in batch.topology), subdivision_levels(batch.F, 2)):  # the union's own
         assert np.array_equal(mine.edges, direct.edges) and mine.n_coarse == direct.n_coarse
         assert np.array_equal(np.unique(np.sort(mine.faces, axis=1), axis=0), np.unique(np.sort(direct.faces, axis=1), axis=0))
-    for l, level in enumerate(batch.topology):  # every mesh's own topology, read through the union's gt
+    for l, ops in enumerate(batch.topology):  # every mesh's own topology, read through the union's gt
         for key in ("edges", "faces", "flaps"):  # the same elements, as rows of vertex positions
-            union = batch.gt[torch.as_tensor(getattr(level, key))].flatten(1).numpy()
-            own = torch.cat([s.gt[torch.as_tensor(getattr(s.topology[l], key))] for s in samples]).flatten(1).numpy()
+            union = batch.gt[torch.as_tensor(getattr(ops.level, key))].flatten(1).numpy()
+            own = torch.cat([s.gt[torch.as_tensor(getattr(s.topology[l].level, key))] for s in samples])
+            own = own.flatten(1).numpy()
             assert len(union) == len(own) and np.array_equal(np.unique(union, axis=0), np.unique(own, axis=0)), key
-        sizes = [s.topology[l].n_coarse + len(s.topology[l].edges) for s in samples]
+        sizes = [s.topology[l].level.n_coarse + len(s.topology[l].level.edges) for s in samples]
         expected = torch.cat([torch.full((n,), 1 / (3 * n)) for n in sizes])  # 1 / (K nV_l(k))
         torch.testing.assert_close(batch.weights[l].sort().values, expected.sort().values)
 

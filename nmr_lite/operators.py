@@ -1,0 +1,199 @@
+"""A refinement level's connectivity as sparse matrices, built once per mesh and kept as tensors.
+
+Everything NMR computes from connectivity alone is linear in the positions:
+midpoint subdivision (``P1 = S P``, notebook 01), the uniform Laplacian of
+eq. 1 (``l1 = L P1``, ``l2 = L l1``, notebook 02), and picking each new
+vertex's centre and one-ring out of the subdivided mesh (a 0/1 matrix).
+Built as sparse matrices once per mesh, a training step applies them as
+products, and their backward pass is the product with the transposed matrix:
+no scatter, no atomic addition, deterministic on every device.
+
+:class:`nmr_lite.model.NMR` refines through :class:`LevelOperators` (it builds
+them from a :class:`nmr_lite.topology.Level` when given one); the trainer
+(:mod:`nmr_lite.data`'s samples) builds them once per pair. Not used in the
+notebooks by name; notebooks 01 and 02 teach the maps they hold.
+"""
+
+import warnings
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse
+import torch
+
+from nmr_lite.topology import Level, subdivision_operator
+
+
+def _torch_csr(M, dtype, device):
+    M = scipy.sparse.csr_matrix(M)
+    M.sort_indices()
+    with warnings.catch_warnings():  # torch calls its CSR support "beta"; products with a dense tensor are stable
+        warnings.filterwarnings("ignore", "Sparse CSR tensor support is in beta")
+        return torch.sparse_csr_tensor(torch.as_tensor(M.indptr, dtype=torch.int64),
+                                       torch.as_tensor(M.indices, dtype=torch.int64),
+                                       torch.as_tensor(M.data, dtype=dtype), M.shape, device=device,
+                                       check_invariants=False)  # scipy made them canonical
+
+
+class _Product(torch.autograd.Function):
+    """``A @ x`` for a sparse ``A``; the gradient with respect to ``x`` is ``A^T @ grad``, with ``A^T`` stored."""
+
+    @staticmethod
+    def forward(ctx, x, A, AT):
+        ctx.AT = AT
+        return A @ x
+
+    @staticmethod
+    def backward(ctx, grad):
+        return ctx.AT @ grad, None, None
+
+
+class SparseMatrix(NamedTuple):
+    """A sparse matrix and its transpose (CSR tensors), applied with ``@`` to a dense ``(n, k)`` tensor.
+
+    Not used in the notebooks (the matrices of :class:`LevelOperators`).
+
+    Examples
+    --------
+    >>> M = sparse_matrix([[0.5, 0.5, 0.0], [0.0, 0.0, 1.0]])
+    >>> x = torch.tensor([[1.0], [3.0], [5.0]], requires_grad=True)
+    >>> y = M @ x
+    >>> y.tolist(), M.shape
+    ([[2.0], [5.0]], (2, 3))
+    >>> y.sum().backward(); x.grad.flatten().tolist()  # M^T @ 1
+    [0.5, 0.5, 1.0]
+    """
+
+    A: torch.Tensor
+    AT: torch.Tensor
+
+    @property
+    def shape(self):
+        return tuple(self.A.shape)
+
+    def __matmul__(self, x):
+        return _Product.apply(x, self.A, self.AT)
+
+
+def sparse_matrix(M, dtype=torch.float32, device="cpu"):
+    """A :class:`SparseMatrix` from anything ``scipy.sparse.csr_matrix`` takes.
+
+    Not used in the notebooks; :func:`level_operators` calls it.
+
+    Parameters
+    ----------
+    M : scipy sparse matrix or (m, n) array
+    dtype : torch.dtype
+    device : str or torch.device
+
+    Returns
+    -------
+    SparseMatrix
+
+    Examples
+    --------
+    >>> sparse_matrix(np.eye(2), torch.float64).A.to_dense().tolist()
+    [[1.0, 0.0], [0.0, 1.0]]
+    """
+    M = scipy.sparse.csr_matrix(M)
+    return SparseMatrix(_torch_csr(M, dtype, device), _torch_csr(M.T, dtype, device))
+
+
+def laplacian_operator(F, n_vertices):
+    """The uniform Laplacian of eq. 1 as a matrix: ``L = I - D^-1 A``, so ``l1 = L @ p``.
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+        A closed mesh (every edge in two faces, so each vertex's outgoing
+        half-edges reach each neighbour once).
+    n_vertices : int
+
+    Returns
+    -------
+    (nV, nV) scipy.sparse.csr_matrix, float64
+
+    Not used in the notebooks; notebook 02 computes eq. 1 with
+    :func:`nmr_lite.descriptor.uniform_laplacian`, which this matrix equals.
+
+    Examples
+    --------
+    >>> laplacian_operator([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]], 4).toarray()[0].round(3).tolist()
+    [1.0, -0.333, -0.333, -0.333]
+    """
+    F = np.asarray(F, dtype=np.int64)
+    src, dst = F.ravel(), F[:, [1, 2, 0]].ravel()
+    degree = np.bincount(src, minlength=n_vertices).astype(np.float64)
+    A = scipy.sparse.csr_matrix((1.0 / degree[src], (src, dst)), shape=(n_vertices, n_vertices))
+    return (scipy.sparse.identity(n_vertices, format="csr") - A).tocsr()
+
+
+class LevelOperators(NamedTuple):
+    """One refinement level as tensors: the :class:`nmr_lite.topology.Level` and its sparse maps.
+
+    Not used in the notebooks by name (notebooks 01 and 02 teach the maps).
+
+    Attributes
+    ----------
+    level : Level
+        The topology it was built from (``faces`` is also an attribute here).
+    subdivide : SparseMatrix
+        ``S``, (nV + nE, nV): midpoint subdivision, ``P1 = S @ P``.
+    laplacian : SparseMatrix
+        ``L``, (nV + nE, nV + nE): eq. 1 on the subdivided mesh.
+    ring : (nE, 7) int64 tensor
+        Rows of the subdivided mesh: new vertex ``nV + e``, then its one-ring
+        in ring order (:func:`nmr_lite.topology.new_vertex_half_flaps`).
+    gather : SparseMatrix
+        ``ring`` as a 0/1 matrix, (7 nE, nV + nE): ``(gather @ f)[7 e + t] = f[ring[e, t]]``.
+
+    Examples
+    --------
+    >>> from nmr_lite.topology import subdivision_levels
+    >>> ops = level_operators(subdivision_levels([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]], 1)[0])
+    >>> ops.subdivide.shape, ops.laplacian.shape, tuple(ops.ring.shape), ops.gather.shape, len(ops.faces)
+    ((10, 4), (10, 10), (6, 7), (42, 10), 16)
+    """
+
+    level: Level
+    subdivide: SparseMatrix
+    laplacian: SparseMatrix
+    ring: torch.Tensor
+    gather: SparseMatrix
+
+    @property
+    def faces(self):
+        return self.level.faces
+
+
+def level_operators(level, dtype=torch.float32, device="cpu"):
+    """Build a level's :class:`LevelOperators` (positions of ``dtype`` on ``device`` will meet them).
+
+    Not used in the notebooks; :meth:`nmr_lite.model.NMR.refine_level` calls it
+    for a bare ``Level``, and training builds them once per pair.
+
+    Parameters
+    ----------
+    level : nmr_lite.topology.Level
+    dtype : torch.dtype
+    device : str or torch.device
+
+    Returns
+    -------
+    LevelOperators
+
+    Examples
+    --------
+    >>> from nmr_lite.topology import midpoint_subdivide, subdivision_levels
+    >>> V, F = np.eye(4)[:, :3], [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
+    >>> ops = level_operators(subdivision_levels(F, 1)[0], torch.float64)
+    >>> bool(torch.equal(ops.subdivide @ torch.as_tensor(V), torch.as_tensor(midpoint_subdivide(V, F)[0])))
+    True
+    """
+    n_fine = level.n_coarse + len(level.edges)
+    ring = np.concatenate([level.flaps[:, :1, 0], level.flaps[:, :, 1]], axis=1)  # (nE, 7)
+    gather = scipy.sparse.csr_matrix((np.ones(ring.size), (np.arange(ring.size), ring.ravel())),
+                                     shape=(ring.size, n_fine))
+    return LevelOperators(level, sparse_matrix(subdivision_operator(level.edges, level.n_coarse), dtype, device),
+                          sparse_matrix(laplacian_operator(level.faces, n_fine), dtype, device),
+                          torch.as_tensor(ring, device=device), sparse_matrix(gather, dtype, device))

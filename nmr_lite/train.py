@@ -69,7 +69,7 @@ NETWORK_OPTIONS = {
 """The keys of :attr:`TrainConfig.model_kwargs` the command line sets, with their help."""
 
 
-MATMUL_PRECISIONS = ("medium", "high", "highest")
+MATMUL_PRECISIONS = ("highest", "high", "medium")
 """Values of ``torch.set_float32_matmul_precision`` :class:`TrainConfig` accepts."""
 
 
@@ -100,12 +100,13 @@ class TrainConfig:
         seed repeat bit for bit given the same torch thread count (another
         count rounds matrix products differently).
     device : {"cpu", "cuda"}
-    matmul_precision : {"medium", "high", "highest"}
-        ``torch.set_float32_matmul_precision`` while training. ``"medium"``
-        (the default) lets the network's dense matrix products round their
-        inputs to bfloat16 on hardware that multiplies those fast (this
-        CPU's AMX; a GPU's tensor cores), and ``"high"`` to TF32 on a GPU;
-        elsewhere they stay float32. Sums, sparse products (the geometry of
+    matmul_precision : {"highest", "high", "medium"}
+        ``torch.set_float32_matmul_precision`` while training. ``"highest"``
+        (the default) keeps every product float32. ``"medium"`` lets the
+        network's dense matrix products round their inputs to bfloat16 on
+        hardware that multiplies those fast (AMX on recent Xeons; a GPU's
+        tensor cores), and ``"high"`` to TF32 on a GPU; elsewhere they stay
+        float32. Sums, sparse products (the geometry of
         :mod:`nmr_lite.operators`) and the loss stay float32; the products that
         feed or leave the network (frame rotations, eq. 10) round like the
         network's own layers. Inference (:func:`nmr_lite.refine`) is exact float32.
@@ -127,9 +128,9 @@ class TrainConfig:
     batch_meshes: int = field(default=1, metadata={"help": "meshes joined into one step"})
     seed: int = field(default=0, metadata={"help": "initialisation and mesh order"})
     device: str = field(default="cpu", metadata={"help": "where to train", "choices": ("cpu", "cuda")})
-    matmul_precision: str = field(default="medium", metadata={
-        "help": "float32 matrix products: medium lets them run in bfloat16 where the hardware has it "
-                "(AMX, tensor cores), several times faster; highest keeps them exact",
+    matmul_precision: str = field(default="highest", metadata={
+        "help": "float32 matrix products: highest keeps them exact; medium lets them run in bfloat16 where "
+                "the hardware has it (AMX, GPU tensor cores)",
         "choices": MATMUL_PRECISIONS})
 
     def check(self):
@@ -159,7 +160,7 @@ def quick_config(**overrides):
     Examples
     --------
     >>> quick_config(seed=1)
-    TrainConfig(model='nmr', model_kwargs={}, epochs=4, lr=0.002, step=2, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=4, seed=1, device='cpu', matmul_precision='medium')
+    TrainConfig(model='nmr', model_kwargs={}, epochs=4, lr=0.002, step=2, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=4, seed=1, device='cpu', matmul_precision='highest')
     """
     return TrainConfig(**{"epochs": 4, "step": 2, "levels": 2, "batch_meshes": 4, **overrides})
 

@@ -21,7 +21,7 @@ from nmr_lite.data import (
 from nmr_lite.mesh import denormalize, normalize_unit_cube, save_mesh
 from nmr_lite.shapes import POSES, SHAPES, TEST_SHAPES, fish
 
-DATASET_FILES = ("fish_fine.obj", "fish_train/*.npz", "fish_val/*.npz", "test/*.obj", "poses/*.obj")
+DATASET_FILES = ("fish_fine.ply", "fish_train/*.npz", "fish_val/*.npz", "test/*.obj", "poses/*.obj")
 """What :func:`make_data_small` writes, as glob patterns under its folder."""
 
 
@@ -56,8 +56,8 @@ def _pose_job(job):
     return "poses"
 
 
-def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, workers=2, seed=0,
-                    overwrite=False):
+def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, fish_faces=140000,
+                    fish_spacing=0.0045, workers=2, seed=0, overwrite=False):
     """Build the repository's small dataset (``nmr-lite make-data data_small``).
 
     Not called in the notebooks, which read the dataset it wrote (notebook 04
@@ -65,8 +65,12 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
 
     Layout under ``out_dir``:
 
-    * ``fish_fine.obj``: the procedural training fish (:func:`nmr_lite.shapes.fish`),
-      in the fish's own frame (not normalised).
+    * ``fish_fine.ply``: the procedural training fish
+      (:func:`nmr_lite.shapes.fish` of ``fish_faces``, grid step ``fish_spacing``:
+      131,196 faces by default, four times level 3 of a 500-face input, so
+      that the level-3 ground truth samples it below its own resolution), in
+      the fish's own frame (not normalised), binary PLY with float64
+      coordinates (:func:`nmr_lite.mesh.save_mesh`; it reads back bit for bit).
     * ``fish_train/fish_NNN.npz``: ``n_train`` SSP pairs, random decimations
       (seeds ``seed + k``) to ``n_faces * (1 +- 0.2)`` faces (400-600 by
       default), ground truth of levels 1..``levels``.
@@ -75,9 +79,10 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       :data:`nmr_lite.shapes.TEST_SHAPES`, coarse input (``n_faces``) and fine truth.
     * ``poses/NAME_coarse.obj``, ``poses/NAME_gt.obj``: one held-out coarse fish
       (seed ``seed + 1000``) at rest and under :data:`nmr_lite.shapes.POSES`,
-      the same map applied to the coarse and the fine fish.
+      the same map applied to the coarse and the fine fish; this fish is
+      ``fish(fine_faces)`` at the default grid step, not the training fish.
 
-    Every file but ``fish_fine.obj`` is in its fine mesh's unit cube, computed
+    Every file but ``fish_fine.ply`` is in its fine mesh's unit cube, computed
     as the authors' code does (float32, ``normalize_unit_cube(..., authors=True)``).
     The run is deterministic.
 
@@ -89,7 +94,11 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         Coarse face count (training pairs spread it by +-20%).
     levels : int
     fine_faces : int
-        Face count of the fine meshes.
+        Face count of the fine test shapes and of the posed fish.
+    fish_faces : int
+        Face count asked of the fine training fish.
+    fish_spacing : float
+        Its marching-cubes grid step (see :func:`nmr_lite.shapes.fish`).
     workers : int
         Processes to run the jobs on (results do not depend on it).
     seed : int
@@ -111,22 +120,23 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
 
     Examples
     --------
-    Building it takes minutes; refusing to mix with an earlier one does not:
+    Building it takes 15-20 minutes on two cores (and about 10 GB of memory for
+    the fine fish's marching cubes); refusing to mix with an earlier one does not:
 
     >>> import tempfile
     >>> folder = Path(tempfile.mkdtemp())
-    >>> _ = (folder / "fish_fine.obj").write_text("")
+    >>> _ = (folder / "fish_fine.ply").write_bytes(b"")
     >>> make_data_small(folder)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: ...: already holds 1 file(s) this would replace (fish_fine.obj); pass --overwrite ...
+    ValueError: ...: already holds 1 file(s) this would replace (fish_fine.ply); pass --overwrite ...
     """
     out = Path(out_dir)
     claim_output_folder(out, DATASET_FILES, overwrite)
     for sub in ("fish_train", "fish_val", "test", "poses"):
         (out / sub).mkdir(parents=True, exist_ok=True)
-    V, F = fish(fine_faces)
-    save_mesh(out / "fish_fine.obj", V, F)
+    V, F = fish(fish_faces, spacing=fish_spacing)
+    save_mesh(out / "fish_fine.ply", V, F)
     rng = np.random.default_rng(seed)
     jobs = []
     for folder, count, first in (("fish_train", n_train, seed), ("fish_val", n_val, seed + 100)):
@@ -134,7 +144,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         for k in range(count):
             path = out / folder / f"fish_{first + k:03d}.npz"
             jobs.append((_fish_pair_job, (V, F, path, int(faces[k]), levels, first + k)))
-    jobs.append((_pose_job, (V, F, out / "poses", n_faces, seed + 1000)))
+    jobs.append((_pose_job, (*fish(fine_faces), out / "poses", n_faces, seed + 1000)))  # not the training fish
     jobs += [(_test_shape_job, (name, out / "test", fine_faces, n_faces, seed)) for name in TEST_SHAPES]
     bar = tqdm(total=len(jobs), desc="make-data", unit="job")
     if workers > 1:

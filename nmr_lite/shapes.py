@@ -324,7 +324,8 @@ def fish(n_faces=20000, spacing=0.011):
     V : (nV, 3) float64 array
     F : (nF, 3) int64 array
 
-    Taught in notebook 04: ``data_small/fish_fine.obj`` is ``fish(20000)``.
+    Taught in notebook 04: ``data_small/fish_fine.ply`` is ``fish(140000, spacing=0.0045)``
+    (131,196 faces); the posed fish of ``data_small/poses`` is ``fish(20000)``.
 
     Examples
     --------

@@ -393,7 +393,9 @@ class NMR(RefinementNetwork):
         (nV + nE, 3) float tensor
             Old vertices unchanged, new vertex ``nV + e`` moved by eq. 10.
         """
-        ops = level if isinstance(level, LevelOperators) else level_operators(level, P.dtype, P.device)
+        ops = level
+        if not isinstance(level, LevelOperators):  # a bare Level: its maps, with transposes only if needed
+            ops = level_operators(level, P.dtype, P.device, gradients=torch.is_grad_enabled())
         P1 = ops.subdivide @ P  # midpoint subdivision
         f = [P1]
         for _ in range(FEATURES[self.features] - 1):  # eq. 1: l1 = L p, l2 = L l1
@@ -405,7 +407,7 @@ class NMR(RefinementNetwork):
         for start in range(0, n, step):
             ring = ops.ring[start:start + step]
             # the centre and one-ring of every new vertex: a sparse product when gradients flow (no scatter back)
-            g = (ops.gather @ f).reshape(n, 7, -1) if step == n else f[ring]
+            g = (ops.gather @ f).reshape(n, 7, -1) if ops.gather is not None and step == n else f[ring]
             X, R, s = ring_input(g, self.tie_tolerance)
             spatial = self.spatial_vectors(X)
             if self.features == "meshcnn":  # Table 5: MeshCNN's edge features replace the descriptor as E's input

@@ -51,6 +51,7 @@ class _Product(torch.autograd.Function):
 class SparseMatrix(NamedTuple):
     """A sparse matrix and its transpose (CSR tensors), applied with ``@`` to a dense ``(n, k)`` tensor.
 
+    Without the transpose (``AT`` None, for inference) the product has no gradient.
     Not used in the notebooks (the matrices of :class:`LevelOperators`).
 
     Examples
@@ -65,17 +66,21 @@ class SparseMatrix(NamedTuple):
     """
 
     A: torch.Tensor
-    AT: torch.Tensor
+    AT: torch.Tensor | None
 
     @property
     def shape(self):
         return tuple(self.A.shape)
 
     def __matmul__(self, x):
+        if self.AT is None:
+            if x.requires_grad:
+                raise RuntimeError("this sparse matrix was built without its transpose (gradients=False)")
+            return self.A @ x
         return _Product.apply(x, self.A, self.AT)
 
 
-def sparse_matrix(M, dtype=torch.float32, device="cpu"):
+def sparse_matrix(M, dtype=torch.float32, device="cpu", gradients=True):
     """A :class:`SparseMatrix` from anything ``scipy.sparse.csr_matrix`` takes.
 
     Not used in the notebooks; :func:`level_operators` calls it.
@@ -85,6 +90,8 @@ def sparse_matrix(M, dtype=torch.float32, device="cpu"):
     M : scipy sparse matrix or (m, n) array
     dtype : torch.dtype
     device : str or torch.device
+    gradients : bool
+        Also store the transpose, for the backward pass.
 
     Returns
     -------
@@ -96,7 +103,7 @@ def sparse_matrix(M, dtype=torch.float32, device="cpu"):
     [[1.0, 0.0], [0.0, 1.0]]
     """
     M = scipy.sparse.csr_matrix(M)
-    return SparseMatrix(_torch_csr(M, dtype, device), _torch_csr(M.T, dtype, device))
+    return SparseMatrix(_torch_csr(M, dtype, device), _torch_csr(M.T, dtype, device) if gradients else None)
 
 
 def laplacian_operator(F, n_vertices):
@@ -144,8 +151,10 @@ class LevelOperators(NamedTuple):
     ring : (nE, 7) int64 tensor
         Rows of the subdivided mesh: new vertex ``nV + e``, then its one-ring
         in ring order (:func:`nmr_lite.topology.new_vertex_half_flaps`).
-    gather : SparseMatrix
-        ``ring`` as a 0/1 matrix, (7 nE, nV + nE): ``(gather @ f)[7 e + t] = f[ring[e, t]]``.
+    gather : SparseMatrix or None
+        ``ring`` as a 0/1 matrix, (7 nE, nV + nE): ``(gather @ f)[7 e + t] = f[ring[e, t]]``,
+        whose transpose is the gather's backward pass; None when built without
+        gradients (then ``f[ring]`` gathers).
 
     Examples
     --------
@@ -166,7 +175,7 @@ class LevelOperators(NamedTuple):
         return self.level.faces
 
 
-def level_operators(level, dtype=torch.float32, device="cpu"):
+def level_operators(level, dtype=torch.float32, device="cpu", gradients=True):
     """Build a level's :class:`LevelOperators` (positions of ``dtype`` on ``device`` will meet them).
 
     Not used in the notebooks; :meth:`nmr_lite.model.NMR.refine_level` calls it
@@ -177,6 +186,9 @@ def level_operators(level, dtype=torch.float32, device="cpu"):
     level : nmr_lite.topology.Level
     dtype : torch.dtype
     device : str or torch.device
+    gradients : bool
+        Build what the backward pass needs (the transposes and the gather
+        matrix); without it inference keeps half the memory.
 
     Returns
     -------
@@ -192,8 +204,11 @@ def level_operators(level, dtype=torch.float32, device="cpu"):
     """
     n_fine = level.n_coarse + len(level.edges)
     ring = np.concatenate([level.flaps[:, :1, 0], level.flaps[:, :, 1]], axis=1)  # (nE, 7)
-    gather = scipy.sparse.csr_matrix((np.ones(ring.size), (np.arange(ring.size), ring.ravel())),
-                                     shape=(ring.size, n_fine))
-    return LevelOperators(level, sparse_matrix(subdivision_operator(level.edges, level.n_coarse), dtype, device),
-                          sparse_matrix(laplacian_operator(level.faces, n_fine), dtype, device),
-                          torch.as_tensor(ring, device=device), sparse_matrix(gather, dtype, device))
+    gather = None
+    if gradients:
+        gather = sparse_matrix(scipy.sparse.csr_matrix((np.ones(ring.size), (np.arange(ring.size), ring.ravel())),
+                                                       shape=(ring.size, n_fine)), dtype, device)
+    return LevelOperators(level,
+                          sparse_matrix(subdivision_operator(level.edges, level.n_coarse), dtype, device, gradients),
+                          sparse_matrix(laplacian_operator(level.faces, n_fine), dtype, device, gradients),
+                          torch.as_tensor(ring, device=device), gather)

@@ -90,3 +90,14 @@ def test_nmr_refines_the_same_from_a_level_or_its_operators(closed_mesh):
     for a, b, c in zip(direct, built, chunked):
         assert torch.equal(a, b)
         torch.testing.assert_close(a, c, rtol=0, atol=1e-6)  # chunks gather by indexing instead of a product
+
+
+def test_operators_without_gradients_refine_alike_and_refuse_a_backward_pass(closed_mesh):
+    _, V, F = closed_mesh
+    level = subdivision_levels(F, 1)[0]
+    lean, full = level_operators(level, torch.float64, gradients=False), level_operators(level, torch.float64)
+    assert lean.gather is None and lean.subdivide.AT is None
+    P = torch.tensor(V)
+    assert torch.equal(lean.subdivide @ P, full.subdivide @ P)
+    with pytest.raises(RuntimeError, match="without its transpose"):
+        lean.laplacian @ P.clone().requires_grad_()

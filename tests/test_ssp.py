@@ -79,7 +79,7 @@ def test_ground_truth_faces_not_flipped(pair):
     Where a coarse face spans strong curvature (the torus's inner ring at 160
     faces has coarse edges longer than the tube radius) a subface can turn
     past 90 degrees legitimately. Measured: sphere 0 flips, torus 1 of 2,560
-    at level 2; the fish of data_small 0.05% / 0.14% / 0.28% at levels 1-3.
+    at level 2; the fish pairs of data_small 0.13% / 0.22% / 0.28% at levels 1-3 (data_small/README.md).
     A broken map flips about half.
     """
     name, V, F, p = pair

@@ -6,6 +6,8 @@ only with ``normalization="authors"``, to reproduce the authors' outputs),
 the size of the requested levels is checked against the machine's memory
 before any work, and a level with a non-finite vertex or an out-of-memory
 failure raises :class:`RefinementError` naming the level and the input.
+The classic schemes (``method="loop"``, ...) run through the same checks and
+accept meshes with boundary; the networks need closed meshes.
 Taught in notebooks 03-05.
 """
 
@@ -22,6 +24,7 @@ from nmr_lite.mesh import (
     normalize_unit_cube,
     validate_mesh,
 )
+from nmr_lite.subdivision import SCHEMES, iter_subdivide
 
 BYTES_PER_FACE = {"network": 4000, "scheme": 400}
 """Peak memory per face of the finest level, rounded up from a measurement (an icosphere of 5,120 faces
@@ -156,9 +159,23 @@ def _integral_faces(F, name):
     return F.astype(np.int64)
 
 
+def _finite(P, level, label, name):
+    """``P``, or a :class:`RefinementError` if a vertex of this level is not finite."""
+    finite = np.isfinite(P).all(axis=1)
+    if not finite.all():
+        raise RefinementError(f"{name}: level {level}: {int((~finite).sum())} of {len(P)} vertices are not finite "
+                              f"({label}); nothing is returned")
+    return P
+
+
 def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<array>",
-                normalization="float64", force=False):
+                normalization="float64", force=False, method="nmr"):
     """Refine a closed triangle mesh with a trained network (NMR or neural subdivision), level by level.
+
+    With ``method`` one of the classic schemes, the mesh is refined by that
+    scheme instead (:func:`nmr_lite.subdivision.iter_subdivide`), after the
+    same checks; these accept meshes with boundary and use their boundary
+    rules. The networks refuse open meshes (:func:`nmr_lite.mesh.validate_mesh`).
 
     The mesh is validated, moved into the unit cube in float64, refined with
     float64 geometry and the network's float32 MLPs, and mapped back in
@@ -195,6 +212,10 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         float32 geometry, only to reproduce their released outputs.
     force : bool
         Skip the memory check of :func:`check_refinement_size`.
+    method : str
+        ``"nmr"`` (a network: ``model``) or a classic scheme, a key of
+        :data:`nmr_lite.subdivision.SCHEMES` (``"midpoint"``, ``"loop"``,
+        ``"butterfly"``, ``"modified-butterfly"``; ``_`` for ``-`` is accepted).
 
     Yields
     ------
@@ -207,9 +228,10 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     Raises
     ------
     ValueError
-        For an unknown ``normalization`` or ``levels < 1``.
+        For an unknown ``normalization`` or ``method``, a ``model`` with a
+        classic scheme, or ``levels < 1``.
     MeshError
-        For an invalid mesh.
+        For an invalid mesh (an open one, for a network).
     CheckpointError
         For a ``model`` that names no usable checkpoint.
     RefinementError
@@ -222,12 +244,24 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     >>> F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])  # a tetrahedron
     >>> [(Vl.shape, Vl.dtype.name, Fl.shape) for Vl, Fl in iter_refine(V, F, levels=2)]
     [((10, 3), 'float64', (16, 3)), ((34, 3), 'float64', (64, 3))]
+    >>> square = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]), [[0, 1, 2], [0, 2, 3]]  # open
+    >>> [Fl.shape for _, Fl in iter_refine(*square, levels=2, method="loop")]
+    [(8, 3), (32, 3)]
     """
     if normalization not in ("float64", "authors"):
         raise ValueError(f"normalization must be 'float64' or 'authors', got {normalization!r}")
+    scheme = method.replace("_", "-")
+    if scheme != "nmr" and scheme not in SCHEMES:
+        raise ValueError(f"unknown method {method!r}; choose 'nmr' (a network) or one of {sorted(SCHEMES)}")
+    if scheme != "nmr" and model is not None:
+        raise ValueError(f"model= applies to the networks (method='nmr'), not to {method!r}")
     V, F = check_arrays(V, _integral_faces(F, name), name)
-    check_refinement_size(len(F), levels, "network", force, name)
-    validate_mesh(V, F, name)
+    check_refinement_size(len(F), levels, "network" if scheme == "nmr" else "scheme", force, name)
+    validate_mesh(V, F, name, allow_boundary=scheme != "nmr")
+    if scheme != "nmr":
+        for l, (Vl, Fl) in enumerate(iter_subdivide(V, F, levels, scheme), 1):
+            yield _finite(Vl, l, scheme, name), Fl
+        return
     if model is None:
         model = DEFAULT_MODEL
     if not isinstance(model, torch.nn.Module):
@@ -245,17 +279,13 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
                 raise
             raise RefinementError(f"{name}: out of memory at level {l} ({len(F) * 4**l:,} faces); "
                                   "refine fewer levels or pass a smaller chunk_size") from exc
-        P = P.cpu().numpy()
-        finite = np.isfinite(P).all(axis=1)
-        if not finite.all():
-            raise RefinementError(f"{name}: level {l}: {int((~finite).sum())} of {len(P)} vertices are not finite "
-                                  f"({getattr(model, 'name', type(model).__name__)}); nothing is returned")
+        P = _finite(P.cpu().numpy(), l, getattr(model, "name", type(model).__name__), name)
         yield denormalize(P, offset, scale), faces
 
 
 def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<array>", normalization="float64",
-           force=False):
-    """Refine a closed triangle mesh with a trained network.
+           force=False, method="nmr"):
+    """Refine a closed triangle mesh with a trained network, or any mesh with a classic scheme (``method``).
 
     Parameters, errors and results as :func:`iter_refine`, all levels in a list
     ``[(V_1, F_1), ..., (V_levels, F_levels)]``. Taught in notebook 05;
@@ -268,5 +298,9 @@ def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<
     >>> (V1, F1), (V2, F2) = refine(ico.vertices + 1e6, ico.faces, levels=2)
     >>> F2.shape, bool(np.isfinite(V2).all())
     ((1280, 3), True)
+    >>> used, cap = np.unique(ico.faces[ico.vertices[ico.faces].mean(axis=1)[:, 2] > 0.5], return_inverse=True)
+    >>> V_cap, F_cap = ico.vertices[used], cap.reshape(-1, 3)  # an open cap: the networks refuse it
+    >>> [len(Fl) for _, Fl in refine(V_cap, F_cap, 2, method="butterfly")]
+    [88, 352]
     """
-    return list(iter_refine(V, F, levels, model, device, chunk_size, name, normalization, force))
+    return list(iter_refine(V, F, levels, model, device, chunk_size, name, normalization, force, method))

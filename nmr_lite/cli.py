@@ -17,7 +17,7 @@ from pathlib import Path
 import torch
 
 from nmr_lite.ablations import SHORT_SCHEDULE, TABLES, run_ablations
-from nmr_lite.api import RefinementError, check_refinement_size, iter_refine
+from nmr_lite.api import RefinementError, iter_refine
 from nmr_lite.benchmark import run_benchmark
 from nmr_lite.checkpoint import (
     DEFAULT_MODEL,
@@ -28,7 +28,7 @@ from nmr_lite.checkpoint import (
 from nmr_lite.data import make_training_set
 from nmr_lite.datasets import make_data_small
 from nmr_lite.mesh import STL_NOTE, MeshError, check_output_path, load_mesh, save_mesh
-from nmr_lite.subdivision import SCHEMES, iter_subdivide
+from nmr_lite.subdivision import SCHEMES
 from nmr_lite.train import TrainConfig, train
 
 
@@ -57,12 +57,9 @@ def _refine_command(args):
         label = model.name
     else:
         label = args.method
-    V, F = load_mesh(args.input)
-    if args.method == "nmr":
-        levels = iter_refine(V, F, args.levels, model=model, device=args.device, name=str(args.input), force=args.force)
-    else:
-        check_refinement_size(len(F), args.levels, "scheme", args.force, str(args.input))
-        levels = iter_subdivide(V, F, args.levels, args.method)
+    V, F = load_mesh(args.input, validate=False)  # iter_refine validates: boundaries only for the classic schemes
+    levels = iter_refine(V, F, args.levels, model=model if args.method == "nmr" else None, device=args.device,
+                         name=str(args.input), force=args.force, method=args.method)
     start = time.perf_counter()
     for l, (Vl, Fl) in enumerate(levels, 1):
         print(f"level {l}: {len(Fl)} faces, {len(Vl)} vertices, {time.perf_counter() - start:.3f} s ({label})")

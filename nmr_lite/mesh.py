@@ -15,7 +15,7 @@ import scipy.sparse
 import scipy.sparse.csgraph
 import trimesh
 
-from nmr_lite.topology import edge_topology, half_edge_twins, next_half_edge
+from nmr_lite.topology import edge_topology, half_edge_twins, half_edges, next_half_edge
 
 SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".off")
 
@@ -392,8 +392,8 @@ def check_arrays(V, F, name="<array>"):
     return V.astype(np.float64), F.astype(np.int64)
 
 
-def validate_mesh(V, F, name="<array>"):
-    """Check that ``(V, F)`` is a closed, manifold, oriented triangle mesh.
+def validate_mesh(V, F, name="<array>", allow_boundary=False):
+    """Check that ``(V, F)`` is a closed (or, if allowed, open), manifold, oriented triangle mesh.
 
     Not used in the notebooks by name; :func:`load_mesh`, :func:`nmr_lite.refine`
     and the training data call it (its topic: notebook 01).
@@ -404,14 +404,18 @@ def validate_mesh(V, F, name="<array>"):
     F : (nF, 3) int array
     name : str
         Where the mesh came from (a file name), used in error messages.
+    allow_boundary : bool
+        Accept boundary edges (edges of one face), as the classic schemes do;
+        the networks need closed meshes (the default). Non-manifold edges and
+        vertices are refused either way, bowtie vertices on a boundary included.
 
     Raises
     ------
     MeshError
         Naming the first problem found: the array problems of
         :func:`check_arrays`, unreferenced vertices, zero-area faces,
-        non-manifold edges, boundary edges, inconsistent orientation,
-        non-manifold vertices.
+        non-manifold edges, boundary edges (unless allowed), inconsistent
+        orientation, non-manifold vertices.
 
     Examples
     --------
@@ -421,6 +425,7 @@ def validate_mesh(V, F, name="<array>"):
     Traceback (most recent call last):
     ...
     nmr_lite.mesh.MeshError: open.obj: 3 boundary edges (first: [1, 2]); the mesh is not closed. ...
+    >>> validate_mesh(V, [[0, 2, 1], [0, 1, 3], [0, 3, 2]], "open.obj", allow_boundary=True)  # no error
     """
     V, F = check_arrays(V, F, name)
     used = np.zeros(len(V), dtype=bool)
@@ -438,7 +443,7 @@ def validate_mesh(V, F, name="<array>"):
     if np.any(counts > 2):
         bad = E[np.flatnonzero(counts > 2)[0]].tolist()
         raise MeshError(f"{name}: {int((counts > 2).sum())} non-manifold edges shared by more than two faces (first: {bad}). {REPAIR_HINT}")
-    if np.any(counts == 1):
+    if np.any(counts == 1) and not allow_boundary:
         bad = E[np.flatnonzero(counts == 1)[0]].tolist()
         raise MeshError(f"{name}: {int((counts == 1).sum())} boundary edges (first: {bad}); the mesh is not closed. {REPAIR_HINT}")
     directed = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
@@ -453,11 +458,13 @@ def validate_mesh(V, F, name="<array>"):
 def non_manifold_vertices(F):
     """Vertices whose incident faces form more than one fan.
 
-    Assumes every edge is shared by exactly two consistently oriented faces.
-    Corner ``(f, k)`` at vertex ``F[f, k]`` is joined to the corner at the same
-    vertex across the edge ``F[f, k] -> F[f, k+1]``; a manifold vertex has all
-    its corners in one connected component. Not used in the notebooks;
-    :func:`validate_mesh` calls it (its topic: notebook 01).
+    Assumes every edge is shared by at most two consistently oriented faces
+    (boundaries allowed). Corner ``(f, k)`` at vertex ``F[f, k]`` is joined to
+    the corner at the same vertex across the edge ``F[f, k] -> F[f, k+1]``,
+    where a face lies across; a manifold vertex has all its corners in one
+    connected component (a bowtie of two fans meeting at a boundary vertex has
+    two). Not used in the notebooks; :func:`validate_mesh` calls it (its topic:
+    notebook 01).
 
     Parameters
     ----------
@@ -474,6 +481,8 @@ def non_manifold_vertices(F):
     >>> other = [[0, 5, 4], [0, 4, 6], [0, 6, 5], [4, 5, 6]]  # a second tetrahedron, also at vertex 0
     >>> non_manifold_vertices(tet).tolist(), non_manifold_vertices(tet + other).tolist()
     ([], [0])
+    >>> non_manifold_vertices([[0, 1, 2], [0, 3, 4]]).tolist()  # two triangles touching at vertex 0
+    [0]
     """
     F = np.asarray(F, dtype=np.int64)
     n_faces = len(F)
@@ -483,12 +492,53 @@ def non_manifold_vertices(F):
     # the corner at dst of the half-edge (src, dst): the next corner in the same face
     next_corner = next_half_edge(corner)
     twin = half_edge_twins(F)
+    across = twin >= 0  # no face across a boundary half-edge
     # corner (f, k) at v and corner next_corner(twin) sit at the same vertex across an edge
-    graph = scipy.sparse.coo_matrix((np.ones(3 * n_faces), (corner, next_corner[twin])), shape=(3 * n_faces,) * 2)
+    graph = scipy.sparse.coo_matrix((np.ones(int(across.sum())), (corner[across], next_corner[twin[across]])),
+                                    shape=(3 * n_faces,) * 2)
     _, labels = scipy.sparse.csgraph.connected_components(graph, directed=False)
     fans = np.unique(np.stack([src, labels], axis=1), axis=0)[:, 0]
     counts = np.bincount(fans, minlength=n)
     return np.flatnonzero(counts > 1)
+
+
+def boundary_loops(F):
+    """Every boundary loop of a manifold mesh as its vertices in order.
+
+    Each boundary vertex starts one boundary half-edge (no twin,
+    :func:`nmr_lite.topology.half_edge_twins`): following them walks a loop
+    with the mesh on its left. Pointer doubling, no loop over mesh elements.
+    Not used in the notebooks; the tests of meshes with boundary call it (its
+    topic: notebook 01).
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+
+    Returns
+    -------
+    list of int64 arrays
+        One per loop (none if closed), sorted by their smallest vertex, where each starts.
+
+    Examples
+    --------
+    >>> [loop.tolist() for loop in boundary_loops([[0, 1, 2], [0, 2, 3]])]  # a square
+    [[0, 1, 2, 3]]
+    """
+    src, dst, _ = half_edges(F)
+    b, n = half_edge_twins(F) < 0, int(src.max()) + 1
+    succ, low = np.arange(n), np.arange(n)
+    succ[src[b]] = dst[b]  # interior vertices lead to themselves
+    hop = succ
+    for _ in range(n.bit_length()):  # low[v]: the smallest vertex of v's loop, where it starts
+        low, hop = np.minimum(low, low[hop]), hop[hop]
+    last = succ == low  # cut every loop after its last vertex; steps[v]: how far v is from it
+    steps, hop = (~last).astype(np.int64), np.where(last, np.arange(n), succ)
+    for _ in range(n.bit_length()):
+        steps, hop = steps + steps[hop], hop[hop]
+    on = np.flatnonzero(succ != np.arange(n))
+    ordered = on[np.lexsort((-steps[on], low[on]))]
+    return np.split(ordered, np.flatnonzero(np.diff(low[ordered])) + 1) if len(on) else []
 
 
 def normalize_unit_cube(V, authors=False):

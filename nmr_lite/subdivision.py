@@ -4,8 +4,10 @@ Every scheme returns the same connectivity as :func:`nmr_lite.topology.midpoint_
 (old vertices first, new vertex ``nV + e`` on edge ``e`` of
 :func:`nmr_lite.topology.edge_topology`, faces from
 :func:`nmr_lite.topology.midpoint_faces`) and differs only in where it puts the
-vertices. All of them assume a closed, edge-manifold, consistently oriented mesh
-(``load_mesh`` / ``validate_mesh`` check that before any of this runs).
+vertices. All of them take edge-manifold, consistently oriented meshes, closed or with boundaries
+(``validate_mesh(..., allow_boundary=True)`` checks that before any of this runs), and have boundary
+rules: a boundary edge or vertex is computed from boundary vertices only (Loop's crease rules, the
+four-point rule); ``docs/reference.md``, "Meshes with boundary". On a closed mesh they never fire.
 
 Each scheme beyond midpoint (whose twins live in :mod:`nmr_lite.topology`)
 exists twice, like the topology update: ``*_subdivide_explicit`` walks
@@ -28,7 +30,6 @@ whose first edge is ``(0, 2)``, so new vertex 6 is the one on it.
 import numpy as np
 
 from nmr_lite.topology import (
-    edge_half_edges,
     edge_topology,
     half_edge_twins,
     half_edges,
@@ -71,18 +72,52 @@ def midpoint(V, F):
 
 
 def _half_edge_arrays(V, F):
-    """What the vectorized schemes share: float64 ``V``, int64 ``F``, ``edge_topology(F)``,
-    and per half-edge its start, end, opposite vertex and twin."""
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
+    """What the vectorized schemes share: float64 ``V``, int64 ``F``, ``edge_topology(F)``; per half-edge
+    its start, end, opposite vertex and twin (-1 on a boundary); per edge ``(a, b)`` its half-edge
+    ``a -> b`` (``b -> a`` on a boundary edge that has only that one); per vertex the boundary vertices
+    before and after it (the twinless half-edges ``before -> v -> after``), -1 for interior vertices."""
+    V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
     E, FE = edge_topology(F)
     src, dst, opp = half_edges(F)
-    return V, F, E, FE, src, dst, opp, half_edge_twins(F)
+    twin, h = half_edge_twins(F), np.empty(len(E), dtype=np.int64)
+    for side in (np.flatnonzero(src > dst), np.flatnonzero(src < dst)):  # a -> b wins where it exists
+        h[FE.ravel()[side]] = side
+    rim = twin < 0
+    before, after = np.full(len(V), -1), np.full(len(V), -1)
+    after[src[rim]], before[dst[rim]] = dst[rim], src[rim]
+    return V, F, E, FE, src, dst, opp, twin, h, before, after
 
 
-def _wing_sum(V, opp, twin, h, t):
-    """Sum of the four butterfly wings of the edges with half-edges ``h`` and twins ``t``."""
-    return sum(V[opp[twin[g]]] for g in (next_half_edge(h), prev_half_edge(h), next_half_edge(t), prev_half_edge(t)))
+def _wing_sum(V, src, dst, opp, twin, h, t):
+    """Sum of the four butterfly wings of the edges with half-edges ``h`` and twins ``t``. A wing missing
+    across a boundary half-edge ``x -> y`` of face ``(x, y, z)`` is reflected, ``x + y - z``."""
+    total = 0
+    for g in (next_half_edge(h), prev_half_edge(h), next_half_edge(t), prev_half_edge(t)):
+        total = total + np.where((twin[g] >= 0)[:, None], V[opp[twin[g]]], V[src[g]] + V[dst[g]] - V[opp[g]])
+    return total
+
+
+def _four_point(V, src, dst, before, after, g, w):
+    """The four-point rule on boundary half-edges ``g = x -> y``: ``(1/2 + w)(x + y) - w (before[x] + after[y])``."""
+    x, y = src[g], dst[g]
+    return (1 / 2 + w) * (V[x] + V[y]) - w * (V[before[x]] + V[after[y]])
+
+
+def _edges_explicit(opposite):
+    """The edges ``(a, b)``, ``a < b``, of a half-edge dict, boundary edges included, in edge_topology's order."""
+    return sorted({(min(i, j), max(i, j)) for i, j in opposite})
+
+
+def _boundary_explicit(opposite):
+    """``(before, after)`` dicts: for a boundary vertex ``v``, the twinless half-edges ``before -> v -> after``."""
+    after = {i: j for i, j in opposite if (j, i) not in opposite}
+    return {j: i for i, j in after.items()}, after
+
+
+def _four_point_explicit(V, opposite, before, after, a, b, w):
+    """Explicit twin of :func:`_four_point` for the boundary edge ``(a, b)``."""
+    x, y = (a, b) if (a, b) in opposite else (b, a)  # the boundary half-edge: the mesh on its left
+    return (1 / 2 + w) * (V[x] + V[y]) - w * (V[before[x]] + V[after[y]])
 
 
 # --------------------------------------------------------------------------
@@ -132,12 +167,15 @@ def loop_subdivide(V, F, rule="loop"):
     New vertex on edge ``(a, b)`` with opposite vertices ``o0, o1``:
     ``3/8 (a + b) + 1/8 (o0 + o1)``. Old vertex of valence ``n``:
     ``(1 - n beta) v + beta sum(neighbours)``, ``beta`` from :func:`loop_beta`.
+    Boundary (crease) rules, the cubic B-spline of the boundary curve: a
+    boundary edge's new vertex is ``1/2 (a + b)``, a boundary vertex moves to
+    ``3/4 v + 1/8 (before + after)``, its two boundary neighbours.
 
     Parameters
     ----------
     V : (nV, 3) float array
     F : (nF, 3) int array
-        Closed, edge-manifold, consistently oriented.
+        Edge-manifold, consistently oriented; boundaries allowed.
     rule : {"loop", "warren"}
         The ``beta`` of :func:`loop_beta`; ``"warren"`` reproduces ``igl.loop``.
 
@@ -161,16 +199,21 @@ def loop_subdivide(V, F, rule="loop"):
     ([0.515625, 0.0, 0.0], [0.375, 0.375, 0.0])
     >>> loop_subdivide(V, F, rule="warren")[0][0].tolist()  # Warren's beta = 3/32 at valence 4
     [0.625, 0.0, 0.0]
+    >>> loop_subdivide(V[[0, 2, 4]], [[0, 1, 2]])[0].tolist()[:4]  # one triangle: all boundary
+    [[0.75, 0.125, 0.125], [0.125, 0.75, 0.125], [0.125, 0.125, 0.75], [0.5, 0.5, 0.0]]
     """
-    V, F, E, FE, src, dst, opp, twin = _half_edge_arrays(V, F)
-    h = edge_half_edges(F, FE, len(E))
+    V, F, _, FE, src, dst, opp, twin, h, before, after = _half_edge_arrays(V, F)
     edge_points = 3 / 8 * (V[src[h]] + V[dst[h]]) + 1 / 8 * (V[opp[h]] + V[opp[twin[h]]])
+    rim = twin[h] < 0  # boundary edges: their midpoints
+    edge_points[rim] = 1 / 2 * (V[src[h[rim]]] + V[dst[h[rim]]])
     # every neighbour of v is the end of exactly one half-edge leaving v
     valence = np.bincount(src, minlength=len(V))
     ring_sum = np.zeros_like(V)
     np.add.at(ring_sum, src, V[dst])
     beta = loop_beta(valence, rule)[:, None]
     vertex_points = (1 - valence[:, None] * beta) * V + beta * ring_sum
+    b = after >= 0  # boundary vertices: from their two boundary neighbours only
+    vertex_points[b] = 3 / 4 * V[b] + 1 / 8 * (V[before[b]] + V[after[b]])
     return np.concatenate([vertex_points, edge_points]), midpoint_faces(F, FE, len(V))
 
 
@@ -202,11 +245,17 @@ def loop_subdivide_explicit(V, F, rule="loop"):
     V1, F1, _ = midpoint_subdivide_explicit(V, F)
     n = len(V)
     opposite = opposite_vertex_dict(F)
-    edges = sorted((a, b) for a, b in opposite if a < b)  # the order of edge_topology
-    for e, (a, b) in enumerate(edges):
-        V1[n + e] = 3 / 8 * (V[a] + V[b]) + 1 / 8 * (V[opposite[(a, b)]] + V[opposite[(b, a)]])
+    before, after = _boundary_explicit(opposite)
+    for e, (a, b) in enumerate(_edges_explicit(opposite)):
+        if (a, b) in opposite and (b, a) in opposite:
+            V1[n + e] = 3 / 8 * (V[a] + V[b]) + 1 / 8 * (V[opposite[(a, b)]] + V[opposite[(b, a)]])
+        else:  # a boundary edge
+            V1[n + e] = 1 / 2 * (V[a] + V[b])
     some_neighbour = {a: b for a, b in opposite}
     for v in range(n):
+        if v in after:  # a boundary vertex
+            V1[v] = 3 / 4 * V[v] + 1 / 8 * (V[before[v]] + V[after[v]])
+            continue
         ring = one_ring_explicit(opposite, v, some_neighbour[v])
         beta = float(loop_beta(len(ring), rule))
         V1[v] = (1 - len(ring) * beta) * V[v] + beta * sum(V[x] for x in ring)
@@ -231,13 +280,17 @@ def butterfly_subdivide(V, F, w=1 / 16):
     as ``1/2, 1/8 + 2t, -1/16 - t`` with ``t = w - 1/16``, in which the classic
     stencil is ``t = 0`` (``docs/reference.md``, "Baselines"). The same rule is used at every
     valence, which is what PyMeshLab's ``meshing_surface_subdivision_butterfly``
-    computes (vcglib ``MidPointButterfly``).
+    computes (vcglib ``MidPointButterfly``). Boundary rules: a boundary edge
+    ``x -> y`` uses DLG's four-point rule with the same ``w``,
+    ``(1/2 + w)(x + y) - w (before x + after y)`` (``9/16, -1/16`` at ``w = 1/16``);
+    a wing missing across a boundary edge ``(x, y)`` of face ``(x, y, z)`` is
+    reflected, ``x + y - z``.
 
     Parameters
     ----------
     V : (nV, 3) float array
     F : (nF, 3) int array
-        Closed, edge-manifold, consistently oriented.
+        Edge-manifold, consistently oriented; boundaries allowed.
     w : float
         Tension; ``0`` is midpoint subdivision.
 
@@ -257,19 +310,23 @@ def butterfly_subdivide(V, F, w=1 / 16):
     ([1.0, 0.0, 0.0], [0.625, 0.625, 0.0])
     >>> butterfly_subdivide(V, F, w=0)[0][6].tolist()  # no tension: the midpoint
     [0.5, 0.5, 0.0]
+    >>> butterfly_subdivide(V[[0, 2, 4]], [[0, 1, 2]])[0][3].tolist()  # a triangle: 9/16 (a + b) - 1/8 c
+    [0.5625, 0.5625, -0.125]
     """
-    V, F, E, FE, src, dst, opp, twin = _half_edge_arrays(V, F)
-    h = edge_half_edges(F, FE, len(E))
-    t = twin[h]
-    wings = _wing_sum(V, opp, twin, h, t)
+    V, F, _, FE, src, dst, opp, twin, h, before, after = _half_edge_arrays(V, F)
+    t = twin[h]  # -1 on boundary edges: what they get here is replaced below
+    wings = _wing_sum(V, src, dst, opp, twin, h, t)
     edge_points = 1 / 2 * (V[src[h]] + V[dst[h]]) + 2 * w * (V[opp[h]] + V[opp[t]]) - w * wings
+    edge_points[t < 0] = _four_point(V, src, dst, before, after, h[t < 0], w)
     return np.concatenate([V, edge_points]), midpoint_faces(F, FE, len(V))
 
 
-def _wings(opposite, a, b):
-    """The four wing vertices of edge ``(a, b)``: across the other edges of its two faces."""
+def _wings(V, opposite, a, b):
+    """The four wing points of interior edge ``(a, b)``, across the other edges of its two faces; one
+    missing across a boundary edge ``(x, y)`` of face ``(x, y, z)`` is reflected, ``x + y - z``."""
     o0, o1 = opposite[(a, b)], opposite[(b, a)]
-    return [opposite[(o0, b)], opposite[(a, o0)], opposite[(o1, a)], opposite[(b, o1)]]
+    sides = ((b, o0, a), (o0, a, b), (a, o1, b), (o1, b, a))
+    return [V[opposite[(y, x)]] if (y, x) in opposite else V[x] + V[y] - V[z] for x, y, z in sides]
 
 
 def butterfly_subdivide_explicit(V, F, w=1 / 16):
@@ -299,9 +356,12 @@ def butterfly_subdivide_explicit(V, F, w=1 / 16):
     V = np.asarray(V, dtype=np.float64)
     V1, F1, _ = midpoint_subdivide_explicit(V, F)
     opposite = opposite_vertex_dict(F)
-    edges = sorted((a, b) for a, b in opposite if a < b)
-    for e, (a, b) in enumerate(edges):
-        wings = sum(V[x] for x in _wings(opposite, a, b))
+    before, after = _boundary_explicit(opposite)
+    for e, (a, b) in enumerate(_edges_explicit(opposite)):
+        if (a, b) not in opposite or (b, a) not in opposite:  # a boundary edge
+            V1[len(V) + e] = _four_point_explicit(V, opposite, before, after, a, b, w)
+            continue
+        wings = sum(_wings(V, opposite, a, b))
         V1[len(V) + e] = 1 / 2 * (V[a] + V[b]) + 2 * w * (V[opposite[(a, b)]] + V[opposite[(b, a)]]) - w * wings
     return V1, F1
 
@@ -364,6 +424,13 @@ def modified_butterfly_subdivide(V, F, w=0.0):
     end's ``K``-point rule (:func:`modified_butterfly_weights`); with two such
     ends, the average of both rules.
 
+    Boundary rules, as OpenMesh's ``ModifiedButterFlyT`` (``docs/reference.md``,
+    "Meshes with boundary"): a boundary edge uses the four-point rule
+    ``9/16, -1/16``; an interior edge with an end on the boundary uses the
+    ``K``-point rule of its other end if that end is interior with ``K != 6``,
+    else the 8-point stencil (``w`` is not applied) with every wing missing
+    across a boundary edge ``(x, y)`` of face ``(x, y, z)`` reflected, ``x + y - z``.
+
     PyMeshLab's "butterfly" filter is not this scheme: it uses the 8-point
     stencil at every valence (see :func:`butterfly_subdivide`). The two agree
     on edges whose ends both have valence 6 (with ``w = 0``).
@@ -372,7 +439,7 @@ def modified_butterfly_subdivide(V, F, w=0.0):
     ----------
     V : (nV, 3) float array
     F : (nF, 3) int array
-        Closed, edge-manifold, consistently oriented.
+        Edge-manifold, consistently oriented; boundaries allowed.
     w : float
         Tension of the regular 10-point stencil.
 
@@ -396,7 +463,7 @@ def modified_butterfly_subdivide(V, F, w=0.0):
     >>> modified_butterfly_subdivide(V, F)[0][4].round(4).tolist()
     [0.5833, -0.0833, -0.0833]
     """
-    V, F, E, FE, src, dst, opp, twin = _half_edge_arrays(V, F)
+    V, F, E, FE, src, dst, opp, twin, h, before, after = _half_edge_arrays(V, F)
     valence = np.bincount(src, minlength=len(V))
 
     def rotate(g):  # a -> x becomes a -> (the next neighbour of a, counter-clockwise)
@@ -405,17 +472,20 @@ def modified_butterfly_subdivide(V, F, w=0.0):
     def far(g):  # the neighbour of a straight across from x, for valence 6
         return dst[rotate(rotate(rotate(g)))]
 
-    h = edge_half_edges(F, FE, len(E))
-    t = twin[h]
-    wings = _wing_sum(V, opp, twin, h, t)
+    t = twin[h]  # -1 on boundary edges; where a stencil leaves the mesh, it is replaced below
+    wings = _wing_sum(V, src, dst, opp, twin, h, t)
     edge_points = ((1 / 2 - w) * (V[src[h]] + V[dst[h]]) + (1 / 8 + 2 * w) * (V[opp[h]] + V[opp[t]])
                    - (1 / 16 + w) * wings + w * (V[far(h)] + V[far(t)]))
+    inside = after < 0  # interior vertices
+    near = (t >= 0) & ~(inside[src[h]] & inside[dst[h]])  # interior edges with an end on the boundary
+    hn, tn = h[near], t[near]
+    edge_points[near] = 1 / 2 * (V[src[hn]] + V[dst[hn]]) + 1 / 8 * (V[opp[hn]] + V[opp[tn]]) - 1 / 16 * wings[near]
 
     # extraordinary ends: 3/4 v + sum_j s_j v_j over the one-ring from the other end,
     # all such (edge, end) pairs at once, one rotation step per ring position j
     outgoing = np.concatenate([h, t])  # a -> b, then b -> a
     K = valence[src[outgoing]]
-    pick = np.flatnonzero(K != 6)
+    pick = np.flatnonzero((K != 6) & inside[src[outgoing]] & np.tile(t >= 0, 2))
     g, K = outgoing[pick], K[pick]
     points = 3 / 4 * V[src[g]]
     for j in range(int(K.max(initial=0))):
@@ -429,6 +499,7 @@ def modified_butterfly_subdivide(V, F, w=0.0):
     np.add.at(count, edge, 1)
     irregular = count > 0
     edge_points[irregular] = total[irregular] / count[irregular, None]
+    edge_points[t < 0] = _four_point(V, src, dst, before, after, h[t < 0], 1 / 16)
     return np.concatenate([V, edge_points]), midpoint_faces(F, FE, len(V))
 
 
@@ -459,20 +530,26 @@ def modified_butterfly_subdivide_explicit(V, F, w=0.0):
     V = np.asarray(V, dtype=np.float64)
     V1, F1, _ = midpoint_subdivide_explicit(V, F)
     opposite = opposite_vertex_dict(F)
-    edges = sorted((a, b) for a, b in opposite if a < b)
-    for e, (a, b) in enumerate(edges):
-        ring_a, ring_b = one_ring_explicit(opposite, a, b), one_ring_explicit(opposite, b, a)
-        if len(ring_a) == 6 and len(ring_b) == 6:
-            wings = sum(V[x] for x in _wings(opposite, a, b))
-            p = ((1 / 2 - w) * (V[a] + V[b]) + (1 / 8 + 2 * w) * (V[opposite[(a, b)]] + V[opposite[(b, a)]])
-                 - (1 / 16 + w) * wings + w * (V[ring_a[3]] + V[ring_b[3]]))
-        else:
+    before, after = _boundary_explicit(opposite)
+    for e, (a, b) in enumerate(_edges_explicit(opposite)):
+        if (a, b) not in opposite or (b, a) not in opposite:  # a boundary edge
+            V1[len(V) + e] = _four_point_explicit(V, opposite, before, after, a, b, 1 / 16)
+            continue
+        rings = {v: one_ring_explicit(opposite, v, u) for v, u in ((a, b), (b, a)) if v not in after}  # interior ends
+        o0, o1 = opposite[(a, b)], opposite[(b, a)]
+        if any(len(ring) != 6 for ring in rings.values()):
             rules = []
-            for v, ring in ((a, ring_a), (b, ring_b)):
+            for v, ring in rings.items():
                 if len(ring) != 6:
                     s = [float(modified_butterfly_weights(len(ring), j)) for j in range(len(ring))]
                     rules.append(3 / 4 * V[v] + sum(sj * V[x] for sj, x in zip(s, ring)))
             p = sum(rules) / len(rules)
+        elif len(rings) < 2:  # an end on the boundary: the 8-point stencil, missing wings reflected
+            p = 1 / 2 * (V[a] + V[b]) + 1 / 8 * (V[o0] + V[o1]) - 1 / 16 * sum(_wings(V, opposite, a, b))
+        else:
+            wings = sum(_wings(V, opposite, a, b))
+            p = ((1 / 2 - w) * (V[a] + V[b]) + (1 / 8 + 2 * w) * (V[o0] + V[o1])
+                 - (1 / 16 + w) * wings + w * (V[rings[a][3]] + V[rings[b][3]]))
         V1[len(V) + e] = p
     return V1, F1
 

@@ -10,14 +10,15 @@ Conventions (they match the authors' released code; ``docs/reference.md``):
 
 * Half-edge ``h = 3 f + c`` runs from ``F[f, c]`` to ``F[f, (c+1) % 3]``; its face's next and
   previous half-edges are ``3 f + (c+1) % 3`` and ``3 f + (c+2) % 3``; ``twin[h]`` runs the other
-  way. Rotating an outgoing half-edge ``a -> x`` counter-clockwise about ``a`` gives ``twin[prev[h]]``.
+  way, ``-1`` on a boundary. Rotating an outgoing half-edge ``a -> x`` counter-clockwise about ``a`` gives
+  ``twin[prev[h]]``.
 * Edges are the unique sorted vertex pairs of ``F[:, [0,1]]``, ``F[:, [1,2]]``, ``F[:, [2,0]]`` in
   lexicographic order; new vertex ``nV + e`` sits on edge ``e``.
 * Old vertices keep their indices. The faces of the subdivided mesh are, for every input face
   ``(a, b, c)`` with edge vertices ``ab, bc, ca``: first all ``(a, ab, ca)``, then all
   ``(b, bc, ab)``, then all ``(c, ca, bc)``, then all ``(bc, ca, ab)``.
 * A half-flap of the half-edge ``i -> j`` is ``(i, j, k, l)``: ``k`` is opposite ``i -> j`` in its
-  face, ``l`` is opposite ``j -> i`` in the twin face.
+  face, ``l`` is opposite ``j -> i`` in the twin face; a corner that a boundary leaves out is ``-1``.
 """
 
 from typing import NamedTuple
@@ -74,29 +75,33 @@ def prev_half_edge(h):
 
 
 def half_edge_twins(F):
-    """The opposite half-edge of every half-edge of a closed mesh (a building block of notebook 01's half-flaps).
+    """The opposite half-edge of every half-edge, ``-1`` on a boundary (a building block of notebook 01's half-flaps).
 
     Parameters
     ----------
     F : (nF, 3) int array
-        Closed, edge-manifold, consistently oriented.
+        Edge-manifold, consistently oriented; boundaries allowed.
 
     Returns
     -------
     (3 nF,) int64 array
-        ``twin[h]`` runs from the end of ``h`` to its start.
+        ``twin[h]`` runs from the end of ``h`` to its start; ``-1`` if no face lies across ``h``. These
+        boundary half-edges are the mesh's boundary edges, their ends its boundary vertices.
 
     Examples
     --------
     >>> twin = half_edge_twins([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
     >>> int(twin[0]), bool((twin[twin] == np.arange(12)).all())  # 0 -> 1 is half-edge 0, 1 -> 0 is 8
     (8, True)
+    >>> half_edge_twins([[0, 1, 2], [0, 2, 3]]).tolist()  # a square: only 2 -> 0 and 0 -> 2 are paired
+    [-1, -1, 3, 2, -1, -1]
     """
     src, dst, _ = half_edges(F)
     n = int(max(src.max(), dst.max())) + 1
-    key = src * n + dst
+    key, wanted = src * n + dst, dst * n + src
     order = np.argsort(key)
-    return order[np.searchsorted(key[order], dst * n + src)]
+    twin = order[np.minimum(np.searchsorted(key[order], wanted), len(key) - 1)]
+    return np.where(key[twin] == wanted, twin, -1)
 
 
 def opposite_vertex_dict(F):
@@ -292,26 +297,29 @@ def midpoint_subdivide_explicit(V, F):
 
 
 def half_flaps(F):
-    """Half-flap ``(i, j, k, l)`` of every half-edge ``3 f + c`` of a closed mesh (notebook 01, section 4).
+    """Half-flap ``(i, j, k, l)`` of every half-edge ``3 f + c`` (notebook 01, section 4).
 
     Parameters
     ----------
     F : (nF, 3) int array
-        A closed, edge-manifold, consistently oriented mesh.
+        An edge-manifold, consistently oriented mesh; boundaries allowed.
 
     Returns
     -------
     (3 nF, 4) int64 array
         Row ``3 f + c`` is half-edge ``F[f, c] -> F[f, (c+1) % 3]``: ``i, j`` its ends, ``k`` the
-        vertex opposite it in its face, ``l`` the vertex opposite its twin ``j -> i``.
+        vertex opposite it in its face, ``l`` the vertex opposite its twin ``j -> i``, ``-1`` on a boundary.
 
     Examples
     --------
     >>> half_flaps([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])[0].tolist()  # 0 -> 1: opposite 2 here, 3 across
     [0, 1, 2, 3]
+    >>> half_flaps([[0, 1, 2]])[0].tolist()  # one triangle: no face across 0 -> 1
+    [0, 1, 2, -1]
     """
     i, j, k = half_edges(F)
-    return np.stack([i, j, k, k[half_edge_twins(F)]], axis=1)
+    twin = half_edge_twins(F)
+    return np.stack([i, j, k, np.where(twin >= 0, k[twin], -1)], axis=1)
 
 
 def half_flaps_explicit(F):
@@ -327,49 +335,66 @@ def half_flaps_explicit(F):
     flaps = []
     for a, b, c in np.asarray(F).tolist():
         for i, j, k in ((a, b, c), (b, c, a), (c, a, b)):
-            flaps.append((i, j, k, opposite[(j, i)]))
+            flaps.append((i, j, k, opposite.get((j, i), -1)))
     return np.asarray(flaps, dtype=np.int64)
 
 
-def edge_half_edges(F, FE, n_edges):
-    """For every edge ``(a, b)``, ``a < b``, the half-edge ``a -> b`` (used by notebook 05's classic schemes).
+def new_vertex_rings(F, E, FE):
+    """The one-ring of every new vertex in six fixed slots, ``-1`` where a boundary empties one (notebook 01).
+
+    New vertex ``m = nV + e`` on edge ``e = (a, b)``, ``a < b``: its ring, counter-clockwise from ``a``, is
+    ``R = (a, m(a, o1), m(o1, b), b, m(b, o0), m(o0, a))``, where ``o0`` is opposite the half-edge ``a -> b``
+    and ``o1`` opposite ``b -> a`` in the coarse mesh and ``m(x, y)`` is the new vertex on edge ``(x, y)``.
+    An interior edge uses all six slots. A boundary edge has one face: without ``b -> a`` slots 1, 2 are
+    ``-1``, without ``a -> b`` slots 4, 5; slots 0 and 3 always hold ``a`` and ``b``. The explicit-loop
+    twin is :func:`new_vertex_half_flaps_explicit`, whose column 1 is this ring.
 
     Parameters
     ----------
-    F, FE : (nF, 3) int arrays
-        Faces and ``edge_topology(F)[1]``.
-    n_edges : int
+    F : (nF, 3) int array
+        Coarse faces (edge-manifold, consistently oriented, boundaries allowed).
+    E, FE : int arrays
+        ``edge_topology(F)``.
 
     Returns
     -------
-    (n_edges,) int64 array
+    ring : (nE, 6) int64 array
+        Row ``e``: the neighbours of new vertex ``nV + e`` in the subdivided mesh, ``-1`` in unused slots.
+    used : (nE, 6) bool array
+        ``ring >= 0``: six slots on an interior edge, four on a boundary edge.
 
     Examples
     --------
-    >>> F = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
-    >>> edge_half_edges(F, edge_topology(F)[1], 6).tolist()
-    [0, 3, 6, 1, 9, 4]
+    >>> F = [[0, 1, 2], [0, 2, 3]]  # a square; new vertices 4..8 on (0, 1), (0, 2), (0, 3), (1, 2), (2, 3)
+    >>> ring, used = new_vertex_rings(F, *edge_topology(F))
+    >>> ring[0].tolist(), used.sum(axis=1).tolist()  # vertex 4 on the boundary edge (0, 1) of face (0, 1, 2)
+    ([0, -1, -1, 1, 7, 5], [4, 6, 4, 4, 4])
     """
-    src, dst, _ = half_edges(F)
-    forward = np.flatnonzero(src < dst)
-    h = np.empty(n_edges, dtype=np.int64)
-    h[np.asarray(FE).ravel()[forward]] = forward
-    return h
+    F = np.asarray(F, dtype=np.int64)
+    n = int(F.max()) + 1
+    e = FE.ravel()
+    forward = F.ravel() < F[:, [1, 2, 0]].ravel()  # half-edge a -> b of its edge
+    next_mid = FE[:, [1, 2, 0]].ravel() + n  # midpoint of the face's next edge
+    prev_mid = FE[:, [2, 0, 1]].ravel() + n  # midpoint of the face's previous edge
+    ring = np.full((len(E), 6), -1, dtype=np.int64)
+    ring[:, 0], ring[:, 3] = E[:, 0], E[:, 1]
+    ring[e[~forward], 1], ring[e[~forward], 2] = next_mid[~forward], prev_mid[~forward]
+    ring[e[forward], 4], ring[e[forward], 5] = next_mid[forward], prev_mid[forward]
+    return ring, ring >= 0
 
 
 def new_vertex_half_flaps(F, E, FE):
     """The six outgoing half-flaps of every new vertex, from the coarse mesh (notebook 01, section 4).
 
-    New vertex ``m = nV + e`` on edge ``e = (a, b)``, ``a < b``, has valence 6. Its one-ring,
-    counter-clockwise and starting at ``a``, is ``R = (a, m(a, o1), m(o1, b), b, m(b, o0), m(o0, a))``,
-    where ``o0`` is opposite the half-edge ``a -> b`` and ``o1`` opposite ``b -> a`` in the coarse mesh
-    and ``m(x, y)`` is the new vertex on edge ``(x, y)``. Half-flap ``t`` is ``(m, R[t], R[t+1], R[t-1])``
-    (indices mod 6): the next neighbour is opposite ``m -> R[t]``, the previous one opposite ``R[t] -> m``.
+    Half-flap ``t`` of new vertex ``m`` is ``(m, R[t], R[t+1], R[t-1])`` (indices mod 6), with the ring
+    ``R`` of :func:`new_vertex_rings`: the next neighbour is opposite ``m -> R[t]``, the previous one
+    opposite ``R[t] -> m``. On a boundary edge, an unused slot is ``(m, -1, -1, -1)``, and the two
+    half-flaps along the boundary keep ``-1`` for the corner of their missing face.
 
     Parameters
     ----------
     F : (nF, 3) int array
-        Coarse faces (closed, edge-manifold, consistently oriented).
+        Coarse faces (edge-manifold, consistently oriented, boundaries allowed).
     E, FE : int arrays
         ``edge_topology(F)``.
 
@@ -384,26 +409,22 @@ def new_vertex_half_flaps(F, E, FE):
     >>> flaps = new_vertex_half_flaps(F, *edge_topology(F))
     >>> flaps.shape, flaps[0, :2].tolist()  # vertex 4 on edge (0, 1): ring 0, m(0, 3) = 6, m(3, 1) = 8, 1, ...
     ((6, 6, 4), [[4, 0, 6, 5], [4, 6, 8, 0]])
+    >>> new_vertex_half_flaps([[0, 1, 2]], *edge_topology([[0, 1, 2]]))[0].tolist()  # a triangle's edge (0, 1)
+    [[3, 0, -1, 4], [3, -1, -1, -1], [3, -1, -1, -1], [3, 1, 5, -1], [3, 5, 4, 1], [3, 4, 0, 5]]
     """
-    F = np.asarray(F, dtype=np.int64)
-    n = int(F.max()) + 1
-    e = FE.ravel()
-    forward = F.ravel() < F[:, [1, 2, 0]].ravel()  # half-edge a -> b of its edge
-    next_mid = FE[:, [1, 2, 0]].ravel() + n  # midpoint of the face's next edge
-    prev_mid = FE[:, [2, 0, 1]].ravel() + n  # midpoint of the face's previous edge
-    ring = np.empty((len(E), 6), dtype=np.int64)
-    ring[:, 0], ring[:, 3] = E[:, 0], E[:, 1]
-    ring[e[~forward], 1], ring[e[~forward], 2] = next_mid[~forward], prev_mid[~forward]
-    ring[e[forward], 4], ring[e[forward], 5] = next_mid[forward], prev_mid[forward]
-    centre = np.broadcast_to((n + np.arange(len(E)))[:, None], ring.shape)
-    return np.stack([centre, ring, np.roll(ring, -1, axis=1), np.roll(ring, 1, axis=1)], axis=2)
+    ring, used = new_vertex_rings(F, E, FE)
+    centre = np.broadcast_to((int(np.asarray(F).max()) + 1 + np.arange(len(E)))[:, None], ring.shape)
+    flaps = np.stack([centre, ring, np.roll(ring, -1, axis=1), np.roll(ring, 1, axis=1)], axis=2)
+    flaps[~used, 1:] = -1
+    return flaps
 
 
 def new_vertex_half_flaps_explicit(F, E):
-    """Explicit-loop twin of :func:`new_vertex_half_flaps` (for teaching).
+    """Explicit-loop twin of :func:`new_vertex_half_flaps` and :func:`new_vertex_rings` (for teaching).
 
-    Subdivides, then walks each new vertex's one-ring in the fine mesh: the neighbour after ``j``
-    (counter-clockwise) is the vertex opposite ``m -> j``. Notebook 01 (section 5) checks and times it.
+    Subdivides, then walks counter-clockwise about each new vertex ``m`` in the fine mesh, from ``a`` and
+    from ``b`` while a face is there: the neighbour after ``x`` is the vertex opposite ``m -> x``.
+    Notebook 01 (section 5) checks and times it.
 
     Examples
     --------
@@ -412,14 +433,15 @@ def new_vertex_half_flaps_explicit(F, E):
     True
     """
     n = int(np.asarray(F).max()) + 1
-    _, F1, _ = midpoint_subdivide_explicit(np.zeros((n, 3)), F)
-    opposite = opposite_vertex_dict(F1)
+    opposite = opposite_vertex_dict(midpoint_subdivide_explicit(np.zeros((n, 3)), F)[1])
     flaps = []
-    for e, (a, _) in enumerate(np.asarray(E).tolist()):
-        m = n + e
-        ring = one_ring_explicit(opposite, m, a)
-        flaps.append([(m, ring[t], ring[(t + 1) % 6], ring[t - 1]) for t in range(6)])
-    return np.asarray(flaps, dtype=np.int64)
+    for e, (a, b) in enumerate(np.asarray(E).tolist()):
+        m, ring = n + e, [a, -1, -1, b, -1, -1]
+        for s in (1, 2, 4, 5):
+            ring[s] = opposite.get((m, ring[s - 1]), -1)  # (m, -1) is never there
+        flaps.append([(m, ring[t], ring[(t + 1) % 6], ring[t - 1]) if ring[t] >= 0 else (m, -1, -1, -1)
+                      for t in range(6)])
+    return np.asarray(flaps, dtype=np.int64).reshape(-1, 6, 4)
 
 
 def vertex_valence(F):

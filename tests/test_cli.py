@@ -28,8 +28,9 @@ def test_refine_with_official_checkpoint(tmp_path, official):
 
 
 def test_bad_input_exits_nonzero_with_the_mesh_error(tmp_path):
+    """An open mesh is refused by the network (the classic schemes refine it: tests/test_boundary.py)."""
     (tmp_path / "open.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
-    result = subprocess.run([sys.executable, "-m", "nmr_lite.cli", "refine", str(tmp_path / "open.obj"), "-o", str(tmp_path / "x.obj"), "--method", "midpoint"],
+    result = subprocess.run([sys.executable, "-m", "nmr_lite.cli", "refine", str(tmp_path / "open.obj"), "-o", str(tmp_path / "x.obj")],
                             capture_output=True, text=True)
     assert result.returncode == 1
     assert "open.obj" in result.stderr and "boundary edges" in result.stderr and "Traceback" not in result.stderr

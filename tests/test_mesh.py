@@ -81,6 +81,40 @@ def test_non_manifold_vertex():
         validate_mesh(V, F, "bowtie")
 
 
+OPEN_V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0], [1, 1, 1], [0.5, -1, 1]])
+
+
+@pytest.mark.parametrize("faces, message", [
+    ([[0, 1, 2], [0, 3, 4]], "non-manifold vertices"),  # two triangles touching at vertex 0: a bowtie on the boundary
+    ([[0, 1, 2], [1, 5, 2], [0, 3, 4], [0, 4, 6]], "non-manifold vertices"),  # two open fans at vertex 0
+    ([[0, 1, 2], [1, 0, 4], [0, 1, 5]], "non-manifold edges"),  # three faces on the edge (0, 1)
+    ([[0, 1, 2], [0, 1, 4]], "inconsistent face orientation"),  # both traverse 0 -> 1
+])
+def test_boundaries_allowed_non_manifold_still_refused(faces, message):
+    used = np.unique(faces)  # the vertices these faces use, renumbered in order
+    with pytest.raises(MeshError, match=message) as info:
+        validate_mesh(OPEN_V[used], np.searchsorted(used, faces), "m.obj", allow_boundary=True)
+    if message.startswith("non-manifold"):
+        assert "repair it first" in str(info.value) and "fTetWild" in str(info.value)
+
+
+def test_a_closed_fan_and_an_open_one_at_one_vertex_are_refused():
+    """A tetrahedron and a triangle sharing vertex 0: closed and open fans at one vertex."""
+    V = np.vstack([TETRA_V, [[-1, -1, 0], [-1, 0, -1]]])
+    F = np.vstack([TETRA_F, [[0, 4, 5]]])
+    assert non_manifold_vertices(F).tolist() == [0]
+    with pytest.raises(MeshError, match="non-manifold vertices"):
+        validate_mesh(V, F, "m.obj", allow_boundary=True)
+
+
+def test_open_meshes_pass_only_where_allowed():
+    V, F = TETRA_V, TETRA_F[:3]
+    validate_mesh(V, F, "open.obj", allow_boundary=True)
+    assert len(non_manifold_vertices(F)) == 0
+    with pytest.raises(MeshError, match=r"open.obj: 3 boundary edges \(first: \[1, 2\]\); the mesh is not closed. NMR needs"):
+        validate_mesh(V, F, "open.obj")
+
+
 def test_closed_meshes_pass(closed_mesh):
     name, V, F = closed_mesh
     validate_mesh(V, F, name)

@@ -234,6 +234,26 @@ def test_truncated_and_mismatched_checkpoints_are_named(tmp_path):
         load_checkpoint(tmp_path / "foreign.pt")
 
 
+OPEN_CAP = np.asarray(ICO.vertices), ICO.faces[ICO.vertices[ICO.faces].mean(axis=1)[:, 2] > -0.3]  # a cut sphere
+
+
+@pytest.mark.parametrize("model", [None, "nmr-fish", "ns-fish"])
+def test_the_networks_refuse_open_meshes_and_the_schemes_refine_them(tmp_path, capsys, model):
+    used, F = np.unique(OPEN_CAP[1], return_inverse=True)
+    V, F = OPEN_CAP[0][used], F.reshape(-1, 3)
+    with pytest.raises(MeshError, match=r"cap.obj: \d+ boundary edges \(first: \[\d+, \d+\]\); the mesh is not closed\. "
+                                        r"NMR needs a closed, edge-manifold mesh: repair it first, for example with fTetWild"):
+        refine(V, F, 1, model=model, name="cap.obj")
+    assert len(refine(V, F, 1, method="loop")[0][1]) == 4 * len(F)
+    path = write(tmp_path / "cap.obj", V, F)
+    args = ["refine", path, "-o", str(tmp_path / "o.obj")] + ([] if model is None else ["--checkpoint", model])
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("nmr-lite: error: ") and "cap.obj" in err and "the mesh is not closed" in err and "ManifoldPlus" in err
+    assert not (tmp_path / "o.obj").exists()
+    assert main(args + ["--method", "butterfly"]) == 0 and (tmp_path / "o.obj").is_file()
+
+
 def test_cuda_is_checked_only_where_a_network_runs(tmp_path, capsys):
     path = write(tmp_path / "in.obj")
     assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--method", "loop", "--device", "cuda"]) == 0

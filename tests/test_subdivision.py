@@ -123,10 +123,12 @@ def _new_vertex_order(n_old, F_ref, E):
     """Index, in a reference subdivision, of the new vertex on each of our edges.
 
     In any midpoint-topology subdivision the new vertex on edge (a, b) is the
-    only new vertex adjacent to both a and b: read that off the reference faces.
+    only new vertex adjacent to both a and b: read that off the reference faces
+    (both directions of every edge, so that boundary edges count too).
     """
     pairs = np.concatenate([F_ref[:, [0, 1]], F_ref[:, [1, 2]], F_ref[:, [2, 0]]])
-    pairs = pairs[(pairs[:, 0] >= n_old) & (pairs[:, 1] < n_old)]  # new -> old half-edges
+    pairs = np.concatenate([pairs, pairs[:, ::-1]])
+    pairs = pairs[(pairs[:, 0] >= n_old) & (pairs[:, 1] < n_old)]  # (new, old) neighbours
     pairs = np.unique(pairs, axis=0)
     old_ends = pairs[:, 1].reshape(-1, 2)  # every new vertex has exactly two old neighbours
     assert np.array_equal(pairs[::2, 0], pairs[1::2, 0])

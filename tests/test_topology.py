@@ -1,5 +1,4 @@
 import numpy as np
-import pytest
 
 from nmr_lite.topology import (
     edge_topology,
@@ -97,7 +96,8 @@ def test_subdivision_levels(closed_mesh):
     assert len(levels[-1].faces) == 64 * len(F)
 
 
-def test_open_mesh_is_rejected_by_half_flaps():
+def test_half_flaps_of_an_open_mesh_mark_the_missing_corner():
+    """A single triangle: every half-edge is on the boundary, so no face lies across it (more: test_boundary.py)."""
     F = np.array([[0, 1, 2]])
-    with pytest.raises(IndexError):
-        half_flaps(F)
+    assert half_flaps(F).tolist() == [[0, 1, 2, -1], [1, 2, 0, -1], [2, 0, 1, -1]]
+    assert np.array_equal(half_flaps(F), half_flaps_explicit(F))

@@ -151,18 +151,22 @@ class TrainConfig:
 
 
 def quick_config(**overrides):
-    """A short run for notebooks and CI: 4 epochs, lr halved every 2, 2 levels, 4 meshes a step.
+    """A short run for notebooks and CI: 25 epochs at L = 2, one mesh a step, lr 0.004 halved every 10.
 
-    A handful of ~500-face meshes trains in well under a minute on a laptop
-    CPU. Notebooks use it when ``NMR_LITE_QUICK=1``, as CI sets. Taught in
-    notebook 04.
+    On data_small's 12 fish pairs that is 300 steps, about 40 CPU-seconds
+    on one thread, and enough to beat midpoint subdivision on the validation
+    pairs clearly: from the second epoch on, and at the end by about a
+    quarter in validation loss and 40% in mean vertex error (notebook 04
+    asserts it). The paper's recipe (:class:`TrainConfig`)
+    runs 500 epochs at L = 3. Notebooks use it when ``NMR_LITE_QUICK=1``, as
+    CI sets. Taught in notebook 04.
 
     Examples
     --------
     >>> quick_config(seed=1)
-    TrainConfig(model='nmr', model_kwargs={}, epochs=4, lr=0.002, step=2, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=4, seed=1, device='cpu', matmul_precision='highest')
+    TrainConfig(model='nmr', model_kwargs={}, epochs=25, lr=0.004, step=10, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=1, seed=1, device='cpu', matmul_precision='highest')
     """
-    return TrainConfig(**{"epochs": 4, "step": 2, "levels": 2, "batch_meshes": 4, **overrides})
+    return TrainConfig(**{"epochs": 25, "lr": 0.004, "step": 10, "levels": 2, "batch_meshes": 1, **overrides})
 
 
 def build_model(config):

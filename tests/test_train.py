@@ -185,8 +185,8 @@ def test_neural_subdivision_trains_and_reloads(data, tmp_path):
 
 def test_quick_config_runs_a_short_recipe(data, tmp_path):
     result = train(quick_config(seed=3), *data, tmp_path / "quick", progress=False)
-    assert len(result.history) == quick_config().epochs <= 5 and "train_L2" in result.history[0]
-    assert result.history[0]["lr"] == TrainConfig().lr and result.history[-1]["lr"] < TrainConfig().lr
+    assert len(result.history) == quick_config().epochs <= 50 and "train_L2" in result.history[0]
+    assert result.history[0]["lr"] == quick_config().lr and result.history[-1]["lr"] < quick_config().lr
 
 
 def _ddp_worker(rank, port, data, out):

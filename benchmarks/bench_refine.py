@@ -30,9 +30,10 @@ import trimesh
 
 from nmr_lite import load_checkpoint, load_mesh, refine, save_mesh
 from nmr_lite.checkpoint import authors_release
-from nmr_lite.descriptor import half_flap_input, vertex_features
+from nmr_lite.descriptor import ring_input
 from nmr_lite.mesh import normalize_unit_cube
 from nmr_lite.model import NMR
+from nmr_lite.operators import level_operators
 from nmr_lite.topology import subdivision_levels
 
 RELEASE = authors_release()
@@ -64,12 +65,14 @@ def one_level_timings(model, V, F, tmp):
     t_in = time.perf_counter() - t0
     Vn, _, _ = normalize_unit_cube(V)
     P = torch.as_tensor(Vn, dtype=torch.float32)
-    with torch.no_grad():
+    with torch.no_grad():  # the steps of NMR.refine_level, timed apart
         t0 = time.perf_counter()
         (level,) = subdivision_levels(F, 1)
-        edges = torch.as_tensor(level.edges)
-        P1 = torch.cat([P, (P[edges[:, 0]] + P[edges[:, 1]]) * 0.5])
-        X, R, s = half_flap_input(vertex_features(P1, level.faces), level.flaps)
+        ops = level_operators(level, P.dtype, gradients=False)
+        P1 = ops.subdivide @ P
+        l1 = ops.laplacian @ P1
+        f = torch.cat([P1, l1, ops.laplacian @ l1], dim=1)
+        X, R, s = ring_input(f[ops.ring], model.tie_tolerance)
         t_pre = time.perf_counter() - t0
         t0 = time.perf_counter()
         r = model.filter(X)

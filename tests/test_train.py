@@ -203,8 +203,9 @@ def test_ddp_replicas_stay_identical(data, tmp_path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    # fork, like DataLoader workers: the children start without importing torch again
-    mp.start_processes(_ddp_worker, args=(port, data, tmp_path), nprocs=2, start_method="fork")
+    # spawn, as torchrun starts fresh processes: a forked child can hang in a thread pool (OpenMP, the sparse
+    # products of nmr_lite.operators) that the parent had started
+    mp.start_processes(_ddp_worker, args=(port, data, tmp_path), nprocs=2, start_method="spawn")
     r0, r1 = (torch.load(tmp_path / f"rank{r}.pt", weights_only=True) for r in range(2))
     assert same(r0, r1)
     assert same(r0, weights(load_checkpoint(tmp_path / "run" / "last.pt")))  # only rank 0 wrote files

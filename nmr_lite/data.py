@@ -585,15 +585,14 @@ def collate(samples):
     K, device = len(samples), samples[0].V.device
     if K == 1:
         s = samples[0]
-        weights = [torch.full((level.level.n_coarse + len(level.level.edges),), 1.0 / (level.level.n_coarse
-                   + len(level.level.edges)), device=device) for level in s.topology]
-        return Batch(s.V, s.F, s.gt, s.topology, weights, 1)
+        sizes = [ops.subdivide.shape[0] for ops in s.topology]  # vertices of every level
+        return Batch(s.V, s.F, s.gt, s.topology, [torch.full((n,), 1.0 / n, device=device) for n in sizes], 1)
     F, levels, maps = join_levels([(len(s.V), s.F, [lv.level for lv in s.topology]) for s in samples])
     weights = []
     for l, level in enumerate(levels):
         w = np.empty(level.n_coarse + len(level.edges), dtype=np.float32)
         for m, s in zip(maps, samples):
-            n_l = s.topology[l].level.n_coarse + len(s.topology[l].level.edges)
+            n_l = s.topology[l].subdivide.shape[0]
             w[m[:n_l]] = 1.0 / (K * n_l)
         weights.append(torch.as_tensor(w, device=device))
     gt = torch.empty((len(weights[-1]), 3), dtype=torch.float32, device=device)

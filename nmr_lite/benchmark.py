@@ -6,8 +6,10 @@ highest level asked for, with every method (a classic scheme of
 :data:`nmr_lite.subdivision.SCHEMES` or an NMR checkpoint), every requested level
 is scored against the ground truth with :func:`nmr_lite.metrics.evaluate`, and
 the means over meshes are written as the paper's tables (``HD x1e-2``,
-``CD/P2P/P2F x1e-6``, PSNRs in dB; best in bold) with CSVs and plots. The
-metrics are defined in ``docs/reference.md``, "Metrics".
+``CD/P2P/P2F x1e-6``, PSNRs in dB; best in bold), followed by the two
+sharpness figures of :data:`nmr_lite.metrics.SHARPNESS` (normal errors in
+degrees near and away from feature edges), with CSVs and plots. The metrics
+are defined in ``docs/reference.md``, "Metrics".
 
 Taught in notebook 04 (the benchmark on unseen shapes, poses and edits) and
 notebook 05 (the metrics against the level); ``nmr-lite eval`` runs
@@ -26,7 +28,7 @@ from tqdm.auto import tqdm
 from nmr_lite.api import iter_refine
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
 from nmr_lite.mesh import SUPPORTED_SUFFIXES, load_mesh
-from nmr_lite.metrics import METRICS, evaluate
+from nmr_lite.metrics import METRICS, SHARPNESS, evaluate
 from nmr_lite.subdivision import SCHEMES, iter_subdivide
 
 COLUMNS = (  # (metric key, table header, scale, higher is better)
@@ -36,8 +38,13 @@ COLUMNS = (  # (metric key, table header, scale, higher is better)
     ("P2F", "P2F (x1e-6) ↓", 1e6, False),
     ("P2P_PSNR", "P2P-PSNR (dB) ↑", 1.0, True),
     ("P2F_PSNR", "P2F-PSNR (dB) ↑", 1.0, True),
+    ("NE_feat", "NE feat (°) ↓", 1.0, False),
+    ("NE_smooth", "NE smooth (°) ↓", 1.0, False),
 )
-"""The columns of the paper's Table 2, with the scale each is printed at."""
+"""The columns of the paper's Table 2 and the sharpness figures, with the scale each is printed at."""
+
+FIGURES = (*METRICS, *SHARPNESS)
+"""Every key of :func:`nmr_lite.metrics.evaluate`: the figures of a row, in column order."""
 
 
 class Method(NamedTuple):
@@ -71,8 +78,9 @@ class Benchmark(NamedTuple):
     Attributes
     ----------
     rows : list of dict
-        One per (mesh, method, level): ``mesh, method, level``, the six metrics
-        (unscaled) and ``seconds`` (refinement from the coarse mesh to that level).
+        One per (mesh, method, level): ``mesh, method, level``, the figures of
+        :data:`FIGURES` (unscaled; a sharpness figure may be None) and
+        ``seconds`` (refinement from the coarse mesh to that level).
     summary : list of dict
         One per (level, method): the means over meshes, ``meshes`` their count.
     tables : dict
@@ -231,6 +239,9 @@ def refine_timed(V, F, method, levels, device="cpu", name="<array>"):
 def summarize(rows):
     """Means over meshes of every figure, per (level, method), in first-seen order.
 
+    A figure that is None for some meshes (``NE_feat`` of a ground truth without
+    feature edges) is the mean over the others, and None if it is None for all.
+
     Parameters
     ----------
     rows : list of dict
@@ -239,7 +250,7 @@ def summarize(rows):
     Returns
     -------
     list of dict
-        ``level, method, meshes``, the six metrics and ``seconds``.
+        ``level, method, meshes``, the figures of :data:`FIGURES` and ``seconds``.
 
     Not called in the notebooks: :func:`write_report` (through
     :func:`run_benchmark`, notebooks 04 and 05) makes the summary with it.
@@ -247,11 +258,13 @@ def summarize(rows):
     Examples
     --------
     >>> def row(mesh, method, p2f_psnr):  # one row as run_benchmark makes them (the other metrics 0)
-    ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(METRICS, 0.0),
+    ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(FIGURES, 0.0),
     ...             "P2F_PSNR": p2f_psnr, "seconds": 0.5}
     >>> rows = [row("blob", "loop", 46.0), row("gear", "loop", 44.0), row("blob", "nmr", 56.0), row("gear", "nmr", 50.0)]
-    >>> [(s["method"], s["meshes"], s["P2F_PSNR"]) for s in summarize(rows)]
-    [('loop', 2, 45.0), ('nmr', 2, 53.0)]
+    >>> [(s["method"], s["meshes"], s["P2F_PSNR"], s["NE_feat"]) for s in summarize(rows)]
+    [('loop', 2, 45.0, 0.0), ('nmr', 2, 53.0, 0.0)]
+    >>> summarize([{**rows[0], "NE_feat": None}, {**rows[1], "NE_feat": 12.0}])[0]["NE_feat"]  # None is left out
+    12.0
     """
     groups = {}
     for row in rows:
@@ -259,14 +272,17 @@ def summarize(rows):
     summary = []
     for (level, method), group in sorted(groups.items(), key=lambda kv: kv[0][0]):
         entry = {"level": level, "method": method, "meshes": len(group)}
-        for key in (*METRICS, "seconds"):
-            entry[key] = float(np.mean([r[key] for r in group]))
+        for key in (*FIGURES, "seconds"):
+            values = [r[key] for r in group if r[key] is not None]
+            entry[key] = float(np.mean(values)) if values else None
         summary.append(entry)
     return summary
 
 
 def markdown_table(summary, level):
     """The paper's Table 2 for one level: rows = methods, best of each column in bold.
+
+    A figure that is None (no feature edges in any ground truth) prints ``-``.
 
     Parameters
     ----------
@@ -284,14 +300,14 @@ def markdown_table(summary, level):
     Examples
     --------
     >>> def row(mesh, method, p2f_psnr):  # one row as run_benchmark makes them (the other metrics 0)
-    ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(METRICS, 0.0),
+    ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(FIGURES, 0.0),
     ...             "P2F_PSNR": p2f_psnr, "seconds": 0.5}
     >>> rows = [row("blob", "loop", 46.0), row("gear", "loop", 44.0), row("blob", "nmr", 56.0), row("gear", "nmr", 50.0)]
     >>> print(markdown_table(summarize(rows), 1))
-    | Method | HD (x1e-2) ↓ | CD (x1e-6) ↓ | P2P (x1e-6) ↓ | P2F (x1e-6) ↓ | P2P-PSNR (dB) ↑ | P2F-PSNR (dB) ↑ | refine (s) |
-    |---|---:|---:|---:|---:|---:|---:|---:|
-    | loop | **0.000** | **0.000** | **0.000** | **0.000** | **0.000** | 45.000 | 0.500 |
-    | nmr | **0.000** | **0.000** | **0.000** | **0.000** | **0.000** | **53.000** | 0.500 |
+    | Method | HD (x1e-2) ↓ | CD (x1e-6) ↓ | P2P (x1e-6) ↓ | P2F (x1e-6) ↓ | P2P-PSNR (dB) ↑ | P2F-PSNR (dB) ↑ | NE feat (°) ↓ | NE smooth (°) ↓ | refine (s) |
+    |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|
+    | loop | **0.000** | **0.000** | **0.000** | **0.000** | **0.000** | 45.000 | **0.000** | **0.000** | 0.500 |
+    | nmr | **0.000** | **0.000** | **0.000** | **0.000** | **0.000** | **53.000** | **0.000** | **0.000** | 0.500 |
     <BLANKLINE>
     Level 1, mean over 2 meshes; best in bold.
     <BLANKLINE>
@@ -300,13 +316,16 @@ def markdown_table(summary, level):
     header = ["Method", *(c[1] for c in COLUMNS), "refine (s)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
     # compare the printed values, so that equal-looking entries are all bold
-    printed = {key: [round(s[key] * scale, 3) for s in entries] for key, _, scale, _ in COLUMNS}
-    best = {key: (max if higher else min)(printed[key]) for key, _, _, higher in COLUMNS}
+    printed = {key: [None if s[key] is None else round(s[key] * scale, 3) for s in entries]
+               for key, _, scale, _ in COLUMNS}
+    best = {key: (max if higher else min)((v for v in printed[key] if v is not None), default=None)
+            for key, _, _, higher in COLUMNS}
     for i, s in enumerate(entries):
         cells = [s["method"]]
         for key, _, _, _ in COLUMNS:
-            text = f"{printed[key][i]:.3f}"
-            cells.append(f"**{text}**" if printed[key][i] == best[key] else text)
+            value = printed[key][i]
+            text = "-" if value is None else f"{value:.3f}"
+            cells.append(f"**{text}**" if value is not None and value == best[key] else text)
         cells.append(f"{s['seconds']:.3f}")
         lines.append("| " + " | ".join(cells) + " |")
     n = entries[0]["meshes"] if entries else 0
@@ -356,7 +375,8 @@ def _level_plot(path, summary):
 def write_report(rows, out_dir):
     """Write the tables, CSVs and plots of a benchmark.
 
-    Files: ``per_mesh.csv`` (every row, unscaled), and per level ``L``:
+    Files: ``per_mesh.csv`` (every row, unscaled; a None figure is an empty
+    cell), and per level ``L``:
     ``table_L{L}.md``, ``table_L{L}.csv`` (the table's scaled columns),
     ``p2f_psnr_L{L}.png``; with several levels also ``p2f_psnr_vs_level.png``.
 
@@ -381,7 +401,7 @@ def write_report(rows, out_dir):
     --------
     >>> import tempfile
     >>> def row(mesh, method, p2f_psnr):  # one row as run_benchmark makes them (the other metrics 0)
-    ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(METRICS, 0.0),
+    ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(FIGURES, 0.0),
     ...             "P2F_PSNR": p2f_psnr, "seconds": 0.5}
     >>> rows = [row("blob", "loop", 46.0), row("gear", "loop", 44.0), row("blob", "nmr", 56.0), row("gear", "nmr", 50.0)]
     >>> summary, tables, files = write_report(rows, Path(tempfile.mkdtemp()))
@@ -392,14 +412,15 @@ def write_report(rows, out_dir):
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = summarize(rows)
     files = [out_dir / "per_mesh.csv"]
-    _write_csv(files[0], rows, ["mesh", "method", "level", *METRICS, "seconds"])
+    _write_csv(files[0], rows, ["mesh", "method", "level", *FIGURES, "seconds"])
     tables = {}
     levels = sorted({s["level"] for s in summary})
     for level in levels:
         entries = [s for s in summary if s["level"] == level]
         tables[level] = markdown_table(summary, level)
         (out_dir / f"table_L{level}.md").write_text(tables[level], encoding="utf-8")
-        scaled = [{"method": s["method"], "meshes": s["meshes"], **{h: s[k] * c for k, h, c, _ in COLUMNS},
+        scaled = [{"method": s["method"], "meshes": s["meshes"],
+                   **{h: None if s[k] is None else s[k] * c for k, h, c, _ in COLUMNS},
                    "refine (s)": s["seconds"]} for s in entries]
         _write_csv(out_dir / f"table_L{level}.csv", scaled, ["method", "meshes", *(c[1] for c in COLUMNS), "refine (s)"])
         _bar_chart(out_dir / f"p2f_psnr_L{level}.png", entries, level)

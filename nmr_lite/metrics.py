@@ -1,12 +1,19 @@
-"""The six figures of the paper's Tables 2 and 3 (Sec. 5.1.2; ``docs/reference.md``, "Metrics").
+"""The six figures of the paper's Tables 2 and 3 (Sec. 5.1.2; ``docs/reference.md``, "Metrics"), and a sharpness measure.
 
 Both meshes are put in the ground truth's unit cube, 100,000 points are sampled
 uniformly by area on each surface, and squared distances are measured from each
 sample set to the other surface (point-to-surface, libigl's AABB tree) and to
 the other sample set (nearest sample, scipy's KD-tree).
 
+Distances alone do not say whether an edge stayed sharp. The two figures of
+:data:`SHARPNESS` measure, at the same samples of the scored mesh, the angle
+between its face normal and the ground truth's face normal at the closest
+point, averaged separately near the ground truth's feature edges
+(:func:`feature_edges`) and away from them.
+
 Taught in notebook 04 (the benchmark on unseen shapes) and notebook 05
-(metrics against the level).
+(metrics against the level); the sharpness figures in notebook 06
+(refinement styles).
 """
 
 import igl
@@ -14,12 +21,16 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from nmr_lite.mesh import check_arrays
+from nmr_lite.topology import edge_topology
 
 METRICS = ("HD", "CD", "P2P", "P2F", "P2P_PSNR", "P2F_PSNR")
 """Keys of :func:`evaluate`, in the column order of Table 2."""
 
+SHARPNESS = ("NE_feat", "NE_smooth")
+"""Keys of :func:`evaluate` after :data:`METRICS`: mean normal errors in degrees, near and away from feature edges."""
 
-def sample_surface(V, F, n, seed=0):
+
+def sample_surface(V, F, n, seed=0, return_faces=False):
     """Points uniformly distributed by area on a triangle mesh.
 
     A face is drawn with probability proportional to its area, then a point
@@ -33,10 +44,14 @@ def sample_surface(V, F, n, seed=0):
         Number of samples.
     seed : int
         Seed of the numpy generator: the same seed gives the same points.
+    return_faces : bool
+        Also return the face of every point (the points are the same either way).
 
     Returns
     -------
-    (n, 3) float64 array
+    P : (n, 3) float64 array
+    faces : (n,) int64 array
+        Only with ``return_faces``: the face each point lies in.
 
     Not called in the notebooks directly: :func:`evaluate` samples with it
     for the benchmarks of notebooks 04 and 05.
@@ -49,6 +64,9 @@ def sample_surface(V, F, n, seed=0):
     ((1000, 3), True)
     >>> bool(np.array_equal(P, sample_surface(*square, 1000, seed=0)))  # same seed, same points
     True
+    >>> P2, faces = sample_surface(*square, 1000, seed=0, return_faces=True)
+    >>> bool(np.array_equal(P, P2)), bool(np.all((P2[:, 0] >= P2[:, 1]) == (faces == 0)))  # face 0 is below the diagonal
+    (True, True)
     """
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
@@ -58,7 +76,8 @@ def sample_surface(V, F, n, seed=0):
     face = rng.choice(len(F), size=n, p=area / area.sum())
     r1, r2 = rng.random((2, n, 1))
     s = np.sqrt(r1)
-    return (1 - s) * a[face] + s * (1 - r2) * b[face] + s * r2 * c[face]
+    P = (1 - s) * a[face] + s * (1 - r2) * b[face] + s * r2 * c[face]
+    return (P, face.astype(np.int64)) if return_faces else P
 
 
 def unit_cube(V_gt):
@@ -151,8 +170,173 @@ def vertex_distances(V, V_gt, F_gt):
     return np.sqrt(igl.point_mesh_squared_distance((V - offset) / scale, (V_gt - offset) / scale, F_gt)[0])
 
 
-def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
-    """Compare a mesh with its ground truth by the paper's six figures.
+def _unit_normals(V, F):
+    """Unit face normals, ``(nF, 3)``; zero for a face of zero area."""
+    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+
+def _angles(a, b):
+    """Row-wise angle in degrees between vectors, ``atan2(|a x b|, a . b)`` (0 where either is zero)."""
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1)))
+
+
+def feature_edges(V, F, angle=30.0):
+    """The feature edges of a mesh: edges whose two faces' normals differ by more than ``angle``.
+
+    The angle between the normals of the two faces of an edge is 0 on a flat
+    region and 90 degrees on a cube's edge (it is 180 degrees minus the
+    dihedral angle inside the solid, for consistently oriented faces). Only
+    edges with exactly two faces count: boundary and non-manifold edges are
+    never feature edges, nor is an edge next to a face of zero area (which has
+    no normal).
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+    angle : float
+        Threshold in degrees.
+
+    Returns
+    -------
+    (k, 2) int64 array
+        Vertex pairs ``(a, b)``, ``a < b``, in the lexicographic order of
+        :func:`nmr_lite.topology.edge_topology`.
+
+    Used in notebook 06 (refinement styles); :func:`evaluate` finds the ground
+    truth's features with it. :func:`feature_edges_explicit` is the same with loops.
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 1, 2], [0, 2, 3], [0, 4, 1]])  # a square in z = 0 and a wall on its edge (0, 1)
+    >>> feature_edges(V, F).tolist()  # the diagonal (0, 2) is flat; the boundary edges do not count
+    [[0, 1]]
+    """
+    V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+    E, FE = edge_topology(F)
+    counts = np.bincount(FE.ravel(), minlength=len(E))
+    # the face slots of every edge, consecutive after a stable sort by edge
+    order = np.argsort(FE.ravel(), kind="stable")
+    first = np.cumsum(counts) - counts
+    two = np.flatnonzero(counts == 2)
+    f0, f1 = order[first[two]] // 3, order[first[two] + 1] // 3
+    N = _unit_normals(V, F)
+    return E[two[_angles(N[f0], N[f1]) > angle]]
+
+
+def feature_edges_explicit(V, F, angle=30.0):
+    """:func:`feature_edges` with a loop over faces and one over edges; the tests check they agree.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+    angle : float
+        Threshold in degrees.
+
+    Returns
+    -------
+    (k, 2) int64 array
+
+    Used in notebook 06 (refinement styles), beside :func:`feature_edges`.
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 1, 2], [0, 2, 3], [0, 4, 1]])
+    >>> feature_edges_explicit(V, F).tolist()
+    [[0, 1]]
+    """
+    V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+    faces_of = {}
+    for f, (a, b, c) in enumerate(F.tolist()):
+        for i, j in ((a, b), (b, c), (c, a)):
+            faces_of.setdefault((min(i, j), max(i, j)), []).append(f)
+    N = _unit_normals(V, F)
+    out = [edge for edge, faces in sorted(faces_of.items())
+           if len(faces) == 2 and _angles(N[faces[0]], N[faces[1]]) > angle]
+    return np.array(out, dtype=np.int64).reshape(-1, 2)
+
+
+def feature_distances(P, V, E):
+    """Distance of every point to the nearest of a set of edges (exact, libigl's AABB tree).
+
+    Parameters
+    ----------
+    P : (n, 3) float array
+    V : (nV, 3) float array
+    E : (k, 2) int array
+        Edges as vertex pairs, for example :func:`feature_edges`.
+
+    Returns
+    -------
+    (n,) float64 array
+        Unsquared distances; ``inf`` everywhere when ``E`` is empty.
+
+    Used in notebook 06 (refinement styles); :func:`evaluate` splits its
+    samples with it.
+
+    Examples
+    --------
+    >>> V, E = np.array([[0.0, 0, 0], [1, 0, 0]]), np.array([[0, 1]])
+    >>> feature_distances(np.array([[0.5, 0.3, 0.4], [2.0, 0, 0]]), V, E).tolist()
+    [0.5, 1.0]
+    """
+    P = np.asarray(P, dtype=np.float64)
+    E = np.asarray(E, dtype=np.int64).reshape(-1, 2)
+    if len(E) == 0:
+        return np.full(len(P), np.inf)
+    return np.sqrt(igl.point_mesh_squared_distance(P, np.asarray(V, dtype=np.float64), E)[0])
+
+
+def normal_angles(V, F, faces, V_gt, F_gt, faces_gt):
+    """Angle in degrees between face normals of two meshes, pair by pair.
+
+    For samples of one mesh lying in ``faces`` whose closest points on the
+    other lie in ``faces_gt`` (``igl.point_mesh_squared_distance`` gives
+    those), this is the normal error of each sample; :func:`evaluate` samples
+    the ground truth. The angle is symmetric in the two meshes. Orientation
+    counts: a flipped face is 180 degrees off. A face of zero area has no
+    normal and gives 0.
+
+    Parameters
+    ----------
+    V, F : (nV, 3) float array, (nF, 3) int array
+    faces : (n,) int array
+        Faces of ``F``.
+    V_gt, F_gt : (mV, 3) float array, (mF, 3) int array
+    faces_gt : (n,) int array
+        Faces of ``F_gt``, one per entry of ``faces``.
+
+    Returns
+    -------
+    (n,) float64 array
+        In ``[0, 180]``.
+
+    Used in notebook 06 (refinement styles); :func:`evaluate` averages it.
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F, F_gt = np.array([[0, 1, 2]]), np.array([[0, 1, 2], [0, 3, 1], [0, 2, 1]])
+    >>> normal_angles(V, F, [0, 0, 0], V, F_gt, [0, 1, 2]).round(6).tolist()  # same, at right angles, flipped
+    [0.0, 90.0, 180.0]
+    """
+    V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+    V_gt, F_gt = np.asarray(V_gt, dtype=np.float64), np.asarray(F_gt, dtype=np.int64)
+    return _angles(_unit_normals(V, F)[faces], _unit_normals(V_gt, F_gt)[faces_gt])
+
+
+def _mean_or_none(x):
+    """The mean of an array as a float, or None for an empty one (no NaN in written files)."""
+    return float(x.mean()) if len(x) else None
+
+
+def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, feature_radius=0.01):
+    """Compare a mesh with its ground truth by the paper's six figures and two sharpness figures.
 
     Both meshes are moved into the ground truth's unit cube (:func:`unit_cube`).
     ``n_samples`` points are sampled on each surface (:func:`sample_surface`,
@@ -163,7 +347,16 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
     - ``CD``: mean nearest-sample squared distance A->B plus B->A;
     - ``P2P``: the larger of those two means;
     - ``P2F``: the larger of the two mean point-to-surface squared distances;
-    - ``P2P_PSNR``, ``P2F_PSNR``: ``10 log10(3 / MSE)`` with MSE = P2P or P2F.
+    - ``P2P_PSNR``, ``P2F_PSNR``: ``10 log10(3 / MSE)`` with MSE = P2P or P2F;
+    - ``NE_feat``, ``NE_smooth``: at B's samples, the angle in degrees between
+      B's face normal and A's face normal at the closest point of A
+      (:func:`normal_angles`), averaged over the samples within
+      ``feature_radius`` of a feature edge of B (:func:`feature_edges`,
+      :func:`feature_distances`), and over the others. The split is made on
+      the ground truth, so every mesh scored against it is averaged over the
+      same regions, however far its surface has moved (a rounded edge that
+      has shrunk inward is still scored). No extra samples are drawn: the six
+      figures are the same as without these two.
 
     Parameters
     ----------
@@ -174,29 +367,41 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
     n_samples : int
         Points per surface.
     seed : int
+    feature_angle : float
+        Threshold of :func:`feature_edges` on the ground truth, in degrees.
+    feature_radius : float
+        How near a feature edge a closest point must be, in the unit cube (0.01:
+        1% of the ground truth's largest extent).
 
     Returns
     -------
     dict
-        ``{"HD", "CD", "P2P", "P2F", "P2P_PSNR", "P2F_PSNR"}`` as floats, unscaled
-        (tables print HD x1e-2 and CD, P2P, P2F x1e-6). PSNRs are ``inf`` when
-        the MSE is exactly 0.
+        ``{"HD", "CD", "P2P", "P2F", "P2P_PSNR", "P2F_PSNR"}`` (:data:`METRICS`)
+        as floats, unscaled (tables print HD x1e-2 and CD, P2P, P2F x1e-6), then
+        ``{"NE_feat", "NE_smooth"}`` (:data:`SHARPNESS`) in degrees. PSNRs are
+        ``inf`` when the MSE is exactly 0. ``NE_feat`` is None when no sample
+        is near a feature edge (a ground truth without feature edges, such as
+        a sphere), ``NE_smooth`` when every sample is: never NaN; tables print
+        ``-`` and CSVs leave the cell empty.
 
     Notes
     -----
     The exact definitions are in ``docs/reference.md``, "Metrics". Taught in
     notebooks 04 and 05 through :func:`nmr_lite.benchmark.run_benchmark`, which
-    calls it for every mesh, method and level.
+    calls it for every mesh, method and level; the sharpness figures in
+    notebook 06 (refinement styles).
 
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])  # a tetrahedron, outward
     >>> m = evaluate(V, F, V, F, n_samples=2000)  # a mesh against itself
-    >>> list(m) == list(METRICS)
+    >>> list(m) == [*METRICS, *SHARPNESS]
     True
     >>> m["HD"] < 1e-12, m["P2F"] < 1e-24, m["P2P"] > 0  # samples on the surface; sample spacing remains
     (True, True, True)
+    >>> m["NE_feat"], m["NE_smooth"]  # no normal error near the six (feature) edges or away from them
+    (0.0, 0.0)
     >>> m = evaluate(V + [0, 0, 0.01], F, V, F, n_samples=2000)  # shifted by 1% of the extent
     >>> round(m["HD"], 6), round(m["P2F_PSNR"])  # HD: the shift; P2F-PSNR about 50 dB
     (0.01, 50)
@@ -206,13 +411,15 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
     offset, scale = unit_cube(V_gt)
     A, B = (V - offset) / scale, (V_gt - offset) / scale
     samples_a = sample_surface(A, F, n_samples, seed)
-    samples_b = sample_surface(B, F_gt, n_samples, seed + 1)
+    samples_b, faces_b = sample_surface(B, F_gt, n_samples, seed + 1, return_faces=True)
     to_surface_ab = igl.point_mesh_squared_distance(samples_a, B, F_gt)[0]
-    to_surface_ba = igl.point_mesh_squared_distance(samples_b, A, F)[0]
+    to_surface_ba, faces_ba, _ = igl.point_mesh_squared_distance(samples_b, A, F)
     to_sample_ab = cKDTree(samples_b).query(samples_a, workers=-1)[0] ** 2
     to_sample_ba = cKDTree(samples_a).query(samples_b, workers=-1)[0] ** 2
     p2p = max(to_sample_ab.mean(), to_sample_ba.mean())
     p2f = max(to_surface_ab.mean(), to_surface_ba.mean())
+    errors = normal_angles(B, F_gt, faces_b, A, F, faces_ba)
+    near = feature_distances(samples_b, B, feature_edges(B, F_gt, feature_angle)) <= feature_radius
     return {
         "HD": float(np.sqrt(max(to_surface_ab.max(), to_surface_ba.max()))),
         "CD": float(to_sample_ab.mean() + to_sample_ba.mean()),
@@ -220,4 +427,6 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
         "P2F": float(p2f),
         "P2P_PSNR": psnr(p2p),
         "P2F_PSNR": psnr(p2f),
+        "NE_feat": _mean_or_none(errors[near]),
+        "NE_smooth": _mean_or_none(errors[~near]),
     }

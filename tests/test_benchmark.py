@@ -9,6 +9,7 @@ import trimesh
 from nmr_lite import benchmark
 from nmr_lite.benchmark import (
     COLUMNS,
+    FIGURES,
     find_pairs,
     markdown_table,
     resolve_methods,
@@ -18,7 +19,7 @@ from nmr_lite.benchmark import (
 from nmr_lite.checkpoint import CheckpointError
 from nmr_lite.cli import main
 from nmr_lite.mesh import save_mesh
-from nmr_lite.metrics import METRICS
+from nmr_lite.metrics import METRICS, SHARPNESS
 from nmr_lite.subdivision import SCHEMES
 
 CLASSIC = ["midpoint", "loop", "butterfly", "modified-butterfly"]
@@ -64,9 +65,11 @@ def test_resolve_methods_errors():
         resolve_methods(["loop", "loop"])
 
 
-def _row(mesh, method, level, p2f, seconds=1.0):
+def _row(mesh, method, level, p2f, seconds=1.0, ne_feat=None):
+    ne_feat = p2f if ne_feat is None else ne_feat
     return {"mesh": mesh, "method": method, "level": level, "HD": 10 * p2f, "CD": 2 * p2f, "P2P": p2f,
-            "P2F": p2f, "P2P_PSNR": -p2f, "P2F_PSNR": -p2f, "seconds": seconds}
+            "P2F": p2f, "P2P_PSNR": -p2f, "P2F_PSNR": -p2f, "NE_feat": ne_feat, "NE_smooth": p2f / 2,
+            "seconds": seconds}
 
 
 def test_summary_means_and_bold_best():
@@ -79,6 +82,23 @@ def test_summary_means_and_bold_best():
     # y has the lower distances and (here, by construction) the higher PSNRs: all bold; x none
     assert "**" not in x and y.count("**") == 2 * len(COLUMNS)
     assert f"{2.0 * 1e6:.3f}" in x  # P2F printed x1e6
+    assert FIGURES == (*METRICS, *SHARPNESS) and [c[0] for c in COLUMNS] == list(FIGURES)
+
+
+def test_missing_sharpness_is_left_out_of_means_and_printed_as_a_dash(tmp_path):
+    # mesh a has no feature edges (NE_feat None): x's mean is b's alone; y has none at all
+    rows = [_row("a", "x", 1, 1.0), _row("b", "x", 1, 3.0, ne_feat=7.0), _row("a", "y", 1, 1.0), _row("b", "y", 1, 1.0)]
+    rows[0]["NE_feat"] = rows[2]["NE_feat"] = rows[3]["NE_feat"] = None
+    summary = summarize(rows)
+    assert [s["NE_feat"] for s in summary] == [7.0, None] and summary[0]["NE_smooth"] == 1.0
+    x, y = markdown_table(summary, 1).splitlines()[2:4]
+    feat = 1 + [c[0] for c in COLUMNS].index("NE_feat") + 1
+    assert x.split("|")[feat].strip() == "**7.000**" and y.split("|")[feat].strip() == "-"
+    benchmark.write_report(rows, tmp_path)
+    per_mesh, scaled = _read_csv(tmp_path / "per_mesh.csv"), _read_csv(tmp_path / "table_L1.csv")
+    assert [r["NE_feat"] for r in per_mesh] == ["", "7.0", "", ""]
+    assert [r["NE feat (°) ↓"] for r in scaled] == ["7.0", ""]
+    assert "nan" not in (tmp_path / "per_mesh.csv").read_text().lower()
 
 
 def _read_csv(path):
@@ -100,7 +120,10 @@ def test_cli_eval_end_to_end(data_dir, tmp_path, capsys, monkeypatch):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     per_mesh = _read_csv(out / "per_mesh.csv")
     assert len(per_mesh) == 2 * len(CLASSIC) * 2
-    assert list(per_mesh[0]) == ["mesh", "method", "level", *METRICS, "seconds"]
+    assert list(per_mesh[0]) == ["mesh", "method", "level", *METRICS, *SHARPNESS, "seconds"]
+    # spheres and ellipsoids have no feature edges: NE_feat is empty and printed "-"; NE_smooth is there
+    assert all(r["NE_feat"] == "" and float(r["NE_smooth"]) >= 0 for r in per_mesh)
+    assert "NE feat (°) ↓" in printed and "NE smooth (°) ↓" in printed
     table = (out / "table_L2.md").read_text()
     assert table in printed
     lines = [ln for ln in table.splitlines() if ln.startswith("| ")][1:]
@@ -108,6 +131,9 @@ def test_cli_eval_end_to_end(data_dir, tmp_path, capsys, monkeypatch):
     # the bold cell of each column is the best mean of the per-mesh rows
     level2 = [r for r in per_mesh if r["level"] == "2"]
     for c, (key, _, _, higher) in enumerate(COLUMNS, start=2):
+        if key == "NE_feat":
+            assert all(ln.split("|")[c].strip() == "-" for ln in lines)
+            continue
         means = {m: np.mean([float(r[key]) for r in level2 if r["method"] == m]) for m in CLASSIC}
         best = (max if higher else min)(means, key=means.get)
         bold = [ln.split("|")[1].strip() for ln in lines if ln.split("|")[c].strip().startswith("**")]

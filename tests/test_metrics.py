@@ -1,4 +1,4 @@
-"""The six metrics against cases with known answers."""
+"""The six metrics and the sharpness figures against cases with known answers."""
 
 import numpy as np
 import pytest
@@ -8,12 +8,18 @@ from conftest import MESHES
 import nmr_lite
 from nmr_lite.metrics import (
     METRICS,
+    SHARPNESS,
     evaluate,
+    feature_distances,
+    feature_edges,
+    feature_edges_explicit,
+    normal_angles,
     psnr,
     sample_surface,
     unit_cube,
     vertex_distances,
 )
+from nmr_lite.subdivision import subdivide
 
 
 def test_sample_surface_is_uniform_by_area_and_deterministic():
@@ -31,6 +37,10 @@ def test_sample_surface_is_uniform_by_area_and_deterministic():
     assert np.allclose(P[in_first, :2].mean(axis=0), [1 / 3, 1 / 3], atol=0.01)
     assert np.array_equal(P, sample_surface(V, F, 20_000, seed=3))
     assert not np.array_equal(P, sample_surface(V, F, 20_000, seed=4))
+    # the faces come with the same points, and each point lies in its face
+    P2, faces = sample_surface(V, F, 20_000, seed=3, return_faces=True)
+    assert np.array_equal(P, P2) and faces.dtype == np.int64
+    assert np.array_equal(faces == 0, in_first)
 
 
 def test_unit_cube_and_psnr():
@@ -55,7 +65,7 @@ def test_concentric_spheres():
     _, scale = unit_cube(V)
     d = 0.02 / scale
     m = evaluate(1.02 * V, F, V, F, n_samples=20_000)
-    assert set(m) == set(METRICS)
+    assert list(m) == [*METRICS, *SHARPNESS]
     assert m["HD"] == pytest.approx(d, rel=0.01)
     assert m["P2F"] == pytest.approx(d**2, rel=0.01)
     assert m["P2F_PSNR"] == pytest.approx(10 * np.log10(3 / d**2), abs=0.05)
@@ -153,3 +163,84 @@ def test_our_refinement_matches_the_authors_output(official):
     ours_vs_coarse = evaluate(ours, F3, V, F, n_samples=50_000)["P2F_PSNR"]
     theirs_vs_coarse = evaluate(theirs, F_theirs, V, F, n_samples=50_000)["P2F_PSNR"]
     assert abs(ours_vs_coarse - theirs_vs_coarse) < 0.05
+
+
+def _box(levels=0):
+    """The unit box of trimesh (12 triangles), midpoint-subdivided ``levels`` times: still sharp and flat."""
+    box = trimesh.creation.box()
+    V, F = np.asarray(box.vertices), np.asarray(box.faces)
+    return subdivide(V, F, levels, "midpoint")[-1] if levels else (V, F)
+
+
+def test_feature_edges_of_a_cube_are_its_twelve_edges():
+    V, F = _box()
+    E = feature_edges(V, F)
+    assert E.dtype == np.int64 and E.shape == (12, 2)
+    # every cube edge joins corners that differ in one coordinate; the face diagonals differ in two
+    assert np.all(np.count_nonzero(V[E[:, 0]] != V[E[:, 1]], axis=1) == 1)
+    assert len(feature_edges(V, F, angle=89.0)) == 12 and len(feature_edges(V, F, angle=91.0)) == 0
+    # subdivided: the 12 edges in 8 pieces each, nothing inside the faces
+    V3, F3 = _box(3)
+    E3 = feature_edges(V3, F3)
+    assert len(E3) == 96 and np.all(np.count_nonzero(np.isclose(np.abs(V3[E3]), 0.5), axis=2) >= 2)
+
+
+@pytest.mark.parametrize("name", ["box", "box3", "loop_box", "bumpy", "open"])
+def test_feature_edges_match_the_explicit_loops(name):
+    if name == "bumpy":
+        V, F = np.asarray(MESHES["bumpy"].vertices), np.asarray(MESHES["bumpy"].faces)
+    elif name == "loop_box":
+        V, F = subdivide(*_box(), 2, "loop")[-1]
+    elif name == "open":  # boundary edges and a face of zero area
+        V, F = _box(1)
+        F = F[4:]
+        V = V.copy()
+        V[F[0, 1]] = V[F[0, 0]]
+    else:
+        V, F = _box(3 if name == "box3" else 0)
+    for angle in (5.0, 30.0, 60.0):
+        assert np.array_equal(feature_edges(V, F, angle), feature_edges_explicit(V, F, angle)), angle
+    assert len(feature_edges(V, F, 5.0)) > 0
+
+
+def test_feature_distances_and_normal_angles():
+    V, E = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0]]), np.array([[0, 1], [1, 2]])
+    P = np.array([[0.5, 0.3, 0.4], [2.0, 0, 0], [-3.0, 0, 4]])
+    assert np.allclose(feature_distances(P, V, E), [0.5, 1.0, 5.0])
+    assert np.all(feature_distances(P, V, np.zeros((0, 2), int)) == np.inf)
+    V, F = _box()
+    angles = normal_angles(V, F, np.arange(12), V, F[:, ::-1], np.arange(12))  # every face flipped
+    assert np.allclose(angles, 180.0)
+
+
+def test_cube_against_itself_has_no_normal_error():
+    V, F = _box()
+    m = evaluate(V, F, V, F, n_samples=20_000)
+    assert m["NE_feat"] < 1e-6 and m["NE_smooth"] < 1e-6
+    # a finer triangulation of the same cube: the same surface, the same normals
+    m = evaluate(*_box(3), V, F, n_samples=20_000)
+    assert m["NE_feat"] < 1e-6 and m["NE_smooth"] < 1e-6
+
+
+def test_rounded_cube_is_far_off_near_the_edges():
+    """Loop-subdivided cube against the sharp cube: measured 47.6 degrees near the edges, 32.9 away.
+
+    The share of samples near an edge is about 12 edges x 2 x 0.01 / area 6 = 4%, 800 of
+    20,000: their mean moves by well under a degree between seeds.
+    """
+    V, F = _box()
+    m = evaluate(*subdivide(V, F, 3, "loop")[-1], V, F, n_samples=20_000)
+    assert m["NE_feat"] > 40 and m["NE_smooth"] < m["NE_feat"] - 10
+    # a wider radius takes in more of the flatter face interiors
+    wide = evaluate(*subdivide(V, F, 3, "loop")[-1], V, F, n_samples=20_000, feature_radius=0.2)
+    assert wide["NE_feat"] < m["NE_feat"]
+    # the six figures do not depend on the sharpness settings
+    assert all(wide[k] == m[k] for k in METRICS)
+
+
+def test_no_feature_edges_gives_none_not_nan():
+    ico = trimesh.creation.icosphere(3)
+    assert len(feature_edges(ico.vertices, ico.faces)) == 0
+    m = evaluate(1.01 * ico.vertices, ico.faces, ico.vertices, ico.faces, n_samples=5000)
+    assert m["NE_feat"] is None and 0 <= m["NE_smooth"] < 1
+    assert all(isinstance(m[k], float) for k in METRICS)

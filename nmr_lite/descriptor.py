@@ -15,6 +15,8 @@ notebook 02 (``02_descriptor_invariance``).
 import numpy as np
 import torch
 
+from nmr_lite.topology import half_edge_twins, half_edges
+
 FEATURES = {"p": 1, "p+l1": 2, "p+l1+l2": 3, "meshcnn": 1}
 """Input features (Table 5 ablation) and how many 3-vectors of vertex features each reads.
 
@@ -58,23 +60,19 @@ def feature_dim(features):
     return 4 * 3 * FEATURES[features] - 3
 
 
-def _directed_edges(F):
-    F = torch.as_tensor(np.asarray(F), dtype=torch.long)
-    return F.reshape(-1), F[:, [1, 2, 0]].reshape(-1)
-
-
 def uniform_laplacian(P, F, order=1):
     """Uniform Laplacian coordinates of order ``order`` (eq. 1).
 
-    ``l^(n+1)_i = l^(n)_i - mean_{j in N(i)} l^(n)_j`` with ``l^(0) = p``.
-    Taught in notebook 02.
+    ``l^(n+1)_i = l^(n)_i - mean_{j in N(i)} l^(n)_j`` with ``l^(0) = p``;
+    on a boundary, ``N(i)`` is the two neighbours along it (the
+    boundary-curve Laplacian; :func:`nmr_lite.operators.laplacian_neighbours`
+    says why). Taught in notebook 02.
 
     Parameters
     ----------
     P : (nV, 3) float tensor
     F : (nF, 3) int array
-        A closed mesh: every undirected edge appears as two half-edges, so the
-        targets of a vertex's outgoing half-edges are its neighbours, once each.
+        Edge-manifold, consistently oriented; boundaries allowed.
     order : int
 
     Returns
@@ -88,8 +86,12 @@ def uniform_laplacian(P, F, order=1):
     >>> uniform_laplacian(P, F)[0].tolist(), uniform_laplacian(P, F, order=2)[0].tolist()  # 4/3 p, (4/3)^2 p
     ([1.3333333333333333, 1.3333333333333333, 1.3333333333333333], [1.7777777777777777, 1.7777777777777777, 1.7777777777777777])
     """
-    src, dst = _directed_edges(F)
-    src, dst = src.to(P.device), dst.to(P.device)
+    # the pairs dst in N(src) of nmr_lite.operators.laplacian_neighbours (same floor: not importable here)
+    src, dst, _ = half_edges(F)
+    rim = half_edge_twins(F) < 0  # boundary half-edges a -> b: b is a's next rim neighbour, a is b's previous
+    keep = ~np.isin(src, src[rim])
+    src, dst = (torch.as_tensor(np.concatenate(x), device=P.device)
+                for x in ([src[keep], src[rim], dst[rim]], [dst[keep], dst[rim], src[rim]]))
     degree = torch.bincount(src, minlength=len(P)).to(P.dtype)[:, None]
     L = P
     for _ in range(order):
@@ -114,11 +116,15 @@ def uniform_laplacian_explicit(P, F, order=1):
     >>> bool(np.allclose(uniform_laplacian_explicit(V, F, 2), uniform_laplacian(torch.as_tensor(V), F, 2)))
     True
     """
-    neighbours = [set() for _ in range(len(P))]
+    neighbours, directed = [set() for _ in range(len(P))], set()
     for a, b, c in np.asarray(F).tolist():
         for i, j in ((a, b), (b, c), (c, a)):
             neighbours[i].add(j)
             neighbours[j].add(i)
+            directed.add((i, j))
+    rim = [(i, j) for i, j in directed if (j, i) not in directed]  # boundary edges: eq. 1 along the curve
+    for i in {v for edge in rim for v in edge}:
+        neighbours[i] = {j for edge in rim if i in edge for j in edge if j != i}
     L = np.asarray(P)
     for _ in range(order):
         L = np.array([L[i] - np.mean([L[j] for j in sorted(neighbours[i])], axis=0) for i in range(len(L))])
@@ -168,6 +174,10 @@ def local_frames(P, flaps, tie_tolerance=TIE_TOLERANCE):
       made perpendicular to it;
     * all neighbours on the centre (``s = 0``): x is the first coordinate axis.
 
+    Only complete half-flaps compete for the longest: on a boundary edge,
+    the two half-flaps along the boundary (a corner ``-1``) never give the
+    frame, so no corner is invented (a new vertex there has two complete ones).
+
     Every fallback but the last two keeps the frame rotation-equivariant; those
     two apply only to flaps with no area, where no direction is defined.
 
@@ -176,8 +186,8 @@ def local_frames(P, flaps, tie_tolerance=TIE_TOLERANCE):
     P : (nV, 3) float tensor
         Positions of the subdivided mesh.
     flaps : (n, 6, 4) int array
-        Outgoing half-flaps, from :func:`nmr_lite.topology.new_vertex_half_flaps`
-        (``(n, 1, 4)`` gives the frame of each single half-flap, as neural
+        Outgoing half-flaps, from :func:`nmr_lite.topology.new_vertex_half_flaps`,
+        ``-1`` for a missing corner (``(n, 1, 4)`` gives the frame of each single half-flap, as neural
         subdivision uses).
     tie_tolerance : float
         See :data:`TIE_TOLERANCE`; 0 breaks ties by float rounding, as the authors' code.
@@ -199,7 +209,7 @@ def local_frames(P, flaps, tie_tolerance=TIE_TOLERANCE):
     flaps = torch.as_tensor(flaps, dtype=torch.long, device=P.device)
     p_i = P[flaps[:, 0, 0]]
     lengths = torch.linalg.vector_norm(P[flaps[:, :, 1]] - p_i[:, None], dim=-1)
-    longest = _first_longest(lengths, tie_tolerance)
+    longest = _first_longest(torch.where((flaps >= 0).all(dim=2), lengths, -1.0), tie_tolerance)
     rows = torch.arange(len(flaps), device=P.device)
     j, k, l = (P[flaps[rows, longest, c]] - p_i for c in (1, 2, 3))
     return _frame(j, k, l, lengths[rows, longest])
@@ -226,7 +236,21 @@ def _frame(j, k, l, s):
     return torch.stack([x, y, z], dim=1), s
 
 
-def ring_frames(ring, tie_tolerance=TIE_TOLERANCE):
+def complete_half_flaps(used):
+    """Which half-flaps have both faces: ring slots ``t - 1, t, t + 1`` used, (n, 6) bool -> (n, 6) bool.
+
+    ``used`` as :func:`nmr_lite.topology.new_vertex_rings` gives it. Not used in the notebooks;
+    :func:`ring_input` picks frames among them, NMR flags the others (its topic: notebook 02).
+
+    Examples
+    --------
+    >>> complete_half_flaps(torch.tensor([[True, False, False, True, True, True]])).tolist()  # on a boundary edge
+    [[False, False, False, False, True, True]]
+    """
+    return used & used.roll(1, 1) & used.roll(-1, 1)
+
+
+def ring_frames(ring, tie_tolerance=TIE_TOLERANCE, complete=None):
     """:func:`local_frames` of new vertices from their one-rings, relative to the centre.
 
     The same frames, from the six neighbours ``v_t - v_i`` in ring order
@@ -239,6 +263,8 @@ def ring_frames(ring, tie_tolerance=TIE_TOLERANCE):
     ----------
     ring : (n, 6, 3) float tensor
     tie_tolerance : float
+    complete : (n, 6) bool tensor, optional
+        :func:`complete_half_flaps`; only these may give the frame (all if omitted).
 
     Returns
     -------
@@ -253,7 +279,8 @@ def ring_frames(ring, tie_tolerance=TIE_TOLERANCE):
     ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [2.0])
     """
     lengths = torch.linalg.vector_norm(ring, dim=-1)
-    pick = torch.nn.functional.one_hot(_first_longest(lengths, tie_tolerance), 6).to(ring.dtype)[:, :, None]
+    candidates = lengths if complete is None else torch.where(complete, lengths, -1.0)
+    pick = torch.nn.functional.one_hot(_first_longest(candidates, tie_tolerance), 6).to(ring.dtype)[:, :, None]
     j, k, l = ((ring * pick.roll(shift, 1)).sum(dim=1) for shift in (0, 1, -1))
     return _frame(j, k, l, (lengths * pick[:, :, 0]).sum(dim=1))
 
@@ -285,7 +312,8 @@ def local_frames_explicit(P, flaps, tie_tolerance=TIE_TOLERANCE):
     R, s = [], []
     for six in np.asarray(flaps).tolist():
         lengths = [np.linalg.norm(P[j] - P[i]) for i, j, _, _ in six]
-        t = next(t for t, length in enumerate(lengths) if length >= max(lengths) * (1 - tie_tolerance))
+        candidates = [length if min(flap) >= 0 else -1.0 for length, flap in zip(lengths, six)]  # complete only
+        t = next(t for t, length in enumerate(candidates) if length >= max(candidates) * (1 - tie_tolerance))
         i, j, k, l = six[t]
         x = (P[j] - P[i]) / lengths[t] if lengths[t] > 0 else np.eye(3)[0]
         n1 = unit(np.cross(P[j] - P[i], P[k] - P[i]))
@@ -352,7 +380,8 @@ def half_flap_input(f, flaps, tie_tolerance=TIE_TOLERANCE):
         (positions first).
     flaps : (n, 6, 4) int array or tensor
         Outgoing half-flaps of the new vertices to describe (any subset), in
-        one-ring order as :func:`nmr_lite.topology.new_vertex_half_flaps` gives them.
+        one-ring order as :func:`nmr_lite.topology.new_vertex_half_flaps` gives them
+        (boundaries allowed: see :func:`ring_input`).
     tie_tolerance : float
         Passed to :func:`local_frames`.
 
@@ -383,13 +412,16 @@ def half_flap_input(f, flaps, tie_tolerance=TIE_TOLERANCE):
     ((6, 6, 33), (6, 3, 3), (6,))
     """
     flaps = torch.as_tensor(flaps, dtype=torch.long, device=f.device)
-    ring = flaps[:, :, 1]
-    if not (torch.equal(flaps[:, :, 2], ring.roll(-1, 1)) and torch.equal(flaps[:, :, 3], ring.roll(1, 1))):
+    centre, ring = flaps[:, :1, 0], flaps[:, :, 1]
+    used = ring >= 0
+    ordered = (flaps[:, :, 2] == ring.roll(-1, 1)) & (flaps[:, :, 3] == ring.roll(1, 1))
+    if not (ordered | ~used).all():
         raise ValueError("flaps must be in one-ring order, as nmr_lite.topology.new_vertex_half_flaps returns them")
-    return ring_input(f[torch.cat([flaps[:, :1, 0], ring], dim=1)], tie_tolerance)
+    g = f[torch.cat([centre, torch.where(used, ring, centre)], dim=1)]
+    return ring_input(g, tie_tolerance, None if used.all() else used)
 
 
-def ring_input(g, tie_tolerance=TIE_TOLERANCE):
+def ring_input(g, tie_tolerance=TIE_TOLERANCE, used=None):
     """Eqs. 2-5 from the features of each new vertex and of its one-ring, (n, 7, 3 k) -> X, R, s.
 
     Half-flap ``t`` of a ring-ordered vertex is ``(v_i, ring[t], ring[t+1],
@@ -405,6 +437,11 @@ def ring_input(g, tie_tolerance=TIE_TOLERANCE):
         six neighbours in ring order.
     tie_tolerance : float
         Passed to :func:`ring_frames`.
+    used : (n, 6) bool tensor, optional
+        Ring slots holding a neighbour (None: all, a closed mesh). The frame
+        comes from a :func:`complete_half_flaps` one; an empty slot's features
+        read as 0 in the half-flaps that name it (a boundary half-flap's missing
+        corner), and an empty slot's own half-flap input is all 0.
 
     Returns
     -------
@@ -420,13 +457,16 @@ def ring_input(g, tie_tolerance=TIE_TOLERANCE):
     """
     n, k = len(g), g.shape[2] // 3
     p = g[:, :, :3] - g[:, :1, :3]  # eq. 2: positions relative to v_i
-    R, s = ring_frames(p[:, 1:], tie_tolerance)
+    R, s = ring_frames(p[:, 1:], tie_tolerance, None if used is None else complete_half_flaps(used))
     scale = torch.where(s > 0, s, torch.ones_like(s))  # s = 0: every neighbour on the centre, nothing to scale
     # eqs. 2-4: every 3-vector of every vertex times R^i / s^i, one batched matrix product per vertex
     g = torch.cat([p, g[:, :, 3:]], dim=2).reshape(n, 7 * k, 3)
     g = torch.bmm(g, (R / scale[:, None, None]).transpose(1, 2)).reshape(n, 7, 3 * k)
     centre, ring = g[:, :1, 3:].expand(n, 6, 3 * k - 3), g[:, 1:]
-    return torch.cat([centre, ring, ring.roll(-1, 1), ring.roll(1, 1)], dim=2), R, s
+    if used is not None:
+        ring = torch.where(used[:, :, None], ring, 0)
+    X = torch.cat([centre, ring, ring.roll(-1, 1), ring.roll(1, 1)], dim=2)
+    return (X if used is None else torch.where(used[:, :, None], X, 0)), R, s
 
 
 def _angle(a, b):
@@ -597,7 +637,8 @@ def intrinsic_descriptor_explicit(P, F, flaps, features="p+l1+l2", tie_tolerance
                     vec = block[v] - P[flap[0]] if b == 0 else block[v]  # eq. 2 (position) or eqs. 3-4
                     if t == 0 and b == 0:
                         continue  # the centre's own position is always zero
-                    row.extend(R[n] @ vec / (s[n] if s[n] > 0 else 1.0))
+                    present = min(flap[1], v) >= 0  # an empty slot's half-flap, or a missing corner: zeros
+                    row.extend(R[n] @ vec / (s[n] if s[n] > 0 else 1.0) if present else np.zeros(3))
             rows.append(row)
         X.append(rows)
     return np.asarray(X), R, s

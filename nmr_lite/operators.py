@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse
 import torch
 
-from nmr_lite.topology import Level, subdivision_operator
+from nmr_lite.topology import Level, half_edge_twins, half_edges, subdivision_operator
 
 
 def _torch_csr(M, dtype, device):
@@ -106,14 +106,62 @@ def sparse_matrix(M, dtype=torch.float32, device="cpu", gradients=True):
     return SparseMatrix(_torch_csr(M, dtype, device), _torch_csr(M.T, dtype, device) if gradients else None)
 
 
+def laplacian_neighbours(F, n_vertices):
+    """The neighbour pairs of eq. 1's uniform Laplacian: rows ``i``, columns ``j``, ``N(i)`` once each.
+
+    An interior vertex's neighbours are the targets of its outgoing
+    half-edges (its one-ring). A boundary vertex's are its two neighbours
+    along the boundary only: the *boundary-curve* Laplacian
+    ``l_i = p_i - (p_prev + p_next) / 2``, not the one-sided umbrella over
+    all its neighbours. The classic boundary rules (Loop's and butterfly's,
+    :mod:`nmr_lite.subdivision`) treat the rim as a curve in the same way;
+    the umbrella's mean lies inside the surface, so at a rim vertex ``l1``
+    would point outward across the rim by about half an edge length even on
+    a flat patch: a signal of "boundary", not of shape, at every rim vertex.
+    The curve Laplacian is 0 on a straight rim and measures the rim's
+    curvature, as ``l1`` measures the surface's inside. On a closed mesh the
+    pairs are the directed edges of ``F`` in face order, as before.
+    :func:`nmr_lite.descriptor.uniform_laplacian_explicit` is the
+    explicit-loop twin; :mod:`nmr_lite.descriptor`, on the same floor, applies
+    the same rule to tensors (the tests check the three agree).
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+        Edge-manifold, consistently oriented, no bowtie vertex; boundaries allowed.
+    n_vertices : int
+
+    Returns
+    -------
+    src, dst : (m,) int64 arrays
+        ``dst`` is a neighbour of ``src``.
+    degree : (n_vertices,) int64 array
+        ``|N(i)|``: the valence inside, 2 on the boundary.
+
+    Not used in the notebooks; :func:`laplacian_operator` and
+    :func:`nmr_lite.descriptor.uniform_laplacian` call it (its topic: notebook 02).
+
+    Examples
+    --------
+    >>> src, dst, degree = laplacian_neighbours([[0, 1, 2], [0, 2, 3]], 4)  # a square: all four on its rim
+    >>> sorted(dst[src == 0].tolist()), degree.tolist()  # 0's rim neighbours are 1 and 3, not 2
+    ([1, 3], [2, 2, 2, 2])
+    """
+    src, dst, _ = half_edges(F)
+    rim = half_edge_twins(F) < 0  # boundary half-edges a -> b: b is a's next rim neighbour, a is b's previous
+    keep = ~np.isin(src, src[rim])
+    src, dst = np.concatenate([src[keep], src[rim], dst[rim]]), np.concatenate([dst[keep], dst[rim], src[rim]])
+    return src, dst, np.bincount(src, minlength=n_vertices)
+
+
 def laplacian_operator(F, n_vertices):
     """The uniform Laplacian of eq. 1 as a matrix: ``L = I - D^-1 A``, so ``l1 = L @ p``.
 
     Parameters
     ----------
     F : (nF, 3) int array
-        A closed mesh (every edge in two faces, so each vertex's outgoing
-        half-edges reach each neighbour once).
+        Edge-manifold and oriented; on a boundary, the boundary-curve
+        Laplacian (:func:`laplacian_neighbours` says why).
     n_vertices : int
 
     Returns
@@ -128,10 +176,8 @@ def laplacian_operator(F, n_vertices):
     >>> laplacian_operator([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]], 4).toarray()[0].round(3).tolist()
     [1.0, -0.333, -0.333, -0.333]
     """
-    F = np.asarray(F, dtype=np.int64)
-    src, dst = F.ravel(), F[:, [1, 2, 0]].ravel()
-    degree = np.bincount(src, minlength=n_vertices).astype(np.float64)
-    A = scipy.sparse.csr_matrix((1.0 / degree[src], (src, dst)), shape=(n_vertices, n_vertices))
+    src, dst, degree = laplacian_neighbours(F, n_vertices)
+    A = scipy.sparse.csr_matrix((1.0 / degree.astype(np.float64)[src], (src, dst)), shape=(n_vertices, n_vertices))
     return (scipy.sparse.identity(n_vertices, format="csr") - A).tocsr()
 
 
@@ -150,11 +196,15 @@ class LevelOperators(NamedTuple):
         ``L``, (nV + nE, nV + nE): eq. 1 on the subdivided mesh.
     ring : (nE, 7) int64 tensor
         Rows of the subdivided mesh: new vertex ``nV + e``, then its one-ring
-        in ring order (:func:`nmr_lite.topology.new_vertex_half_flaps`).
+        in ring order (:func:`nmr_lite.topology.new_vertex_half_flaps`); a
+        slot that a boundary leaves empty repeats the centre.
     gather : SparseMatrix or None
         ``ring`` as a 0/1 matrix, (7 nE, nV + nE): ``(gather @ f)[7 e + t] = f[ring[e, t]]``,
         whose transpose is the gather's backward pass; None when built without
         gradients (then ``f[ring]`` gathers).
+    used : (nE, 6) bool tensor or None
+        Which ring slots hold a neighbour (:func:`nmr_lite.topology.new_vertex_rings`);
+        None on a closed mesh, where all do.
 
     Examples
     --------
@@ -169,6 +219,7 @@ class LevelOperators(NamedTuple):
     laplacian: SparseMatrix
     ring: torch.Tensor
     gather: SparseMatrix
+    used: torch.Tensor | None = None
 
     @property
     def faces(self):
@@ -204,6 +255,8 @@ def level_operators(level, dtype=torch.float32, device="cpu", gradients=True):
     """
     n_fine = level.n_coarse + len(level.edges)
     ring = np.concatenate([level.flaps[:, :1, 0], level.flaps[:, :, 1]], axis=1)  # (nE, 7)
+    used = ring[:, 1:] >= 0
+    ring[:, 1:] = np.where(used, ring[:, 1:], ring[:, :1])
     gather = None
     if gradients:
         gather = sparse_matrix(scipy.sparse.csr_matrix((np.ones(ring.size), (np.arange(ring.size), ring.ravel())),
@@ -211,4 +264,5 @@ def level_operators(level, dtype=torch.float32, device="cpu", gradients=True):
     return LevelOperators(level,
                           sparse_matrix(subdivision_operator(level.edges, level.n_coarse), dtype, device, gradients),
                           sparse_matrix(laplacian_operator(level.faces, n_fine), dtype, device, gradients),
-                          torch.as_tensor(ring, device=device), gather)
+                          torch.as_tensor(ring, device=device), gather,
+                          None if used.all() else torch.as_tensor(used, device=device))

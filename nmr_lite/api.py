@@ -7,7 +7,8 @@ the size of the requested levels is checked against the machine's memory
 before any work, and a level with a non-finite vertex or an out-of-memory
 failure raises :class:`RefinementError` naming the level and the input.
 The classic schemes (``method="loop"``, ...) run through the same checks and
-accept meshes with boundary; the networks need closed meshes.
+accept meshes with boundary; so does a network built with boundary support
+(``NMR(boundary=True)``); the others need closed meshes.
 Taught in notebooks 03-05.
 """
 
@@ -21,6 +22,7 @@ from nmr_lite.mesh import (
     MeshError,
     check_arrays,
     denormalize,
+    edge_face_incidence,
     normalize_unit_cube,
     validate_mesh,
 )
@@ -168,6 +170,18 @@ def _finite(P, level, label, name):
     return P
 
 
+def _refuse_boundary(V, F, name, model):
+    """A :class:`MeshError` for an open mesh given to a network without boundary support, naming the ways out."""
+    if getattr(model, "boundary", False) or not (edge_face_incidence(F)[1] == 1).any():
+        return
+    try:
+        validate_mesh(V, F, name)  # the rest was checked: this names the boundary edges
+    except MeshError as exc:
+        raise MeshError(f"{exc}. To refine it as it is, use a classic scheme (method='loop', 'butterfly', ...) or a "
+                        f"network built with boundary support (NMR(boundary=True)); "
+                        f"{getattr(model, 'name', type(model).__name__)} has none") from None
+
+
 def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<array>",
                 normalization="float64", force=False, method="nmr"):
     """Refine a closed triangle mesh with a trained network (NMR or neural subdivision), level by level.
@@ -175,7 +189,8 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     With ``method`` one of the classic schemes, the mesh is refined by that
     scheme instead (:func:`nmr_lite.subdivision.iter_subdivide`), after the
     same checks; these accept meshes with boundary and use their boundary
-    rules. The networks refuse open meshes (:func:`nmr_lite.mesh.validate_mesh`).
+    rules. A network refuses open meshes unless it was built with boundary
+    support (``NMR(boundary=True)``).
 
     The mesh is validated, moved into the unit cube in float64, refined with
     float64 geometry and the network's float32 MLPs, and mapped back in
@@ -183,7 +198,8 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     ``normalization="authors"`` the unit cube and the geometry are float32
     instead, as in the authors' code. Before any level is made, the levels'
     memory is checked (:func:`check_refinement_size`), then the mesh
-    (:func:`nmr_lite.mesh.validate_mesh`), then the model is loaded; being a
+    (:func:`nmr_lite.mesh.validate_mesh`, boundaries allowed), then the model
+    is loaded and an open mesh refused if the model has no boundary support; being a
     generator, it runs these checks when the first level is asked for, not
     when it is called.
 
@@ -231,7 +247,7 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         For an unknown ``normalization`` or ``method``, a ``model`` with a
         classic scheme, or ``levels < 1``.
     MeshError
-        For an invalid mesh (an open one, for a network).
+        For an invalid mesh (an open one, for a network without boundary support).
     CheckpointError
         For a ``model`` that names no usable checkpoint.
     RefinementError
@@ -247,6 +263,9 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     >>> square = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]), [[0, 1, 2], [0, 2, 3]]  # open
     >>> [Fl.shape for _, Fl in iter_refine(*square, levels=2, method="loop")]
     [(8, 3), (32, 3)]
+    >>> from nmr_lite.model import NMR
+    >>> [Fl.shape for _, Fl in iter_refine(*square, levels=1, model=NMR(boundary=True))]  # untrained, open
+    [(8, 3)]
     """
     if normalization not in ("float64", "authors"):
         raise ValueError(f"normalization must be 'float64' or 'authors', got {normalization!r}")
@@ -257,7 +276,7 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         raise ValueError(f"model= applies to the networks (method='nmr'), not to {method!r}")
     V, F = check_arrays(V, _integral_faces(F, name), name)
     check_refinement_size(len(F), levels, "network" if scheme == "nmr" else "scheme", force, name)
-    validate_mesh(V, F, name, allow_boundary=scheme != "nmr")
+    validate_mesh(V, F, name, allow_boundary=True)  # non-manifold meshes are refused by every method
     if scheme != "nmr":
         for l, (Vl, Fl) in enumerate(iter_subdivide(V, F, levels, scheme), 1):
             yield _finite(Vl, l, scheme, name), Fl
@@ -266,6 +285,7 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         model = DEFAULT_MODEL
     if not isinstance(model, torch.nn.Module):
         model = load_checkpoint(model, device)
+    _refuse_boundary(V, F, name, model)
     Vn, offset, scale = normalize_unit_cube(V, authors=normalization == "authors")
     model = model.to(device)
     dtype = torch.float32 if normalization == "authors" else torch.float64
@@ -286,6 +306,8 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
 def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<array>", normalization="float64",
            force=False, method="nmr"):
     """Refine a closed triangle mesh with a trained network, or any mesh with a classic scheme (``method``).
+
+    A network built with ``NMR(boundary=True)`` refines open meshes too.
 
     Parameters, errors and results as :func:`iter_refine`, all levels in a list
     ``[(V_1, F_1), ..., (V_levels, F_levels)]``. Taught in notebook 05;

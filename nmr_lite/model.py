@@ -17,6 +17,7 @@ from torch import nn
 from nmr_lite.descriptor import (
     FEATURES,
     TIE_TOLERANCE,
+    complete_half_flaps,
     feature_dim,
     meshcnn_features,
     ring_input,
@@ -101,7 +102,7 @@ class EdgeFeatureEmbedding(nn.Module):
         return self.mlp(X)
 
 
-def channel_normalize(f, eps=1e-10):
+def channel_normalize(f, eps=1e-10, used=None):
     """Eq. 6: normalise each channel over the six edges of a vertex.
 
     Uses the unbiased variance plus ``eps`` inside the square root, as the
@@ -112,6 +113,10 @@ def channel_normalize(f, eps=1e-10):
     f : (n, 6, C) tensor
     eps : float
         Added to the variance under the square root.
+    used : (n, 6) bool tensor, optional
+        Normalise over these edges only (a new vertex on a boundary edge has
+        four); unused ones come out 0. None (all six) keeps the unmasked
+        arithmetic of a closed mesh, bit for bit.
 
     Returns
     -------
@@ -127,11 +132,17 @@ def channel_normalize(f, eps=1e-10):
     >>> [round(x, 4) for x in channel_normalize(f).flatten().tolist()]
     [-1.3363, -0.8018, -0.2673, 0.2673, 0.8018, 1.3363]
     """
-    centred = f - f.mean(dim=1, keepdim=True)
+    if used is None:
+        centred = f - f.mean(dim=1, keepdim=True)
+        count = f.shape[1]
+    else:
+        keep = used[:, :, None]
+        count = keep.sum(dim=1, keepdim=True).to(f.dtype)
+        centred = torch.where(keep, f - torch.where(keep, f, 0).sum(dim=1, keepdim=True) / count, 0)
     # unbiased variance over the six edges, written out: torch.var over a middle
     # dimension of size 6 is several times slower; one small reciprocal, then a
     # product (cheaper to differentiate than a division of the large tensor)
-    var = (centred * centred).sum(dim=1, keepdim=True) / (f.shape[1] - 1)
+    var = (centred * centred).sum(dim=1, keepdim=True) / (count - 1)
     return centred * torch.rsqrt(var + eps)
 
 
@@ -147,6 +158,12 @@ class GraphAttentionAggregation(nn.Module):
         the six edges per channel); the others are the Table 6 ablation:
         mean, channel-wise max, and the six features concatenated through an
         MLP (6C-C-C, ReLU).
+
+    Each takes an optional ``used`` (n, 6) bool mask of the edges that exist
+    (four of six on a boundary edge): a masked softmax (-inf on unused edges
+    before it, so their weights are exactly 0), mean and max over the used
+    edges, zeros for the unused ones in ``"concat"``. Without it (a closed
+    mesh) the arithmetic is the unmasked one, bit for bit.
 
     Taught in notebook 03 (eqs. 6-9 on one vertex, the attention weights
     painted on a mesh, and the aggregation ablation).
@@ -175,7 +192,7 @@ class GraphAttentionAggregation(nn.Module):
         elif aggregation == "concat":
             self.mlp = MLP((6 * channels, channels, channels), nn.ReLU())
 
-    def attention_weights(self, f, spatial):
+    def attention_weights(self, f, spatial, used=None):
         """Eqs. 6-8: the softmax weights ``a~`` of every edge and channel.
 
         Parameters
@@ -184,23 +201,28 @@ class GraphAttentionAggregation(nn.Module):
             Edge features from ``E``.
         spatial : (n, 6, 3) tensor
             The spatial vectors of eq. 7.
+        used : (n, 6) bool tensor, optional
+            The edges that exist; all six if omitted.
 
         Returns
         -------
-        (n, 6, C) tensor, summing to 1 over the six edges.
+        (n, 6, C) tensor, summing to 1 over the used edges, exactly 0 on the others.
         """
-        a = self.mlp(torch.cat([spatial, channel_normalize(f)], dim=2))  # eq. 7
+        a = self.mlp(torch.cat([spatial, channel_normalize(f, used=used)], dim=2))  # eq. 7
+        if used is not None:  # eq. 8 over the used edges only
+            a = a.masked_fill(~used[:, :, None], float("-inf"))
         return torch.softmax(a, dim=1)  # eq. 8
 
-    def forward(self, f, spatial):
-        """(n, 6, C), (n, 6, 3) -> (n, C)."""
+    def forward(self, f, spatial, used=None):
+        """(n, 6, C), (n, 6, 3), optional (n, 6) bool -> (n, C)."""
         if self.aggregation == "attention":
-            return (self.attention_weights(f, spatial) * f).sum(dim=1)  # eq. 9, un-normalised f
+            return (self.attention_weights(f, spatial, used) * f).sum(dim=1)  # eq. 9, un-normalised f
+        keep = None if used is None else used[:, :, None]
         if self.aggregation == "average":
-            return f.mean(dim=1)
+            return f.mean(dim=1) if keep is None else torch.where(keep, f, 0).sum(dim=1) / keep.sum(dim=1)
         if self.aggregation == "max":
-            return f.amax(dim=1)
-        return self.mlp(f.reshape(len(f), -1))
+            return f.amax(dim=1) if keep is None else f.masked_fill(~keep, float("-inf")).amax(dim=1)
+        return self.mlp((f if keep is None else torch.where(keep, f, 0)).reshape(len(f), -1))
 
 
 class VertexRepositioning(nn.Module):
@@ -313,6 +335,13 @@ class NMR(RefinementNetwork):
         See :data:`ATTENTION_INPUTS`; ``"centre_l2"`` needs ``features="p+l1+l2"``.
     channels : int
         Edge / vertex feature width C (64 in Table 1).
+    boundary : bool
+        Accept meshes with boundary: ``E`` reads one more input per half-flap,
+        a flag that is 1 on a half-flap with a missing face (the two along the
+        boundary of a new vertex on a boundary edge) and 0 elsewhere (C more
+        parameters, 25,891 in all), and ``G`` pools the used edges only. Without
+        it (the default, and every checkpoint saved before) an open mesh is
+        refused and nothing changes on a closed one. Not with ``"meshcnn"``.
 
     Taught in notebook 03 (its modules, eqs. 5-10); used in notebooks 02
     (the descriptor it reads), 04 (training) and 05 (levels 1-5).
@@ -330,18 +359,28 @@ class NMR(RefinementNetwork):
     [(10, 3), (34, 3)]
     >>> bool(torch.equal(levels[0][:4], V))  # old vertices do not move
     True
+    >>> with torch.no_grad():  # an open mesh: the tetrahedron less a face
+    ...     (P,) = NMR(boundary=True)(V, F[:3], levels=1)
+    >>> count_parameters(NMR(boundary=True)), tuple(P.shape), bool(torch.isfinite(P).all())
+    (25891, (10, 3), True)
     """
 
-    def __init__(self, features="p+l1+l2", aggregation="attention", attention_input="v_j", channels=64):
+    def __init__(self, features="p+l1+l2", aggregation="attention", attention_input="v_j", channels=64,
+                 boundary=False):
         super().__init__()
         if attention_input not in ATTENTION_INPUTS:
             raise ValueError(f"unknown attention_input {attention_input!r}; choose one of {ATTENTION_INPUTS}")
         if attention_input == "centre_l2" and features != "p+l1+l2":
             raise ValueError("attention_input='centre_l2' reads the centre's l2 and needs features='p+l1+l2'")
-        self.config = dict(features=features, aggregation=aggregation, attention_input=attention_input, channels=channels)
+        if boundary and features == "meshcnn":
+            raise ValueError("boundary=True needs vertex features: MeshCNN's edge features need both faces of an edge")
+        # boundary is saved only when set, so the config of a closed-mesh model is what it always was
+        self.config = dict(features=features, aggregation=aggregation, attention_input=attention_input, channels=channels,
+                           **({"boundary": True} if boundary else {}))
         self.features = features
         self.attention_input = attention_input
-        self.edge_feature_embedding = EdgeFeatureEmbedding(feature_dim(features), channels)
+        self.boundary = boundary
+        self.edge_feature_embedding = EdgeFeatureEmbedding(feature_dim(features) + boundary, channels)
         self.graph_attention_aggregation = GraphAttentionAggregation(channels, aggregation)
         self.vertex_reposition = VertexRepositioning(channels)
         self.tie_tolerance = TIE_TOLERANCE  # 0 for the authors' checkpoints, as their code (docs/reference.md)
@@ -353,11 +392,12 @@ class NMR(RefinementNetwork):
         start = 3 * FEATURES[self.features] - 3  # v_j's position follows the centre's features
         return X[:, :, start:start + 3]
 
-    def filter(self, X, spatial=None):
+    def filter(self, X, spatial=None, used=None):
         """``V(G(E(X)))``: the residual of every new vertex in its local frame, (n, 6, D) -> (n, 3).
 
         ``spatial`` (n, 6, 3) is eq. 7's input; by default read from ``X``,
         which ``features="meshcnn"`` cannot do (its ``X`` holds no position).
+        ``used`` (n, 6) bool: the half-flaps that exist, for ``G`` (all if omitted).
         """
         if spatial is None:
             if self.features == "meshcnn":
@@ -365,7 +405,7 @@ class NMR(RefinementNetwork):
             spatial = self.spatial_vectors(X)
         dtype = self.edge_feature_embedding.mlp.layer_in.weight.dtype  # float64 geometry meets float32 weights
         f = self.edge_feature_embedding(X.to(dtype))
-        return self.vertex_reposition(self.graph_attention_aggregation(f, spatial.to(dtype))).to(X.dtype)
+        return self.vertex_reposition(self.graph_attention_aggregation(f, spatial.to(dtype), used)).to(X.dtype)
 
     def refine_level(self, P, coarse_faces, level, chunk_size=None):
         """One level: subdivide ``P`` with ``level``'s topology and move the new vertices.
@@ -392,10 +432,17 @@ class NMR(RefinementNetwork):
         -------
         (nV + nE, 3) float tensor
             Old vertices unchanged, new vertex ``nV + e`` moved by eq. 10.
+
+        Raises
+        ------
+        ValueError
+            For a mesh with boundary, unless the network was built with ``boundary=True``.
         """
         ops = level
         if not isinstance(level, LevelOperators):  # a bare Level: its maps, with transposes only if needed
             ops = level_operators(level, P.dtype, P.device, gradients=torch.is_grad_enabled())
+        if ops.used is not None and not self.boundary:
+            raise ValueError("the mesh has a boundary: this network refines closed meshes only (build NMR(boundary=True))")
         P1 = ops.subdivide @ P  # midpoint subdivision
         f = [P1]
         for _ in range(FEATURES[self.features] - 1):  # eq. 1: l1 = L p, l2 = L l1
@@ -408,11 +455,15 @@ class NMR(RefinementNetwork):
             ring = ops.ring[start:start + step]
             # the centre and one-ring of every new vertex: a sparse product when gradients flow (no scatter back)
             g = (ops.gather @ f).reshape(n, 7, -1) if ops.gather is not None and step == n else f[ring]
-            X, R, s = ring_input(g, self.tie_tolerance)
+            used = None if ops.used is None else ops.used[start:start + step]  # None: a closed mesh
+            X, R, s = ring_input(g, self.tie_tolerance, used)
             spatial = self.spatial_vectors(X)
             if self.features == "meshcnn":  # Table 5: MeshCNN's edge features replace the descriptor as E's input
                 X = meshcnn_features(P1, ops.level.flaps[start:start + step])
-            r = self.filter(X, spatial)
+            if self.boundary:  # the boundary flag: 1 on a half-flap with a missing face, 0 elsewhere
+                flag = X.new_zeros(X.shape[:2]) if used is None else (used & ~complete_half_flaps(used)).to(X.dtype)
+                X = torch.cat([X, flag[:, :, None]], dim=2)
+            r = self.filter(X, spatial, used)
             # eq. 10: back to world coordinates, p + s R^T r
             moved.append(g[:, 0, :3] + s[:, None] * torch.einsum("nab,na->nb", R, r))
         return torch.cat([P, *moved])

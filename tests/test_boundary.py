@@ -4,8 +4,9 @@ The open meshes below have one or more boundary loops. Every topology update
 and every scheme is checked loop against vectorized on them; Loop is checked
 against PyMeshLab, butterfly against PyMeshLab where vcglib's stencil is the
 same and against vcglib's own rule where it is not, and all three against
-positions worked out by hand. The networks still refuse open meshes
-(tests/test_refusals.py); closed meshes are covered, unchanged, by
+positions worked out by hand. Networks without boundary support still refuse
+open meshes (tests/test_refusals.py; part B, NMR(boundary=True), is tested in
+tests/test_descriptor.py and tests/test_model.py); closed meshes are covered, unchanged, by
 tests/test_topology.py and tests/test_subdivision.py.
 """
 

@@ -18,8 +18,11 @@ from nmr_lite.model import (
     channel_normalize,
     count_parameters,
 )
+from nmr_lite.mesh import MeshError
 from nmr_lite.neural_subdivision import NeuralSubdivision
+from nmr_lite.operators import level_operators
 from nmr_lite.topology import subdivision_levels
+from tests.test_boundary import hemisphere
 
 
 def test_table1_sizes_give_25827_parameters():
@@ -127,3 +130,114 @@ def test_shipped_models_load_and_refine():
         assert len(F2) == 16 * len(mesh.faces) and np.isfinite(V2).all()
         # a refined sphere stays close to the sphere
         assert np.abs(np.linalg.norm(V2, axis=1) - 1).max() < 0.1
+
+
+# ---------------------------------------------------------------- meshes with boundary (issue 13, part B)
+
+HEMISPHERE = hemisphere()
+
+
+def test_the_boundary_flag_adds_one_input_and_64_parameters():
+    model = NMR(boundary=True)
+    assert count_parameters(model) == 25_827 + 64 == 25_891
+    assert model.edge_feature_embedding.mlp.layer_in.in_features == 34 and model.config["boundary"] is True
+    assert "boundary" not in NMR().config  # closed-mesh models and their checkpoints are as they were
+    torch.manual_seed(0)
+    a = NMR(boundary=False).state_dict()
+    torch.manual_seed(0)
+    assert all(torch.equal(v, w) for v, w in zip(a.values(), NMR().state_dict().values()))
+    with pytest.raises(ValueError, match="boundary=True needs vertex features"):
+        NMR(features="meshcnn", boundary=True)
+
+
+@pytest.mark.parametrize("aggregation", AGGREGATIONS)
+def test_masked_aggregation_reads_only_the_used_edges(aggregation):
+    torch.manual_seed(0)
+    g = GraphAttentionAggregation(64, aggregation)
+    f, spatial = torch.randn(10, 6, 64), torch.randn(10, 6, 3)
+    used = torch.ones(10, 6, dtype=torch.bool)
+    used[::2, 1:3] = False  # a boundary edge: slots 1, 2 (or 4, 5) empty
+    used[1::2, 4:] = False
+    noise = torch.where(used[:, :, None], 0.0, 1e3 * torch.randn(10, 6, 64))
+    assert torch.equal(g(f, spatial, used), g(f + noise, spatial + noise[:, :, :3], used))
+    all_used = torch.ones(10, 6, dtype=torch.bool)
+    assert torch.equal(g(f, spatial, all_used), g(f, spatial))  # the masked path with every slot used: bit for bit
+    if aggregation == "attention":
+        a = g.attention_weights(f, spatial, used)
+        assert (a[~used] == 0).all() and (a[used] > 0).all()
+        assert torch.allclose(a.sum(dim=1), torch.ones(10, 64), atol=1e-6)
+        assert torch.allclose(g(f, spatial, used), (a * f).sum(dim=1))
+    if aggregation == "average":
+        assert torch.allclose(g(f, spatial, used)[0], f[0, [0, 3, 4, 5]].mean(dim=0))
+
+
+def test_masked_channel_normalize_is_eq6_over_the_used_edges():
+    f = torch.randn(5, 6, 8, dtype=torch.float64)
+    used = torch.tensor([[True, False, False, True, True, True]] * 5)
+    g = channel_normalize(f, used=used)
+    assert (g[~used] == 0).all()
+    assert torch.allclose(g[:, [0, 3, 4, 5]], channel_normalize(f[:, [0, 3, 4, 5]]), atol=1e-12)
+
+
+@pytest.mark.parametrize("aggregation", AGGREGATIONS)
+def test_closed_meshes_take_the_unmasked_path_bit_for_bit(closed_mesh, aggregation):
+    _, V, F = closed_mesh
+    ops = level_operators(subdivision_levels(F, 1)[0], torch.float64)
+    assert ops.used is None  # a closed mesh: nothing masked, the arithmetic of before
+    torch.manual_seed(0)
+    model = NMR(aggregation=aggregation, boundary=True).double()  # an all-zero flag and, below, an all-True mask
+    masked = ops._replace(used=torch.ones(len(ops.ring), 6, dtype=torch.bool))
+    P = torch.tensor(V)
+    with torch.no_grad():
+        assert torch.equal(model.refine_level(P, F, ops), model.refine_level(P, F, masked))
+
+
+@pytest.mark.parametrize("aggregation", AGGREGATIONS)
+def test_a_boundary_model_refines_an_open_mesh(aggregation):
+    V, F = HEMISPHERE
+    torch.manual_seed(0)
+    model = NMR(aggregation=aggregation, boundary=True)
+    out = model(torch.tensor(V, dtype=torch.float32), F, 2)
+    assert all(torch.isfinite(P).all() for P in out) and torch.equal(out[0][: len(V)], torch.tensor(V, dtype=torch.float32))
+    out[-1].sum().backward()  # gradients flow through the masked path, finite
+    assert all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None)
+    with pytest.raises(ValueError, match="the mesh has a boundary"):
+        NMR()(torch.tensor(V), F, 1)
+
+
+@pytest.mark.parametrize("name", ["icosphere", "hemisphere"])
+def test_a_boundary_model_is_similarity_equivariant(name):
+    V, F = (trimesh.creation.icosphere(1).vertices, trimesh.creation.icosphere(1).faces) if name == "icosphere" else HEMISPHERE
+    V = V * (1 + 0.2 * np.random.default_rng(3).random((len(V), 1)))
+    torch.manual_seed(0)
+    model = NMR(boundary=True).double()
+    Q = Rotation.random(random_state=4).as_matrix()
+    W = 7.5 * V @ Q.T + [1.0, -2.0, 3.0]
+    with torch.no_grad():
+        (a,) = model(torch.tensor(V), F, 1)
+        (b,) = model(torch.tensor(W), F, 1)
+    level = subdivision_levels(F, 1)[0]
+    P1 = np.concatenate([V, (V[level.edges[:, 0]] + V[level.edges[:, 1]]) / 2])
+    lengths = np.linalg.norm(P1[level.flaps[:, :, 1]] - P1[level.flaps[:, :, 0]], axis=2)
+    lengths = np.sort(np.where((level.flaps >= 0).all(axis=2), lengths, -1.0), axis=1)
+    clear = lengths[:, -1] - lengths[:, -2] > 1e-9 * lengths[:, -1]
+    assert clear.mean() > 0.5
+    expected = 7.5 * a.numpy() @ Q.T + [1.0, -2.0, 3.0]
+    assert np.allclose(b.numpy()[len(V):][clear], expected[len(V):][clear], atol=1e-9)
+
+
+def test_refine_takes_an_open_mesh_only_with_a_boundary_model(tmp_path):
+    V, F = HEMISPHERE
+    torch.manual_seed(0)
+    model = NMR(boundary=True)
+    save_checkpoint(tmp_path / "b.pt", model)
+    for m in (model, tmp_path / "b.pt"):
+        (V1, F1), (V2, F2) = refine(V, F, 2, model=m, name="cap.obj")
+        assert len(F2) == 16 * len(F) and np.isfinite(V2).all() and np.allclose(V1[: len(V)], V)
+    for m in (None, "ns-fish", NMR()):
+        with pytest.raises(MeshError, match=r"cap.obj: \d+ boundary edges .* the mesh is not closed\. .*classic scheme "
+                                            r"\(method='loop'.*NMR\(boundary=True\)"):
+            refine(V, F, 1, model=m, name="cap.obj")
+    bowtie = np.concatenate([V, V[:1] + [0.0, 0.0, 5.0], V[:1] + [1.0, 0.0, 5.0]])
+    with pytest.raises(MeshError, match="non-manifold"):  # a second fan at vertex 0
+        refine(bowtie, np.concatenate([F, [[0, len(V), len(V) + 1]]]), 1, model=model)

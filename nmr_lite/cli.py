@@ -26,7 +26,7 @@ from nmr_lite.checkpoint import (
     load_checkpoint,
 )
 from nmr_lite.data import make_training_set
-from nmr_lite.datasets import make_data_small
+from nmr_lite.datasets import SETS, make_data_small
 from nmr_lite.mesh import STL_NOTE, MeshError, check_output_path, load_mesh, save_mesh
 from nmr_lite.subdivision import SCHEMES
 from nmr_lite.train import TrainConfig, train
@@ -173,8 +173,8 @@ def _make_data_command(args):
     else:
         if args.method != "ssp":
             raise ValueError("--method project applies to --from-mesh only; the built-in dataset uses SSP")
-        counts = make_data_small(args.out, n_faces=args.faces, levels=args.levels, workers=args.workers, seed=args.seed,
-                                 overwrite=args.overwrite)
+        counts = make_data_small(args.out, n_faces=args.faces, levels=args.levels, sets=args.only, workers=args.workers,
+                                 seed=args.seed, overwrite=args.overwrite)
         print(f"wrote {counts} to {args.out} in {time.perf_counter() - start:.1f} s")
 
 
@@ -223,8 +223,9 @@ def build_parser():
     p.set_defaults(func=_refine_command)
 
     p = sub.add_parser("train", help="train NMR (or the neural subdivision baseline) on a folder of training pairs")
-    p.add_argument("data_dir", help="folder of .npz training pairs")
-    p.add_argument("--val", help="folder of .npz validation pairs (best.pt keeps the lowest validation loss)")
+    p.add_argument("data_dir", nargs="+", help="folder(s) of .npz training pairs, or .npz files")
+    p.add_argument("--val", nargs="+", help="folder(s) of .npz validation pairs, or files (best.pt keeps the lowest "
+                                            "validation loss)")
     p.add_argument("-o", "--output", required=True, help="run folder: best.pt, last.pt, resume.pt, history.csv/json")
     p.add_argument("--resume", action="store_true", help="continue the run in --output from its resume.pt")
     p.add_argument("--overwrite", action="store_true", help="replace the run already in --output")
@@ -251,6 +252,8 @@ def build_parser():
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--method", default="ssp", choices=["ssp", "project"], help="ground truth by the SSP map or by closest points")
     p.add_argument("--workers", type=int, default=2, help="processes for the built-in dataset")
+    p.add_argument("--only", nargs="+", choices=list(SETS), default=list(SETS),
+                   help="make only these parts of the built-in dataset (default: all)")
     p.add_argument("--overwrite", action="store_true", help="replace what is already in OUT")
     p.set_defaults(func=_make_data_command)
 

@@ -34,9 +34,9 @@ from nmr_lite.mesh import (
     normalize_unit_cube,
     validate_mesh,
 )
-from nmr_lite.operators import level_operators
+from nmr_lite.operators import join_levels, level_operators
 from nmr_lite.ssp import decimate, map_to_fine
-from nmr_lite.topology import join_levels, subdivision_barycentric, subdivision_levels
+from nmr_lite.topology import subdivision_barycentric, subdivision_levels
 
 
 class TrainingPair(NamedTuple):
@@ -213,14 +213,69 @@ def load_pair(path):
     return TrainingPair(path.stem, V, F, gt, levels)
 
 
+def pair_files(sources):
+    """The ``.npz`` training pairs named by ``sources``, in order.
+
+    Not used in the notebooks; :func:`load_training_set` and
+    :func:`nmr_lite.train.data_fingerprint` call it (its topic: notebook 06,
+    which trains ``nmr-mix`` on several folders).
+
+    Parameters
+    ----------
+    sources : str, Path, or list of them
+        Folders (each gives its ``*.npz``, sorted by name) and single ``.npz``
+        files, in the order given.
+
+    Returns
+    -------
+    list of Path
+
+    Raises
+    ------
+    MeshError
+        For a folder without pairs, a path that is neither a folder nor an
+        ``.npz`` file, or a pair named twice.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> for name in ("b", "a"):
+    ...     _ = (folder / f"{name}.npz").write_bytes(b"")
+    >>> [f.name for f in pair_files([folder, folder / "b.npz"])]  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    nmr_lite.mesh.MeshError: ...b.npz: named twice among the training pairs
+    >>> [f.name for f in pair_files(folder)]
+    ['a.npz', 'b.npz']
+    """
+    files = []
+    for source in [sources] if isinstance(sources, (str, Path)) else sources:
+        source = Path(source)
+        if source.is_dir():
+            found = sorted(source.glob("*.npz"))
+            if not found:
+                raise MeshError(f"{source}: no training pairs (*.npz) found")
+        elif source.suffix == ".npz" and source.is_file():
+            found = [source]
+        else:
+            raise MeshError(f"{source}: neither a folder of training pairs nor an .npz file")
+        for f in found:
+            if f.resolve() in {g.resolve() for g in files}:
+                raise MeshError(f"{f}: named twice among the training pairs")
+            files.append(f)
+    return files
+
+
 def load_training_set(folder):
-    """All pairs in a folder, sorted by file name.
+    """All pairs in a folder (or in several folders and files), sorted by file name within a folder.
 
     Taught in notebook 04.
 
     Parameters
     ----------
-    folder : str or Path
+    folder : str, Path, or list of them
+        See :func:`pair_files`.
 
     Returns
     -------
@@ -229,7 +284,7 @@ def load_training_set(folder):
     Raises
     ------
     MeshError
-        If the folder holds no ``*.npz``, or for the first pair :func:`load_pair` refuses.
+        If a folder holds no ``*.npz``, or for the first pair :func:`load_pair` refuses.
 
     Examples
     --------
@@ -240,11 +295,7 @@ def load_training_set(folder):
     >>> [(pair.name, len(pair.F), pair.gt.shape) for pair in load_training_set(folder)]
     [('mesh_000', 42, (86, 3)), ('mesh_001', 38, (78, 3))]
     """
-    folder = Path(folder)
-    files = sorted(folder.glob("*.npz"))
-    if not files:
-        raise MeshError(f"{folder}: no training pairs (*.npz) found")
-    return [load_pair(f) for f in files]
+    return [load_pair(f) for f in pair_files(folder)]
 
 
 def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True):
@@ -486,7 +537,8 @@ def load_samples(folder, levels, device="cpu"):
 
     Parameters
     ----------
-    folder : str or Path
+    folder : str, Path, or list of them
+        Folders and pair files (:func:`pair_files`).
     levels : int
         L; every pair must hold ground truth for at least that many levels.
     device : str or torch.device
@@ -494,7 +546,7 @@ def load_samples(folder, levels, device="cpu"):
     Returns
     -------
     list of Sample
-        Sorted by file name.
+        In :func:`pair_files` order (sorted by file name within a folder).
 
     Raises
     ------
@@ -510,9 +562,10 @@ def load_samples(folder, levels, device="cpu"):
     [('mesh_000', (23, 3), (86, 3), torch.float32, 1)]
     """
     samples = []
-    for pair in load_training_set(folder):
+    for path in pair_files(folder):
+        pair = load_pair(path)
         if pair.levels < levels:
-            raise MeshError(f"{Path(folder) / pair.name}.npz: ground truth for {pair.levels} levels, "
+            raise MeshError(f"{path}: ground truth for {pair.levels} levels, "
                             f"training asks for {levels}")
         V, offset, scale = normalize_unit_cube(pair.V)  # float64, as refine does, then float32
         gt = (pair.gt_level(levels) - offset) / scale
@@ -559,7 +612,7 @@ def collate(samples):
     """Join samples into one disjoint union (on their device).
 
     One sample is a batch as it is: its operators were built once. Several
-    are joined by :func:`nmr_lite.topology.join_levels` (index offsetting)
+    are joined by :func:`nmr_lite.operators.join_levels` (index offsetting)
     and the union's sparse maps are built for the step (a few milliseconds
     per mesh). This adds the ground truth in the union's vertex order and
     eq. 11's per-mesh weights. Not used in the notebooks;

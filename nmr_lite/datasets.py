@@ -1,8 +1,8 @@
 """The recipe of the repository's small dataset, ``data_small/`` (``nmr-lite make-data data_small``).
 
-Procedural shapes (:mod:`nmr_lite.shapes`) made into SSP training pairs
-(:mod:`nmr_lite.data`) and test meshes, in a process pool. Deterministic:
-the same command writes the same arrays.
+Procedural shapes (:mod:`nmr_lite.shapes`, :mod:`nmr_lite.families`) made
+into SSP training pairs (:mod:`nmr_lite.data`) and test meshes, in a process
+pool. Deterministic: the same command writes the same arrays.
 """
 
 from concurrent.futures import ProcessPoolExecutor
@@ -19,14 +19,37 @@ from nmr_lite.data import (
     save_pair,
 )
 from nmr_lite.mesh import denormalize, normalize_unit_cube, save_mesh
+from nmr_lite.families import FAMILIES
 from nmr_lite.shapes import POSES, SHAPES, TEST_SHAPES, fish
 
-DATASET_FILES = ("fish_fine.ply", "fish_train/*.npz", "fish_val/*.npz", "test/*.obj", "poses/*.obj")
+STYLE_SETS = {
+    "part_train": [("part", 0, 6)],
+    "part_val": [("part", 0, 2)],
+    "mix_train": [("part", 1, 2), ("part", 2, 2), ("part", 3, 2), ("vase", 0, 2), ("vase", 1, 2), ("worm", 0, 2),
+                  ("worm", 1, 2)],
+    "mix_val": [("part", 4, 1), ("worm", 2, 1)],
+}
+"""The training shapes of the style models (notebook 06): folder -> ``(family, seed, pairs)``.
+
+``part_*``: one mechanical part (:func:`nmr_lite.families.part` 0), the
+training shape of ``nmr-part``; ``mix_*``: other parts and organic shapes
+that ``nmr-mix`` trains on beside the fish and part 0 (README, "Styles").
+"""
+
+SETS = {
+    "fish": ("fish_fine.ply", "fish_train/*.npz", "fish_val/*.npz"),
+    "test": ("test/*.obj",),
+    "poses": ("poses/*.obj",),
+    "styles": tuple(f"{folder}/*.npz" for folder in STYLE_SETS),
+}
+"""The parts of the dataset :func:`make_data_small` can make, and what each writes (globs under its folder)."""
+
+DATASET_FILES = tuple(pattern for patterns in SETS.values() for pattern in patterns)
 """What :func:`make_data_small` writes, as glob patterns under its folder."""
 
 
-def _fish_pair_job(job):
-    """Worker: one fish training pair (module level so that a process pool can run it)."""
+def _pair_job(job):
+    """Worker: one training pair (module level so that a process pool can run it)."""
     V, F, path, n_faces, levels, seed = job
     save_pair(path, make_pair(V, F, n_faces, levels, seed=seed, name=Path(path).stem, progress=False))
     return path
@@ -40,6 +63,12 @@ def _test_shape_job(job):
     save_mesh(Path(folder) / f"{name}_coarse.obj", Vc, Fc)
     save_mesh(Path(folder) / f"{name}_gt.obj", Vn, F)
     return name
+
+
+def _style_fine_job(job):
+    """Worker: the fine mesh of one training shape of the style sets."""
+    family, seed, fine_faces, spacing = job
+    return FAMILIES[family](seed, n_faces=fine_faces, spacing=spacing)
 
 
 def _pose_job(job):
@@ -57,7 +86,8 @@ def _pose_job(job):
 
 
 def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, fish_faces=140000,
-                    fish_spacing=0.0045, workers=2, seed=0, overwrite=False):
+                    fish_spacing=0.0045, style_faces=320, style_fine_faces=50000, style_spacing=0.01, sets=tuple(SETS),
+                    workers=2, seed=0, overwrite=False):
     """Build the repository's small dataset (``nmr-lite make-data data_small``).
 
     Not called in the notebooks, which read the dataset it wrote (notebook 04
@@ -81,6 +111,13 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       (seed ``seed + 1000``) at rest and under :data:`nmr_lite.shapes.POSES`,
       the same map applied to the coarse and the fine fish; this fish is
       ``fish(fine_faces)`` at the default grid step, not the training fish.
+    * ``part_train/``, ``part_val/``, ``mix_train/``, ``mix_val/``: the
+      style sets of :data:`STYLE_SETS` (notebook 06), pairs
+      ``FAMILYSEED_NNN.npz`` of coarse meshes of ``style_faces * (1 +- 0.2)``
+      faces (256-384 by default) decimated from fine shapes of about
+      ``style_fine_faces`` faces (:data:`nmr_lite.families.FAMILIES` at grid
+      step ``style_spacing``); decimation seeds ``seed + k`` in the training
+      folders, ``seed + 100 + k`` in the validation ones.
 
     Every file but ``fish_fine.ply`` is in its fine mesh's unit cube, computed
     as the authors' code does (float32, ``normalize_unit_cube(..., authors=True)``).
@@ -99,6 +136,14 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         Face count asked of the fine training fish.
     fish_spacing : float
         Its marching-cubes grid step (see :func:`nmr_lite.shapes.fish`).
+    style_faces, style_fine_faces : int
+        Coarse and fine face counts of the style sets.
+    style_spacing : float
+        Marching-cubes grid step of their fine shapes.
+    sets : sequence of str
+        Which parts of the dataset to make (keys of :data:`SETS`: ``fish``,
+        ``test``, ``poses``, ``styles``; all by default). Only their files
+        are checked against ``overwrite``.
     workers : int
         Processes to run the jobs on (results do not depend on it).
     seed : int
@@ -109,14 +154,14 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
     Returns
     -------
     dict
-        Counts of what was written: ``{"train": ..., "val": ..., "test": ...,
-        "poses": ...}``.
+        Counts of what was written, e.g. ``{"train": ..., "val": ..., "test": ...,
+        "poses": ..., "part_train": ..., ...}`` (the sets made).
 
     Raises
     ------
     ValueError
-        If ``out_dir`` already holds a dataset (:data:`DATASET_FILES`) and
-        ``overwrite`` is False; checked before any work.
+        For an unknown set, or if ``out_dir`` already holds files of the sets
+        asked for (:data:`SETS`) and ``overwrite`` is False; checked before any work.
 
     Examples
     --------
@@ -131,32 +176,65 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
     ...
     ValueError: ...: already holds 1 file(s) this would replace (fish_fine.ply); pass --overwrite ...
     """
+    unknown = sorted(set(sets) - set(SETS))
+    if unknown:
+        raise ValueError(f"unknown dataset part(s) {', '.join(unknown)}; choose from {', '.join(SETS)}")
     out = Path(out_dir)
-    claim_output_folder(out, DATASET_FILES, overwrite)
-    for sub in ("fish_train", "fish_val", "test", "poses"):
-        (out / sub).mkdir(parents=True, exist_ok=True)
-    V, F = fish(fish_faces, spacing=fish_spacing)
-    save_mesh(out / "fish_fine.ply", V, F)
-    rng = np.random.default_rng(seed)
-    jobs = []
-    for folder, count, first in (("fish_train", n_train, seed), ("fish_val", n_val, seed + 100)):
-        faces = face_counts(n_faces, 0.2, count, rng)
-        for k in range(count):
-            path = out / folder / f"fish_{first + k:03d}.npz"
-            jobs.append((_fish_pair_job, (V, F, path, int(faces[k]), levels, first + k)))
-    jobs.append((_pose_job, (*fish(fine_faces), out / "poses", n_faces, seed + 1000)))  # not the training fish
-    jobs += [(_test_shape_job, (name, out / "test", fine_faces, n_faces, seed)) for name in TEST_SHAPES]
-    bar = tqdm(total=len(jobs), desc="make-data", unit="job")
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            for _ in pool.map(_run_job, jobs):
+    claim_output_folder(out, [pattern for name in sets for pattern in SETS[name]], overwrite)
+    jobs, counts = [], {}
+    if "fish" in sets:
+        for sub in ("fish_train", "fish_val"):
+            (out / sub).mkdir(parents=True, exist_ok=True)
+        V, F = fish(fish_faces, spacing=fish_spacing)
+        save_mesh(out / "fish_fine.ply", V, F)
+        rng = np.random.default_rng(seed)
+        for folder, count, first in (("fish_train", n_train, seed), ("fish_val", n_val, seed + 100)):
+            faces = face_counts(n_faces, 0.2, count, rng)
+            for k in range(count):
+                path = out / folder / f"fish_{first + k:03d}.npz"
+                jobs.append((_pair_job, (V, F, path, int(faces[k]), levels, first + k)))
+        counts.update(train=n_train, val=n_val)
+    if "poses" in sets:
+        (out / "poses").mkdir(parents=True, exist_ok=True)
+        jobs.append((_pose_job, (*fish(fine_faces), out / "poses", n_faces, seed + 1000)))  # not the training fish
+        counts["poses"] = 1 + len(POSES)
+    if "test" in sets:
+        (out / "test").mkdir(parents=True, exist_ok=True)
+        jobs += [(_test_shape_job, (name, out / "test", fine_faces, n_faces, seed)) for name in TEST_SHAPES]
+        counts["test"] = len(TEST_SHAPES)
+    if "styles" in sets:
+        shapes = sorted({(family, number) for entries in STYLE_SETS.values() for family, number, _ in entries})
+        fine = _run_jobs([(_style_fine_job, (*shape, style_fine_faces, style_spacing)) for shape in shapes],
+                         workers, "fine shapes")
+        rng = np.random.default_rng(seed + 2000)
+        for folder, entries in STYLE_SETS.items():
+            (out / folder).mkdir(parents=True, exist_ok=True)
+            first = seed + 100 if folder.endswith("_val") else seed
+            for family, number, count in entries:
+                faces = face_counts(style_faces, 0.2, count, rng)
+                for k in range(count):
+                    path = out / folder / f"{family}{number}_{first + k:03d}.npz"
+                    jobs.append((_pair_job, (*fine[shapes.index((family, number))], path, int(faces[k]), levels,
+                                             first + k)))
+            counts[folder] = sum(count for _, _, count in entries)
+    _run_jobs(jobs, workers, "make-data")
+    return counts
+
+
+def _run_jobs(jobs, workers, desc):
+    """Run ``(function, arguments)`` jobs on ``workers`` processes, in order, with a progress bar; their results."""
+    results = []
+    with tqdm(total=len(jobs), desc=desc, unit="job") as bar:
+        if workers > 1:
+            with ProcessPoolExecutor(workers) as pool:
+                for result in pool.map(_run_job, jobs):
+                    results.append(result)
+                    bar.update(1)
+        else:
+            for job in jobs:
+                results.append(_run_job(job))
                 bar.update(1)
-    else:
-        for job in jobs:
-            _run_job(job)
-            bar.update(1)
-    bar.close()
-    return {"train": n_train, "val": n_val, "test": len(TEST_SHAPES), "poses": 1 + len(POSES)}
+    return results
 
 
 def _run_job(job):

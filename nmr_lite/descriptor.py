@@ -15,7 +15,7 @@ notebook 02 (``02_descriptor_invariance``).
 import numpy as np
 import torch
 
-from nmr_lite.topology import half_edge_twins, half_edges
+from nmr_lite.topology import laplacian_neighbours
 
 FEATURES = {"p": 1, "p+l1": 2, "p+l1+l2": 3, "meshcnn": 1}
 """Input features (Table 5 ablation) and how many 3-vectors of vertex features each reads.
@@ -65,7 +65,7 @@ def uniform_laplacian(P, F, order=1):
 
     ``l^(n+1)_i = l^(n)_i - mean_{j in N(i)} l^(n)_j`` with ``l^(0) = p``;
     on a boundary, ``N(i)`` is the two neighbours along it (the
-    boundary-curve Laplacian; :func:`nmr_lite.operators.laplacian_neighbours`
+    boundary-curve Laplacian; :func:`nmr_lite.topology.laplacian_neighbours`
     says why). Taught in notebook 02.
 
     Parameters
@@ -86,13 +86,8 @@ def uniform_laplacian(P, F, order=1):
     >>> uniform_laplacian(P, F)[0].tolist(), uniform_laplacian(P, F, order=2)[0].tolist()  # 4/3 p, (4/3)^2 p
     ([1.3333333333333333, 1.3333333333333333, 1.3333333333333333], [1.7777777777777777, 1.7777777777777777, 1.7777777777777777])
     """
-    # the pairs dst in N(src) of nmr_lite.operators.laplacian_neighbours (same floor: not importable here)
-    src, dst, _ = half_edges(F)
-    rim = half_edge_twins(F) < 0  # boundary half-edges a -> b: b is a's next rim neighbour, a is b's previous
-    keep = ~np.isin(src, src[rim])
-    src, dst = (torch.as_tensor(np.concatenate(x), device=P.device)
-                for x in ([src[keep], src[rim], dst[rim]], [dst[keep], dst[rim], src[rim]]))
-    degree = torch.bincount(src, minlength=len(P)).to(P.dtype)[:, None]
+    src, dst, degree = (torch.as_tensor(x, device=P.device) for x in laplacian_neighbours(F, len(P)))
+    degree = degree.to(P.dtype)[:, None]
     L = P
     for _ in range(order):
         L = L - torch.zeros_like(L).index_add_(0, src, L[dst]) / degree

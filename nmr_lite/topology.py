@@ -463,6 +463,55 @@ def vertex_valence(F):
     return np.bincount(np.asarray(F, dtype=np.int64).ravel())
 
 
+def laplacian_neighbours(F, n_vertices):
+    """The neighbour pairs of eq. 1's uniform Laplacian: rows ``i``, columns ``j``, ``N(i)`` once each.
+
+    An interior vertex's neighbours are the targets of its outgoing
+    half-edges (its one-ring). A boundary vertex's are its two neighbours
+    along the boundary only: the *boundary-curve* Laplacian
+    ``l_i = p_i - (p_prev + p_next) / 2``, not the one-sided umbrella over
+    all its neighbours. The classic boundary rules (Loop's and butterfly's,
+    :mod:`nmr_lite.subdivision`) treat the rim as a curve in the same way;
+    the umbrella's mean lies inside the surface, so at a rim vertex ``l1``
+    would point outward across the rim by about half an edge length even on
+    a flat patch: a signal of "boundary", not of shape, at every rim vertex.
+    The curve Laplacian is 0 on a straight rim and measures the rim's
+    curvature, as ``l1`` measures the surface's inside. On a closed mesh the
+    pairs are the directed edges of ``F`` in face order, as before.
+    :func:`nmr_lite.descriptor.uniform_laplacian_explicit` is the
+    explicit-loop twin (the tests check that it agrees with
+    :func:`nmr_lite.descriptor.uniform_laplacian` and
+    :func:`nmr_lite.operators.laplacian_operator`, which build on this).
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+        Edge-manifold, consistently oriented, no bowtie vertex; boundaries allowed.
+    n_vertices : int
+
+    Returns
+    -------
+    src, dst : (m,) int64 arrays
+        ``dst`` is a neighbour of ``src``.
+    degree : (n_vertices,) int64 array
+        ``|N(i)|``: the valence inside, 2 on the boundary.
+
+    Not used in the notebooks; :func:`nmr_lite.operators.laplacian_operator` and
+    :func:`nmr_lite.descriptor.uniform_laplacian` call it (its topic: notebook 02).
+
+    Examples
+    --------
+    >>> src, dst, degree = laplacian_neighbours([[0, 1, 2], [0, 2, 3]], 4)  # a square: all four on its rim
+    >>> sorted(dst[src == 0].tolist()), degree.tolist()  # 0's rim neighbours are 1 and 3, not 2
+    ([1, 3], [2, 2, 2, 2])
+    """
+    src, dst, _ = half_edges(F)
+    rim = half_edge_twins(F) < 0  # boundary half-edges a -> b: b is a's next rim neighbour, a is b's previous
+    keep = ~np.isin(src, src[rim])
+    src, dst = np.concatenate([src[keep], src[rim], dst[rim]]), np.concatenate([dst[keep], dst[rim], src[rim]])
+    return src, dst, np.bincount(src, minlength=n_vertices)
+
+
 class Level(NamedTuple):
     """The topology of one refinement level, independent of vertex positions (notebooks 02-04 read it).
 
@@ -596,52 +645,3 @@ def subdivision_barycentric(F, levels):
     if not np.allclose(W.sum(axis=1), 1.0):
         raise AssertionError("subdivided vertex outside its coarse face")
     return face_ids, W, faces, parents
-
-
-def join_levels(meshes):
-    """Join several meshes and their precomputed levels into one disjoint union.
-
-    The union's levels are what :func:`subdivision_levels` gives for the union's faces (the same edges
-    in the same lexicographic order, so the same new-vertex numbering; faces may be listed in another
-    order), but they are built by index offsetting alone. Training batches meshes with it
-    (:func:`nmr_lite.train.collate`); not used in the notebooks (notebook 04 trains).
-
-    Parameters
-    ----------
-    meshes : list of (n_vertices, F, levels)
-        Each mesh's vertex count, faces and ``subdivision_levels(F, L)``, one ``L`` for all.
-
-    Returns
-    -------
-    F : (sum nF, 3) int64 array
-        The union's coarse faces.
-    levels : list of Level
-        The union's topology, level by level.
-    maps : list of int64 arrays
-        ``maps[k]`` sends mesh ``k``'s vertex indices at the finest level to
-        union indices (its first ``n_l`` entries serve level ``l``).
-
-    Examples
-    --------
-    >>> tet = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
-    >>> F, levels, maps = join_levels([(4, tet, subdivision_levels(tet, 1))] * 2)
-    >>> len(F), len(levels[0].edges), maps[1][:4].tolist()
-    (8, 12, [4, 5, 6, 7])
-    """
-    starts = np.cumsum([0] + [n for n, _, _ in meshes])
-    maps = [np.arange(a, a + n) for a, (n, _, _) in zip(starts, meshes)]  # local -> union index
-    F = np.concatenate([m[np.asarray(f)] for m, (_, f, _) in zip(maps, meshes)])
-    n, out = int(starts[-1]), []
-    for l in range(len(meshes[0][2])):
-        levels = [lv[l] for _, _, lv in meshes]
-        edges = np.concatenate([m[lv.edges] for m, lv in zip(maps, levels)])  # a < b kept: maps are increasing
-        order = np.lexsort((edges[:, 1], edges[:, 0]))  # lexicographic, as edge_topology sorts them
-        rank = np.empty_like(order)
-        rank[order] = np.arange(len(order))
-        first = np.cumsum([0] + [len(lv.edges) for lv in levels])
-        maps = [np.concatenate([m, n + rank[a:b]]) for m, a, b in zip(maps, first, first[1:])]
-        faces = np.concatenate([m[lv.faces] for m, lv in zip(maps, levels)])
-        flaps = np.concatenate([m[lv.flaps] for m, lv in zip(maps, levels)])[order]
-        out.append(Level(edges[order], faces, flaps, n))
-        n += len(edges)
-    return F, out, maps

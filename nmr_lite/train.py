@@ -52,7 +52,7 @@ from nmr_lite.checkpoint import (
     save_checkpoint,
     save_torch,
 )
-from nmr_lite.data import collate, load_samples
+from nmr_lite.data import collate, load_samples, pair_files
 from nmr_lite.loss import LOSSES, deep_supervision
 from nmr_lite.mesh import atomic_write
 from nmr_lite.model import NMR
@@ -191,18 +191,32 @@ def data_fingerprint(folder):
     Not used in the notebooks; :func:`train` stores it in every checkpoint
     and checks it on resume (its topic: notebook 04).
 
+    Parameters
+    ----------
+    folder : str, Path, or list of them
+        Folders and pair files (:func:`nmr_lite.data.pair_files`).
+
+    Returns
+    -------
+    dict
+        ``path`` (the resolved source, or a list of them), ``sha256`` and ``files``.
+
     Examples
     --------
     >>> import tempfile
-    >>> data_fingerprint(tempfile.mkdtemp())["sha256"][:12], data_fingerprint(tempfile.mkdtemp())["files"]
-    ('e3b0c44298fc', 0)
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> _ = (folder / "a.npz").write_bytes(b"")
+    >>> data_fingerprint(folder)["sha256"][:12], data_fingerprint(folder)["files"]
+    ('ca978112ca1b', 1)
     """
     digest = hashlib.sha256()
-    files = sorted(Path(folder).glob("*.npz"))
+    files = pair_files(folder)
     for f in files:
         digest.update(f.name.encode())
         digest.update(f.read_bytes())
-    return {"path": str(Path(folder).resolve()), "sha256": digest.hexdigest(), "files": len(files)}
+    sources = [folder] if isinstance(folder, (str, Path)) else list(folder)
+    paths = [str(Path(source).resolve()) for source in sources]
+    return {"path": paths[0] if len(paths) == 1 else paths, "sha256": digest.hexdigest(), "files": len(files)}
 
 
 def epoch_order(n, epoch, seed, rank=0, world=1):
@@ -418,10 +432,11 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
     Parameters
     ----------
     config : TrainConfig
-    train_dir : str or Path
-        Folder of ``.npz`` training pairs (:mod:`nmr_lite.data`).
-    val_dir : str or Path, optional
-        Folder of validation pairs; ``best.pt`` keeps the epoch of lowest
+    train_dir : str, Path, or list of them
+        Folder of ``.npz`` training pairs (:mod:`nmr_lite.data`), or several
+        folders and pair files (:func:`nmr_lite.data.pair_files`).
+    val_dir : str, Path, or list of them, optional
+        Folder(s) of validation pairs; ``best.pt`` keeps the epoch of lowest
         validation loss. Without it, the lowest training loss decides.
     out_dir : str or Path
         The run folder (created).

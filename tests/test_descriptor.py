@@ -19,8 +19,8 @@ from nmr_lite.descriptor import (
     uniform_laplacian_explicit,
 )
 from nmr_lite.mesh import edge_face_incidence
-from nmr_lite.operators import laplacian_neighbours, laplacian_operator
-from nmr_lite.topology import midpoint_subdivide, subdivision_levels
+from nmr_lite.operators import laplacian_operator
+from nmr_lite.topology import laplacian_neighbours, midpoint_subdivide, subdivision_levels
 from tests.test_boundary import cylinder, grid, hemisphere
 
 ICO = trimesh.creation.icosphere(1)

@@ -18,7 +18,7 @@ LAYERS = {
     "topology": 0, "loss": 0,
     "mesh": 1, "descriptor": 1, "operators": 1,
     "metrics": 2, "subdivision": 2, "ssp": 2, "shapes": 2, "model": 2, "viz": 2,
-    "data": 3, "neural_subdivision": 3,
+    "data": 3, "neural_subdivision": 3, "families": 3,
     "checkpoint": 4, "datasets": 4,
     "api": 5, "train": 5,
     "benchmark": 6,

@@ -216,9 +216,8 @@ def load_pair(path):
 def pair_files(sources):
     """The ``.npz`` training pairs named by ``sources``, in order.
 
-    Not used in the notebooks; :func:`load_training_set` and
-    :func:`nmr_lite.train.data_fingerprint` call it (its topic: notebook 06,
-    which trains ``nmr-mix`` on several folders).
+    Not used in the notebooks; :func:`load_training_set` and :func:`nmr_lite.train.data_fingerprint`
+    call it (its topic: notebook 06, whose ``nmr-mix`` trains on several folders).
 
     Parameters
     ----------
@@ -240,14 +239,9 @@ def pair_files(sources):
     --------
     >>> import tempfile
     >>> folder = Path(tempfile.mkdtemp())
-    >>> for name in ("b", "a"):
-    ...     _ = (folder / f"{name}.npz").write_bytes(b"")
-    >>> [f.name for f in pair_files([folder, folder / "b.npz"])]  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    nmr_lite.mesh.MeshError: ...b.npz: named twice among the training pairs
-    >>> [f.name for f in pair_files(folder)]
-    ['a.npz', 'b.npz']
+    >>> _ = [(folder / name).write_bytes(b"") for name in ("b.npz", "a.npz")]
+    >>> [f.name for f in pair_files(folder)], [f.name for f in pair_files([folder / "b.npz", folder / "a.npz"])]
+    (['a.npz', 'b.npz'], ['b.npz', 'a.npz'])
     """
     files = []
     for source in [sources] if isinstance(sources, (str, Path)) else sources:
@@ -259,7 +253,7 @@ def pair_files(sources):
         elif source.suffix == ".npz" and source.is_file():
             found = [source]
         else:
-            raise MeshError(f"{source}: neither a folder of training pairs nor an .npz file")
+            raise MeshError(f"{source}: no training pairs (*.npz) found: not a folder or an .npz file")
         for f in found:
             if f.resolve() in {g.resolve() for g in files}:
                 raise MeshError(f"{f}: named twice among the training pairs")

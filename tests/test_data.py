@@ -7,6 +7,7 @@ from nmr_lite.data import (
     level_vertex_counts,
     load_pair,
     load_training_set,
+    pair_files,
     save_pair,
 )
 from nmr_lite.mesh import MeshError
@@ -49,3 +50,17 @@ def test_bad_pairs_are_named(tmp_path):
         load_pair(tmp_path / "junk.npz")
     with pytest.raises(MeshError, match="no training pairs"):
         load_training_set(tmp_path / "empty")
+
+
+def test_pairs_from_several_folders_and_files_in_the_order_given(tmp_path):
+    pair = sphere_pair(1)
+    for folder, names in (("a", ("y", "x")), ("b", ("z",))):
+        for name in names:
+            save_pair(tmp_path / folder / f"{name}.npz", pair)
+    files = pair_files([tmp_path / "b", tmp_path / "a"])
+    assert [f"{f.parent.name}/{f.stem}" for f in files] == ["b/z", "a/x", "a/y"]
+    assert [p.name for p in load_training_set([tmp_path / "a" / "y.npz", tmp_path / "b"])] == ["y", "z"]
+    with pytest.raises(MeshError, match="x.npz: named twice"):
+        pair_files([tmp_path / "a", tmp_path / "a" / "x.npz"])
+    with pytest.raises(MeshError, match="missing.npz: no training pairs"):
+        pair_files([tmp_path / "a", tmp_path / "missing.npz"])

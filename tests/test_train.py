@@ -228,3 +228,15 @@ def test_ablation_smoke_run_writes_the_tables(data, tmp_path):
     assert variant_config(TrainConfig(), {"aggregation": "max"}).model_kwargs == {"aggregation": "max"}
     with pytest.raises(ValueError, match="unknown ablation tables"):
         run_ablations(*data, test, tmp_path / "abl", tables=["dropout"])
+
+
+def test_training_on_several_folders_sees_every_pair_and_records_them(data, tmp_path):
+    extra = write_set(tmp_path / "extra", 2, seed=50)
+    run = tmp_path / "multi"
+    assert main(["train", str(data[0]), str(extra / "e1.npz"), "--val", str(data[1]), str(extra / "e0.npz"),
+                 "-o", str(run), "--epochs", "1", "--levels", "1"]) == 0
+    source = load_checkpoint(run / "best.pt").metadata["data"]
+    assert source["train"]["files"] == 5 and source["val"]["files"] == 3
+    assert source["train"]["path"] == [str(data[0].resolve()), str((extra / "e1.npz").resolve())]
+    joined = train(small(epochs=1), [data[0], extra], None, tmp_path / "api", progress=False)
+    assert joined.history[0]["train"] > 0

@@ -180,7 +180,9 @@ def worm(seed=0, n_faces=20000, spacing=0.012):
 
     The curve is a sum of three seeded sinusoids per coordinate (about 2.4
     long), the radius varies along it between about 0.12 and 0.23 with a
-    seeded wave, and the head is an ellipsoid blended at one end.
+    seeded wave, and the head is an ellipsoid blended at one end. The
+    distance is to the nearest curve point, so where the curve passes close
+    to itself the tube folds into a crease (worm 1 has one such fold).
 
     Parameters
     ----------

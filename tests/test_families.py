@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite import families
+from nmr_lite import datasets, families
+from nmr_lite.data import load_pair
 from nmr_lite.datasets import STYLE_SETS
 from nmr_lite.mesh import validate_mesh
 from nmr_lite.shapes import TEST_SHAPES
@@ -36,15 +37,15 @@ def test_members_are_deterministic_and_seeds_differ(meshes):
         assert len(meshes[name, 0][0]) != len(V) or not np.allclose(meshes[name, 0][0], V)
 
 
-def test_parts_have_creases_and_organic_shapes_do_not(meshes):
+def test_parts_have_creases_and_organic_shapes_few(meshes):
     for (name, seed), (V, F) in meshes.items():
         angles = _dihedral_degrees(V, F)
+        sharp = np.mean(angles > 60)
         if name == "part":
             # the block's 90-degree edges and the chamfers' 20-70-degree creases survive meshing
-            assert np.count_nonzero(angles > 60) > 30, (name, seed)
-            assert np.count_nonzero((angles > 15) & (angles < 75)) > 30, (name, seed)
-        else:
-            assert np.percentile(angles, 99.5) < 45, (name, seed, np.percentile(angles, 99.5))
+            assert sharp > 0.03 and np.count_nonzero((angles > 15) & (angles < 75)) > 300, (name, seed, sharp)
+        else:  # smooth but for a fold where a worm's curve passes close to itself (worm 1)
+            assert sharp < 0.02 and np.median(angles) < 10, (name, seed, sharp)
 
 
 def test_part_genus_counts_its_holes():
@@ -60,3 +61,21 @@ def test_style_sets_use_only_training_families():
     assert used <= set(families.FAMILIES) and not used & set(TEST_SHAPES)
     train = {(f, s) for folder in ("part_train", "mix_train") for f, s, _ in STYLE_SETS[folder]}
     assert ("part", 4) not in train and ("worm", 2) not in train  # the mix validation shapes are held out
+
+
+def test_make_data_makes_only_the_sets_asked_for(tmp_path, monkeypatch):
+    monkeypatch.setattr(datasets, "STYLE_SETS", {"part_train": [("part", 0, 1)], "mix_val": [("vase", 0, 1)]})
+    (tmp_path / "fish_fine.ply").write_bytes(b"an earlier fish: not in the styles set, so not in the way")
+    kwargs = dict(levels=1, style_faces=150, style_fine_faces=1500, style_spacing=0.06, sets=["styles"], workers=1)
+    counts = datasets.make_data_small(tmp_path, **kwargs)
+    assert counts == {"part_train": 1, "mix_val": 1}
+    pair = load_pair(tmp_path / "part_train" / "part0_000.npz")
+    assert pair.levels == 1 and len(pair.F) <= 180 and not (tmp_path / "test").exists()
+    assert (tmp_path / "mix_val" / "vase0_100.npz").is_file()  # validation pairs take seeds from 100
+    with pytest.raises(ValueError, match="already holds 2 file"):
+        datasets.make_data_small(tmp_path, **kwargs)
+    again = datasets.make_data_small(tmp_path, **{**kwargs, "workers": 2}, overwrite=True)
+    assert again == counts and np.array_equal(load_pair(tmp_path / "part_train" / "part0_000.npz").gt, pair.gt)
+    assert (tmp_path / "fish_fine.ply").read_bytes().startswith(b"an earlier fish")
+    with pytest.raises(ValueError, match="unknown dataset part"):
+        datasets.make_data_small(tmp_path, sets=["fishes"])

@@ -30,6 +30,7 @@ import torch
 from nmr_lite.mesh import (
     MeshError,
     atomic_write,
+    edge_face_incidence,
     load_mesh,
     normalize_unit_cube,
     validate_mesh,
@@ -62,22 +63,24 @@ class TrainingPair(NamedTuple):
 
     def gt_level(self, level):
         """Ground-truth positions of level ``level`` (1-based; 0 gives the coarse vertices): the first ``nV_level`` rows."""
-        return self.gt[: level_vertex_counts(len(self.V), len(self.F), level)[-1]]
+        n_boundary = int((edge_face_incidence(self.F)[1] == 1).sum())
+        return self.gt[: level_vertex_counts(len(self.V), len(self.F), level, n_boundary)[-1]]
 
 
-def level_vertex_counts(n_vertices, n_faces, levels):
-    """Vertex counts of levels 0..levels of midpoint subdivision of a closed mesh.
+def level_vertex_counts(n_vertices, n_faces, levels, n_boundary_edges=0):
+    """Vertex counts of levels 0..levels of midpoint subdivision of a mesh.
 
-    A closed triangle mesh has ``3 nF / 2`` edges; each level adds one vertex per
-    edge and quadruples the faces. Not used in the notebooks;
-    :meth:`TrainingPair.gt_level` and :func:`load_pair` call it (its topic:
-    notebook 04).
+    A triangle mesh with ``nB`` boundary edges has ``(3 nF + nB) / 2`` edges; each level adds one
+    vertex per edge, quadruples the faces and halves every boundary edge. Not used in the notebooks;
+    :meth:`TrainingPair.gt_level` and :func:`load_pair` call it (its topic: notebook 04).
 
     Parameters
     ----------
     n_vertices, n_faces : int
         Of the coarse mesh.
     levels : int
+    n_boundary_edges : int
+        Of the coarse mesh (0: closed).
 
     Returns
     -------
@@ -86,22 +89,21 @@ def level_vertex_counts(n_vertices, n_faces, levels):
 
     Examples
     --------
-    >>> level_vertex_counts(4, 4, 3)  # a tetrahedron: 4 + 6 edges, + 24, + 96
-    [4, 10, 34, 130]
+    >>> level_vertex_counts(4, 4, 3), level_vertex_counts(3, 1, 2, 3)  # a tetrahedron; a triangle
+    ([4, 10, 34, 130], [3, 6, 15])
     """
     counts = [n_vertices]
     for _ in range(levels):
-        counts.append(counts[-1] + 3 * n_faces // 2)
-        n_faces *= 4
+        counts.append(counts[-1] + (3 * n_faces + n_boundary_edges) // 2)
+        n_faces, n_boundary_edges = 4 * n_faces, 2 * n_boundary_edges
     return counts
 
 
 def save_pair(path, pair):
     """Write a :class:`TrainingPair` to ``path`` (``.npz``), atomically.
 
-    Positions are stored as float32, faces as int64 (module docstring). Not
-    used in the notebooks; :func:`make_training_set` and ``nmr-lite make-data``
-    write pairs with it (its topic: notebook 04).
+    Positions are stored as float32, faces as int64 (module docstring). Not used in the notebooks;
+    :func:`make_training_set` and ``nmr-lite make-data`` write pairs with it (its topic: notebook 04).
 
     Parameters
     ----------
@@ -169,8 +171,7 @@ def claim_output_folder(folder, patterns, overwrite):
 def load_pair(path):
     """Read and check one training pair.
 
-    Not used in the notebooks; :func:`load_training_set` calls it (its topic:
-    notebook 04).
+    Not used in the notebooks; :func:`load_training_set` calls it (its topic: notebook 04).
 
     Parameters
     ----------
@@ -185,8 +186,8 @@ def load_pair(path):
     Raises
     ------
     MeshError
-        If the file is not a pair, the coarse mesh is invalid, or ``gt`` has the
-        wrong size or non-finite values.
+        If the file is not a pair, the coarse mesh is invalid (non-manifold; a
+        boundary is allowed), or ``gt`` has the wrong size or non-finite values.
 
     Examples
     --------
@@ -204,8 +205,8 @@ def load_pair(path):
             V, F, gt, levels = z["V"], z["F"], z["gt"], int(z["levels"])
     except (OSError, KeyError, ValueError) as exc:
         raise MeshError(f"{path}: not a training pair (.npz with V, F, gt, levels): {exc}") from exc
-    validate_mesh(V, F, str(path))
-    expected = level_vertex_counts(len(V), len(F), levels)[-1]
+    validate_mesh(V, F, str(path), allow_boundary=True)
+    expected = level_vertex_counts(len(V), len(F), levels, int((edge_face_incidence(F)[1] == 1).sum()))[-1]
     if gt.shape != (expected, 3):
         raise MeshError(f"{path}: gt has shape {gt.shape}, expected ({expected}, 3) for {levels} levels")
     if not np.all(np.isfinite(gt)):
@@ -304,7 +305,7 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
     ----------
     V_fine : (nV, 3) float array
     F_fine : (nF, 3) int array
-        Closed, edge-manifold fine mesh.
+        Edge-manifold fine mesh, closed or with boundary (:func:`nmr_lite.ssp.decimate` keeps the rim).
     n_faces : int
         Face count of the coarse mesh.
     levels : int

@@ -541,6 +541,39 @@ def boundary_loops(F):
     return np.split(ordered, np.flatnonzero(np.diff(low[ordered])) + 1) if len(on) else []
 
 
+def triangle_quality(P, faces):
+    """Shape quality ``4 sqrt(3) area / (l0^2 + l1^2 + l2^2)``: 1 equilateral, 0 degenerate.
+
+    Not used in the notebooks; :mod:`nmr_lite.ssp` refuses collapses that make bad triangles with it,
+    and the tests check remeshed shapes with it (its topic: notebook 04's data).
+
+    Parameters
+    ----------
+    P : (n, 2) or (n, 3) float array
+        Positions (plane or space).
+    faces : (m, 3) int array
+
+    Returns
+    -------
+    (m,) float64 array
+
+    Examples
+    --------
+    >>> triangle_quality(np.array([[0.0, 0], [1, 0], [0.5, 0.75 ** 0.5]]), np.array([[0, 1, 2]]))  # equilateral
+    array([1.])
+    """
+    a, b, c = P[faces[:, 0]], P[faces[:, 1]], P[faces[:, 2]]
+    u, w = b - a, c - a
+    if P.shape[1] == 2:
+        area = 0.5 * np.abs(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0])
+    else:  # column arithmetic: cheaper than np.cross on the few faces of a one-ring
+        n = np.stack([u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1], u[:, 2] * w[:, 0] - u[:, 0] * w[:, 2],
+                      u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]], axis=1)
+        area = 0.5 * np.sqrt((n * n).sum(1))
+    lengths = (u ** 2).sum(1) + ((c - b) ** 2).sum(1) + ((a - c) ** 2).sum(1)
+    return 4.0 * np.sqrt(3.0) * area / np.maximum(lengths, 1e-300)
+
+
 def normalize_unit_cube(V, authors=False):
     """Move a mesh into the unit cube: subtract the per-axis minimum, divide by the largest extent.
 

@@ -225,8 +225,8 @@ def join_levels(meshes):
 
     The union's levels are what :func:`nmr_lite.topology.subdivision_levels` gives for the union's faces (the same edges
     in the same lexicographic order, so the same new-vertex numbering; faces may be listed in another
-    order), but they are built by index offsetting alone. Training batches meshes with it
-    (:func:`nmr_lite.data.collate`); not used in the notebooks (notebook 04 trains).
+    order), but they are built by index offsetting alone; a boundary's missing corners (-1) stay -1.
+    Training batches meshes with it (:func:`nmr_lite.data.collate`); not used in the notebooks (notebook 04 trains).
 
     Parameters
     ----------
@@ -264,7 +264,7 @@ def join_levels(meshes):
         first = np.cumsum([0] + [len(lv.edges) for lv in levels])
         maps = [np.concatenate([m, n + rank[a:b]]) for m, a, b in zip(maps, first, first[1:])]
         faces = np.concatenate([m[lv.faces] for m, lv in zip(maps, levels)])
-        flaps = np.concatenate([m[lv.flaps] for m, lv in zip(maps, levels)])[order]
+        flaps = np.concatenate([np.where(lv.flaps < 0, -1, m[lv.flaps]) for m, lv in zip(maps, levels)])[order]
         out.append(Level(edges[order], faces, flaps, n))
         n += len(edges)
     return F, out, maps

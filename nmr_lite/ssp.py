@@ -6,23 +6,24 @@ a point on the fine surface that it "is". SSP builds that correspondence while
 decimating:
 
 1. **Decimate** the fine mesh by edge collapses in quadric-error order
-   (Garland and Heckbert 1997), or in random order among the cheapest edges.
+   (Garland and Heckbert 1997), or in random order among the cheapest edges;
+   a boundary stays where it is (:func:`decimate`).
 2. **Flatten** the one-ring of every collapsed edge ``(i, j)`` (all faces
    touching ``i`` or ``j``) to the plane with a least-squares conformal map
    (``igl.lscm``, ``i`` and ``j`` pinned), collapse ``j`` into ``i`` there and
    place ``i`` again by LSCM with the ring's boundary held fixed. Before and
    after the collapse the ring tiles the same plane polygon, so a point of the
-   new faces has a unique preimage among the old faces: a bijection.
+   new faces has a unique preimage among the old faces: a bijection. On a
+   boundary the ring is an open fan: ``i`` stays on the polygon's rim, and a
+   boundary edge's ring is flattened with the rim around it on a straight line.
 3. **Map back.** A point of the coarse mesh, given as (face, barycentric),
    walks the collapses in reverse order (Liu et al.'s direction): at every
    collapse whose new faces hold it, its plane position is located among the
    old faces and re-expressed in barycentric coordinates there. After the
    first collapse it is a fine face and barycentric, hence a 3D point on the
    fine surface. The walk is vectorized over all points at each collapse.
-   This direction needs only each collapse's two plane tilings, stored during
-   decimation, and serves any query points afterwards; tracking fine
-   vertices forward would give the inverse map, fine -> coarse, which would
-   then need point location on the coarse mesh to answer coarse queries.
+   It needs only each collapse's two plane tilings and serves any query
+   points afterwards (tracking fine vertices forward would give fine -> coarse).
 
 A collapse is refused (and retried later if its neighbourhood changes) if it
 breaks the link condition (manifoldness), flips or badly shapes a face in 3D,
@@ -41,8 +42,8 @@ import igl
 import numpy as np
 from tqdm.auto import tqdm
 
-from nmr_lite.mesh import validate_mesh
-from nmr_lite.topology import edge_topology
+from nmr_lite.mesh import boundary_loops, triangle_quality, validate_mesh
+from nmr_lite.topology import edge_topology, half_edge_twins, half_edges
 
 
 class Collapse(NamedTuple):
@@ -127,34 +128,6 @@ def _unit(u):
     return u / np.maximum(np.sqrt((u * u).sum(1)), 1e-300)[:, None]
 
 
-def triangle_quality(P, faces):
-    """Shape quality ``4 sqrt(3) area / (l0^2 + l1^2 + l2^2)``: 1 equilateral, 0 degenerate (SSP, notebook 04).
-
-    Parameters
-    ----------
-    P : (n, 2) or (n, 3) float array
-        Positions (plane or space).
-    faces : (m, 3) int array
-
-    Returns
-    -------
-    (m,) float64 array
-
-    Examples
-    --------
-    >>> triangle_quality(np.array([[0.0, 0], [1, 0], [0.5, 0.75 ** 0.5]]), np.array([[0, 1, 2]]))  # equilateral
-    array([1.])
-    """
-    a, b, c = P[faces[:, 0]], P[faces[:, 1]], P[faces[:, 2]]
-    if P.shape[1] == 2:
-        area = 0.5 * np.abs(signed_area(P, faces))
-    else:
-        n = _cross(b - a, c - a)
-        area = 0.5 * np.sqrt((n * n).sum(1))
-    lengths = ((b - a) ** 2).sum(1) + ((c - b) ** 2).sum(1) + ((a - c) ** 2).sum(1)
-    return 4.0 * np.sqrt(3.0) * area / np.maximum(lengths, 1e-300)
-
-
 def signed_area(uv, faces):
     """Twice the signed area of plane triangles (positive: counter-clockwise); SSP, notebook 04.
 
@@ -228,13 +201,17 @@ def plane_barycentric(points, uv, faces):
 # ---------------------------------------------------------------------------
 # quadric error metric (Garland and Heckbert 1997)
 
-def vertex_quadrics(V, F):
+def vertex_quadrics(V, F, boundary_weight=10.0):
     """Area-weighted sums of the plane quadrics of the faces around each vertex (SSP, notebook 04).
+
+    Every boundary edge adds to both ends the plane through it perpendicular to its face (Garland and
+    Heckbert's boundary constraint), weighted ``boundary_weight * length^2``: the rim keeps its shape.
 
     Parameters
     ----------
     V : (nV, 3) float array
     F : (nF, 3) int array
+    boundary_weight : float
 
     Returns
     -------
@@ -247,6 +224,8 @@ def vertex_quadrics(V, F):
     >>> Q = vertex_quadrics(V, np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]]))  # a tetrahedron
     >>> Q.shape, float(np.r_[V[0], 1] @ Q[0] @ np.r_[V[0], 1])  # a vertex lies on its own planes
     ((4, 4, 4), 0.0)
+    >>> float(np.r_[-1, 0, 0, 1] @ vertex_quadrics(V[:3], np.array([[0, 1, 2]]))[0] @ np.r_[-1, 0, 0, 1])  # off the rim
+    10.0
     """
     a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
     n = np.cross(b - a, c - a)
@@ -257,14 +236,24 @@ def vertex_quadrics(V, F):
     Q = np.zeros((len(V), 4, 4))
     for k in range(3):
         np.add.at(Q, F[:, k], Kf)
+    src, dst, _ = half_edges(F)
+    rim = np.flatnonzero(half_edge_twins(F) < 0)
+    if len(rim):  # closed meshes: nothing added, the sums stay bit for bit what they were
+        pa, pb = V[src[rim]], V[dst[rim]]
+        m = _unit(_cross(pb - pa, n[rim // 3]))  # in the face's plane, across the rim
+        plane = np.concatenate([m, -(m * pa).sum(1, keepdims=True)], axis=1)
+        Kb = boundary_weight * ((pb - pa) ** 2).sum(1)[:, None, None] * plane[:, :, None] * plane[:, None, :]
+        np.add.at(Q, src[rim], Kb)
+        np.add.at(Q, dst[rim], Kb)
     return Q
 
 
-def collapse_cost(Q, pa, pb):
+def collapse_cost(Q, pa, pb, kind=None):
     """Quadric cost and position of collapsing edges ``(a, b)`` into one vertex (SSP, notebook 04).
 
     The position is the best of the quadric's minimiser (if well conditioned and within one edge length
     of the midpoint; far minimisers of nearly flat quadrics make slivers), the two ends and the midpoint.
+    Where ``kind`` says so (boundaries: :func:`decimate`), it is ``pa`` or on the segment ``[pa, pb]``.
 
     Parameters
     ----------
@@ -272,6 +261,8 @@ def collapse_cost(Q, pa, pb):
         ``Q[a] + Q[b]`` per edge (eq. of Garland and Heckbert: error ``[p 1] Q [p 1]^T``).
     pa, pb : (k, 3) float arrays
         End positions.
+    kind : (k,) int array or None
+        Per edge: 0 free (as above; all edges if None), 1 at ``pa``, 2 the quadric's minimiser on the segment.
 
     Returns
     -------
@@ -281,9 +272,12 @@ def collapse_cost(Q, pa, pb):
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])  # a flat square: every plane is z = 0
-    >>> Q = vertex_quadrics(V, np.array([[0, 1, 2], [0, 2, 3]]))
+    >>> Q = vertex_quadrics(V, np.array([[0, 1, 2], [0, 2, 3]]), boundary_weight=0.0)  # the surface only
     >>> collapse_cost((Q[0] + Q[1])[None], V[[0]], V[[1]])  # free; flat quadric: the midpoint
     (array([0.]), array([[0.5, 0. , 0. ]]))
+    >>> Q = vertex_quadrics(V, np.array([[0, 1, 2], [0, 2, 3]]), boundary_weight=1.0)  # the rim too
+    >>> collapse_cost((Q[0] + Q[1])[None], V[[0]], V[[1]], kind=np.array([2]))  # on the rim; corners cost
+    (array([0.5]), array([[0.5, 0. , 0. ]]))
     """
     A, rhs = Q[:, :3, :3], -Q[:, :3, 3]
     mid = 0.5 * (pa + pb)
@@ -300,7 +294,17 @@ def collapse_cost(Q, pa, pb):
     costs = np.einsum("kci,kij,kcj->kc", h, Q, h)
     best = costs.argmin(axis=1)
     k = np.arange(len(best))
-    return np.maximum(costs[k, best], 0.0), candidates[k, best]
+    cost, position = np.maximum(costs[k, best], 0.0), candidates[k, best]
+    if kind is None:
+        return cost, position
+    kind = np.asarray(kind)
+    ha, d = h[:, 1], np.concatenate([pb - pa, np.zeros((len(pa), 1))], axis=1)  # at pa + t (pb - pa):
+    c0, c1, c2 = (np.einsum("ki,kij,kj->k", x, Q, y) for x, y in ((ha, ha), (d, ha), (d, d)))  # c0 + 2 c1 t + c2 t^2
+    t = np.where(kind == 2, np.clip(-c1 / np.maximum(c2, 1e-300), 0.0, 1.0), 0.0)  # convex: clipped minimiser
+    on = kind > 0
+    cost[on] = np.maximum(c0 + t * (2 * c1 + c2 * t), 0.0)[on]
+    position[on] = (pa + t[:, None] * (pb - pa))[on]
+    return cost, position
 
 
 # ---------------------------------------------------------------------------
@@ -326,20 +330,23 @@ class _Mesh:
         return out
 
 
-def _try_collapse(mesh, a, b, position, min_quality, min_normal_dot, min_uv_quality):
+def _try_collapse(mesh, a, b, position, kind, chain, min_quality, min_normal_dot, min_uv_quality):
     """Check collapsing ``b`` into ``a`` at ``position`` without changing the mesh.
+
+    ``kind`` 0: interior vertices; 1: interior ``b`` onto boundary ``a``; 2: the boundary edge ``a -> b``
+    (the mesh on its left), ``chain`` the rim vertices before ``a`` and after ``b``.
 
     Returns
     -------
     None if refused, else ``(Collapse, kept_faces, shared)``: the record for
-    the map, the faces that survive (renamed ``b -> a``) and the two that go.
+    the map, the faces that survive (renamed ``b -> a``) and the two (one on a boundary edge) that go.
     """
     fa, fb = mesh.vf[a], mesh.vf[b]
     shared = fa & fb
-    if len(shared) != 2:
+    if len(shared) != (1 if kind == 2 else 2):
         return None
     ring_a, ring_b = mesh.ring(a), mesh.ring(b)
-    if len(ring_a & ring_b) != 2:  # link condition (Dey et al. 1999): keeps the mesh manifold
+    if len(ring_a & ring_b) != len(shared):  # link condition (Dey et al. 1999): keeps the mesh manifold
         return None
     ring_faces = sorted(fa | fb)
     kept_faces = [f for f in ring_faces if f not in shared]
@@ -361,22 +368,31 @@ def _try_collapse(mesh, a, b, position, min_quality, min_normal_dot, min_uv_qual
     if np.any((n0 * n1).sum(1) < min_normal_dot) or np.any(triangle_quality(Pnew, after) < min_quality):
         return None
 
-    # flatten the one-ring, i and j pinned on the x axis (LSCM, Levy et al. 2002)
+    # flatten the one-ring, i and j pinned on the x axis (LSCM, Levy et al. 2002); a boundary
+    # edge's ring with the rim before and after it straight along the axis: an open fan, a half-plane
     length = float(np.linalg.norm(P[lb] - P[la]))
-    uv, _ = igl.lscm(P, local, np.array([la, lb]), np.array([[0.0, 0.0], [length, 0.0]]))
+    pins, x = np.array([la, lb]), np.array([0.0, length])
+    if kind == 2:
+        lp, ln = np.searchsorted(ids, chain)
+        pins = np.array([lp, la, lb, ln])
+        x = np.array([-np.linalg.norm(P[la] - P[lp]), 0.0, length, length + np.linalg.norm(P[ln] - P[lb])])
+    uv, _ = igl.lscm(P, local, pins, np.stack([x, np.zeros_like(x)], axis=1))
     if not np.all(np.isfinite(uv)) or np.any(signed_area(uv, local) <= 1e-12 * length**2):
         return None
     if angle_sum(uv, local, la) > 2 * np.pi + 1e-6 or angle_sum(uv, local, lb) > 2 * np.pi + 1e-6:
         return None
 
-    # collapse in the plane: i moves, the ring's boundary stays (LSCM again)
-    others = np.array([k for k in range(len(ids)) if k != lb])
-    remap = np.full(len(ids), -1)
-    remap[others] = np.arange(len(others))
-    boundary = np.array([k for k in others if k != la])
-    uv_new, _ = igl.lscm(Pnew[others], remap[after], remap[boundary], uv[boundary])
     uv_after = uv.copy()
-    uv_after[la] = uv_new[remap[la]]
+    if kind == 0:  # collapse in the plane: i moves, the ring's boundary stays (LSCM again)
+        others = np.array([k for k in range(len(ids)) if k != lb])
+        remap = np.full(len(ids), -1)
+        remap[others] = np.arange(len(others))
+        boundary = np.array([k for k in others if k != la])
+        uv_new, _ = igl.lscm(Pnew[others], remap[after], remap[boundary], uv[boundary])
+        uv_after[la] = uv_new[remap[la]]
+    else:  # i is on the ring's boundary: it stays (kind 1) or slides along the straight rim (kind 2)
+        t = float(np.dot(position - P[la], P[lb] - P[la])) / length**2
+        uv_after[la] = uv[la] + t * (uv[lb] - uv[la])
     if not np.all(np.isfinite(uv_after)) or np.any(signed_area(uv_after, after) <= 1e-12 * length**2):
         return None
     if angle_sum(uv_after, after, la) > 2 * np.pi + 1e-6 or np.any(triangle_quality(uv_after, after) < min_uv_quality):
@@ -395,21 +411,25 @@ def _apply_collapse(mesh, a, b, position, kept_faces, shared):
         mesh.vf[a].add(f)
     mesh.vf[b] = set()
     mesh.V[a] = position
-    mesh.n_faces -= 2
+    mesh.n_faces -= len(shared)
 
 
 def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0.2,
-             min_uv_quality=0.1, progress=True):
-    """Decimate a closed manifold mesh by edge collapses, keeping the SSP map (notebook 04's data).
+             min_uv_quality=0.1, boundary_weight=10.0, progress=True):
+    """Decimate a manifold mesh (closed or with boundary) by edge collapses, keeping the SSP map (notebook 04's data).
+
+    The rim is kept: an interior vertex collapses onto a boundary neighbour, a boundary edge into a
+    point of itself (each loop keeps 3 vertices or more), an interior edge joining two boundary vertices
+    never (it would pinch the surface); the quadrics hold the rim's shape (:func:`vertex_quadrics`).
 
     Parameters
     ----------
     V : (nV, 3) float array
         Fine vertex positions.
     F : (nF, 3) int array
-        Fine faces (closed, edge-manifold, oriented).
+        Fine faces (edge-manifold, oriented; boundaries allowed).
     n_faces : int
-        Target face count (reached unless no valid collapse is left; a warning then says how far it got).
+        Target face count (reached, or one below on an open mesh, unless no valid collapse is left: a warning).
     seed : int or None
         None: greedy quadric-error order. An int: at every step one of the ``pool`` cheapest valid
         edges is drawn at random (seeded), so different seeds give different coarse meshes of one shape.
@@ -421,6 +441,8 @@ def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0
         Smallest cosine between a face's normal before and after a collapse.
     min_uv_quality : float
         Smallest shape quality of a new face in the flattened one-ring.
+    boundary_weight : float
+        Weight of the boundary-constraint planes (no effect on a closed mesh).
     progress : bool
         Show a tqdm bar.
 
@@ -434,24 +456,44 @@ def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0
     >>> d = decimate(icosphere(1).vertices, icosphere(1).faces, 60, seed=0, progress=False)
     >>> d.F.shape, len(d.collapses)  # every collapse removes two faces
     ((60, 3), 10)
+    >>> d = decimate(icosphere(1).vertices, icosphere(1).faces[1:], 59, seed=0, progress=False)  # a hole
+    >>> len(d.F), [len(loop) for loop in boundary_loops(d.F)]
+    (59, [3])
     """
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
-    validate_mesh(V, F, "decimate input")
+    validate_mesh(V, F, "decimate input", allow_boundary=True)
     if n_faces >= len(F):
         raise ValueError(f"target of {n_faces} faces is not below the mesh's {len(F)} faces")
     rng = np.random.default_rng(seed) if seed is not None else None
     mesh = _Mesh(V, F)
-    Q = vertex_quadrics(V, F)
+    Q = vertex_quadrics(V, F, boundary_weight)
     version = np.zeros(len(V), dtype=np.int64)
     heap, rejected = [], set()
     counter = iter(range(1 << 62))  # unique tie-breaker: heap entries never compare positions
+    loops = boundary_loops(F)  # the rim: its vertices, their successors (mesh on the left), loop sizes
+    rim, succ, pred, loop_of = np.zeros(len(V), dtype=bool), {}, {}, {}
+    for k, loop in enumerate(loops):
+        rim[loop] = True
+        for u, w in zip(loop.tolist(), np.roll(loop, -1).tolist()):
+            succ[u], pred[w], loop_of[u] = w, u, k
+    loop_size = [len(loop) for loop in loops]
+
+    def orient(x, y):
+        """``((a, b), kind)`` of edge ``(x, y)`` (``_try_collapse``), None if it never collapses."""
+        if rim[x] and rim[y]:
+            return ((x, y), 2) if succ[x] == y else ((y, x), 2) if succ[y] == x else None
+        return ((x, y), 0) if not rim[x] | rim[y] else (((x, y) if rim[x] else (y, x)), 1)
 
     def push(edges):
+        kind = None
+        if loops:
+            typed = [t for t in map(orient, *zip(*edges)) if t is not None] if edges else []
+            edges, kind = [e for e, _ in typed], np.array([k for _, k in typed], dtype=np.int64)
         if not edges:
             return
         e = np.array(edges, dtype=np.int64)
-        cost, pos = collapse_cost(Q[e[:, 0]] + Q[e[:, 1]], mesh.V[e[:, 0]], mesh.V[e[:, 1]])
+        cost, pos = collapse_cost(Q[e[:, 0]] + Q[e[:, 1]], mesh.V[e[:, 0]], mesh.V[e[:, 1]], kind)
         for (x, y), c, p in zip(edges, cost.tolist(), pos):
             heapq.heappush(heap, (c, x, y, int(version[x]), int(version[y]), next(counter), p))
 
@@ -481,14 +523,21 @@ def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0
                 heapq.heappush(heap, other)
         # which end survives does not matter: the new faces and both flattenings agree up to a similarity
         _, a, b, _, _, _, position = entry
-        result = _try_collapse(mesh, a, b, position, min_quality, min_normal_dot, min_uv_quality)
+        kind = 0 if not loops else orient(a, b)[1]
+        chain = (pred[a], succ[b]) if kind == 2 else None
+        result = None
+        if kind < 2 or loop_size[loop_of[a]] > 3:
+            result = _try_collapse(mesh, a, b, position, kind, chain, min_quality, min_normal_dot, min_uv_quality)
         if result is None:
-            rejected.add((a, b))
+            rejected.add((min(a, b), max(a, b)))
             refused += 1
             continue
         record, kept_faces, shared = result
         _apply_collapse(mesh, a, b, position, kept_faces, shared)
         collapses.append(record)
+        if kind == 2:  # the rim goes pred[a] -> a -> succ[b] now
+            succ[a], pred[succ[b]] = succ[b], a
+            loop_size[loop_of[a]] -= 1
         Q[a] += Q[b]
         version[a] += 1
         version[b] += 1

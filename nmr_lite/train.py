@@ -185,6 +185,41 @@ def build_model(config):
 # ---------------------------------------------------------------- data
 
 
+def refuse_open_pairs(model, samples):
+    """Refuse pairs with a boundary for a network without boundary support, naming the way out.
+
+    Not used in the notebooks; :func:`train` calls it before the first step (its topic: notebook 04).
+
+    Parameters
+    ----------
+    model : torch.nn.Module
+        Open pairs need ``NMR(boundary=True)`` (``model_kwargs={"boundary": True}``).
+    samples : list of nmr_lite.data.Sample
+
+    Raises
+    ------
+    ValueError
+        Naming how many pairs are open and the first.
+
+    Examples
+    --------
+    >>> from nmr_lite.data import Sample
+    >>> from nmr_lite.operators import level_operators
+    >>> from nmr_lite.topology import subdivision_levels
+    >>> F = np.array([[0, 1, 2]])  # one triangle: open
+    >>> tri = Sample("tri", torch.eye(3), F, torch.zeros(6, 3), [level_operators(lv) for lv in subdivision_levels(F, 1)])
+    >>> refuse_open_pairs(NMR(boundary=True), [tri])  # fine
+    >>> refuse_open_pairs(NMR(), [tri])  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: 1 training pair(s) have a boundary (first: tri): this network trains on closed meshes only; ...
+    """
+    open_pairs = [s.name for s in samples if s.topology and s.topology[0].used is not None]
+    if open_pairs and not getattr(model, "boundary", False):
+        raise ValueError(f"{len(open_pairs)} training pair(s) have a boundary (first: {open_pairs[0]}): this network "
+                         "trains on closed meshes only; build NMR(boundary=True) (model_kwargs={'boundary': True})")
+
+
 def data_fingerprint(folder):
     """Where the data came from and a SHA-256 of its ``.npz`` files (names and bytes), for checkpoints.
 
@@ -460,7 +495,8 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
     ------
     ValueError
         For a bad config or device, an earlier run in ``out_dir``, a resume
-        with other settings or data, or a non-finite loss.
+        with other settings or data, open pairs for a network without
+        boundary support (:func:`refuse_open_pairs`), or a non-finite loss.
     MeshError, FileNotFoundError, CheckpointError
         For bad pairs, or ``resume=True`` without a usable ``resume.pt``.
 
@@ -483,7 +519,7 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
     try:
         with _seeded(config):
             train_set = load_samples(train_dir, config.levels, device)
-            val_batches = []
+            val_set, val_batches = [], []
             if val_dir is not None and rank == 0:
                 val_set = load_samples(val_dir, config.levels, device)
                 val_batches = [collate(val_set[i:i + config.batch_meshes])
@@ -491,6 +527,7 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
             data = {"train": data_fingerprint(train_dir),
                     "val": data_fingerprint(val_dir) if val_dir is not None else None}
             model = build_model(config).to(device)
+            refuse_open_pairs(model, train_set + val_set)
             optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
             scheduler = torch.optim.lr_scheduler.StepLR(optimizer, config.step, config.gamma)
             history, best_epoch, best_loss, start = [], 0, float("inf"), 0

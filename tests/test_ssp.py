@@ -176,8 +176,8 @@ def test_bad_arguments():
         ssp.decimate(V, F, len(F), progress=False)
     with pytest.raises(ValueError, match="method"):
         make_pair(V, F, 200, method="nearest", progress=False)
-    with pytest.raises(MeshError, match="boundary edges"):
-        ssp.decimate(V, F[1:], 200, progress=False)
+    with pytest.raises(MeshError, match="unreferenced"):  # open meshes are fine (tests/test_open_data.py)
+        ssp.decimate(np.concatenate([V, [[9.0, 9.0, 9.0]]]), F, 200, progress=False)
 
 
 def test_make_data_command_from_mesh(tmp_path, capsys):

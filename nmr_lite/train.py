@@ -242,7 +242,7 @@ def data_fingerprint(folder):
     >>> folder = Path(tempfile.mkdtemp())
     >>> _ = (folder / "a.npz").write_bytes(b"")
     >>> data_fingerprint(folder)["sha256"][:12], data_fingerprint(folder)["files"]
-    ('ca978112ca1b', 1)
+    ('b122ffec6cf0', 1)
     """
     digest = hashlib.sha256()
     files = pair_files(folder)

@@ -29,11 +29,14 @@ from nmr_lite.mesh import atomic_write
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
 
-PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt"}
+PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt", "nmr-part": "nmr-part.pt"}
 """Models shipped inside the package, by name -> file in ``nmr_lite/weights``.
 
 ``nmr-fish``: NMR trained on data_small's single fish with the paper's recipe;
-``ns-fish``: the neural subdivision baseline trained on the same pairs (README).
+``ns-fish``: the neural subdivision baseline trained on the same pairs;
+``nmr-part``: NMR trained the same way on one mechanical part
+(``data_small/part_train``), the second single-shape style of notebook 06
+(README, "Refinement styles").
 """
 
 DEFAULT_MODEL = "nmr-fish"
@@ -247,10 +250,10 @@ def checkpoint_path(path_or_name):
     --------
     >>> checkpoint_path("nmr-fish").name
     'nmr-fish.pt'
-    >>> checkpoint_path("no-such.pt")
+    >>> checkpoint_path("no-such.pt")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    nmr_lite.checkpoint.CheckpointError: no-such.pt: no such checkpoint file (shipped models: nmr-fish, ns-fish)
+    nmr_lite.checkpoint.CheckpointError: no-such.pt: no such checkpoint file (shipped models: nmr-fish, ns-fish, ...)
     """
     if str(path_or_name) in PRETRAINED:
         return Path(str(resources.files("nmr_lite") / "weights" / PRETRAINED[str(path_or_name)]))

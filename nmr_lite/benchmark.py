@@ -8,8 +8,10 @@ is scored against the ground truth with :func:`nmr_lite.metrics.evaluate`, and
 the means over meshes are written as the paper's tables (``HD x1e-2``,
 ``CD/P2P/P2F x1e-6``, PSNRs in dB; best in bold), followed by the two
 sharpness figures of :data:`nmr_lite.metrics.SHARPNESS` (normal errors in
-degrees near and away from feature edges), with CSVs and plots. The metrics
-are defined in ``docs/reference.md``, "Metrics".
+degrees near and away from feature edges) and, when some ground truth is open,
+the rim figures of :data:`nmr_lite.metrics.RIM` (boundary curve to boundary
+curve), with CSVs and plots. The metrics are defined in ``docs/reference.md``,
+"Metrics".
 
 Taught in notebook 04 (the benchmark on unseen shapes, poses and edits) and
 notebook 05 (the metrics against the level); ``nmr-lite eval`` runs
@@ -27,8 +29,8 @@ from tqdm.auto import tqdm
 
 from nmr_lite.api import iter_refine
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
-from nmr_lite.mesh import SUPPORTED_SUFFIXES, load_mesh
-from nmr_lite.metrics import METRICS, SHARPNESS, evaluate
+from nmr_lite.mesh import SUPPORTED_SUFFIXES, load_mesh, validate_mesh
+from nmr_lite.metrics import METRICS, RIM, SHARPNESS, evaluate
 from nmr_lite.subdivision import SCHEMES, iter_subdivide
 
 COLUMNS = (  # (metric key, table header, scale, higher is better)
@@ -40,10 +42,16 @@ COLUMNS = (  # (metric key, table header, scale, higher is better)
     ("P2F_PSNR", "P2F-PSNR (dB) ↑", 1.0, True),
     ("NE_feat", "NE feat (°) ↓", 1.0, False),
     ("NE_smooth", "NE smooth (°) ↓", 1.0, False),
+    ("RIM_mean", "RIM mean (x1e-2) ↓", 1e2, False),
+    ("RIM_max", "RIM max (x1e-2) ↓", 1e2, False),
 )
-"""The columns of the paper's Table 2 and the sharpness figures, with the scale each is printed at."""
+"""The columns of the paper's Table 2, the sharpness and the rim figures, with the scale each is printed at.
 
-FIGURES = (*METRICS, *SHARPNESS)
+A table shows the rim columns only when some of its methods has a rim figure
+(some ground truth is open): a table of closed meshes is the paper's and the
+sharpness columns alone."""
+
+FIGURES = (*METRICS, *SHARPNESS, *RIM)
 """Every key of :func:`nmr_lite.metrics.evaluate`: the figures of a row, in column order."""
 
 
@@ -79,7 +87,7 @@ class Benchmark(NamedTuple):
     ----------
     rows : list of dict
         One per (mesh, method, level): ``mesh, method, level``, the figures of
-        :data:`FIGURES` (unscaled; a sharpness figure may be None) and
+        :data:`FIGURES` (unscaled; a sharpness or rim figure may be None) and
         ``seconds`` (refinement from the coarse mesh to that level).
     summary : list of dict
         One per (level, method): the means over meshes, ``meshes`` their count.
@@ -240,7 +248,8 @@ def summarize(rows):
     """Means over meshes of every figure, per (level, method), in first-seen order.
 
     A figure that is None for some meshes (``NE_feat`` of a ground truth without
-    feature edges) is the mean over the others, and None if it is None for all.
+    feature edges, a rim figure of a closed one) is the mean over the others,
+    and None if it is None for all.
 
     Parameters
     ----------
@@ -257,9 +266,9 @@ def summarize(rows):
 
     Examples
     --------
-    >>> def row(mesh, method, p2f_psnr):  # one row as run_benchmark makes them (the other metrics 0)
+    >>> def row(mesh, method, p2f_psnr):  # a row as run_benchmark makes them (other metrics 0; closed: no rim)
     ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(FIGURES, 0.0),
-    ...             "P2F_PSNR": p2f_psnr, "seconds": 0.5}
+    ...             **dict.fromkeys(RIM), "P2F_PSNR": p2f_psnr, "seconds": 0.5}
     >>> rows = [row("blob", "loop", 46.0), row("gear", "loop", 44.0), row("blob", "nmr", 56.0), row("gear", "nmr", 50.0)]
     >>> [(s["method"], s["meshes"], s["P2F_PSNR"], s["NE_feat"]) for s in summarize(rows)]
     [('loop', 2, 45.0, 0.0), ('nmr', 2, 53.0, 0.0)]
@@ -282,7 +291,9 @@ def summarize(rows):
 def markdown_table(summary, level):
     """The paper's Table 2 for one level: rows = methods, best of each column in bold.
 
-    A figure that is None (no feature edges in any ground truth) prints ``-``.
+    A figure that is None (no feature edges in any ground truth) prints ``-``,
+    the same for the rim figures of a method, but the rim columns are left out
+    when no method has one (every ground truth closed).
 
     Parameters
     ----------
@@ -299,11 +310,11 @@ def markdown_table(summary, level):
 
     Examples
     --------
-    >>> def row(mesh, method, p2f_psnr):  # one row as run_benchmark makes them (the other metrics 0)
+    >>> def row(mesh, method, p2f_psnr):  # a row as run_benchmark makes them (other metrics 0; closed: no rim)
     ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(FIGURES, 0.0),
-    ...             "P2F_PSNR": p2f_psnr, "seconds": 0.5}
+    ...             **dict.fromkeys(RIM), "P2F_PSNR": p2f_psnr, "seconds": 0.5}
     >>> rows = [row("blob", "loop", 46.0), row("gear", "loop", 44.0), row("blob", "nmr", 56.0), row("gear", "nmr", 50.0)]
-    >>> print(markdown_table(summarize(rows), 1))
+    >>> print(markdown_table(summarize(rows), 1))  # closed meshes: no rim columns
     | Method | HD (x1e-2) ↓ | CD (x1e-6) ↓ | P2P (x1e-6) ↓ | P2F (x1e-6) ↓ | P2P-PSNR (dB) ↑ | P2F-PSNR (dB) ↑ | NE feat (°) ↓ | NE smooth (°) ↓ | refine (s) |
     |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|
     | loop | **0.000** | **0.000** | **0.000** | **0.000** | **0.000** | 45.000 | **0.000** | **0.000** | 0.500 |
@@ -311,18 +322,23 @@ def markdown_table(summary, level):
     <BLANKLINE>
     Level 1, mean over 2 meshes; best in bold.
     <BLANKLINE>
+    >>> rows[2] |= {"RIM_mean": 0.002, "RIM_max": 0.01}  # nmr's blob open: the rim columns are shown
+    >>> table = markdown_table(summarize(rows), 1).splitlines()
+    >>> [cell.strip() for cell in table[0].split("|")[-4:-1]], [cell.strip() for cell in table[2].split("|")[-4:-1]]
+    (['RIM mean (x1e-2) ↓', 'RIM max (x1e-2) ↓', 'refine (s)'], ['-', '-', '0.500'])
     """
     entries = [s for s in summary if s["level"] == level]
-    header = ["Method", *(c[1] for c in COLUMNS), "refine (s)"]
+    columns = _shown_columns(entries)
+    header = ["Method", *(c[1] for c in columns), "refine (s)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
     # compare the printed values, so that equal-looking entries are all bold
     printed = {key: [None if s[key] is None else round(s[key] * scale, 3) for s in entries]
-               for key, _, scale, _ in COLUMNS}
+               for key, _, scale, _ in columns}
     best = {key: (max if higher else min)((v for v in printed[key] if v is not None), default=None)
-            for key, _, _, higher in COLUMNS}
+            for key, _, _, higher in columns}
     for i, s in enumerate(entries):
         cells = [s["method"]]
-        for key, _, _, _ in COLUMNS:
+        for key, _, _, _ in columns:
             value = printed[key][i]
             text = "-" if value is None else f"{value:.3f}"
             cells.append(f"**{text}**" if value is not None and value == best[key] else text)
@@ -330,6 +346,11 @@ def markdown_table(summary, level):
         lines.append("| " + " | ".join(cells) + " |")
     n = entries[0]["meshes"] if entries else 0
     return "\n".join(lines) + f"\n\nLevel {level}, mean over {n} meshes; best in bold.\n"
+
+
+def _shown_columns(entries):
+    """:data:`COLUMNS` less the rim columns when no entry has a rim figure."""
+    return [c for c in COLUMNS if c[0] not in RIM or any(s[c[0]] is not None for s in entries)]
 
 
 def _write_csv(path, rows, fields):
@@ -377,7 +398,8 @@ def write_report(rows, out_dir):
 
     Files: ``per_mesh.csv`` (every row, unscaled; a None figure is an empty
     cell), and per level ``L``:
-    ``table_L{L}.md``, ``table_L{L}.csv`` (the table's scaled columns),
+    ``table_L{L}.md``, ``table_L{L}.csv`` (the table's scaled columns, the
+    rim columns only when some method has a rim figure),
     ``p2f_psnr_L{L}.png``; with several levels also ``p2f_psnr_vs_level.png``.
 
     Parameters
@@ -400,9 +422,9 @@ def write_report(rows, out_dir):
     Examples
     --------
     >>> import tempfile
-    >>> def row(mesh, method, p2f_psnr):  # one row as run_benchmark makes them (the other metrics 0)
+    >>> def row(mesh, method, p2f_psnr):  # a row as run_benchmark makes them (other metrics 0; closed: no rim)
     ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(FIGURES, 0.0),
-    ...             "P2F_PSNR": p2f_psnr, "seconds": 0.5}
+    ...             **dict.fromkeys(RIM), "P2F_PSNR": p2f_psnr, "seconds": 0.5}
     >>> rows = [row("blob", "loop", 46.0), row("gear", "loop", 44.0), row("blob", "nmr", 56.0), row("gear", "nmr", 50.0)]
     >>> summary, tables, files = write_report(rows, Path(tempfile.mkdtemp()))
     >>> [f.name for f in files]
@@ -419,10 +441,11 @@ def write_report(rows, out_dir):
         entries = [s for s in summary if s["level"] == level]
         tables[level] = markdown_table(summary, level)
         (out_dir / f"table_L{level}.md").write_text(tables[level], encoding="utf-8")
+        columns = _shown_columns(entries)
         scaled = [{"method": s["method"], "meshes": s["meshes"],
-                   **{h: None if s[k] is None else s[k] * c for k, h, c, _ in COLUMNS},
+                   **{h: None if s[k] is None else s[k] * c for k, h, c, _ in columns},
                    "refine (s)": s["seconds"]} for s in entries]
-        _write_csv(out_dir / f"table_L{level}.csv", scaled, ["method", "meshes", *(c[1] for c in COLUMNS), "refine (s)"])
+        _write_csv(out_dir / f"table_L{level}.csv", scaled, ["method", "meshes", *(c[1] for c in columns), "refine (s)"])
         _bar_chart(out_dir / f"p2f_psnr_L{level}.png", entries, level)
         files += [out_dir / f"table_L{level}.md", out_dir / f"table_L{level}.csv", out_dir / f"p2f_psnr_L{level}.png"]
     if len(levels) > 1:
@@ -437,6 +460,9 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
     Each mesh is refined once per method, to ``max(levels)``; every level in
     ``levels`` is scored against the mesh's ground truth with
     :func:`nmr_lite.metrics.evaluate`. Results go to ``out_dir`` (:func:`write_report`).
+    Coarse meshes may be open (boundaries allowed): the classic schemes refine
+    them with their boundary rules, a network without boundary support
+    refuses them, and the tables gain the rim figures.
 
     Parameters
     ----------
@@ -485,7 +511,8 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
     resolved = resolve_methods(methods, device)
     rows = []
     for name, coarse_path, gt_path in tqdm(pairs, desc="meshes", unit="mesh", disable=not progress):
-        V, F = load_mesh(coarse_path)
+        V, F = load_mesh(coarse_path, validate=False)
+        validate_mesh(V, F, str(coarse_path), allow_boundary=True)
         V_gt, F_gt = load_mesh(gt_path, validate=False)
         for method in resolved:
             refined = refine_timed(V, F, method, levels[-1], device, name=str(coarse_path))

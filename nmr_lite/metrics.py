@@ -1,4 +1,4 @@
-"""The six figures of the paper's Tables 2 and 3 (Sec. 5.1.2; ``docs/reference.md``, "Metrics"), and a sharpness measure.
+"""The six figures of the paper's Tables 2 and 3 (Sec. 5.1.2; ``docs/reference.md``, "Metrics"), a sharpness measure and a rim measure.
 
 Both meshes are put in the ground truth's unit cube, 100,000 points are sampled
 uniformly by area on each surface, and squared distances are measured from each
@@ -10,6 +10,11 @@ Distances alone do not say whether an edge stayed sharp. The two figures of
 between its face normal and the ground truth's face normal at the closest
 point, averaged separately near the ground truth's feature edges
 (:func:`feature_edges`) and away from them.
+
+Nor do they say whether the rim of an open mesh stayed in place: a rim that
+shrinks inward by a little leaves only a thin strip of surface uncovered, which
+barely moves P2F. The two figures of :data:`RIM` measure the distance between
+the boundary curves of the two meshes (:func:`boundary_errors`).
 
 Taught in notebook 04 (the benchmark on unseen shapes) and notebook 05
 (metrics against the level); the sharpness figures in notebook 06
@@ -28,6 +33,9 @@ METRICS = ("HD", "CD", "P2P", "P2F", "P2P_PSNR", "P2F_PSNR")
 
 SHARPNESS = ("NE_feat", "NE_smooth")
 """Keys of :func:`evaluate` after :data:`METRICS`: mean normal errors in degrees, near and away from feature edges."""
+
+RIM = ("RIM_mean", "RIM_max")
+"""Keys of :func:`evaluate` after :data:`SHARPNESS`: distances between boundary curves (None on a closed ground truth)."""
 
 
 def sample_surface(V, F, n, seed=0, return_faces=False):
@@ -330,13 +338,173 @@ def normal_angles(V, F, faces, V_gt, F_gt, faces_gt):
     return _angles(_unit_normals(V, F)[faces], _unit_normals(V_gt, F_gt)[faces_gt])
 
 
+def _boundary_edges(F):
+    """The edges with exactly one face, ``(k, 2)`` in the order of :func:`~nmr_lite.topology.edge_topology`."""
+    E, FE = edge_topology(F)
+    return E[np.bincount(FE.ravel(), minlength=len(E)) == 1]
+
+
+def _draw_on_segments(rng, length, n):
+    """Segment and position ``t`` in ``[0, 1)`` of ``n`` points uniform by length (uniform over segments if all are 0)."""
+    total = length.sum()
+    segment = rng.choice(len(length), size=n, p=length / total if total > 0 else None)
+    return segment, rng.random(n)
+
+
+def _rim_figures(d_ab, d_ba):
+    """:data:`RIM` from the curve-to-curve distances both ways."""
+    return {"RIM_mean": float(max(d_ab.mean(), d_ba.mean())), "RIM_max": float(max(d_ab.max(), d_ba.max()))}
+
+
+def boundary_errors(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
+    """How far the boundary curve of a mesh lies from the ground truth's: the figures of :data:`RIM`.
+
+    Both meshes are moved into the ground truth's unit cube (:func:`unit_cube`).
+    The boundary curve of a mesh is the union of its boundary edges (edges
+    with exactly one face) as straight segments. ``n_samples`` points are
+    drawn on each curve uniformly by length (a segment with probability
+    proportional to its length, then a uniform position on it; numpy
+    generators seeded ``seed`` for the mesh, A, and ``seed + 1`` for the
+    ground truth, B), and each point's exact distance to the nearest segment
+    of the other curve is taken (:func:`feature_distances`). With d(A->B)
+    and d(B->A) those unsquared distances:
+
+    - ``RIM_mean``: the larger of mean d(A->B) and mean d(B->A);
+    - ``RIM_max``: the largest of all of them, the Hausdorff distance of the
+      two curves as far as the samples see it.
+
+    A rim that shrinks or grows shows in both; a mesh whose rim has one
+    boundary loop fewer than the ground truth's shows in d(B->A).
+
+    Parameters
+    ----------
+    V, F : (nV, 3) float array, (nF, 3) int array
+        The mesh to score (for example a refined one).
+    V_gt, F_gt : (mV, 3) float array, (mF, 3) int array
+        The ground truth.
+    n_samples : int
+        Points per boundary curve.
+    seed : int
+
+    Returns
+    -------
+    dict
+        ``{"RIM_mean", "RIM_max"}`` as floats, in units of the ground truth's
+        largest extent. Both are None when the ground truth is closed (no rim
+        to compare with: never NaN), both ``inf`` when it is open and the
+        mesh to score is closed (its rim is gone).
+
+    Notes
+    -----
+    :func:`evaluate` returns these after its other figures (seed ``seed + 2``);
+    the definition is in ``docs/reference.md``, "Metrics". Not used in the
+    notebooks (its topic, the rim of an open mesh: notebook 01, section 6);
+    :func:`boundary_errors_explicit` is the same with loops.
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    >>> F = np.array([[0, 1, 2], [0, 2, 3]])  # a unit square: its rim is its four sides
+    >>> shrunk = [0.5, 0.5, 0] + 0.9 * (V - [0.5, 0.5, 0])  # 0.05 smaller on every side
+    >>> m = boundary_errors(shrunk, F, V, F, n_samples=10_000)
+    >>> round(m["RIM_mean"], 3), round(m["RIM_max"], 2)  # 0.05 plus the corners; the corners' 0.05 sqrt(2)
+    (0.051, 0.07)
+    >>> boundary_errors(V, F, V, F, n_samples=1000)["RIM_max"] < 1e-12
+    True
+    >>> tet = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])  # closed: no rim
+    >>> boundary_errors(np.eye(4, 3), tet, np.eye(4, 3), tet)
+    {'RIM_mean': None, 'RIM_max': None}
+    """
+    V, F = check_arrays(V, F, "mesh to evaluate")
+    V_gt, F_gt = check_arrays(V_gt, F_gt, "ground-truth mesh")
+    E, E_gt = _boundary_edges(F), _boundary_edges(F_gt)
+    if len(E_gt) == 0:
+        return dict.fromkeys(RIM)
+    if len(E) == 0:
+        return dict.fromkeys(RIM, np.inf)
+    offset, scale = unit_cube(V_gt)
+    A, B = (V - offset) / scale, (V_gt - offset) / scale
+    samples = []
+    for W, edges, s in ((A, E, seed), (B, E_gt, seed + 1)):
+        a, b = W[edges[:, 0]], W[edges[:, 1]]
+        segment, t = _draw_on_segments(np.random.default_rng(s), np.linalg.norm(b - a, axis=1), n_samples)
+        samples.append(a[segment] + t[:, None] * (b - a)[segment])
+    return _rim_figures(feature_distances(samples[0], B, E_gt), feature_distances(samples[1], A, E))
+
+
+def boundary_errors_explicit(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
+    """:func:`boundary_errors` with loops over faces, segments and samples; the tests check they agree.
+
+    The boundary edges are counted in a dictionary, and every distance is the
+    closest point on every segment worked out in turn: ``a + t (b - a)``
+    with ``t`` the projection clamped to ``[0, 1]``. The random draws are the
+    same as there. Slow (samples times segments): for checking only.
+
+    Parameters
+    ----------
+    V, F : (nV, 3) float array, (nF, 3) int array
+    V_gt, F_gt : (mV, 3) float array, (mF, 3) int array
+    n_samples : int
+    seed : int
+
+    Returns
+    -------
+    dict
+        As :func:`boundary_errors`.
+
+    Not used in the notebooks (notebook 01 shows the explicit twins of the topology update).
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    >>> F = np.array([[0, 1, 2], [0, 2, 3]])
+    >>> shrunk = [0.5, 0.5, 0] + 0.9 * (V - [0.5, 0.5, 0])
+    >>> mine = boundary_errors_explicit(shrunk, F, V, F, n_samples=200)
+    >>> ref = boundary_errors(shrunk, F, V, F, n_samples=200)
+    >>> all(abs(mine[k] - ref[k]) < 1e-12 for k in RIM)
+    True
+    """
+    V, F = check_arrays(V, F, "mesh to evaluate")
+    V_gt, F_gt = check_arrays(V_gt, F_gt, "ground-truth mesh")
+    curves = []
+    for faces in (F, F_gt):
+        count = {}
+        for a, b, c in faces.tolist():
+            for i, j in ((a, b), (b, c), (c, a)):
+                count[min(i, j), max(i, j)] = count.get((min(i, j), max(i, j)), 0) + 1
+        curves.append([edge for edge, n in sorted(count.items()) if n == 1])
+    if not curves[1]:
+        return dict.fromkeys(RIM)
+    if not curves[0]:
+        return dict.fromkeys(RIM, np.inf)
+    offset, scale = unit_cube(V_gt)
+    points = [(V - offset) / scale, (V_gt - offset) / scale]
+    segments = [[(points[m][a], points[m][b]) for a, b in curves[m]] for m in (0, 1)]
+    distances = []
+    for m, s in ((0, seed), (1, seed + 1)):
+        length = np.array([np.linalg.norm(b - a) for a, b in segments[m]])
+        drawn = zip(*_draw_on_segments(np.random.default_rng(s), length, n_samples))
+        d = []
+        for k, t in drawn:
+            a, b = segments[m][k]
+            p = a + t * (b - a)
+            nearest = np.inf
+            for q, r in segments[1 - m]:
+                denom = float((r - q) @ (r - q))
+                u = 0.0 if denom == 0 else min(max(float((p - q) @ (r - q)) / denom, 0.0), 1.0)
+                nearest = min(nearest, float(np.linalg.norm(p - (q + u * (r - q)))))
+            d.append(nearest)
+        distances.append(np.array(d))
+    return _rim_figures(*distances)
+
+
 def _mean_or_none(x):
     """The mean of an array as a float, or None for an empty one (no NaN in written files)."""
     return float(x.mean()) if len(x) else None
 
 
 def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, feature_radius=0.01):
-    """Compare a mesh with its ground truth by the paper's six figures and two sharpness figures.
+    """Compare a mesh with its ground truth by the paper's six figures, two sharpness and two rim figures.
 
     Both meshes are moved into the ground truth's unit cube (:func:`unit_cube`).
     ``n_samples`` points are sampled on each surface (:func:`sample_surface`,
@@ -357,6 +525,9 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, fe
       same regions, however far its surface has moved (a rounded edge that
       has shrunk inward is still scored). No extra samples are drawn: the six
       figures are the same as without these two.
+    - ``RIM_mean``, ``RIM_max``: the distances between the two boundary
+      curves, :func:`boundary_errors` with seed ``seed + 2``: its own
+      generators and samples, so the figures above are the same as without it.
 
     Parameters
     ----------
@@ -382,7 +553,9 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, fe
         ``inf`` when the MSE is exactly 0. ``NE_feat`` is None when no sample
         is near a feature edge (a ground truth without feature edges, such as
         a sphere), ``NE_smooth`` when every sample is: never NaN; tables print
-        ``-`` and CSVs leave the cell empty.
+        ``-`` and CSVs leave the cell empty. Then ``{"RIM_mean", "RIM_max"}``
+        (:data:`RIM`), unsquared like ``HD``: None when the ground truth is
+        closed, ``inf`` when it is open and the mesh closed.
 
     Notes
     -----
@@ -396,12 +569,14 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, fe
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])  # a tetrahedron, outward
     >>> m = evaluate(V, F, V, F, n_samples=2000)  # a mesh against itself
-    >>> list(m) == [*METRICS, *SHARPNESS]
+    >>> list(m) == [*METRICS, *SHARPNESS, *RIM]
     True
     >>> m["HD"] < 1e-12, m["P2F"] < 1e-24, m["P2P"] > 0  # samples on the surface; sample spacing remains
     (True, True, True)
     >>> m["NE_feat"], m["NE_smooth"]  # no normal error near the six (feature) edges or away from them
     (0.0, 0.0)
+    >>> m["RIM_mean"], m["RIM_max"]  # closed: no rim to compare
+    (None, None)
     >>> m = evaluate(V + [0, 0, 0.01], F, V, F, n_samples=2000)  # shifted by 1% of the extent
     >>> round(m["HD"], 6), round(m["P2F_PSNR"])  # HD: the shift; P2F-PSNR about 50 dB
     (0.01, 50)
@@ -429,4 +604,5 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, fe
         "P2F_PSNR": psnr(p2f),
         "NE_feat": _mean_or_none(errors[near]),
         "NE_smooth": _mean_or_none(errors[~near]),
+        **boundary_errors(V, F, V_gt, F_gt, n_samples, seed + 2),
     }

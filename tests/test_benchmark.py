@@ -19,8 +19,9 @@ from nmr_lite.benchmark import (
 from nmr_lite.checkpoint import CheckpointError
 from nmr_lite.cli import main
 from nmr_lite.mesh import save_mesh
-from nmr_lite.metrics import METRICS, SHARPNESS
-from nmr_lite.subdivision import SCHEMES
+from nmr_lite.metrics import METRICS, RIM, SHARPNESS
+from nmr_lite.subdivision import SCHEMES, subdivide
+from tests.test_boundary import grid
 
 CLASSIC = ["midpoint", "loop", "butterfly", "modified-butterfly"]
 
@@ -69,7 +70,10 @@ def _row(mesh, method, level, p2f, seconds=1.0, ne_feat=None):
     ne_feat = p2f if ne_feat is None else ne_feat
     return {"mesh": mesh, "method": method, "level": level, "HD": 10 * p2f, "CD": 2 * p2f, "P2P": p2f,
             "P2F": p2f, "P2P_PSNR": -p2f, "P2F_PSNR": -p2f, "NE_feat": ne_feat, "NE_smooth": p2f / 2,
-            "seconds": seconds}
+            "RIM_mean": None, "RIM_max": None, "seconds": seconds}  # a closed mesh: no rim figures
+
+
+CLOSED_COLUMNS = [c for c in COLUMNS if c[0] not in RIM]
 
 
 def test_summary_means_and_bold_best():
@@ -77,12 +81,48 @@ def test_summary_means_and_bold_best():
     summary = summarize(rows)
     assert [(s["method"], s["meshes"], s["P2F"], s["seconds"]) for s in summary] == [("x", 2, 2.0, 1.0), ("y", 2, 1.0, 2.0)]
     table = markdown_table(summary, 1).splitlines()
-    assert table[0].split("|")[1:-1] == [" Method ", *(f" {c[1]} " for c in COLUMNS), " refine (s) "]
+    # closed meshes only: no rim columns
+    assert table[0].split("|")[1:-1] == [" Method ", *(f" {c[1]} " for c in CLOSED_COLUMNS), " refine (s) "]
     x, y = table[2], table[3]
     # y has the lower distances and (here, by construction) the higher PSNRs: all bold; x none
-    assert "**" not in x and y.count("**") == 2 * len(COLUMNS)
+    assert "**" not in x and y.count("**") == 2 * len(CLOSED_COLUMNS)
     assert f"{2.0 * 1e6:.3f}" in x  # P2F printed x1e6
-    assert FIGURES == (*METRICS, *SHARPNESS) and [c[0] for c in COLUMNS] == list(FIGURES)
+    assert FIGURES == (*METRICS, *SHARPNESS, *RIM) and [c[0] for c in COLUMNS] == list(FIGURES)
+    assert [c[0] for c in COLUMNS[-2:]] == list(RIM)
+
+
+def test_rim_columns_appear_when_some_mesh_is_open(tmp_path):
+    # mesh b is open: its rim figures are the means; x's a has none (closed); y has none at all
+    rows = [_row("a", "x", 1, 1.0), _row("b", "x", 1, 3.0), _row("a", "y", 1, 1.0), _row("b", "y", 1, 1.0)]
+    rows[1] |= {"RIM_mean": 0.002, "RIM_max": 0.01}
+    summary = summarize(rows)
+    assert [(s["RIM_mean"], s["RIM_max"]) for s in summary] == [(0.002, 0.01), (None, None)]
+    table = markdown_table(summary, 1).splitlines()
+    assert table[0].split("|")[1:-1] == [" Method ", *(f" {c[1]} " for c in COLUMNS), " refine (s) "]
+    x, y = table[2].split("|")[-4:-2], table[3].split("|")[-4:-2]
+    assert [c.strip() for c in x] == ["**0.200**", "**1.000**"] and [c.strip() for c in y] == ["-", "-"]  # x1e-2
+    benchmark.write_report(rows, tmp_path)
+    per_mesh, scaled = _read_csv(tmp_path / "per_mesh.csv"), _read_csv(tmp_path / "table_L1.csv")
+    assert [r["RIM_mean"] for r in per_mesh] == ["", "0.002", "", ""]
+    assert [r["RIM mean (x1e-2) ↓"] for r in scaled] == ["0.2", ""]
+    # closed meshes only: the per-mesh file keeps its empty rim cells, the table file has no rim columns
+    benchmark.write_report([_row("a", "x", 1, 1.0)], tmp_path / "closed")
+    assert list(_read_csv(tmp_path / "closed" / "per_mesh.csv")[0]) == ["mesh", "method", "level", *FIGURES, "seconds"]
+    assert list(_read_csv(tmp_path / "closed" / "table_L1.csv")[0]) == ["method", "meshes", *(c[1] for c in CLOSED_COLUMNS),
+                                                                         "refine (s)"]
+
+
+def test_benchmark_of_an_open_patch(data_dir, tmp_path):
+    """An open patch beside the closed spheres: midpoint keeps the rim where it was, Loop cuts its corners."""
+    V, F = grid(6)
+    save_mesh(data_dir / "patch_coarse.obj", V, F)
+    save_mesh(data_dir / "patch_gt.obj", *subdivide(V, F, 3, "midpoint")[-1])  # the coarse rim, finer
+    result = run_benchmark(data_dir, ["midpoint", "loop"], [1], tmp_path / "out", n_samples=2000, progress=False)
+    rim = {(r["mesh"], r["method"]): (r["RIM_mean"], r["RIM_max"]) for r in result.rows}
+    assert rim[("sphere", "loop")] == rim[("ellipsoid", "midpoint")] == (None, None)
+    assert rim[("patch", "midpoint")][1] < 1e-12 and 0 < rim[("patch", "loop")][0] < rim[("patch", "loop")][1] < 0.1
+    assert {s["method"]: s["RIM_mean"] for s in result.summary} == {m: rim[("patch", m)][0] for m in ("midpoint", "loop")}
+    assert "RIM mean (x1e-2) ↓" in result.tables[1] and "RIM max (x1e-2) ↓" in result.tables[1]
 
 
 def test_missing_sharpness_is_left_out_of_means_and_printed_as_a_dash(tmp_path):
@@ -120,17 +160,19 @@ def test_cli_eval_end_to_end(data_dir, tmp_path, capsys, monkeypatch):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     per_mesh = _read_csv(out / "per_mesh.csv")
     assert len(per_mesh) == 2 * len(CLASSIC) * 2
-    assert list(per_mesh[0]) == ["mesh", "method", "level", *METRICS, *SHARPNESS, "seconds"]
+    assert list(per_mesh[0]) == ["mesh", "method", "level", *METRICS, *SHARPNESS, *RIM, "seconds"]
     # spheres and ellipsoids have no feature edges: NE_feat is empty and printed "-"; NE_smooth is there
     assert all(r["NE_feat"] == "" and float(r["NE_smooth"]) >= 0 for r in per_mesh)
     assert "NE feat (°) ↓" in printed and "NE smooth (°) ↓" in printed
+    # and no boundary: empty rim cells, no rim columns
+    assert all(r[k] == "" for r in per_mesh for k in RIM) and "RIM" not in printed
     table = (out / "table_L2.md").read_text()
     assert table in printed
     lines = [ln for ln in table.splitlines() if ln.startswith("| ")][1:]
     assert [ln.split("|")[1].strip() for ln in lines] == CLASSIC
     # the bold cell of each column is the best mean of the per-mesh rows
     level2 = [r for r in per_mesh if r["level"] == "2"]
-    for c, (key, _, _, higher) in enumerate(COLUMNS, start=2):
+    for c, (key, _, _, higher) in enumerate(CLOSED_COLUMNS, start=2):
         if key == "NE_feat":
             assert all(ln.split("|")[c].strip() == "-" for ln in lines)
             continue

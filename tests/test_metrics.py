@@ -1,4 +1,4 @@
-"""The six metrics and the sharpness figures against cases with known answers."""
+"""The six metrics, the sharpness figures and the rim figures against cases with known answers."""
 
 import numpy as np
 import pytest
@@ -6,9 +6,13 @@ import trimesh
 from conftest import MESHES
 
 import nmr_lite
+from nmr_lite.mesh import boundary_loops
 from nmr_lite.metrics import (
     METRICS,
+    RIM,
     SHARPNESS,
+    boundary_errors,
+    boundary_errors_explicit,
     evaluate,
     feature_distances,
     feature_edges,
@@ -20,6 +24,7 @@ from nmr_lite.metrics import (
     vertex_distances,
 )
 from nmr_lite.subdivision import subdivide
+from tests.test_boundary import annulus, grid, hemisphere
 
 
 def test_sample_surface_is_uniform_by_area_and_deterministic():
@@ -65,7 +70,7 @@ def test_concentric_spheres():
     _, scale = unit_cube(V)
     d = 0.02 / scale
     m = evaluate(1.02 * V, F, V, F, n_samples=20_000)
-    assert list(m) == [*METRICS, *SHARPNESS]
+    assert list(m) == [*METRICS, *SHARPNESS, *RIM]
     assert m["HD"] == pytest.approx(d, rel=0.01)
     assert m["P2F"] == pytest.approx(d**2, rel=0.01)
     assert m["P2F_PSNR"] == pytest.approx(10 * np.log10(3 / d**2), abs=0.05)
@@ -244,3 +249,103 @@ def test_no_feature_edges_gives_none_not_nan():
     m = evaluate(1.01 * ico.vertices, ico.faces, ico.vertices, ico.faces, n_samples=5000)
     assert m["NE_feat"] is None and 0 <= m["NE_smooth"] < 1
     assert all(isinstance(m[k], float) for k in METRICS)
+
+
+def _flat_patch():
+    """A 6 x 6 grid over the unit square in z = 0: 50 faces, one boundary loop of 20 edges, the square's sides."""
+    return grid(6, height=np.zeros((6, 6)))
+
+
+def _shrunk_rim(V, F, factor):
+    """The patch with its boundary loop scaled by ``factor`` about the square's centre (the inside stays put)."""
+    V = V.copy()
+    rim = np.concatenate(boundary_loops(F))
+    V[rim, :2] = 0.5 + factor * (V[rim, :2] - 0.5)
+    return V
+
+
+def test_a_patch_against_itself_has_no_rim_error():
+    V, F = _flat_patch()
+    m = boundary_errors(V, F, V, F, n_samples=20_000)
+    assert list(m) == list(RIM) and m["RIM_mean"] < 1e-12 and m["RIM_max"] < 1e-12
+    # a finer triangulation of the same square has the same rim
+    assert boundary_errors(*subdivide(V, F, 2, "midpoint")[-1], V, F, n_samples=20_000)["RIM_max"] < 1e-12
+
+
+def test_a_shrunk_rim_is_its_distance_plus_the_corners():
+    """The rim scaled by 0.9 about the centre: every side of the square moves in by d = 0.05.
+
+    From the shrunk rim to the original, every point is exactly d away. From the
+    original to the shrunk one, d too except within d of a corner, where a
+    point u from the corner is sqrt(u^2 + d^2) from the shrunk corner: over a
+    side of length 1 the mean is d (1 - 2d) + d^2 (sqrt(2) + ln(1 + sqrt(2))),
+    0.050739, and the largest is the corner's d sqrt(2). The extent is 1, so
+    the unit cube changes nothing. The relative standard error of the sampled
+    mean is about 1e-4.
+    """
+    V, F = _flat_patch()
+    d = 0.05
+    shrunk = _shrunk_rim(V, F, 0.9)
+    m = boundary_errors(shrunk, F, V, F, n_samples=20_000)
+    assert m["RIM_mean"] == pytest.approx(d * (1 - 2 * d) + d**2 * (np.sqrt(2) + np.log(1 + np.sqrt(2))), rel=2e-3)
+    assert d * np.sqrt(2) * (1 - 5e-3) < m["RIM_max"] <= d * np.sqrt(2) + 1e-12
+    # swapped roles: the ground truth's unit cube is now 0.9 wide, distances in its units
+    swapped = boundary_errors(V, F, shrunk, F, n_samples=20_000)
+    assert swapped["RIM_mean"] == pytest.approx(m["RIM_mean"] / 0.9, rel=2e-3)
+    # the same seed gives the same figures, another seed others
+    assert boundary_errors(shrunk, F, V, F, n_samples=20_000) == m
+    assert boundary_errors(shrunk, F, V, F, n_samples=20_000, seed=1) != m
+
+
+def test_closed_ground_truth_gives_none_and_a_lost_rim_inf():
+    ico = trimesh.creation.icosphere(2)
+    V, F = np.asarray(ico.vertices), np.asarray(ico.faces)
+    assert boundary_errors(V, F, V, F) == {"RIM_mean": None, "RIM_max": None}
+    assert boundary_errors(*_flat_patch(), V, F) == {"RIM_mean": None, "RIM_max": None}  # nothing to compare with
+    assert boundary_errors(V, F, *_flat_patch()) == {"RIM_mean": np.inf, "RIM_max": np.inf}  # the rim is gone
+    m = evaluate(1.01 * V, F, V, F, n_samples=2000)
+    assert m["RIM_mean"] is None and m["RIM_max"] is None
+
+
+def test_loop_moves_the_rim_a_little_and_midpoint_not_at_all():
+    """Loop's boundary rule makes the rim a cubic B-spline of the boundary polygon: it cuts the corners.
+
+    On the flat patch (spacing 0.2) one Loop step moves each corner in by 1/8 of the spacing along both
+    sides, to (0.025, 0.025) from it: the original corner is then 0.025 sqrt(2) from the new rim, the
+    largest distance. The sides' other points stay on the rim, so the mean is small (measured 0.0032 to
+    0.0033 over three seeds).
+    """
+    V, F = _flat_patch()
+    m = boundary_errors(*subdivide(V, F, 1, "loop")[-1], V, F, n_samples=20_000)
+    assert 2e-3 < m["RIM_mean"] < 5e-3
+    assert 0.025 * np.sqrt(2) * (1 - 1e-2) < m["RIM_max"] <= 0.025 * np.sqrt(2) + 1e-12
+    V, F = grid(6)  # the bumpy patch: its rim is a curve in space
+    loop = evaluate(*subdivide(V, F, 2, "loop")[-1], V, F, n_samples=20_000)
+    assert 1e-4 < loop["RIM_mean"] < 0.02 and loop["RIM_mean"] < loop["RIM_max"] < 0.1
+    midpoint = evaluate(*subdivide(V, F, 2, "midpoint")[-1], V, F, n_samples=20_000)
+    assert midpoint["RIM_max"] < 1e-12  # midpoints lie on the old boundary edges
+    # evaluate's rim figures are boundary_errors with seed + 2
+    assert {k: loop[k] for k in RIM} == boundary_errors(*subdivide(V, F, 2, "loop")[-1], V, F, 20_000, seed=2)
+
+
+@pytest.mark.parametrize("name", ["shrunk", "loop", "hemisphere", "annulus", "closed"])
+def test_boundary_errors_match_the_explicit_loops(name):
+    V, F = _flat_patch()
+    if name == "shrunk":
+        A, B = (_shrunk_rim(V, F, 0.9), F), (V, F)
+    elif name == "loop":
+        A, B = subdivide(*grid(6), 1, "loop")[-1], grid(6)
+    elif name == "hemisphere":
+        A, B = subdivide(*hemisphere(), 1, "butterfly")[-1], hemisphere()
+    elif name == "annulus":  # two loops each
+        A, B = (0.97 * annulus()[0], annulus()[1]), annulus()
+    else:
+        ico = trimesh.creation.icosphere(1)
+        A = B = (np.asarray(ico.vertices), np.asarray(ico.faces))
+    for seed in (0, 5):
+        fast, slow = boundary_errors(*A, *B, n_samples=300, seed=seed), boundary_errors_explicit(*A, *B, n_samples=300, seed=seed)
+        assert list(fast) == list(slow) == list(RIM)
+        if name == "closed":
+            assert fast == slow == {"RIM_mean": None, "RIM_max": None}
+        else:
+            assert all(abs(fast[k] - slow[k]) < 1e-12 for k in RIM), (fast, slow)

@@ -29,13 +29,15 @@ from nmr_lite.mesh import atomic_write
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
 
-PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt", "nmr-part": "nmr-part.pt"}
+PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt", "nmr-part": "nmr-part.pt", "nmr-mix": "nmr-mix.pt"}
 """Models shipped inside the package, by name -> file in ``nmr_lite/weights``.
 
 ``nmr-fish``: NMR trained on data_small's single fish with the paper's recipe;
 ``ns-fish``: the neural subdivision baseline trained on the same pairs;
 ``nmr-part``: NMR trained the same way on one mechanical part
-(``data_small/part_train``), the second single-shape style of notebook 06
+(``data_small/part_train``), the second single-shape style of notebook 06;
+``nmr-mix``: NMR trained on a diverse set (4 fish pairs, part 0's pairs and
+the 14 pairs of ``data_small/mix_train``), the adaptive model of Fig. 14
 (README, "Refinement styles").
 """
 

@@ -29,11 +29,14 @@ from nmr_lite.mesh import atomic_write
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
 
-PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt"}
+PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt", "nmr-part": "nmr-part.pt", "nmr-mix": "nmr-mix.pt"}
 """Models shipped inside the package, by name -> file in ``nmr_lite/weights``.
 
 ``nmr-fish``: NMR trained on data_small's single fish with the paper's recipe;
-``ns-fish``: the neural subdivision baseline trained on the same pairs (README).
+``ns-fish``: the neural subdivision baseline trained on the same pairs (README);
+``nmr-part``: NMR trained on one mechanical part (``data_small/part_train``) and
+``nmr-mix``: on the fish, that part and ``data_small/mix_train`` together, the
+style models of notebook 06 (Sec. 5.4, Figs. 13-14).
 """
 
 DEFAULT_MODEL = "nmr-fish"
@@ -250,7 +253,7 @@ def checkpoint_path(path_or_name):
     >>> checkpoint_path("no-such.pt")
     Traceback (most recent call last):
     ...
-    nmr_lite.checkpoint.CheckpointError: no-such.pt: no such checkpoint file (shipped models: nmr-fish, ns-fish)
+    nmr_lite.checkpoint.CheckpointError: no-such.pt: no such checkpoint file (shipped models: nmr-fish, nmr-mix, nmr-part, ns-fish)
     """
     if str(path_or_name) in PRETRAINED:
         return Path(str(resources.files("nmr_lite") / "weights" / PRETRAINED[str(path_or_name)]))

@@ -120,7 +120,7 @@ def test_released_attention_input_needs_l2():
 
 def test_shipped_models_load_and_refine():
     nmr, ns = load_checkpoint("nmr-fish"), load_checkpoint("ns-fish")
-    assert set(PRETRAINED) == {"nmr-fish", "ns-fish"}
+    assert set(PRETRAINED) == {"nmr-fish", "ns-fish", "nmr-part", "nmr-mix"}
     assert isinstance(nmr, NMR) and count_parameters(nmr) == 25_827 and nmr.attention_input == "v_j"
     assert isinstance(ns, NeuralSubdivision)
     assert nmr.metadata["train_config"]["epochs"] == 500 and nmr.metadata["seed"] == 0

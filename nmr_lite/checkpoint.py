@@ -41,7 +41,7 @@ the 14 pairs of ``data_small/mix_train``), the adaptive model of Fig. 14
 (README, "Refinement styles").
 """
 
-DEFAULT_MODEL = "nmr-fish"
+DEFAULT_MODEL = "nmr-mix"
 """What :func:`nmr_lite.refine` and ``nmr-lite refine`` use when no model is given."""
 
 ARCHITECTURES = {"NMR": NMR, "NeuralSubdivision": NeuralSubdivision}

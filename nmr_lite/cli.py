@@ -203,7 +203,7 @@ def build_parser():
     --------
     >>> args = build_parser().parse_args(["refine", "in.obj", "-o", "out.obj"])
     >>> args.command, args.levels, args.method, args.checkpoint
-    ('refine', 3, 'nmr', 'nmr-fish')
+    ('refine', 3, 'nmr', 'nmr-mix')
     >>> build_parser().parse_args(["ablations", "pairs", "--test", "bench", "-o", "run"]).epochs
     60
     """

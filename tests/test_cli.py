@@ -39,7 +39,7 @@ def test_bad_input_exits_nonzero_with_the_mesh_error(tmp_path):
 def test_default_model_refines_and_a_missing_checkpoint_is_named(tmp_path, capsys):
     box = trimesh.creation.box()
     save_mesh(tmp_path / "box.obj", box.vertices, box.faces)
-    assert main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--levels", "2"]) == 0  # nmr-fish
+    assert main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--levels", "2"]) == 0  # nmr-mix
     assert len(load_mesh(tmp_path / "o.obj")[1]) == 12 * 16
     code = main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--checkpoint", str(tmp_path / "none.pt")])
     err = capsys.readouterr().err

@@ -6,8 +6,10 @@ from scipy.spatial.transform import Rotation
 
 from nmr_lite import load_checkpoint, refine
 from nmr_lite.checkpoint import (
+    DEFAULT_MODEL,
     PRETRAINED,
     CheckpointError,
+    checkpoint_path,
     model_from_checkpoint_dict,
     save_checkpoint,
 )
@@ -124,8 +126,13 @@ def test_shipped_models_load_and_refine():
     assert isinstance(nmr, NMR) and count_parameters(nmr) == 25_827 and nmr.attention_input == "v_j"
     assert isinstance(ns, NeuralSubdivision)
     assert nmr.metadata["train_config"]["epochs"] == 500 and nmr.metadata["seed"] == 0
+    for name in ("nmr-part", "nmr-mix"):  # the style models: the paper's network and recipe on other data
+        style = load_checkpoint(name)
+        assert count_parameters(style) == 25_827 and style.metadata["train_config"] == nmr.metadata["train_config"]
+        assert checkpoint_path(name).stat().st_size < 1_000_000
+    assert load_checkpoint(DEFAULT_MODEL).name == "nmr-mix"
     mesh = trimesh.creation.icosphere(1)
-    for model in (None, ns):  # None: the default, nmr-fish
+    for model in (None, nmr, ns):  # None: the default, nmr-mix
         (V1, F1), (V2, F2) = refine(mesh.vertices, mesh.faces, 2, model=model)
         assert len(F2) == 16 * len(mesh.faces) and np.isfinite(V2).all()
         # a refined sphere stays close to the sphere

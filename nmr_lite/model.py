@@ -405,7 +405,8 @@ class NMR(RefinementNetwork):
             spatial = self.spatial_vectors(X)
         dtype = self.edge_feature_embedding.mlp.layer_in.weight.dtype  # float64 geometry meets float32 weights
         f = self.edge_feature_embedding(X.to(dtype))
-        return self.vertex_reposition(self.graph_attention_aggregation(f, spatial.to(dtype), used)).to(X.dtype)
+        masked = () if used is None else (used,)  # a closed mesh: G's two-argument call, as a custom G defines it
+        return self.vertex_reposition(self.graph_attention_aggregation(f, spatial.to(dtype), *masked)).to(X.dtype)
 
     def refine_level(self, P, coarse_faces, level, chunk_size=None):
         """One level: subdivide ``P`` with ``level``'s topology and move the new vertices.

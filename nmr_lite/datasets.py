@@ -19,7 +19,7 @@ from nmr_lite.data import (
     save_pair,
 )
 from nmr_lite.mesh import denormalize, normalize_unit_cube, save_mesh
-from nmr_lite.families import FAMILIES
+from nmr_lite.families import FAMILIES, OPEN_FAMILIES, OPEN_TEST_SHAPES
 from nmr_lite.shapes import POSES, SHAPES, TEST_SHAPES, fish
 
 STYLE_SETS = {
@@ -36,11 +36,20 @@ training shape of ``nmr-part``; ``mix_*``: other parts and organic shapes
 that ``nmr-mix`` trains on beside the fish and part 0 (README, "Styles").
 """
 
+OPEN_SETS = {
+    "open_train": [("open_fish", 0, 2), ("open_fish", 1, 1), ("shell", 0, 2), ("shell", 1, 1), ("tube", 0, 2),
+                   ("tube", 1, 1), ("heightfield", 0, 2), ("heightfield", 1, 1)],
+    "open_val": [("open_fish", 2, 1), ("tube", 2, 1), ("heightfield", 2, 1)],
+}
+"""Training shapes with boundary (issue 13): folder -> ``(family, seed, pairs)`` of
+:data:`nmr_lite.families.OPEN_FAMILIES`; the validation seeds are held out."""
+
 SETS = {
     "fish": ("fish_fine.ply", "fish_train/*.npz", "fish_val/*.npz"),
     "test": ("test/*.obj",),
     "poses": ("poses/*.obj",),
     "styles": tuple(f"{folder}/*.npz" for folder in STYLE_SETS),
+    "open": (*(f"{folder}/*.npz" for folder in OPEN_SETS), "test_open/*.obj"),
 }
 """The parts of the dataset :func:`make_data_small` can make, and what each writes (globs under its folder)."""
 
@@ -56,19 +65,42 @@ def _pair_job(job):
 
 
 def _test_shape_job(job):
-    """Worker: an unseen test shape's fine mesh and coarse input."""
-    name, folder, fine_faces, n_faces, seed = job
-    V, F = SHAPES[name](fine_faces)
+    """Worker: an unseen test shape's fine mesh (``make(fine_faces)``) and coarse input."""
+    make, name, folder, fine_faces, n_faces, seed = job
+    V, F = make(fine_faces)
     Vc, Fc, Vn = coarse_mesh(V, F, n_faces, seed)
     save_mesh(Path(folder) / f"{name}_coarse.obj", Vc, Fc)
     save_mesh(Path(folder) / f"{name}_gt.obj", Vn, F)
     return name
 
 
-def _style_fine_job(job):
-    """Worker: the fine mesh of one training shape of the style sets."""
-    family, seed, fine_faces, spacing = job
-    return FAMILIES[family](seed, n_faces=fine_faces, spacing=spacing)
+def _fine_shape_job(job):
+    """Worker: the fine mesh of one training shape of a family, ``make(seed, **kwargs)``."""
+    make, seed, kwargs = job
+    return make(seed, **kwargs)
+
+
+def _family_pair_jobs(out, folders, families, rng, faces, levels, seed, workers, **fine):
+    """Make the fine shapes of ``folders`` (folder -> ``(family, seed, pairs)``); the jobs of their pairs.
+
+    Pairs ``out/FOLDER/FAMILYSEED_NNN.npz`` of ``faces * (1 +- 0.2)`` coarse
+    faces (drawn from ``rng``), decimation seeds ``seed + k`` (``seed + 100 + k``
+    in ``*_val`` folders); ``fine``: the keyword arguments of ``families[family]``.
+    """
+    shapes = sorted({(family, number) for entries in folders.values() for family, number, _ in entries})
+    made = _run_jobs([(_fine_shape_job, (families[family], number, fine)) for family, number in shapes], workers,
+                     "fine shapes")
+    jobs = []
+    for folder, entries in folders.items():
+        (out / folder).mkdir(parents=True, exist_ok=True)
+        first = seed + 100 if folder.endswith("_val") else seed
+        for family, number, count in entries:
+            sizes = face_counts(faces, 0.2, count, rng)
+            for k in range(count):
+                path = out / folder / f"{family}{number}_{first + k:03d}.npz"
+                V, F = made[shapes.index((family, number))]
+                jobs.append((_pair_job, (V, F, path, int(sizes[k]), levels, first + k)))
+    return jobs
 
 
 def _pose_job(job):
@@ -86,8 +118,8 @@ def _pose_job(job):
 
 
 def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, fish_faces=140000,
-                    fish_spacing=0.0045, style_faces=320, style_fine_faces=50000, style_spacing=0.01, sets=tuple(SETS),
-                    workers=2, seed=0, overwrite=False):
+                    fish_spacing=0.0045, style_faces=320, style_fine_faces=50000, style_spacing=0.01,
+                    open_fine_faces=40000, sets=tuple(SETS), workers=2, seed=0, overwrite=False):
     """Build the repository's small dataset (``nmr-lite make-data data_small``).
 
     Not called in the notebooks, which read the dataset it wrote (notebook 04
@@ -118,6 +150,12 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       ``style_fine_faces`` faces (:data:`nmr_lite.families.FAMILIES` at grid
       step ``style_spacing``); decimation seeds ``seed + k`` in the training
       folders, ``seed + 100 + k`` in the validation ones.
+    * ``open_train/``, ``open_val/``: the open sets of :data:`OPEN_SETS`
+      (meshes with boundary, issue 13), pairs made as the style sets' but
+      from fine shapes of about ``open_fine_faces`` faces
+      (:data:`nmr_lite.families.OPEN_FAMILIES`).
+    * ``test_open/NAME_coarse.obj``, ``test_open/NAME_gt.obj``: every unseen open
+      shape of :data:`nmr_lite.families.OPEN_TEST_SHAPES`, made as ``test/``.
 
     Every file but ``fish_fine.ply`` is in its fine mesh's unit cube, computed
     as the authors' code does (float32, ``normalize_unit_cube(..., authors=True)``).
@@ -140,9 +178,11 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         Coarse and fine face counts of the style sets.
     style_spacing : float
         Marching-cubes grid step of their fine shapes.
+    open_fine_faces : int
+        Face count of the fine shapes of the open sets (their coarse meshes have ``style_faces``).
     sets : sequence of str
         Which parts of the dataset to make (keys of :data:`SETS`: ``fish``,
-        ``test``, ``poses``, ``styles``; all by default). Only their files
+        ``test``, ``poses``, ``styles``, ``open``; all by default). Only their files
         are checked against ``overwrite``.
     workers : int
         Processes to run the jobs on (results do not depend on it).
@@ -200,23 +240,21 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         counts["poses"] = 1 + len(POSES)
     if "test" in sets:
         (out / "test").mkdir(parents=True, exist_ok=True)
-        jobs += [(_test_shape_job, (name, out / "test", fine_faces, n_faces, seed)) for name in TEST_SHAPES]
+        jobs += [(_test_shape_job, (SHAPES[name], name, out / "test", fine_faces, n_faces, seed))
+                 for name in TEST_SHAPES]
         counts["test"] = len(TEST_SHAPES)
     if "styles" in sets:
-        shapes = sorted({(family, number) for entries in STYLE_SETS.values() for family, number, _ in entries})
-        fine = _run_jobs([(_style_fine_job, (*shape, style_fine_faces, style_spacing)) for shape in shapes],
-                         workers, "fine shapes")
-        rng = np.random.default_rng(seed + 2000)
-        for folder, entries in STYLE_SETS.items():
-            (out / folder).mkdir(parents=True, exist_ok=True)
-            first = seed + 100 if folder.endswith("_val") else seed
-            for family, number, count in entries:
-                faces = face_counts(style_faces, 0.2, count, rng)
-                for k in range(count):
-                    path = out / folder / f"{family}{number}_{first + k:03d}.npz"
-                    jobs.append((_pair_job, (*fine[shapes.index((family, number))], path, int(faces[k]), levels,
-                                             first + k)))
-            counts[folder] = sum(count for _, _, count in entries)
+        jobs += _family_pair_jobs(out, STYLE_SETS, FAMILIES, np.random.default_rng(seed + 2000), style_faces, levels,
+                                  seed, workers, n_faces=style_fine_faces, spacing=style_spacing)
+        counts.update({folder: sum(count for _, _, count in entries) for folder, entries in STYLE_SETS.items()})
+    if "open" in sets:
+        jobs += _family_pair_jobs(out, OPEN_SETS, OPEN_FAMILIES, np.random.default_rng(seed + 3000), style_faces,
+                                  levels, seed, workers, n_faces=open_fine_faces)
+        counts.update({folder: sum(count for _, _, count in entries) for folder, entries in OPEN_SETS.items()})
+        (out / "test_open").mkdir(parents=True, exist_ok=True)
+        jobs += [(_test_shape_job, (make, name, out / "test_open", fine_faces, n_faces, seed))
+                 for name, make in OPEN_TEST_SHAPES.items()]
+        counts["test_open"] = len(OPEN_TEST_SHAPES)
     _run_jobs(jobs, workers, "make-data")
     return counts
 

@@ -81,7 +81,7 @@ def _fine_shape_job(job):
 
 
 def _family_pair_jobs(out, folders, families, rng, faces, levels, seed, workers, **fine):
-    """Make the fine shapes of ``folders`` (folder -> ``(family, seed, pairs)``); the jobs of their pairs.
+    """Make the fine shapes of ``folders`` (folder -> ``(family, seed, pairs)``); the jobs of their pairs, their counts.
 
     Pairs ``out/FOLDER/FAMILYSEED_NNN.npz`` of ``faces * (1 +- 0.2)`` coarse
     faces (drawn from ``rng``), decimation seeds ``seed + k`` (``seed + 100 + k``
@@ -100,7 +100,7 @@ def _family_pair_jobs(out, folders, families, rng, faces, levels, seed, workers,
                 path = out / folder / f"{family}{number}_{first + k:03d}.npz"
                 V, F = made[shapes.index((family, number))]
                 jobs.append((_pair_job, (V, F, path, int(sizes[k]), levels, first + k)))
-    return jobs
+    return jobs, {folder: sum(count for _, _, count in entries) for folder, entries in folders.items()}
 
 
 def _pose_job(job):
@@ -244,13 +244,13 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
                  for name in TEST_SHAPES]
         counts["test"] = len(TEST_SHAPES)
     if "styles" in sets:
-        jobs += _family_pair_jobs(out, STYLE_SETS, FAMILIES, np.random.default_rng(seed + 2000), style_faces, levels,
-                                  seed, workers, n_faces=style_fine_faces, spacing=style_spacing)
-        counts.update({folder: sum(count for _, _, count in entries) for folder, entries in STYLE_SETS.items()})
+        more, made = _family_pair_jobs(out, STYLE_SETS, FAMILIES, np.random.default_rng(seed + 2000), style_faces,
+                                       levels, seed, workers, n_faces=style_fine_faces, spacing=style_spacing)
+        jobs, counts = jobs + more, {**counts, **made}
     if "open" in sets:
-        jobs += _family_pair_jobs(out, OPEN_SETS, OPEN_FAMILIES, np.random.default_rng(seed + 3000), style_faces,
-                                  levels, seed, workers, n_faces=open_fine_faces)
-        counts.update({folder: sum(count for _, _, count in entries) for folder, entries in OPEN_SETS.items()})
+        more, made = _family_pair_jobs(out, OPEN_SETS, OPEN_FAMILIES, np.random.default_rng(seed + 3000), style_faces,
+                                       levels, seed, workers, n_faces=open_fine_faces)
+        jobs, counts = jobs + more, {**counts, **made}
         (out / "test_open").mkdir(parents=True, exist_ok=True)
         jobs += [(_test_shape_job, (make, name, out / "test_open", fine_faces, n_faces, seed))
                  for name, make in OPEN_TEST_SHAPES.items()]

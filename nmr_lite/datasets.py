@@ -41,7 +41,7 @@ OPEN_SETS = {
                    ("tube", 1, 1), ("heightfield", 0, 2), ("heightfield", 1, 1)],
     "open_val": [("open_fish", 2, 1), ("tube", 2, 1), ("heightfield", 2, 1)],
 }
-"""Training shapes with boundary (issue 13): folder -> ``(family, seed, pairs)`` of
+"""Training shapes with boundary: folder -> ``(family, seed, pairs)`` of
 :data:`nmr_lite.families.OPEN_FAMILIES`; the validation seeds are held out."""
 
 SETS = {
@@ -151,7 +151,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       step ``style_spacing``); decimation seeds ``seed + k`` in the training
       folders, ``seed + 100 + k`` in the validation ones.
     * ``open_train/``, ``open_val/``: the open sets of :data:`OPEN_SETS`
-      (meshes with boundary, issue 13), pairs made as the style sets' but
+      (meshes with boundary), pairs made as the style sets' but
       from fine shapes of about ``open_fine_faces`` faces
       (:data:`nmr_lite.families.OPEN_FAMILIES`).
     * ``test_open/NAME_coarse.obj``, ``test_open/NAME_gt.obj``: every unseen open

@@ -19,7 +19,7 @@ hollow cup or handle (mug), no two plates at a right angle (bracket), no
 tori or knots (pretzel, torus knot), no noise-displaced sphere (rock), no
 ellipsoid creature with ears (blob). Taught in notebook 06 (refinement styles).
 
-Meshes with boundary (issue 13): :data:`OPEN_FAMILIES` to train on (:func:`open_fish`,
+Meshes with boundary: :data:`OPEN_FAMILIES` to train on (:func:`open_fish`,
 :func:`shell`, :func:`tube`, :func:`heightfield`) and :data:`OPEN_TEST_SHAPES`
 (:func:`open_test_shape`) of other kinds to test on; :func:`open_patch` meshes a
 parametric surface with its rim sampled at the edge length, which remeshing keeps.
@@ -240,7 +240,7 @@ FAMILIES = {"part": part, "vase": vase, "worm": worm}
 
 
 # ---------------------------------------------------------------------------
-# open surfaces (issue 13): training families and unseen test shapes with boundary
+# open surfaces: training families and unseen test shapes with boundary
 
 
 def _loop_points(loop, surface, length):

@@ -1,4 +1,4 @@
-"""Meshes with boundary (issue 13, part A): topology, the classic schemes' boundary rules, refine and the CLI.
+"""Meshes with boundary: topology, the classic schemes' boundary rules, refine and the CLI.
 
 The open meshes below have one or more boundary loops. Every topology update
 and every scheme is checked loop against vectorized on them; Loop is checked

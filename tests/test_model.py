@@ -139,7 +139,7 @@ def test_shipped_models_load_and_refine():
         assert np.abs(np.linalg.norm(V2, axis=1) - 1).max() < 0.1
 
 
-# ---------------------------------------------------------------- meshes with boundary (issue 13, part B)
+# ---------------------------------------------------------------- meshes with boundary
 
 HEMISPHERE = hemisphere()
 

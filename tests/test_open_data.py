@@ -1,4 +1,4 @@
-"""Training data on meshes with boundary (issue 13, item 4): SSP, pairs, batches and training.
+"""Training data on meshes with boundary: SSP, pairs, batches and training.
 
 SSP keeps the rim (boundary vertices move only along it, every loop survives),
 its map still lands on the fine surface without flipped subfaces, and boundary

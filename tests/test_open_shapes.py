@@ -1,4 +1,4 @@
-"""Open training families and open test shapes (issue 13, item 4), and the ``open`` set of make-data.
+"""Open training families and open test shapes, and the ``open`` set of make-data.
 
 Every member is edge-manifold, consistently oriented and one piece, with its
 designed number of boundary loops, near-equilateral triangles and a rim

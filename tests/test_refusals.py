@@ -176,7 +176,7 @@ def test_too_many_levels_are_refused_with_the_numbers(tmp_path, capsys):
 
 
 def test_the_level_1_time_measures_level_1(tmp_path, capsys):
-    big = trimesh.creation.icosphere(4)
+    big = trimesh.creation.icosphere(5)  # big enough that level 3 (1.3M faces) outweighs any first-call cost
     path = write(tmp_path / "in.obj", big.vertices, big.faces)
     assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "3", "--method", "midpoint"]) == 0
     times = [float(line.split(", ")[2].split()[0]) for line in capsys.readouterr().out.splitlines()[:3]]

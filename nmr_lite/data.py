@@ -244,7 +244,7 @@ def pair_files(sources):
     >>> [f.name for f in pair_files(folder)], [f.name for f in pair_files([folder / "b.npz", folder / "a.npz"])]
     (['a.npz', 'b.npz'], ['b.npz', 'a.npz'])
     """
-    files = []
+    seen = {}  # resolved path -> the path as named, in order
     for source in [sources] if isinstance(sources, (str, Path)) else sources:
         source = Path(source)
         if source.is_dir():
@@ -256,10 +256,10 @@ def pair_files(sources):
         else:
             raise MeshError(f"{source}: no training pairs (*.npz) found: not a folder or an .npz file")
         for f in found:
-            if f.resolve() in {g.resolve() for g in files}:
+            if f.resolve() in seen:
                 raise MeshError(f"{f}: named twice among the training pairs")
-            files.append(f)
-    return files
+            seen[f.resolve()] = f
+    return list(seen.values())
 
 
 def load_training_set(folder):

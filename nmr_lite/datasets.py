@@ -5,6 +5,7 @@ into SSP training pairs (:mod:`nmr_lite.data`) and test meshes, in a process
 pool. Deterministic: the same command writes the same arrays.
 """
 
+import contextlib
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -18,8 +19,8 @@ from nmr_lite.data import (
     make_pair,
     save_pair,
 )
-from nmr_lite.mesh import denormalize, normalize_unit_cube, save_mesh
 from nmr_lite.families import FAMILIES, OPEN_FAMILIES, OPEN_TEST_SHAPES
+from nmr_lite.mesh import denormalize, normalize_unit_cube, save_mesh
 from nmr_lite.shapes import POSES, SHAPES, TEST_SHAPES, fish
 
 STYLE_SETS = {
@@ -88,8 +89,8 @@ def _family_pair_jobs(out, folders, families, rng, faces, levels, seed, workers,
     in ``*_val`` folders); ``fine``: the keyword arguments of ``families[family]``.
     """
     shapes = sorted({(family, number) for entries in folders.values() for family, number, _ in entries})
-    made = _run_jobs([(_fine_shape_job, (families[family], number, fine)) for family, number in shapes], workers,
-                     "fine shapes")
+    made = dict(zip(shapes, _run_jobs([(_fine_shape_job, (families[family], number, fine)) for family, number in shapes],
+                                      workers, "fine shapes")))
     jobs = []
     for folder, entries in folders.items():
         (out / folder).mkdir(parents=True, exist_ok=True)
@@ -98,8 +99,7 @@ def _family_pair_jobs(out, folders, families, rng, faces, levels, seed, workers,
             sizes = face_counts(faces, 0.2, count, rng)
             for k in range(count):
                 path = out / folder / f"{family}{number}_{first + k:03d}.npz"
-                V, F = made[shapes.index((family, number))]
-                jobs.append((_pair_job, (V, F, path, int(sizes[k]), levels, first + k)))
+                jobs.append((_pair_job, (*made[family, number], path, int(sizes[k]), levels, first + k)))
     return jobs, {folder: sum(count for _, _, count in entries) for folder, entries in folders.items()}
 
 
@@ -261,18 +261,9 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
 
 def _run_jobs(jobs, workers, desc):
     """Run ``(function, arguments)`` jobs on ``workers`` processes, in order, with a progress bar; their results."""
-    results = []
-    with tqdm(total=len(jobs), desc=desc, unit="job") as bar:
-        if workers > 1:
-            with ProcessPoolExecutor(workers) as pool:
-                for result in pool.map(_run_job, jobs):
-                    results.append(result)
-                    bar.update(1)
-        else:
-            for job in jobs:
-                results.append(_run_job(job))
-                bar.update(1)
-    return results
+    with ProcessPoolExecutor(workers) if workers > 1 else contextlib.nullcontext() as pool:
+        results = pool.map(_run_job, jobs) if pool else map(_run_job, jobs)
+        return list(tqdm(results, total=len(jobs), desc=desc, unit="job"))
 
 
 def _run_job(job):

@@ -25,7 +25,7 @@ import igl
 import numpy as np
 from scipy.spatial import cKDTree
 
-from nmr_lite.mesh import check_arrays
+from nmr_lite.mesh import check_arrays, edge_face_incidence
 from nmr_lite.topology import edge_topology
 
 METRICS = ("HD", "CD", "P2P", "P2F", "P2P_PSNR", "P2F_PSNR")
@@ -338,12 +338,6 @@ def normal_angles(V, F, faces, V_gt, F_gt, faces_gt):
     return _angles(_unit_normals(V, F)[faces], _unit_normals(V_gt, F_gt)[faces_gt])
 
 
-def _boundary_edges(F):
-    """The edges with exactly one face, ``(k, 2)`` in the order of :func:`~nmr_lite.topology.edge_topology`."""
-    E, FE = edge_topology(F)
-    return E[np.bincount(FE.ravel(), minlength=len(E)) == 1]
-
-
 def _draw_on_segments(rng, length, n):
     """Segment and position ``t`` in ``[0, 1)`` of ``n`` points uniform by length (uniform over segments if all are 0)."""
     total = length.sum()
@@ -417,7 +411,8 @@ def boundary_errors(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
     """
     V, F = check_arrays(V, F, "mesh to evaluate")
     V_gt, F_gt = check_arrays(V_gt, F_gt, "ground-truth mesh")
-    E, E_gt = _boundary_edges(F), _boundary_edges(F_gt)
+    (E, count), (E_gt, count_gt) = edge_face_incidence(F), edge_face_incidence(F_gt)
+    E, E_gt = E[count == 1], E_gt[count_gt == 1]  # the boundary edges: one face each
     if len(E_gt) == 0:
         return dict.fromkeys(RIM)
     if len(E) == 0:

@@ -2,8 +2,11 @@
 
     python benchmarks/bench_ssp.py                  # the 30,020-face fish to 500 faces
     python benchmarks/bench_ssp.py --faces 20000 --target 500 --levels 3
+    python benchmarks/bench_ssp.py --shape tube --faces 20000 --target 300   # an open shape (two boundary loops)
 
-Builds the procedural fish at ``--faces`` faces, then times, separately:
+Builds the procedural fish (or, with ``--shape``, seed 0 of an open training
+family of ``nmr_lite.families.OPEN_FAMILIES``) at ``--faces`` faces, then
+times, separately:
 
 * decimation with the local LSCM flattenings (tqdm bar), greedy (QEM) and
   random (seeded) order: collapses made, collapses refused, seconds;
@@ -11,7 +14,9 @@ Builds the procedural fish at ``--faces`` faces, then times, separately:
 * the closest-point alternative (``method="project"``) for the same points;
 * the whole ``make_pair`` call.
 
-and the flipped-subface fraction of the resulting ground truth per level.
+and the flipped-subface fraction of the resulting ground truth per level, its
+largest distance to the fine surface and, on an open shape, the largest
+distance of a rim vertex of the finest level to the fine mesh's rim.
 """
 
 import argparse
@@ -22,9 +27,11 @@ import numpy as np
 
 from nmr_lite import ssp
 from nmr_lite.data import make_pair
-from nmr_lite.mesh import normalize_unit_cube
+from nmr_lite.families import OPEN_FAMILIES
+from nmr_lite.mesh import edge_face_incidence, normalize_unit_cube
+from nmr_lite.metrics import feature_distances
 from nmr_lite.shapes import fish
-from nmr_lite.topology import subdivision_barycentric
+from nmr_lite.topology import subdivision_barycentric, subdivision_levels
 
 
 def flipped_fractions(pair):
@@ -42,12 +49,14 @@ def main():
     parser.add_argument("--faces", type=int, default=31500, help="fine fish face count asked for (31,500 gives 30,020)")
     parser.add_argument("--target", type=int, default=500, help="coarse face count")
     parser.add_argument("--levels", type=int, default=3)
+    parser.add_argument("--shape", default="fish", choices=("fish", *OPEN_FAMILIES),
+                        help="the fish, or seed 0 of an open training family (a mesh with boundary)")
     args = parser.parse_args()
 
     start = time.perf_counter()
-    V, F = fish(args.faces)
-    print(f"fine fish: {len(F)} faces, {len(V)} vertices, built in {time.perf_counter() - start:.1f} s")
-    Vn = normalize_unit_cube(V)[0].astype(np.float64)
+    V, F = fish(args.faces) if args.shape == "fish" else OPEN_FAMILIES[args.shape](0, n_faces=args.faces)
+    print(f"fine {args.shape}: {len(F)} faces, {len(V)} vertices, built in {time.perf_counter() - start:.1f} s")
+    Vn = normalize_unit_cube(V, authors=True)[0].astype(np.float64)  # the unit cube make_pair's ground truth is in
 
     for seed in (None, 0):
         start = time.perf_counter()
@@ -71,6 +80,12 @@ def main():
     pair = make_pair(V, F, args.target, levels=args.levels, seed=0, progress=False)
     print(f"make_pair (ssp, seed 0): {time.perf_counter() - start:.1f} s; flipped gt subfaces per level: "
           + ", ".join(f"L{l} {100 * f:.2f}%" for l, f in enumerate(flipped_fractions(pair), 1)))
+    gt = pair.gt.astype(np.float64)
+    print(f"ground truth to the fine surface: max {np.sqrt(igl.point_mesh_squared_distance(gt, Vn, F)[0].max()):.1e}")
+    rims = [E[count == 1] for E, count in (edge_face_incidence(F), edge_face_incidence(subdivision_levels(pair.F, args.levels)[-1].faces))]
+    if len(rims[0]):
+        print(f"level-{args.levels} rim vertices to the fine rim: max "
+              f"{feature_distances(gt[np.unique(rims[1])], Vn, rims[0]).max():.1e}")
 
 
 if __name__ == "__main__":

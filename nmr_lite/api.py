@@ -178,7 +178,7 @@ def _refuse_boundary(V, F, name, model):
         validate_mesh(V, F, name)  # the rest was checked: this names the boundary edges
     except MeshError as exc:
         raise MeshError(f"{exc}. To refine it as it is, use a classic scheme (method='loop', 'butterfly', ...) or a "
-                        f"network built with boundary support (NMR(boundary=True)); "
+                        f"network built with boundary support (the shipped nmr-open, the default, or NMR(boundary=True)); "
                         f"{getattr(model, 'name', type(model).__name__)} has none") from None
 
 

@@ -10,6 +10,8 @@
   files are not part of nmr_lite: :func:`authors_release` finds a copy of the
   authors' repository when one is on the machine.
 * :data:`PRETRAINED`: the models shipped inside the package, by name.
+* :func:`warm_start`: a network started from a checkpoint's weights (a
+  boundary network from a closed one).
 
 Every way a checkpoint can be unusable (missing, empty, truncated, not a
 PyTorch file, another program's file, weights that do not fit the network)
@@ -29,7 +31,8 @@ from nmr_lite.mesh import atomic_write
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
 
-PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt", "nmr-part": "nmr-part.pt", "nmr-mix": "nmr-mix.pt"}
+PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt", "nmr-part": "nmr-part.pt", "nmr-mix": "nmr-mix.pt",
+              "nmr-open": "nmr-open.pt"}
 """Models shipped inside the package, by name -> file in ``nmr_lite/weights``.
 
 ``nmr-fish``: NMR trained on data_small's single fish with the paper's recipe;
@@ -38,10 +41,13 @@ PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt", "nmr-part": "n
 (``data_small/part_train``), the second single-shape style of notebook 06;
 ``nmr-mix``: NMR trained on a diverse set (4 fish pairs, part 0's pairs and
 the 14 pairs of ``data_small/mix_train``), the adaptive model of Fig. 14
-(README, "Refinement styles").
+(README, "Refinement styles"); ``nmr-open``: ``NMR(boundary=True)`` started
+from ``nmr-mix``'s weights and trained on its pairs and the open pairs of
+``data_small/open_train``, the one shipped model that refines meshes with
+boundary (README, "Meshes with boundary").
 """
 
-DEFAULT_MODEL = "nmr-mix"
+DEFAULT_MODEL = "nmr-open"
 """What :func:`nmr_lite.refine` and ``nmr-lite refine`` use when no model is given."""
 
 ARCHITECTURES = {"NMR": NMR, "NeuralSubdivision": NeuralSubdivision}
@@ -255,7 +261,7 @@ def checkpoint_path(path_or_name):
     >>> checkpoint_path("no-such.pt")
     Traceback (most recent call last):
     ...
-    nmr_lite.checkpoint.CheckpointError: no-such.pt: no such checkpoint file (shipped models: nmr-fish, nmr-mix, nmr-part, ns-fish)
+    nmr_lite.checkpoint.CheckpointError: no-such.pt: no such checkpoint file (shipped models: nmr-fish, nmr-mix, nmr-open, nmr-part, ns-fish)
     """
     if str(path_or_name) in PRETRAINED:
         return Path(str(resources.files("nmr_lite") / "weights" / PRETRAINED[str(path_or_name)]))
@@ -348,3 +354,57 @@ def load_checkpoint(path_or_name, device="cpu"):
     model = model_from_checkpoint_dict(read_checkpoint(path), str(path_or_name))
     model.name = str(path_or_name)
     return model.to(device)
+
+
+def warm_start(model, path_or_name):
+    """Copy a trained network's weights into ``model``; a boundary NMR may start from a closed one.
+
+    The networks must be the same but for ``boundary``. Starting
+    ``NMR(boundary=True)`` from a closed model, ``E``'s first layer gets one
+    more input column, the boundary flag, and its weights start at 0: on a
+    closed mesh (flag 0 everywhere) the network then computes what the closed
+    model computes, and training only has to learn the rim. Not used in the
+    notebooks; :func:`nmr_lite.train.build_model` calls it for
+    ``TrainConfig.init`` (``nmr-lite train --init``; its topic: notebook 04).
+
+    Parameters
+    ----------
+    model : NMR or NeuralSubdivision
+        Changed in place.
+    path_or_name : str or Path
+        A checkpoint (:func:`load_checkpoint`).
+
+    Returns
+    -------
+    The same ``model``.
+
+    Raises
+    ------
+    ValueError
+        When the checkpoint holds another network (type or settings).
+
+    Examples
+    --------
+    >>> V = torch.tensor([[0., 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]); F = torch.tensor([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    >>> model = warm_start(NMR(boundary=True), "nmr-fish")
+    >>> bool(torch.equal(model(V, F, levels=1)[0], load_checkpoint("nmr-fish")(V, F, levels=1)[0]))
+    True
+    >>> warm_start(NMR(aggregation="max"), "nmr-fish")
+    Traceback (most recent call last):
+    ...
+    ValueError: nmr-fish: holds NMR with aggregation='attention', not the aggregation='max' being trained
+    """
+    source = load_checkpoint(path_or_name)
+    if type(source) is not type(model):
+        raise ValueError(f"{path_or_name}: holds {type(source).__name__}, not the {type(model).__name__} being trained")
+    theirs, ours = ({k: v for k, v in net.config.items() if k != "boundary"} for net in (source, model))
+    if theirs != ours:
+        raise ValueError(f"{path_or_name}: holds {type(source).__name__} with "
+                         f"{', '.join(f'{k}={v!r}' for k, v in theirs.items() if v != ours[k])}, not the "
+                         f"{', '.join(f'{k}={v!r}' for k, v in ours.items() if v != theirs[k])} being trained")
+    state, target = source.state_dict(), model.state_dict()
+    for key, value in state.items():
+        if value.shape != target[key].shape:  # E's first layer without the boundary flag's column: append it as 0
+            state[key] = torch.cat([value, value.new_zeros(value.shape[0], target[key].shape[1] - value.shape[1])], 1)
+    model.load_state_dict(state)
+    return model

@@ -42,15 +42,22 @@ def _refine_command(args):
     """``nmr-lite refine``: refine one mesh file with a network or a classic scheme and write it.
 
     Everything that can be checked before the work is checked first: the
-    levels, the output names (suffix, writable folder, not the input), the
-    device, the checkpoint, the mesh and the memory the levels need.
+    levels, the output names (suffix, writable folder, not the input, not an
+    existing file unless ``--overwrite``), the device, the checkpoint, the
+    mesh and the memory the levels need.
     """
     if args.levels < 1:
         raise ValueError(f"--levels must be at least 1, got {args.levels}")
     output = Path(args.output)
     outputs = [output.with_name(f"{output.stem}_L{l}{output.suffix}") for l in range(1, args.levels + 1)]
-    for path in [output, *outputs] if args.all_levels else [output]:
+    written = [output, *outputs] if args.all_levels else [output]
+    for path in written:
         check_output_path(path, inputs=[args.input])
+    existing = [path.name for path in written if path.exists()]
+    if existing and not args.overwrite:
+        raise MeshError(f"{output.parent / existing[0]}: already exists"
+                        f"{f' (and {len(existing) - 1} more of the outputs)' if len(existing) > 1 else ''}; "
+                        f"pass --overwrite to replace it")
     if args.method == "nmr":
         _check_device(args.device)
         model = load_checkpoint(args.checkpoint, args.device)
@@ -77,8 +84,9 @@ def add_config_arguments(parser, config_class):
 
     A field whose metadata has ``"options"`` (a dict of keyword -> help) is a
     dict of keyword arguments: each keyword becomes its own flag (a string,
-    stored as ``FIELD.KEY``), left out of the dict when not given. Underscores
-    in names become dashes in flags.
+    stored as ``FIELD.KEY``), left out of the dict when not given; its
+    ``"flags"`` (the same kind of dict) become on/off flags, ``True`` when
+    given. Underscores in names become dashes in flags.
 
     Not used in the notebooks; :func:`build_parser` calls it for ``nmr-lite
     train`` and ``nmr-lite ablations`` (its topic: notebook 04).
@@ -93,15 +101,20 @@ def add_config_arguments(parser, config_class):
     --------
     >>> parser = argparse.ArgumentParser()
     >>> add_config_arguments(parser, TrainConfig)
-    >>> args = parser.parse_args(["--epochs", "1", "--batch-meshes", "2", "--aggregation", "max"])
+    >>> args = parser.parse_args(["--epochs", "1", "--batch-meshes", "2", "--aggregation", "max", "--boundary"])
     >>> args.epochs, args.batch_meshes, getattr(args, "model_kwargs.aggregation"), args.lr
     (1, 2, 'max', 0.002)
+    >>> getattr(args, "model_kwargs.boundary")
+    True
     """
     for f in fields(config_class):
         if "options" in f.metadata:
             for key, help_text in f.metadata["options"].items():
                 parser.add_argument(f"--{key.replace('_', '-')}", dest=f"{f.name}.{key}", metavar=key.upper(),
                                     help=help_text)
+            for key, help_text in f.metadata.get("flags", {}).items():
+                parser.add_argument(f"--{key.replace('_', '-')}", dest=f"{f.name}.{key}", action="store_const",
+                                    const=True, help=help_text)
             continue
         default = f.default if f.default is not MISSING else f.default_factory()
         parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(default), default=default,
@@ -135,7 +148,8 @@ def config_from_arguments(args, config_class):
     values = {}
     for f in fields(config_class):
         if "options" in f.metadata:
-            values[f.name] = {key: getattr(args, f"{f.name}.{key}") for key in f.metadata["options"]
+            values[f.name] = {key: getattr(args, f"{f.name}.{key}")
+                              for key in (*f.metadata["options"], *f.metadata.get("flags", {}))
                               if getattr(args, f"{f.name}.{key}") is not None}
         else:
             values[f.name] = getattr(args, f.name)
@@ -203,7 +217,7 @@ def build_parser():
     --------
     >>> args = build_parser().parse_args(["refine", "in.obj", "-o", "out.obj"])
     >>> args.command, args.levels, args.method, args.checkpoint
-    ('refine', 3, 'nmr', 'nmr-mix')
+    ('refine', 3, 'nmr', 'nmr-open')
     >>> build_parser().parse_args(["ablations", "pairs", "--test", "bench", "-o", "run"]).epochs
     60
     """
@@ -220,6 +234,7 @@ def build_parser():
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     p.add_argument("--all-levels", action="store_true", help="also write OUTPUT_L1 .. OUTPUT_LN")
     p.add_argument("--force", action="store_true", help="refine even if the levels need more memory than is available")
+    p.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
     p.set_defaults(func=_refine_command)
 
     p = sub.add_parser("train", help="train NMR (or the neural subdivision baseline) on a folder of training pairs")

@@ -48,9 +48,9 @@ OPEN_SETS = {
 SETS = {
     "fish": ("fish_fine.ply", "fish_train/*.npz", "fish_val/*.npz"),
     "test": ("test/*.obj",),
-    "poses": ("poses/*.obj",),
+    "poses": ("poses/*.ply",),
     "styles": tuple(f"{folder}/*.npz" for folder in STYLE_SETS),
-    "open": (*(f"{folder}/*.npz" for folder in OPEN_SETS), "test_open/*.obj"),
+    "open": (*(f"{folder}/*.npz" for folder in OPEN_SETS), "test_open/*.ply"),
 }
 """The parts of the dataset :func:`make_data_small` can make, and what each writes (globs under its folder)."""
 
@@ -66,12 +66,12 @@ def _pair_job(job):
 
 
 def _test_shape_job(job):
-    """Worker: an unseen test shape's fine mesh (``make(fine_faces)``) and coarse input."""
-    make, name, folder, fine_faces, n_faces, seed = job
+    """Worker: an unseen test shape's fine mesh (``make(fine_faces)``) and coarse input, as ``suffix`` files."""
+    make, name, folder, fine_faces, n_faces, seed, suffix = job
     V, F = make(fine_faces)
     Vc, Fc, Vn = coarse_mesh(V, F, n_faces, seed)
-    save_mesh(Path(folder) / f"{name}_coarse.obj", Vc, Fc)
-    save_mesh(Path(folder) / f"{name}_gt.obj", Vn, F)
+    save_mesh(Path(folder) / f"{name}_coarse{suffix}", Vc, Fc)
+    save_mesh(Path(folder) / f"{name}_gt{suffix}", Vn, F)
     return name
 
 
@@ -112,8 +112,8 @@ def _pose_job(job):
     for name, pose in {"fish_rest": lambda P: P, **POSES}.items():
         gt = pose(V)
         Vn, offset, scale = normalize_unit_cube(gt, authors=True)
-        save_mesh(Path(folder) / f"{name}_coarse.obj", (pose(Vc) - offset.astype(np.float64)) / float(scale), Fc)
-        save_mesh(Path(folder) / f"{name}_gt.obj", Vn, F)
+        save_mesh(Path(folder) / f"{name}_coarse.ply", (pose(Vc) - offset.astype(np.float64)) / float(scale), Fc)
+        save_mesh(Path(folder) / f"{name}_gt.ply", Vn, F)
     return "poses"
 
 
@@ -139,7 +139,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
     * ``fish_val/fish_NNN.npz``: ``n_val`` more with seeds from ``seed + 100``.
     * ``test/NAME_coarse.obj``, ``test/NAME_gt.obj``: every unseen shape of
       :data:`nmr_lite.shapes.TEST_SHAPES`, coarse input (``n_faces``) and fine truth.
-    * ``poses/NAME_coarse.obj``, ``poses/NAME_gt.obj``: one held-out coarse fish
+    * ``poses/NAME_coarse.ply``, ``poses/NAME_gt.ply``: one held-out coarse fish
       (seed ``seed + 1000``) at rest and under :data:`nmr_lite.shapes.POSES`,
       the same map applied to the coarse and the fine fish; this fish is
       ``fish(fine_faces)`` at the default grid step, not the training fish.
@@ -154,8 +154,9 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       (meshes with boundary), pairs made as the style sets' but
       from fine shapes of about ``open_fine_faces`` faces
       (:data:`nmr_lite.families.OPEN_FAMILIES`).
-    * ``test_open/NAME_coarse.obj``, ``test_open/NAME_gt.obj``: every unseen open
-      shape of :data:`nmr_lite.families.OPEN_TEST_SHAPES`, made as ``test/``.
+    * ``test_open/NAME_coarse.ply``, ``test_open/NAME_gt.ply``: every unseen open
+      shape of :data:`nmr_lite.families.OPEN_TEST_SHAPES`, made as ``test/``
+      but stored as binary PLY (a third of the OBJ's size, same bits).
 
     Every file but ``fish_fine.ply`` is in its fine mesh's unit cube, computed
     as the authors' code does (float32, ``normalize_unit_cube(..., authors=True)``).
@@ -240,7 +241,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         counts["poses"] = 1 + len(POSES)
     if "test" in sets:
         (out / "test").mkdir(parents=True, exist_ok=True)
-        jobs += [(_test_shape_job, (SHAPES[name], name, out / "test", fine_faces, n_faces, seed))
+        jobs += [(_test_shape_job, (SHAPES[name], name, out / "test", fine_faces, n_faces, seed, ".obj"))
                  for name in TEST_SHAPES]
         counts["test"] = len(TEST_SHAPES)
     if "styles" in sets:
@@ -252,7 +253,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
                                        levels, seed, workers, n_faces=open_fine_faces)
         jobs, counts = jobs + more, {**counts, **made}
         (out / "test_open").mkdir(parents=True, exist_ok=True)
-        jobs += [(_test_shape_job, (make, name, out / "test_open", fine_faces, n_faces, seed))
+        jobs += [(_test_shape_job, (make, name, out / "test_open", fine_faces, n_faces, seed, ".ply"))
                  for name, make in OPEN_TEST_SHAPES.items()]
         counts["test_open"] = len(OPEN_TEST_SHAPES)
     _run_jobs(jobs, workers, "make-data")

@@ -51,6 +51,7 @@ from nmr_lite.checkpoint import (
     read_checkpoint,
     save_checkpoint,
     save_torch,
+    warm_start,
 )
 from nmr_lite.data import collate, load_samples, pair_files
 from nmr_lite.loss import LOSSES, deep_supervision
@@ -68,6 +69,11 @@ NETWORK_OPTIONS = {
 }
 """The keys of :attr:`TrainConfig.model_kwargs` the command line sets, with their help."""
 
+NETWORK_FLAGS = {
+    "boundary": "accept meshes with boundary: NMR(boundary=True), which reads a boundary flag per half-flap",
+}
+"""The on/off keys of :attr:`TrainConfig.model_kwargs` the command line sets (``--boundary``), with their help."""
+
 
 MATMUL_PRECISIONS = ("highest", "high", "medium")
 """Values of ``torch.set_float32_matmul_precision`` :class:`TrainConfig` accepts."""
@@ -84,7 +90,8 @@ class TrainConfig:
     model : {"nmr", "ns"}
         :class:`nmr_lite.model.NMR` or ``nmr_lite.neural_subdivision.NeuralSubdivision``.
     model_kwargs : dict
-        Passed to the network's constructor (``features``, ``aggregation``, ...).
+        Passed to the network's constructor (``features``, ``aggregation``,
+        ``boundary``, ...).
     epochs : int
         Total epochs (500).
     lr, step, gamma : float, int, float
@@ -100,6 +107,10 @@ class TrainConfig:
         seed repeat bit for bit given the same torch thread count (another
         count rounds matrix products differently).
     device : {"cpu", "cuda"}
+    init : str
+        Start from a trained network's weights (a checkpoint file or a shipped
+        name, :func:`warm_start`) instead of a random initialisation; ``""``
+        (the default) starts from random weights.
     matmul_precision : {"highest", "high", "medium"}
         ``torch.set_float32_matmul_precision`` while training. ``"highest"``
         (the default) keeps every product float32. ``"medium"`` lets the
@@ -118,7 +129,7 @@ class TrainConfig:
     """
 
     model: str = field(default="nmr", metadata={"help": "nmr, or ns (neural subdivision)", "choices": MODELS})
-    model_kwargs: dict = field(default_factory=dict, metadata={"options": NETWORK_OPTIONS})
+    model_kwargs: dict = field(default_factory=dict, metadata={"options": NETWORK_OPTIONS, "flags": NETWORK_FLAGS})
     epochs: int = field(default=500, metadata={"help": "total epochs"})
     lr: float = field(default=0.002, metadata={"help": "Adam's learning rate"})
     step: int = field(default=100, metadata={"help": "epochs between learning-rate decays"})
@@ -128,6 +139,8 @@ class TrainConfig:
     batch_meshes: int = field(default=1, metadata={"help": "meshes joined into one step"})
     seed: int = field(default=0, metadata={"help": "initialisation and mesh order"})
     device: str = field(default="cpu", metadata={"help": "where to train", "choices": ("cpu", "cuda")})
+    init: str = field(default="", metadata={"help": "start from this checkpoint's weights (a file or shipped name; "
+                                                    "'' for random)"})
     matmul_precision: str = field(default="highest", metadata={
         "help": "float32 matrix products: highest keeps them exact; medium lets them run in bfloat16 where "
                 "the hardware has it (AMX, GPU tensor cores)",
@@ -164,13 +177,13 @@ def quick_config(**overrides):
     Examples
     --------
     >>> quick_config(seed=1)
-    TrainConfig(model='nmr', model_kwargs={}, epochs=25, lr=0.004, step=10, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=1, seed=1, device='cpu', matmul_precision='highest')
+    TrainConfig(model='nmr', model_kwargs={}, epochs=25, lr=0.004, step=10, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=1, seed=1, device='cpu', init='', matmul_precision='highest')
     """
     return TrainConfig(**{"epochs": 25, "lr": 0.004, "step": 10, "levels": 2, "batch_meshes": 1, **overrides})
 
 
 def build_model(config):
-    """The untrained network ``config`` names (seed torch first for a repeatable initialisation).
+    """The network ``config`` names, untrained or from ``config.init`` (seed torch first for a repeatable initialisation).
 
     Not used in the notebooks; :func:`train` calls it (its topic: notebook 04).
 
@@ -179,7 +192,8 @@ def build_model(config):
     >>> type(build_model(TrainConfig(model="ns"))).__name__, build_model(TrainConfig()).config["aggregation"]
     ('NeuralSubdivision', 'attention')
     """
-    return (NMR if config.model == "nmr" else NeuralSubdivision)(**config.model_kwargs)
+    model = (NMR if config.model == "nmr" else NeuralSubdivision)(**config.model_kwargs)
+    return warm_start(model, config.init) if config.init else model
 
 
 # ---------------------------------------------------------------- data

@@ -28,10 +28,11 @@ def test_refine_with_official_checkpoint(tmp_path, official):
 
 
 def test_bad_input_exits_nonzero_with_the_mesh_error(tmp_path):
-    """An open mesh is refused by the network (the classic schemes refine it: tests/test_boundary.py)."""
+    """An open mesh is refused by a closed-mesh network (the default nmr-open and the classic schemes refine it:
+    tests/test_refusals.py, tests/test_boundary.py)."""
     (tmp_path / "open.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
-    result = subprocess.run([sys.executable, "-m", "nmr_lite.cli", "refine", str(tmp_path / "open.obj"), "-o", str(tmp_path / "x.obj")],
-                            capture_output=True, text=True)
+    result = subprocess.run([sys.executable, "-m", "nmr_lite.cli", "refine", str(tmp_path / "open.obj"), "-o",
+                             str(tmp_path / "x.obj"), "--checkpoint", "nmr-mix"], capture_output=True, text=True)
     assert result.returncode == 1
     assert "open.obj" in result.stderr and "boundary edges" in result.stderr and "Traceback" not in result.stderr
 
@@ -39,8 +40,21 @@ def test_bad_input_exits_nonzero_with_the_mesh_error(tmp_path):
 def test_default_model_refines_and_a_missing_checkpoint_is_named(tmp_path, capsys):
     box = trimesh.creation.box()
     save_mesh(tmp_path / "box.obj", box.vertices, box.faces)
-    assert main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--levels", "2"]) == 0  # nmr-mix
+    assert main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--levels", "2"]) == 0  # nmr-open
     assert len(load_mesh(tmp_path / "o.obj")[1]) == 12 * 16
-    code = main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--checkpoint", str(tmp_path / "none.pt")])
+    code = main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o2.obj"), "--checkpoint", str(tmp_path / "none.pt")])
     err = capsys.readouterr().err
     assert code == 1 and "none.pt: no such checkpoint file" in err and "nmr-fish" in err
+
+
+def test_refine_never_overwrites_an_earlier_result_unasked(tmp_path, capsys):
+    box = trimesh.creation.box()
+    save_mesh(tmp_path / "box.obj", box.vertices, box.faces)
+    args = ["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--levels", "1", "--method", "loop"]
+    assert main(args) == 0
+    (tmp_path / "o.obj").write_text("my earlier result\n")
+    assert main(args) == 1 and "o.obj: already exists; pass --overwrite" in capsys.readouterr().err
+    assert (tmp_path / "o.obj").read_text() == "my earlier result\n"  # untouched
+    assert main(args + ["--all-levels"]) == 1  # o_L1.obj is new, but o.obj is not
+    assert not (tmp_path / "o_L1.obj").exists()
+    assert main(args + ["--overwrite"]) == 0 and len(load_mesh(tmp_path / "o.obj")[1]) == 48

@@ -122,7 +122,7 @@ def test_released_attention_input_needs_l2():
 
 def test_shipped_models_load_and_refine():
     nmr, ns = load_checkpoint("nmr-fish"), load_checkpoint("ns-fish")
-    assert set(PRETRAINED) == {"nmr-fish", "ns-fish", "nmr-part", "nmr-mix"}
+    assert set(PRETRAINED) == {"nmr-fish", "ns-fish", "nmr-part", "nmr-mix", "nmr-open"}
     assert isinstance(nmr, NMR) and count_parameters(nmr) == 25_827 and nmr.attention_input == "v_j"
     assert isinstance(ns, NeuralSubdivision)
     assert nmr.metadata["train_config"]["epochs"] == 500 and nmr.metadata["seed"] == 0
@@ -130,9 +130,11 @@ def test_shipped_models_load_and_refine():
         style = load_checkpoint(name)
         assert count_parameters(style) == 25_827 and style.metadata["train_config"] == nmr.metadata["train_config"]
         assert checkpoint_path(name).stat().st_size < 1_000_000
-    assert load_checkpoint(DEFAULT_MODEL).name == "nmr-mix"
+    default = load_checkpoint(DEFAULT_MODEL)  # nmr-open: the boundary network, started from nmr-mix
+    assert default.name == "nmr-open" and default.boundary and count_parameters(default) == 25_891
+    assert default.metadata["train_config"]["init"] == "nmr-mix" and checkpoint_path("nmr-open").stat().st_size < 1_000_000
     mesh = trimesh.creation.icosphere(1)
-    for model in (None, nmr, ns):  # None: the default, nmr-mix
+    for model in (None, nmr, ns):  # None: the default, nmr-open
         (V1, F1), (V2, F2) = refine(mesh.vertices, mesh.faces, 2, model=model)
         assert len(F2) == 16 * len(mesh.faces) and np.isfinite(V2).all()
         # a refined sphere stays close to the sphere
@@ -241,7 +243,9 @@ def test_refine_takes_an_open_mesh_only_with_a_boundary_model(tmp_path):
     for m in (model, tmp_path / "b.pt"):
         (V1, F1), (V2, F2) = refine(V, F, 2, model=m, name="cap.obj")
         assert len(F2) == 16 * len(F) and np.isfinite(V2).all() and np.allclose(V1[: len(V)], V)
-    for m in (None, "ns-fish", NMR()):
+    (_, _), (V2, F2) = refine(V, F, 2, name="cap.obj")  # the default model, nmr-open, has seen boundaries
+    assert len(F2) == 16 * len(F) and np.isfinite(V2).all()
+    for m in ("nmr-mix", "ns-fish", NMR()):
         with pytest.raises(MeshError, match=r"cap.obj: \d+ boundary edges .* the mesh is not closed\. .*classic scheme "
                                             r"\(method='loop'.*NMR\(boundary=True\)"):
             refine(V, F, 1, model=m, name="cap.obj")

@@ -17,11 +17,13 @@ import torch
 import trimesh
 
 from nmr_lite import ssp
+from nmr_lite.checkpoint import CheckpointError, load_checkpoint
+from nmr_lite.cli import main
 from nmr_lite.data import collate, level_vertex_counts, load_pair, load_samples, make_pair, save_pair
 from nmr_lite.mesh import MeshError, boundary_loops, normalize_unit_cube, validate_mesh
 from nmr_lite.operators import join_levels
 from nmr_lite.topology import half_edge_twins, half_edges, subdivision_barycentric, subdivision_levels
-from nmr_lite.train import TrainConfig, train
+from nmr_lite.train import TrainConfig, build_model, train
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from bench_ssp import flipped_fractions  # noqa: E402
@@ -229,3 +231,32 @@ def test_training_on_open_pairs_needs_a_boundary_network(open_pairs, tmp_path):
     with torch.no_grad():
         (P,) = result.model(torch.as_tensor(pair.V), pair.F, levels=1)
     assert P.shape == (len(pair.gt_level(1)), 3) and torch.isfinite(P).all()
+
+
+def test_warm_start_from_a_closed_model_keeps_its_closed_outputs_and_learns_the_rim(open_pairs, tmp_path, capsys):
+    closed = load_checkpoint("nmr-fish")
+    model = build_model(TrainConfig(model_kwargs={"boundary": True}, init="nmr-fish"))
+    first = model.edge_feature_embedding.mlp.layer_in.weight
+    assert first.shape[1] == closed.edge_feature_embedding.mlp.layer_in.weight.shape[1] + 1
+    assert torch.equal(first[:, -1], torch.zeros(len(first)))  # the boundary flag's column starts at 0
+    ico = trimesh.creation.icosphere(1)
+    V, F = torch.as_tensor(ico.vertices, dtype=torch.float32), ico.faces
+    with torch.no_grad():
+        for ours, theirs in zip(model(V, F, levels=2), closed(V, F, levels=2)):
+            assert torch.equal(ours, theirs)
+    # the command line: --boundary builds NMR(boundary=True), --init starts it from the shipped model
+    code = main(["train", str(open_pairs), "-o", str(tmp_path / "run"), "--epochs", "1", "--levels", "2",
+                 "--boundary", "--init", "nmr-fish"])
+    assert code == 0 and "best.pt" in capsys.readouterr().out
+    trained = load_checkpoint(tmp_path / "run" / "best.pt")
+    assert trained.boundary and trained.metadata["train_config"]["init"] == "nmr-fish"
+    assert not torch.equal(trained.edge_feature_embedding.mlp.layer_in.weight[:, -1], first[:, -1])
+
+
+def test_warm_start_refuses_another_network():
+    with pytest.raises(ValueError, match="ns-fish: holds NeuralSubdivision, not the NMR being trained"):
+        build_model(TrainConfig(init="ns-fish"))
+    with pytest.raises(ValueError, match="holds NMR with features='p\\+l1\\+l2', not the features='p'"):
+        build_model(TrainConfig(model_kwargs={"features": "p"}, init="nmr-fish"))
+    with pytest.raises(CheckpointError, match="no such checkpoint"):
+        build_model(TrainConfig(init="missing.pt"))

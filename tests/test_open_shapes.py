@@ -6,6 +6,8 @@ sampled at the edge length; deterministic, seeds differ; its points lie on
 the smooth surface; SSP pairs and coarse test inputs are made from it.
 """
 
+from pathlib import Path
+
 import igl
 import numpy as np
 import pytest
@@ -123,9 +125,32 @@ def test_make_data_makes_the_open_set(tmp_path, monkeypatch):
     assert pair.levels == 1 and len(pair.F) <= 180 and len(boundary_loops(pair.F)) == 2
     assert len(boundary_loops(load_pair(tmp_path / "open_val" / "heightfield0_100.npz").F)) == 1
     for part in ("coarse", "gt"):
-        V, F = load_mesh(tmp_path / "test_open" / f"mask_{part}.obj", validate=False)
+        V, F = load_mesh(tmp_path / "test_open" / f"mask_{part}.ply", validate=False)
         validate_mesh(V, F, part, allow_boundary=True)
         assert len(boundary_loops(F)) == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["open_train", "open_val", "test_open"]
     with pytest.raises(ValueError, match="already holds 4 file"):
         datasets.make_data_small(tmp_path, **kwargs)
+
+
+DATA = Path(__file__).resolve().parents[1] / "data_small"
+
+
+def test_data_small_holds_the_open_sets():
+    """What make-data wrote into data_small: every open test shape's pair, and open pairs with their loops."""
+    for name in OPEN_TEST_SHAPES:
+        (Vc, Fc), (Vg, Fg) = (load_mesh(DATA / "test_open" / f"{name}_{part}.ply", validate=False)
+                              for part in ("coarse", "gt"))
+        for V, F, part in ((Vc, Fc, "coarse"), (Vg, Fg, "gt")):
+            validate_mesh(V, F, f"{name} {part}", allow_boundary=True)
+            assert len(boundary_loops(F)) == LOOPS[name], (name, part)
+        assert 480 <= len(Fc) <= 500 and len(Fg) > 15 * len(Fc)
+        assert Vg.min() == 0 and Vg.max() == 1  # the gt's unit cube
+        assert np.sqrt(igl.point_mesh_squared_distance(Vc, Vg, Fg)[0].max()) < 1e-6  # coarse vertices on the fine surface
+    for folder, entries in OPEN_SETS.items():
+        paths = sorted((DATA / folder).glob("*.npz"))
+        assert len(paths) == sum(count for _, _, count in entries), folder
+        for path in paths:
+            pair = load_pair(path)
+            family = path.stem.rstrip("_0123456789")  # open_fish0_000 -> open_fish
+            assert pair.levels == 3 and len(boundary_loops(pair.F)) == LOOPS[family], path.name

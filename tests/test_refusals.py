@@ -27,7 +27,7 @@ from nmr_lite.checkpoint import CheckpointError, load_checkpoint, save_checkpoin
 from nmr_lite.cli import main
 from nmr_lite.data import make_training_set
 from nmr_lite.descriptor import local_frames, local_frames_explicit
-from nmr_lite.mesh import MeshError, load_mesh, save_mesh
+from nmr_lite.mesh import MeshError, boundary_loops, load_mesh, save_mesh, validate_mesh
 from nmr_lite.model import NMR
 from nmr_lite.subdivision import subdivide
 from tests.test_train import (
@@ -237,8 +237,8 @@ def test_truncated_and_mismatched_checkpoints_are_named(tmp_path):
 OPEN_CAP = np.asarray(ICO.vertices), ICO.faces[ICO.vertices[ICO.faces].mean(axis=1)[:, 2] > -0.3]  # a cut sphere
 
 
-@pytest.mark.parametrize("model", [None, "nmr-fish", "ns-fish"])
-def test_the_networks_refuse_open_meshes_and_the_schemes_refine_them(tmp_path, capsys, model):
+@pytest.mark.parametrize("model", ["nmr-mix", "nmr-fish", "ns-fish"])
+def test_the_closed_networks_refuse_open_meshes_and_the_schemes_refine_them(tmp_path, capsys, model):
     used, F = np.unique(OPEN_CAP[1], return_inverse=True)
     V, F = OPEN_CAP[0][used], F.reshape(-1, 3)
     with pytest.raises(MeshError, match=r"cap.obj: \d+ boundary edges \(first: \[\d+, \d+\]\); the mesh is not closed\. "
@@ -246,7 +246,7 @@ def test_the_networks_refuse_open_meshes_and_the_schemes_refine_them(tmp_path, c
         refine(V, F, 1, model=model, name="cap.obj")
     assert len(refine(V, F, 1, method="loop")[0][1]) == 4 * len(F)
     path = write(tmp_path / "cap.obj", V, F)
-    args = ["refine", path, "-o", str(tmp_path / "o.obj")] + ([] if model is None else ["--checkpoint", model])
+    args = ["refine", path, "-o", str(tmp_path / "o.obj"), "--checkpoint", model]
     assert main(args) == 1
     err = capsys.readouterr().err
     assert err.startswith("nmr-lite: error: ") and "cap.obj" in err and "the mesh is not closed" in err and "ManifoldPlus" in err
@@ -254,11 +254,23 @@ def test_the_networks_refuse_open_meshes_and_the_schemes_refine_them(tmp_path, c
     assert main(args + ["--method", "butterfly"]) == 0 and (tmp_path / "o.obj").is_file()
 
 
+def test_the_default_model_refines_open_meshes(tmp_path, capsys):
+    used, F = np.unique(OPEN_CAP[1], return_inverse=True)
+    V, F = OPEN_CAP[0][used], F.reshape(-1, 3)
+    path = write(tmp_path / "cap.obj", V, F)
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "2"]) == 0  # nmr-open
+    assert "wrote" in capsys.readouterr().out
+    V2, F2 = load_mesh(tmp_path / "o.obj", validate=False)
+    validate_mesh(V2, F2, "o.obj", allow_boundary=True)
+    assert len(F2) == 16 * len(F) and len(boundary_loops(F2)) == len(boundary_loops(F)) == 1
+    assert np.abs(V2[: len(V)] - V).max() < 1e-12  # the old vertices, rim included, stay where they were
+
+
 def test_cuda_is_checked_only_where_a_network_runs(tmp_path, capsys):
     path = write(tmp_path / "in.obj")
     assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--method", "loop", "--device", "cuda"]) == 0
     if not torch.cuda.is_available():
-        assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--device", "cuda"]) == 1
+        assert main(["refine", path, "-o", str(tmp_path / "o2.obj"), "--device", "cuda"]) == 1
         assert "torch sees no GPU" in capsys.readouterr().err
 
 
@@ -341,7 +353,7 @@ def test_the_cli_names_the_model_it_ran(tmp_path, capsys):
     assert "(ns-fish)" in capsys.readouterr().out
     save_checkpoint(tmp_path / "mine.pt", NMR())
     assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "1", "--checkpoint",
-                 str(tmp_path / "mine.pt")]) == 0
+                 str(tmp_path / "mine.pt"), "--overwrite"]) == 0
     assert f"({tmp_path / 'mine.pt'})" in capsys.readouterr().out
 
 

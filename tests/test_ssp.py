@@ -14,7 +14,7 @@ from nmr_lite.data import (
     make_pair,
     make_training_set,
 )
-from nmr_lite.mesh import MeshError, normalize_unit_cube, save_mesh, validate_mesh
+from nmr_lite.mesh import MeshError, load_mesh, normalize_unit_cube, save_mesh, validate_mesh
 from nmr_lite.topology import subdivision_barycentric, subdivision_levels
 
 
@@ -199,15 +199,14 @@ def test_face_counts_even_and_in_range():
 
 
 def test_coarse_mesh_and_pose_files(tmp_path):
-    from nmr_lite.mesh import load_mesh
     V, F = MESHES["sphere"]
     Vc, Fc, Vn = coarse_mesh(V, F, 150, seed=2)
     assert len(Fc) == 150 and Vn.min() == 0 and Vn.max() == 1
     assert np.sqrt(igl.point_mesh_squared_distance(Vc, Vn, F)[0].max()) < 1e-6
     datasets._pose_job((V, F, tmp_path, 150, 2))
     for name in ("fish_rest", "fish_bend_left", "fish_stretch", "fish_bulge"):
-        Wc, Gc = load_mesh(tmp_path / f"{name}_coarse.obj")
-        Wg, Gg = load_mesh(tmp_path / f"{name}_gt.obj")
+        Wc, Gc = load_mesh(tmp_path / f"{name}_coarse.ply")
+        Wg, Gg = load_mesh(tmp_path / f"{name}_gt.ply")
         assert np.array_equal(Gc, Fc) and np.array_equal(Gg, F)
         # the coarse mesh was posed with the same map as the fine one: it still lies on it
         assert np.sqrt(igl.point_mesh_squared_distance(Wc, Wg, Gg)[0].max()) < 0.02, name

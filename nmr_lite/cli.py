@@ -53,9 +53,9 @@ def _refine_command(args):
     written = [output, *outputs] if args.all_levels else [output]
     for path in written:
         check_output_path(path, inputs=[args.input])
-    existing = [path.name for path in written if path.exists()]
+    existing = [path for path in written if path.exists()]
     if existing and not args.overwrite:
-        raise MeshError(f"{output.parent / existing[0]}: already exists"
+        raise MeshError(f"{existing[0]}: already exists"
                         f"{f' (and {len(existing) - 1} more of the outputs)' if len(existing) > 1 else ''}; "
                         f"pass --overwrite to replace it")
     if args.method == "nmr":

@@ -231,7 +231,8 @@ def refuse_open_pairs(model, samples):
     open_pairs = [s.name for s in samples if s.topology and s.topology[0].used is not None]
     if open_pairs and not getattr(model, "boundary", False):
         raise ValueError(f"{len(open_pairs)} training pair(s) have a boundary (first: {open_pairs[0]}): this network "
-                         "trains on closed meshes only; build NMR(boundary=True) (model_kwargs={'boundary': True})")
+                         "trains on closed meshes only; build NMR(boundary=True) (model_kwargs={'boundary': True}; "
+                         "nmr-lite train --boundary)")
 
 
 def data_fingerprint(folder):

@@ -3,7 +3,7 @@
     python benchmarks/bench_train.py                                  # 200 meshes, batches 1, 8, 32
     python benchmarks/bench_train.py --meshes 12 --batch 1 4 12       # a fish-sized set
     python benchmarks/bench_train.py --data data_small/fish_train      # real pairs instead
-    python benchmarks/bench_train.py --data data_small/fish_train --batch 1 --threads 1 --matmul-precision highest
+    python benchmarks/bench_train.py --data data_small/fish_train --batch 1 --precision float32 bfloat16 --repeat 3
 
 Synthetic pairs: a bumpy icosphere decimated to about ``--faces`` faces by
 libigl (irregular valences, like real coarse meshes); the ground truth is the
@@ -14,10 +14,13 @@ and prints the median wall-clock seconds per epoch, the CPU seconds per epoch
 this is the figure that does not depend on what else runs; with ``--threads 1``
 it is what an idle core would take), the CPU microseconds per supervised vertex
 (every vertex of levels 1..L of every pair: comparable across data sets) and
-the wall time extrapolated to 500 epochs.
+the wall time extrapolated to 500 epochs. Several ``--precision`` values
+(:attr:`nmr_lite.train.TrainConfig.precision`) and ``--repeat`` take turns, so
+on a shared machine their ratio is measured under the same load.
 """
 
 import argparse
+import itertools
 import statistics
 import tempfile
 import time
@@ -35,7 +38,7 @@ from nmr_lite.data import (
     save_pair,
 )
 from nmr_lite.topology import subdivision_levels
-from nmr_lite.train import MATMUL_PRECISIONS, TrainConfig, train
+from nmr_lite.train import PRECISIONS, TrainConfig, train
 
 
 def synthetic_pair(seed, faces, levels):
@@ -63,8 +66,9 @@ def main():
     parser.add_argument("--data", help="a folder of training pairs instead of synthetic ones")
     parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     parser.add_argument("--threads", type=int, help="torch intra-op threads (torch's default if omitted)")
-    parser.add_argument("--matmul-precision", default=TrainConfig.matmul_precision, choices=MATMUL_PRECISIONS,
-                        help="TrainConfig.matmul_precision (medium: bfloat16 products where the hardware has them)")
+    parser.add_argument("--precision", nargs="+", default=[TrainConfig.precision], choices=PRECISIONS,
+                        help="TrainConfig.precision; several take turns")
+    parser.add_argument("--repeat", type=int, default=1, help="measure every setting this many times, in turn")
     parser.add_argument("--val", help="a folder of validation pairs, validated every epoch as in the recipe")
     args = parser.parse_args()
     if args.threads:
@@ -82,18 +86,18 @@ def main():
         supervised = sum(sum(level_vertex_counts(len(p.V), len(p.F), args.levels)[1:]) for p in load_training_set(data))
         print(f"{n} meshes, L={args.levels}, {supervised:,} supervised vertices per epoch, model {args.model}, "
               f"device {args.device}, torch threads {torch.get_num_threads()}, torch {torch.__version__}, "
-              f"matmul precision {args.matmul_precision}, validation {args.val or 'none'}")
-        print(f"{'meshes/step':>11} {'wall s/epoch':>12} {'CPU s/epoch':>11} {'CPU us/vertex':>13} {'wall ms/mesh':>12} "
-              f"{'500 epochs':>10}")
-        for k in args.batch:
+              f"validation {args.val or 'none'}")
+        print(f"{'precision':>9} {'meshes/step':>11} {'wall s/epoch':>12} {'CPU s/epoch':>11} {'CPU us/vertex':>13} "
+              f"{'wall ms/mesh':>12} {'500 epochs':>10}")
+        for _, precision, k in itertools.product(range(args.repeat), args.precision, args.batch):
             config = TrainConfig(model=args.model, epochs=args.epochs, levels=args.levels, batch_meshes=k,
-                                 device=args.device, matmul_precision=args.matmul_precision)
+                                 device=args.device, precision=precision)
             cpu = time.process_time()
-            result = train(config, data, args.val, Path(tmp) / f"run{k}", progress=False)
+            result = train(config, data, args.val, Path(tmp) / "run", progress=False, overwrite=True)
             cpu = (time.process_time() - cpu) / args.epochs
             wall = statistics.median(row["seconds"] for row in result.history)
-            print(f"{k:>11} {wall:>12.2f} {cpu:>11.2f} {1e6 * cpu / supervised:>13.2f} {1000 * wall / n:>12.1f} "
-                  f"{500 * wall / 3600:>9.2f}h", flush=True)
+            print(f"{precision:>9} {k:>11} {wall:>12.2f} {cpu:>11.2f} {1e6 * cpu / supervised:>13.2f} "
+                  f"{1000 * wall / n:>12.1f} {500 * wall / 3600:>9.2f}h", flush=True)
 
 
 if __name__ == "__main__":

@@ -52,7 +52,8 @@ class SparseMatrix(NamedTuple):
     """A sparse matrix and its transpose (CSR tensors), applied with ``@`` to a dense ``(n, k)`` tensor.
 
     Without the transpose (``AT`` None, for inference) the product has no gradient.
-    Not used in the notebooks (the matrices of :class:`LevelOperators`).
+    Under ``torch.autocast`` (training in bfloat16) the product stays in the
+    dtype of ``x``: the geometry's linear maps are never rounded. Not used in the notebooks (the matrices of :class:`LevelOperators`).
 
     Examples
     --------
@@ -73,11 +74,12 @@ class SparseMatrix(NamedTuple):
         return tuple(self.A.shape)
 
     def __matmul__(self, x):
-        if self.AT is None:
-            if x.requires_grad:
-                raise RuntimeError("this sparse matrix was built without its transpose (gradients=False)")
-            return self.A @ x
-        return _Product.apply(x, self.A, self.AT)
+        with torch.autocast(x.device.type, enabled=False):  # sparse products stay in x's dtype under mixed precision
+            if self.AT is None:
+                if x.requires_grad:
+                    raise RuntimeError("this sparse matrix was built without its transpose (gradients=False)")
+                return self.A @ x
+            return _Product.apply(x, self.A, self.AT)
 
 
 def sparse_matrix(M, dtype=torch.float32, device="cpu", gradients=True):

@@ -75,8 +75,8 @@ NETWORK_FLAGS = {
 """The on/off keys of :attr:`TrainConfig.model_kwargs` the command line sets (``--boundary``), with their help."""
 
 
-MATMUL_PRECISIONS = ("highest", "high", "medium")
-"""Values of ``torch.set_float32_matmul_precision`` :class:`TrainConfig` accepts."""
+PRECISIONS = ("float32", "bfloat16")
+"""What the network computes in while training (:attr:`TrainConfig.precision`)."""
 
 
 @dataclass
@@ -111,16 +111,16 @@ class TrainConfig:
         Start from a trained network's weights (a checkpoint file or a shipped
         name, :func:`warm_start`) instead of a random initialisation; ``""``
         (the default) starts from random weights.
-    matmul_precision : {"highest", "high", "medium"}
-        ``torch.set_float32_matmul_precision`` while training. ``"highest"``
-        (the default) keeps every product float32. ``"medium"`` lets the
-        network's dense matrix products round their inputs to bfloat16 on
-        hardware that multiplies those fast (AMX on recent Xeons; a GPU's
-        tensor cores), and ``"high"`` to TF32 on a GPU; elsewhere they stay
-        float32. Sums, sparse products (the geometry of
-        :mod:`nmr_lite.operators`) and the loss stay float32; the products that
-        feed or leave the network (frame rotations, eq. 10) round like the
-        network's own layers. Inference (:func:`nmr_lite.refine`) is exact float32.
+    precision : {"float32", "bfloat16"}
+        ``"float32"`` (the default) computes everything in float32.
+        ``"bfloat16"`` runs the network's forward pass under
+        ``torch.autocast`` in bfloat16 (mixed precision): every dense matrix
+        product (the MLPs, the frame rotations of the descriptor, eq. 10)
+        takes bfloat16 inputs, and the passes between the MLPs' layers (the
+        activations, eqs. 6, 8, 9) run on bfloat16 tensors, half the memory
+        traffic; the sparse products of :mod:`nmr_lite.operators`, the frames,
+        the loss, the weights and Adam stay float32. Validation runs the same
+        way; the saved networks are float32 and refine in float32.
 
     Examples
     --------
@@ -141,10 +141,9 @@ class TrainConfig:
     device: str = field(default="cpu", metadata={"help": "where to train", "choices": ("cpu", "cuda")})
     init: str = field(default="", metadata={"help": "start from this checkpoint's weights (a file or shipped name; "
                                                     "'' for random)"})
-    matmul_precision: str = field(default="highest", metadata={
-        "help": "float32 matrix products: highest keeps them exact; medium lets them run in bfloat16 where "
-                "the hardware has it (AMX, GPU tensor cores)",
-        "choices": MATMUL_PRECISIONS})
+    precision: str = field(default="float32", metadata={
+        "help": "float32, or bfloat16: the network's forward pass under torch.autocast (mixed precision)",
+        "choices": PRECISIONS})
 
     def check(self):
         """Raise ``ValueError`` naming the first bad field; :func:`train` calls it first."""
@@ -152,8 +151,8 @@ class TrainConfig:
             raise ValueError(f"unknown model {self.model!r}; choose one of {MODELS}")
         if self.loss not in LOSSES:
             raise ValueError(f"unknown loss {self.loss!r}; choose one of {sorted(LOSSES)}")
-        if self.matmul_precision not in MATMUL_PRECISIONS:
-            raise ValueError(f"unknown matmul_precision {self.matmul_precision!r}; choose one of {MATMUL_PRECISIONS}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"unknown precision {self.precision!r}; choose one of {PRECISIONS}")
         if self.device not in ("cpu", "cuda"):
             raise ValueError(f"device must be 'cpu' or 'cuda', got {self.device!r}")
         for name in ("epochs", "step", "levels", "batch_meshes"):
@@ -177,7 +176,7 @@ def quick_config(**overrides):
     Examples
     --------
     >>> quick_config(seed=1)
-    TrainConfig(model='nmr', model_kwargs={}, epochs=25, lr=0.004, step=10, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=1, seed=1, device='cpu', init='', matmul_precision='highest')
+    TrainConfig(model='nmr', model_kwargs={}, epochs=25, lr=0.004, step=10, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=1, seed=1, device='cpu', init='', precision='float32')
     """
     return TrainConfig(**{"epochs": 25, "lr": 0.004, "step": 10, "levels": 2, "batch_meshes": 1, **overrides})
 
@@ -328,20 +327,18 @@ class TrainResult(NamedTuple):
 
 @contextmanager
 def _seeded(config):
-    """Seed python, numpy and torch, switch on deterministic algorithms, set the matmul precision; restore after."""
-    before = torch.are_deterministic_algorithms_enabled(), torch.get_float32_matmul_precision()
+    """Seed python, numpy and torch and switch on deterministic algorithms; restore after."""
+    before = torch.are_deterministic_algorithms_enabled()
     if config.device == "cuda":
         os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
     random.seed(config.seed)
     np.random.seed(config.seed)
     torch.manual_seed(config.seed)
     torch.use_deterministic_algorithms(True, warn_only=True)
-    torch.set_float32_matmul_precision(config.matmul_precision)
     try:
         yield
     finally:
-        torch.use_deterministic_algorithms(before[0])
-        torch.set_float32_matmul_precision(before[1])
+        torch.use_deterministic_algorithms(before)
 
 
 def _distributed(device):
@@ -358,12 +355,14 @@ def _distributed(device):
     return dist.get_rank(), world, device, started
 
 
-def run_epoch(model, batches, loss, levels, optimizer=None):
+def run_epoch(model, batches, loss, levels, optimizer=None, precision="float32"):
     """One pass over ``batches``; a training step per batch when ``optimizer`` is given.
 
     Without ``optimizer``, no gradients (validation); ``loss`` is a value of
-    :data:`nmr_lite.loss.LOSSES`. Not used in the notebooks; :func:`train`
-    calls it (its topic: notebook 04).
+    :data:`nmr_lite.loss.LOSSES`; ``precision`` is :attr:`TrainConfig.precision`
+    (``"bfloat16"``: the forward pass under ``torch.autocast``, the loss
+    outside it). Not used in the notebooks; :func:`train` calls it (its topic:
+    notebook 04).
 
     Returns
     -------
@@ -384,7 +383,8 @@ def run_epoch(model, batches, loss, levels, optimizer=None):
     totals = torch.zeros(levels + 1, dtype=torch.float64)
     for batch in batches:
         with torch.set_grad_enabled(optimizer is not None):
-            pred = model(batch.V, batch.F, levels, topology=batch.topology)
+            with torch.autocast(batch.V.device.type, dtype=torch.bfloat16, enabled=precision == "bfloat16"):
+                pred = model(batch.V, batch.F, levels, topology=batch.topology)
             total, per_level = deep_supervision(pred, batch.gt, loss, batch.weights)  # eq. 11
         if optimizer is not None:
             optimizer.zero_grad()
@@ -569,7 +569,7 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
                 batches = (collate([train_set[i] for i in order[j:j + config.batch_meshes]])
                            for j in range(0, len(order), config.batch_meshes))
                 model.train()
-                totals = run_epoch(net, batches, loss, config.levels, optimizer)
+                totals = run_epoch(net, batches, loss, config.levels, optimizer, config.precision)
                 if world > 1:
                     dist.all_reduce(totals)
                 if not torch.isfinite(totals).all():
@@ -580,7 +580,8 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
                     continue
                 if val_batches:
                     model.eval()
-                    row.update(_means(run_epoch(model, val_batches, loss, config.levels), "val"))
+                    row.update(_means(run_epoch(model, val_batches, loss, config.levels, precision=config.precision),
+                                      "val"))
                 row["seconds"] = time.perf_counter() - tic
                 history.append(row)
                 score = row["val"] if val_batches else row["train"]

@@ -24,7 +24,9 @@ def test_refine_on_the_gpu_matches_the_cpu(model):
         assert np.array_equal(Fc, Fg) and np.abs(Vc - Vg).max() < 1e-5 * np.ptp(ICO.vertices)
 
 
-def test_a_training_epoch_runs_on_the_gpu(tmp_path):
+@pytest.mark.parametrize("precision", ["float32", "bfloat16"])
+def test_a_training_epoch_runs_on_the_gpu(tmp_path, precision):
     data = write_set(tmp_path / "train", 2)
-    result = train(TrainConfig(epochs=1, levels=1, device="cuda"), data, None, tmp_path / "run", progress=False)
+    result = train(TrainConfig(epochs=1, levels=1, device="cuda", precision=precision), data, None, tmp_path / "run",
+                   progress=False)
     assert np.isfinite(result.history[-1]["train"])

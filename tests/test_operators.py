@@ -28,6 +28,20 @@ def test_sparse_product_and_its_gradient_equal_the_dense_ones():
     torch.testing.assert_close(x.grad, torch.tensor(M).T @ g, rtol=1e-14, atol=1e-14)
 
 
+def test_sparse_products_stay_in_the_input_dtype_under_autocast():
+    rng = np.random.default_rng(1)
+    M = rng.standard_normal((6, 4)) * (rng.random((6, 4)) < 0.5)
+    x = torch.tensor(rng.standard_normal((4, 2)), dtype=torch.float32, requires_grad=True)
+    exact = sparse_matrix(M) @ x
+    with torch.autocast("cpu", dtype=torch.bfloat16):  # as training with precision="bfloat16" runs it
+        y = sparse_matrix(M) @ x
+        y_inference = sparse_matrix(M, gradients=False) @ x.detach()
+    assert y.dtype == y_inference.dtype == torch.float32
+    assert torch.equal(y, exact) and torch.equal(y_inference, exact.detach())
+    y.sum().backward()
+    torch.testing.assert_close(x.grad, torch.tensor(M.T.sum(axis=1, keepdims=True), dtype=torch.float32).expand(4, 2))
+
+
 def test_laplacian_operator_is_eq_1(closed_mesh):
     _, V, F = closed_mesh
     L = laplacian_operator(F, len(V))

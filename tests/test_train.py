@@ -140,6 +140,23 @@ def test_seed_repeats_bit_for_bit(data, tmp_path):
     assert not same(weights(a.model), weights(c.model))
 
 
+@pytest.mark.parametrize("kind", ["nmr", "ns"])
+def test_bfloat16_trains_in_mixed_precision_and_repeats_bit_for_bit(data, tmp_path, kind):
+    exact = train(small(epochs=3, model=kind), *data, tmp_path / "fp32", progress=False)
+    a = train(small(epochs=3, model=kind, precision="bfloat16"), *data, tmp_path / "a", progress=False)
+    b = train(small(epochs=3, model=kind, precision="bfloat16"), *data, tmp_path / "b", progress=False)
+    assert same(weights(a.model), weights(b.model)) and [r["val"] for r in a.history] == [r["val"] for r in b.history]
+    assert all(v.dtype == torch.float32 for v in weights(a.model).values())  # float32 weights, bfloat16 products
+    assert not same(weights(a.model), weights(exact.model))  # the products really ran in bfloat16
+    for mixed, full in zip(a.history, exact.history):  # ... and learn what float32 learns, to bfloat16's rounding
+        assert mixed["train"] == pytest.approx(full["train"], rel=0.05)
+        assert mixed["val"] == pytest.approx(full["val"], rel=0.05)
+    assert a.history[-1]["train"] < a.history[0]["train"]
+    assert load_checkpoint(tmp_path / "a" / "best.pt").metadata["train_config"]["precision"] == "bfloat16"
+    with pytest.raises(ValueError, match="unknown precision 'float16'"):
+        train(small(precision="float16"), *data, tmp_path / "c", progress=False)
+
+
 def test_resume_continues_exactly(data, tmp_path):
     straight = train(small(epochs=4), *data, tmp_path / "straight", progress=False)
     train(small(epochs=2), *data, tmp_path / "split", progress=False)

@@ -153,6 +153,12 @@ def test_bfloat16_trains_in_mixed_precision_and_repeats_bit_for_bit(data, tmp_pa
         assert mixed["val"] == pytest.approx(full["val"], rel=0.05)
     assert a.history[-1]["train"] < a.history[0]["train"]
     assert load_checkpoint(tmp_path / "a" / "best.pt").metadata["train_config"]["precision"] == "bfloat16"
+    train(small(epochs=1, model=kind, precision="bfloat16"), *data, tmp_path / "split", progress=False)
+    resumed = train(small(epochs=3, model=kind, precision="bfloat16"), *data, tmp_path / "split", resume=True,
+                    progress=False)
+    assert same(weights(resumed.model), weights(a.model))  # --resume continues exactly in bfloat16 too
+    with pytest.raises(ValueError, match="precision='bfloat16', resuming with 'float32'"):
+        train(small(epochs=4, model=kind), *data, tmp_path / "split", resume=True, progress=False)
     with pytest.raises(ValueError, match="unknown precision 'float16'"):
         train(small(precision="float16"), *data, tmp_path / "c", progress=False)
 

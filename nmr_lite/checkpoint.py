@@ -393,11 +393,18 @@ def warm_start(model, path_or_name):
     Traceback (most recent call last):
     ...
     ValueError: nmr-fish: holds NMR with aggregation='attention', not the aggregation='max' being trained
+    >>> warm_start(NMR(), "nmr-open")  # a boundary network does not start a closed one
+    Traceback (most recent call last):
+    ...
+    ValueError: nmr-open: holds NMR with boundary=True, not the boundary=False being trained
     """
     source = load_checkpoint(path_or_name)
     if type(source) is not type(model):
         raise ValueError(f"{path_or_name}: holds {type(source).__name__}, not the {type(model).__name__} being trained")
-    theirs, ours = ({k: v for k, v in net.config.items() if k != "boundary"} for net in (source, model))
+    # every setting, boundary spelled out (a closed NMR's config leaves it out); a closed network may start a boundary one
+    theirs, ours = ({**net.config, "boundary": getattr(net, "boundary", False)} for net in (source, model))
+    if not theirs["boundary"]:
+        theirs["boundary"] = ours["boundary"]
     if theirs != ours:
         raise ValueError(f"{path_or_name}: holds {type(source).__name__} with "
                          f"{', '.join(f'{k}={v!r}' for k, v in theirs.items() if v != ours[k])}, not the "

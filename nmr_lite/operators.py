@@ -53,7 +53,8 @@ class SparseMatrix(NamedTuple):
 
     Without the transpose (``AT`` None, for inference) the product has no gradient.
     Under ``torch.autocast`` (training in bfloat16) the product stays in the
-    dtype of ``x``: the geometry's linear maps are never rounded. Not used in the notebooks (the matrices of :class:`LevelOperators`).
+    dtype of ``x``: the geometry's linear maps are never rounded. Not used in
+    the notebooks (the matrices of :class:`LevelOperators`).
 
     Examples
     --------

@@ -258,5 +258,7 @@ def test_warm_start_refuses_another_network():
         build_model(TrainConfig(init="ns-fish"))
     with pytest.raises(ValueError, match="holds NMR with features='p\\+l1\\+l2', not the features='p'"):
         build_model(TrainConfig(model_kwargs={"features": "p"}, init="nmr-fish"))
+    with pytest.raises(ValueError, match="nmr-open: holds NMR with boundary=True, not the boundary=False"):
+        build_model(TrainConfig(init="nmr-open"))
     with pytest.raises(CheckpointError, match="no such checkpoint"):
         build_model(TrainConfig(init="missing.pt"))

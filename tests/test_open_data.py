@@ -7,26 +7,35 @@ train with ``NMR(boundary=True)``; a closed-mesh network refuses them. Closed
 meshes are covered, unchanged, by tests/test_ssp.py and tests/test_data.py.
 """
 
-import sys
-from pathlib import Path
-
 import igl
 import numpy as np
 import pytest
 import torch
 import trimesh
 
+from benchmarks.bench_ssp import (
+    flipped_fractions,  # what the benchmark prints, the fraction per level
+)
 from nmr_lite import ssp
 from nmr_lite.checkpoint import CheckpointError, load_checkpoint
 from nmr_lite.cli import main
-from nmr_lite.data import collate, level_vertex_counts, load_pair, load_samples, make_pair, save_pair
+from nmr_lite.data import (
+    collate,
+    level_vertex_counts,
+    load_pair,
+    load_samples,
+    make_pair,
+    save_pair,
+)
 from nmr_lite.mesh import MeshError, boundary_loops, normalize_unit_cube, validate_mesh
 from nmr_lite.operators import join_levels
-from nmr_lite.topology import half_edge_twins, half_edges, subdivision_barycentric, subdivision_levels
+from nmr_lite.topology import (
+    half_edge_twins,
+    half_edges,
+    subdivision_barycentric,
+    subdivision_levels,
+)
 from nmr_lite.train import TrainConfig, build_model, train
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from bench_ssp import flipped_fractions  # noqa: E402
 
 
 def _grid(n, m, periodic=False):

@@ -5,6 +5,9 @@ import numpy as np
 import pytest
 import trimesh
 
+from benchmarks.bench_ssp import (
+    flipped_fractions,  # what the benchmark prints, the fraction per level
+)
 from nmr_lite import datasets, ssp
 from nmr_lite.data import (
     coarse_mesh,
@@ -14,7 +17,13 @@ from nmr_lite.data import (
     make_pair,
     make_training_set,
 )
-from nmr_lite.mesh import MeshError, load_mesh, normalize_unit_cube, save_mesh, validate_mesh
+from nmr_lite.mesh import (
+    MeshError,
+    load_mesh,
+    normalize_unit_cube,
+    save_mesh,
+    validate_mesh,
+)
 from nmr_lite.topology import subdivision_barycentric, subdivision_levels
 
 
@@ -40,11 +49,6 @@ MESHES = {"sphere": bumpy_sphere(), "torus": bumpy_torus()}
 def pair(request):
     V, F = MESHES[request.param]
     return request.param, V, F, make_pair(V, F, 160, levels=3, seed=1, progress=False)
-
-
-def face_normals(P, F):
-    n = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
-    return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
 def test_decimation_reaches_target_and_stays_manifold():
@@ -83,11 +87,8 @@ def test_ground_truth_faces_not_flipped(pair):
     A broken map flips about half.
     """
     name, V, F, p = pair
-    _, _, faces, parents = subdivision_barycentric(p.F, p.levels)
-    coarse_n = face_normals(p.V.astype(np.float64), p.F)
-    for level, (Fl, parent) in enumerate(zip(faces, parents), 1):
-        dots = (face_normals(p.gt.astype(np.float64), Fl) * coarse_n[parent]).sum(1)
-        assert (dots <= 0).mean() <= 0.002, f"{name} level {level}: {(dots <= 0).sum()} of {len(dots)} flipped"
+    for level, flipped in enumerate(flipped_fractions(p), 1):
+        assert flipped <= 0.002, f"{name} level {level}: {flipped:.2%} of the subfaces flipped"
 
 
 def test_map_is_close_to_projection(pair):

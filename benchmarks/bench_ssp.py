@@ -5,7 +5,7 @@
     python benchmarks/bench_ssp.py --shape tube --faces 20000 --target 300   # an open shape (two boundary loops)
 
 Builds the procedural fish (or, with ``--shape``, seed 0 of an open training
-family of ``nmr_lite.families.OPEN_FAMILIES``) at ``--faces`` faces, then
+family of ``nmr_lite.open_surfaces.OPEN_FAMILIES``) at ``--faces`` faces, then
 times, separately:
 
 * decimation with the local LSCM flattenings (tqdm bar), greedy (QEM) and
@@ -27,7 +27,7 @@ import numpy as np
 
 from nmr_lite import ssp
 from nmr_lite.data import make_pair
-from nmr_lite.families import OPEN_FAMILIES
+from nmr_lite.open_surfaces import OPEN_FAMILIES
 from nmr_lite.mesh import edge_face_incidence, normalize_unit_cube
 from nmr_lite.metrics import feature_distances
 from nmr_lite.shapes import fish

@@ -31,12 +31,7 @@ import numpy as np
 import torch
 import trimesh
 
-from nmr_lite.data import (
-    TrainingPair,
-    level_vertex_counts,
-    load_training_set,
-    save_pair,
-)
+from nmr_lite.data import level_vertex_counts, load_training_set, save_pair, TrainingPair
 from nmr_lite.topology import subdivision_levels
 from nmr_lite.train import PRECISIONS, TrainConfig, train
 

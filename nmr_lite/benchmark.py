@@ -1,7 +1,7 @@
 """A Table-2-style benchmark: refine coarse meshes with many methods, score them.
 
 A data folder holds pairs ``NAME_coarse.*`` / ``NAME_gt.*`` (any suffix that
-:func:`nmr_lite.mesh.load_mesh` reads). Every coarse mesh is refined once, to the
+:func:`nmr_lite.mesh_io.load_mesh` reads). Every coarse mesh is refined once, to the
 highest level asked for, with every method (a classic scheme of
 :data:`nmr_lite.subdivision.SCHEMES` or an NMR checkpoint), every requested level
 is scored against the ground truth with :func:`nmr_lite.metrics.evaluate`, and
@@ -29,7 +29,8 @@ from tqdm.auto import tqdm
 
 from nmr_lite.api import iter_refine
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
-from nmr_lite.mesh import SUPPORTED_SUFFIXES, load_mesh, validate_mesh
+from nmr_lite.mesh import validate_mesh
+from nmr_lite.mesh_io import SUPPORTED_SUFFIXES, load_mesh
 from nmr_lite.metrics import METRICS, RIM, SHARPNESS, evaluate
 from nmr_lite.subdivision import SCHEMES, iter_subdivide
 

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import torch
 
-from nmr_lite.mesh import atomic_write
+from nmr_lite.mesh_io import atomic_write
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
 
@@ -135,7 +135,7 @@ def save_checkpoint(path, model, **metadata):
 
 
 def save_torch(path, obj):
-    """``torch.save`` through :func:`nmr_lite.mesh.atomic_write`: an interrupted save leaves the old file whole.
+    """``torch.save`` through :func:`nmr_lite.mesh_io.atomic_write`: an interrupted save leaves the old file whole.
 
     Not used in the notebooks; :func:`save_checkpoint` and training's
     ``resume.pt`` use it (its topic: notebook 04).

@@ -27,7 +27,8 @@ from nmr_lite.checkpoint import (
 )
 from nmr_lite.data import make_training_set
 from nmr_lite.datasets import SETS, make_data_small
-from nmr_lite.mesh import STL_NOTE, MeshError, check_output_path, load_mesh, save_mesh
+from nmr_lite.mesh import MeshError
+from nmr_lite.mesh_io import STL_NOTE, check_output_path, load_mesh, save_mesh
 from nmr_lite.subdivision import SCHEMES
 from nmr_lite.train import TrainConfig, train
 

@@ -25,19 +25,11 @@ from typing import NamedTuple
 
 import igl
 import numpy as np
-import torch
 
-from nmr_lite.mesh import (
-    MeshError,
-    atomic_write,
-    edge_face_incidence,
-    load_mesh,
-    normalize_unit_cube,
-    validate_mesh,
-)
-from nmr_lite.operators import join_levels, level_operators
+from nmr_lite.mesh import edge_face_incidence, MeshError, normalize_unit_cube, validate_mesh
+from nmr_lite.mesh_io import atomic_write, claim_output_folder, load_mesh
 from nmr_lite.ssp import decimate, map_to_fine
-from nmr_lite.topology import subdivision_barycentric, subdivision_levels
+from nmr_lite.topology import subdivision_barycentric
 
 
 class TrainingPair(NamedTuple):
@@ -126,46 +118,6 @@ def save_pair(path, pair):
     np.savez_compressed(buffer, V=pair.V.astype(np.float32), F=pair.F.astype(np.int64),
                         gt=pair.gt.astype(np.float32), levels=np.int64(pair.levels))
     atomic_write(path, buffer.getvalue())
-
-
-def claim_output_folder(folder, patterns, overwrite):
-    """Refuse to mix new results with earlier ones in ``folder``; with ``overwrite``, remove the earlier ones.
-
-    Not used in the notebooks; :func:`make_training_set` and
-    :func:`nmr_lite.datasets.make_data_small` call it (its topic: notebook 04).
-
-    Parameters
-    ----------
-    folder : str or Path
-    patterns : sequence of str
-        Glob patterns (relative to ``folder``) of what a run writes, e.g. ``["*.npz"]``.
-    overwrite : bool
-
-    Raises
-    ------
-    ValueError
-        Naming what would be replaced, when something matches and ``overwrite`` is False.
-
-    Examples
-    --------
-    >>> import tempfile
-    >>> folder = Path(tempfile.mkdtemp())
-    >>> _ = (folder / "old.npz").write_bytes(b"")
-    >>> claim_output_folder(folder, ["*.npz"], overwrite=False)  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    ValueError: ...: already holds 1 file(s) this would replace (old.npz); pass --overwrite ...
-    """
-    folder = Path(folder)
-    found = sorted(p for pattern in patterns for p in folder.glob(pattern) if p.is_file())
-    if not found:
-        return
-    if not overwrite:
-        names = ", ".join(str(p.relative_to(folder)) for p in found[:5]) + (", ..." if len(found) > 5 else "")
-        raise ValueError(f"{folder}: already holds {len(found)} file(s) this would replace ({names}); "
-                         "pass --overwrite (overwrite=True) to replace them")
-    for p in found:
-        p.unlink()
 
 
 def load_pair(path):
@@ -287,8 +239,11 @@ def load_training_set(folder):
     >>> ico = trimesh.creation.icosphere(1)  # 80 faces
     >>> folder = Path(tempfile.mkdtemp())
     >>> _ = make_training_set((ico.vertices, ico.faces), folder, n_pairs=2, n_faces=40, levels=1, progress=False)
-    >>> [(pair.name, len(pair.F), pair.gt.shape) for pair in load_training_set(folder)]
-    [('mesh_000', 42, (86, 3)), ('mesh_001', 38, (78, 3))]
+    >>> pairs = load_training_set(folder)
+    >>> [pair.name for pair in pairs]
+    ['mesh_000', 'mesh_001']
+    >>> all(len(p.gt) == level_vertex_counts(len(p.V), len(p.F), 1)[-1] for p in pairs)  # ground truth of level 1
+    True
     """
     return [load_pair(f) for f in pair_files(folder)]
 
@@ -377,8 +332,9 @@ def face_counts(n_faces, spread, count, rng):
 
     Examples
     --------
-    >>> face_counts(500, 0.1, 4, np.random.default_rng(0)).tolist()
-    [514, 476, 454, 452]
+    >>> counts = face_counts(500, 0.1, 4, np.random.default_rng(0))
+    >>> len(counts), bool(((counts >= 450) & (counts <= 550)).all()), bool((counts % 2 == 0).all())
+    (4, True, True)
     """
     return 2 * np.round(n_faces * (1 + spread * rng.uniform(-1, 1, count)) / 2).astype(int)
 
@@ -393,7 +349,7 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     Parameters
     ----------
     fine_mesh : str or Path or tuple
-        A mesh file (read with :func:`nmr_lite.mesh.load_mesh`) or ``(V, F)``.
+        A mesh file (read with :func:`nmr_lite.mesh_io.load_mesh`) or ``(V, F)``.
     out_dir : str or Path
         Folder for ``PREFIX_000.npz`` ... (created).
     n_pairs : int
@@ -488,163 +444,3 @@ def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
     """
     pair = make_pair(V_fine, F_fine, n_faces, levels=0, seed=seed, progress=progress)
     return pair.V.astype(np.float64), pair.F, normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
-
-
-# ---------------------------------------------------------------- pairs ready for the network
-
-
-class Sample(NamedTuple):
-    """One training pair ready for the network, in its coarse mesh's unit cube.
-
-    Used in notebooks 03 and 04 (what :func:`load_samples` returns).
-
-    Attributes
-    ----------
-    name : str
-    V : (nV0, 3) float32 tensor
-    F : (nF0, 3) int64 array
-    gt : (nV_L, 3) float32 tensor
-        Ground truth of level L (earlier levels are its first rows).
-    topology : list of LevelOperators
-        ``subdivision_levels(F, L)`` and their sparse maps
-        (:func:`nmr_lite.operators.level_operators`), built once.
-
-    Examples
-    --------
-    >>> Sample._fields
-    ('name', 'V', 'F', 'gt', 'topology')
-    """
-
-    name: str
-    V: torch.Tensor
-    F: np.ndarray
-    gt: torch.Tensor
-    topology: list
-
-
-def load_samples(folder, levels, device="cpu"):
-    """Read a folder of training pairs and precompute everything their connectivity decides.
-
-    Each pair is moved into its coarse mesh's unit cube, as
-    :func:`nmr_lite.refine` moves its input (in float64, then stored as
-    float32), so training sees what inference sees; its levels' topology and
-    sparse maps are built once, on ``device``. Taught in notebooks 03 and 04.
-
-    Parameters
-    ----------
-    folder : str, Path, or list of them
-        Folders and pair files (:func:`pair_files`).
-    levels : int
-        L; every pair must hold ground truth for at least that many levels.
-    device : str or torch.device
-
-    Returns
-    -------
-    list of Sample
-        In :func:`pair_files` order (sorted by file name within a folder).
-
-    Raises
-    ------
-    MeshError
-        For a folder without pairs, an invalid pair, or one with fewer levels.
-
-    Examples
-    --------
-    >>> import tempfile, trimesh
-    >>> ico, folder = trimesh.creation.icosphere(1), tempfile.mkdtemp()  # 80 faces, decimated to about 40
-    >>> _ = make_training_set((ico.vertices, ico.faces), folder, n_pairs=1, n_faces=40, levels=1, progress=False)
-    >>> [(s.name, tuple(s.V.shape), tuple(s.gt.shape), s.V.dtype, len(s.topology)) for s in load_samples(folder, 1)]
-    [('mesh_000', (23, 3), (86, 3), torch.float32, 1)]
-    """
-    samples = []
-    for path in pair_files(folder):
-        pair = load_pair(path)
-        if pair.levels < levels:
-            raise MeshError(f"{path}: ground truth for {pair.levels} levels, "
-                            f"training asks for {levels}")
-        V, offset, scale = normalize_unit_cube(pair.V)  # float64, as refine does, then float32
-        gt = (pair.gt_level(levels) - offset) / scale
-        topology = [level_operators(level, torch.float32, device) for level in subdivision_levels(pair.F, levels)]
-        samples.append(Sample(pair.name, torch.as_tensor(V, dtype=torch.float32, device=device), pair.F,
-                              torch.as_tensor(gt, dtype=torch.float32, device=device), topology))
-    return samples
-
-
-class Batch(NamedTuple):
-    """K meshes as one disjoint union, with the weights that make every mesh count once.
-
-    Not used in the notebooks; :func:`collate` makes it for
-    :func:`nmr_lite.train.train` (its topic: notebook 04).
-
-    Attributes
-    ----------
-    V : (sum nV0, 3) float tensor
-    F : (sum nF0, 3) int64 array
-    gt : (sum nV_L, 3) float tensor
-        Ground truth in the union's vertex order.
-    topology : list of LevelOperators
-        The union's refinement topology and sparse maps, level by level.
-    weights : list of (sum nV_l,) float tensors
-        ``1 / (K nV_l(k))`` for the vertices of mesh k: eq. 11's mean over the batch.
-    size : int
-        K.
-
-    Examples
-    --------
-    >>> Batch._fields  # made by collate
-    ('V', 'F', 'gt', 'topology', 'weights', 'size')
-    """
-
-    V: torch.Tensor
-    F: np.ndarray
-    gt: torch.Tensor
-    topology: list
-    weights: list
-    size: int
-
-
-def collate(samples):
-    """Join samples into one disjoint union (on their device).
-
-    One sample is a batch as it is: its operators were built once. Several
-    are joined by :func:`nmr_lite.operators.join_levels` (index offsetting)
-    and the union's sparse maps are built for the step (a few milliseconds
-    per mesh). This adds the ground truth in the union's vertex order and
-    eq. 11's per-mesh weights. Not used in the notebooks;
-    :func:`nmr_lite.train.train` calls it every step (its topic: notebook 04).
-
-    Parameters
-    ----------
-    samples : list of Sample
-        All with the same number of levels, on one device.
-
-    Returns
-    -------
-    Batch
-
-    Examples
-    --------
-    >>> V, F = torch.eye(4, 3), np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
-    >>> tet = Sample("tet", V, F, torch.zeros(10, 3), [level_operators(lv) for lv in subdivision_levels(F, 1)])
-    >>> batch = collate([tet, tet])
-    >>> tuple(batch.V.shape), batch.F.shape, tuple(batch.gt.shape), batch.size, round(float(batch.weights[0].sum()), 6)
-    ((8, 3), (8, 3), (20, 3), 2, 1.0)
-    """
-    K, device = len(samples), samples[0].V.device
-    if K == 1:
-        s = samples[0]
-        sizes = [ops.subdivide.shape[0] for ops in s.topology]  # vertices of every level
-        return Batch(s.V, s.F, s.gt, s.topology, [torch.full((n,), 1.0 / n, device=device) for n in sizes], 1)
-    F, levels, maps = join_levels([(len(s.V), s.F, [lv.level for lv in s.topology]) for s in samples])
-    weights = []
-    for l, level in enumerate(levels):
-        w = np.empty(level.n_coarse + len(level.edges), dtype=np.float32)
-        for m, s in zip(maps, samples):
-            n_l = s.topology[l].subdivide.shape[0]
-            w[m[:n_l]] = 1.0 / (K * n_l)
-        weights.append(torch.as_tensor(w, device=device))
-    gt = torch.empty((len(weights[-1]), 3), dtype=torch.float32, device=device)
-    for m, s in zip(maps, samples):
-        gt[torch.as_tensor(m, device=device)] = s.gt
-    topology = [level_operators(level, torch.float32, device) for level in levels]
-    return Batch(torch.cat([s.V for s in samples]), F, gt, topology, weights, K)

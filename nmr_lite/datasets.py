@@ -12,15 +12,12 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from nmr_lite.data import (
-    claim_output_folder,
-    coarse_mesh,
-    face_counts,
-    make_pair,
-    save_pair,
-)
-from nmr_lite.families import FAMILIES, OPEN_FAMILIES, OPEN_TEST_SHAPES
-from nmr_lite.mesh import denormalize, normalize_unit_cube, save_mesh
+from nmr_lite.data import coarse_mesh, face_counts, make_pair, save_pair
+from nmr_lite.mesh_io import claim_output_folder
+from nmr_lite.families import FAMILIES
+from nmr_lite.open_surfaces import OPEN_FAMILIES, OPEN_TEST_SHAPES
+from nmr_lite.mesh import denormalize, normalize_unit_cube
+from nmr_lite.mesh_io import save_mesh
 from nmr_lite.shapes import POSES, SHAPES, TEST_SHAPES, fish
 
 STYLE_SETS = {
@@ -43,7 +40,7 @@ OPEN_SETS = {
     "open_val": [("open_fish", 2, 1), ("tube", 2, 1), ("heightfield", 2, 1)],
 }
 """Training shapes with boundary: folder -> ``(family, seed, pairs)`` of
-:data:`nmr_lite.families.OPEN_FAMILIES`; the validation seeds are held out."""
+:data:`nmr_lite.open_surfaces.OPEN_FAMILIES`; the validation seeds are held out."""
 
 SETS = {
     "fish": ("fish_fine.ply", "fish_train/*.npz", "fish_val/*.npz"),
@@ -132,7 +129,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       131,196 faces by default, four times level 3 of a 500-face input, so
       that the level-3 ground truth samples it below its own resolution), in
       the fish's own frame (not normalised), binary PLY with float64
-      coordinates (:func:`nmr_lite.mesh.save_mesh`; it reads back bit for bit).
+      coordinates (:func:`nmr_lite.mesh_io.save_mesh`; it reads back bit for bit).
     * ``fish_train/fish_NNN.npz``: ``n_train`` SSP pairs, random decimations
       (seeds ``seed + k``) to ``n_faces * (1 +- 0.2)`` faces (400-600 by
       default), ground truth of levels 1..``levels``.
@@ -153,9 +150,9 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
     * ``open_train/``, ``open_val/``: the open sets of :data:`OPEN_SETS`
       (meshes with boundary), pairs made as the style sets' but
       from fine shapes of about ``open_fine_faces`` faces
-      (:data:`nmr_lite.families.OPEN_FAMILIES`).
+      (:data:`nmr_lite.open_surfaces.OPEN_FAMILIES`).
     * ``test_open/NAME_coarse.ply``, ``test_open/NAME_gt.ply``: every unseen open
-      shape of :data:`nmr_lite.families.OPEN_TEST_SHAPES`, made as ``test/``
+      shape of :data:`nmr_lite.open_surfaces.OPEN_TEST_SHAPES`, made as ``test/``
       but stored as binary PLY (a third of the OBJ's size, same bits).
 
     Every file but ``fish_fine.ply`` is in its fine mesh's unit cube, computed

@@ -229,7 +229,7 @@ def join_levels(meshes):
     The union's levels are what :func:`nmr_lite.topology.subdivision_levels` gives for the union's faces (the same edges
     in the same lexicographic order, so the same new-vertex numbering; faces may be listed in another
     order), but they are built by index offsetting alone; a boundary's missing corners (-1) stay -1.
-    Training batches meshes with it (:func:`nmr_lite.data.collate`); not used in the notebooks (notebook 04 trains).
+    Training batches meshes with it (:func:`nmr_lite.batches.collate`); not used in the notebooks (notebook 04 trains).
 
     Parameters
     ----------

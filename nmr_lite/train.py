@@ -53,9 +53,10 @@ from nmr_lite.checkpoint import (
     save_torch,
     warm_start,
 )
-from nmr_lite.data import collate, load_samples, pair_files
+from nmr_lite.batches import collate, load_samples
+from nmr_lite.data import pair_files
 from nmr_lite.loss import LOSSES, deep_supervision
-from nmr_lite.mesh import atomic_write
+from nmr_lite.mesh_io import atomic_write
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
 
@@ -207,7 +208,7 @@ def refuse_open_pairs(model, samples):
     ----------
     model : torch.nn.Module
         Open pairs need ``NMR(boundary=True)`` (``model_kwargs={"boundary": True}``).
-    samples : list of nmr_lite.data.Sample
+    samples : list of nmr_lite.batches.Sample
 
     Raises
     ------

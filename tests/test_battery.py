@@ -25,7 +25,7 @@ from scipy.spatial.transform import Rotation
 
 from nmr_lite.api import refine
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
-from nmr_lite.mesh import load_mesh
+from nmr_lite.mesh_io import load_mesh
 from nmr_lite.ssp import decimate
 from nmr_lite.subdivision import SCHEMES, subdivide
 

@@ -18,7 +18,7 @@ from nmr_lite.benchmark import (
 )
 from nmr_lite.checkpoint import CheckpointError
 from nmr_lite.cli import main
-from nmr_lite.mesh import save_mesh
+from nmr_lite.mesh_io import save_mesh
 from nmr_lite.metrics import METRICS, RIM, SHARPNESS
 from nmr_lite.subdivision import SCHEMES, subdivide
 from tests.test_boundary import grid

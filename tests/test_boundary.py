@@ -17,7 +17,8 @@ import trimesh
 
 from nmr_lite import refine
 from nmr_lite.cli import main
-from nmr_lite.mesh import boundary_loops, load_mesh, save_mesh, validate_mesh
+from nmr_lite.mesh import boundary_loops, validate_mesh
+from nmr_lite.mesh_io import load_mesh, save_mesh
 from nmr_lite.subdivision import (
     SCHEMES,
     butterfly_subdivide,

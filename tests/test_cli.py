@@ -5,7 +5,7 @@ import numpy as np
 import trimesh
 
 from nmr_lite.cli import main
-from nmr_lite.mesh import load_mesh, save_mesh
+from nmr_lite.mesh_io import load_mesh, save_mesh
 
 
 def test_refine_midpoint_writes_all_levels(tmp_path, capsys):

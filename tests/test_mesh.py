@@ -1,15 +1,10 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from nmr_lite.mesh import (
-    MeshError,
-    denormalize,
-    load_mesh,
-    non_manifold_vertices,
-    normalize_unit_cube,
-    save_mesh,
-    validate_mesh,
-)
+from nmr_lite.mesh import boundary_loops, denormalize, MeshError, non_manifold_vertices, normalize_unit_cube, validate_mesh
+from nmr_lite.mesh_io import load_mesh, save_mesh
 
 TETRA_V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
 TETRA_F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
@@ -39,7 +34,6 @@ def test_load_roundtrip_keeps_order(tmp_path, closed_mesh):
         ([], TETRA_V, "no faces"),
         ([[0, 1, 2, 3], [0, 1, 3], [0, 3, 2], [1, 2, 3]], TETRA_V, "non-triangle"),
         (TETRA_F, np.vstack([TETRA_V[:3], [np.nan, 0, 1]]), "NaN"),
-        (TETRA_F[:3], TETRA_V, "boundary edges"),
         (np.vstack([TETRA_F[:3], [[1, 3, 2]]]), TETRA_V, "inconsistent face orientation"),
         (TETRA_F, np.vstack([TETRA_V, [[5, 5, 5]]]), "unreferenced"),
     ],
@@ -49,6 +43,22 @@ def test_load_rejects_bad_files(tmp_path, faces, V, message):
     with pytest.raises(MeshError, match=message) as info:
         load_mesh(path)
     assert "bad.obj" in str(info.value)
+
+
+def test_load_reads_open_meshes_and_validation_without_boundaries_refuses_them(tmp_path):
+    V, F = load_mesh(write_obj(tmp_path / "open.obj", TETRA_V, TETRA_F[:3]))
+    assert np.array_equal(F, TETRA_F[:3])
+    with pytest.raises(MeshError, match="3 boundary edges.*not closed"):
+        validate_mesh(V, F, "open.obj")
+
+
+def test_load_reads_the_shipped_open_test_meshes():
+    folder = Path(__file__).resolve().parents[1] / "data_small" / "test_open"
+    paths = sorted(folder.glob("mask*.ply"))
+    assert paths, f"no mask*.ply in {folder}"
+    for path in paths:
+        V, F = load_mesh(path)
+        assert len(boundary_loops(F)) == 3, path  # the mask's rim and its two eye holes
 
 
 def test_out_of_range_index():

@@ -19,15 +19,9 @@ from benchmarks.bench_ssp import (
 from nmr_lite import ssp
 from nmr_lite.checkpoint import CheckpointError, load_checkpoint
 from nmr_lite.cli import main
-from nmr_lite.data import (
-    collate,
-    level_vertex_counts,
-    load_pair,
-    load_samples,
-    make_pair,
-    save_pair,
-)
-from nmr_lite.mesh import MeshError, boundary_loops, normalize_unit_cube, validate_mesh
+from nmr_lite.batches import collate, load_samples
+from nmr_lite.data import level_vertex_counts, load_pair, make_pair, save_pair
+from nmr_lite.mesh import boundary_loops, MeshError, normalize_unit_cube, validate_mesh
 from nmr_lite.operators import join_levels
 from nmr_lite.topology import (
     half_edge_twins,

@@ -16,8 +16,9 @@ import trimesh
 from nmr_lite import datasets
 from nmr_lite.data import coarse_mesh, load_pair, make_pair
 from nmr_lite.datasets import OPEN_SETS
-from nmr_lite.families import OPEN_FAMILIES, OPEN_TEST_SHAPES, open_test_shape
-from nmr_lite.mesh import boundary_loops, load_mesh, triangle_quality, validate_mesh
+from nmr_lite.open_surfaces import OPEN_FAMILIES, OPEN_TEST_SHAPES, open_test_shape
+from nmr_lite.mesh import boundary_loops, triangle_quality, validate_mesh
+from nmr_lite.mesh_io import load_mesh
 from nmr_lite.topology import half_edge_twins, half_edges
 
 SIZE = 600

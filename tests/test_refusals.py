@@ -27,7 +27,8 @@ from nmr_lite.checkpoint import CheckpointError, load_checkpoint, save_checkpoin
 from nmr_lite.cli import main
 from nmr_lite.data import make_training_set
 from nmr_lite.descriptor import local_frames, local_frames_explicit
-from nmr_lite.mesh import MeshError, boundary_loops, load_mesh, save_mesh, validate_mesh
+from nmr_lite.mesh import boundary_loops, MeshError, validate_mesh
+from nmr_lite.mesh_io import load_mesh, save_mesh
 from nmr_lite.model import NMR
 from nmr_lite.subdivision import subdivide
 from tests.test_train import (

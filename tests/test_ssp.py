@@ -17,13 +17,8 @@ from nmr_lite.data import (
     make_pair,
     make_training_set,
 )
-from nmr_lite.mesh import (
-    MeshError,
-    load_mesh,
-    normalize_unit_cube,
-    save_mesh,
-    validate_mesh,
-)
+from nmr_lite.mesh import MeshError, normalize_unit_cube, validate_mesh
+from nmr_lite.mesh_io import load_mesh, save_mesh
 from nmr_lite.topology import subdivision_barycentric, subdivision_levels
 
 

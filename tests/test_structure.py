@@ -5,8 +5,11 @@ so the test also catches imports hidden inside functions.
 """
 
 import ast
+import io
 import subprocess
 import sys
+import textwrap
+import tokenize
 from pathlib import Path
 
 import pytest
@@ -17,9 +20,9 @@ LAYERS = {
     # ground floor: geometry and losses that need nothing of the package
     "topology": 0, "loss": 0,
     "mesh": 1, "descriptor": 1, "operators": 1,
-    "metrics": 2, "subdivision": 2, "ssp": 2, "shapes": 2, "model": 2, "viz": 2,
-    "data": 3, "neural_subdivision": 3, "families": 3,
-    "checkpoint": 4, "datasets": 4,
+    "mesh_io": 2, "metrics": 2, "subdivision": 2, "ssp": 2, "shapes": 2, "model": 2, "viz": 2,
+    "data": 3, "neural_subdivision": 3, "families": 3, "open_surfaces": 3,
+    "batches": 4, "checkpoint": 4, "datasets": 4,
     "api": 5, "train": 5,
     "benchmark": 6,
     "ablations": 7,
@@ -30,7 +33,36 @@ LAYERS = {
 
 GROUND_FLOOR = ("topology", "loss")
 
-MAX_LINES = 650  # "about 600": one job per module
+MAX_CODE_LINES = 400
+"""Lines of code a module may hold (docstrings, comments and blank lines not counted): one job per module."""
+
+
+def code_lines(text):
+    """How many lines of ``text`` (Python source) hold code: not blank, not only a comment, not in a docstring."""
+    docstrings = set()
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str):
+            docstrings.update(range(node.lineno, node.end_lineno + 1))
+    skip = {tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT, tokenize.ENDMARKER}
+    lines = set()
+    for token in tokenize.generate_tokens(io.StringIO(text).readline):
+        if token.type not in skip:
+            lines.update(range(token.start[0], token.end[0] + 1))
+    return len(lines - docstrings)
+
+
+def test_code_lines_counts_code_only():
+    text = textwrap.dedent('''\
+        """Module docstring,
+        two lines."""
+
+        # a comment
+        def f(x):
+            """Docstring."""
+            return (x +
+                    1)  # a trailing comment
+        ''')
+    assert code_lines(text) == 3
 
 
 def _modules():
@@ -126,7 +158,7 @@ def test_ground_floor_imports_nothing_of_the_package():
 def test_module_is_short_and_plain(name):
     path = PACKAGE / f"{name}.py"
     text = path.read_text()
-    assert len(text.splitlines()) <= MAX_LINES, f"{path.name} has {len(text.splitlines())} lines"
+    assert code_lines(text) <= MAX_CODE_LINES, f"{path.name} has {code_lines(text)} lines of code"
     tree = ast.parse(text)
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):

@@ -8,7 +8,8 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from nmr_lite.cli import main
-from nmr_lite.mesh import load_mesh, save_mesh, validate_mesh
+from nmr_lite.mesh import validate_mesh
+from nmr_lite.mesh_io import load_mesh, save_mesh
 from nmr_lite.subdivision import (
     SCHEMES,
     butterfly_subdivide,

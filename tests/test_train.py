@@ -12,7 +12,8 @@ from scipy.spatial.transform import Rotation
 from nmr_lite import load_checkpoint, save_mesh
 from nmr_lite.ablations import run_ablations, variant_config
 from nmr_lite.cli import main
-from nmr_lite.data import TrainingPair, collate, load_samples, save_pair
+from nmr_lite.batches import collate, load_samples
+from nmr_lite.data import save_pair, TrainingPair
 from nmr_lite.mesh import MeshError
 from nmr_lite.topology import subdivision_levels
 from nmr_lite.train import (

@@ -1,0 +1,177 @@
+"""Training pairs ready for the network: samples in their unit cube, and batches of several.
+
+:func:`load_samples` reads a folder of pair files (:mod:`nmr_lite.data`) and
+precomputes what each pair's connectivity decides (its levels' topology and
+sparse maps, :mod:`nmr_lite.operators`); :func:`collate` joins several samples
+into one disjoint union with per-mesh weights, the network's batch.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from nmr_lite.data import load_pair, pair_files
+from nmr_lite.mesh import MeshError, normalize_unit_cube
+from nmr_lite.operators import join_levels, level_operators
+from nmr_lite.topology import subdivision_levels
+
+class Sample(NamedTuple):
+    """One training pair ready for the network, in its coarse mesh's unit cube.
+
+    Used in notebooks 03 and 04 (what :func:`load_samples` returns).
+
+    Attributes
+    ----------
+    name : str
+    V : (nV0, 3) float32 tensor
+    F : (nF0, 3) int64 array
+    gt : (nV_L, 3) float32 tensor
+        Ground truth of level L (earlier levels are its first rows).
+    topology : list of LevelOperators
+        ``subdivision_levels(F, L)`` and their sparse maps
+        (:func:`nmr_lite.operators.level_operators`), built once.
+
+    Examples
+    --------
+    >>> Sample._fields
+    ('name', 'V', 'F', 'gt', 'topology')
+    """
+
+    name: str
+    V: torch.Tensor
+    F: np.ndarray
+    gt: torch.Tensor
+    topology: list
+
+
+def load_samples(folder, levels, device="cpu"):
+    """Read a folder of training pairs and precompute everything their connectivity decides.
+
+    Each pair is moved into its coarse mesh's unit cube, as
+    :func:`nmr_lite.refine` moves its input (in float64, then stored as
+    float32), so training sees what inference sees; its levels' topology and
+    sparse maps are built once, on ``device``. Taught in notebooks 03 and 04.
+
+    Parameters
+    ----------
+    folder : str, Path, or list of them
+        Folders and pair files (:func:`pair_files`).
+    levels : int
+        L; every pair must hold ground truth for at least that many levels.
+    device : str or torch.device
+
+    Returns
+    -------
+    list of Sample
+        In :func:`pair_files` order (sorted by file name within a folder).
+
+    Raises
+    ------
+    MeshError
+        For a folder without pairs, an invalid pair, or one with fewer levels.
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> from nmr_lite.data import make_training_set
+    >>> ico, folder = trimesh.creation.icosphere(1), tempfile.mkdtemp()  # 80 faces, decimated to about 40
+    >>> _ = make_training_set((ico.vertices, ico.faces), folder, n_pairs=1, n_faces=40, levels=1, progress=False)
+    >>> [s] = load_samples(folder, 1)
+    >>> s.name, s.V.dtype, len(s.topology)
+    ('mesh_000', torch.float32, 1)
+    >>> len(s.gt) == len(s.V) + len(s.topology[0].level.edges)  # level 1: a new vertex per coarse edge
+    True
+    """
+    samples = []
+    for path in pair_files(folder):
+        pair = load_pair(path)
+        if pair.levels < levels:
+            raise MeshError(f"{path}: ground truth for {pair.levels} levels, "
+                            f"training asks for {levels}")
+        V, offset, scale = normalize_unit_cube(pair.V)  # float64, as refine does, then float32
+        gt = (pair.gt_level(levels) - offset) / scale
+        topology = [level_operators(level, torch.float32, device) for level in subdivision_levels(pair.F, levels)]
+        samples.append(Sample(pair.name, torch.as_tensor(V, dtype=torch.float32, device=device), pair.F,
+                              torch.as_tensor(gt, dtype=torch.float32, device=device), topology))
+    return samples
+
+
+class Batch(NamedTuple):
+    """K meshes as one disjoint union, with the weights that make every mesh count once.
+
+    Not used in the notebooks; :func:`collate` makes it for
+    :func:`nmr_lite.train.train` (its topic: notebook 04).
+
+    Attributes
+    ----------
+    V : (sum nV0, 3) float tensor
+    F : (sum nF0, 3) int64 array
+    gt : (sum nV_L, 3) float tensor
+        Ground truth in the union's vertex order.
+    topology : list of LevelOperators
+        The union's refinement topology and sparse maps, level by level.
+    weights : list of (sum nV_l,) float tensors
+        ``1 / (K nV_l(k))`` for the vertices of mesh k: eq. 11's mean over the batch.
+    size : int
+        K.
+
+    Examples
+    --------
+    >>> Batch._fields  # made by collate
+    ('V', 'F', 'gt', 'topology', 'weights', 'size')
+    """
+
+    V: torch.Tensor
+    F: np.ndarray
+    gt: torch.Tensor
+    topology: list
+    weights: list
+    size: int
+
+
+def collate(samples):
+    """Join samples into one disjoint union (on their device).
+
+    One sample is a batch as it is: its operators were built once. Several
+    are joined by :func:`nmr_lite.operators.join_levels` (index offsetting)
+    and the union's sparse maps are built for the step (a few milliseconds
+    per mesh). This adds the ground truth in the union's vertex order and
+    eq. 11's per-mesh weights. Not used in the notebooks;
+    :func:`nmr_lite.train.train` calls it every step (its topic: notebook 04).
+
+    Parameters
+    ----------
+    samples : list of Sample
+        All with the same number of levels, on one device.
+
+    Returns
+    -------
+    Batch
+
+    Examples
+    --------
+    >>> V, F = torch.eye(4, 3), np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
+    >>> tet = Sample("tet", V, F, torch.zeros(10, 3), [level_operators(lv) for lv in subdivision_levels(F, 1)])
+    >>> batch = collate([tet, tet])
+    >>> tuple(batch.V.shape), batch.F.shape, tuple(batch.gt.shape), batch.size, round(float(batch.weights[0].sum()), 6)
+    ((8, 3), (8, 3), (20, 3), 2, 1.0)
+    """
+    K, device = len(samples), samples[0].V.device
+    if K == 1:
+        s = samples[0]
+        sizes = [ops.subdivide.shape[0] for ops in s.topology]  # vertices of every level
+        return Batch(s.V, s.F, s.gt, s.topology, [torch.full((n,), 1.0 / n, device=device) for n in sizes], 1)
+    F, levels, maps = join_levels([(len(s.V), s.F, [lv.level for lv in s.topology]) for s in samples])
+    weights = []
+    for l, level in enumerate(levels):
+        w = np.empty(level.n_coarse + len(level.edges), dtype=np.float32)
+        for m, s in zip(maps, samples):
+            n_l = s.topology[l].subdivide.shape[0]
+            w[m[:n_l]] = 1.0 / (K * n_l)
+        weights.append(torch.as_tensor(w, device=device))
+    gt = torch.empty((len(weights[-1]), 3), dtype=torch.float32, device=device)
+    for m, s in zip(maps, samples):
+        gt[torch.as_tensor(m, device=device)] = s.gt
+    topology = [level_operators(level, torch.float32, device) for level in levels]
+    return Batch(torch.cat([s.V for s in samples]), F, gt, topology, weights, K)

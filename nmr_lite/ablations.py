@@ -12,9 +12,6 @@ The default NMR ("Ours") appears in all three tables and is trained once::
 
 Writes ``ablations.md`` (the three tables), per table the benchmark's report
 folder, and per variant its run folder under ``runs/``.
-
-Notebook 03 runs the aggregation ablation (Table 6) in small and points here
-for the full comparison; the README reports the three tables.
 """
 
 from dataclasses import replace
@@ -55,8 +52,7 @@ SHORT_SCHEDULE = {"epochs": 60, "step": 20, "levels": 3, "batch_meshes": 4}
 def variant_config(base, change):
     """``base`` with one ablation switch changed (``loss`` or a model keyword).
 
-    Not called in the notebooks: :func:`run_ablations` builds every variant
-    with it (notebook 03 trains its aggregation variants the same way).
+    :func:`run_ablations` builds every variant with it.
 
     Parameters
     ----------
@@ -119,8 +115,7 @@ def run_ablations(train_dir, val_dir, test_dir, out_dir, base=None, *, tables=tu
     ValueError
         For an unknown table name (before anything is trained).
 
-    Not called in the notebooks: ``nmr-lite ablations`` runs it; notebook 03
-    runs the aggregation ablation in small and points here.
+    ``nmr-lite ablations`` runs it.
 
     Examples
     --------

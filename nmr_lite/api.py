@@ -9,7 +9,6 @@ failure raises :class:`RefinementError` naming the level and the input.
 The classic schemes (``method="loop"``, ...) run through the same checks and
 accept meshes with boundary; so does a network built with boundary support
 (``NMR(boundary=True)``); the others need closed meshes.
-Taught in notebooks 03-05.
 """
 
 import os
@@ -37,8 +36,8 @@ every level)."""
 class RefinementError(RuntimeError):
     """A refinement that could not give a correct result; the message names the level and the input.
 
-    Not used in the notebooks; :func:`iter_refine`, :func:`refine` and
-    :func:`check_refinement_size` raise it (its topic: notebook 05, deep levels).
+    :func:`iter_refine`, :func:`refine` and :func:`check_refinement_size`
+    raise it.
 
     Examples
     --------
@@ -50,8 +49,7 @@ class RefinementError(RuntimeError):
 def available_memory():
     """Bytes of memory this machine can give a new allocation (``MemAvailable``, else physical memory).
 
-    Not used in the notebooks; :func:`check_refinement_size` calls it (its
-    topic: notebook 05).
+    :func:`check_refinement_size` calls it.
 
     Returns
     -------
@@ -75,8 +73,7 @@ def available_memory():
 def refinement_size(n_faces, levels, kind="network"):
     """Faces and estimated peak memory of every level of a refinement, before doing it.
 
-    Not used in the notebooks; :func:`check_refinement_size` calls it (its
-    topic: notebook 05).
+    :func:`check_refinement_size` calls it.
 
     Parameters
     ----------
@@ -105,8 +102,7 @@ def refinement_size(n_faces, levels, kind="network"):
 def check_refinement_size(n_faces, levels, kind="network", force=False, name="<array>"):
     """Refuse, before any work, a refinement whose finest level needs more memory than the machine has.
 
-    Not used in the notebooks; :func:`iter_refine` and ``nmr-lite refine`` call
-    it (its topic: notebook 05).
+    :func:`iter_refine` and ``nmr-lite refine`` call it.
 
     Parameters
     ----------
@@ -203,9 +199,7 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     generator, it runs these checks when the first level is asked for, not
     when it is called.
 
-    Not used in the notebooks by name; :func:`refine` and
-    :func:`nmr_lite.benchmark.run_benchmark` (notebooks 04 and 05) run it (its
-    topic: notebook 05).
+    :func:`refine` and :func:`nmr_lite.benchmark.run_benchmark` run it.
 
     Parameters
     ----------
@@ -310,8 +304,7 @@ def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<
     A network built with ``NMR(boundary=True)`` refines open meshes too.
 
     Parameters, errors and results as :func:`iter_refine`, all levels in a list
-    ``[(V_1, F_1), ..., (V_levels, F_levels)]``. Taught in notebook 05;
-    notebook 03 follows its steps by hand.
+    ``[(V_1, F_1), ..., (V_levels, F_levels)]``.
 
     Examples
     --------

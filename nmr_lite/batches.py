@@ -19,7 +19,7 @@ from nmr_lite.topology import subdivision_levels
 class Sample(NamedTuple):
     """One training pair ready for the network, in its coarse mesh's unit cube.
 
-    Used in notebooks 03 and 04 (what :func:`load_samples` returns).
+    What :func:`load_samples` returns.
 
     Attributes
     ----------
@@ -51,7 +51,7 @@ def load_samples(folder, levels, device="cpu"):
     Each pair is moved into its coarse mesh's unit cube, as
     :func:`nmr_lite.refine` moves its input (in float64, then stored as
     float32), so training sees what inference sees; its levels' topology and
-    sparse maps are built once, on ``device``. Taught in notebooks 03 and 04.
+    sparse maps are built once, on ``device``.
 
     Parameters
     ----------
@@ -100,8 +100,7 @@ def load_samples(folder, levels, device="cpu"):
 class Batch(NamedTuple):
     """K meshes as one disjoint union, with the weights that make every mesh count once.
 
-    Not used in the notebooks; :func:`collate` makes it for
-    :func:`nmr_lite.train.train` (its topic: notebook 04).
+    :func:`collate` makes it for :func:`nmr_lite.train.train`.
 
     Attributes
     ----------
@@ -137,8 +136,8 @@ def collate(samples):
     are joined by :func:`nmr_lite.operators.join_levels` (index offsetting)
     and the union's sparse maps are built for the step (a few milliseconds
     per mesh). This adds the ground truth in the union's vertex order and
-    eq. 11's per-mesh weights. Not used in the notebooks;
-    :func:`nmr_lite.train.train` calls it every step (its topic: notebook 04).
+    eq. 11's per-mesh weights. :func:`nmr_lite.train.train` calls it every
+    step.
 
     Parameters
     ----------

@@ -13,9 +13,7 @@ the rim figures of :data:`nmr_lite.metrics.RIM` (boundary curve to boundary
 curve), with CSVs and plots. The metrics are defined in ``docs/reference.md``,
 "Metrics".
 
-Taught in notebook 04 (the benchmark on unseen shapes, poses and edits) and
-notebook 05 (the metrics against the level); ``nmr-lite eval`` runs
-:func:`run_benchmark`.
+``nmr-lite eval`` runs :func:`run_benchmark`.
 """
 
 import csv
@@ -68,7 +66,7 @@ class Method(NamedTuple):
     model : torch.nn.Module or None
         A loaded network (NMR or neural subdivision), or None for a scheme.
 
-    Made by :func:`resolve_methods`, which notebooks 04 and 05 call.
+    Made by :func:`resolve_methods`.
 
     Examples
     --------
@@ -96,8 +94,6 @@ class Benchmark(NamedTuple):
         ``level -> Markdown table`` as printed in the paper.
     files : list of Path
         Everything written.
-
-    Used in notebooks 04 and 05 (its ``summary`` and ``tables``).
 
     Examples
     --------
@@ -128,8 +124,7 @@ def find_pairs(data_dir):
     FileNotFoundError
         If the folder is missing or holds no pair, or a coarse mesh has no ground truth.
 
-    Not called in the notebooks: :func:`run_benchmark` (notebooks 04 and 05)
-    and ``nmr-lite eval`` read their folder with it.
+    :func:`run_benchmark` and ``nmr-lite eval`` read their folder with it.
 
     Examples
     --------
@@ -183,8 +178,6 @@ def resolve_methods(methods, device="cpu"):
     nmr_lite.checkpoint.CheckpointError
         For a name that is neither a scheme nor a loadable checkpoint.
 
-    Used in notebooks 04 and 05 (the methods of the comparisons).
-
     Examples
     --------
     >>> [(m.label, m.scheme, type(m.model).__name__) for m in resolve_methods(["midpoint", "nmr-fish"])]
@@ -225,8 +218,6 @@ def refine_timed(V, F, method, levels, device="cpu", name="<array>"):
     list of (V_l, F_l, seconds)
         Levels 1..levels; ``seconds`` is the time from the coarse mesh to that level.
 
-    Used in notebooks 04 and 05 (the surfaces shown beside the tables).
-
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
@@ -262,8 +253,8 @@ def summarize(rows):
     list of dict
         ``level, method, meshes``, the figures of :data:`FIGURES` and ``seconds``.
 
-    Not called in the notebooks: :func:`write_report` (through
-    :func:`run_benchmark`, notebooks 04 and 05) makes the summary with it.
+    :func:`write_report` (through :func:`run_benchmark`) makes the summary
+    with it.
 
     Examples
     --------
@@ -306,8 +297,8 @@ def markdown_table(summary, level):
     -------
     str
 
-    Not called in the notebooks: :func:`run_benchmark` (notebooks 04 and 05)
-    and :mod:`nmr_lite.ablations` print their tables with it.
+    :func:`run_benchmark` and :mod:`nmr_lite.ablations` print their tables
+    with it.
 
     Examples
     --------
@@ -417,8 +408,7 @@ def write_report(rows, out_dir):
         ``level -> Markdown``.
     files : list of Path
 
-    Not called in the notebooks: :func:`run_benchmark` (notebooks 04 and 05)
-    writes its report with it.
+    :func:`run_benchmark` writes its report with it.
 
     Examples
     --------
@@ -487,8 +477,7 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
     -------
     Benchmark
 
-    Taught in notebooks 04 (Table 2 style, unseen shapes, poses and edits) and
-    05 (P2F-PSNR against the level); ``nmr-lite eval`` is this function.
+    ``nmr-lite eval`` is this function.
 
     Examples
     --------

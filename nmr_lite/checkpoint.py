@@ -38,13 +38,13 @@ PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt", "nmr-part": "n
 ``nmr-fish``: NMR trained on data_small's single fish with the paper's recipe;
 ``ns-fish``: the neural subdivision baseline trained on the same pairs;
 ``nmr-part``: NMR trained the same way on one mechanical part
-(``data_small/part_train``), the second single-shape style of notebook 06;
+(``data_small/part_train``), the second single-shape style;
 ``nmr-mix``: NMR trained on a diverse set (4 fish pairs, part 0's pairs and
 the 14 pairs of ``data_small/mix_train``), the adaptive model of Fig. 14
-(README, "Refinement styles"); ``nmr-open``: ``NMR(boundary=True)`` started
+(``docs/results.md``, "Refinement styles"); ``nmr-open``: ``NMR(boundary=True)`` started
 from ``nmr-mix``'s weights and trained on its pairs and the open pairs of
 ``data_small/open_train``, the one shipped model that refines meshes with
-boundary (README, "Meshes with boundary").
+boundary (``docs/results.md``, "Meshes with boundary").
 """
 
 DEFAULT_MODEL = "nmr-open"
@@ -65,8 +65,8 @@ _OFFICIAL_PREFIXES = ("edge_feature_embedding.", "graph_attention_aggregation.",
 class CheckpointError(ValueError):
     """A checkpoint that cannot be used; the message names the file and what is wrong with it.
 
-    Not used in the notebooks; :func:`load_checkpoint`, :func:`read_checkpoint`
-    and resuming a training run raise it (its topic: notebook 03).
+    :func:`load_checkpoint`, :func:`read_checkpoint` and resuming a training
+    run raise it.
 
     Examples
     --------
@@ -81,8 +81,7 @@ def authors_release():
     Read from the environment variable :data:`AUTHORS_RELEASE_ENV`; when it is
     unset, ``../shared/reference/official_nmr`` beside the repository is used
     if it exists. Tests and notebooks that need these files skip, printing
-    why, when this returns None. Taught in notebook 03 (``docs/reference.md``,
-    "The authors' files").
+    why, when this returns None (``docs/reference.md``, "The authors' files").
 
     Returns
     -------
@@ -111,9 +110,8 @@ def authors_release():
 def save_checkpoint(path, model, **metadata):
     """Save ``model`` in nmr_lite's format: state_dict, config and any metadata.
 
-    Written atomically (:func:`save_torch`). Not used in the notebooks;
-    :func:`nmr_lite.train.train` writes ``best.pt`` and ``last.pt`` with it
-    (its topic: notebook 04).
+    Written atomically (:func:`save_torch`). :func:`nmr_lite.train.train`
+    writes ``best.pt`` and ``last.pt`` with it.
 
     Parameters
     ----------
@@ -137,8 +135,7 @@ def save_checkpoint(path, model, **metadata):
 def save_torch(path, obj):
     """``torch.save`` through :func:`nmr_lite.mesh_io.atomic_write`: an interrupted save leaves the old file whole.
 
-    Not used in the notebooks; :func:`save_checkpoint` and training's
-    ``resume.pt`` use it (its topic: notebook 04).
+    :func:`save_checkpoint` and training's ``resume.pt`` use it.
 
     Parameters
     ----------
@@ -173,11 +170,10 @@ def _from_official_state_dict(state_dict):
 def model_from_checkpoint_dict(ckpt, source):
     """Build the network a loaded checkpoint describes (nmr_lite or the authors' format).
 
-    Not used in the notebooks; :func:`load_checkpoint` calls it (its topic:
-    notebook 03). An authors' state_dict gives their network: ``NMR`` with
-    ``attention_input="centre_l2"`` and ``tie_tolerance = 0``
-    (``docs/reference.md``, "The authors' released code and where it departs
-    from the paper" and "Tie-breaking").
+    :func:`load_checkpoint` calls it. An authors' state_dict gives their
+    network: ``NMR`` with ``attention_input="centre_l2"`` and
+    ``tie_tolerance = 0`` (``docs/reference.md``, "The authors' released code
+    and where it departs from the paper" and "Tie-breaking").
 
     Parameters
     ----------
@@ -237,8 +233,7 @@ def model_from_checkpoint_dict(ckpt, source):
 def checkpoint_path(path_or_name):
     """The file behind a checkpoint argument: a shipped model's name or a path.
 
-    Not used in the notebooks; :func:`load_checkpoint` calls it (its topic:
-    notebook 03).
+    :func:`load_checkpoint` calls it.
 
     Parameters
     ----------
@@ -274,9 +269,8 @@ def checkpoint_path(path_or_name):
 def read_checkpoint(path):
     """``torch.load`` a checkpoint file safely (tensors and plain containers only), or a named error.
 
-    Tensors are loaded onto the CPU. Not used in the notebooks;
-    :func:`load_checkpoint` and resuming a training run call it (its topic:
-    notebook 03).
+    Tensors are loaded onto the CPU. :func:`load_checkpoint` and resuming a
+    training run call it.
 
     Parameters
     ----------
@@ -323,8 +317,7 @@ def load_checkpoint(path_or_name, device="cpu"):
 
     Reads nmr_lite's own checkpoints and the authors' released ``.dat``
     state_dicts (which switch on their attention input and their tie-breaking,
-    ``docs/reference.md``). Taught in notebooks 03 and 05; notebook 04 loads
-    the shipped models with it.
+    ``docs/reference.md``).
 
     Parameters
     ----------
@@ -363,9 +356,9 @@ def warm_start(model, path_or_name):
     ``NMR(boundary=True)`` from a closed model, ``E``'s first layer gets one
     more input column, the boundary flag, and its weights start at 0: on a
     closed mesh (flag 0 everywhere) the network then computes what the closed
-    model computes, and training only has to learn the rim. Not used in the
-    notebooks; :func:`nmr_lite.train.build_model` calls it for
-    ``TrainConfig.init`` (``nmr-lite train --init``; its topic: notebook 04).
+    model computes, and training only has to learn the rim.
+    :func:`nmr_lite.train.build_model` calls it for ``TrainConfig.init``
+    (``nmr-lite train --init``).
 
     Parameters
     ----------

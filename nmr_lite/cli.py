@@ -89,8 +89,8 @@ def add_config_arguments(parser, config_class):
     ``"flags"`` (the same kind of dict) become on/off flags, ``True`` when
     given. Underscores in names become dashes in flags.
 
-    Not used in the notebooks; :func:`build_parser` calls it for ``nmr-lite
-    train`` and ``nmr-lite ablations`` (its topic: notebook 04).
+    :func:`build_parser` calls it for ``nmr-lite train`` and ``nmr-lite
+    ablations``.
 
     Parameters
     ----------
@@ -125,8 +125,7 @@ def add_config_arguments(parser, config_class):
 def config_from_arguments(args, config_class):
     """The dataclass that :func:`add_config_arguments`' flags describe, from parsed arguments.
 
-    Not used in the notebooks; ``nmr-lite train`` and ``nmr-lite ablations``
-    call it (its topic: notebook 04).
+    ``nmr-lite train`` and ``nmr-lite ablations`` call it.
 
     Parameters
     ----------
@@ -207,8 +206,7 @@ def build_parser():
 
     Each sub-command stores its adapter in ``func``; ``ablations`` defaults to
     :data:`nmr_lite.ablations.SHORT_SCHEDULE` instead of the paper's 500 epochs.
-    Not used in the notebooks; :func:`main` calls it (its topics: notebook 03
-    for ablations, 04 for train, eval and make-data, 05 for refine).
+    :func:`main` calls it.
 
     Returns
     -------
@@ -288,10 +286,6 @@ def build_parser():
 
 def main(argv=None):
     """Entry point of the ``nmr-lite`` console script (and of ``python -m nmr_lite.cli``).
-
-    Not used in the notebooks, which call the library (notebook 04 quotes
-    ``nmr-lite make-data data_small``); its topics: notebooks 03-05, as
-    :func:`build_parser`'s sub-commands.
 
     Parameters
     ----------

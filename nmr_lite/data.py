@@ -15,8 +15,7 @@ a unit cube before making data), computed as the authors' code does (float32,
 ``data_small`` was made. A training set is a folder of such files.
 
 :func:`make_pair` and :func:`make_training_set` make pairs from a fine mesh
-with successive self-parameterization (:mod:`nmr_lite.ssp`). Taught in
-notebook 04.
+with successive self-parameterization (:mod:`nmr_lite.ssp`).
 """
 
 import io
@@ -36,8 +35,8 @@ class TrainingPair(NamedTuple):
     """A coarse mesh ``(V, F)`` and the ground truth ``gt`` of its ``levels`` subdivisions.
 
     The arrays as in a pair file (module docstring): ``V`` (nV0, 3) and ``gt``
-    (nV_L, 3) float32, ``F`` (nF0, 3) int64. Taught in notebook 04
-    (:func:`load_training_set`'s pairs, :meth:`gt_level`).
+    (nV_L, 3) float32, ``F`` (nF0, 3) int64. :func:`load_training_set` returns
+    them.
 
     Examples
     --------
@@ -63,8 +62,8 @@ def level_vertex_counts(n_vertices, n_faces, levels, n_boundary_edges=0):
     """Vertex counts of levels 0..levels of midpoint subdivision of a mesh.
 
     A triangle mesh with ``nB`` boundary edges has ``(3 nF + nB) / 2`` edges; each level adds one
-    vertex per edge, quadruples the faces and halves every boundary edge. Not used in the notebooks;
-    :meth:`TrainingPair.gt_level` and :func:`load_pair` call it (its topic: notebook 04).
+    vertex per edge, quadruples the faces and halves every boundary edge. :meth:`TrainingPair.gt_level`
+    and :func:`load_pair` call it.
 
     Parameters
     ----------
@@ -94,8 +93,8 @@ def level_vertex_counts(n_vertices, n_faces, levels, n_boundary_edges=0):
 def save_pair(path, pair):
     """Write a :class:`TrainingPair` to ``path`` (``.npz``), atomically.
 
-    Positions are stored as float32, faces as int64 (module docstring). Not used in the notebooks;
-    :func:`make_training_set` and ``nmr-lite make-data`` write pairs with it (its topic: notebook 04).
+    Positions are stored as float32, faces as int64 (module docstring). :func:`make_training_set` and
+    ``nmr-lite make-data`` write pairs with it.
 
     Parameters
     ----------
@@ -123,7 +122,7 @@ def save_pair(path, pair):
 def load_pair(path):
     """Read and check one training pair.
 
-    Not used in the notebooks; :func:`load_training_set` calls it (its topic: notebook 04).
+    :func:`load_training_set` calls it.
 
     Parameters
     ----------
@@ -169,8 +168,7 @@ def load_pair(path):
 def pair_files(sources):
     """The ``.npz`` training pairs named by ``sources``, in order.
 
-    Not used in the notebooks; :func:`load_training_set` and :func:`nmr_lite.train.data_fingerprint`
-    call it (its topic: notebook 06, whose ``nmr-mix`` trains on several folders).
+    :func:`load_training_set` and :func:`nmr_lite.train.data_fingerprint` call it.
 
     Parameters
     ----------
@@ -217,8 +215,6 @@ def pair_files(sources):
 def load_training_set(folder):
     """All pairs in a folder (or in several folders and files), sorted by file name within a folder.
 
-    Taught in notebook 04.
-
     Parameters
     ----------
     folder : str, Path, or list of them
@@ -252,9 +248,8 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
     """One training pair: a coarse mesh and the fine-surface ground truth of its subdivisions.
 
     The fine mesh is first moved into its unit cube as the authors' code does
-    (float32, then used in float64), as ``data_small`` was made. Not used in
-    the notebooks; :func:`make_training_set` and ``nmr-lite make-data`` call
-    it (its topic: notebook 04).
+    (float32, then used in float64), as ``data_small`` was made.
+    :func:`make_training_set` and ``nmr-lite make-data`` call it.
 
     Parameters
     ----------
@@ -315,9 +310,9 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
 def face_counts(n_faces, spread, count, rng):
     """``count`` even coarse face counts drawn uniformly in ``n_faces * (1 +- spread)``.
 
-    Even, because a closed triangle mesh has an even face count. Not used in
-    the notebooks; :func:`make_training_set` and
-    :func:`nmr_lite.datasets.make_data_small` call it (its topic: notebook 04).
+    Even, because a closed triangle mesh has an even face count.
+    :func:`make_training_set` and :func:`nmr_lite.datasets.make_data_small`
+    call it.
 
     Parameters
     ----------
@@ -343,8 +338,7 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
                       face_spread=0.1, prefix=None, progress=True, overwrite=False):
     """Write ``n_pairs`` random decimations of one fine mesh as training pairs.
 
-    Taught in notebook 03 (training pairs of a rock); ``nmr-lite make-data
-    --from-mesh`` calls it.
+    ``nmr-lite make-data --from-mesh`` calls it.
 
     Parameters
     ----------
@@ -414,8 +408,8 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
 def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
     """A coarse test input: SSP decimation with its vertices mapped onto the fine surface.
 
-    Not used in the notebooks; :func:`nmr_lite.datasets.make_data_small` makes
-    the test shapes and poses with it (its topic: notebook 04).
+    :func:`nmr_lite.datasets.make_data_small` makes the test shapes and poses
+    with it.
 
     Parameters
     ----------

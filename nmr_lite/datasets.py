@@ -27,11 +27,12 @@ STYLE_SETS = {
                   ("worm", 1, 2)],
     "mix_val": [("part", 4, 1), ("worm", 2, 1)],
 }
-"""The training shapes of the style models (notebook 06): folder -> ``(family, seed, pairs)``.
+"""The training shapes of the style models: folder -> ``(family, seed, pairs)``.
 
 ``part_*``: one mechanical part (:func:`nmr_lite.families.part` 0), the
 training shape of ``nmr-part``; ``mix_*``: other parts and organic shapes
-that ``nmr-mix`` trains on beside the fish and part 0 (README, "Styles").
+that ``nmr-mix`` trains on beside the fish and part 0 (``docs/results.md``,
+"Refinement styles").
 """
 
 OPEN_SETS = {
@@ -119,9 +120,6 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
                     open_fine_faces=40000, sets=tuple(SETS), workers=2, seed=0, overwrite=False):
     """Build the repository's small dataset (``nmr-lite make-data data_small``).
 
-    Not called in the notebooks, which read the dataset it wrote (notebook 04
-    describes it and quotes the command; its topic: notebook 04).
-
     Layout under ``out_dir``:
 
     * ``fish_fine.ply``: the procedural training fish
@@ -141,7 +139,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       the same map applied to the coarse and the fine fish; this fish is
       ``fish(fine_faces)`` at the default grid step, not the training fish.
     * ``part_train/``, ``part_val/``, ``mix_train/``, ``mix_val/``: the
-      style sets of :data:`STYLE_SETS` (notebook 06), pairs
+      style sets of :data:`STYLE_SETS`, pairs
       ``FAMILYSEED_NNN.npz`` of coarse meshes of ``style_faces * (1 +- 0.2)``
       faces (256-384 by default) decimated from fine shapes of about
       ``style_fine_faces`` faces (:data:`nmr_lite.families.FAMILIES` at grid

@@ -8,8 +8,7 @@ uniform scale of the mesh.
 
 The vectorized functions work on ``torch`` tensors (so gradients flow through
 the geometry during training, on any device); their ``*_explicit`` twins work on
-numpy arrays one vertex at a time and read like the paper. Taught in
-notebook 02 (``02_descriptor_invariance``).
+numpy arrays one vertex at a time and read like the paper.
 """
 
 import numpy as np
@@ -31,8 +30,7 @@ MESHCNN_DIM = 5
 def feature_dim(features):
     """Length of one half-flap input: four vertex features minus the centre position.
 
-    Not used in the notebooks; :class:`nmr_lite.model.NMR` sizes its first
-    MLP with it (its topic: notebook 02).
+    :class:`nmr_lite.model.NMR` sizes its first MLP with it.
 
     Parameters
     ----------
@@ -66,7 +64,7 @@ def uniform_laplacian(P, F, order=1):
     ``l^(n+1)_i = l^(n)_i - mean_{j in N(i)} l^(n)_j`` with ``l^(0) = p``;
     on a boundary, ``N(i)`` is the two neighbours along it (the
     boundary-curve Laplacian; :func:`nmr_lite.topology.laplacian_neighbours`
-    says why). Taught in notebook 02.
+    says why).
 
     Parameters
     ----------
@@ -96,9 +94,6 @@ def uniform_laplacian(P, F, order=1):
 
 def uniform_laplacian_explicit(P, F, order=1):
     """Explicit-loop twin of :func:`uniform_laplacian` on numpy arrays.
-
-    Not used in the notebooks; the tests check it against
-    :func:`uniform_laplacian` (its topic: notebook 02).
 
     Returns
     -------
@@ -157,8 +152,7 @@ def local_frames(P, flaps, tie_tolerance=TIE_TOLERANCE):
     x runs along the longest outgoing half-edge ``i -> j`` (lengths within
     ``tie_tolerance`` of the longest tie, and the first of them in ring order
     wins), z is the normalised sum of the unit normals of the two faces beside
-    it, ``y = z x x``. Taught in notebook 02; notebook 01 uses it to draw a
-    one-ring's half-flaps in their plane.
+    it, ``y = z x x``.
 
     The frame stays defined where the paper's is not, by a fixed fallback:
 
@@ -234,8 +228,8 @@ def _frame(j, k, l, s):
 def complete_half_flaps(used):
     """Which half-flaps have both faces: ring slots ``t - 1, t, t + 1`` used, (n, 6) bool -> (n, 6) bool.
 
-    ``used`` as :func:`nmr_lite.topology.new_vertex_rings` gives it. Not used in the notebooks;
-    :func:`ring_input` picks frames among them, NMR flags the others (its topic: notebook 02).
+    ``used`` as :func:`nmr_lite.topology.new_vertex_rings` gives it. :func:`ring_input` picks frames
+    among them, NMR flags the others.
 
     Examples
     --------
@@ -251,8 +245,7 @@ def ring_frames(ring, tie_tolerance=TIE_TOLERANCE, complete=None):
     The same frames, from the six neighbours ``v_t - v_i`` in ring order
     (half-flap ``t`` is ``(v_i, v_t, v_{t+1}, v_{t-1})``); the chosen half-flap
     is picked by a one-hot product, whose backward pass is as cheap as its
-    forward. Not used in the notebooks; :func:`ring_input` calls it (its topic:
-    notebook 02).
+    forward. :func:`ring_input` calls it.
 
     Parameters
     ----------
@@ -282,9 +275,6 @@ def ring_frames(ring, tie_tolerance=TIE_TOLERANCE, complete=None):
 
 def local_frames_explicit(P, flaps, tie_tolerance=TIE_TOLERANCE):
     """Explicit-loop twin of :func:`local_frames` on numpy arrays, fallbacks written out.
-
-    Not used in the notebooks; the tests check it against :func:`local_frames`
-    (its topic: notebook 02).
 
     Returns
     -------
@@ -330,8 +320,7 @@ def local_frames_explicit(P, flaps, tie_tolerance=TIE_TOLERANCE):
 def vertex_features(P, F, features="p+l1+l2"):
     """Per-vertex features ``f = (p, l1, l2)`` (or a prefix of them).
 
-    Not used in the notebooks; :func:`intrinsic_descriptor`, NMR and neural
-    subdivision call it (its topic: notebook 02).
+    :func:`intrinsic_descriptor`, NMR and neural subdivision call it.
 
     Parameters
     ----------
@@ -365,8 +354,8 @@ def vertex_features(P, F, features="p+l1+l2"):
 def half_flap_input(f, flaps, tie_tolerance=TIE_TOLERANCE):
     """Normalise the features of the half-flaps of some new vertices (eqs. 2-5).
 
-    Not used in the notebooks by name; :func:`intrinsic_descriptor` calls it
-    (its topic: notebook 02). NMR computes the same through :func:`ring_input`.
+    :func:`intrinsic_descriptor` calls it; NMR computes the same through
+    :func:`ring_input`.
 
     Parameters
     ----------
@@ -422,8 +411,7 @@ def ring_input(g, tie_tolerance=TIE_TOLERANCE, used=None):
     Half-flap ``t`` of a ring-ordered vertex is ``(v_i, ring[t], ring[t+1],
     ring[t-1])``, so the centre and its six neighbours are normalised once and
     each half-flap's input is the centre's features beside the ring's, rolled.
-    Not used in the notebooks; :func:`half_flap_input` and
-    :meth:`nmr_lite.model.NMR.refine_level` call it (its topic: notebook 02).
+    :func:`half_flap_input` and :meth:`nmr_lite.model.NMR.refine_level` call it.
 
     Parameters
     ----------
@@ -479,9 +467,8 @@ def meshcnn_features(P, flaps):
     twin give the same features. All five are invariant to rotation,
     translation and uniform scale.
 
-    Not used in the notebooks; :func:`intrinsic_descriptor` with
-    ``features="meshcnn"`` calls it, for :mod:`nmr_lite.ablations`' Table 5
-    (its topic: notebook 02).
+    :func:`intrinsic_descriptor` with ``features="meshcnn"`` calls it, for
+    :mod:`nmr_lite.ablations`' Table 5.
 
     Parameters
     ----------
@@ -516,9 +503,6 @@ def meshcnn_features(P, flaps):
 def meshcnn_features_explicit(P, flaps):
     """Explicit-loop twin of :func:`meshcnn_features` on numpy arrays, written as MeshCNN defines them.
 
-    Not used in the notebooks; the tests check it against
-    :func:`meshcnn_features` (its topic: notebook 02).
-
     Examples
     --------
     >>> P = np.array([[0.0, 0, 0], [2, 0, 0], [0, 1, 0], [0, -1, 0]])
@@ -551,8 +535,7 @@ def intrinsic_descriptor(P, F, flaps, features="p+l1+l2", tie_tolerance=TIE_TOLE
     """The normalised half-flap input of every new vertex of a subdivided mesh.
 
     ``tie_tolerance`` as in :func:`local_frames` (an NMR network passes its
-    own, 0 for the authors' checkpoints). Taught in notebook 02; notebook 03 feeds its
-    output to a network's filter step by step.
+    own, 0 for the authors' checkpoints).
 
     Parameters
     ----------
@@ -591,9 +574,6 @@ def intrinsic_descriptor(P, F, flaps, features="p+l1+l2", tie_tolerance=TIE_TOLE
 
 def intrinsic_descriptor_explicit(P, F, flaps, features="p+l1+l2", tie_tolerance=TIE_TOLERANCE):
     """Explicit-loop twin of :func:`intrinsic_descriptor` on numpy arrays.
-
-    Not used in the notebooks; the tests check it against
-    :func:`intrinsic_descriptor` (its topic: notebook 02).
 
     Returns
     -------

@@ -17,7 +17,7 @@ remeshing that keeps edges sharper than 60 degrees).
 They are disjoint from the test shapes by construction: no teeth (gear), no
 hollow cup or handle (mug), no two plates at a right angle (bracket), no
 tori or knots (pretzel, torus knot), no noise-displaced sphere (rock), no
-ellipsoid creature with ears (blob). Taught in notebook 06 (refinement styles).
+ellipsoid creature with ears (blob).
 
 Meshes with boundary are :mod:`nmr_lite.open_surfaces`.
 """
@@ -53,7 +53,9 @@ def part_sdf(seed):
     Examples
     --------
     >>> sdf = part_sdf(0)
-    >>> bool(sdf(np.zeros((1, 3)))[0] < 0 or True), bool(sdf(np.full((1, 3), 1.19))[0] > 0)
+    >>> grid = np.stack(np.meshgrid(*[np.linspace(-1.2, 1.2, 25)] * 3), axis=-1).reshape(-1, 3)
+    >>> inside = sdf(grid) < 0  # the part fills some of its box, and the box's corner is outside
+    >>> bool(0 < inside.mean() < 0.5), bool(sdf(np.full((1, 3), 1.19))[0] > 0)
     (True, True)
     """
     rng = np.random.default_rng(seed)
@@ -127,7 +129,7 @@ def part(seed=0, n_faces=20000, spacing=0.012):
     F : (nF, 3) int64 array
         Closed, edge-manifold, outward oriented.
 
-    Used in notebook 06 (the training shape of ``nmr-part``).
+    Part 0 is the training shape of ``nmr-part``.
 
     Examples
     --------
@@ -156,7 +158,7 @@ def vase(seed=0, n_faces=20000, spacing=0.012):
     V : (nV, 3) float64 array
     F : (nF, 3) int64 array
 
-    Not called in the notebooks: ``nmr-mix`` trains on its pairs (notebook 06).
+    ``nmr-mix`` trains on its pairs.
 
     Examples
     --------
@@ -199,7 +201,7 @@ def worm(seed=0, n_faces=20000, spacing=0.012):
     V : (nV, 3) float64 array
     F : (nF, 3) int64 array
 
-    Not called in the notebooks: ``nmr-mix`` trains on its pairs (notebook 06).
+    ``nmr-mix`` trains on its pairs.
 
     Examples
     --------

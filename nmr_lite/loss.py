@@ -6,8 +6,7 @@ each vertex's error to one number, and averages over vertices, optionally
 with weights (a batch of several meshes weighs each mesh's vertices by
 ``1 / (K nV_k)`` so that every mesh counts once, eq. 11's ``1/N``).
 
-Taught in notebook 04 (training with deep supervision); the Table 7 ablation
-(:mod:`nmr_lite.ablations`) compares the two losses.
+The Table 7 ablation (:mod:`nmr_lite.ablations`) compares the two losses.
 """
 
 import torch
@@ -23,8 +22,8 @@ def charbonnier(pred, target, eps=1e-3, weight=None):
 
     Note the L1 norm, squared, under the root, as eq. 11 writes it (not the
     more common L2 form; ``docs/reference.md``, "The authors' released code and
-    where it departs from the paper"). Taught in notebook 04 (training); it is
-    :func:`deep_supervision`'s default loss, which notebooks 03 and 04 call.
+    where it departs from the paper"). It is :func:`deep_supervision`'s
+    default loss.
 
     Parameters
     ----------
@@ -53,8 +52,8 @@ def charbonnier(pred, target, eps=1e-3, weight=None):
 def l2(pred, target, weight=None):
     """Squared Euclidean distance per vertex, averaged (neural subdivision's loss).
 
-    Not called in the notebooks; notebook 04's ``ns-fish`` baseline was
-    trained with it (``nmr-lite train --loss l2``), and the Table 7 ablation
+    The shipped ``ns-fish`` baseline was trained with it (``nmr-lite train
+    --loss l2``), and the Table 7 ablation
     (:mod:`nmr_lite.ablations`) compares it with :func:`charbonnier`.
 
     Parameters
@@ -83,9 +82,6 @@ LOSSES = {"charbonnier": charbonnier, "l2": l2}
 
 def deep_supervision(levels_pred, gt, loss=charbonnier, weights=None):
     """Sum of ``loss`` over refinement levels against each level's ground truth (eq. 11).
-
-    Taught in notebook 04 (training with deep supervision); notebook 03 uses
-    it for midpoint subdivision's reference loss.
 
     Parameters
     ----------

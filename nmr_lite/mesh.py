@@ -24,8 +24,8 @@ REPAIR_HINT = (
 class MeshError(ValueError):
     """A mesh that NMR cannot refine; the message names the problem and the source.
 
-    Not used in the notebooks by name; :func:`load_mesh`, :func:`validate_mesh`
-    and :func:`nmr_lite.refine` raise it (its topic: notebook 01).
+    :func:`nmr_lite.mesh_io.load_mesh`, :func:`validate_mesh` and
+    :func:`nmr_lite.refine` raise it.
 
     Examples
     --------
@@ -37,8 +37,7 @@ class MeshError(ValueError):
 def edge_face_incidence(F):
     """Undirected edges of a triangle soup and how many faces use each.
 
-    Not used in the notebooks; :func:`validate_mesh` calls it to find boundary
-    and non-manifold edges (its topic: notebook 01).
+    :func:`validate_mesh` calls it to find boundary and non-manifold edges.
 
     Parameters
     ----------
@@ -66,8 +65,7 @@ def check_arrays(V, F, name="<array>"):
     """Check the shapes, types and ranges of a triangle mesh's arrays (nothing about its surface).
 
     The one array check of the package: :func:`validate_mesh`, the metrics and
-    the viewers all start with it. Not used in the notebooks by name (its
-    topic: notebook 01).
+    the viewers all start with it.
 
     Parameters
     ----------
@@ -118,8 +116,8 @@ def check_arrays(V, F, name="<array>"):
 def validate_mesh(V, F, name="<array>", allow_boundary=False):
     """Check that ``(V, F)`` is a closed (or, if allowed, open), manifold, oriented triangle mesh.
 
-    Not used in the notebooks by name; :func:`load_mesh`, :func:`nmr_lite.refine`
-    and the training data call it (its topic: notebook 01).
+    :func:`nmr_lite.mesh_io.load_mesh`, :func:`nmr_lite.refine` and the
+    training data call it.
 
     Parameters
     ----------
@@ -186,8 +184,7 @@ def non_manifold_vertices(F):
     the corner at the same vertex across the edge ``F[f, k] -> F[f, k+1]``,
     where a face lies across; a manifold vertex has all its corners in one
     connected component (a bowtie of two fans meeting at a boundary vertex has
-    two). Not used in the notebooks; :func:`validate_mesh` calls it (its topic:
-    notebook 01).
+    two). :func:`validate_mesh` calls it.
 
     Parameters
     ----------
@@ -231,8 +228,7 @@ def boundary_loops(F):
     Each boundary vertex starts one boundary half-edge (no twin,
     :func:`nmr_lite.topology.half_edge_twins`): following them walks a loop
     with the mesh on its left. Pointer doubling, no loop over mesh elements.
-    Not used in the notebooks; the tests of meshes with boundary call it (its
-    topic: notebook 01).
+    The tests of meshes with boundary call it.
 
     Parameters
     ----------
@@ -267,8 +263,8 @@ def boundary_loops(F):
 def triangle_quality(P, faces):
     """Shape quality ``4 sqrt(3) area / (l0^2 + l1^2 + l2^2)``: 1 equilateral, 0 degenerate.
 
-    Not used in the notebooks; :mod:`nmr_lite.ssp` refuses collapses that make bad triangles with it,
-    and the tests check remeshed shapes with it (its topic: notebook 04's data).
+    :mod:`nmr_lite.ssp` refuses collapses that make bad triangles with it, and the tests check
+    remeshed shapes with it.
 
     Parameters
     ----------
@@ -307,8 +303,7 @@ def normalize_unit_cube(V, authors=False):
     divide in float32; ``docs/reference.md``): needed only to reproduce their
     released outputs bit for bit, and inaccurate far from the origin.
 
-    Used in notebook 03 (its topic, normalisation: notebook 02);
-    :func:`nmr_lite.refine` and :func:`nmr_lite.train.load_samples` call it.
+    :func:`nmr_lite.refine` and :func:`nmr_lite.batches.load_samples` call it.
 
     Parameters
     ----------
@@ -348,8 +343,7 @@ def normalize_unit_cube(V, authors=False):
 def denormalize(Vn, offset, scale):
     """Undo :func:`normalize_unit_cube`: map normalised positions back, in float64.
 
-    Not used in the notebooks; :func:`nmr_lite.api.iter_refine` maps every level
-    back with it (its topic: notebook 02).
+    :func:`nmr_lite.api.iter_refine` maps every level back with it.
 
     Parameters
     ----------

@@ -87,8 +87,6 @@ def load_mesh(path, validate=True):
     trimesh, without its processing, and refused if trimesh had to
     triangulate polygons.
 
-    Used in notebooks 04 and 05 to read ``data_small`` (its topic: notebook 01).
-
     Parameters
     ----------
     path : str or Path
@@ -158,8 +156,7 @@ STL_NOTE = "STL stores float32 coordinates (about 7 significant digits); use OBJ
 def check_output_path(path, inputs=()):
     """Check, before any work, that a mesh can be written to ``path``.
 
-    Nothing is written. Not used in the notebooks; :func:`save_mesh` and
-    ``nmr-lite refine`` call it (its topic: notebook 01).
+    Nothing is written. :func:`save_mesh` and ``nmr-lite refine`` call it.
 
     Parameters
     ----------
@@ -230,9 +227,8 @@ def save_mesh(path, V, F):
     the same folder, which is then renamed over ``path``: an interruption
     leaves either the old file or the new one, never a partial one.
 
-    Not used in the notebooks; ``nmr-lite refine`` and
-    :func:`nmr_lite.datasets.make_data_small` write their meshes with it (its
-    topic: notebook 01).
+    ``nmr-lite refine`` and :func:`nmr_lite.datasets.make_data_small` write
+    their meshes with it.
 
     Parameters
     ----------
@@ -269,8 +265,8 @@ def atomic_write(path, data):
     An interruption at any point leaves either the old file or the new one,
     never a partial one. The folder is created.
 
-    Not used in the notebooks; :func:`save_mesh`, the checkpoints, the training
-    pairs and the training history are written through it (its topic: notebook 01).
+    :func:`save_mesh`, the checkpoints, the training pairs and the training
+    history are written through it.
 
     Parameters
     ----------
@@ -302,8 +298,8 @@ def atomic_write(path, data):
 def claim_output_folder(folder, patterns, overwrite):
     """Refuse to mix new results with earlier ones in ``folder``; with ``overwrite``, remove the earlier ones.
 
-    Not used in the notebooks; :func:`make_training_set` and
-    :func:`nmr_lite.datasets.make_data_small` call it (its topic: notebook 04).
+    :func:`nmr_lite.data.make_training_set` and
+    :func:`nmr_lite.datasets.make_data_small` call it.
 
     Parameters
     ----------

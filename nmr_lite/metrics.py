@@ -15,10 +15,6 @@ Nor do they say whether the rim of an open mesh stayed in place: a rim that
 shrinks inward by a little leaves only a thin strip of surface uncovered, which
 barely moves P2F. The two figures of :data:`RIM` measure the distance between
 the boundary curves of the two meshes (:func:`boundary_errors`).
-
-Taught in notebook 04 (the benchmark on unseen shapes) and notebook 05
-(metrics against the level); the sharpness figures in notebook 06
-(refinement styles).
 """
 
 import igl
@@ -61,8 +57,7 @@ def sample_surface(V, F, n, seed=0, return_faces=False):
     faces : (n,) int64 array
         Only with ``return_faces``: the face each point lies in.
 
-    Not called in the notebooks directly: :func:`evaluate` samples with it
-    for the benchmarks of notebooks 04 and 05.
+    :func:`evaluate` samples with it.
 
     Examples
     --------
@@ -102,8 +97,6 @@ def unit_cube(V_gt):
     scale : float
         Its largest bounding-box extent.
 
-    Used in notebooks 04 and 05 (to show meshes in the ground truth's unit cube).
-
     Examples
     --------
     >>> offset, scale = unit_cube(np.array([[1.0, 0, 0], [3, 1, 0], [2, 4, 1]]))
@@ -121,8 +114,7 @@ def unit_cube(V_gt):
 def psnr(mse):
     """``10 log10(3 / MSE)`` (peak 1 in the unit cube, 3 coordinates); ``inf`` for MSE 0.
 
-    Not called in the notebooks by name: it makes the P2P-PSNR and P2F-PSNR of
-    :func:`evaluate`, which notebooks 04 and 05 plot.
+    It makes the P2P-PSNR and P2F-PSNR of :func:`evaluate`.
 
     Parameters
     ----------
@@ -146,8 +138,8 @@ def psnr(mse):
 def vertex_distances(V, V_gt, F_gt):
     """Distance of every vertex to the ground-truth surface, in the ground truth's unit cube.
 
-    What the per-vertex error heat maps of the notebooks show; its maximum is the
-    one-sided (vertices to surface) Hausdorff distance of the vertex set.
+    What a per-vertex error heat map shows; its maximum is the one-sided
+    (vertices to surface) Hausdorff distance of the vertex set.
 
     Parameters
     ----------
@@ -160,8 +152,6 @@ def vertex_distances(V, V_gt, F_gt):
     -------
     (nV,) float64 array
         Unsquared distances, in units of the ground truth's largest extent.
-
-    Taught in notebooks 04 and 05 (the per-vertex error heat maps).
 
     Examples
     --------
@@ -213,8 +203,8 @@ def feature_edges(V, F, angle=30.0):
         Vertex pairs ``(a, b)``, ``a < b``, in the lexicographic order of
         :func:`nmr_lite.topology.edge_topology`.
 
-    Used in notebook 06 (refinement styles); :func:`evaluate` finds the ground
-    truth's features with it. :func:`feature_edges_explicit` is the same with loops.
+    :func:`evaluate` finds the ground truth's features with it.
+    :func:`feature_edges_explicit` is the same with loops.
 
     Examples
     --------
@@ -249,8 +239,6 @@ def feature_edges_explicit(V, F, angle=30.0):
     -------
     (k, 2) int64 array
 
-    Used in notebook 06 (refinement styles), beside :func:`feature_edges`.
-
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1]])
@@ -284,8 +272,7 @@ def feature_distances(P, V, E):
     (n,) float64 array
         Unsquared distances; ``inf`` everywhere when ``E`` is empty.
 
-    Used in notebook 06 (refinement styles); :func:`evaluate` splits its
-    samples with it.
+    :func:`evaluate` splits its samples with it.
 
     Examples
     --------
@@ -324,7 +311,7 @@ def normal_angles(V, F, faces, V_gt, F_gt, faces_gt):
     (n,) float64 array
         In ``[0, 180]``.
 
-    Used in notebook 06 (refinement styles); :func:`evaluate` averages it.
+    :func:`evaluate` averages it.
 
     Examples
     --------
@@ -391,8 +378,7 @@ def boundary_errors(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
     Notes
     -----
     :func:`evaluate` returns these after its other figures (seed ``seed + 2``);
-    the definition is in ``docs/reference.md``, "Metrics". Not used in the
-    notebooks (its topic, the rim of an open mesh: notebook 01, section 6);
+    the definition is in ``docs/reference.md``, "Metrics".
     :func:`boundary_errors_explicit` is the same with loops.
 
     Examples
@@ -446,8 +432,6 @@ def boundary_errors_explicit(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
     -------
     dict
         As :func:`boundary_errors`.
-
-    Not used in the notebooks (notebook 01 shows the explicit twins of the topology update).
 
     Examples
     --------
@@ -554,10 +538,9 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, fe
 
     Notes
     -----
-    The exact definitions are in ``docs/reference.md``, "Metrics". Taught in
-    notebooks 04 and 05 through :func:`nmr_lite.benchmark.run_benchmark`, which
-    calls it for every mesh, method and level; the sharpness figures in
-    notebook 06 (refinement styles).
+    The exact definitions are in ``docs/reference.md``, "Metrics".
+    :func:`nmr_lite.benchmark.run_benchmark` calls it for every mesh, method
+    and level.
 
     Examples
     --------

@@ -1,7 +1,5 @@
 """The neural filter (paper Sec. 4.3, Fig. 6) and the NMR network.
 
-Taught in notebook 03 (``03_attention_aggregation``).
-
 ``E`` (edge feature embedding, eq. 5) maps each half-flap to a C-dimensional
 edge feature, ``G`` (graph attention aggregation, eqs. 6-9) pools the six edge
 features of a new vertex, ``V`` (vertex repositioning, eq. 10) predicts a
@@ -49,8 +47,8 @@ class MLP(nn.Module):
     activation : nn.Module
         Applied after every layer but the last.
 
-    Taught in notebook 03 (``E``, ``G`` and ``V`` are each one of these; the
-    notebook calls ``G.mlp`` for eq. 7).
+    ``E``, ``G`` and ``V`` each hold one of these as ``mlp`` (``G.mlp`` is
+    eq. 7's).
 
     Examples
     --------
@@ -76,7 +74,7 @@ class MLP(nn.Module):
 class EdgeFeatureEmbedding(nn.Module):
     """``E``: half-flap input to latent edge feature, eq. 5 (MLP 33-64-64-64, ReLU).
 
-    Taught in notebook 03 (eq. 5, as ``model.edge_feature_embedding``).
+    An :class:`NMR` holds it as ``edge_feature_embedding``.
 
     Parameters
     ----------
@@ -122,7 +120,7 @@ def channel_normalize(f, eps=1e-10, used=None):
     -------
     (n, 6, C) tensor
 
-    Taught in notebook 03 (eq. 6). Why the unbiased variance:
+    Why the unbiased variance:
     ``docs/reference.md``, "The authors' released code and where it departs
     from the paper".
 
@@ -165,8 +163,7 @@ class GraphAttentionAggregation(nn.Module):
     edges, zeros for the unused ones in ``"concat"``. Without it (a closed
     mesh) the arithmetic is the unmasked one, bit for bit.
 
-    Taught in notebook 03 (eqs. 6-9 on one vertex, the attention weights
-    painted on a mesh, and the aggregation ablation).
+    An :class:`NMR` holds it as ``graph_attention_aggregation``.
 
     Examples
     --------
@@ -228,7 +225,7 @@ class GraphAttentionAggregation(nn.Module):
 class VertexRepositioning(nn.Module):
     """``V``: vertex feature to residual in the local frame (MLP 64-32-16-3, ReLU).
 
-    Taught in notebook 03 (eq. 10, as ``model.vertex_reposition``).
+    An :class:`NMR` holds it as ``vertex_reposition``.
 
     Parameters
     ----------
@@ -258,9 +255,8 @@ class RefinementNetwork(nn.Module):
     positions and latent features), through :meth:`initial_state` and
     :meth:`positions`. ``iter_levels`` and ``forward`` are written once, here.
 
-    Not used in the notebooks by name: the base class of :class:`NMR` and of
-    :class:`nmr_lite.neural_subdivision.NeuralSubdivision`, whose level-by-level
-    refinement notebook 05 follows to level 5.
+    The base class of :class:`NMR` and of
+    :class:`nmr_lite.neural_subdivision.NeuralSubdivision`.
 
     Examples
     --------
@@ -342,9 +338,6 @@ class NMR(RefinementNetwork):
         parameters, 25,891 in all), and ``G`` pools the used edges only. Without
         it (the default, and every checkpoint saved before) an open mesh is
         refused and nothing changes on a closed one. Not with ``"meshcnn"``.
-
-    Taught in notebook 03 (its modules, eqs. 5-10); used in notebooks 02
-    (the descriptor it reads), 04 (training) and 05 (levels 1-5).
 
     Examples
     --------
@@ -473,7 +466,7 @@ class NMR(RefinementNetwork):
 def count_parameters(model):
     """Number of trainable parameters of a module.
 
-    Used in notebook 03 (25,827 for NMR, and per aggregation of the ablation).
+    25,827 for the paper's NMR (Table 1).
 
     Parameters
     ----------

@@ -37,8 +37,6 @@ loss over :meth:`NeuralSubdivision.forward`'s levels 1..L (NMR's eq. 11
 pipeline) supervises it only through later levels. Its per-level state (the
 base class :class:`nmr_lite.model.RefinementNetwork`) is ``h``, not positions
 alone: a level needs the latent features of the previous one.
-
-Taught in notebook 05 (the baseline beside NMR).
 """
 
 import torch
@@ -52,9 +50,9 @@ from nmr_lite.topology import edge_topology, half_flaps
 def rigid_half_flap_input(h, flaps, rotate_features=False):
     """Half-flap features in the half-flap's own frame, translated and rotated, not scaled.
 
-    Not used in the notebooks; :meth:`NeuralSubdivision.half_flap_step` calls
-    it (its topic: notebook 05; notebook 02 builds the same unscaled features
-    by hand to contrast them with NMR's).
+    :meth:`NeuralSubdivision.half_flap_step` calls it. Unlike NMR's
+    (:func:`nmr_lite.descriptor.half_flap_input`), these features keep the
+    mesh's scale.
 
     Parameters
     ----------
@@ -95,8 +93,7 @@ def mean_pool(values, index, n):
     """Average the rows of ``values`` (m, D) that share ``index`` (m,) into ``n`` rows.
 
     Every row of the result needs at least one row of ``values`` (an empty one
-    is 0 / 0, NaN). Not used in the notebooks; :class:`NeuralSubdivision`'s
-    steps call it (its topic: notebook 05).
+    is 0 / 0, NaN). :class:`NeuralSubdivision`'s steps call it.
 
     Returns
     -------
@@ -115,8 +112,8 @@ def mean_pool(values, index, n):
 class NeuralSubdivision(RefinementNetwork):
     """Liu et al.'s subdivision network with the interface of :class:`nmr_lite.model.NMR`.
 
-    Taught in notebook 05 (the shipped ``ns-fish``, past its training level);
-    notebook 04 uses ``ns-fish`` as a baseline.
+    The shipped ``ns-fish`` is one, trained on the fish's pairs as the
+    baseline beside NMR.
 
     Parameters
     ----------

@@ -103,7 +103,7 @@ def open_patch(surface, loops, n_faces, name="patch", n_loops=1):
     ValueError
         If the mesh has another number of boundary loops (MeshError if it is not valid).
 
-    Not called in the notebooks: the open families and test shapes are made with it.
+    The open families and test shapes are made with it.
 
     Examples
     --------
@@ -202,7 +202,7 @@ def open_fish(seed=0, n_faces=20000, spacing=0.011):
     F : (nF, 3) int64 array
         Edge-manifold, outward oriented, one boundary loop.
 
-    Not called in the notebooks: the ``open`` set of ``nmr-lite make-data`` trains on it.
+    The ``open`` training set of ``nmr-lite make-data`` is made of it.
 
     Examples
     --------
@@ -252,7 +252,7 @@ def shell(seed=0, n_faces=20000):
     F : (nF, 3) int64 array
         Edge-manifold, facing outwards (convex side), one boundary loop.
 
-    Not called in the notebooks: the ``open`` set of ``nmr-lite make-data`` trains on it.
+    The ``open`` training set of ``nmr-lite make-data`` is made of it.
 
     Examples
     --------
@@ -291,7 +291,7 @@ def tube(seed=0, n_faces=20000):
     F : (nF, 3) int64 array
         Edge-manifold, facing outwards, two boundary loops.
 
-    Not called in the notebooks: the ``open`` set of ``nmr-lite make-data`` trains on it.
+    The ``open`` training set of ``nmr-lite make-data`` is made of it.
 
     Examples
     --------
@@ -325,7 +325,7 @@ def heightfield(seed=0, n_faces=20000):
     F : (nF, 3) int64 array
         Edge-manifold, facing up (+z), one boundary loop.
 
-    Not called in the notebooks: the ``open`` set of ``nmr-lite make-data`` trains on it.
+    The ``open`` training set of ``nmr-lite make-data`` is made of it.
 
     Examples
     --------
@@ -373,7 +373,7 @@ def open_test_shape(name, n_faces=20000):
     F : (nF, 3) int64 array
         Edge-manifold, consistently oriented (outwards or up).
 
-    Not called in the notebooks: ``nmr-lite make-data --only open`` writes them to ``test_open/``.
+    ``nmr-lite make-data --only open`` writes them to ``test_open/``.
 
     Examples
     --------

@@ -1,17 +1,16 @@
 """A refinement level's connectivity as sparse matrices, built once per mesh and kept as tensors.
 
 Everything NMR computes from connectivity alone is linear in the positions:
-midpoint subdivision (``P1 = S P``, notebook 01), the uniform Laplacian of
-eq. 1 (``l1 = L P1``, ``l2 = L l1``, notebook 02), and picking each new
-vertex's centre and one-ring out of the subdivided mesh (a 0/1 matrix).
+midpoint subdivision (``P1 = S P``), the uniform Laplacian of eq. 1
+(``l1 = L P1``, ``l2 = L l1``), and picking each new vertex's centre and
+one-ring out of the subdivided mesh (a 0/1 matrix).
 Built as sparse matrices once per mesh, a training step applies them as
 products, and their backward pass is the product with the transposed matrix:
 no scatter, no atomic addition, deterministic on every device.
 
 :class:`nmr_lite.model.NMR` refines through :class:`LevelOperators` (it builds
 them from a :class:`nmr_lite.topology.Level` when given one); the trainer
-(:mod:`nmr_lite.data`'s samples) builds them once per pair. Not used in the
-notebooks by name; notebooks 01 and 02 teach the maps they hold.
+(:mod:`nmr_lite.batches`' samples) builds them once per pair.
 """
 
 import warnings
@@ -53,8 +52,8 @@ class SparseMatrix(NamedTuple):
 
     Without the transpose (``AT`` None, for inference) the product has no gradient.
     Under ``torch.autocast`` (training in bfloat16) the product stays in the
-    dtype of ``x``: the geometry's linear maps are never rounded. Not used in
-    the notebooks (the matrices of :class:`LevelOperators`).
+    dtype of ``x``: the geometry's linear maps are never rounded. The
+    matrices of :class:`LevelOperators` are these.
 
     Examples
     --------
@@ -86,7 +85,7 @@ class SparseMatrix(NamedTuple):
 def sparse_matrix(M, dtype=torch.float32, device="cpu", gradients=True):
     """A :class:`SparseMatrix` from anything ``scipy.sparse.csr_matrix`` takes.
 
-    Not used in the notebooks; :func:`level_operators` calls it.
+    :func:`level_operators` calls it.
 
     Parameters
     ----------
@@ -123,8 +122,8 @@ def laplacian_operator(F, n_vertices):
     -------
     (nV, nV) scipy.sparse.csr_matrix, float64
 
-    Not used in the notebooks; notebook 02 computes eq. 1 with
-    :func:`nmr_lite.descriptor.uniform_laplacian`, which this matrix equals.
+    The matrix of eq. 1: its product with the positions is
+    :func:`nmr_lite.descriptor.uniform_laplacian`.
 
     Examples
     --------
@@ -138,8 +137,6 @@ def laplacian_operator(F, n_vertices):
 
 class LevelOperators(NamedTuple):
     """One refinement level as tensors: the :class:`nmr_lite.topology.Level` and its sparse maps.
-
-    Not used in the notebooks by name (notebooks 01 and 02 teach the maps).
 
     Attributes
     ----------
@@ -184,8 +181,8 @@ class LevelOperators(NamedTuple):
 def level_operators(level, dtype=torch.float32, device="cpu", gradients=True):
     """Build a level's :class:`LevelOperators` (positions of ``dtype`` on ``device`` will meet them).
 
-    Not used in the notebooks; :meth:`nmr_lite.model.NMR.refine_level` calls it
-    for a bare ``Level``, and training builds them once per pair.
+    :meth:`nmr_lite.model.NMR.refine_level` calls it for a bare ``Level``, and
+    training builds them once per pair.
 
     Parameters
     ----------
@@ -229,7 +226,7 @@ def join_levels(meshes):
     The union's levels are what :func:`nmr_lite.topology.subdivision_levels` gives for the union's faces (the same edges
     in the same lexicographic order, so the same new-vertex numbering; faces may be listed in another
     order), but they are built by index offsetting alone; a boundary's missing corners (-1) stay -1.
-    Training batches meshes with it (:func:`nmr_lite.batches.collate`); not used in the notebooks (notebook 04 trains).
+    Training batches meshes with it (:func:`nmr_lite.batches.collate`).
 
     Parameters
     ----------

@@ -12,7 +12,6 @@ edge-manifold, outward-oriented ``(V, F)`` that passes
 :func:`nmr_lite.mesh.validate_mesh`.
 
 Units: shapes fit in a box of about 2-3 across; normalise before use.
-Taught in notebook 04 (the training fish and the unseen shapes).
 """
 
 import importlib
@@ -29,7 +28,7 @@ from nmr_lite.mesh import validate_mesh
 
 
 def sd_ellipsoid(P, radii):
-    """Approximate signed distance to an axis-aligned ellipsoid at the origin (Quilez's bound; notebook 04's data).
+    """Approximate signed distance to an axis-aligned ellipsoid at the origin (Quilez's bound).
 
     Examples
     --------
@@ -45,7 +44,7 @@ def sd_ellipsoid(P, radii):
 def sd_box(P, half, rounding=0.0):
     """Signed distance to an axis-aligned box with half extents ``half``, edges rounded by ``rounding``.
 
-    A building block of the procedural shapes of notebook 04's data.
+    A building block of the procedural shapes.
 
     Examples
     --------
@@ -58,7 +57,7 @@ def sd_box(P, half, rounding=0.0):
 
 
 def sd_torus(P, major, minor):
-    """Signed distance to a torus around the z axis (building block of notebook 04's data).
+    """Signed distance to a torus around the z axis.
 
     Examples
     --------
@@ -70,7 +69,7 @@ def sd_torus(P, major, minor):
 
 
 def sd_cylinder(P, radius, half_height):
-    """Signed distance to a capped cylinder along the z axis (building block of notebook 04's data).
+    """Signed distance to a capped cylinder along the z axis.
 
     Examples
     --------
@@ -84,7 +83,7 @@ def sd_cylinder(P, radius, half_height):
 def sd_polygon(Q, polygon):
     """Signed distance from plane points ``Q`` (n, 2) to a simple polygon (m, 2) (even-odd rule).
 
-    A building block of the procedural shapes (fins) of notebook 04's data.
+    A building block of the procedural shapes (the outline of the fish's fins).
 
     Examples
     --------
@@ -107,9 +106,10 @@ def sd_polygon(Q, polygon):
 def sd_plate(P, polygon, half_thickness, margin=0.15):
     """A plate of the given outline in the xy plane, ``half_thickness`` either side of z = 0, rounded rim.
 
-    Exact only within ``margin`` of the plate's bounding box; farther points get
-    ``margin`` (a value that no union with blend radius below ``margin / 2``
-    can tell from the truth), which keeps dense grids fast. The fish's fins (notebook 04's data).
+    The fish's fins are such plates. Exact only within ``margin`` of the
+    plate's bounding box; farther points get ``margin`` (a value that no union
+    with blend radius below ``margin / 2`` can tell from the truth), which
+    keeps dense grids fast.
 
     Examples
     --------
@@ -127,7 +127,7 @@ def sd_plate(P, polygon, half_thickness, margin=0.15):
 
 
 def smooth_union(a, b, k):
-    """Polynomial smooth minimum of two SDFs with blend radius ``k`` (building block of notebook 04's data).
+    """Polynomial smooth minimum of two SDFs with blend radius ``k``.
 
     Examples
     --------
@@ -139,7 +139,7 @@ def smooth_union(a, b, k):
 
 
 def rotate(P, axis, degrees):
-    """Rotate points about the x, y or z axis (0, 1, 2) by ``degrees`` (building block of notebook 04's data).
+    """Rotate points about the x, y or z axis (0, 1, 2) by ``degrees``.
 
     Examples
     --------
@@ -178,7 +178,7 @@ def remesh(V, F, n_faces, iterations=8):
     V : (nV', 3) float64 array
     F : (nF', 3) int64 array
 
-    Used in notebook 03 (a 400-face coarse rock). Needs pymeshlab (the ``[data]`` extra).
+    Needs pymeshlab (the ``[data]`` extra).
 
     Examples
     --------
@@ -226,8 +226,6 @@ def implicit_mesh(sdf, lower, upper, spacing, n_faces, name="shape"):
     F : (nF, 3) int64 array
         Closed, manifold, outward oriented (checked by :func:`validate_mesh`).
 
-    Not called in the notebooks: it makes the implicit shapes of notebook 04's data.
-
     Examples
     --------
     >>> V, F = implicit_mesh(lambda P: np.linalg.norm(P, axis=1) - 1, (-1.3,) * 3, (1.3,) * 3, 0.2, 200)
@@ -273,7 +271,7 @@ def fish_sdf(P):
     Returns
     -------
     (n,) float64 array
-        Negative inside; :func:`fish` meshes it for notebook 04's training fish.
+        Negative inside; :func:`fish` meshes it for the training fish.
 
     Examples
     --------
@@ -324,7 +322,7 @@ def fish(n_faces=20000, spacing=0.011):
     V : (nV, 3) float64 array
     F : (nF, 3) int64 array
 
-    Taught in notebook 04: ``data_small/fish_fine.ply`` is ``fish(140000, spacing=0.0045)``
+    ``data_small/fish_fine.ply`` is ``fish(140000, spacing=0.0045)``
     (131,196 faces); the posed fish of ``data_small/poses`` is ``fish(20000)``.
 
     Examples
@@ -358,7 +356,7 @@ def bend(V, angle):
     -------
     (nV, 3) float64 array
 
-    Taught in notebook 04 (the poses ``fish_bend_left`` and ``fish_bend_right`` of :data:`POSES`).
+    The poses ``fish_bend_left`` and ``fish_bend_right`` of :data:`POSES`.
 
     Examples
     --------
@@ -387,7 +385,7 @@ def bend(V, angle):
 
 
 def stretch(V, factors):
-    """Scale each axis by its factor: a non-isometric edit (paper Fig. 10; notebook 04's ``fish_stretch``).
+    """Scale each axis by its factor: a non-isometric edit (paper Fig. 10; the pose ``fish_stretch``).
 
     Examples
     --------
@@ -400,7 +398,7 @@ def stretch(V, factors):
 def bulge(V, amount, centre=0.0, width=0.35):
     """Inflate the cross-sections around ``x = centre`` by up to ``1 + amount`` (non-isometric, Fig. 10).
 
-    Taught in notebook 04 (the edit ``fish_bulge`` of :data:`POSES`).
+    The edit ``fish_bulge`` of :data:`POSES`.
 
     Examples
     --------
@@ -431,7 +429,7 @@ POSES = {
 def blob(n_faces=20000, spacing=0.02):
     """Smooth organic shape: a bunny-like blobby union of ellipsoids (body, head, ears, tail).
 
-    Not called in the notebooks: notebooks 04 and 05 score the mesh it made in ``data_small/test``.
+    An unseen test shape (:data:`TEST_SHAPES`): the benchmark scores it in ``data_small/test``.
 
     Examples
     --------
@@ -453,7 +451,7 @@ def blob(n_faces=20000, spacing=0.02):
 def gear(n_faces=20000, spacing=0.015, teeth=14):
     """Sharp mechanical part: a spur gear with an axle hole and a keyway (genus 1).
 
-    Not called in the notebooks: notebooks 04 and 05 score the mesh it made in ``data_small/test``.
+    An unseen test shape (:data:`TEST_SHAPES`): the benchmark scores it in ``data_small/test``.
 
     Examples
     --------
@@ -476,7 +474,7 @@ def gear(n_faces=20000, spacing=0.015, teeth=14):
 def mug(n_faces=20000, spacing=0.012):
     """Thin parts: a thin-walled mug with a thin handle (genus 1).
 
-    Not called in the notebooks: notebooks 04 and 05 score the mesh it made in ``data_small/test``.
+    An unseen test shape (:data:`TEST_SHAPES`): the benchmark scores it in ``data_small/test``.
 
     Examples
     --------
@@ -497,7 +495,7 @@ def mug(n_faces=20000, spacing=0.012):
 def pretzel(n_faces=20000, spacing=0.015):
     """High genus: three smoothly joined tori in a row (genus 3).
 
-    Not called in the notebooks: notebooks 04 and 05 score the mesh it made in ``data_small/test``.
+    An unseen test shape (:data:`TEST_SHAPES`): the benchmark scores it in ``data_small/test``.
 
     Examples
     --------
@@ -516,7 +514,7 @@ def pretzel(n_faces=20000, spacing=0.015):
 def torus_knot(n_faces=20000, spacing=0.016, p=2, q=3, tube=0.17):
     """High genus curve: a tube around a (p, q) torus knot (trefoil by default; genus 1, knotted).
 
-    Not called in the notebooks: notebooks 04 and 05 score the mesh it made in ``data_small/test``.
+    An unseen test shape (:data:`TEST_SHAPES`): the benchmark scores it in ``data_small/test``.
 
     Examples
     --------
@@ -537,7 +535,7 @@ def torus_knot(n_faces=20000, spacing=0.016, p=2, q=3, tube=0.17):
 def rock(n_faces=20000, subdivisions=6, seed=3):
     """A rock: an icosphere displaced by seeded multi-octave smooth noise.
 
-    Used in notebook 03 (its fine mesh); notebooks 04 and 05 score the rock in ``data_small/test``.
+    An unseen test shape (:data:`TEST_SHAPES`): the benchmark scores it in ``data_small/test``.
 
     Examples
     --------
@@ -563,7 +561,7 @@ def rock(n_faces=20000, subdivisions=6, seed=3):
 def bracket(n_faces=20000, spacing=0.015):
     """Mechanical part with holes: an L-bracket with two bolt holes and a rib (genus 3).
 
-    Not called in the notebooks: notebooks 04 and 05 score the mesh it made in ``data_small/test``.
+    An unseen test shape (:data:`TEST_SHAPES`): the benchmark scores it in ``data_small/test``.
 
     Examples
     --------

@@ -30,8 +30,7 @@ breaks the link condition (manifoldness), flips or badly shapes a face in 3D,
 or gives a folded or badly shaped flattening before or after.
 
 :func:`nmr_lite.data.make_pair` subdivides the coarse mesh and maps every
-vertex of every level through this map, giving a training pair. Taught in
-notebook 04 (``04_train_single_fish``); no notebook calls this module directly.
+vertex of every level through this map, giving a training pair.
 """
 
 import heapq
@@ -47,7 +46,7 @@ from nmr_lite.topology import edge_topology, half_edge_twins, half_edges
 
 
 class Collapse(NamedTuple):
-    """The local parameterization of one edge collapse ``j -> i`` (SSP: notebook 04's data).
+    """The local parameterization of one edge collapse ``j -> i``.
 
     Attributes
     ----------
@@ -78,7 +77,7 @@ class Collapse(NamedTuple):
 
 
 class Decimation(NamedTuple):
-    """A coarse mesh and the successive map from it back to the fine mesh (SSP: notebook 04's data).
+    """A coarse mesh and the successive map from it back to the fine mesh.
 
     Attributes
     ----------
@@ -129,7 +128,7 @@ def _unit(u):
 
 
 def signed_area(uv, faces):
-    """Twice the signed area of plane triangles (positive: counter-clockwise); SSP, notebook 04.
+    """Twice the signed area of plane triangles (positive: counter-clockwise).
 
     Parameters
     ----------
@@ -150,7 +149,7 @@ def signed_area(uv, faces):
 
 
 def angle_sum(uv, faces, vertex):
-    """Sum of the plane angles at local vertex ``vertex`` over the faces that hold it (SSP, notebook 04).
+    """Sum of the plane angles at local vertex ``vertex`` over the faces that hold it.
 
     ``2 pi`` for an interior vertex of an embedded patch; more means the
     flattening winds around it more than once (a fold).
@@ -171,7 +170,7 @@ def angle_sum(uv, faces, vertex):
 
 
 def plane_barycentric(points, uv, faces):
-    """Barycentric coordinates of plane points in every one of a few triangles (SSP, notebook 04).
+    """Barycentric coordinates of plane points in every one of a few triangles.
 
     Parameters
     ----------
@@ -202,7 +201,7 @@ def plane_barycentric(points, uv, faces):
 # quadric error metric (Garland and Heckbert 1997)
 
 def vertex_quadrics(V, F, boundary_weight=10.0):
-    """Area-weighted sums of the plane quadrics of the faces around each vertex (SSP, notebook 04).
+    """Area-weighted sums of the plane quadrics of the faces around each vertex.
 
     Every boundary edge adds to both ends the plane through it perpendicular to its face (Garland and
     Heckbert's boundary constraint), weighted ``boundary_weight * length^2``: the rim keeps its shape.
@@ -249,7 +248,7 @@ def vertex_quadrics(V, F, boundary_weight=10.0):
 
 
 def collapse_cost(Q, pa, pb, kind=None):
-    """Quadric cost and position of collapsing edges ``(a, b)`` into one vertex (SSP, notebook 04).
+    """Quadric cost and position of collapsing edges ``(a, b)`` into one vertex.
 
     The position is the best of the quadric's minimiser (if well conditioned and within one edge length
     of the midpoint; far minimisers of nearly flat quadrics make slivers), the two ends and the midpoint.
@@ -416,7 +415,7 @@ def _apply_collapse(mesh, a, b, position, kept_faces, shared):
 
 def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0.2,
              min_uv_quality=0.1, boundary_weight=10.0, progress=True):
-    """Decimate a manifold mesh (closed or with boundary) by edge collapses, keeping the SSP map (notebook 04's data).
+    """Decimate a manifold mesh (closed or with boundary) by edge collapses, keeping the SSP map.
 
     The rim is kept: an interior vertex collapses onto a boundary neighbour, a boundary edge into a
     point of itself (each loop keeps 3 vertices or more), an interior edge joining two boundary vertices
@@ -568,7 +567,7 @@ def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0
 # the successive map, coarse -> fine
 
 def map_to_fine_faces(decimation, face_ids, barycentric):
-    """Carry points of the coarse mesh back through the collapses to fine faces (SSP, notebook 04).
+    """Carry points of the coarse mesh back through the collapses to fine faces.
 
     Parameters
     ----------
@@ -624,7 +623,7 @@ def map_to_fine_faces(decimation, face_ids, barycentric):
 
 
 def map_to_fine(decimation, face_ids, barycentric):
-    """Points on the fine surface that coarse points correspond to under SSP (notebook 04's data).
+    """Points on the fine surface that coarse points correspond to under SSP.
 
     Parameters
     ----------

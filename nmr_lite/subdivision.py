@@ -16,9 +16,8 @@ the mesh with Python loops and dictionaries and reads like the papers;
 loop over mesh elements. The tests assert that each pair agrees.
 
 Half-edges, twins and one-rings come from :mod:`nmr_lite.topology`'s building blocks.
-Taught in notebook 05 (the baselines beside NMR, levels 1-5); notebook 04
-compares with them too. What each scheme computes, and how it relates to
-libigl's and PyMeshLab's versions: ``docs/reference.md``, "Baselines".
+What each scheme computes, and how it relates to libigl's and PyMeshLab's
+versions: ``docs/reference.md``, "Baselines".
 
 The examples below use the octahedron (every vertex of valence 4)::
 
@@ -56,8 +55,7 @@ def midpoint(V, F):
     V1 : (nV + nE, 3) array, dtype of ``V``
     F1 : (4 nF, 3) int64 array
 
-    Taught in notebook 01 (the topology update alone); the ``"midpoint"``
-    baseline of notebooks 03-05 (through :func:`subdivide`).
+    The topology update alone: the ``"midpoint"`` baseline of :data:`SCHEMES`.
 
     Examples
     --------
@@ -143,8 +141,7 @@ def loop_beta(n, rule="loop"):
     -------
     float or float64 array
 
-    Not called in the notebooks: the weight of the ``"loop"`` baseline of
-    notebooks 04 and 05 (:func:`loop_subdivide`).
+    The weight of the ``"loop"`` baseline (:func:`loop_subdivide`).
 
     Examples
     --------
@@ -185,8 +182,7 @@ def loop_subdivide(V, F, rule="loop"):
     F1 : (4 nF, 3) int64 array
         Same order as :func:`nmr_lite.topology.midpoint_subdivide`.
 
-    Taught in notebook 05 (the ``"loop"`` baseline beside NMR, levels 1-5);
-    notebook 04 compares with it too.
+    The ``"loop"`` baseline of :data:`SCHEMES`.
 
     Examples
     --------
@@ -220,8 +216,7 @@ def loop_subdivide(V, F, rule="loop"):
 def loop_subdivide_explicit(V, F, rule="loop"):
     """Explicit-loop twin of :func:`loop_subdivide` (for teaching).
 
-    Not used in the notebooks (notebook 05 runs the vectorized schemes); it
-    reads like Loop's paper.
+    It reads like Loop's paper.
 
     Parameters
     ----------
@@ -299,7 +294,7 @@ def butterfly_subdivide(V, F, w=1 / 16):
     V1 : (nV + nE, 3) float64 array
     F1 : (4 nF, 3) int64 array
 
-    Taught in notebook 05 (the ``"butterfly"`` baseline beside NMR, levels 1-5).
+    The ``"butterfly"`` baseline of :data:`SCHEMES`.
 
     Examples
     --------
@@ -332,8 +327,7 @@ def _wings(V, opposite, a, b):
 def butterfly_subdivide_explicit(V, F, w=1 / 16):
     """Explicit-loop twin of :func:`butterfly_subdivide` (for teaching).
 
-    Not used in the notebooks (notebook 05 runs the vectorized schemes); it
-    reads like Dyn, Levin and Gregory's paper.
+    It reads like Dyn, Levin and Gregory's paper.
 
     Parameters
     ----------
@@ -392,8 +386,8 @@ def modified_butterfly_weights(K, j):
     -------
     float64 array
 
-    Not called in the notebooks: the rule of the ``"modified-butterfly"``
-    baseline of notebooks 04 and 05 at extraordinary vertices.
+    The rule of the ``"modified-butterfly"`` baseline
+    (:func:`modified_butterfly_subdivide`) at extraordinary vertices.
 
     Examples
     --------
@@ -448,8 +442,7 @@ def modified_butterfly_subdivide(V, F, w=0.0):
     V1 : (nV + nE, 3) float64 array
     F1 : (4 nF, 3) int64 array
 
-    Taught in notebook 05 (the ``"modified-butterfly"`` baseline beside NMR,
-    levels 1-5); notebook 04 compares with it too.
+    The ``"modified-butterfly"`` baseline of :data:`SCHEMES`.
 
     Examples
     --------
@@ -506,8 +499,7 @@ def modified_butterfly_subdivide(V, F, w=0.0):
 def modified_butterfly_subdivide_explicit(V, F, w=0.0):
     """Explicit-loop twin of :func:`modified_butterfly_subdivide` (for teaching).
 
-    Not used in the notebooks (notebook 05 runs the vectorized schemes); it
-    reads like Zorin, Schroeder and Sweldens' paper.
+    It reads like Zorin, Schroeder and Sweldens' paper.
 
     Parameters
     ----------
@@ -579,9 +571,9 @@ def iter_subdivide(V, F, levels, method="midpoint"):
     (V_l, F_l)
         Levels 1..levels, float64 positions and int64 faces.
 
-    Not called in the notebooks directly: :func:`subdivide` (notebooks 03-05)
-    and the benchmark's refinement (:func:`nmr_lite.benchmark.refine_timed`,
-    notebooks 04 and 05) run it; so does ``nmr-lite refine --method``.
+    :func:`subdivide`, the benchmark's refinement
+    (:func:`nmr_lite.benchmark.refine_timed`) and ``nmr-lite refine --method``
+    run it.
 
     Raises
     ------
@@ -606,8 +598,7 @@ def iter_subdivide(V, F, levels, method="midpoint"):
 def subdivide(V, F, levels, method="midpoint"):
     """Apply a classic scheme ``levels`` times; the list of :func:`iter_subdivide`.
 
-    Used in notebooks 03-05 (midpoint subdivision as the reference every
-    refinement must beat); the schemes are taught in notebook 05.
+    Midpoint subdivision is the reference every refinement must beat.
 
     Parameters
     ----------

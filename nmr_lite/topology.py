@@ -1,10 +1,10 @@
 """Topology update (paper Sec. 4.1): half-edges, midpoint subdivision and half-flaps.
 
-Taught in notebook 01 (``01_topology_update``). The half-edge building blocks at the top are the one
-place where the package finds twins, next/previous half-edges, opposite vertices, edge lists and
-one-rings (:mod:`nmr_lite.mesh`, :mod:`nmr_lite.subdivision`, :mod:`nmr_lite.ssp` import them). Every
-topology update exists twice: an ``*_explicit`` version with Python loops that reads like the paper,
-and a vectorized one (no loop over mesh elements) that the package uses; the tests check they agree.
+The half-edge building blocks at the top are the one place where the package finds twins,
+next/previous half-edges, opposite vertices, edge lists and one-rings (:mod:`nmr_lite.mesh`,
+:mod:`nmr_lite.subdivision`, :mod:`nmr_lite.ssp` import them). Every topology update exists twice: an
+``*_explicit`` version with Python loops that reads like the paper, and a vectorized one (no loop over
+mesh elements) that the package uses; the tests check they agree.
 
 Conventions (they match the authors' released code; ``docs/reference.md``):
 
@@ -31,7 +31,7 @@ import scipy.sparse
 
 
 def half_edges(F):
-    """Start, end and opposite vertex of every half-edge (a building block of notebook 01's half-flaps).
+    """Start, end and opposite vertex of every half-edge (a building block of the half-flaps).
 
     Parameters
     ----------
@@ -53,7 +53,7 @@ def half_edges(F):
 
 
 def next_half_edge(h):
-    """The next half-edge in the same face (counter-clockwise): ``3 f + (c+1) % 3``; see notebook 01.
+    """The next half-edge in the same face (counter-clockwise): ``3 f + (c+1) % 3``.
 
     Examples
     --------
@@ -64,7 +64,7 @@ def next_half_edge(h):
 
 
 def prev_half_edge(h):
-    """The previous half-edge in the same face: ``3 f + (c+2) % 3``; see notebook 01.
+    """The previous half-edge in the same face: ``3 f + (c+2) % 3``.
 
     Examples
     --------
@@ -75,7 +75,7 @@ def prev_half_edge(h):
 
 
 def half_edge_twins(F):
-    """The opposite half-edge of every half-edge, ``-1`` on a boundary (a building block of notebook 01's half-flaps).
+    """The opposite half-edge of every half-edge, ``-1`` on a boundary (a building block of the half-flaps).
 
     Parameters
     ----------
@@ -105,7 +105,7 @@ def half_edge_twins(F):
 
 
 def opposite_vertex_dict(F):
-    """``{(i, j): k}``: the vertex opposite each half-edge ``i -> j``, for notebook 01's explicit-loop twins.
+    """``{(i, j): k}``: the vertex opposite each half-edge ``i -> j``, for the explicit-loop twins.
 
     Examples
     --------
@@ -120,7 +120,7 @@ def opposite_vertex_dict(F):
 
 
 def one_ring_explicit(opposite, a, start):
-    """Neighbours of ``a`` counter-clockwise from ``start`` (notebook 01): after ``x`` comes ``opposite[(a, x)]``.
+    """Neighbours of ``a`` counter-clockwise from ``start``: after ``x`` comes ``opposite[(a, x)]``.
 
     Parameters
     ----------
@@ -145,7 +145,7 @@ def one_ring_explicit(opposite, a, start):
 
 
 def edge_topology(F):
-    """Unique edges of a triangle mesh and the edges of every face. Taught in notebook 01 (section 1).
+    """Unique edges of a triangle mesh and the edges of every face.
 
     Parameters
     ----------
@@ -176,7 +176,7 @@ def edge_topology(F):
 
 
 def subdivision_operator(E, n_vertices):
-    """The sparse midpoint-subdivision operator ``S``, new positions from old (notebook 01, section 2).
+    """The sparse midpoint-subdivision operator ``S``, new positions from old.
 
     Parameters
     ----------
@@ -203,7 +203,7 @@ def subdivision_operator(E, n_vertices):
 
 
 def midpoint_faces(F, FE, n_vertices):
-    """Faces of the midpoint-subdivided mesh, in the authors' order (notebook 01 shows them).
+    """Faces of the midpoint-subdivided mesh, in the authors' order.
 
     Parameters
     ----------
@@ -228,7 +228,7 @@ def midpoint_faces(F, FE, n_vertices):
 
 
 def midpoint_subdivide(V, F):
-    """Midpoint subdivision: one new vertex per edge, every face split in four. Taught in notebook 01.
+    """Midpoint subdivision: one new vertex per edge, every face split in four.
 
     Parameters
     ----------
@@ -261,7 +261,7 @@ def midpoint_subdivide_explicit(V, F):
     """Explicit-loop twin of :func:`midpoint_subdivide` (for teaching).
 
     Walks the faces, gives every edge seen for the first time a key, then numbers the edges in sorted
-    order and emits the four children of each face. Notebook 01 (section 5) checks and times it.
+    order and emits the four children of each face.
 
     Examples
     --------
@@ -297,7 +297,7 @@ def midpoint_subdivide_explicit(V, F):
 
 
 def half_flaps(F):
-    """Half-flap ``(i, j, k, l)`` of every half-edge ``3 f + c`` (notebook 01, section 4).
+    """Half-flap ``(i, j, k, l)`` of every half-edge ``3 f + c``.
 
     Parameters
     ----------
@@ -323,7 +323,7 @@ def half_flaps(F):
 
 
 def half_flaps_explicit(F):
-    """Explicit-loop twin of :func:`half_flaps` (for teaching; notebook 01 uses the vectorized one).
+    """Explicit-loop twin of :func:`half_flaps` (for teaching).
 
     Examples
     --------
@@ -340,7 +340,7 @@ def half_flaps_explicit(F):
 
 
 def new_vertex_rings(F, E, FE):
-    """The one-ring of every new vertex in six fixed slots, ``-1`` where a boundary empties one (notebook 01).
+    """The one-ring of every new vertex in six fixed slots, ``-1`` where a boundary empties one.
 
     New vertex ``m = nV + e`` on edge ``e = (a, b)``, ``a < b``: its ring, counter-clockwise from ``a``, is
     ``R = (a, m(a, o1), m(o1, b), b, m(b, o0), m(o0, a))``, where ``o0`` is opposite the half-edge ``a -> b``
@@ -384,7 +384,7 @@ def new_vertex_rings(F, E, FE):
 
 
 def new_vertex_half_flaps(F, E, FE):
-    """The six outgoing half-flaps of every new vertex, from the coarse mesh (notebook 01, section 4).
+    """The six outgoing half-flaps of every new vertex, from the coarse mesh.
 
     Half-flap ``t`` of new vertex ``m`` is ``(m, R[t], R[t+1], R[t-1])`` (indices mod 6), with the ring
     ``R`` of :func:`new_vertex_rings`: the next neighbour is opposite ``m -> R[t]``, the previous one
@@ -424,7 +424,6 @@ def new_vertex_half_flaps_explicit(F, E):
 
     Subdivides, then walks counter-clockwise about each new vertex ``m`` in the fine mesh, from ``a`` and
     from ``b`` while a face is there: the neighbour after ``x`` is the vertex opposite ``m -> x``.
-    Notebook 01 (section 5) checks and times it.
 
     Examples
     --------
@@ -445,7 +444,7 @@ def new_vertex_half_flaps_explicit(F, E):
 
 
 def vertex_valence(F):
-    """Number of neighbours of every vertex of a closed mesh. Taught in notebook 01 (section 3).
+    """Number of neighbours of every vertex of a closed mesh.
 
     Parameters
     ----------
@@ -496,8 +495,8 @@ def laplacian_neighbours(F, n_vertices):
     degree : (n_vertices,) int64 array
         ``|N(i)|``: the valence inside, 2 on the boundary.
 
-    Not used in the notebooks; :func:`nmr_lite.operators.laplacian_operator` and
-    :func:`nmr_lite.descriptor.uniform_laplacian` call it (its topic: notebook 02).
+    :func:`nmr_lite.operators.laplacian_operator` and :func:`nmr_lite.descriptor.uniform_laplacian`
+    call it.
 
     Examples
     --------
@@ -513,7 +512,7 @@ def laplacian_neighbours(F, n_vertices):
 
 
 class Level(NamedTuple):
-    """The topology of one refinement level, independent of vertex positions (notebooks 02-04 read it).
+    """The topology of one refinement level, independent of vertex positions.
 
     Attributes
     ----------
@@ -543,8 +542,8 @@ def iter_subdivision_levels(F, levels):
     """The topology of ``levels`` successive midpoint subdivisions, one level at a time.
 
     Each level is computed when it is asked for, so a caller that times or
-    stops between levels pays only for the levels it takes. Not called in the
-    notebooks: :func:`nmr_lite.refine` uses it (its topic: notebook 01).
+    stops between levels pays only for the levels it takes; :func:`nmr_lite.refine`
+    uses it.
 
     Parameters
     ----------
@@ -573,7 +572,7 @@ def iter_subdivision_levels(F, levels):
 
 
 def subdivision_levels(F, levels):
-    """Precompute the topology of ``levels`` successive midpoint subdivisions (used in notebooks 02-04).
+    """Precompute the topology of ``levels`` successive midpoint subdivisions.
 
     Parameters
     ----------
@@ -598,8 +597,8 @@ def subdivision_barycentric(F, levels):
     """Where every vertex of the ``levels``-times midpoint-subdivided mesh sits on the coarse mesh.
 
     Midpoint subdivision of a coarse face stays inside it, so each subdivided vertex is a coarse face
-    and barycentric coordinates, read off the product of the subdivision operators. Not called in the
-    notebooks: :func:`nmr_lite.data.make_pair` uses it for notebook 04's training pairs.
+    and barycentric coordinates, read off the product of the subdivision operators.
+    :func:`nmr_lite.data.make_pair` uses it for the training pairs.
 
     Parameters
     ----------

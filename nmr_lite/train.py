@@ -1,6 +1,6 @@
 """Training (paper Sec. 4.4 and 5.1.3): the recipe, batching over meshes, resume, DDP.
 
-Taught in notebook 04 (``04_train_single_fish``); ``nmr-lite train`` runs it.
+``nmr-lite train`` runs it.
 
 The paper's recipe is the default: Adam, learning rate 0.002 halved every 100
 epochs, 500 epochs, the Charbonnier loss against every level's ground truth
@@ -84,7 +84,7 @@ PRECISIONS = ("float32", "bfloat16")
 class TrainConfig:
     """Everything that defines a training run; the defaults are the paper's recipe.
 
-    Taught in notebooks 03 and 04; ``nmr-lite train`` has one flag per field.
+    ``nmr-lite train`` has one flag per field.
 
     Attributes
     ----------
@@ -169,15 +169,15 @@ def quick_config(**overrides):
     On data_small's 12 fish pairs that is 300 steps, about 40 CPU-seconds
     on one thread, and enough to beat midpoint subdivision on the validation
     pairs clearly: from the second epoch on, and at the end by about a
-    quarter in validation loss and 40% in mean vertex error (notebook 04
-    asserts it). The paper's recipe (:class:`TrainConfig`)
-    runs 500 epochs at L = 3. Notebooks use it when ``NMR_LITE_QUICK=1``, as
-    CI sets. Taught in notebook 04.
+    quarter in validation loss and 40% in mean vertex error. The paper's
+    recipe (:class:`TrainConfig`) runs 500 epochs at L = 3. Notebooks use it
+    when ``NMR_LITE_QUICK=1``, as CI sets.
 
     Examples
     --------
-    >>> quick_config(seed=1)
-    TrainConfig(model='nmr', model_kwargs={}, epochs=25, lr=0.004, step=10, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=1, seed=1, device='cpu', init='', precision='float32')
+    >>> config = quick_config(seed=1)
+    >>> config.epochs, config.levels, config.lr, config.seed
+    (25, 2, 0.004, 1)
     """
     return TrainConfig(**{"epochs": 25, "lr": 0.004, "step": 10, "levels": 2, "batch_meshes": 1, **overrides})
 
@@ -185,7 +185,7 @@ def quick_config(**overrides):
 def build_model(config):
     """The network ``config`` names, untrained or from ``config.init`` (seed torch first for a repeatable initialisation).
 
-    Not used in the notebooks; :func:`train` calls it (its topic: notebook 04).
+    :func:`train` calls it.
 
     Examples
     --------
@@ -202,7 +202,7 @@ def build_model(config):
 def refuse_open_pairs(model, samples):
     """Refuse pairs with a boundary for a network without boundary support, naming the way out.
 
-    Not used in the notebooks; :func:`train` calls it before the first step (its topic: notebook 04).
+    :func:`train` calls it before the first step.
 
     Parameters
     ----------
@@ -238,8 +238,7 @@ def refuse_open_pairs(model, samples):
 def data_fingerprint(folder):
     """Where the data came from and a SHA-256 of its ``.npz`` files (names and bytes), for checkpoints.
 
-    Not used in the notebooks; :func:`train` stores it in every checkpoint
-    and checks it on resume (its topic: notebook 04).
+    :func:`train` stores it in every checkpoint and checks it on resume.
 
     Parameters
     ----------
@@ -275,8 +274,7 @@ def epoch_order(n, epoch, seed, rank=0, world=1):
     Like ``torch.utils.data.DistributedSampler``: the shuffle depends only on
     ``(seed, epoch)``, is padded by wrapping around to a multiple of ``world``,
     and rank ``r`` takes every ``world``-th index from ``r``, so all ranks run
-    the same number of steps. Not used in the notebooks; :func:`train` calls
-    it every epoch (its topic: notebook 04).
+    the same number of steps. :func:`train` calls it every epoch.
 
     Returns
     -------
@@ -298,8 +296,6 @@ def epoch_order(n, epoch, seed, rank=0, world=1):
 
 class TrainResult(NamedTuple):
     """What :func:`train` returns.
-
-    Used in notebooks 03 and 04 (``history``, ``best_loss``, ``best_epoch``).
 
     Attributes
     ----------
@@ -362,8 +358,7 @@ def run_epoch(model, batches, loss, levels, optimizer=None, precision="float32")
     Without ``optimizer``, no gradients (validation); ``loss`` is a value of
     :data:`nmr_lite.loss.LOSSES`; ``precision`` is :attr:`TrainConfig.precision`
     (``"bfloat16"``: the forward pass under ``torch.autocast``, the loss
-    outside it). Not used in the notebooks; :func:`train` calls it (its topic:
-    notebook 04).
+    outside it). :func:`train` calls it.
 
     Returns
     -------
@@ -404,8 +399,7 @@ def _means(totals, prefix):
 def write_history(run_dir, history):
     """Write the loss history as ``history.json`` and ``history.csv`` in ``run_dir`` (each atomically).
 
-    Not used in the notebooks; :func:`train` calls it every epoch (its topic:
-    notebook 04, which plots the history).
+    :func:`train` calls it every epoch.
 
     Examples
     --------
@@ -478,8 +472,6 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
           on_epoch=None):
     """Train a network on a folder of training pairs.
 
-    Taught in notebooks 03 (the aggregation ablation) and 04.
-
     Parameters
     ----------
     config : TrainConfig
@@ -501,7 +493,7 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
         ``resume``) an earlier run there is an error, never lost.
     on_epoch : callable, optional
         Called with the history (list of dict) after every epoch's files are
-        written, on rank 0: notebook 04 redraws its loss curves with it.
+        written, on rank 0 (to draw the loss curves while it trains, say).
 
     Returns
     -------

@@ -13,11 +13,8 @@ Static (a matplotlib Figure, so a figure also shows in exported HTML and on a
 code-hosting site): :func:`render`, :func:`render_compare`, :func:`save_figure`.
 Faces are Lambert-shaded by a light at the camera and depth-sorted by
 matplotlib's ``Poly3DCollection``; faces turned away from the camera are culled
-first (closed, outward-oriented meshes), which halves the work.
-
-Every notebook uses this module: the interactive viewers in notebooks 01, 03
-and 05, the static renders and :func:`save_figure` in all five, the training
-curves (:func:`plot_history`) in notebook 04.
+first (closed, outward-oriented meshes), which halves the work. Training
+curves: :func:`plot_history`.
 """
 
 import importlib
@@ -50,8 +47,7 @@ def _widgets():
 def default_backend():
     """``"meshplot"`` when meshplot is importable, else ``"pythreejs"``.
 
-    Not called in the notebooks: the viewers (:func:`plot`, notebooks 01, 03
-    and 05) pick their backend with it.
+    The viewers (:func:`plot`, :func:`plot_levels`) pick their backend with it.
 
     Returns
     -------
@@ -90,8 +86,7 @@ def map_colors(c, n_vertices, n_faces, cmap="viridis", vmin=None, vmax=None):
         If the length matches neither count, values are not finite, or RGB values
         lie outside [0, 1].
 
-    Not called in the notebooks: every viewer and render maps its ``c``
-    argument with it (notebooks 01-05).
+    Every viewer and render maps its ``c`` argument with it.
 
     Examples
     --------
@@ -247,8 +242,6 @@ def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", b
         Controls (wireframe checkbox, level slider when there are several
         levels) above the 3D view. Attribute ``view`` is the viewer object.
 
-    Used in notebook 01 (the levels of a subdivision, coloured by valence).
-
     Examples
     --------
     >>> from nmr_lite.topology import midpoint_subdivide
@@ -304,8 +297,6 @@ def plot(V, F, c=None, wireframe=False, shading=None, cmap="viridis", backend=No
     ipywidgets.VBox
         Wireframe checkbox above the 3D view; display it (last line of a cell).
 
-    Used in notebooks 01, 03 and 05.
-
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
@@ -336,8 +327,7 @@ def compare(meshes, titles=None, c=None, wireframe=False, shading=None, cmap="vi
     ipywidgets.HBox
         Of one :func:`plot` widget per mesh.
 
-    Not called in the notebooks (they compare methods with the static
-    :func:`render_compare` and :func:`render`); for interactive use.
+    :func:`render_compare` is its static counterpart.
 
     Examples
     --------
@@ -365,7 +355,8 @@ _UP = {"y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]), "z": np.eye(3)}  # t
 def view_direction(elev, azim):
     """Unit vector towards a camera at (elev, azim) degrees, as Axes3D.view_init.
 
-    Used in notebook 01 (which faces of a figure the camera sees).
+    Its dot product with a face normal is positive where the camera sees the
+    face's front (how :func:`render` culls).
 
     Parameters
     ----------
@@ -416,8 +407,6 @@ def render(V, F, c=None, ax=None, view=(20, -60), up="y", cmap="viridis", wirefr
     Returns
     -------
     matplotlib.figure.Figure
-
-    Used in notebooks 02-05 (descriptor, attention weights, error heat maps).
 
     Examples
     --------
@@ -480,8 +469,6 @@ def render_compare(meshes, titles=None, c=None, view=(20, -60), up="y", cmap="vi
     -------
     matplotlib.figure.Figure
 
-    Used in notebook 01 (a tetrahedron before and after one midpoint step).
-
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
@@ -512,16 +499,14 @@ def save_figure(fig, path, dpi=150, write=True):
     path : str or Path
     dpi : int
     write : bool
-        False writes nothing and says so: the notebooks' quick runs (CI) pass
-        ``write=not QUICK`` so that they never replace the committed figures,
-        which come from full runs, with their smaller versions.
+        False writes nothing and says so, so that a quick run never replaces
+        a committed figure, which comes from a full run, with a smaller
+        version.
 
     Returns
     -------
     Path or None
         Where the figure was written, or None when ``write`` is False.
-
-    Used in notebooks 01-05 (the figures in ``docs/figures``).
 
     Examples
     --------
@@ -545,8 +530,6 @@ def save_figure(fig, path, dpi=150, write=True):
 
 def plot_history(history, ax=None, title=None):
     """Plot the loss per level, training (solid) and validation (dashed), on a log scale.
-
-    Taught in notebook 04 (the loss curves of training).
 
     Parameters
     ----------

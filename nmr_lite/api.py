@@ -41,8 +41,11 @@ class RefinementError(RuntimeError):
 
     Examples
     --------
-    >>> issubclass(RefinementError, RuntimeError), issubclass(RefinementError, MeshError)
-    (True, False)
+    >>> try:
+    ...     check_refinement_size(20, 30, name="ico.obj")
+    ... except RuntimeError as error:  # a RuntimeError, not a MeshError: the mesh itself was fine
+    ...     print(type(error).__name__, str(error).split(":")[0])
+    RefinementError ico.obj
     """
 
 

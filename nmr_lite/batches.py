@@ -34,8 +34,10 @@ class Sample(NamedTuple):
 
     Examples
     --------
-    >>> Sample._fields
-    ('name', 'V', 'F', 'gt', 'topology')
+    >>> V, F = torch.eye(4, 3), np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
+    >>> tet = Sample("tet", V, F, torch.zeros(10, 3), [level_operators(lv) for lv in subdivision_levels(F, 1)])
+    >>> len(tet.gt) == len(tet.V) + len(tet.topology[0].level.edges)  # level 1: one new vertex per edge
+    True
     """
 
     name: str
@@ -117,8 +119,11 @@ class Batch(NamedTuple):
 
     Examples
     --------
-    >>> Batch._fields  # made by collate
-    ('V', 'F', 'gt', 'topology', 'weights', 'size')
+    >>> V, F = torch.eye(4, 3), np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
+    >>> tet = Sample("tet", V, F, torch.zeros(10, 3), [level_operators(lv) for lv in subdivision_levels(F, 1)])
+    >>> batch = collate([tet, tet])
+    >>> batch.size, round(float(batch.weights[0][0]), 6)  # 1 / (K nV_1) with K = 2 meshes of 10 vertices
+    (2, 0.05)
     """
 
     V: torch.Tensor

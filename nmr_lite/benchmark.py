@@ -97,8 +97,17 @@ class Benchmark(NamedTuple):
 
     Examples
     --------
-    >>> Benchmark._fields
-    ('rows', 'summary', 'tables', 'files')
+    >>> import tempfile, trimesh
+    >>> from nmr_lite.mesh_io import save_mesh
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> for name, detail in (("ball_coarse.obj", 0), ("ball_gt.obj", 2)):  # an icosahedron and a finer sphere
+    ...     ico = trimesh.creation.icosphere(detail)
+    ...     save_mesh(folder / name, ico.vertices, ico.faces)
+    >>> result = run_benchmark(folder, ["midpoint"], [1, 2], folder / "out", n_samples=500, progress=False)
+    >>> [(row["mesh"], row["method"], row["level"]) for row in result.rows]
+    [('ball', 'midpoint', 1), ('ball', 'midpoint', 2)]
+    >>> sorted(result.tables), all(path.is_file() for path in result.files)
+    ([1, 2], True)
     """
 
     rows: list
@@ -129,7 +138,7 @@ def find_pairs(data_dir):
     Examples
     --------
     >>> import tempfile, trimesh
-    >>> from nmr_lite.mesh import save_mesh
+    >>> from nmr_lite.mesh_io import save_mesh
     >>> folder = Path(tempfile.mkdtemp())
     >>> for name, detail in (("ball_coarse.obj", 0), ("ball_gt.obj", 3)):  # an icosahedron and a fine sphere
     ...     ico = trimesh.creation.icosphere(detail)
@@ -482,7 +491,7 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
     Examples
     --------
     >>> import tempfile, trimesh
-    >>> from nmr_lite.mesh import save_mesh
+    >>> from nmr_lite.mesh_io import save_mesh
     >>> folder = Path(tempfile.mkdtemp())
     >>> for name, detail in (("ball_coarse.obj", 0), ("ball_gt.obj", 3)):  # an icosahedron and a fine sphere
     ...     ico = trimesh.creation.icosphere(detail)

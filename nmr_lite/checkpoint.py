@@ -70,8 +70,11 @@ class CheckpointError(ValueError):
 
     Examples
     --------
-    >>> issubclass(CheckpointError, ValueError)  # ``except ValueError`` catches it too
-    True
+    >>> try:
+    ...     load_checkpoint("no-such.pt")
+    ... except ValueError as error:  # a CheckpointError is a ValueError
+    ...     print(type(error).__name__, str(error).split(":")[0])
+    CheckpointError no-such.pt
     """
 
 

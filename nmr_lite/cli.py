@@ -304,7 +304,7 @@ def main(argv=None):
     Examples
     --------
     >>> import tempfile
-    >>> from nmr_lite.mesh import save_mesh
+    >>> from nmr_lite.mesh_io import save_mesh
     >>> folder = Path(tempfile.mkdtemp())
     >>> save_mesh(folder / "tet.obj", [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]],
     ...           [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])

@@ -29,8 +29,11 @@ class MeshError(ValueError):
 
     Examples
     --------
-    >>> issubclass(MeshError, ValueError)  # ``except ValueError`` catches it too
-    True
+    >>> try:
+    ...     check_arrays(np.zeros((4, 2)), [[0, 1, 2]], "flat.obj")
+    ... except ValueError as error:  # a MeshError is a ValueError
+    ...     print(type(error).__name__, error)
+    MeshError flat.obj: vertices must be an (nV, 3) array, got shape (4, 2)
     """
 
 

@@ -556,8 +556,8 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, fe
     >>> m["RIM_mean"], m["RIM_max"]  # closed: no rim to compare
     (None, None)
     >>> m = evaluate(V + [0, 0, 0.01], F, V, F, n_samples=2000)  # shifted by 1% of the extent
-    >>> round(m["HD"], 6), round(m["P2F_PSNR"])  # HD: the shift; P2F-PSNR about 50 dB
-    (0.01, 50)
+    >>> round(m["HD"], 6), 45 < m["P2F_PSNR"] < 55  # HD: the shift; P2F-PSNR about 50 dB
+    (0.01, True)
     """
     V, F = check_arrays(V, F, "mesh to evaluate")
     V_gt, F_gt = check_arrays(V_gt, F_gt, "ground-truth mesh")

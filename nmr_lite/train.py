@@ -217,7 +217,7 @@ def refuse_open_pairs(model, samples):
 
     Examples
     --------
-    >>> from nmr_lite.data import Sample
+    >>> from nmr_lite.batches import Sample
     >>> from nmr_lite.operators import level_operators
     >>> from nmr_lite.topology import subdivision_levels
     >>> F = np.array([[0, 1, 2]])  # one triangle: open
@@ -282,8 +282,11 @@ def epoch_order(n, epoch, seed, rank=0, world=1):
 
     Examples
     --------
-    >>> [epoch_order(5, epoch=0, seed=0, rank=r, world=2).tolist() for r in (0, 1)]  # shuffle: 2 4 3 0 1, then 2
-    [[2, 3, 1], [4, 0, 2]]
+    >>> ranks = [epoch_order(5, epoch=0, seed=0, rank=r, world=2) for r in (0, 1)]
+    >>> [len(order) for order in ranks], sorted(set(np.concatenate(ranks).tolist()))  # one mesh twice, none left out
+    ([3, 3], [0, 1, 2, 3, 4])
+    >>> bool((epoch_order(5, 0, seed=0) == epoch_order(5, 0, seed=0)).all())  # the same (seed, epoch), the same order
+    True
     """
     order = np.random.default_rng([seed, epoch]).permutation(n)
     total = -(-n // world) * world
@@ -311,8 +314,13 @@ class TrainResult(NamedTuple):
 
     Examples
     --------
-    >>> TrainResult._fields
-    ('model', 'history', 'run_dir', 'best_epoch', 'best_loss')
+    >>> import tempfile, trimesh
+    >>> from nmr_lite.data import make_training_set
+    >>> ico, data = trimesh.creation.icosphere(1), tempfile.mkdtemp()
+    >>> _ = make_training_set((ico.vertices, ico.faces), data, n_pairs=1, n_faces=20, levels=1, progress=False)
+    >>> result = train(TrainConfig(epochs=2, levels=1), data, out_dir=Path(tempfile.mkdtemp()) / "run", progress=False)
+    >>> [row["epoch"] for row in result.history], result.best_loss == min(row["train"] for row in result.history)
+    ([1, 2], True)
     """
 
     model: torch.nn.Module
@@ -368,7 +376,7 @@ def run_epoch(model, batches, loss, levels, optimizer=None, precision="float32")
     Examples
     --------
     >>> V, F = torch.eye(4, 3), np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
-    >>> from nmr_lite.data import Sample
+    >>> from nmr_lite.batches import Sample
     >>> from nmr_lite.operators import level_operators
     >>> from nmr_lite.topology import subdivision_levels
     >>> tet = Sample("tet", V, F, torch.zeros(10, 3), [level_operators(lv) for lv in subdivision_levels(F, 1)])

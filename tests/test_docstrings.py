@@ -1,34 +1,34 @@
-"""Every public function and class says which notebook teaches it and shows an example.
+"""Every public function and class shows an example, and no docstring points at a notebook by number.
 
-For each module of :data:`MODULES`, every function and class defined there
-(``obj.__module__`` is the module; names not starting with ``_``; constants
-and a NamedTuple's fields are not functions or classes, so they are left out)
-must have a docstring that mentions a notebook (``Taught in notebook 01.``, or
-``Not used in the notebooks; ...``) and has a numpy-style ``Examples`` section
-with at least one doctest. pytest's ``--doctest-modules`` runs those examples.
+For every module of ``nmr_lite`` (:data:`MODULES`), every function and class defined there
+(``obj.__module__`` is the module; names not starting with ``_``; constants and a NamedTuple's
+fields are not functions or classes, so they are left out) must have a docstring with a
+numpy-style ``Examples`` section holding at least one doctest. pytest's ``--doctest-modules``
+runs those examples.
+
+Which notebook uses what is generated (``docs/notebook_index.md``, ``tests/test_notebook_index.py``),
+so a docstring names no notebook by number or file name: such a hand-written cross-reference goes
+stale as soon as a notebook changes.
 """
 
+import ast
 import importlib
 import inspect
+import pkgutil
 import re
+from pathlib import Path
 
 import pytest
 
-MODULES = [
-    "topology",
-    "loss",
-    "metrics",
-    "subdivision",
-    "ssp",
-    "shapes",
-    "model",
-    "viz",
-    "benchmark",
-    "ablations",
-]
-"""Modules of ``nmr_lite`` held to this rule; append more as their docstrings are written."""
+import nmr_lite
+
+MODULES = sorted(info.name for info in pkgutil.iter_modules(nmr_lite.__path__))
+"""Every module of ``nmr_lite``: all are held to the rule."""
 
 EXAMPLES = re.compile(r"^[ \t]*Examples[ \t]*\n[ \t]*-{3,}[ \t]*\n(.*)", re.MULTILINE | re.DOTALL)
+
+NOTEBOOK_REFERENCE = re.compile(r"\bnotebooks?\s+\d|\b\d\d_[a-z]+_[a-z]+", re.IGNORECASE)
+"""``notebook 04``, ``notebooks 01, 03 and 05``, ``Notebook 01 (section 5)``, ``04_train_single_fish``."""
 
 
 def public_objects(module_name):
@@ -42,16 +42,47 @@ def public_objects(module_name):
 PUBLIC = [pair for name in MODULES for pair in public_objects(name)]
 
 
+def docstrings(path):
+    """``(line, text)`` of every string statement in a source file: module, class, function and attribute docstrings."""
+    return sorted((node.lineno, node.value.value) for node in ast.walk(ast.parse(path.read_text(), str(path)))
+                  if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant)
+                  and isinstance(node.value.value, str))
+
+
+SOURCES = sorted(Path(nmr_lite.__file__).parent.glob("*.py"))
+
+
+def test_every_module_is_found():
+    assert {"topology", "api", "viz"} <= set(MODULES), f"pkgutil found only {MODULES}"
+
+
 @pytest.mark.parametrize("module_name", MODULES)
-def test_module_has_public_objects(module_name):
-    assert public_objects(module_name), f"nmr_lite.{module_name}: no public function or class found"
+def test_module_has_a_docstring(module_name):
+    module = importlib.import_module(f"nmr_lite.{module_name}")
+    assert module.__doc__ and module.__doc__.strip(), f"nmr_lite.{module_name}: no module docstring"
 
 
 @pytest.mark.parametrize("qualname, obj", PUBLIC, ids=[q for q, _ in PUBLIC])
-def test_docstring_names_a_notebook_and_has_examples(qualname, obj):
+def test_docstring_has_examples(qualname, obj):
     doc = obj.__doc__  # not inspect.getdoc: a class must not borrow its base class's docstring
     assert doc and doc.strip(), f"{qualname}: no docstring"
-    assert "notebook" in doc.lower(), f"{qualname}: the docstring names no notebook (e.g. 'Taught in notebook 01.')"
     match = EXAMPLES.search(doc)
     assert match, f"{qualname}: the docstring has no 'Examples' section (numpy style: a line 'Examples', then '--------')"
     assert ">>>" in match.group(1), f"{qualname}: the 'Examples' section holds no doctest ('>>> ...')"
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=[p.name for p in SOURCES])
+def test_no_docstring_names_a_notebook(path):
+    found = [f"{path.name}:{line + text[:match.start()].count(chr(10))}: {match.group(0)!r}"
+             for line, text in docstrings(path) for match in NOTEBOOK_REFERENCE.finditer(text)]
+    assert not found, ("docstrings name notebooks (a hand-written cross-reference goes stale; "
+                       "docs/notebook_index.md lists who uses what):\n" + "\n".join(found))
+
+
+def test_the_notebook_check_catches_what_it_is_for(tmp_path):
+    path = tmp_path / "m.py"
+    path.write_text('"""Taught in notebook 04."""\n\ndef f():\n    """Used in notebooks 01, 03 and 05; see\n    '
+                    '04_train_single_fish."""\n\nX = 1\n"""As Notebook 02 (section 3) shows."""\n'
+                    '"""Viewers for notebooks; pip install \'nmr_lite[notebooks]\'."""\n')
+    found = [(line, match.group(0)) for line, text in docstrings(path) for match in NOTEBOOK_REFERENCE.finditer(text)]
+    assert found == [(1, "notebook 0"), (4, "notebooks 0"), (4, "04_train_single"), (8, "Notebook 0")]

@@ -1,4 +1,4 @@
-"""Every public function and class shows an example, and no docstring points at a notebook by number.
+"""Every public function and class shows an example; docstrings point only at what exists, never at a notebook.
 
 For every module of ``nmr_lite`` (:data:`MODULES`), every function and class defined there
 (``obj.__module__`` is the module; names not starting with ``_``; constants and a NamedTuple's
@@ -6,12 +6,16 @@ fields are not functions or classes, so they are left out) must have a docstring
 numpy-style ``Examples`` section holding at least one doctest. pytest's ``--doctest-modules``
 runs those examples.
 
+Every Sphinx cross-reference in a docstring (``:func:`...```, ``:class:`...```, ...) names something
+that exists, so a moved or renamed function cannot leave stale pointers behind.
+
 Which notebook uses what is generated (``docs/notebook_index.md``, ``tests/test_notebook_index.py``),
 so a docstring names no notebook by number or file name: such a hand-written cross-reference goes
 stale as soon as a notebook changes.
 """
 
 import ast
+import dataclasses
 import importlib
 import inspect
 import pkgutil
@@ -86,3 +90,74 @@ def test_the_notebook_check_catches_what_it_is_for(tmp_path):
                     '"""Viewers for notebooks; pip install \'nmr_lite[notebooks]\'."""\n')
     found = [(line, match.group(0)) for line, text in docstrings(path) for match in NOTEBOOK_REFERENCE.finditer(text)]
     assert found == [(1, "notebook 0"), (4, "notebooks 0"), (4, "04_train_single"), (8, "Notebook 0")]
+
+
+ROLE = re.compile(r":(?:func|class|mod|data|meth|attr|exc):`~?([\w.]+)`")
+"""A Sphinx cross-reference in a docstring: ``:func:`nmr_lite.api.refine```, ``:meth:`NMR.refine_level```, ..."""
+
+
+def _imported_here(module, name, value):
+    """Whether ``module.name`` is a function or class of nmr_lite that ``module`` only imports (and does not export)."""
+    return (inspect.ismodule(module) and module.__name__.startswith("nmr_lite")
+            and (inspect.isfunction(value) or inspect.isclass(value)) and value.__module__ != module.__name__
+            and name not in getattr(module, "__all__", ()))
+
+
+def resolves(target, scopes):
+    """Whether ``target`` names a module or an object (or a dataclass field) from one of ``scopes`` or absolutely.
+
+    A short name resolves in its module's namespace, imports included (``:func:`validate_mesh``` where
+    the module imports it). A full ``nmr_lite.X.name`` must name the module that defines it (or one that
+    exports it in ``__all__``, as ``nmr_lite.refine``), not one that only imports it.
+    """
+    for dotted in [f"{scope}.{target}" for scope in scopes] + [target]:
+        parts = dotted.split(".")
+        for split in range(len(parts), 0, -1):  # the longest importable module prefix, then attributes
+            try:
+                obj = importlib.import_module(".".join(parts[:split]))
+            except ImportError:
+                continue
+            for k, attr in enumerate(parts[split:], split):
+                fields = {f.name for f in dataclasses.fields(obj)} if dataclasses.is_dataclass(obj) else set()
+                if k == len(parts) - 1 and attr in fields:
+                    return True
+                value = getattr(obj, attr, None)
+                if value is None or (target.startswith("nmr_lite.") and _imported_here(obj, attr, value)):
+                    break
+                obj = value
+            else:
+                return True
+            break
+    return False
+
+
+def cross_references(path, module):
+    """``(line, target, scopes)`` of every cross-reference in the docstrings of ``path``, scopes innermost first."""
+    found = []
+
+    def visit(node, scopes):
+        for child in ast.iter_child_nodes(node):
+            inner = [f"{scopes[0]}.{child.name}", *scopes] if isinstance(child, ast.ClassDef) else scopes
+            if isinstance(child, ast.Expr) and isinstance(child.value, ast.Constant) and isinstance(child.value.value, str):
+                found.extend((child.lineno, target, scopes) for target in ROLE.findall(child.value.value))
+            visit(child, inner)
+
+    visit(ast.parse(path.read_text(), str(path)), [module])
+    return found
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=[p.name for p in SOURCES])
+def test_every_cross_reference_in_a_docstring_resolves(path):
+    module = "nmr_lite" if path.stem == "__init__" else f"nmr_lite.{path.stem}"
+    stale = [f"{path.name}:{line}: `{target}`" for line, target, scopes in cross_references(path, module)
+             if not resolves(target, scopes)]
+    assert not stale, "docstrings refer to names that do not exist (moved or renamed?):\n" + "\n".join(stale)
+
+
+def test_a_stale_cross_reference_does_not_resolve():
+    assert resolves("nmr_lite.batches.load_samples", ["nmr_lite.mesh"])
+    assert resolves("refine_level", ["nmr_lite.model.NMR", "nmr_lite.model"])  # a method, from inside its class
+    assert resolves("TrainConfig.model_kwargs", ["nmr_lite.train"])  # a dataclass field without a class attribute
+    assert not resolves("nmr_lite.train.load_samples", ["nmr_lite.mesh"])
+    assert not resolves("load_mesh", ["nmr_lite.mesh"])
+    assert resolves("validate_mesh", ["nmr_lite.shapes"])  # imported there: a short name reads as that import

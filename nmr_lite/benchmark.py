@@ -50,6 +50,9 @@ A table shows the rim columns only when some of its methods has a rim figure
 (some ground truth is open): a table of closed meshes is the paper's and the
 sharpness columns alone."""
 
+clock = time.perf_counter
+"""The clock of :func:`refine_timed`, in seconds (a module attribute a test can replace)."""
+
 FIGURES = (*METRICS, *SHARPNESS, *RIM)
 """Every key of :func:`nmr_lite.metrics.evaluate`: the figures of a row, in column order."""
 
@@ -232,16 +235,16 @@ def refine_timed(V, F, method, levels, device="cpu", name="<array>"):
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
     >>> levels = refine_timed(V, F, Method("loop", scheme="loop"), 2)
-    >>> [(Vl.shape, Fl.shape) for Vl, Fl, _ in levels], levels[0][2] <= levels[1][2]
-    ([((10, 3), (16, 3)), ((34, 3), (64, 3))], True)
+    >>> [(Vl.shape, Fl.shape) for Vl, Fl, _ in levels]
+    [((10, 3), (16, 3)), ((34, 3), (64, 3))]
     """
     if method.scheme is not None:
         steps = iter_subdivide(V, F, levels, method.scheme)
     else:
         steps = iter_refine(V, F, levels, model=method.model, device=device, name=name)
-    out, start = [], time.perf_counter()
+    out, start = [], clock()
     for Vl, Fl in steps:
-        out.append((Vl, Fl, time.perf_counter() - start))
+        out.append((Vl, Fl, clock() - start))
     return out
 
 

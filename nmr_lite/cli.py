@@ -32,6 +32,9 @@ from nmr_lite.mesh_io import STL_NOTE, check_output_path, load_mesh, save_mesh
 from nmr_lite.subdivision import SCHEMES
 from nmr_lite.train import TrainConfig, train
 
+clock = time.perf_counter
+"""The clock of ``nmr-lite refine``'s per-level times, in seconds (a module attribute a test can replace)."""
+
 
 def _check_device(device):
     """Refuse ``--device cuda`` where torch sees no GPU (called only where a network runs)."""
@@ -68,12 +71,12 @@ def _refine_command(args):
     V, F = load_mesh(args.input, validate=False)  # iter_refine validates: boundaries only for the classic schemes
     levels = iter_refine(V, F, args.levels, model=model if args.method == "nmr" else None, device=args.device,
                          name=str(args.input), force=args.force, method=args.method)
-    start = time.perf_counter()
+    start = clock()
     for l, (Vl, Fl) in enumerate(levels, 1):
-        print(f"level {l}: {len(Fl)} faces, {len(Vl)} vertices, {time.perf_counter() - start:.3f} s ({label})")
+        print(f"level {l}: {len(Fl)} faces, {len(Vl)} vertices, {clock() - start:.3f} s ({label})")
         if args.all_levels:
             save_mesh(outputs[l - 1], Vl, Fl)
-        start = time.perf_counter()
+        start = clock()
     save_mesh(output, Vl, Fl)
     if output.suffix.lower() == ".stl":
         print(f"note: {STL_NOTE}")

@@ -10,8 +10,10 @@ from nmr_lite import benchmark
 from nmr_lite.benchmark import (
     COLUMNS,
     FIGURES,
+    Method,
     find_pairs,
     markdown_table,
+    refine_timed,
     resolve_methods,
     run_benchmark,
     summarize,
@@ -186,9 +188,25 @@ def test_cli_eval_end_to_end(data_dir, tmp_path, capsys, monkeypatch):
     scaled = _read_csv(out / "table_L2.csv")
     assert [r["method"] for r in scaled] == CLASSIC
     assert float(scaled[0]["P2F (x1e-6) ↓"]) == pytest.approx(1e6 * p2f["midpoint"])
-    # refinement time is cumulative from the coarse mesh
-    seconds = {(r["mesh"], r["method"], r["level"]): float(r["seconds"]) for r in per_mesh}
-    assert all(seconds[(m, k, "2")] >= seconds[(m, k, "1")] for m, k, _ in seconds)
+    assert all(float(r["seconds"]) >= 0 for r in per_mesh)  # what the time measures: the test below
+
+
+def test_refine_timed_times_each_level_from_the_coarse_mesh(monkeypatch):
+    """A fake clock that only the levels' work advances, level l by 4**l seconds: the times are cumulative sums."""
+    now = [0.0]
+    real_iter_subdivide = benchmark.iter_subdivide
+
+    def levels(*args):
+        for l, level in enumerate(real_iter_subdivide(*args), 1):
+            now[0] += 4.0**l
+            yield level
+
+    monkeypatch.setattr(benchmark, "clock", lambda: now[0])
+    monkeypatch.setattr(benchmark, "iter_subdivide", levels)
+    tet = trimesh.creation.icosphere(0)
+    timed = refine_timed(tet.vertices, tet.faces, Method("loop", scheme="loop"), 3)
+    assert [len(Fl) for _, Fl, _ in timed] == [80, 320, 1280]
+    assert [seconds for _, _, seconds in timed] == [4.0, 4.0 + 16.0, 4.0 + 16.0 + 64.0]
 
 
 def test_run_benchmark_with_a_checkpoint(data_dir, tmp_path, official):

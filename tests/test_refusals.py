@@ -16,7 +16,7 @@ import pytest
 import torch
 import trimesh
 
-from nmr_lite import refine
+from nmr_lite import cli, refine
 from nmr_lite.api import (
     RefinementError,
     check_refinement_size,
@@ -176,12 +176,37 @@ def test_too_many_levels_are_refused_with_the_numbers(tmp_path, capsys):
     assert [f for f, _ in refinement_size(1280, 2)] == [5120, 20480]
 
 
-def test_the_level_1_time_measures_level_1(tmp_path, capsys):
-    big = trimesh.creation.icosphere(5)  # big enough that level 3 (1.3M faces) outweighs any first-call cost
-    path = write(tmp_path / "in.obj", big.vertices, big.faces)
-    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "3", "--method", "midpoint"]) == 0
-    times = [float(line.split(", ")[2].split()[0]) for line in capsys.readouterr().out.splitlines()[:3]]
-    assert times[0] < times[2]  # level 3 has 16 times the faces of level 1
+def test_each_level_time_is_taken_around_that_level_s_work(tmp_path, capsys, monkeypatch):
+    """A fake clock that only work advances: reading the mesh 100 s, level l 4**l s, writing a file 1000 s.
+
+    Each printed time is exactly its own level's: taken around that level's
+    work, not from the start of the command, and without the reading before
+    or the files written between levels (``--all-levels``).
+    """
+    now = [0.0]
+    real_load_mesh, real_iter_refine, real_save_mesh = cli.load_mesh, cli.iter_refine, cli.save_mesh
+
+    def costs(seconds, function):
+        def timed(*args, **kwargs):
+            now[0] += seconds
+            return function(*args, **kwargs)
+        return timed
+
+    def levels(*args, **kwargs):
+        for l, level in enumerate(real_iter_refine(*args, **kwargs), 1):
+            now[0] += 4.0**l
+            yield level
+
+    monkeypatch.setattr(cli, "clock", lambda: now[0])
+    monkeypatch.setattr(cli, "load_mesh", costs(100.0, real_load_mesh))
+    monkeypatch.setattr(cli, "iter_refine", levels)
+    monkeypatch.setattr(cli, "save_mesh", costs(1000.0, real_save_mesh))
+    path = write(tmp_path / "in.obj")
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "3", "--method", "midpoint",
+                 "--all-levels"]) == 0
+    lines = capsys.readouterr().out.splitlines()[:3]
+    assert [line.split(", ")[2] for line in lines] == ["4.000 s (midpoint)", "16.000 s (midpoint)", "64.000 s (midpoint)"]
+    assert now[0] == 100 + 4 + 16 + 64 + 4 * 1000  # every level and every file went through the fake costs
 
 
 def test_out_of_memory_names_the_level(monkeypatch):

@@ -9,15 +9,29 @@ from nmr_lite.mesh import normalize_unit_cube
 from nmr_lite.topology import subdivision_levels
 
 
-def exact_ties(Vn, F):
-    """New vertices of level 1 whose longest half-edge ties exactly in float32 (computed as the model does)."""
+TIE_GAP = 4 * torch.finfo(torch.float32).eps
+"""Two float32 lengths closer than this, relative to the longer (4 machine epsilons: 4 to 8 ulps), may come out
+equal or in either order on another CPU's kernels: each is a rounded sqrt of a rounded sum of three squares, and
+the order of that sum and its fused multiply-adds differ between kernels (up to about 1.5 ulps a length)."""
+
+
+def near_ties(Vn, F):
+    """New vertices of level 1 whose two longest half-edges are within :data:`TIE_GAP`: ties on some CPU.
+
+    The lengths are computed in float32, as the model does. Measured on the
+    authors' meshes (``ATEN_CPU_CAPABILITY=default`` / ``avx2``): sphere 12.7%
+    exact ties, 47.3% / 47.0% near ties; elephant 4.1% / 3.9% exact, 12.1% /
+    11.9% near. One sphere vertex, 0.88 epsilons from a tie, ties in their
+    output and not in ours with ``default``.
+    """
     level = subdivision_levels(F, 1)[0]
     P = torch.as_tensor(Vn)
     edges = torch.as_tensor(level.edges)
     P1 = torch.cat([P, (P[edges[:, 0]] + P[edges[:, 1]]) * 0.5])
     flaps = torch.as_tensor(level.flaps)
     lengths = torch.linalg.vector_norm(P1[flaps[:, :, 1]] - P1[flaps[:, :, 0]], dim=-1)
-    return ((lengths == lengths.max(dim=1, keepdim=True).values).sum(dim=1) > 1).numpy()
+    top = lengths.topk(2, dim=1).values
+    return (top[:, 0] - top[:, 1] <= TIE_GAP * top[:, 0]).numpy()
 
 
 def test_official_checkpoint_loads_with_released_attention_input(official):
@@ -39,11 +53,11 @@ def test_thingi10k_checkpoint_reproduces_the_released_outputs(official, name):
         error = np.linalg.norm(Vl - Vr, axis=1) / scale  # in the unit cube
         fractions.append((error < 1e-5).mean())
         if l == 1:
-            tied = exact_ties(Vn, F)
+            tied = near_ties(Vn, F)
             new_error = error[len(V):]
             assert np.all(new_error[~tied] < 1e-5), f"{(new_error[~tied] >= 1e-5).sum()} tie-free vertices differ"
             assert np.all(error[: len(V)] < 1e-5)  # old vertices do not move
-            print(f"{name}: {tied.mean():.1%} of level-1 new vertices tie exactly")
+            print(f"{name}: {tied.mean():.1%} of level-1 new vertices tie to within 4 float32 epsilons")
     print(f"{name}: vertices within 1e-5 of the released output, levels 1-3: " + ", ".join(f"{f:.1%}" for f in fractions))
     if name == "elephant":
         assert fractions[0] >= 0.95

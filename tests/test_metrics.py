@@ -148,26 +148,50 @@ def test_bad_input_names_the_mesh():
 
 
 def test_our_refinement_matches_the_authors_output(official):
-    """Elephant, 3 levels, Thingi10K checkpoint: ours against the authors' released output.
+    """Elephant, 3 levels, Thingi10K checkpoint: ours against the authors' released output, as surfaces.
 
-    About 29% of level-3 vertices differ from theirs beyond 1e-5, because exact
-    length ties between the two halves of a split edge are broken differently
-    (reference README), so a vertex-wise check cannot be the criterion. Two
-    surface-level ones are: (1) with their level 3 as the "ground truth", our
-    P2F-PSNR is very high (measured 80.2 dB; a 1e-3 offset in the unit cube would
-    give about 65 dB); (2) against a common reference, the coarse input itself
-    (how far refinement moved from it), our figure and theirs agree within a few
-    hundredths of a dB (measured difference 0.011 dB).
+    Refined in their float32 unit cube (``normalization="authors"``) and in the
+    default float64 one. A vertex-wise check cannot be the criterion: exact and
+    near ties between the two halves of a split edge go one way or the other
+    with the last bits of the input and of the CPU's floating-point kernels
+    (docs/reference.md, "Tie-breaking"), and at level 3 about 30% (float32 unit
+    cube) or 60% (float64) of the vertices differ from theirs beyond 1e-5. Two
+    surface criteria hold however the ties fall:
+
+    1. with their level 3 as the ground truth, our P2F-PSNR is far above what
+       a 1e-3 offset in the unit cube gives (about 65 dB): > 60 dB;
+    2. against a common reference, the coarse input (how far refinement moved
+       from it), our P2F-PSNR and theirs differ by less than 0.1 dB. Breaking
+       the ties by another rule moves this difference within -0.053 .. +0.008
+       dB (measured over tie_tolerance 0 and 1e-3, both unit cubes, both
+       kernels below), so 0.1 dB is about twice the widest spread ties make.
+
+    Measured on an AMD EPYC without AVX-512, ``ATEN_CPU_CAPABILITY=default`` /
+    ``avx2`` (torch's choice there; ``avx512`` stops with an illegal
+    instruction on such a CPU):
+
+    =========================  ====================  ====================
+    unit cube                  ours vs theirs (dB)   difference vs coarse
+    =========================  ====================  ====================
+    float32 (their script's)   79.82 / 80.17         +0.0067 / +0.0080 dB
+    float64 (the default)      76.14 / 76.15         -0.0533 / -0.0518 dB
+    =========================  ====================  ====================
+
+    Printed by ``ATEN_CPU_CAPABILITY=avx2 python -m pytest -s tests/test_metrics.py -k authors_output``.
     """
     V, F = nmr_lite.load_mesh(official / "meshes" / "elephant.obj")
     model = nmr_lite.load_checkpoint(official / "ckpt" / "thingi10k_netparams.dat")
-    ours, F3 = nmr_lite.refine(V, F, 3, model=model)[-1]
     theirs, F_theirs = nmr_lite.load_mesh(official / "outputs" / "elephant_thingi10k" / "elephant_subd3.obj")
-    assert np.array_equal(F3, F_theirs)
-    assert evaluate(ours, F3, theirs, F_theirs)["P2F_PSNR"] > 60
-    ours_vs_coarse = evaluate(ours, F3, V, F, n_samples=50_000)["P2F_PSNR"]
     theirs_vs_coarse = evaluate(theirs, F_theirs, V, F, n_samples=50_000)["P2F_PSNR"]
-    assert abs(ours_vs_coarse - theirs_vs_coarse) < 0.05
+    for normalization in ("authors", "float64"):
+        ours, F3 = nmr_lite.refine(V, F, 3, model=model, normalization=normalization)[-1]
+        assert np.array_equal(F3, F_theirs)
+        ours_vs_theirs = evaluate(ours, F3, theirs, F_theirs)["P2F_PSNR"]
+        difference = evaluate(ours, F3, V, F, n_samples=50_000)["P2F_PSNR"] - theirs_vs_coarse
+        print(f"{normalization} unit cube: ours vs theirs {ours_vs_theirs:.2f} dB, "
+              f"difference vs coarse {difference:+.4f} dB")
+        assert ours_vs_theirs > 60, normalization
+        assert abs(difference) < 0.1, normalization
 
 
 def _box(levels=0):

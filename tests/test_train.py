@@ -141,8 +141,20 @@ def test_seed_repeats_bit_for_bit(data, tmp_path):
     assert not same(weights(a.model), weights(c.model))
 
 
+@pytest.mark.kernels
 @pytest.mark.parametrize("kind", ["nmr", "ns"])
 def test_bfloat16_trains_in_mixed_precision_and_repeats_bit_for_bit(data, tmp_path, kind):
+    """bfloat16 products learn what float32 learns, to a tolerance set by the kernels' bfloat16 rounding.
+
+    Largest relative difference of an epoch's train or val loss from float32's,
+    3 epochs, measured on an AMD EPYC without AVX-512 with
+    ``ATEN_CPU_CAPABILITY=avx2`` / ``default``: nmr 0.13% / 0.16%, ns 2.0% /
+    13% (the default kernels' bfloat16 arithmetic differs, and each training
+    step carries the difference on). 25% is about twice the largest; a change
+    of seed moves ns's first-epoch losses by 23% (val) and 34% (train), and a
+    run that does not learn stays at its first epoch's loss (ns: 3x float32's
+    by the third).
+    """
     exact = train(small(epochs=3, model=kind), *data, tmp_path / "fp32", progress=False)
     a = train(small(epochs=3, model=kind, precision="bfloat16"), *data, tmp_path / "a", progress=False)
     b = train(small(epochs=3, model=kind, precision="bfloat16"), *data, tmp_path / "b", progress=False)
@@ -150,8 +162,8 @@ def test_bfloat16_trains_in_mixed_precision_and_repeats_bit_for_bit(data, tmp_pa
     assert all(v.dtype == torch.float32 for v in weights(a.model).values())  # float32 weights, bfloat16 products
     assert not same(weights(a.model), weights(exact.model))  # the products really ran in bfloat16
     for mixed, full in zip(a.history, exact.history):  # ... and learn what float32 learns, to bfloat16's rounding
-        assert mixed["train"] == pytest.approx(full["train"], rel=0.05)
-        assert mixed["val"] == pytest.approx(full["val"], rel=0.05)
+        assert mixed["train"] == pytest.approx(full["train"], rel=0.25)
+        assert mixed["val"] == pytest.approx(full["val"], rel=0.25)
     assert a.history[-1]["train"] < a.history[0]["train"]
     assert load_checkpoint(tmp_path / "a" / "best.pt").metadata["train_config"]["precision"] == "bfloat16"
     train(small(epochs=1, model=kind, precision="bfloat16"), *data, tmp_path / "split", progress=False)

@@ -1,4 +1,4 @@
-"""Shared fixtures: small closed meshes of different character."""
+"""Shared fixtures (small closed meshes of different character, the authors' files) and the ``kernels`` mark."""
 
 import numpy as np
 import pytest
@@ -29,6 +29,14 @@ def closed_mesh(request):
     """``(name, V, F)`` of a small closed, manifold, oriented mesh."""
     m = MESHES[request.param]
     return request.param, np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m selects by marks
+def pytest_collection_modifyitems(items):
+    """Mark every test that uses :func:`official` ``kernels``: ``.ci/run`` runs them again on AVX2 and default kernels."""
+    for item in items:
+        if "official" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.kernels)
 
 
 @pytest.fixture

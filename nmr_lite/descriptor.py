@@ -604,16 +604,19 @@ def intrinsic_descriptor_explicit(P, F, flaps, features="p+l1+l2", tie_tolerance
     R, s = local_frames_explicit(P, flaps, tie_tolerance)
     X = []
     for n, six in enumerate(np.asarray(flaps).tolist()):
+        scale = s[n] if s[n] > 0 else 1.0  # s = 0: every neighbour on the centre, nothing to scale
         rows = []
         for flap in six:
             row = []
             for t, v in enumerate(flap):
                 for b, block in enumerate(blocks):
-                    vec = block[v] - P[flap[0]] if b == 0 else block[v]  # eq. 2 (position) or eqs. 3-4
                     if t == 0 and b == 0:
                         continue  # the centre's own position is always zero
-                    present = min(flap[1], v) >= 0  # an empty slot's half-flap, or a missing corner: zeros
-                    row.extend(R[n] @ vec / (s[n] if s[n] > 0 else 1.0) if present else np.zeros(3))
+                    if min(flap[1], v) < 0:  # an empty slot's half-flap, or a missing corner: zeros
+                        row.extend(np.zeros(3))
+                        continue
+                    vec = block[v] - P[flap[0]] if b == 0 else block[v]  # eq. 2 (position) or eqs. 3-4
+                    row.extend(R[n] @ vec / scale)
             rows.append(row)
         X.append(rows)
     return np.asarray(X), R, s

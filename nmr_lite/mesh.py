@@ -229,8 +229,9 @@ def boundary_loops(F):
     """Every boundary loop of a manifold mesh as its vertices in order.
 
     Each boundary vertex starts one boundary half-edge (no twin,
-    :func:`nmr_lite.topology.half_edge_twins`): following them walks a loop
-    with the mesh on its left. Pointer doubling, no loop over mesh elements.
+    :func:`nmr_lite.topology.half_edge_twins`), so "the boundary vertex after
+    ``v``" is the end of that half-edge. A loop is walked from its smallest
+    vertex along these successors until it closes, with the mesh on its left.
     The tests of meshes with boundary call it.
 
     Parameters
@@ -248,19 +249,18 @@ def boundary_loops(F):
     [[0, 1, 2, 3]]
     """
     src, dst, _ = half_edges(F)
-    b, n = half_edge_twins(F) < 0, int(src.max()) + 1
-    succ, low = np.arange(n), np.arange(n)
-    succ[src[b]] = dst[b]  # interior vertices lead to themselves
-    hop = succ
-    for _ in range(n.bit_length()):  # low[v]: the smallest vertex of v's loop, where it starts
-        low, hop = np.minimum(low, low[hop]), hop[hop]
-    last = succ == low  # cut every loop after its last vertex; steps[v]: how far v is from it
-    steps, hop = (~last).astype(np.int64), np.where(last, np.arange(n), succ)
-    for _ in range(n.bit_length()):
-        steps, hop = steps + steps[hop], hop[hop]
-    on = np.flatnonzero(succ != np.arange(n))
-    ordered = on[np.lexsort((-steps[on], low[on]))]
-    return np.split(ordered, np.flatnonzero(np.diff(low[ordered])) + 1) if len(on) else []
+    boundary = half_edge_twins(F) < 0
+    after = dict(zip(src[boundary].tolist(), dst[boundary].tolist()))  # boundary vertex -> the next one
+    loops, seen = [], set()
+    for start in sorted(after):  # the first unseen vertex is the smallest of its loop
+        if start in seen:
+            continue
+        loop = [start]
+        while after[loop[-1]] != start:
+            loop.append(after[loop[-1]])
+        seen.update(loop)
+        loops.append(np.array(loop, dtype=np.int64))
+    return loops
 
 
 def triangle_quality(P, faces):

@@ -479,16 +479,26 @@ def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0
     loop_size = [len(loop) for loop in loops]
 
     def orient(x, y):
-        """``((a, b), kind)`` of edge ``(x, y)`` (``_try_collapse``), None if it never collapses."""
-        if rim[x] and rim[y]:
-            return ((x, y), 2) if succ[x] == y else ((y, x), 2) if succ[y] == x else None
-        return ((x, y), 0) if not rim[x] | rim[y] else (((x, y) if rim[x] else (y, x)), 1)
+        """``((a, b), kind)`` of edge ``(x, y)`` for :func:`_try_collapse`; None if it never collapses."""
+        if not rim[x] and not rim[y]:
+            return (x, y), 0  # interior
+        if not rim[y]:
+            return (x, y), 1  # interior y onto the rim's x
+        if not rim[x]:
+            return (y, x), 1
+        if succ[x] == y:
+            return (x, y), 2  # the boundary edge x -> y
+        if succ[y] == x:
+            return (y, x), 2
+        return None  # an interior edge joining two rim vertices: it would pinch the surface
 
     def push(edges):
-        kind = None
+        kind = None  # a closed mesh: every edge is interior
         if loops:
-            typed = [t for t in map(orient, *zip(*edges)) if t is not None] if edges else []
-            edges, kind = [e for e, _ in typed], np.array([k for _, k in typed], dtype=np.int64)
+            typed = [orient(x, y) for x, y in edges]
+            typed = [t for t in typed if t is not None]
+            edges = [e for e, _ in typed]
+            kind = np.array([k for _, k in typed], dtype=np.int64)
         if not edges:
             return
         e = np.array(edges, dtype=np.int64)
@@ -522,7 +532,7 @@ def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0
                 heapq.heappush(heap, other)
         # which end survives does not matter: the new faces and both flattenings agree up to a similarity
         _, a, b, _, _, _, position = entry
-        kind = 0 if not loops else orient(a, b)[1]
+        kind = orient(a, b)[1]  # 0 on a closed mesh
         chain = (pred[a], succ[b]) if kind == 2 else None
         result = None
         if kind < 2 or loop_size[loop_of[a]] > 3:

@@ -438,8 +438,13 @@ def new_vertex_half_flaps_explicit(F, E):
         m, ring = n + e, [a, -1, -1, b, -1, -1]
         for s in (1, 2, 4, 5):
             ring[s] = opposite.get((m, ring[s - 1]), -1)  # (m, -1) is never there
-        flaps.append([(m, ring[t], ring[(t + 1) % 6], ring[t - 1]) if ring[t] >= 0 else (m, -1, -1, -1)
-                      for t in range(6)])
+        six = []
+        for t in range(6):
+            if ring[t] < 0:
+                six.append((m, -1, -1, -1))  # an empty slot: no neighbour across a boundary edge
+            else:
+                six.append((m, ring[t], ring[(t + 1) % 6], ring[t - 1]))
+        flaps.append(six)
     return np.asarray(flaps, dtype=np.int64).reshape(-1, 6, 4)
 
 

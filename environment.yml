@@ -13,6 +13,7 @@ dependencies:
   - meshplot
   - matplotlib
   - tqdm
+  - psutil
   - jupyterlab
   - nbval
   - nbformat

@@ -11,9 +11,8 @@ accept meshes with boundary; so does a network built with boundary support
 (``NMR(boundary=True)``); the others need closed meshes.
 """
 
-import os
-
 import numpy as np
+import psutil
 import torch
 
 from nmr_lite.checkpoint import DEFAULT_MODEL, load_checkpoint
@@ -50,7 +49,7 @@ class RefinementError(RuntimeError):
 
 
 def available_memory():
-    """Bytes of memory this machine can give a new allocation (``MemAvailable``, else physical memory).
+    """Bytes of memory this machine can give a new allocation (psutil's ``available``, on any OS).
 
     :func:`check_refinement_size` calls it.
 
@@ -63,14 +62,7 @@ def available_memory():
     >>> available_memory() > 0
     True
     """
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    return psutil.virtual_memory().available
 
 
 def refinement_size(n_faces, levels, kind="network"):

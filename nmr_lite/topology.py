@@ -449,7 +449,10 @@ def new_vertex_half_flaps_explicit(F, E):
 
 
 def vertex_valence(F):
-    """Number of neighbours of every vertex of a closed mesh.
+    """Number of neighbours of every vertex: the edges at it.
+
+    On a closed mesh that is also the number of faces around the vertex; a
+    boundary vertex has one neighbour more than faces.
 
     Parameters
     ----------
@@ -463,8 +466,10 @@ def vertex_valence(F):
     --------
     >>> vertex_valence(midpoint_subdivide(np.zeros((4, 3)), [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])[1]).tolist()
     [3, 3, 3, 3, 6, 6, 6, 6, 6, 6]
+    >>> vertex_valence([[0, 1, 2], [0, 2, 3]]).tolist()  # a square of two triangles: 0 and 2 have three neighbours
+    [3, 2, 3, 2]
     """
-    return np.bincount(np.asarray(F, dtype=np.int64).ravel())
+    return np.bincount(edge_topology(F)[0].ravel())
 
 
 def laplacian_neighbours(F, n_vertices):
@@ -620,6 +625,12 @@ def subdivision_barycentric(F, levels):
     parents : list of (4^l nF,) int64 arrays
         The coarse face each of those faces lies in.
 
+    Raises
+    ------
+    ValueError
+        If a vertex ``0..max(F)`` is in no face, or a face repeats a vertex: either would leave a vertex
+        without barycentric coordinates in one coarse face.
+
     Examples
     --------
     >>> face_ids, W, _, _ = subdivision_barycentric(np.array([[0, 1, 2], [0, 2, 1]]), 1)
@@ -628,6 +639,12 @@ def subdivision_barycentric(F, levels):
     """
     F = np.asarray(F, dtype=np.int64)
     n = int(F.max()) + 1
+    unused = np.setdiff1d(np.arange(n), F)
+    if len(unused):  # it would lie in no coarse face
+        raise ValueError(f"vertex {unused[0]} is in no face ({len(unused)} of {n} vertices are unused)")
+    repeated = np.flatnonzero((F == F[:, [1, 2, 0]]).any(axis=1))
+    if len(repeated):  # a corner counted twice would give weights that do not sum to 1
+        raise ValueError(f"face {repeated[0]} repeats a vertex: {F[repeated[0]].tolist()}")
     S = scipy.sparse.identity(n, format="csr")
     Fl, parent = F, np.arange(len(F))
     faces, parents = [], []
@@ -646,6 +663,4 @@ def subdivision_barycentric(F, levels):
     face_ids = parent[first]
     corners = F[face_ids]
     W = np.asarray(S[np.repeat(np.arange(nv), 3), corners.ravel()]).reshape(nv, 3)
-    if not np.allclose(W.sum(axis=1), 1.0):
-        raise AssertionError("subdivided vertex outside its coarse face")
     return face_ids, W, faces, parents

@@ -33,7 +33,6 @@ import hashlib
 import io
 import json
 import os
-import random
 import time
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields
@@ -106,7 +105,9 @@ class TrainConfig:
     seed : int
         Seeds initialisation and the order of meshes. CPU runs with the same
         seed repeat bit for bit given the same torch thread count (another
-        count rounds matrix products differently).
+        count rounds matrix products differently); CUDA runs, given
+        ``CUBLAS_WORKSPACE_CONFIG=:4096:8`` in the environment the process
+        starts with (cuBLAS reads it; torch warns without it).
     device : {"cpu", "cuda"}
     init : str
         Start from a trained network's weights (a checkpoint file or a shipped
@@ -331,18 +332,20 @@ class TrainResult(NamedTuple):
 
 
 @contextmanager
-def _seeded(config):
-    """Seed python, numpy and torch and switch on deterministic algorithms; restore after."""
-    before = torch.are_deterministic_algorithms_enabled()
-    if config.device == "cuda":
-        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
-    random.seed(config.seed)
-    np.random.seed(config.seed)
-    torch.manual_seed(config.seed)
+def _seeded(seed):
+    """Seed torch's CPU generator and switch on deterministic algorithms; give the caller back both after.
+
+    The network is initialised on the CPU (:func:`build_model`) and nothing
+    else in a run draws random numbers (:func:`epoch_order` has its own
+    generator), so the caller's random state is what it was before the run.
+    """
+    state, before = torch.get_rng_state(), torch.are_deterministic_algorithms_enabled()
+    torch.default_generator.manual_seed(seed)
     torch.use_deterministic_algorithms(True, warn_only=True)
     try:
         yield
     finally:
+        torch.set_rng_state(state)
         torch.use_deterministic_algorithms(before)
 
 
@@ -533,7 +536,7 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
     run_dir = Path(out_dir)
     loss = LOSSES[config.loss]
     try:
-        with _seeded(config):
+        with _seeded(config.seed):
             train_set = load_samples(train_dir, config.levels, device)
             val_set, val_batches = [], []
             if val_dir is not None and rank == 0:

@@ -167,17 +167,85 @@ def test_module_is_short_and_plain(name):
             raise AssertionError(f"{path.name}:{node.lineno}: sys.path is edited or read")
 
 
-def test_the_library_reads_one_environment_variable_only():
-    """Only the location of the authors' release is a setting from the environment."""
-    readers = []
+ENVIRONMENT_READ = {
+    "checkpoint": {"NMR_LITE_AUTHORS_RELEASE"},  # where the authors' release lies (AUTHORS_RELEASE_ENV)
+    "train": {"WORLD_SIZE", "LOCAL_RANK"},  # torchrun's
+    "cli": {"RANK"},  # torchrun's: only rank 0 prints
+}
+"""Every environment variable the library reads, by module."""
+
+
+def environment_access(text):
+    """``(reads, writes, other)`` of ``os.environ`` / ``os.getenv`` / ``os.putenv`` in ``text`` (Python source).
+
+    ``reads``: the names read (a string constant, or a module-level constant holding one); ``writes``: the
+    lines that set or delete a variable; ``other``: the lines that use ``os.environ`` in any other way.
+    """
+    tree = ast.parse(text)
+    constants = {target.id: node.value.value for node in tree.body if isinstance(node, ast.Assign)
+                 and isinstance(node.value, ast.Constant) for target in node.targets if isinstance(target, ast.Name)}
+
+    def name_of(node):
+        if isinstance(node, ast.Constant):
+            return node.value
+        return constants.get(getattr(node, "id", None), f"<unknown name at line {node.lineno}>")
+
+    def is_environ(node):
+        return isinstance(node, ast.Attribute) and node.attr == "environ"
+
+    reads, writes, seen = set(), [], set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+            if is_environ(node.func.value):  # os.environ.get(...), .setdefault(...), ...
+                seen.add(id(node.func.value))
+                if node.func.attr == "get":
+                    reads.add(name_of(node.args[0]))
+                else:
+                    writes.append(node.lineno)
+            elif node.func.attr == "getenv":
+                reads.add(name_of(node.args[0]))
+            elif node.func.attr in ("putenv", "unsetenv"):
+                writes.append(node.lineno)
+        elif isinstance(node, ast.Subscript) and is_environ(node.value):  # os.environ[...]
+            seen.add(id(node.value))
+            if isinstance(node.ctx, ast.Load):
+                reads.add(name_of(node.slice))
+            else:
+                writes.append(node.lineno)
+        elif isinstance(node, ast.Compare) and any(is_environ(c) for c in node.comparators):  # "X" in os.environ
+            seen.update(id(c) for c in node.comparators)
+            reads.add(name_of(node.left))
+    other = [node.lineno for node in ast.walk(tree) if is_environ(node) and id(node) not in seen]
+    return reads, sorted(writes), other
+
+
+def test_environment_access_finds_reads_and_writes():
+    text = textwrap.dedent("""\
+        import os
+        HOME = "HOME_DIR"
+        a = os.environ.get("A", 1)
+        b = os.environ[HOME]
+        c = "C" in os.environ or os.getenv("D")
+        os.environ["E"] = "1"
+        os.environ.setdefault("F", "2")
+        del os.environ["G"]
+        os.putenv("H", "3")
+        env = dict(os.environ)
+        """)
+    assert environment_access(text) == ({"A", "HOME_DIR", "C", "D"}, [6, 7, 8, 9], [10])
+
+
+def test_the_library_reads_its_environment_variables_only_and_writes_none():
+    """The library reads exactly the variables of ENVIRONMENT_READ, and sets, changes or deletes none."""
+    reads, problems = {}, []
     for name, path in _modules().items():
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Attribute) and node.attr == "environ":
-                readers.append((name, node.lineno))
-    names = {name for name, _ in readers}
-    assert names <= {"checkpoint", "train", "cli"}, readers  # train/cli: torchrun's RANK / WORLD_SIZE
-    text = (PACKAGE / "checkpoint.py").read_text()
-    assert "AUTHORS_RELEASE_ENV" in text
+        read, written, other = environment_access(path.read_text())
+        if read:
+            reads[name] = read
+        problems += [f"nmr_lite/{name}.py:{line}: writes the environment" for line in written]
+        problems += [f"nmr_lite/{name}.py:{line}: uses os.environ other than by reading a name" for line in other]
+    assert not problems, "\n".join(problems)
+    assert reads == ENVIRONMENT_READ
 
 
 def test_core_dependencies_alone_import_the_package_and_refine(tmp_path):

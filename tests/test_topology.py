@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from nmr_lite.topology import (
     edge_topology,
@@ -8,6 +9,7 @@ from nmr_lite.topology import (
     midpoint_subdivide_explicit,
     new_vertex_half_flaps,
     new_vertex_half_flaps_explicit,
+    subdivision_barycentric,
     subdivision_levels,
     vertex_valence,
 )
@@ -101,3 +103,30 @@ def test_half_flaps_of_an_open_mesh_mark_the_missing_corner():
     F = np.array([[0, 1, 2]])
     assert half_flaps(F).tolist() == [[0, 1, 2, -1], [1, 2, 0, -1], [2, 0, 1, -1]]
     assert np.array_equal(half_flaps(F), half_flaps_explicit(F))
+
+
+def _neighbour_counts(F):
+    """The number of distinct vertices sharing a face with each vertex, by sets."""
+    neighbours = {}
+    for face in np.asarray(F).tolist():
+        for v in face:
+            neighbours.setdefault(v, set()).update(set(face) - {v})
+    return [len(neighbours[v]) for v in range(len(neighbours))]
+
+
+def test_vertex_valence_counts_neighbours_with_and_without_a_boundary(closed_mesh):
+    _, _, F = closed_mesh
+    assert vertex_valence(F).tolist() == _neighbour_counts(F) == np.bincount(F.ravel()).tolist()  # closed: faces
+    k = 5
+    fan = np.array([[0, 1 + j, 1 + (j + 1) % k] for j in range(k)])  # a centre and its ring: the ring is the rim
+    strip = np.array([[0, 1, 2], [2, 1, 3], [2, 3, 4]])  # three triangles in a row
+    for F in (fan, strip, F[1:], np.array([[0, 1, 2]])):
+        assert vertex_valence(F).tolist() == _neighbour_counts(F)
+    assert vertex_valence(fan).tolist() == [5] + [3] * 5  # a rim vertex: two faces, three neighbours
+
+
+def test_subdivision_barycentric_refuses_an_unused_vertex_and_a_repeated_corner():
+    with pytest.raises(ValueError, match=r"vertex 1 is in no face \(1 of 4 vertices are unused\)"):
+        subdivision_barycentric(np.array([[0, 2, 3]]), 1)
+    with pytest.raises(ValueError, match=r"face 1 repeats a vertex: \[2, 2, 1\]"):
+        subdivision_barycentric(np.array([[0, 1, 2], [2, 2, 1]]), 1)

@@ -1,4 +1,6 @@
 import json
+import os
+import random
 import socket
 
 import matplotlib
@@ -141,6 +143,25 @@ def test_seed_repeats_bit_for_bit(data, tmp_path):
     assert not same(weights(a.model), weights(c.model))
 
 
+def test_training_leaves_the_callers_random_state_and_settings_as_they_were(data, tmp_path):
+    """train() seeds its own run and gives torch's, numpy's and Python's generators back untouched."""
+    torch.manual_seed(123)
+    np.random.seed(123)
+    random.seed(123)
+    states = torch.get_rng_state(), np.random.get_state(), random.getstate()
+    deterministic = torch.are_deterministic_algorithms_enabled()
+    environment = dict(os.environ)
+    first = train(small(epochs=1), *data, tmp_path / "a", progress=False)
+    assert torch.equal(torch.get_rng_state(), states[0])
+    after = np.random.get_state()
+    assert after[0] == states[1][0] and np.array_equal(after[1], states[1][1]) and after[2:] == states[1][2:]
+    assert random.getstate() == states[2]
+    assert torch.are_deterministic_algorithms_enabled() == deterministic and dict(os.environ) == environment
+    torch.rand(10)  # the caller draws: the next run starts from its own seed all the same
+    second = train(small(epochs=1), *data, tmp_path / "b", progress=False)
+    assert same(weights(first.model), weights(second.model))
+
+
 @pytest.mark.parametrize("kind", ["nmr", "ns"])
 def test_bfloat16_trains_in_mixed_precision_and_repeats_bit_for_bit(data, tmp_path, kind):
     exact = train(small(epochs=3, model=kind), *data, tmp_path / "fp32", progress=False)
@@ -214,8 +235,6 @@ def test_quick_config_runs_a_short_recipe(data, tmp_path):
 
 
 def _ddp_worker(rank, port, data, out):
-    import os
-
     os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), WORLD_SIZE="2", RANK=str(rank),
                       LOCAL_RANK=str(rank))
     torch.set_num_threads(1)

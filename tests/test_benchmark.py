@@ -21,7 +21,7 @@ from nmr_lite.cli import main
 from nmr_lite.mesh_io import save_mesh
 from nmr_lite.metrics import METRICS, RIM, SHARPNESS
 from nmr_lite.subdivision import SCHEMES, subdivide
-from tests.test_boundary import grid
+from tests.fixtures import grid
 
 CLASSIC = ["midpoint", "loop", "butterfly", "modified-butterfly"]
 

@@ -2,10 +2,14 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 import trimesh
 
 from nmr_lite.cli import main
+from nmr_lite.mesh import boundary_loops, validate_mesh
 from nmr_lite.mesh_io import load_mesh, save_mesh
+from nmr_lite.subdivision import SCHEMES, subdivide
+from tests.fixtures import half_sphere
 
 
 def test_refine_midpoint_writes_all_levels(tmp_path, capsys):
@@ -29,7 +33,7 @@ def test_refine_with_official_checkpoint(tmp_path, official):
 
 def test_bad_input_exits_nonzero_with_the_mesh_error(tmp_path):
     """An open mesh is refused by a closed-mesh network (the default nmr-open and the classic schemes refine it:
-    tests/test_refusals.py, tests/test_boundary.py)."""
+    tests/test_refusals.py, test_cli_refines_an_open_mesh below)."""
     (tmp_path / "open.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     result = subprocess.run([sys.executable, "-m", "nmr_lite.cli", "refine", str(tmp_path / "open.obj"), "-o",
                              str(tmp_path / "x.obj"), "--checkpoint", "nmr-mix"], capture_output=True, text=True)
@@ -58,3 +62,15 @@ def test_refine_never_overwrites_an_earlier_result_unasked(tmp_path, capsys):
     assert main(args + ["--all-levels"]) == 1  # o_L1.obj is new, but o.obj is not
     assert not (tmp_path / "o_L1.obj").exists()
     assert main(args + ["--overwrite"]) == 0 and len(load_mesh(tmp_path / "o.obj")[1]) == 48
+
+
+@pytest.mark.parametrize("method", sorted(SCHEMES))
+def test_cli_refines_an_open_mesh(tmp_path, capsys, method):
+    V, F = half_sphere()
+    save_mesh(tmp_path / "cap.obj", V, F)
+    out = tmp_path / "cap_out.obj"
+    assert main(["refine", str(tmp_path / "cap.obj"), "-o", str(out), "--levels", "2", "--method", method]) == 0
+    assert f"({method})" in capsys.readouterr().out
+    V2, F2 = load_mesh(out, validate=False)
+    validate_mesh(V2, F2, "cap_out.obj", allow_boundary=True)
+    assert np.array_equal(V2, subdivide(V, F, 2, method)[-1][0]) and len(boundary_loops(F2)) == 1

@@ -7,9 +7,7 @@ import trimesh
 
 from nmr_lite import refine
 from nmr_lite.train import TrainConfig, train
-from tests.test_train import (
-    write_set,  # the small ellipsoid pairs of the training tests
-)
+from tests.fixtures import write_set  # the small ellipsoid pairs of the training tests
 
 pytestmark = pytest.mark.skipif(not torch.cuda.is_available(), reason="torch sees no GPU: the CUDA path is not run")
 

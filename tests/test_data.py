@@ -12,6 +12,7 @@ from nmr_lite.data import (
 )
 from nmr_lite.mesh import MeshError
 from nmr_lite.topology import subdivision_levels
+from tests.fixtures import rim_half_edges
 
 
 def sphere_pair(levels=2):
@@ -64,3 +65,25 @@ def test_pairs_from_several_folders_and_files_in_the_order_given(tmp_path):
         pair_files([tmp_path / "a", tmp_path / "a" / "x.npz"])
     with pytest.raises(MeshError, match="missing.npz: no training pairs"):
         pair_files([tmp_path / "a", tmp_path / "missing.npz"])
+
+
+# ---------------------------------------------------------------- meshes with boundary
+
+
+def test_open_pairs_save_load_and_count_their_vertices(open_pairs):
+    for path in sorted(open_pairs.glob("*.npz")):
+        pair = load_pair(path)
+        levels = subdivision_levels(pair.F, 2)
+        assert len(pair.gt) == levels[-1].n_coarse + len(levels[-1].edges)
+        n_boundary = len(rim_half_edges(pair.F)[0])
+        counts = level_vertex_counts(len(pair.V), len(pair.F), 2, n_boundary)
+        assert counts == [len(pair.V)] + [lv.n_coarse + len(lv.edges) for lv in levels]
+        assert pair.gt_level(1).shape == (counts[1], 3)
+
+
+def test_load_pair_still_refuses_non_manifold_pairs(tmp_path):
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]])
+    F = np.array([[0, 1, 2], [0, 1, 3], [1, 0, 4]])  # three faces on edge (0, 1)
+    np.savez(tmp_path / "bad.npz", V=V, F=F, gt=np.zeros((20, 3)), levels=1)
+    with pytest.raises(MeshError, match="non-manifold"):
+        load_pair(tmp_path / "bad.npz")

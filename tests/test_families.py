@@ -4,11 +4,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite import datasets, families
-from nmr_lite.data import load_pair
-from nmr_lite.datasets import STYLE_SETS
+from nmr_lite import families
 from nmr_lite.mesh import validate_mesh
-from nmr_lite.shapes import TEST_SHAPES
 
 
 @pytest.fixture(scope="module")
@@ -54,28 +51,3 @@ def test_part_genus_counts_its_holes():
         V, F = families.part(seed, n_faces=3000, spacing=0.03)
         sdf_holes.append((2 - (len(V) - len(F) // 2)) // 2)
     assert all(g >= 1 for g in sdf_holes), sdf_holes  # every part has at least one through hole
-
-
-def test_style_sets_use_only_training_families():
-    used = {family for entries in STYLE_SETS.values() for family, _, _ in entries}
-    assert used <= set(families.FAMILIES) and not used & set(TEST_SHAPES)
-    train = {(f, s) for folder in ("part_train", "mix_train") for f, s, _ in STYLE_SETS[folder]}
-    assert ("part", 4) not in train and ("worm", 2) not in train  # the mix validation shapes are held out
-
-
-def test_make_data_makes_only_the_sets_asked_for(tmp_path, monkeypatch):
-    monkeypatch.setattr(datasets, "STYLE_SETS", {"part_train": [("part", 0, 1)], "mix_val": [("vase", 0, 1)]})
-    (tmp_path / "fish_fine.ply").write_bytes(b"an earlier fish: not in the styles set, so not in the way")
-    kwargs = dict(levels=1, style_faces=150, style_fine_faces=1500, style_spacing=0.06, sets=["styles"], workers=1)
-    counts = datasets.make_data_small(tmp_path, **kwargs)
-    assert counts == {"part_train": 1, "mix_val": 1}
-    pair = load_pair(tmp_path / "part_train" / "part0_000.npz")
-    assert pair.levels == 1 and len(pair.F) <= 180 and not (tmp_path / "test").exists()
-    assert (tmp_path / "mix_val" / "vase0_100.npz").is_file()  # validation pairs take seeds from 100
-    with pytest.raises(ValueError, match="already holds 2 file"):
-        datasets.make_data_small(tmp_path, **kwargs)
-    again = datasets.make_data_small(tmp_path, **{**kwargs, "workers": 2}, overwrite=True)
-    assert again == counts and np.array_equal(load_pair(tmp_path / "part_train" / "part0_000.npz").gt, pair.gt)
-    assert (tmp_path / "fish_fine.ply").read_bytes().startswith(b"an earlier fish")
-    with pytest.raises(ValueError, match="unknown dataset part"):
-        datasets.make_data_small(tmp_path, sets=["fishes"])

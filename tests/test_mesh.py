@@ -1,64 +1,12 @@
-from pathlib import Path
+"""Mesh validation and queries: what is refused and named, the unit cube, boundary loops."""
 
 import numpy as np
 import pytest
+import trimesh
 
 from nmr_lite.mesh import boundary_loops, denormalize, MeshError, non_manifold_vertices, normalize_unit_cube, validate_mesh
-from nmr_lite.mesh_io import load_mesh, save_mesh
-
-TETRA_V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
-TETRA_F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
-
-
-def write_obj(path, V, faces):
-    lines = [f"v {x} {y} {z}" for x, y, z in V] + ["f " + " ".join(str(i + 1) for i in f) for f in faces]
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-def test_load_roundtrip_keeps_order(tmp_path, closed_mesh):
-    name, V, F = closed_mesh
-    for suffix in (".obj", ".ply", ".off", ".stl"):
-        path = tmp_path / f"{name}{suffix}"
-        save_mesh(path, V, F)
-        V2, F2 = load_mesh(path)
-        if suffix == ".stl":  # STL stores triangle soups: trimesh must merge, order may change
-            assert len(F2) == len(F)
-            continue
-        assert np.allclose(V2, V, atol=1e-6) and np.array_equal(F2, F)
-
-
-@pytest.mark.parametrize(
-    "faces, V, message",
-    [
-        ([], TETRA_V, "no faces"),
-        ([[0, 1, 2, 3], [0, 1, 3], [0, 3, 2], [1, 2, 3]], TETRA_V, "non-triangle"),
-        (TETRA_F, np.vstack([TETRA_V[:3], [np.nan, 0, 1]]), "NaN"),
-        (np.vstack([TETRA_F[:3], [[1, 3, 2]]]), TETRA_V, "inconsistent face orientation"),
-        (TETRA_F, np.vstack([TETRA_V, [[5, 5, 5]]]), "unreferenced"),
-    ],
-)
-def test_load_rejects_bad_files(tmp_path, faces, V, message):
-    path = write_obj(tmp_path / "bad.obj", V, faces)
-    with pytest.raises(MeshError, match=message) as info:
-        load_mesh(path)
-    assert "bad.obj" in str(info.value)
-
-
-def test_load_reads_open_meshes_and_validation_without_boundaries_refuses_them(tmp_path):
-    V, F = load_mesh(write_obj(tmp_path / "open.obj", TETRA_V, TETRA_F[:3]))
-    assert np.array_equal(F, TETRA_F[:3])
-    with pytest.raises(MeshError, match="3 boundary edges.*not closed"):
-        validate_mesh(V, F, "open.obj")
-
-
-def test_load_reads_the_shipped_open_test_meshes():
-    folder = Path(__file__).resolve().parents[1] / "data_small" / "test_open"
-    paths = sorted(folder.glob("mask*.ply"))
-    assert paths, f"no mask*.ply in {folder}"
-    for path in paths:
-        V, F = load_mesh(path)
-        assert len(boundary_loops(F)) == 3, path  # the mask's rim and its two eye holes
+from nmr_lite.topology import opposite_vertex_dict
+from tests.fixtures import boundary_edges, compact, LOOPS, TETRA_F, TETRA_V
 
 
 def test_out_of_range_index():
@@ -131,14 +79,6 @@ def test_closed_meshes_pass(closed_mesh):
     assert len(non_manifold_vertices(F)) == 0
 
 
-def test_missing_and_unsupported(tmp_path):
-    with pytest.raises(MeshError, match="no such file"):
-        load_mesh(tmp_path / "nothing.obj")
-    (tmp_path / "a.xyz").write_text("1 2 3\n")
-    with pytest.raises(MeshError, match="unsupported format"):
-        load_mesh(tmp_path / "a.xyz")
-
-
 def test_normalize_unit_cube_matches_authors_float32():
     rng = np.random.default_rng(1)
     V = rng.normal(size=(50, 3)) * [3, 1, 2] + 10
@@ -148,3 +88,53 @@ def test_normalize_unit_cube_matches_authors_float32():
     assert Vn.dtype == np.float32 and np.array_equal(Vn, expected)
     assert Vn.min() == 0 and Vn.max() == 1
     assert np.allclose(denormalize(Vn, offset, scale), V, atol=1e-5 * np.abs(V).max())
+
+
+# ---------------------------------------------------------------- boundary loops
+
+
+def _walk_loops(F):
+    """The boundary loops by an explicit walk over the twinless half-edges (the loop twin of boundary_loops)."""
+    opposite = opposite_vertex_dict(F)
+    after = {i: j for i, j in opposite if (j, i) not in opposite}
+    loops, seen = [], set()
+    for start in sorted(after):
+        if start not in seen:
+            loop = [start]
+            while after[loop[-1]] != start:
+                loop.append(after[loop[-1]])
+            seen.update(loop)
+            loops.append(loop)
+    return loops
+
+
+def test_open_meshes_are_valid_with_boundaries_allowed(open_mesh):
+    name, V, F = open_mesh
+    validate_mesh(V, F, name, allow_boundary=True)
+    assert len(boundary_loops(F)) == LOOPS[name]
+
+
+def test_boundary_loops_follow_the_twinless_half_edges(open_mesh):
+    _, _, F = open_mesh
+    loops = boundary_loops(F)
+    assert [loop.tolist() for loop in loops] == _walk_loops(F)
+    assert all(loop.dtype == np.int64 for loop in loops)
+    edges = {tuple(sorted((int(a), int(b)))) for loop in loops for a, b in zip(loop, np.roll(loop, -1))}
+    assert edges == boundary_edges(F)
+
+
+def test_boundary_loops_on_holes_in_a_sphere():
+    """Random holes (the one-rings of random vertices) in an icosphere: one loop per hole, as the walk finds."""
+    ico = trimesh.creation.icosphere(3)
+    rng = np.random.default_rng(1)
+    checked = 0
+    for _ in range(30):
+        centres = rng.choice(len(ico.vertices), rng.integers(1, 12), replace=False)
+        V, F = compact(ico.vertices, ico.faces[~np.isin(ico.faces, centres).any(axis=1)])
+        try:
+            validate_mesh(V, F, allow_boundary=True)  # holes that touch make bowtie vertices: skipped
+        except ValueError:
+            continue
+        assert [loop.tolist() for loop in boundary_loops(F)] == _walk_loops(F)
+        checked += 1
+    assert checked > 20 and boundary_loops(ico.faces) == []

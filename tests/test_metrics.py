@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 import trimesh
-from conftest import MESHES
 
 import nmr_lite
 from nmr_lite.mesh import boundary_loops
@@ -24,7 +23,7 @@ from nmr_lite.metrics import (
     vertex_distances,
 )
 from nmr_lite.subdivision import subdivide
-from tests.test_boundary import annulus, grid, hemisphere
+from tests.fixtures import annulus, grid, hemisphere, MESHES
 
 
 def test_sample_surface_is_uniform_by_area_and_deterministic():

@@ -13,6 +13,7 @@ from nmr_lite.checkpoint import (
     model_from_checkpoint_dict,
     save_checkpoint,
 )
+from nmr_lite.descriptor import local_frames, meshcnn_features
 from nmr_lite.model import (
     AGGREGATIONS,
     NMR,
@@ -23,8 +24,8 @@ from nmr_lite.model import (
 from nmr_lite.mesh import MeshError
 from nmr_lite.neural_subdivision import NeuralSubdivision
 from nmr_lite.operators import level_operators
-from nmr_lite.topology import subdivision_levels
-from tests.test_boundary import hemisphere
+from nmr_lite.topology import midpoint_subdivide, subdivision_levels
+from tests.fixtures import bumpy_icosphere, hemisphere
 
 
 def test_table1_sizes_give_25827_parameters():
@@ -252,3 +253,58 @@ def test_refine_takes_an_open_mesh_only_with_a_boundary_model(tmp_path):
     bowtie = np.concatenate([V, V[:1] + [0.0, 0.0, 5.0], V[:1] + [1.0, 0.0, 5.0]])
     with pytest.raises(MeshError, match="non-manifold"):  # a second fan at vertex 0
         refine(bowtie, np.concatenate([F, [[0, len(V), len(V) + 1]]]), 1, model=model)
+
+
+# ---------------------------------------------------------------- NMR on MeshCNN input features (Table 5's ablation)
+
+
+def test_nmr_meshcnn_sizes_and_wiring():
+    torch.manual_seed(0)
+    model = NMR(features="meshcnn").double()
+    assert model.edge_feature_embedding.mlp.layer_in.in_features == 5
+    assert count_parameters(model) == 25_827 - (33 - 5) * 64
+    V, F = bumpy_icosphere()
+    level = subdivision_levels(F, 1)[0]
+    with torch.no_grad():
+        out = model.refine_level(torch.tensor(V), None, level)
+        # by hand: MeshCNN features into E, v_j in the longest half-edge's frame (over s) into G, eq. 10
+        V1 = torch.tensor(midpoint_subdivide(V, F)[0])
+        flaps = torch.as_tensor(level.flaps)
+        R, s = local_frames(V1, flaps)
+        v_j = torch.einsum("nab,nfb->nfa", R, V1[flaps[:, :, 1]] - V1[flaps[:, :1, 0]]) / s[:, None, None]
+        r = model.filter(meshcnn_features(V1, flaps), v_j)
+        expected = V1[len(V):] + s[:, None] * torch.einsum("nab,na->nb", R, r)
+    assert torch.allclose(out[len(V):], expected, atol=1e-12) and torch.equal(out[: len(V)], torch.tensor(V))
+    with pytest.raises(ValueError, match="pass spatial"):
+        model.filter(meshcnn_features(V1, flaps))
+    with pytest.raises(ValueError, match="needs features"):
+        NMR(features="meshcnn", attention_input="centre_l2")
+
+
+def test_nmr_meshcnn_refines_similarity_equivariantly():
+    V, F = bumpy_icosphere()
+    torch.manual_seed(0)
+    model = NMR(features="meshcnn").double()
+    Q = Rotation.random(random_state=4).as_matrix()
+    W = 7.5 * V @ Q.T + [1.0, -2.0, 3.0]
+    with torch.no_grad():
+        a = model(torch.tensor(V), F, 2)
+        b = model(torch.tensor(W), F, 2)
+    assert all(torch.isfinite(x).all() for x in a)
+    # level 1, where the frame's longest half-edge is unambiguous (elsewhere rounding picks the frame)
+    level = subdivision_levels(F, 1)[0]
+    P1 = midpoint_subdivide(V, F)[0]
+    lengths = np.sort(np.linalg.norm(P1[level.flaps[:, :, 1]] - P1[level.flaps[:, :, 0]], axis=2), axis=1)
+    clear = lengths[:, -1] - lengths[:, -2] > 1e-9 * lengths[:, -1]
+    assert clear.mean() > 0.5
+    expected = 7.5 * a[0].numpy() @ Q.T + [1.0, -2.0, 3.0]
+    assert np.allclose(b[0].numpy()[len(V):][clear], expected[len(V):][clear], atol=1e-9)
+
+
+def test_nmr_meshcnn_checkpoint_roundtrip(tmp_path):
+    torch.manual_seed(0)
+    model = NMR(features="meshcnn")
+    save_checkpoint(tmp_path / "m.pt", model)
+    loaded = model_from_checkpoint_dict(torch.load(tmp_path / "m.pt", weights_only=True), "m.pt")
+    assert loaded.config == model.config and loaded.config["features"] == "meshcnn"
+    assert all(torch.equal(v, w) for v, w in zip(model.state_dict().values(), loaded.state_dict().values()))

@@ -31,9 +31,7 @@ from nmr_lite.mesh import boundary_loops, MeshError, validate_mesh
 from nmr_lite.mesh_io import load_mesh, save_mesh
 from nmr_lite.model import NMR
 from nmr_lite.subdivision import subdivide
-from tests.test_train import (
-    write_set,  # the small ellipsoid pairs of the training tests
-)
+from tests.fixtures import write_set  # the small ellipsoid pairs of the training tests
 
 ICO = trimesh.creation.icosphere(2)
 V_ICO, F_ICO = np.asarray(ICO.vertices), np.asarray(ICO.faces)

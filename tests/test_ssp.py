@@ -1,4 +1,8 @@
-"""Successive self-parameterization: decimation, the coarse-to-fine map, training pairs."""
+"""Successive self-parameterization: decimation, the coarse-to-fine map, training pairs.
+
+On open meshes SSP keeps the rim (boundary vertices move only along it, every loop survives), its map
+still lands on the fine surface without flipped subfaces, and boundary points land on the fine boundary.
+"""
 
 import igl
 import numpy as np
@@ -17,9 +21,10 @@ from nmr_lite.data import (
     make_pair,
     make_training_set,
 )
-from nmr_lite.mesh import MeshError, normalize_unit_cube, validate_mesh
+from nmr_lite.mesh import boundary_loops, MeshError, normalize_unit_cube, validate_mesh
 from nmr_lite.mesh_io import load_mesh, save_mesh
-from nmr_lite.topology import subdivision_barycentric, subdivision_levels
+from nmr_lite.topology import half_edge_twins, subdivision_barycentric, subdivision_levels
+from tests.fixtures import OPEN_PATCHES, PATCH_LOOPS, rim_half_edges, wavy_cylinder
 
 
 def bumpy_sphere():
@@ -172,7 +177,7 @@ def test_bad_arguments():
         ssp.decimate(V, F, len(F), progress=False)
     with pytest.raises(ValueError, match="method"):
         make_pair(V, F, 200, method="nearest", progress=False)
-    with pytest.raises(MeshError, match="unreferenced"):  # open meshes are fine (tests/test_open_data.py)
+    with pytest.raises(MeshError, match="unreferenced"):  # open meshes are fine (the tests below)
         ssp.decimate(np.concatenate([V, [[9.0, 9.0, 9.0]]]), F, 200, progress=False)
 
 
@@ -206,3 +211,106 @@ def test_coarse_mesh_and_pose_files(tmp_path):
         assert np.array_equal(Gc, Fc) and np.array_equal(Gg, F)
         # the coarse mesh was posed with the same map as the fine one: it still lies on it
         assert np.sqrt(igl.point_mesh_squared_distance(Wc, Wg, Gg)[0].max()) < 0.02, name
+
+
+# ---------------------------------------------------------------- meshes with boundary
+
+
+def test_the_open_test_meshes_are_what_they_say():
+    for name, (V, F) in OPEN_PATCHES.items():
+        validate_mesh(V, F, name, allow_boundary=True)
+        assert len(boundary_loops(F)) == PATCH_LOOPS[name] and 600 <= len(F) <= 1200, (name, len(F))
+
+
+@pytest.mark.parametrize("seed", [None, 2])
+@pytest.mark.parametrize("name", sorted(OPEN_PATCHES))
+def test_decimation_keeps_the_rim(name, seed):
+    V, F = OPEN_PATCHES[name]
+    dec = ssp.decimate(V, F, 200, seed=seed, progress=False)
+    validate_mesh(dec.V, dec.F, name, allow_boundary=True)
+    assert len(dec.F) in (199, 200)
+    loops = boundary_loops(dec.F)
+    assert len(loops) == PATCH_LOOPS[name] and min(len(loop) for loop in loops) >= 3
+    fine_rim = np.zeros(len(V), dtype=bool)
+    fine_rim[rim_half_edges(F)[0]] = True
+    coarse_rim = np.zeros(len(dec.V), dtype=bool)
+    coarse_rim[rim_half_edges(dec.F)[0]] = True
+    # rim vertices are fine rim vertices and interior ones stay inside (where they lie on the fine
+    # surface, the map says: the next test)
+    assert np.array_equal(coarse_rim, fine_rim[dec.vertex_ids])
+    # no interior edge joining two boundary vertices was collapsed: the Euler characteristic is the fine one
+    euler = lambda W, G: len(W) - len(np.unique(np.sort(G[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), 1), axis=0)) + len(G)
+    assert euler(dec.V, dec.F) == euler(V, F)
+
+
+@pytest.mark.parametrize("name", sorted(OPEN_PATCHES))
+def test_ground_truth_on_the_fine_surface_unflipped_and_the_rim_on_the_rim(name):
+    V, F = OPEN_PATCHES[name]
+    pair = make_pair(V, F, 200, levels=2, seed=1, progress=False)
+    Vn = normalize_unit_cube(V, authors=True)[0].astype(np.float64)
+    gt = pair.gt.astype(np.float64)
+    assert np.sqrt(igl.point_mesh_squared_distance(gt, Vn, F)[0].max()) <= 1e-6, name
+    assert max(flipped_fractions(pair)) <= 0.002, (name, flipped_fractions(pair))
+    # the finest level's boundary vertices map onto the fine mesh's boundary polyline
+    finest = subdivision_levels(pair.F, 2)[-1].faces
+    on_rim = np.unique(np.concatenate(rim_half_edges(finest)))
+    a, b = rim_half_edges(F)
+    A, B, P = Vn[a][None], Vn[b][None], gt[on_rim][:, None]
+    t = np.clip(((P - A) * (B - A)).sum(2) / ((B - A) ** 2).sum(2), 0, 1)
+    assert np.linalg.norm(P - (A + t[..., None] * (B - A)), axis=2).min(1).max() < 1e-6, name
+    # and the map lands in real fine faces, with valid barycentric coordinates
+    dec = ssp.decimate(Vn, F, 200, seed=1, progress=False)
+    T, W = ssp.map_to_fine_faces(dec, *subdivision_barycentric(dec.F, 1)[:2])
+    assert {tuple(sorted(t)) for t in T.tolist()} <= {tuple(sorted(f)) for f in F.tolist()}
+    assert W.min() >= 0 and np.allclose(W.sum(1), 1)
+
+
+def test_boundary_quadrics_are_the_rim_planes():
+    V, F = OPEN_PATCHES["hemisphere"]
+    Q = ssp.vertex_quadrics(V, F, boundary_weight=3.0) - ssp.vertex_quadrics(V, F, boundary_weight=0.0)
+    expected = np.zeros_like(Q)  # explicitly, edge by edge
+    for a, b, face in zip(*rim_half_edges(F), np.flatnonzero(half_edge_twins(F) < 0) // 3):
+        p, q, r = V[F[face]]
+        n = np.cross(q - p, r - p)
+        m = np.cross(V[b] - V[a], n / np.linalg.norm(n))
+        m /= np.linalg.norm(m)
+        plane = np.append(m, -m @ V[a])
+        for v in (a, b):
+            expected[v] += 3.0 * np.sum((V[b] - V[a]) ** 2) * np.outer(plane, plane)
+    assert np.allclose(Q, expected, atol=1e-12)
+    Vc, Fc = np.asarray(trimesh.creation.icosphere(2).vertices), np.asarray(trimesh.creation.icosphere(2).faces)
+    assert np.array_equal(ssp.vertex_quadrics(Vc, Fc, 3.0), ssp.vertex_quadrics(Vc, Fc, 0.0))  # closed: no planes
+
+
+def test_collapse_cost_kinds():
+    V, F = OPEN_PATCHES["heightfield"]
+    Q = ssp.vertex_quadrics(V, F)
+    rng = np.random.default_rng(0)
+    e = F[rng.integers(len(F), size=40)][:, :2]
+    Qe, pa, pb = Q[e[:, 0]] + Q[e[:, 1]], V[e[:, 0]], V[e[:, 1]]
+    free = ssp.collapse_cost(Qe, pa, pb)
+    assert all(np.array_equal(x, y) for x, y in zip(free, ssp.collapse_cost(Qe, pa, pb, np.zeros(40, dtype=int))))
+    cost, pos = ssp.collapse_cost(Qe, pa, pb, np.ones(40, dtype=int))
+    assert np.array_equal(pos, pa) and np.allclose(cost, np.einsum("ki,kij,kj->k", np.c_[pa, np.ones(40)], Qe, np.c_[pa, np.ones(40)]))
+    cost, pos = ssp.collapse_cost(Qe, pa, pb, np.full(40, 2))
+    t = np.linspace(0, 1, 1001)
+    H = np.concatenate([pa[:, None] + t[None, :, None] * (pb - pa)[:, None], np.ones((40, len(t), 1))], axis=2)
+    sampled = np.einsum("kti,kij,ktj->kt", H, Qe, H).min(1)
+    assert np.all(cost <= sampled + 1e-12) and np.all(cost >= sampled - 1e-6 * (1 + sampled))
+    s = ((pos - pa) * (pb - pa)).sum(1) / ((pb - pa) ** 2).sum(1)
+    assert np.allclose(pos, pa + s[:, None] * (pb - pa)) and s.min() >= 0 and s.max() <= 1
+
+
+def test_decimation_keeps_every_loop_at_three_vertices_or_more():
+    V, F = wavy_cylinder(n=6, m=4)  # 48 faces, two loops of 6; a tube needs 6 faces at least
+    with pytest.warns(UserWarning, match="decimation stopped"):
+        dec = ssp.decimate(V, F, 4, seed=0, progress=False)
+    assert len(boundary_loops(dec.F)) == 2 and min(len(loop) for loop in boundary_loops(dec.F)) >= 3
+
+
+def test_decimation_refuses_non_manifold_meshes():
+    V, F = OPEN_PATCHES["heightfield"]
+    r = int(rim_half_edges(F)[0][0])  # a triangle hung on a rim vertex by its corner: a bowtie
+    Vb = np.concatenate([V, V[r] + [[0, -0.1, 0.5], [0.1, -0.1, 0.5]]])
+    with pytest.raises(MeshError, match="non-manifold"):
+        ssp.decimate(Vb, np.concatenate([F, [[r, len(V), len(V) + 1]]]), 200, progress=False)

@@ -8,7 +8,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from nmr_lite.cli import main
-from nmr_lite.mesh import validate_mesh
+from nmr_lite.mesh import boundary_loops, validate_mesh
 from nmr_lite.mesh_io import load_mesh, save_mesh
 from nmr_lite.subdivision import (
     SCHEMES,
@@ -22,7 +22,8 @@ from nmr_lite.subdivision import (
     modified_butterfly_weights,
     subdivide,
 )
-from nmr_lite.topology import edge_topology, midpoint_subdivide, vertex_valence
+from nmr_lite.topology import edge_topology, midpoint_subdivide, opposite_vertex_dict, vertex_valence
+from tests.fixtures import fan, SQUARE
 
 TWINS = {
     "loop": (loop_subdivide, loop_subdivide_explicit, [{}, {"rule": "warren"}]),
@@ -276,3 +277,156 @@ def test_cli_refine_offers_every_scheme(tmp_path, method):
     assert main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "out.obj"), "--levels", "2", "--method", method]) == 0
     V, F = load_mesh(tmp_path / "out.obj")
     assert np.allclose(V, subdivide(box.vertices, box.faces, 2, method)[-1][0], atol=1e-6)
+
+
+# ---------------------------------------------------------------- boundary rules on meshes with boundary
+
+
+OPEN_TWINS = [(loop_subdivide, loop_subdivide_explicit, {}), (loop_subdivide, loop_subdivide_explicit, {"rule": "warren"}),
+         (butterfly_subdivide, butterfly_subdivide_explicit, {}), (butterfly_subdivide, butterfly_subdivide_explicit, {"w": 0.02}),
+         (modified_butterfly_subdivide, modified_butterfly_subdivide_explicit, {}),
+         (modified_butterfly_subdivide, modified_butterfly_subdivide_explicit, {"w": 0.03})]
+
+
+@pytest.mark.parametrize("vectorized, looped, kw", OPEN_TWINS, ids=[f"{v.__name__}{kw}" for v, _, kw in OPEN_TWINS])
+def test_explicit_and_vectorized_schemes_agree_on_open_meshes(open_mesh, vectorized, looped, kw):
+    name, V, F = open_mesh
+    V1, F1 = vectorized(V, F, **kw)
+    V2, F2 = looped(V, F, **kw)
+    assert np.allclose(V1, V2, rtol=0, atol=1e-12) and np.array_equal(F1, F2), name
+    assert np.array_equal(F1, midpoint_subdivide(V, F)[1]) and np.isfinite(V1).all()
+
+
+@pytest.mark.parametrize("method", sorted(SCHEMES))
+def test_schemes_are_affine_invariant_on_open_meshes(open_mesh, method):
+    """Every rule, reflected wings included, is an affine combination: S(A V + t) = A S(V) + t."""
+    _, V, F = open_mesh
+    A, t = np.array([[1.2, 0.3, -0.1], [0.0, 0.8, 0.4], [0.2, -0.5, 1.1]]), np.array([3.0, -1.0, 2.0])
+    assert np.allclose(SCHEMES[method](V @ A.T + t, F)[0], SCHEMES[method](V, F)[0] @ A.T + t, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", sorted(SCHEMES))
+def test_the_boundary_is_computed_from_boundary_vertices_only(open_mesh, method):
+    """Moving interior vertices leaves every boundary vertex of the result where it was, to the bit."""
+    _, V, F = open_mesh
+    rim = np.zeros(len(V), dtype=bool)
+    rim[np.concatenate(boundary_loops(F))] = True
+    moved = V + np.where(rim[:, None], 0.0, np.random.default_rng(2).standard_normal(V.shape))
+    V1, F1 = SCHEMES[method](V, F)
+    W1, _ = SCHEMES[method](moved, F)
+    fine_rim = np.concatenate(boundary_loops(F1))
+    assert np.array_equal(V1[fine_rim], W1[fine_rim])
+    if (~rim).any():
+        assert not np.array_equal(V1, W1)
+
+
+def test_loop_boundary_is_the_cubic_b_spline_of_the_boundary_polygon(open_mesh):
+    """Along each boundary loop Loop is the 1-D cubic B-spline rule: 1/8 (p_-1 + 6 p + p_+1) and 1/2 (p + p_+1)."""
+    _, V, F = open_mesh
+    curves = [V[loop] for loop in boundary_loops(F)]
+    Vl, Fl = V, F
+    for _ in range(3):
+        Vl, Fl = loop_subdivide(Vl, Fl)
+        curves = [np.stack([(np.roll(p, 1, 0) + 6 * p + np.roll(p, -1, 0)) / 8, (p + np.roll(p, -1, 0)) / 2], axis=1).reshape(-1, 3)
+                  for p in curves]
+        loops = boundary_loops(Fl)  # each starts at its smallest vertex, an old one: the coarse loop's start
+        assert [len(loop) for loop in loops] == [len(p) for p in curves]
+        assert all(np.allclose(Vl[loop], p, rtol=0, atol=1e-12) for loop, p in zip(loops, curves))
+
+
+def _ml(V, F, name):
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(np.asarray(V, dtype=np.float64), np.asarray(F)))
+    getattr(ms, f"meshing_surface_subdivision_{name}")(iterations=1, threshold=pymeshlab.PercentageValue(0))
+    m = ms.current_mesh()
+    return m.vertex_matrix(), m.face_matrix().astype(np.int64)
+
+
+def _reference_order(V, F, V_ref, F_ref):
+    """Our vertex order in PyMeshLab's result: it keeps the old vertices first and in order, and the new vertex
+    on edge (a, b) is the one new vertex next to both a and b. Checks that the faces then coincide."""
+    order = np.concatenate([np.arange(len(V)), _new_vertex_order(len(V), F_ref, edge_topology(F)[0])])
+    inverse = np.empty_like(order)
+    inverse[order] = np.arange(len(order))
+    assert np.array_equal(_canonical_faces(inverse[F_ref]), _canonical_faces(midpoint_subdivide(V, F)[1]))
+    return order
+
+
+def test_loop_matches_pymeshlab_on_open_meshes(open_mesh):
+    """PyMeshLab's Loop (vcglib, loopweight "Loop") has the same boundary rules; measured max |difference| 2.2e-16."""
+    name, V, F = open_mesh
+    V1, _ = loop_subdivide(V, F)
+    V_ml, F_ml = _ml(V, F, "loop")
+    assert np.abs(V_ml[_reference_order(V, F, V_ml, F_ml)] - V1).max() < 1e-12, name
+
+
+def test_butterfly_matches_pymeshlab_where_the_stencils_agree(open_mesh):
+    """PyMeshLab's butterfly (vcglib MidPointButterfly) uses the same four-point rule on boundary edges and the
+    same 8-point stencil where all four wings exist; where a wing is missing across a boundary edge (x, y) of
+    face (x, y, z), vcglib puts z itself in its place, and we its reflection x + y - z. So PyMeshLab's result is
+    ours plus 1/16 (x + y - 2 z) for each missing wing: checked to round-off (2.2e-16 measured); the rule
+    itself moves such vertices by up to 7e-2 on these meshes of extent 1-2."""
+    name, V, F = open_mesh
+    V1, _ = butterfly_subdivide(V, F)
+    V_ml, F_ml = _ml(V, F, "butterfly")
+    V_ml = V_ml[_reference_order(V, F, V_ml, F_ml)]
+    opposite = opposite_vertex_dict(F)
+    vcglib = V1.copy()
+    complete = np.ones(len(V1), dtype=bool)
+    for e, (a, b) in enumerate(edge_topology(F)[0].tolist()):
+        if (a, b) in opposite and (b, a) in opposite:
+            o0, o1 = opposite[(a, b)], opposite[(b, a)]
+            for x, y, z in ((b, o0, a), (o0, a, b), (a, o1, b), (o1, b, a)):
+                if (y, x) not in opposite:
+                    vcglib[len(V) + e] += (V[x] + V[y] - 2 * V[z]) / 16
+                    complete[len(V) + e] = False
+    assert np.abs(V_ml[complete] - V1[complete]).max() < 1e-12, name  # old vertices, boundary edges, full stencils
+    assert np.abs(V_ml - vcglib).max() < 1e-12, name
+
+
+def test_hand_worked_square_of_two_triangles():
+    """The square (0,0,0), (1,0,0), (1,1,1), (0,1,0) cut along (0, 2): loop 0 -> 1 -> 2 -> 3.
+
+    New vertices 4..8 sit on the edges (0, 1), (0, 2), (0, 3), (1, 2), (2, 3); only (0, 2) is interior.
+    Loop: boundary vertices 3/4 v + 1/8 (neighbours on the loop), boundary edges their midpoints, (0, 2)
+    3/8 (v0 + v2) + 1/8 (v1 + v3). Butterfly: four-point 9/16, -1/16 along the loop (edge (0, 1) uses v3 and
+    v2); on (0, 2) all four wings are reflected, which cancels the 1/8 and -1/16 terms: the midpoint.
+    Modified butterfly: the same (both ends of (0, 2) are boundary vertices).
+    """
+    V, F = SQUARE
+    loop = np.array([[1 / 8, 1 / 8, 0], [7 / 8, 1 / 8, 1 / 8], [7 / 8, 7 / 8, 3 / 4], [1 / 8, 7 / 8, 1 / 8],
+                     [1 / 2, 0, 0], [1 / 2, 1 / 2, 3 / 8], [0, 1 / 2, 0], [1, 1 / 2, 1 / 2], [1 / 2, 1, 1 / 2]])
+    butterfly = np.vstack([V, [[1 / 2, -1 / 8, -1 / 16], [1 / 2, 1 / 2, 1 / 2], [-1 / 8, 1 / 2, -1 / 16],
+                               [9 / 8, 1 / 2, 9 / 16], [1 / 2, 9 / 8, 9 / 16]]])
+    assert np.array_equal(loop_subdivide(V, F)[0], loop)
+    assert np.array_equal(loop_subdivide(V, F, rule="warren")[0], loop)  # no interior vertex: beta unused
+    assert np.array_equal(butterfly_subdivide(V, F)[0], butterfly)
+    assert np.array_equal(modified_butterfly_subdivide(V, F)[0], butterfly)
+    assert np.array_equal(butterfly_subdivide(V, F, w=0)[0], midpoint_subdivide(V, F)[0])  # w = 0: midpoint, rims too
+
+
+def test_modified_butterfly_next_to_the_boundary():
+    """A fan: centre 0 interior, spokes (0, r) interior edges with a boundary end r, rim edges on the boundary.
+
+    Valence 5: a spoke uses the centre's K = 5 rule alone, 3/4 c + sum_j s_j r_j from r. Valence 6 (regular):
+    the 8-point stencil with the two wings beyond the rim reflected. The rim: the four-point rule.
+    """
+    V, F = fan(5)
+    V1, _ = modified_butterfly_subdivide(V, F)
+    E = edge_topology(F)[0].tolist()
+    s = modified_butterfly_weights(5, np.arange(5))
+    for r in range(1, 6):
+        ring = [1 + (r - 1 + j) % 5 for j in range(5)]  # counter-clockwise about the centre, from r
+        assert np.allclose(V1[6 + E.index([0, r])], 3 / 4 * V[0] + s @ V[ring], atol=1e-15)
+    V, F = fan(6)
+    V1, _ = modified_butterfly_subdivide(V, F)
+    E = edge_topology(F)[0].tolist()
+    c, r = V[0], V[1:]
+    for k in range(6):
+        r0, r1, r2, r4, r5 = (r[(k + d) % 6] for d in (0, 1, 2, 4, 5))
+        wings = (r0 + r1 - c) + r2 + (r5 + r0 - c) + r4  # across (r0, r1) and (r5, r0): none, reflected
+        expected = (c + r0) / 2 + (r1 + r5) / 8 - wings / 16
+        assert np.allclose(V1[7 + E.index([0, 1 + k])], expected, atol=1e-15)
+        rim = [min(1 + k, 1 + (k + 1) % 6), max(1 + k, 1 + (k + 1) % 6)]
+        four = 9 / 16 * (r0 + r1) - 1 / 16 * (r5 + r2)  # along the loop r5 -> r0 -> r1 -> r2
+        assert np.allclose(V1[7 + E.index(rim)], four, atol=1e-15)

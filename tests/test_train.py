@@ -9,13 +9,12 @@ import pytest
 import torch
 import torch.multiprocessing as mp
 import trimesh
-from scipy.spatial.transform import Rotation
 
 from nmr_lite import load_checkpoint, save_mesh
 from nmr_lite.ablations import run_ablations, variant_config
+from nmr_lite.checkpoint import CheckpointError
 from nmr_lite.cli import main
-from nmr_lite.batches import collate, load_samples
-from nmr_lite.data import save_pair, TrainingPair
+from nmr_lite.data import load_pair, save_pair
 from nmr_lite.mesh import MeshError
 from nmr_lite.topology import subdivision_levels
 from nmr_lite.train import (
@@ -26,41 +25,11 @@ from nmr_lite.train import (
     train,
 )
 from nmr_lite.viz import plot_history
+from tests.fixtures import ellipsoid_pair, write_set
 
 matplotlib.use("Agg")
 
-
-def ellipsoid_pair(name, seed, levels=2):
-    """Icosphere (20 or 80 faces) mapped to a random ellipsoid; ground truth = midpoints pushed onto it."""
-    rng = np.random.default_rng(seed)
-    ico = trimesh.creation.icosphere(seed % 2)
-    V = ico.vertices
-    for level in subdivision_levels(ico.faces, levels):
-        mid = V[level.edges].mean(axis=1)
-        V = np.concatenate([V, mid / np.linalg.norm(mid, axis=1, keepdims=True)])
-    A = np.diag(rng.uniform(0.5, 1.5, 3)) @ Rotation.random(random_state=seed).as_matrix()
-    return TrainingPair(name, (ico.vertices @ A.T).astype(np.float32), ico.faces, (V @ A.T).astype(np.float32), levels)
-
-
-def write_set(folder, n, seed=0):
-    folder.mkdir(parents=True, exist_ok=True)
-    for i in range(n):
-        save_pair(folder / f"e{i}.npz", ellipsoid_pair(f"e{i}", seed + i))
-    return folder
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Tiny meshes train several times faster on one thread than on two busy cores."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
-@pytest.fixture
-def data(tmp_path):
-    return write_set(tmp_path / "train", 4), write_set(tmp_path / "val", 2, seed=100)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def small(**overrides):
@@ -73,39 +42,6 @@ def weights(model):
 
 def same(a, b):
     return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-
-
-def test_collate_joins_meshes_into_one_disjoint_union(data):
-    samples = load_samples(data[0], 2)[:3]
-    batch = collate(samples)
-    for mine, direct in zip((ops.level for ops in batch.topology), subdivision_levels(batch.F, 2)):  # the union's own
-        assert np.array_equal(mine.edges, direct.edges) and mine.n_coarse == direct.n_coarse
-        assert np.array_equal(np.unique(np.sort(mine.faces, axis=1), axis=0), np.unique(np.sort(direct.faces, axis=1), axis=0))
-    for l, ops in enumerate(batch.topology):  # every mesh's own topology, read through the union's gt
-        for key in ("edges", "faces", "flaps"):  # the same elements, as rows of vertex positions
-            union = batch.gt[torch.as_tensor(getattr(ops.level, key))].flatten(1).numpy()
-            own = torch.cat([s.gt[torch.as_tensor(getattr(s.topology[l].level, key))] for s in samples])
-            own = own.flatten(1).numpy()
-            assert len(union) == len(own) and np.array_equal(np.unique(union, axis=0), np.unique(own, axis=0)), key
-        sizes = [s.topology[l].level.n_coarse + len(s.topology[l].level.edges) for s in samples]
-        expected = torch.cat([torch.full((n,), 1 / (3 * n)) for n in sizes])  # 1 / (K nV_l(k))
-        torch.testing.assert_close(batch.weights[l].sort().values, expected.sort().values)
-
-
-@pytest.mark.parametrize("kind, levels", [("nmr", 1), ("ns", 2)])
-def test_one_forward_on_a_batch_equals_one_per_mesh(data, kind, levels):
-    # NMR over one level only: from level 2 on, float rounding in bigger matrix products can flip the
-    # exact longest-edge ties between the two halves of a split edge (docs/reference.md, Tie-breaking) and so the frame.
-    # Neural subdivision has no such ties and recomputes its edges from the faces, so two levels
-    # check that the union numbers new vertices as subdivision_levels would.
-    samples = load_samples(data[0], levels)[:3]
-    torch.manual_seed(0)
-    model = build_model(TrainConfig(model=kind))
-    with torch.no_grad():  # each mesh's own refinement as its "ground truth"
-        samples = [s._replace(gt=model(s.V, s.F, levels, topology=s.topology)[-1]) for s in samples]
-        batch = collate(samples)
-        union = model(batch.V, batch.F, levels, topology=batch.topology)[-1]
-    torch.testing.assert_close(union, batch.gt, rtol=0, atol=1e-5)
 
 
 def test_epoch_order_shards_a_seeded_shuffle():
@@ -283,3 +219,50 @@ def test_training_on_several_folders_sees_every_pair_and_records_them(data, tmp_
     assert source["train"]["path"] == [str(data[0].resolve()), str((extra / "e1.npz").resolve())]
     joined = train(small(epochs=1), [data[0], extra], None, tmp_path / "api", progress=False)
     assert joined.history[0]["train"] > 0
+
+
+# ---------------------------------------------------------------- meshes with boundary, and warm starts
+
+
+def test_training_on_open_pairs_needs_a_boundary_network(open_pairs, tmp_path):
+    config = TrainConfig(epochs=2, levels=2, batch_meshes=2, model_kwargs={"boundary": True}, lr=0.004)
+    result = train(config, open_pairs, out_dir=tmp_path / "run", progress=False)
+    assert len(result.history) == 2 and all(np.isfinite(row["train"]) for row in result.history)
+    with pytest.raises(ValueError, match=r"have a boundary .*NMR\(boundary=True\)"):
+        train(TrainConfig(epochs=1, levels=2), open_pairs, out_dir=tmp_path / "closed", progress=False)
+    assert not (tmp_path / "closed").exists()
+    pair = load_pair(open_pairs / "cylinder.npz")
+    with torch.no_grad():
+        (P,) = result.model(torch.as_tensor(pair.V), pair.F, levels=1)
+    assert P.shape == (len(pair.gt_level(1)), 3) and torch.isfinite(P).all()
+
+
+def test_warm_start_from_a_closed_model_keeps_its_closed_outputs_and_learns_the_rim(open_pairs, tmp_path, capsys):
+    closed = load_checkpoint("nmr-fish")
+    model = build_model(TrainConfig(model_kwargs={"boundary": True}, init="nmr-fish"))
+    first = model.edge_feature_embedding.mlp.layer_in.weight
+    assert first.shape[1] == closed.edge_feature_embedding.mlp.layer_in.weight.shape[1] + 1
+    assert torch.equal(first[:, -1], torch.zeros(len(first)))  # the boundary flag's column starts at 0
+    ico = trimesh.creation.icosphere(1)
+    V, F = torch.as_tensor(ico.vertices, dtype=torch.float32), ico.faces
+    with torch.no_grad():
+        for ours, theirs in zip(model(V, F, levels=2), closed(V, F, levels=2)):
+            assert torch.equal(ours, theirs)
+    # the command line: --boundary builds NMR(boundary=True), --init starts it from the shipped model
+    code = main(["train", str(open_pairs), "-o", str(tmp_path / "run"), "--epochs", "1", "--levels", "2",
+                 "--boundary", "--init", "nmr-fish"])
+    assert code == 0 and "best.pt" in capsys.readouterr().out
+    trained = load_checkpoint(tmp_path / "run" / "best.pt")
+    assert trained.boundary and trained.metadata["train_config"]["init"] == "nmr-fish"
+    assert not torch.equal(trained.edge_feature_embedding.mlp.layer_in.weight[:, -1], first[:, -1])
+
+
+def test_warm_start_refuses_another_network():
+    with pytest.raises(ValueError, match="ns-fish: holds NeuralSubdivision, not the NMR being trained"):
+        build_model(TrainConfig(init="ns-fish"))
+    with pytest.raises(ValueError, match="holds NMR with features='p\\+l1\\+l2', not the features='p'"):
+        build_model(TrainConfig(model_kwargs={"features": "p"}, init="nmr-fish"))
+    with pytest.raises(ValueError, match="nmr-open: holds NMR with boundary=True, not the boundary=False"):
+        build_model(TrainConfig(init="nmr-open"))
+    with pytest.raises(CheckpointError, match="no such checkpoint"):
+        build_model(TrainConfig(init="missing.pt"))

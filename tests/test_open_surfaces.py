@@ -1,29 +1,25 @@
-"""Open training families and open test shapes, and the ``open`` set of make-data.
+"""Open training families and open test shapes (nmr_lite.open_surfaces).
 
 Every member is edge-manifold, consistently oriented and one piece, with its
 designed number of boundary loops, near-equilateral triangles and a rim
 sampled at the edge length; deterministic, seeds differ; its points lie on
 the smooth surface; SSP pairs and coarse test inputs are made from it.
+make-data's ``open`` set: tests/test_datasets.py.
 """
-
-from pathlib import Path
 
 import igl
 import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite import datasets
-from nmr_lite.data import coarse_mesh, load_pair, make_pair
+from nmr_lite.data import coarse_mesh, make_pair
 from nmr_lite.datasets import OPEN_SETS
 from nmr_lite.open_surfaces import OPEN_FAMILIES, OPEN_TEST_SHAPES, open_test_shape
 from nmr_lite.mesh import boundary_loops, triangle_quality, validate_mesh
-from nmr_lite.mesh_io import load_mesh
 from nmr_lite.topology import half_edge_twins, half_edges
+from tests.fixtures import OPEN_SHAPE_LOOPS
 
 SIZE = 600
-LOOPS = {"open_fish": 1, "shell": 1, "tube": 2, "heightfield": 1,
-         "bumpy_hemisphere": 1, "terrain": 1, "pinched_cylinder": 2, "cloth": 1, "mask": 3}
 
 
 def _make(name, seed):
@@ -40,11 +36,11 @@ def meshes():
 
 
 def test_every_open_shape_is_valid_with_its_loops_and_near_equilateral(meshes):
-    assert set(LOOPS) == set(OPEN_FAMILIES) | set(OPEN_TEST_SHAPES)
+    assert set(OPEN_SHAPE_LOOPS) == set(OPEN_FAMILIES) | set(OPEN_TEST_SHAPES)
     for (name, seed), (V, F) in meshes.items():
         validate_mesh(V, F, f"{name} {seed}", allow_boundary=True)
         assert V.dtype == np.float64 and F.dtype == np.int64
-        assert len(boundary_loops(F)) == LOOPS[name], (name, seed)
+        assert len(boundary_loops(F)) == OPEN_SHAPE_LOOPS[name], (name, seed)
         assert len(trimesh.Trimesh(V, F, process=False).split(only_watertight=False)) == 1, (name, seed)
         assert 0.8 * SIZE <= len(F) <= 1.2 * SIZE, (name, seed, len(F))
         quality = triangle_quality(V, F)
@@ -113,45 +109,3 @@ def test_ssp_pairs_and_coarse_inputs_of_open_shapes(meshes):
     validate_mesh(Vc, Fc, "coarse mask", allow_boundary=True)
     assert len(boundary_loops(Fc)) == 3
     assert igl.point_mesh_squared_distance(Vc, Vn, F)[0].max() < 1e-10  # the coarse vertices lie on the fine surface
-
-
-def test_make_data_makes_the_open_set(tmp_path, monkeypatch):
-    monkeypatch.setattr(datasets, "OPEN_SETS", {"open_train": [("tube", 0, 1)], "open_val": [("heightfield", 0, 1)]})
-    monkeypatch.setattr(datasets, "OPEN_TEST_SHAPES", {"mask": OPEN_TEST_SHAPES["mask"]})
-    kwargs = dict(n_faces=150, levels=1, fine_faces=1500, style_faces=150, open_fine_faces=1500, sets=["open"],
-                  workers=1)
-    counts = datasets.make_data_small(tmp_path, **kwargs)
-    assert counts == {"open_train": 1, "open_val": 1, "test_open": 1}
-    pair = load_pair(tmp_path / "open_train" / "tube0_000.npz")
-    assert pair.levels == 1 and len(pair.F) <= 180 and len(boundary_loops(pair.F)) == 2
-    assert len(boundary_loops(load_pair(tmp_path / "open_val" / "heightfield0_100.npz").F)) == 1
-    for part in ("coarse", "gt"):
-        V, F = load_mesh(tmp_path / "test_open" / f"mask_{part}.ply", validate=False)
-        validate_mesh(V, F, part, allow_boundary=True)
-        assert len(boundary_loops(F)) == 3
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["open_train", "open_val", "test_open"]
-    with pytest.raises(ValueError, match="already holds 4 file"):
-        datasets.make_data_small(tmp_path, **kwargs)
-
-
-DATA = Path(__file__).resolve().parents[1] / "data_small"
-
-
-def test_data_small_holds_the_open_sets():
-    """What make-data wrote into data_small: every open test shape's pair, and open pairs with their loops."""
-    for name in OPEN_TEST_SHAPES:
-        (Vc, Fc), (Vg, Fg) = (load_mesh(DATA / "test_open" / f"{name}_{part}.ply", validate=False)
-                              for part in ("coarse", "gt"))
-        for V, F, part in ((Vc, Fc, "coarse"), (Vg, Fg, "gt")):
-            validate_mesh(V, F, f"{name} {part}", allow_boundary=True)
-            assert len(boundary_loops(F)) == LOOPS[name], (name, part)
-        assert 480 <= len(Fc) <= 500 and len(Fg) > 15 * len(Fc)
-        assert Vg.min() == 0 and Vg.max() == 1  # the gt's unit cube
-        assert np.sqrt(igl.point_mesh_squared_distance(Vc, Vg, Fg)[0].max()) < 1e-6  # coarse vertices on the fine surface
-    for folder, entries in OPEN_SETS.items():
-        paths = sorted((DATA / folder).glob("*.npz"))
-        assert len(paths) == sum(count for _, _, count in entries), folder
-        for path in paths:
-            pair = load_pair(path)
-            family = path.stem.rstrip("_0123456789")  # open_fish0_000 -> open_fish
-            assert pair.levels == 3 and len(boundary_loops(pair.F)) == LOOPS[family], path.name

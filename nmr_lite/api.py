@@ -16,6 +16,7 @@ import os
 import numpy as np
 import torch
 
+from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_str
 from nmr_lite.checkpoint import DEFAULT_MODEL, load_checkpoint
 from nmr_lite.mesh import (
     MeshError,
@@ -121,8 +122,8 @@ def check_refinement_size(n_faces, levels, kind="network", force=False, name="<a
 
     Raises
     ------
-    ValueError
-        If ``levels < 1``.
+    nmr_lite.arguments.ArgumentError
+        If ``levels`` is not an integer of at least 1 (``force`` skips only the memory check).
     RefinementError
         Giving the faces and the memory needed, the memory available, and the
         largest level that fits; ``force=True`` skips the check.
@@ -135,9 +136,8 @@ def check_refinement_size(n_faces, levels, kind="network", force=False, name="<a
     ...
     nmr_lite.api.RefinementError: ico.obj: level 30 has 23,058,430,092,136,939,520 faces and needs about ...
     """
-    if levels < 1:
-        raise ValueError(f"levels must be at least 1, got {levels}")
-    if force:
+    levels = check_int("levels", levels, minimum=1)
+    if check_bool("force", force):
         return
     sizes, free = refinement_size(n_faces, levels, kind), available_memory()
     faces, need = sizes[-1]
@@ -195,12 +195,12 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     float64 geometry and the network's float32 MLPs, and mapped back in
     float64; each level's topology is built when that level is made. With
     ``normalization="authors"`` the unit cube and the geometry are float32
-    instead, as in the authors' code. Before any level is made, the levels'
-    memory is checked (:func:`check_refinement_size`), then the mesh
+    instead, as in the authors' code. Every check runs when it is called,
+    before it returns the levels to iterate over: every argument's type and
+    range (:mod:`nmr_lite.arguments`), the levels' memory
+    (:func:`check_refinement_size`), the mesh
     (:func:`nmr_lite.mesh.validate_mesh`, boundaries allowed), then the model
-    is loaded and an open mesh refused if the model has no boundary support; being a
-    generator, it runs these checks when the first level is asked for, not
-    when it is called.
+    is loaded and an open mesh refused if the model has no boundary support.
 
     :func:`refine` and :func:`nmr_lite.benchmark.run_benchmark` run it.
 
@@ -209,14 +209,15 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     V : (nV, 3) float array
     F : (nF, 3) int array
     levels : int
-        Number of refinement levels.
+        Number of refinement levels, at least 1.
     model : torch.nn.Module or str or Path, optional
         A network, or what :func:`load_checkpoint` accepts; :data:`DEFAULT_MODEL`
         if omitted.
-    device : str
-        ``"cpu"`` or ``"cuda"``.
+    device : str or torch.device
+        ``"cpu"``, ``"cuda"`` or ``"cuda:N"``; a GPU is checked for only where
+        a network runs.
     chunk_size : int
-        New vertices per network call; bounds memory on big meshes.
+        New vertices per network call, at least 1; bounds memory on big meshes.
     name : str
         Where the mesh came from, for error messages.
     normalization : {"float64", "authors"}
@@ -230,21 +231,26 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         :data:`nmr_lite.subdivision.SCHEMES` (``"midpoint"``, ``"loop"``,
         ``"butterfly"``, ``"modified-butterfly"``; ``_`` for ``-`` is accepted).
 
-    Yields
-    ------
-    (V_l, F_l)
-        For levels 1..levels, in order: ``(nV_l, 3)`` float64 positions in the
-        input's coordinates (old vertices first, then one per edge, as
-        :func:`nmr_lite.topology.midpoint_faces` numbers them) and
-        ``(nF_l, 3)`` int64 faces.
+    Returns
+    -------
+    iterator of (V_l, F_l)
+        For levels 1..levels, in order, each made when it is asked for:
+        ``(nV_l, 3)`` float64 positions in the input's coordinates (old
+        vertices first, then one per edge, as
+        :func:`nmr_lite.topology.midpoint_faces` numbers them) and ``(nF_l, 3)``
+        int64 faces.
 
     Raises
     ------
-    ValueError
-        For an unknown ``normalization`` or ``method``, a ``model`` with a
-        classic scheme, or ``levels < 1``.
+    nmr_lite.arguments.ArgumentError
+        For an argument of the wrong type or out of range (``levels`` 2.5 or
+        ``"2"``, ``chunk_size`` 0), an unknown ``normalization`` or
+        ``method``, a ``model`` with a classic scheme, or ``device="cuda"``
+        where torch sees no GPU.
     MeshError
-        For an invalid mesh (an open one, for a network without boundary support).
+        For arrays that are not a mesh (complex or string coordinates
+        included) or an invalid mesh (an open one, for a network without
+        boundary support).
     CheckpointError
         For a ``model`` that names no usable checkpoint.
     RefinementError
@@ -264,27 +270,35 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     >>> [Fl.shape for _, Fl in iter_refine(*square, levels=1, model=NMR(boundary=True))]  # untrained, open
     [(8, 3)]
     """
-    if normalization not in ("float64", "authors"):
-        raise ValueError(f"normalization must be 'float64' or 'authors', got {normalization!r}")
-    scheme = method.replace("_", "-")
+    levels = check_int("levels", levels, minimum=1)
+    normalization = check_str("normalization", normalization, ("float64", "authors"))
+    scheme = check_str("method", method).replace("_", "-")
     if scheme != "nmr" and scheme not in SCHEMES:
-        raise ValueError(f"unknown method {method!r}; choose 'nmr' (a network) or one of {sorted(SCHEMES)}")
+        raise ArgumentError(f"unknown method {method!r}; choose 'nmr' (a network) or one of {sorted(SCHEMES)}")
     if scheme != "nmr" and model is not None:
-        raise ValueError(f"model= applies to the networks (method='nmr'), not to {method!r}")
+        raise ArgumentError(f"model= applies to the networks (method='nmr'), not to {method!r}")
+    if not (model is None or isinstance(model, (str, os.PathLike, torch.nn.Module))):
+        raise ArgumentError(f"model must be a network, a checkpoint file or a shipped model's name, "
+                            f"got {type(model).__name__}")
+    check_device("device", device, used=scheme == "nmr")
+    chunk_size = check_int("chunk_size", chunk_size, minimum=1)
+    name = check_str("name", name)
     V, F = check_arrays(V, _integral_faces(F, name), name)
     check_refinement_size(len(F), levels, "network" if scheme == "nmr" else "scheme", force, name)
     validate_mesh(V, F, name, allow_boundary=True)  # non-manifold meshes are refused by every method
     if scheme != "nmr":
-        for l, (Vl, Fl) in enumerate(iter_subdivide(V, F, levels, scheme), 1):
-            yield _finite(Vl, l, scheme, name), Fl
-        return
+        return ((_finite(Vl, l, scheme, name), Fl) for l, (Vl, Fl) in enumerate(iter_subdivide(V, F, levels, scheme), 1))
     if model is None:
         model = DEFAULT_MODEL
     if not isinstance(model, torch.nn.Module):
         model = load_checkpoint(model, device)
     _refuse_boundary(V, F, name, model)
+    return _network_levels(V, F, levels, model.to(device), device, chunk_size, name, normalization)
+
+
+def _network_levels(V, F, levels, model, device, chunk_size, name, normalization):
+    """The levels of a checked refinement by a network (:func:`iter_refine`), made one by one."""
     Vn, offset, scale = normalize_unit_cube(V, authors=normalization == "authors")
-    model = model.to(device)
     dtype = torch.float32 if normalization == "authors" else torch.float64
     steps = model.iter_levels(torch.as_tensor(Vn, dtype=dtype, device=device), F, levels, chunk_size=chunk_size)
     for l in range(1, levels + 1):

@@ -26,9 +26,10 @@ from matplotlib.figure import Figure  # draws to files without touching pyplot's
 from tqdm.auto import tqdm
 
 from nmr_lite.api import iter_refine
+from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_path
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
 from nmr_lite.mesh import validate_mesh
-from nmr_lite.mesh_io import SUPPORTED_SUFFIXES, load_mesh
+from nmr_lite.mesh_io import SUPPORTED_SUFFIXES, claim_output_folder, load_mesh
 from nmr_lite.metrics import METRICS, RIM, SHARPNESS, evaluate
 from nmr_lite.subdivision import SCHEMES, iter_subdivide
 
@@ -52,6 +53,9 @@ sharpness columns alone."""
 
 FIGURES = (*METRICS, *SHARPNESS, *RIM)
 """Every key of :func:`nmr_lite.metrics.evaluate`: the figures of a row, in column order."""
+
+REPORT_FILES = ("per_mesh.csv", "table_L*.md", "table_L*.csv", "p2f_psnr_L*.png", "p2f_psnr_vs_level.png")
+"""What :func:`write_report` writes into its folder (glob patterns): an earlier evaluation, if one is there."""
 
 
 class Method(NamedTuple):
@@ -454,12 +458,14 @@ def write_report(rows, out_dir):
     return summary, tables, files
 
 
-def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device="cpu", seed=0, progress=True):
+def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device="cpu", seed=0, progress=True,
+                  overwrite=False):
     """Refine every coarse mesh of a folder with every method and score every level.
 
     Each mesh is refined once per method, to ``max(levels)``; every level in
     ``levels`` is scored against the mesh's ground truth with
-    :func:`nmr_lite.metrics.evaluate`. Results go to ``out_dir`` (:func:`write_report`).
+    :func:`nmr_lite.metrics.evaluate`. Results go to ``out_dir`` (:func:`write_report`),
+    which must not hold an earlier report unless ``overwrite`` is given.
     Coarse meshes may be open (boundaries allowed): the classic schemes refine
     them with their boundary rules, a network without boundary support
     refuses them, and the tables gain the rim figures.
@@ -468,11 +474,12 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
     ----------
     data_dir : str or Path
         Folder of ``NAME_coarse.*`` / ``NAME_gt.*`` pairs (:func:`find_pairs`).
-    methods : list of str or Path
+    methods : str or Path, or list of them
         Scheme names, checkpoint files, or shipped model names (:func:`resolve_methods`).
     levels : int or list of int
-        Levels to score, each at least 1.
+        Levels to score, each an integer of at least 1.
     out_dir : str or Path
+        The report's folder (:func:`write_report`).
     n_samples : int
         Surface samples per mesh for the metrics.
     device : str
@@ -481,10 +488,25 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
         Sampling seed of :func:`~nmr_lite.metrics.evaluate`.
     progress : bool
         Show a tqdm bar over meshes.
+    overwrite : bool
+        Replace an earlier report in ``out_dir`` (:data:`REPORT_FILES`);
+        without it an earlier report is an error, raised before any work.
 
     Returns
     -------
     Benchmark
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        For an argument of the wrong type or out of range (a level of 2.5,
+        ``device="cuda"`` without a GPU for a network).
+    ValueError
+        If ``out_dir`` holds an earlier report and ``overwrite`` is False.
+    FileNotFoundError, MeshError, CheckpointError
+        For a folder without pairs, or a mesh or a checkpoint that cannot be
+        used. Every file is read and every argument checked before any mesh is
+        refined.
 
     ``nmr-lite eval`` is this function.
 
@@ -503,16 +525,28 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
     >>> psnr["midpoint"] > psnr["loop"]  # Loop shrinks the coarse icosahedron
     True
     """
-    levels = sorted({int(level) for level in np.atleast_1d(levels)})
-    if not levels or levels[0] < 1:
-        raise ValueError(f"levels must be at least 1, got {levels}")
-    pairs = find_pairs(data_dir)
+    given = list(levels) if isinstance(levels, (list, tuple, np.ndarray)) else [levels]
+    levels = sorted({check_int("levels", level, minimum=1) for level in given})
+    if not levels:
+        raise ArgumentError("levels must name at least one level, got none")
+    methods = [methods] if isinstance(methods, (str, Path)) else methods
+    if not isinstance(methods, (list, tuple)) or not all(isinstance(m, (str, Path)) for m in methods):
+        raise ArgumentError(f"methods must be a list of scheme names and checkpoints (str or Path), got {methods!r}")
+    out_dir = check_path("out_dir", out_dir)
+    n_samples, seed = check_int("n_samples", n_samples, minimum=1), check_int("seed", seed, minimum=0)
+    check_device("device", device, used=any(str(m) not in SCHEMES for m in methods))
+    progress, overwrite = check_bool("progress", progress), check_bool("overwrite", overwrite)
+    pairs = find_pairs(check_path("data_dir", data_dir))
     resolved = resolve_methods(methods, device)
-    rows = []
-    for name, coarse_path, gt_path in tqdm(pairs, desc="meshes", unit="mesh", disable=not progress):
+    claim_output_folder(out_dir, REPORT_FILES, overwrite)  # last: with overwrite, it removes the earlier report
+    meshes = []  # every file read before any work
+    for name, coarse_path, gt_path in pairs:
         V, F = load_mesh(coarse_path, validate=False)
         validate_mesh(V, F, str(coarse_path), allow_boundary=True)
-        V_gt, F_gt = load_mesh(gt_path, validate=False)
+        meshes.append((name, coarse_path, (V, F), gt_path, load_mesh(gt_path, validate=False)))
+    rows = []
+    for name, coarse_path, (V, F), gt_path, (V_gt, F_gt) in tqdm(meshes, desc="meshes", unit="mesh",
+                                                                 disable=not progress):
         for method in resolved:
             refined = refine_timed(V, F, method, levels[-1], device, name=str(coarse_path))
             for level in levels:

@@ -160,6 +160,20 @@ def save_torch(path, obj):
     atomic_write(path, buffer.getvalue())
 
 
+def first_line(exc):
+    """The first line of an exception's message, or its type's name if it has none.
+
+    Not used in the notebooks; the refusals of weights that do not fit a
+    network quote torch's reason with it (its topic: notebook 03).
+
+    Examples
+    --------
+    >>> first_line(RuntimeError("size mismatch for w" + chr(10) + "copying a param ...")), first_line(KeyError())
+    ('size mismatch for w', 'KeyError')
+    """
+    return (str(exc).splitlines() or [type(exc).__name__])[0]
+
+
 def _from_official_state_dict(state_dict):
     """Rename the authors' keys (``layerIn``, ``hidden.0``, ``layerOut``) to this package's."""
     renamed = {}
@@ -208,29 +222,107 @@ def model_from_checkpoint_dict(ckpt, source):
     nmr_lite.checkpoint.CheckpointError: other.pt: not an NMR checkpoint (neither nmr_lite's format nor the authors' state_dict)
     """
     if isinstance(ckpt, dict) and ckpt.get("format") == "nmr_lite":
-        if ckpt.get("architecture") not in ARCHITECTURES:
-            raise CheckpointError(f"{source}: unknown architecture {ckpt.get('architecture')!r}; "
+        check_fields(source, ckpt, {"architecture": CHECKPOINT_FIELDS["architecture"]}, "an nmr_lite checkpoint")
+        if ckpt["architecture"] not in ARCHITECTURES:
+            raise CheckpointError(f"{source}: unknown architecture {ckpt['architecture']!r}; "
                                   f"nmr_lite knows {sorted(ARCHITECTURES)}")
+        check_fields(source, ckpt, CHECKPOINT_FIELDS, "an nmr_lite checkpoint")
+        check_state_dict(source, ckpt["state_dict"], "state_dict")
+        if not all(isinstance(key, str) for key in ckpt["config"]):
+            raise CheckpointError(f"{source}: field 'config' must map setting names (strings) to values")
+        metadata = ckpt.get("metadata", {})
+        if not isinstance(metadata, dict):
+            raise CheckpointError(f"{source}: field 'metadata' must be a dict, holds {type(metadata).__name__}")
         try:
             model = ARCHITECTURES[ckpt["architecture"]](**ckpt["config"])
             model.load_state_dict(ckpt["state_dict"])
-        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+        except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError) as exc:
             raise CheckpointError(f"{source}: the weights do not fit the {ckpt['architecture']} network "
-                                  f"the checkpoint describes ({str(exc).splitlines()[0]})") from exc
-        model.metadata = ckpt.get("metadata", {})
+                                  f"the checkpoint describes ({first_line(exc)})") from exc
+        model.metadata = metadata
     elif isinstance(ckpt, dict) and ckpt and all(isinstance(k, str) and k.startswith(_OFFICIAL_PREFIXES) for k in ckpt):
         # the authors' released checkpoints were trained with the released code's attention input
         model = NMR(features="p+l1+l2", aggregation="attention", attention_input="centre_l2")
+        check_state_dict(source, ckpt, "the authors' state_dict")
         try:
             model.load_state_dict(_from_official_state_dict(ckpt))
         except RuntimeError as exc:
             raise CheckpointError(f"{source}: looks like the authors' format, but its weights do not fit "
-                                  f"their network ({str(exc).splitlines()[0]})") from exc
+                                  f"their network ({first_line(exc)})") from exc
         model.tie_tolerance = 0.0  # their code breaks longest-edge ties by float rounding
         model.metadata = {"source": "authors' release"}
     else:
         raise CheckpointError(f"{source}: not an NMR checkpoint (neither nmr_lite's format nor the authors' state_dict)")
     return model.eval()
+
+
+CHECKPOINT_FIELDS = {"architecture": (str, "a string"), "config": (dict, "a dict"), "state_dict": (dict, "a dict")}
+"""The fields of nmr_lite's checkpoint format (``format`` is ``"nmr_lite"``) and their types; ``metadata``,
+a dict, may be left out."""
+
+
+def check_fields(source, state, kinds, what):
+    """Refuse a loaded file whose fields are missing or of the wrong type, naming the file and the field.
+
+    Not used in the notebooks; :func:`model_from_checkpoint_dict` and resuming
+    a training run (:func:`nmr_lite.train.train`) check what they read with it
+    (its topic: notebook 04).
+
+    Parameters
+    ----------
+    source : str or Path
+        The file, for the message.
+    state : object
+        What :func:`read_checkpoint` returned.
+    kinds : dict
+        Field name -> ``(type or tuple of types, description)``; a bool is not
+        taken for an integer.
+    what : str
+        What the file should be, for the message ("a resume.pt of an nmr_lite run").
+
+    Raises
+    ------
+    CheckpointError
+
+    Examples
+    --------
+    >>> check_fields("r.pt", {"epochs_done": "3"}, {"epochs_done": (int, "an integer")}, "a resume.pt")
+    Traceback (most recent call last):
+    ...
+    nmr_lite.checkpoint.CheckpointError: r.pt: field 'epochs_done' must be an integer, holds str
+    >>> check_fields("r.pt", [], {"epochs_done": (int, "an integer")}, "a resume.pt")
+    Traceback (most recent call last):
+    ...
+    nmr_lite.checkpoint.CheckpointError: r.pt: not a resume.pt (it holds a list, not a dict of fields)
+    """
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{source}: not {what} (it holds a {type(state).__name__}, not a dict of fields)")
+    missing = [key for key in kinds if key not in state]
+    if missing:
+        raise CheckpointError(f"{source}: not {what} (missing {missing})")
+    for key, (types, description) in kinds.items():
+        value, types = state[key], types if isinstance(types, tuple) else (types,)
+        if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
+            raise CheckpointError(f"{source}: field {key!r} must be {description}, holds {type(value).__name__}")
+
+
+def check_state_dict(source, state_dict, field):
+    """Refuse weights that are not a dict of parameter names (strings) to tensors, naming the file.
+
+    Not used in the notebooks; :func:`model_from_checkpoint_dict` and resuming
+    a training run call it before ``load_state_dict`` (its topic: notebook 04).
+
+    Examples
+    --------
+    >>> check_state_dict("m.pt", {"w": [1.0]}, "state_dict")
+    Traceback (most recent call last):
+    ...
+    nmr_lite.checkpoint.CheckpointError: m.pt: state_dict must map parameter names to tensors; 'w' holds list
+    """
+    for key, value in state_dict.items():
+        if not isinstance(key, str) or not isinstance(value, torch.Tensor):
+            raise CheckpointError(f"{source}: {field} must map parameter names to tensors; {key!r} holds "
+                                  f"{type(value).__name__}")
 
 
 def checkpoint_path(path_or_name):
@@ -411,3 +503,107 @@ def warm_start(model, path_or_name):
             state[key] = torch.cat([value, value.new_zeros(value.shape[0], target[key].shape[1] - value.shape[1])], 1)
     model.load_state_dict(state)
     return model
+
+
+RESUME_FIELDS = {
+    "model": (dict, "a state_dict"), "optimizer": (dict, "Adam's state_dict"),
+    "scheduler": (dict, "StepLR's state_dict"), "history": (list, "a list of epochs"),
+    "best_epoch": (int, "an integer"), "best_loss": ((int, float), "a number"), "train_config": (dict, "a dict"),
+    "data": (dict, "a dict of data fingerprints"), "epochs_done": (int, "an integer")}
+"""What a training run's ``resume.pt`` holds (:func:`nmr_lite.train.train`), with the types :func:`read_resume` checks."""
+
+_FINGERPRINT_FIELDS = {"sha256": (str, "a string"), "files": (int, "an integer"), "path": ((str, list), "a path")}
+
+
+def read_resume(path):
+    """Read a training run's ``resume.pt`` and check every field, or a :class:`CheckpointError` naming the file and the field.
+
+    Beyond :data:`RESUME_FIELDS`' types: the network's state is a dict of
+    tensors, ``data`` holds the ``train`` and ``val`` fingerprints of
+    :func:`nmr_lite.train.data_fingerprint` (``val`` may be None), and
+    ``epochs_done``, ``best_epoch`` and ``history`` describe one run (one
+    history row, a dict, per epoch done). Not used in the notebooks;
+    :func:`nmr_lite.train.train` calls it for ``resume=True`` (its topic:
+    notebook 04).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    CheckpointError
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> path = Path(tempfile.mkdtemp()) / "resume.pt"
+    >>> save_torch(path, {"train_config": [], "epochs_done": "3"})
+    >>> read_resume(path)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    nmr_lite.checkpoint.CheckpointError: ...resume.pt: not a resume.pt of an nmr_lite run (missing ['model', ...])
+    """
+    state = read_checkpoint(path)
+    check_fields(path, state, RESUME_FIELDS, "a resume.pt of an nmr_lite run")
+    check_state_dict(path, state["model"], "field 'model'")
+    if set(state["data"]) != {"train", "val"}:
+        raise CheckpointError(f"{path}: field 'data' must hold the 'train' and 'val' fingerprints, "
+                              f"holds {sorted(map(str, state['data']))}")
+    for split, fingerprint in state["data"].items():
+        if fingerprint is not None or split == "train":
+            check_fields(path, fingerprint, _FINGERPRINT_FIELDS, f"a resume.pt of an nmr_lite run: field 'data' ({split!r})")
+    done = state["epochs_done"]
+    if not 0 <= state["best_epoch"] <= done or len(state["history"]) != done \
+            or not all(isinstance(row, dict) for row in state["history"]):
+        raise CheckpointError(f"{path}: fields 'epochs_done' ({done}), 'best_epoch' ({state['best_epoch']}) and "
+                              f"'history' ({len(state['history'])} rows) do not describe one run")
+    return state
+
+
+def load_resume(path, state, model, optimizer, scheduler):
+    """Load a checked ``resume.pt``'s network, Adam and StepLR states, or a :class:`CheckpointError` naming the file.
+
+    StepLR's ``load_state_dict`` takes any dict, so every field of a fresh
+    scheduler's state must be there with the same type first. Not used in the
+    notebooks; :func:`nmr_lite.train.train` calls it after :func:`read_resume`
+    (its topic: notebook 04).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file, for the message.
+    state : dict
+        From :func:`read_resume`.
+    model, optimizer, scheduler
+        The network, its ``torch.optim.Adam`` and ``StepLR``, changed in place.
+
+    Raises
+    ------
+    CheckpointError
+
+    Examples
+    --------
+    >>> model = NMR()
+    >>> optimizer = torch.optim.Adam(model.parameters())
+    >>> scheduler = torch.optim.lr_scheduler.StepLR(optimizer, 10)
+    >>> state = {"model": model.state_dict(), "optimizer": optimizer.state_dict(), "scheduler": {"step_size": "10"}}
+    >>> load_resume("r.pt", state, model, optimizer, scheduler)
+    Traceback (most recent call last):
+    ...
+    nmr_lite.checkpoint.CheckpointError: r.pt: its state does not fit this run (scheduler field 'step_size' holds str)
+    """
+    fresh = scheduler.state_dict()
+    wrong = [key for key, value in fresh.items() if type(state["scheduler"].get(key)) is not type(value)]
+    try:
+        if wrong:
+            raise ValueError(f"scheduler field {wrong[0]!r} holds {type(state['scheduler'].get(wrong[0])).__name__}")
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        scheduler.load_state_dict(state["scheduler"])
+    except (RuntimeError, ValueError, KeyError, TypeError, IndexError, AttributeError) as exc:
+        raise CheckpointError(f"{path}: its state does not fit this run ({first_line(exc)})") from exc

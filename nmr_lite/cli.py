@@ -14,10 +14,10 @@ import time
 from dataclasses import MISSING, fields
 from pathlib import Path
 
-import torch
 
 from nmr_lite.ablations import SHORT_SCHEDULE, TABLES, run_ablations
 from nmr_lite.api import RefinementError, iter_refine
+from nmr_lite.arguments import check_device, check_int
 from nmr_lite.benchmark import run_benchmark
 from nmr_lite.checkpoint import (
     DEFAULT_MODEL,
@@ -33,12 +33,6 @@ from nmr_lite.subdivision import SCHEMES
 from nmr_lite.train import TrainConfig, train
 
 
-def _check_device(device):
-    """Refuse ``--device cuda`` where torch sees no GPU (called only where a network runs)."""
-    if device == "cuda" and not torch.cuda.is_available():
-        raise ValueError("--device cuda asked for, but torch sees no GPU")
-
-
 def _refine_command(args):
     """``nmr-lite refine``: refine one mesh file with a network or a classic scheme and write it.
 
@@ -47,8 +41,7 @@ def _refine_command(args):
     existing file unless ``--overwrite``), the device, the checkpoint, the
     mesh and the memory the levels need.
     """
-    if args.levels < 1:
-        raise ValueError(f"--levels must be at least 1, got {args.levels}")
+    check_int("--levels", args.levels, minimum=1)
     output = Path(args.output)
     outputs = [output.with_name(f"{output.stem}_L{l}{output.suffix}") for l in range(1, args.levels + 1)]
     written = [output, *outputs] if args.all_levels else [output]
@@ -60,7 +53,7 @@ def _refine_command(args):
                         f"{f' (and {len(existing) - 1} more of the outputs)' if len(existing) > 1 else ''}; "
                         f"pass --overwrite to replace it")
     if args.method == "nmr":
-        _check_device(args.device)
+        check_device("--device", args.device)
         model = load_checkpoint(args.checkpoint, args.device)
         label = model.name
     else:
@@ -159,7 +152,6 @@ def config_from_arguments(args, config_class):
 def _train_command(args):
     """``nmr-lite train``: build the config from parsed arguments, train, print where things went."""
     config = config_from_arguments(args, TrainConfig)
-    _check_device(config.device)
     result = train(config, args.data_dir, args.val, args.output, resume=args.resume, overwrite=args.overwrite)
     if int(os.environ.get("RANK", 0)) == 0:
         print(f"best epoch {result.best_epoch}: loss {result.best_loss:.6g}; wrote {result.run_dir}/best.pt, "
@@ -168,10 +160,9 @@ def _train_command(args):
 
 def _eval_command(args):
     """``nmr-lite eval``: run the benchmark and print the tables."""
-    if any(str(m) not in SCHEMES for m in args.methods):
-        _check_device(args.device)
+    check_device("--device", args.device, used=any(str(m) not in SCHEMES for m in args.methods))
     result = run_benchmark(args.data_dir, args.methods, args.levels, args.output, n_samples=args.samples,
-                           device=args.device, seed=args.seed)
+                           device=args.device, seed=args.seed, overwrite=args.overwrite)
     for table in result.tables.values():
         print(table)
     print("wrote " + ", ".join(str(p) for p in result.files))
@@ -195,7 +186,7 @@ def _make_data_command(args):
 def _ablations_command(args):
     """``nmr-lite ablations``: train and score the variants of Tables 5-7."""
     base = config_from_arguments(args, TrainConfig)
-    _check_device(base.device)
+    base.check()
     markdown = run_ablations(args.data_dir, args.val, args.test, args.output, base, tables=args.tables,
                              eval_level=args.eval_level, n_samples=args.samples)
     print("\n".join(markdown.values()))
@@ -255,6 +246,7 @@ def build_parser():
     p.add_argument("--samples", type=int, default=100_000, help="surface samples per mesh for the metrics")
     p.add_argument("--seed", type=int, default=0, help="sampling seed")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier evaluation in --output")
     p.set_defaults(func=_eval_command)
 
     p = sub.add_parser("make-data", help="make training pairs with SSP: the built-in fish dataset, or from your own fine mesh")
@@ -298,8 +290,11 @@ def main(argv=None):
         The exit status: 0 on success; 1 for an error the library names
         (invalid mesh, checkpoint, refinement, file or value; out of memory),
         printed to stderr as one ``nmr-lite: error:`` line; 130 when
-        interrupted. Arguments argparse rejects exit with status 2
-        (``SystemExit``).
+        interrupted (Ctrl-C), with one line and no traceback at any moment:
+        while the package loads the console script's launcher
+        (``nmr_lite_cli``) answers it, and the workers of ``make-data``
+        ignore it while the parent stops them. Arguments argparse rejects
+        exit with status 2 (``SystemExit``).
 
     Examples
     --------
@@ -316,8 +311,8 @@ def main(argv=None):
     >>> main(["refine", str(folder / "missing.obj"), "-o", str(folder / "out.obj"), "--method", "loop"])
     1
     """
-    args = build_parser().parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)
         args.func(args)
     except (MeshError, CheckpointError, RefinementError, OSError, ValueError) as exc:
         print(f"nmr-lite: error: {exc}", file=sys.stderr)

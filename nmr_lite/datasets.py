@@ -6,7 +6,8 @@ pool. Deterministic: the same command writes the same arrays.
 """
 
 import contextlib
-from concurrent.futures import ProcessPoolExecutor
+import multiprocessing
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -256,9 +257,14 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
 
 
 def _run_jobs(jobs, workers, desc):
-    """Run ``(function, arguments)`` jobs on ``workers`` processes, in order, with a progress bar; their results."""
-    with ProcessPoolExecutor(workers) if workers > 1 else contextlib.nullcontext() as pool:
-        results = pool.map(_run_job, jobs) if pool else map(_run_job, jobs)
+    """Run ``(function, arguments)`` jobs on ``workers`` processes, in order, with a progress bar; their results.
+
+    The workers ignore Ctrl-C (no traceback from each of them); the parent
+    takes it, and leaving the pool's block on an exception terminates them.
+    """
+    with multiprocessing.Pool(workers, signal.signal, (signal.SIGINT, signal.SIG_IGN)) if workers > 1 \
+            else contextlib.nullcontext() as pool:
+        results = pool.imap(_run_job, jobs) if pool else map(_run_job, jobs)
         return list(tqdm(results, total=len(jobs), desc=desc, unit="job"))
 
 

@@ -21,6 +21,7 @@ import igl
 import numpy as np
 from scipy.spatial import cKDTree
 
+from nmr_lite.arguments import check_int, check_real
 from nmr_lite.mesh import check_arrays, edge_face_incidence
 from nmr_lite.topology import edge_topology
 
@@ -515,13 +516,14 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, fe
     V_gt, F_gt : (mV, 3) float array, (mF, 3) int array
         The ground truth. Neither mesh needs to be closed.
     n_samples : int
-        Points per surface.
+        Points per surface, at least 1.
     seed : int
+        At least 0.
     feature_angle : float
-        Threshold of :func:`feature_edges` on the ground truth, in degrees.
+        Threshold of :func:`feature_edges` on the ground truth, in degrees (0 to 180).
     feature_radius : float
-        How near a feature edge a closest point must be, in the unit cube (0.01:
-        1% of the ground truth's largest extent).
+        At least 0: how near a feature edge a closest point must be, in the
+        unit cube (0.01: 1% of the ground truth's largest extent).
 
     Returns
     -------
@@ -535,6 +537,13 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, fe
         ``-`` and CSVs leave the cell empty. Then ``{"RIM_mean", "RIM_max"}``
         (:data:`RIM`), unsquared like ``HD``: None when the ground truth is
         closed, ``inf`` when it is open and the mesh closed.
+
+    Raises
+    ------
+    MeshError
+        For arrays that are not a triangle mesh (:func:`nmr_lite.mesh.check_arrays`).
+    nmr_lite.arguments.ArgumentError
+        For another argument of the wrong type or out of range.
 
     Notes
     -----
@@ -561,6 +570,9 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, fe
     """
     V, F = check_arrays(V, F, "mesh to evaluate")
     V_gt, F_gt = check_arrays(V_gt, F_gt, "ground-truth mesh")
+    n_samples, seed = check_int("n_samples", n_samples, minimum=1), check_int("seed", seed, minimum=0)
+    feature_angle = check_real("feature_angle", feature_angle, minimum=0, maximum=180)
+    feature_radius = check_real("feature_radius", feature_radius, minimum=0)
     offset, scale = unit_cube(V_gt)
     A, B = (V - offset) / scale, (V_gt - offset) / scale
     samples_a = sample_surface(A, F, n_samples, seed)

@@ -30,6 +30,7 @@ For short runs (notebooks, CI with ``NMR_LITE_QUICK=1``) use :func:`quick_config
 
 import csv
 import hashlib
+import inspect
 import io
 import json
 import os
@@ -46,9 +47,19 @@ import torch
 import torch.distributed as dist
 from tqdm.auto import tqdm
 
+from nmr_lite.arguments import (
+    ArgumentError,
+    check_bool,
+    check_device,
+    check_int,
+    check_path,
+    check_paths,
+    check_real,
+    check_str,
+)
 from nmr_lite.checkpoint import (
-    CheckpointError,
-    read_checkpoint,
+    load_resume,
+    read_resume,
     save_checkpoint,
     save_torch,
     warm_start,
@@ -62,6 +73,9 @@ from nmr_lite.neural_subdivision import NeuralSubdivision
 
 MODELS = ("nmr", "ns")
 """Trainable networks: NMR and the neural subdivision baseline."""
+
+NETWORKS = {"nmr": NMR, "ns": NeuralSubdivision}
+"""The class each of :data:`MODELS` names."""
 
 NETWORK_OPTIONS = {
     "features": "vertex features, e.g. p, p+l1, p+l1+l2 (the network's default if omitted)",
@@ -147,20 +161,39 @@ class TrainConfig:
         "choices": PRECISIONS})
 
     def check(self):
-        """Raise ``ValueError`` naming the first bad field; :func:`train` calls it first."""
-        if self.model not in MODELS:
-            raise ValueError(f"unknown model {self.model!r}; choose one of {MODELS}")
-        if self.loss not in LOSSES:
-            raise ValueError(f"unknown loss {self.loss!r}; choose one of {sorted(LOSSES)}")
-        if self.precision not in PRECISIONS:
-            raise ValueError(f"unknown precision {self.precision!r}; choose one of {PRECISIONS}")
-        if self.device not in ("cpu", "cuda"):
-            raise ValueError(f"device must be 'cpu' or 'cuda', got {self.device!r}")
+        """Refuse a field of the wrong type or out of range, naming it; :func:`train` calls it first.
+
+        Every field is checked (:mod:`nmr_lite.arguments`), ``model_kwargs``
+        against the network's constructor: its keywords, and each value of
+        the type of its default (a string, an integer of at least 1, a bool).
+        ``device="cuda"`` is refused where torch sees no GPU.
+
+        Raises
+        ------
+        nmr_lite.arguments.ArgumentError
+        """
+        check_str("model", self.model, MODELS)
+        check_str("loss", self.loss, tuple(LOSSES))
+        check_str("precision", self.precision, PRECISIONS)
+        check_str("device", self.device, ("cpu", "cuda"))
+        check_device("device", self.device)
         for name in ("epochs", "step", "levels", "batch_meshes"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
-        if not self.lr > 0:
-            raise ValueError(f"lr must be positive, got {self.lr}")
+            check_int(name, getattr(self, name), minimum=1)
+        check_int("seed", self.seed, minimum=0)
+        check_real("lr", self.lr, positive=True)
+        check_real("gamma", self.gamma, positive=True)
+        check_str("init", self.init)
+        if not isinstance(self.model_kwargs, dict):
+            raise ArgumentError(f"model_kwargs must be a dict, got {type(self.model_kwargs).__name__}")
+        network = NETWORKS[self.model]
+        defaults = {p.name: p.default for p in inspect.signature(network).parameters.values()}
+        for key, value in self.model_kwargs.items():
+            if key not in defaults:
+                raise ArgumentError(f"model_kwargs: {network.__name__} has no setting {key!r}; it has {sorted(defaults)}")
+            if isinstance(defaults[key], (bool, str)):
+                (check_bool if isinstance(defaults[key], bool) else check_str)(f"model_kwargs[{key!r}]", value)
+            else:  # the sizes: channels, hidden, latent
+                check_int(f"model_kwargs[{key!r}]", value, minimum=1)
 
 
 def quick_config(**overrides):
@@ -192,7 +225,7 @@ def build_model(config):
     >>> type(build_model(TrainConfig(model="ns"))).__name__, build_model(TrainConfig()).config["aggregation"]
     ('NeuralSubdivision', 'attention')
     """
-    model = (NMR if config.model == "nmr" else NeuralSubdivision)(**config.model_kwargs)
+    model = NETWORKS[config.model](**config.model_kwargs)
     return warm_start(model, config.init) if config.init else model
 
 
@@ -433,14 +466,11 @@ def _checkpoint_metadata(config, data, epoch, loss_value):
 
 
 def _resume_state(run_dir, config, data):
-    """Load ``resume.pt`` and check it belongs to the same run (all settings but ``epochs`` and ``device``)."""
+    """Load ``resume.pt`` (every field checked) and check it belongs to the same run (all settings but ``epochs`` and ``device``)."""
     path = Path(run_dir) / "resume.pt"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: nothing to resume (no resume.pt in the run folder)")
-    state = read_checkpoint(path)
-    missing = RESUME_KEYS - set(state) if isinstance(state, dict) else RESUME_KEYS
-    if missing:
-        raise CheckpointError(f"{path}: not a resume.pt of an nmr_lite run (missing {sorted(missing)})")
+    state = read_resume(path)
     saved = state["train_config"]
     for f in fields(TrainConfig):
         before = saved.get(f.name, f.default)  # a field added since the run started has its default
@@ -458,10 +488,6 @@ def _resume_state(run_dir, config, data):
 
 RUN_FILES = ("best.pt", "last.pt", "resume.pt", "history.csv", "history.json")
 """What a run writes into its folder."""
-
-RESUME_KEYS = {"model", "optimizer", "scheduler", "history", "best_epoch", "best_loss", "train_config", "data",
-               "epochs_done"}
-"""What ``resume.pt`` holds."""
 
 
 def _claim_run_folder(run_dir, resume, overwrite):
@@ -509,12 +535,18 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
 
     Raises
     ------
+    nmr_lite.arguments.ArgumentError
+        For an argument or a config field of the wrong type or out of range
+        (:meth:`TrainConfig.check`), ``device="cuda"`` without a GPU included.
     ValueError
-        For a bad config or device, an earlier run in ``out_dir``, a resume
-        with other settings or data, open pairs for a network without
-        boundary support (:func:`refuse_open_pairs`), or a non-finite loss.
+        For an earlier run in ``out_dir``, a resume with other settings or
+        data, open pairs for a network without boundary support
+        (:func:`refuse_open_pairs`), or a non-finite loss.
     MeshError, FileNotFoundError, CheckpointError
-        For bad pairs, or ``resume=True`` without a usable ``resume.pt``.
+        For bad pairs (a pair file missing a field, or holding one of the
+        wrong type, dtype or shape), or ``resume=True`` without a usable
+        ``resume.pt`` (every field of it is checked:
+        :data:`RESUME_FIELDS`).
 
     Examples
     --------
@@ -526,11 +558,17 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
     >>> result.best_epoch, sorted(path.name for path in run.iterdir())
     (1, ['best.pt', 'history.csv', 'history.json', 'last.pt', 'resume.pt'])
     """
+    if not isinstance(config, TrainConfig):
+        raise ArgumentError(f"config must be a TrainConfig, got {type(config).__name__}")
     config.check()
-    if config.device == "cuda" and not torch.cuda.is_available():
-        raise ValueError("device 'cuda' asked for, but torch sees no GPU")
+    train_dir = check_paths("train_dir", train_dir)
+    val_dir = None if val_dir is None else check_paths("val_dir", val_dir)
+    run_dir = check_path("out_dir", out_dir)
+    resume, progress, overwrite = (check_bool(name, value) for name, value in
+                                   (("resume", resume), ("progress", progress), ("overwrite", overwrite)))
+    if on_epoch is not None and not callable(on_epoch):
+        raise ArgumentError(f"on_epoch must be callable or None, got {type(on_epoch).__name__}")
     rank, world, device, started = _distributed(config.device)
-    run_dir = Path(out_dir)
     loss = LOSSES[config.loss]
     try:
         with _seeded(config):
@@ -549,13 +587,7 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
             history, best_epoch, best_loss, start = [], 0, float("inf"), 0
             if resume:
                 state = _resume_state(run_dir, config, data)
-                try:
-                    model.load_state_dict(state["model"])
-                    optimizer.load_state_dict(state["optimizer"])
-                    scheduler.load_state_dict(state["scheduler"])
-                except (RuntimeError, ValueError, KeyError) as exc:
-                    raise CheckpointError(f"{run_dir / 'resume.pt'}: its state does not fit this run "
-                                          f"({str(exc).splitlines()[0]})") from exc
+                load_resume(run_dir / "resume.pt", state, model, optimizer, scheduler)
                 history, best_epoch, best_loss, start = (state["history"], state["best_epoch"],
                                                          state["best_loss"], state["epochs_done"])
             net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model

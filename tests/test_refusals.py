@@ -6,17 +6,19 @@ with nothing half-written and nothing earlier lost.
 """
 
 import os
+import re
 import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 import numpy as np
 import pytest
 import torch
 import trimesh
 
-from nmr_lite import refine
+from nmr_lite import benchmark, refine
 from nmr_lite.api import (
     RefinementError,
     check_refinement_size,
@@ -36,6 +38,7 @@ from tests.test_train import (
 )
 
 ICO = trimesh.creation.icosphere(2)
+ICO_1 = trimesh.creation.icosphere(1)
 V_ICO, F_ICO = np.asarray(ICO.vertices), np.asarray(ICO.faces)
 PILLOW = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2], [0, 2, 1]])
 
@@ -363,3 +366,123 @@ def test_classic_schemes_stay_in_float64_far_away():
     far = subdivide(V_ICO + 1e8, F_ICO, 2, "loop")[-1][0]
     assert np.abs(far - 1e8 - at_origin).max() < 1e-7
     assert list(iter_refine(V_ICO, F_ICO, 1))[0][1].shape == (1280, 3)
+
+
+# ---------------------------------------------------------------- every field of a file checked
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"architecture": ["NMR"]}, "field 'architecture' must be a string, holds list"),
+    ({"config": [64]}, "field 'config' must be a dict, holds list"),
+    ({"config": {1: 64}}, "field 'config' must map setting names"),
+    ({"state_dict": "weights"}, "field 'state_dict' must be a dict, holds str"),
+    ({"state_dict": {"w": [1.0]}}, "state_dict must map parameter names to tensors; 'w' holds list"),
+    ({"metadata": "trained"}, "field 'metadata' must be a dict, holds str"),
+    ({"config": {"channels": "64"}}, "the weights do not fit the NMR network"),
+])
+def test_every_field_of_a_checkpoint_is_checked(tmp_path, change, message):
+    ckpt = {"format": "nmr_lite", "architecture": "NMR", "config": NMR().config, "state_dict": NMR().state_dict(),
+            "metadata": {}, **change}
+    torch.save(ckpt, tmp_path / "m.pt")
+    with pytest.raises(CheckpointError, match=message) as info:
+        load_checkpoint(tmp_path / "m.pt")
+    assert str(tmp_path / "m.pt") in str(info.value)
+
+
+def test_an_authors_state_dict_of_other_values_is_named(tmp_path):
+    torch.save({"edge_feature_embedding.layerIn.weight": "w"}, tmp_path / "a.dat")
+    with pytest.raises(CheckpointError, match=r"a\.dat: the authors' state_dict must map parameter names to tensors"):
+        load_checkpoint(tmp_path / "a.dat")
+
+
+@pytest.fixture
+def trained_run(tmp_path):
+    data = write_set(tmp_path / "train", 2)
+    run = tmp_path / "run"
+    args = ["train", str(data), "-o", str(run), "--epochs", "1", "--levels", "1", "--step", "1"]
+    assert main(args) == 0
+    return run, args
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"train_config": ["lr", 0.002]}, "field 'train_config' must be a dict, holds list"),
+    ({"epochs_done": "1"}, "field 'epochs_done' must be an integer, holds str"),
+    ({"epochs_done": True}, "field 'epochs_done' must be an integer, holds bool"),
+    ({"data": "data_small"}, "field 'data' must be a dict of data fingerprints, holds str"),
+    ({"data": {"train": None, "val": None}}, r"field 'data' \('train'\) \(it holds a NoneType"),
+    ({"data": {"train": {"sha256": 5, "files": 1, "path": "x"}, "val": None}}, "field 'sha256' must be a string"),
+    ({"history": {"epoch": 1}}, "field 'history' must be a list of epochs, holds dict"),
+    ({"history": []}, r"'epochs_done' \(1\), 'best_epoch' \(1\) and 'history' \(0 rows\) do not describe one run"),
+    ({"best_loss": "low"}, "field 'best_loss' must be a number, holds str"),
+    ({"model": {"w": "x"}}, "field 'model' must map parameter names to tensors"),
+    ({"optimizer": {"state": {}, "param_groups": "all"}}, "its state does not fit this run"),
+    ({"scheduler": {"step_size": "1"}}, r"its state does not fit this run \(scheduler field 'step_size' holds str\)"),
+    ({"train_config": {"lr": 0.002, "levels": 1, "step": 1}}, "run was trained with"),
+])
+def test_every_field_of_a_resume_file_is_checked(trained_run, capsys, change, message):
+    run, args = trained_run
+    state = torch.load(run / "resume.pt", weights_only=True)
+    torch.save({**state, **change}, run / "resume.pt")
+    assert main(args + ["--resume", "--epochs", "2"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"nmr-lite: error: {run / 'resume.pt'}") and err.count("\n") == 1, err
+    assert re.search(message, err), err
+
+
+# ---------------------------------------------------------------- eval's folder, before the work
+
+
+def test_eval_refuses_a_folder_with_an_earlier_evaluation_before_any_work(tmp_path, capsys, monkeypatch):
+    bench = tmp_path / "bench"
+    write(bench / "ball_coarse.obj", *[np.asarray(a) for a in (ICO_1.vertices, ICO_1.faces)])
+    write(bench / "ball_gt.obj")
+    args = ["eval", str(bench), "--methods", "loop", "--levels", "1", "-o", str(tmp_path / "ev"), "--samples", "200"]
+    assert main(args) == 0
+    table = (tmp_path / "ev" / "table_L1.md").read_bytes()
+    monkeypatch.setattr(benchmark, "refine_timed", lambda *a, **k: pytest.fail("the benchmark ran before the check"))
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert "ev: already holds 4 file(s) this would replace (p2f_psnr_L1.png, per_mesh.csv, table_L1.csv, table_L1.md)" \
+           in err and "--overwrite" in err
+    assert (tmp_path / "ev" / "table_L1.md").read_bytes() == table
+    monkeypatch.undo()
+    assert main(args + ["--overwrite", "--methods", "midpoint"]) == 0
+    assert "| midpoint |" in (tmp_path / "ev" / "table_L1.md").read_text()
+
+
+# ---------------------------------------------------------------- Ctrl-C
+
+
+@pytest.mark.parametrize("after", [0.3, 4.0])
+def test_ctrl_c_at_any_moment_gives_one_line_and_status_130(tmp_path, after):
+    """At 0.3 s the package is still loading (torch alone takes longer); at 4 s the work may have begun."""
+    big = trimesh.creation.icosphere(5)
+    path = write(tmp_path / "in.obj", big.vertices, big.faces)
+    process = subprocess.Popen([sys.executable, "-m", "nmr_lite_cli", "refine", path, "-o", str(tmp_path / "o.obj"),
+                                "--levels", "3"], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+                               env={**os.environ, "PYTHONPATH": os.path.dirname(os.path.dirname(__file__))})
+    time.sleep(after)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130, err
+    assert err.count("\n") == 1 and err.startswith("nmr-lite: interrupted") and "Traceback" not in err, err
+    assert not (tmp_path / "o.obj").exists()
+
+
+def test_ctrl_c_stops_the_worker_processes_without_their_tracebacks(tmp_path):
+    script = textwrap.dedent("""
+        import sys, time
+        from nmr_lite.datasets import _run_jobs
+        try:
+            _run_jobs([(time.sleep, 60)] * 4, 2, "sleep")
+        except KeyboardInterrupt:
+            sys.exit(130)
+    """)
+    process = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)  # its own process group, as a terminal's Ctrl-C reaches
+    time.sleep(12)  # imports, then the pool's workers asleep
+    os.killpg(process.pid, signal.SIGINT)
+    start = time.monotonic()
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130 and time.monotonic() - start < 30  # not after the 60 s jobs
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err

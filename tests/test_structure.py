@@ -18,7 +18,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "nmr_lite"
 
 LAYERS = {
     # ground floor: geometry and losses that need nothing of the package
-    "topology": 0, "loss": 0,
+    "topology": 0, "loss": 0, "arguments": 0,
     "mesh": 1, "descriptor": 1, "operators": 1,
     "mesh_io": 2, "metrics": 2, "subdivision": 2, "ssp": 2, "shapes": 2, "model": 2, "viz": 2,
     "data": 3, "neural_subdivision": 3, "families": 3, "open_surfaces": 3,
@@ -31,7 +31,7 @@ LAYERS = {
 }
 """Every module and its floor: a module may import only modules on lower floors."""
 
-GROUND_FLOOR = ("topology", "loss")
+GROUND_FLOOR = ("topology", "loss", "arguments")
 
 MAX_CODE_LINES = 400
 """Lines of code a module may hold (docstrings, comments and blank lines not counted): one job per module."""

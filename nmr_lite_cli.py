@@ -21,11 +21,11 @@ def _interrupted_while_starting(signum, frame):
     os._exit(130)
 
 
-_previous = signal.signal(signal.SIGINT, _interrupted_while_starting)
+_host_handler = signal.signal(signal.SIGINT, _interrupted_while_starting)
 
 from nmr_lite.cli import main  # noqa: E402  (after the handler: this import takes seconds)
 
-signal.signal(signal.SIGINT, _previous)  # main() answers Ctrl-C from here on
+signal.signal(signal.SIGINT, _host_handler)  # main() answers Ctrl-C from here on
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -18,6 +18,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from nmr_lite.benchmark import markdown_table, run_benchmark
+from nmr_lite.mesh_io import atomic_write
 from nmr_lite.train import TrainConfig, train
 
 OURS = {}
@@ -146,11 +147,10 @@ def run_ablations(train_dir, val_dir, test_dir, out_dir, base=None, *, tables=tu
                 train(variant_config(base, change), train_dir, val_dir, run, progress=progress)
                 checkpoints[slug] = run / "best.pt"
         labelled = out_dir / "checkpoints"  # the benchmark labels a checkpoint by its file name
-        labelled.mkdir(parents=True, exist_ok=True)
         paths = []
         for change in rows.values():
             path = labelled / f"{_slug(change)}.pt"
-            path.write_bytes(checkpoints[_slug(change)].read_bytes())
+            atomic_write(path, checkpoints[_slug(change)].read_bytes())
             paths.append(path)
         result = run_benchmark(test_dir, paths, [eval_level], out_dir / name, n_samples=n_samples, device=device,
                                progress=progress)
@@ -159,5 +159,5 @@ def run_ablations(train_dir, val_dir, test_dir, out_dir, base=None, *, tables=tu
         markdown[name] = f"**{caption}** ({epochs} epochs, lr step {step}, trained on {Path(train_dir).name})\n\n" \
                          + markdown_table(summary, eval_level)
     text = "\n".join(markdown.values())
-    (out_dir / "ablations.md").write_text(text, encoding="utf-8")
+    atomic_write(out_dir / "ablations.md", text.encode("utf-8"))
     return markdown

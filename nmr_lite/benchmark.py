@@ -17,6 +17,7 @@ curve), with CSVs and plots. The metrics are defined in ``docs/reference.md``,
 """
 
 import csv
+import io
 import time
 from pathlib import Path
 from typing import NamedTuple
@@ -29,7 +30,7 @@ from nmr_lite.api import iter_refine
 from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_path
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
 from nmr_lite.mesh import validate_mesh
-from nmr_lite.mesh_io import SUPPORTED_SUFFIXES, claim_output_folder, load_mesh
+from nmr_lite.mesh_io import SUPPORTED_SUFFIXES, atomic_write, claim_output_folder, load_mesh
 from nmr_lite.metrics import METRICS, RIM, SHARPNESS, evaluate
 from nmr_lite.subdivision import SCHEMES, iter_subdivide
 
@@ -358,14 +359,22 @@ def _shown_columns(entries):
     return [c for c in COLUMNS if c[0] not in RIM or any(s[c[0]] is not None for s in entries)]
 
 
-def _write_csv(path, rows, fields):
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows({k: row[k] for k in fields} for row in rows)
+def _csv_bytes(rows, fields):
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=fields)
+    writer.writeheader()
+    writer.writerows({k: row[k] for k in fields} for row in rows)
+    return text.getvalue().encode("utf-8")
 
 
-def _bar_chart(path, entries, level):
+def _png_bytes(fig):
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=120, format="png")
+    return buffer.getvalue()
+
+
+def _bar_chart(entries, level):
     fig = Figure(figsize=(1.2 + 1.1 * len(entries), 3.2))
     ax = fig.subplots()
     labels = [s["method"] for s in entries]
@@ -379,11 +388,10 @@ def _bar_chart(path, entries, level):
     ax.set_ylabel("P2F-PSNR (dB)")
     ax.set_title(f"P2F-PSNR at level {level}")
     ax.tick_params(axis="x", rotation=20)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    return _png_bytes(fig)
 
 
-def _level_plot(path, summary):
+def _level_plot(summary):
     fig = Figure(figsize=(5, 3.5))
     ax = fig.subplots()
     for method in dict.fromkeys(s["method"] for s in summary):
@@ -394,11 +402,10 @@ def _level_plot(path, summary):
     ax.set_xticks(sorted({s["level"] for s in summary}))
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    return _png_bytes(fig)
 
 
-def write_report(rows, out_dir):
+def write_report(rows, out_dir, overwrite=True):
     """Write the tables, CSVs and plots of a benchmark.
 
     Files: ``per_mesh.csv`` (every row, unscaled; a None figure is an empty
@@ -413,6 +420,10 @@ def write_report(rows, out_dir):
         As in :attr:`Benchmark.rows`.
     out_dir : str or Path
         Created if needed.
+    overwrite : bool
+        Replace files already there (default); with False each name is
+        claimed by exclusive creation (:func:`nmr_lite.mesh_io.atomic_write`),
+        as :func:`run_benchmark` does after it checked the folder.
 
     Returns
     -------
@@ -435,27 +446,26 @@ def write_report(rows, out_dir):
     ['per_mesh.csv', 'table_L1.md', 'table_L1.csv', 'p2f_psnr_L1.png']
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     summary = summarize(rows)
-    files = [out_dir / "per_mesh.csv"]
-    _write_csv(files[0], rows, ["mesh", "method", "level", *FIGURES, "seconds"])
+    contents = {"per_mesh.csv": _csv_bytes(rows, ["mesh", "method", "level", *FIGURES, "seconds"])}
     tables = {}
     levels = sorted({s["level"] for s in summary})
     for level in levels:
         entries = [s for s in summary if s["level"] == level]
         tables[level] = markdown_table(summary, level)
-        (out_dir / f"table_L{level}.md").write_text(tables[level], encoding="utf-8")
         columns = _shown_columns(entries)
         scaled = [{"method": s["method"], "meshes": s["meshes"],
                    **{h: None if s[k] is None else s[k] * c for k, h, c, _ in columns},
                    "refine (s)": s["seconds"]} for s in entries]
-        _write_csv(out_dir / f"table_L{level}.csv", scaled, ["method", "meshes", *(c[1] for c in columns), "refine (s)"])
-        _bar_chart(out_dir / f"p2f_psnr_L{level}.png", entries, level)
-        files += [out_dir / f"table_L{level}.md", out_dir / f"table_L{level}.csv", out_dir / f"p2f_psnr_L{level}.png"]
+        contents |= {f"table_L{level}.md": tables[level].encode("utf-8"),
+                     f"table_L{level}.csv": _csv_bytes(scaled, ["method", "meshes", *(c[1] for c in columns),
+                                                                "refine (s)"]),
+                     f"p2f_psnr_L{level}.png": _bar_chart(entries, level)}
     if len(levels) > 1:
-        _level_plot(out_dir / "p2f_psnr_vs_level.png", summary)
-        files.append(out_dir / "p2f_psnr_vs_level.png")
-    return summary, tables, files
+        contents["p2f_psnr_vs_level.png"] = _level_plot(summary)
+    for name, data in contents.items():  # each atomically, with the user's file mode and named write errors
+        atomic_write(out_dir / name, data, overwrite)
+    return summary, tables, [out_dir / name for name in contents]
 
 
 def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device="cpu", seed=0, progress=True,
@@ -556,5 +566,5 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
                 except ValueError as exc:
                     raise ValueError(f"{name} ({method.label}, level {level}; ground truth {gt_path}): {exc}") from exc
                 rows.append({"mesh": name, "method": method.label, "level": level, **metrics, "seconds": seconds})
-    summary, tables, files = write_report(rows, out_dir)
+    summary, tables, files = write_report(rows, out_dir, overwrite=False)  # the folder was claimed above
     return Benchmark(rows, summary, tables, files)

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import torch
 
+from nmr_lite.arguments import ArgumentError, check_device
 from nmr_lite.mesh_io import atomic_write
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
@@ -110,7 +111,7 @@ def authors_release():
     return _AUTHORS_FALLBACK if _AUTHORS_FALLBACK.is_dir() else None
 
 
-def save_checkpoint(path, model, **metadata):
+def save_checkpoint(path, model, overwrite=True, **metadata):
     """Save ``model`` in nmr_lite's format: state_dict, config and any metadata.
 
     Written atomically (:func:`save_torch`). :func:`nmr_lite.train.train`
@@ -120,6 +121,8 @@ def save_checkpoint(path, model, **metadata):
     ----------
     path : str or Path
     model : NMR or NeuralSubdivision
+    overwrite : bool
+        As :func:`save_torch`.
     **metadata
         Anything JSON-like worth keeping (data hash, epochs, seed, versions, ...).
 
@@ -132,10 +135,10 @@ def save_checkpoint(path, model, **metadata):
     {'note': 'untrained'}
     """
     save_torch(path, {"format": "nmr_lite", "architecture": type(model).__name__, "config": model.config,
-                      "state_dict": model.state_dict(), "metadata": metadata})
+                      "state_dict": model.state_dict(), "metadata": metadata}, overwrite)
 
 
-def save_torch(path, obj):
+def save_torch(path, obj, overwrite=True):
     """``torch.save`` through :func:`nmr_lite.mesh_io.atomic_write`: an interrupted save leaves the old file whole.
 
     :func:`save_checkpoint` and training's ``resume.pt`` use it.
@@ -146,6 +149,9 @@ def save_torch(path, obj):
     obj : object
         Anything ``torch.save`` takes; :func:`read_checkpoint` reads back
         tensors and plain containers only.
+    overwrite : bool
+        Replace a file already at ``path`` (default); with False the name is
+        claimed by exclusive creation (:func:`nmr_lite.mesh_io.atomic_write`).
 
     Examples
     --------
@@ -157,7 +163,7 @@ def save_torch(path, obj):
     """
     buffer = io.BytesIO()
     torch.save(obj, buffer)
-    atomic_write(path, buffer.getvalue())
+    atomic_write(path, buffer.getvalue(), overwrite)
 
 
 def first_line(exc):
@@ -430,7 +436,12 @@ def load_checkpoint(path_or_name, device="cpu"):
     Raises
     ------
     CheckpointError
-        For a missing, unreadable, truncated, empty, foreign or mismatched file.
+        For a missing, unreadable, truncated, empty, foreign or mismatched
+        file, or one whose fields are missing or of the wrong type
+        (:data:`CHECKPOINT_FIELDS`).
+    nmr_lite.arguments.ArgumentError
+        For a ``path_or_name`` that is no name, or ``device="cuda"`` where
+        torch sees no GPU.
 
     Examples
     --------
@@ -438,6 +449,10 @@ def load_checkpoint(path_or_name, device="cpu"):
     >>> model.name, type(model).__name__
     ('nmr-fish', 'NMR')
     """
+    if not isinstance(path_or_name, (str, os.PathLike)):
+        raise ArgumentError(f"path_or_name must be a checkpoint file or a shipped model's name, "
+                            f"got {type(path_or_name).__name__}")
+    check_device("device", device)
     path = checkpoint_path(path_or_name)
     model = model_from_checkpoint_dict(read_checkpoint(path), str(path_or_name))
     model.name = str(path_or_name)

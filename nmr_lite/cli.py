@@ -12,7 +12,6 @@ import os
 import sys
 import time
 from dataclasses import MISSING, fields
-from pathlib import Path
 
 
 from nmr_lite.ablations import SHORT_SCHEDULE, TABLES, run_ablations
@@ -42,10 +41,10 @@ def _refine_command(args):
     mesh and the memory the levels need.
     """
     check_int("--levels", args.levels, minimum=1)
-    output = Path(args.output)
+    output = check_output_path(args.output, inputs=[args.input])  # as typed: "out/" is named a folder
     outputs = [output.with_name(f"{output.stem}_L{l}{output.suffix}") for l in range(1, args.levels + 1)]
     written = [output, *outputs] if args.all_levels else [output]
-    for path in written:
+    for path in written[1:]:
         check_output_path(path, inputs=[args.input])
     existing = [path for path in written if path.exists()]
     if existing and not args.overwrite:
@@ -65,9 +64,9 @@ def _refine_command(args):
     for l, (Vl, Fl) in enumerate(levels, 1):
         print(f"level {l}: {len(Fl)} faces, {len(Vl)} vertices, {time.perf_counter() - start:.3f} s ({label})")
         if args.all_levels:
-            save_mesh(outputs[l - 1], Vl, Fl)
+            save_mesh(outputs[l - 1], Vl, Fl, overwrite=args.overwrite)
         start = time.perf_counter()
-    save_mesh(output, Vl, Fl)
+    save_mesh(output, Vl, Fl, overwrite=args.overwrite)  # without --overwrite: of two runs racing for it, one writes
     if output.suffix.lower() == ".stl":
         print(f"note: {STL_NOTE}")
     print(f"wrote {output}" + (f" and {outputs[0].name} .. {outputs[-1].name}" if args.all_levels else ""))
@@ -299,6 +298,7 @@ def main(argv=None):
     Examples
     --------
     >>> import tempfile
+    >>> from pathlib import Path
     >>> from nmr_lite.mesh_io import save_mesh
     >>> folder = Path(tempfile.mkdtemp())
     >>> save_mesh(folder / "tet.obj", [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]],

@@ -19,13 +19,16 @@ with successive self-parameterization (:mod:`nmr_lite.ssp`).
 """
 
 import io
+import zipfile
+import zlib
 from pathlib import Path
 from typing import NamedTuple
 
 import igl
 import numpy as np
 
-from nmr_lite.mesh import edge_face_incidence, MeshError, normalize_unit_cube, validate_mesh
+from nmr_lite.arguments import ArgumentError, check_bool, check_int, check_path, check_real, check_str
+from nmr_lite.mesh import MeshError, check_arrays, edge_face_incidence, normalize_unit_cube, validate_mesh
 from nmr_lite.mesh_io import atomic_write, claim_output_folder, load_mesh
 from nmr_lite.ssp import decimate, map_to_fine
 from nmr_lite.topology import subdivision_barycentric
@@ -90,7 +93,7 @@ def level_vertex_counts(n_vertices, n_faces, levels, n_boundary_edges=0):
     return counts
 
 
-def save_pair(path, pair):
+def save_pair(path, pair, overwrite=True):
     """Write a :class:`TrainingPair` to ``path`` (``.npz``), atomically.
 
     Positions are stored as float32, faces as int64 (module docstring). :func:`make_training_set` and
@@ -100,6 +103,9 @@ def save_pair(path, pair):
     ----------
     path : str or Path
     pair : TrainingPair
+    overwrite : bool
+        Replace a file already at ``path`` (default); with False the name is
+        claimed by exclusive creation (:func:`nmr_lite.mesh_io.atomic_write`).
 
     Examples
     --------
@@ -116,7 +122,7 @@ def save_pair(path, pair):
     buffer = io.BytesIO()
     np.savez_compressed(buffer, V=pair.V.astype(np.float32), F=pair.F.astype(np.int64),
                         gt=pair.gt.astype(np.float32), levels=np.int64(pair.levels))
-    atomic_write(path, buffer.getvalue())
+    atomic_write(path, buffer.getvalue(), overwrite)
 
 
 def load_pair(path):
@@ -137,8 +143,11 @@ def load_pair(path):
     Raises
     ------
     MeshError
-        If the file is not a pair, the coarse mesh is invalid (non-manifold; a
-        boundary is allowed), or ``gt`` has the wrong size or non-finite values.
+        If the file is missing, truncated or not a pair, a field is missing or
+        of the wrong dtype or shape (:data:`PAIR_FIELDS`; an array of Python
+        objects is refused, never unpickled), the coarse mesh is invalid
+        (non-manifold; a boundary is allowed), or ``gt`` has the wrong size or
+        non-finite values.
 
     Examples
     --------
@@ -148,14 +157,19 @@ def load_pair(path):
     >>> load_pair(path)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    nmr_lite.mesh.MeshError: ...pair.npz: not a training pair (.npz with V, F, gt, levels): ...
+    nmr_lite.mesh.MeshError: ...pair.npz: not a training pair (.npz with V, F, gt, levels): missing ['F', 'gt', 'levels']
     """
-    path = Path(path)
-    try:
-        with np.load(path) as z:
-            V, F, gt, levels = z["V"], z["F"], z["gt"], int(z["levels"])
-    except (OSError, KeyError, ValueError) as exc:
-        raise MeshError(f"{path}: not a training pair (.npz with V, F, gt, levels): {exc}") from exc
+    path = check_path("path", path)
+    if not path.is_file():
+        raise MeshError(f"{path}: no such file" + (" (a folder)" if path.is_dir() else ""))
+    arrays = _read_fields(path)
+    for key, (kinds, ndim, description) in PAIR_FIELDS.items():
+        a = arrays[key]
+        if a.dtype.kind not in kinds or a.ndim != ndim or (ndim == 2 and a.shape[1] != 3):
+            raise MeshError(f"{path}: field {key!r} must be {description}, holds {a.dtype} of shape {a.shape}")
+    V, F, gt, levels = arrays["V"], arrays["F"], arrays["gt"], int(arrays["levels"])
+    if levels < 0 or levels > 1 + np.log(max(len(gt), 1)) / np.log(4):  # level L has more than 4^(L-1) vertices
+        raise MeshError(f"{path}: field 'levels' is {levels}, which gt of shape {gt.shape} cannot hold")
     validate_mesh(V, F, str(path), allow_boundary=True)
     expected = level_vertex_counts(len(V), len(F), levels, int((edge_face_incidence(F)[1] == 1).sum()))[-1]
     if gt.shape != (expected, 3):
@@ -163,6 +177,43 @@ def load_pair(path):
     if not np.all(np.isfinite(gt)):
         raise MeshError(f"{path}: gt has NaN or infinite values")
     return TrainingPair(path.stem, V, F, gt, levels)
+
+
+PAIR_FIELDS = {
+    "V": ("f", 2, "a float array of shape (nV, 3)"), "F": ("iu", 2, "an integer array of shape (nF, 3)"),
+    "gt": ("f", 2, "a float array of shape (nV_L, 3)"), "levels": ("iu", 0, "an integer (a 0-d array)")}
+"""The fields of a pair file (module docstring): dtype kinds, dimensions and what :func:`load_pair` says they must be."""
+
+_UNREADABLE = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error, NotImplementedError,
+               RuntimeError)
+"""What numpy and zipfile raise on a truncated, corrupt or foreign file."""
+
+
+def _read_fields(path):
+    """The arrays of a pair file by field, each read here, or a :class:`MeshError` naming the file and the field."""
+    what = "not a training pair (.npz with V, F, gt, levels)"
+    try:
+        archive = np.load(path)  # never unpickles: allow_pickle=False
+    except _UNREADABLE:
+        raise MeshError(f"{path}: {what}: it cannot be read as .npz (truncated, corrupt or another format)") from None
+    if not isinstance(archive, np.lib.npyio.NpzFile):
+        raise MeshError(f"{path}: {what}: it holds one array, not an archive of fields")
+    with archive:
+        missing = [key for key in PAIR_FIELDS if key not in archive.files]
+        if missing:
+            raise MeshError(f"{path}: {what}: missing {missing}")
+        arrays = {}
+        for key in PAIR_FIELDS:
+            try:
+                arrays[key] = archive[key]
+            except ValueError as exc:
+                if "allow_pickle" not in str(exc):
+                    raise MeshError(f"{path}: field {key!r} cannot be read (truncated or corrupt file)") from None
+                raise MeshError(f"{path}: field {key!r} holds Python objects, not numbers; a pair file holds numeric "
+                                "arrays only, and nmr_lite never unpickles one") from None
+            except _UNREADABLE:
+                raise MeshError(f"{path}: field {key!r} cannot be read (truncated or corrupt file)") from None
+    return arrays
 
 
 def pair_files(sources):
@@ -279,8 +330,11 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
 
     Raises
     ------
-    ValueError
-        For an unknown ``method``.
+    MeshError
+        For arrays that are not a triangle mesh.
+    nmr_lite.arguments.ArgumentError
+        For another argument of the wrong type or out of range (``n_faces``
+        above the fine mesh's faces, ``levels`` below 0, an unknown ``method``).
 
     Examples
     --------
@@ -290,10 +344,14 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
     >>> pair.V.shape, pair.F.shape, pair.gt.shape, bool((pair.gt[:len(pair.V)] == pair.V).all())
     ((22, 3), (40, 3), (82, 3), True)
     """
-    if method not in ("ssp", "project"):
-        raise ValueError(f"method must be 'ssp' or 'project', got {method!r}")
+    name = check_str("name", name)
+    V_fine, F_fine = check_arrays(V_fine, F_fine, name)
+    n_faces, levels = check_int("n_faces", n_faces, minimum=1), check_int("levels", levels, minimum=0)
+    if n_faces > len(F_fine):
+        raise ArgumentError(f"n_faces must be at most the fine mesh's {len(F_fine)} faces, got {n_faces}")
+    seed = None if seed is None else check_int("seed", seed, minimum=0)
+    method, progress = check_str("method", method, ("ssp", "project")), check_bool("progress", progress)
     Vn = normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
-    F_fine = np.asarray(F_fine, dtype=np.int64)
     dec = decimate(Vn, F_fine, n_faces, seed=seed, progress=progress)
     face_ids, W, _, _ = subdivision_barycentric(dec.F, levels)
     nc = len(dec.V)
@@ -371,8 +429,12 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     ------
     MeshError
         For an invalid fine mesh, or ``n_faces`` not below its face count.
+    nmr_lite.arguments.ArgumentError
+        For an argument of the wrong type or out of range.
     ValueError
         If ``out_dir`` already holds pairs and ``overwrite`` is False.
+    nmr_lite.mesh_io.WriteError
+        If a pair cannot be written, or another run wrote one of its names meanwhile.
 
     Examples
     --------
@@ -383,12 +445,19 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     >>> [path.name for path in paths]
     ['ico_000.npz', 'ico_001.npz']
     """
+    n_pairs, n_faces = check_int("n_pairs", n_pairs, minimum=1), check_int("n_faces", n_faces, minimum=1)
+    levels, seed = check_int("levels", levels, minimum=0), check_int("seed", seed, minimum=0)
+    face_spread = check_real("face_spread", face_spread, minimum=0, maximum=0.99)
+    prefix = None if prefix is None else check_str("prefix", prefix)
+    progress, overwrite = check_bool("progress", progress), check_bool("overwrite", overwrite)
     if isinstance(fine_mesh, (str, Path)):
         V, F = load_mesh(fine_mesh)
         prefix = prefix or Path(fine_mesh).stem
-    else:
-        V, F = fine_mesh
+    elif isinstance(fine_mesh, (tuple, list)) and len(fine_mesh) == 2:
         prefix = prefix or "mesh"
+        V, F = check_arrays(*fine_mesh, prefix)
+    else:
+        raise ArgumentError(f"fine_mesh must be a mesh file or a (V, F) pair, got {type(fine_mesh).__name__}")
     if n_faces >= len(F):
         raise MeshError(f"{prefix}: asked for {n_faces}-face coarse meshes of a mesh with only {len(F)} faces")
     out_dir = Path(out_dir)
@@ -400,7 +469,7 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
         name = f"{prefix}_{k:03d}"
         pair = make_pair(V, F, int(counts[k]), levels, seed=seed + k, method=method, name=name, progress=progress)
         path = out_dir / f"{name}.npz"
-        save_pair(path, pair)
+        save_pair(path, pair, overwrite=False)  # the folder was claimed: a pair another run writes is an error
         paths.append(path)
     return paths
 

@@ -2,7 +2,9 @@
 
 Procedural shapes (:mod:`nmr_lite.shapes`, :mod:`nmr_lite.families`) made
 into SSP training pairs (:mod:`nmr_lite.data`) and test meshes, in a process
-pool. Deterministic: the same command writes the same arrays.
+pool. Deterministic: the same command writes the same arrays. Every file is
+claimed by exclusive creation once the folder was checked: of two runs
+writing into one folder, one fails where the other wrote.
 """
 
 import contextlib
@@ -60,7 +62,7 @@ DATASET_FILES = tuple(pattern for patterns in SETS.values() for pattern in patte
 def _pair_job(job):
     """Worker: one training pair (module level so that a process pool can run it)."""
     V, F, path, n_faces, levels, seed = job
-    save_pair(path, make_pair(V, F, n_faces, levels, seed=seed, name=Path(path).stem, progress=False))
+    save_pair(path, make_pair(V, F, n_faces, levels, seed=seed, name=Path(path).stem, progress=False), overwrite=False)
     return path
 
 
@@ -69,8 +71,8 @@ def _test_shape_job(job):
     make, name, folder, fine_faces, n_faces, seed, suffix = job
     V, F = make(fine_faces)
     Vc, Fc, Vn = coarse_mesh(V, F, n_faces, seed)
-    save_mesh(Path(folder) / f"{name}_coarse{suffix}", Vc, Fc)
-    save_mesh(Path(folder) / f"{name}_gt{suffix}", Vn, F)
+    save_mesh(Path(folder) / f"{name}_coarse{suffix}", Vc, Fc, overwrite=False)
+    save_mesh(Path(folder) / f"{name}_gt{suffix}", Vn, F, overwrite=False)
     return name
 
 
@@ -111,8 +113,9 @@ def _pose_job(job):
     for name, pose in {"fish_rest": lambda P: P, **POSES}.items():
         gt = pose(V)
         Vn, offset, scale = normalize_unit_cube(gt, authors=True)
-        save_mesh(Path(folder) / f"{name}_coarse.ply", (pose(Vc) - offset.astype(np.float64)) / float(scale), Fc)
-        save_mesh(Path(folder) / f"{name}_gt.ply", Vn, F)
+        save_mesh(Path(folder) / f"{name}_coarse.ply", (pose(Vc) - offset.astype(np.float64)) / float(scale), Fc,
+                  overwrite=False)
+        save_mesh(Path(folder) / f"{name}_gt.ply", Vn, F, overwrite=False)
     return "poses"
 
 
@@ -223,7 +226,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         for sub in ("fish_train", "fish_val"):
             (out / sub).mkdir(parents=True, exist_ok=True)
         V, F = fish(fish_faces, spacing=fish_spacing)
-        save_mesh(out / "fish_fine.ply", V, F)
+        save_mesh(out / "fish_fine.ply", V, F, overwrite=False)
         rng = np.random.default_rng(seed)
         for folder, count, first in (("fish_train", n_train, seed), ("fish_val", n_val, seed + 100)):
             faces = face_counts(n_faces, 0.2, count, rng)

@@ -21,6 +21,12 @@ REPAIR_HINT = (
 )
 
 
+COORDINATE_LIMIT = 1e150
+"""The largest coordinate (in absolute value) the package refines: squared lengths of edges and
+differences stay far below float64's largest number (1.8e308), so no arithmetic of validation,
+refinement or placement can overflow; :func:`check_arrays` refuses larger ones as "coordinates too large"."""
+
+
 class MeshError(ValueError):
     """A mesh that NMR cannot refine; the message names the problem and the source.
 
@@ -86,7 +92,9 @@ def check_arrays(V, F, name="<array>"):
     ------
     MeshError
         Naming ``name`` and the first problem: wrong shape, no faces, non-integer
-        or non-numeric arrays, NaN/inf coordinates, out-of-range indices.
+        indices, coordinates that are not real numbers (complex ones
+        included), NaN/inf coordinates, coordinates too large
+        (:data:`COORDINATE_LIMIT`), out-of-range or negative indices.
 
     Examples
     --------
@@ -105,11 +113,15 @@ def check_arrays(V, F, name="<array>"):
         raise MeshError(f"{name}: non-triangle faces (face array of shape {F.shape}); NMR refines triangle meshes only")
     if not np.issubdtype(F.dtype, np.integer):
         raise MeshError(f"{name}: face indices must be integers, got {F.dtype}")
-    if not np.issubdtype(V.dtype, np.number):
-        raise MeshError(f"{name}: vertex coordinates must be numbers, got {V.dtype}")
+    if not np.issubdtype(V.dtype, np.number) or np.iscomplexobj(V):
+        raise MeshError(f"{name}: vertex coordinates must be real numbers, got {V.dtype}")
     if not np.all(np.isfinite(V)):
         bad = int(np.flatnonzero(~np.isfinite(V).all(axis=1))[0])
         raise MeshError(f"{name}: NaN or infinite coordinates (vertex {bad} is {V[bad].tolist()})")
+    if len(V) and float(np.abs(V).max()) > COORDINATE_LIMIT:
+        bad = int(np.abs(V).max(axis=1).argmax())
+        raise MeshError(f"{name}: coordinates too large (vertex {bad} is {V[bad].tolist()}); float64 refines "
+                        f"coordinates up to {COORDINATE_LIMIT:.0e} in absolute value: scale the mesh down first")
     if F.min() < 0 or F.max() >= len(V):
         bad = int(np.flatnonzero((F < 0).any(axis=1) | (F >= len(V)).any(axis=1))[0])
         raise MeshError(f"{name}: face {bad} has vertex index out of range 0..{len(V) - 1}: {F[bad].tolist()}")
@@ -156,10 +168,11 @@ def validate_mesh(V, F, name="<array>", allow_boundary=False):
     used[F.ravel()] = True
     if not used.all():
         raise MeshError(f"{name}: {int((~used).sum())} unreferenced vertices (first: {int(np.flatnonzero(~used)[0])}); remove them before refining")
-    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    double_area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
     extent = float(np.ptp(V, axis=0).max())
-    degenerate = (double_area <= 1e-14 * extent**2) | (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    U = (V - V.min(axis=0)) / (extent if extent > 0 else 1.0)  # the unit cube: no area over- or underflows
+    a, b, c = U[F[:, 0]], U[F[:, 1]], U[F[:, 2]]
+    double_area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    degenerate = (double_area <= 1e-14) | (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
     if degenerate.any():
         bad = int(np.flatnonzero(degenerate)[0])
         raise MeshError(f"{name}: {int(degenerate.sum())} zero-area faces (first: face {bad}, vertices {F[bad].tolist()})")

@@ -437,9 +437,11 @@ def _means(totals, prefix):
     return {prefix: sum(per_level), **{f"{prefix}_L{l}": v for l, v in enumerate(per_level, 1)}}
 
 
-def write_history(run_dir, history):
+def write_history(run_dir, history, overwrite=True):
     """Write the loss history as ``history.json`` and ``history.csv`` in ``run_dir`` (each atomically).
 
+    ``overwrite=False`` claims both names by exclusive creation
+    (:func:`nmr_lite.mesh_io.atomic_write`), as a new run's first epoch does.
     :func:`train` calls it every epoch.
 
     Examples
@@ -451,12 +453,12 @@ def write_history(run_dir, history):
     ['epoch,train', '1,0.5', '2,0.25']
     """
     run_dir = Path(run_dir)
-    atomic_write(run_dir / "history.json", json.dumps(history, indent=1).encode())
+    atomic_write(run_dir / "history.json", json.dumps(history, indent=1).encode(), overwrite)
     text = io.StringIO()
     writer = csv.DictWriter(text, fieldnames=list(history[0]), lineterminator="\n")
     writer.writeheader()
     writer.writerows(history)
-    atomic_write(run_dir / "history.csv", text.getvalue().encode())
+    atomic_write(run_dir / "history.csv", text.getvalue().encode(), overwrite)
 
 
 def _checkpoint_metadata(config, data, epoch, loss_value):
@@ -620,15 +622,16 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
                 score = row["val"] if val_batches else row["train"]
                 bar.set_postfix(loss=f"{row['train']:.3g}", **({"val": f"{row['val']:.3g}"} if val_batches else {}))
                 meta = _checkpoint_metadata(config, data, epoch + 1, score)
+                replace = resume or epoch > start  # a new run claims its files: of two runs in one folder, one writes
                 if score < best_loss:
                     best_epoch, best_loss = epoch + 1, score
-                    save_checkpoint(run_dir / "best.pt", model, **meta)
-                save_checkpoint(run_dir / "last.pt", model, **meta)
+                    save_checkpoint(run_dir / "best.pt", model, replace, **meta)
+                save_checkpoint(run_dir / "last.pt", model, replace, **meta)
                 save_torch(run_dir / "resume.pt", {
                     "model": model.state_dict(), "optimizer": optimizer.state_dict(),
                     "scheduler": scheduler.state_dict(), "history": history, "best_epoch": best_epoch,
-                    "best_loss": best_loss, **meta})
-                write_history(run_dir, history)
+                    "best_loss": best_loss, **meta}, replace)
+                write_history(run_dir, history, replace)
                 if on_epoch is not None:
                     on_epoch(history)
     finally:

@@ -18,6 +18,8 @@ from nmr_lite.api import check_refinement_size, iter_refine
 from nmr_lite.arguments import ArgumentError, check_device, check_int, check_path, check_real
 from nmr_lite.benchmark import run_benchmark
 from nmr_lite.cli import main
+from nmr_lite.data import make_pair, make_training_set
+from nmr_lite.mesh import MeshError
 from nmr_lite.mesh_io import save_mesh
 from nmr_lite.metrics import evaluate
 from nmr_lite.train import TrainConfig, train
@@ -193,3 +195,58 @@ def test_the_checks_return_what_the_package_works_with():
             check_path("p", bad)
     with pytest.raises(ArgumentError, match="device must be"):
         check_device("device", "cpu:3")
+
+
+def test_complex_or_string_coordinates_are_refused_not_cast():
+    for bad, dtype in ((V + 1j * V, "complex128"), (V.astype(str), "<U")):
+        with pytest.raises(MeshError, match=f"vertex coordinates must be real numbers, got {dtype}"):
+            refine(bad, F, 1)
+        with pytest.raises(MeshError, match="vertex coordinates must be real numbers"):
+            evaluate(bad, F, V, F, n_samples=100)
+
+
+@pytest.mark.parametrize("call, error, message", [
+    (lambda p: save_mesh(p, V, F, overwrite="yes"), ArgumentError, "overwrite must be True or False"),
+    (lambda p: save_mesh(3, V, F), ArgumentError, r"path must be a file name \(str or Path\), got 3"),
+    (lambda p: save_mesh(p, V + 1j, F), MeshError, "vertex coordinates must be real numbers, got complex128"),
+    (lambda p: save_mesh(p, V, -F), MeshError, "vertex index out of range"),
+    (lambda p: save_mesh(p, V, F.astype(float)), MeshError, "face indices must be integers, got float64"),
+    (lambda p: save_mesh(p, V[:, :2], F), MeshError, r"vertices must be an \(nV, 3\) array"),
+])
+def test_save_mesh_names_every_bad_argument(tmp_path, call, error, message):
+    with pytest.raises(error, match=message):
+        call(tmp_path / "o.obj")
+    assert not (tmp_path / "o.obj").exists()
+
+
+@pytest.mark.parametrize("kwargs, error, message", [
+    ({"n_faces": 40.0}, ArgumentError, "n_faces must be an integer, got 40.0"),
+    ({"n_faces": 0}, ArgumentError, "n_faces must be at least 1"),
+    ({"n_faces": 500}, ArgumentError, "n_faces must be at most the fine mesh's 80 faces, got 500"),
+    ({"levels": -1}, ArgumentError, "levels must be at least 0"),
+    ({"levels": "1"}, ArgumentError, "levels must be an integer"),
+    ({"seed": -1}, ArgumentError, "seed must be at least 0"),
+    ({"method": "closest"}, ArgumentError, "unknown method 'closest'; choose one of 'ssp', 'project'"),
+    ({"name": None}, ArgumentError, "name must be a string"),
+    ({"progress": "no"}, ArgumentError, "progress must be True or False"),
+    ({"V_fine": V + 1j}, MeshError, "vertex coordinates must be real numbers"),
+    ({"F_fine": F - 100}, MeshError, "vertex index out of range"),
+])
+def test_make_pair_names_every_bad_argument(kwargs, error, message):
+    args = {"V_fine": V, "F_fine": F, "n_faces": 40, "levels": 1, "progress": False, **kwargs}
+    with pytest.raises(error, match=message):
+        make_pair(**args)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"n_pairs": 0}, "n_pairs must be at least 1"),
+    ({"face_spread": 1.5}, "face_spread must be at most 0.99"),
+    ({"prefix": 3}, "prefix must be a string"),
+    ({"fine_mesh": V}, "fine_mesh must be a mesh file or a"),
+])
+def test_make_training_set_names_every_bad_argument(tmp_path, kwargs, message):
+    args = {"fine_mesh": (V, F), "out_dir": tmp_path / "pairs", "n_pairs": 1, "n_faces": 40, "levels": 1,
+            "progress": False, **kwargs}
+    with pytest.raises(ArgumentError, match=message):
+        make_training_set(**args)
+    assert not (tmp_path / "pairs").exists()

@@ -5,15 +5,21 @@ a correct result to the precision the input had, or a clear, named refusal,
 with nothing half-written and nothing earlier lost.
 """
 
+import errno
 import os
 import re
 import signal
+import socket
+import stat
 import subprocess
 import sys
 import textwrap
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+import psutil
 import pytest
 import torch
 import trimesh
@@ -27,10 +33,10 @@ from nmr_lite.api import (
 )
 from nmr_lite.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from nmr_lite.cli import main
-from nmr_lite.data import make_training_set
+from nmr_lite.data import load_pair, make_training_set
 from nmr_lite.descriptor import local_frames, local_frames_explicit
 from nmr_lite.mesh import boundary_loops, MeshError, validate_mesh
-from nmr_lite.mesh_io import load_mesh, save_mesh
+from nmr_lite.mesh_io import WriteError, load_mesh, save_mesh, stale_temporaries
 from nmr_lite.model import NMR
 from nmr_lite.subdivision import subdivide
 from tests.test_train import (
@@ -125,23 +131,27 @@ def test_files_keep_every_digit(tmp_path, suffix, scale):
     assert np.array_equal(V2, V) and np.array_equal(F2, F_ICO)
 
 
-def test_an_interrupted_write_leaves_the_old_file(tmp_path):
+def test_an_interrupted_write_leaves_the_old_file_and_the_next_write_removes_its_remains(tmp_path):
     old = write(tmp_path / "out.obj")
     before = open(old, "rb").read()
     script = textwrap.dedent(f"""
         import os, signal, numpy as np
-        from nmr_lite import mesh
-        real = mesh.os.fsync
+        from nmr_lite import mesh_io
         def die(fd):
             os.kill(os.getpid(), signal.SIGKILL)  # killed mid-write, before the rename
-        mesh.os.fsync = die
-        mesh.save_mesh({old!r}, np.random.rand(2000, 3), np.zeros((1, 3), int))
+        mesh_io.os.fsync = die
+        mesh_io.save_mesh({old!r}, np.random.rand(2000, 3), np.zeros((1, 3), int))
     """)
     result = subprocess.run([sys.executable, "-c", script], capture_output=True)
     assert result.returncode == -signal.SIGKILL
     assert open(old, "rb").read() == before  # the old file, whole
-    leftovers = [p.name for p in tmp_path.iterdir() if p.name != "out.obj"]
-    assert all(name.startswith(".out.obj.") for name in leftovers)  # at most a hidden temporary file
+    leftovers = [p for p in tmp_path.iterdir() if p.name != "out.obj"]
+    assert len(leftovers) == 1 and leftovers[0].name.startswith(".out.obj.")  # a hidden temporary file
+    assert stale_temporaries(old) == leftovers  # its process has ended: known to be stale
+    running = tmp_path / f".out.obj.{os.getpid()}@{socket.gethostname()}.00000000.tmp"
+    running.write_bytes(b"being written")  # a write of a process that still runs
+    write(tmp_path / "out.obj")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([running.name, "out.obj"])  # stale one removed
 
 
 def test_an_unknown_output_suffix_is_refused_before_any_work(tmp_path, capsys):
@@ -453,15 +463,35 @@ def test_eval_refuses_a_folder_with_an_earlier_evaluation_before_any_work(tmp_pa
 # ---------------------------------------------------------------- Ctrl-C
 
 
-@pytest.mark.parametrize("after", [0.3, 4.0])
-def test_ctrl_c_at_any_moment_gives_one_line_and_status_130(tmp_path, after):
-    """At 0.3 s the package is still loading (torch alone takes longer); at 4 s the work may have begun."""
+def _wait_for(condition, timeout=120):
+    """Poll ``condition()`` until it is true (a test of a moment, not of a time)."""
+    end = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < end, "the moment never came"
+        time.sleep(0.01)
+
+
+def _start(args, **kwargs):
+    """A child process that takes SIGINT as a terminal's Ctrl-C (a background test run would ignore it)."""
+    return subprocess.Popen(args, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL), text=True,
+                            env={**os.environ, "PYTHONPATH": os.path.dirname(os.path.dirname(__file__))}, **kwargs)
+
+
+def _loading_torch(pid):
+    with open(f"/proc/{pid}/maps") as fh:
+        return "libtorch" in fh.read()
+
+
+@pytest.mark.parametrize("moment", ["while the package loads", "during the work"])
+def test_ctrl_c_at_any_moment_gives_one_line_and_status_130(tmp_path, moment):
     big = trimesh.creation.icosphere(5)
     path = write(tmp_path / "in.obj", big.vertices, big.faces)
-    process = subprocess.Popen([sys.executable, "-m", "nmr_lite_cli", "refine", path, "-o", str(tmp_path / "o.obj"),
-                                "--levels", "3"], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
-                               env={**os.environ, "PYTHONPATH": os.path.dirname(os.path.dirname(__file__))})
-    time.sleep(after)
+    process = _start([sys.executable, "-m", "nmr_lite_cli", "refine", path, "-o", str(tmp_path / "o.obj"),
+                      "--levels", "3"], stderr=subprocess.PIPE, stdout=subprocess.PIPE)
+    if moment == "while the package loads":
+        _wait_for(lambda: _loading_torch(process.pid))  # torch is imported after the launcher's handler
+    else:
+        assert process.stdout.readline().startswith("level 1: ")  # levels 2 and 3 still to come
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=120)
     assert process.returncode == 130, err
@@ -469,7 +499,13 @@ def test_ctrl_c_at_any_moment_gives_one_line_and_status_130(tmp_path, after):
     assert not (tmp_path / "o.obj").exists()
 
 
-def test_ctrl_c_stops_the_worker_processes_without_their_tracebacks(tmp_path):
+def _ignores_sigint(pid):
+    with open(f"/proc/{pid}/status") as fh:
+        ignored = next(int(line.split()[1], 16) for line in fh if line.startswith("SigIgn:"))
+    return bool(ignored & 1 << (signal.SIGINT - 1))
+
+
+def test_ctrl_c_stops_the_worker_processes_without_their_tracebacks():
     script = textwrap.dedent("""
         import sys, time
         from nmr_lite.datasets import _run_jobs
@@ -478,11 +514,206 @@ def test_ctrl_c_stops_the_worker_processes_without_their_tracebacks(tmp_path):
         except KeyboardInterrupt:
             sys.exit(130)
     """)
-    process = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True,
-                               start_new_session=True)  # its own process group, as a terminal's Ctrl-C reaches
-    time.sleep(12)  # imports, then the pool's workers asleep
-    os.killpg(process.pid, signal.SIGINT)
+    process = _start([sys.executable, "-c", script], stderr=subprocess.PIPE, start_new_session=True)
+    parent = psutil.Process(process.pid)
+    _wait_for(lambda: len(parent.children()) == 2 and all(_ignores_sigint(c.pid) for c in parent.children()))
+    os.killpg(process.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
     start = time.monotonic()
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130 and time.monotonic() - start < 30  # not after the 60 s jobs
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+
+
+# ---------------------------------------------------------------- writes as users expect
+
+
+@pytest.mark.parametrize("F, message", [
+    ([[0, 1, 5]], r"face 0 has vertex index out of range 0\.\.2: \[0, 1, 5\]"),
+    ([[0, 1, -1]], r"face 0 has vertex index out of range 0\.\.2: \[0, 1, -1\]"),
+    ([[0, 1, 2.0]], "face indices must be integers"),
+])
+def test_save_mesh_refuses_what_load_mesh_would_refuse(tmp_path, F, message):
+    with pytest.raises(MeshError, match=message):
+        save_mesh(tmp_path / "o.obj", np.eye(3), np.array(F))
+    assert not (tmp_path / "o.obj").exists()
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o002, 0o077])
+def test_every_output_gets_the_mode_of_the_users_umask(tmp_path, umask):
+    before = os.umask(umask)
+    try:
+        save_mesh(tmp_path / "m.ply", V_ICO, F_ICO)
+        save_checkpoint(tmp_path / "m.pt", NMR(channels=8))
+        make_training_set((V_ICO, F_ICO), tmp_path / "pairs", n_pairs=1, n_faces=200, levels=1, progress=False)
+        benchmark.write_report([{"mesh": "a", "method": "x", "level": 1, **dict.fromkeys(benchmark.FIGURES, 1.0),
+                                 "seconds": 0.1}], tmp_path / "report")
+    finally:
+        os.umask(before)
+    written = [tmp_path / "m.ply", tmp_path / "m.pt", *(tmp_path / "pairs").iterdir(), *(tmp_path / "report").iterdir()]
+    assert len(written) == 7 and {stat.S_IMODE(p.stat().st_mode) for p in written} == {0o666 & ~umask}
+
+
+def test_two_writers_of_one_new_output_cannot_both_succeed(tmp_path, monkeypatch):
+    target, barrier = tmp_path / "out.obj", threading.Barrier(8)
+
+    def writer(k):
+        barrier.wait()  # all at once
+        try:
+            save_mesh(target, V_ICO + k, F_ICO, overwrite=False)
+            return k
+        except WriteError as exc:
+            assert exc.errno == errno.EEXIST and "out.obj: already exists; nothing was replaced" in str(exc)
+            return None
+
+    def no_hard_links(*args):
+        raise PermissionError(errno.EPERM, "Operation not permitted")
+
+    for hard_links in (True, False):  # and a file system without them
+        if not hard_links:
+            monkeypatch.setattr(os, "link", no_hard_links)
+        target.unlink(missing_ok=True)
+        with ThreadPoolExecutor(8) as pool:
+            won = [k for k in pool.map(writer, range(8)) if k is not None]
+        assert len(won) == 1 and np.array_equal(load_mesh(target)[0], V_ICO + won[0])  # the one that said so
+        assert [p.name for p in tmp_path.iterdir()] == ["out.obj"]  # no temporary file left
+
+
+def test_two_refine_runs_into_one_new_output_cannot_both_report_success(tmp_path):
+    path = write(tmp_path / "in.obj")
+    args = [sys.executable, "-m", "nmr_lite_cli", "refine", path, "-o", str(tmp_path / "o.obj"), "--method", "loop"]
+    runs = [_start(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE) for _ in range(2)]
+    results = [(run.wait(timeout=300), run.stdout.read(), run.stderr.read()) for run in runs]
+    assert sorted(rc for rc, _, _ in results) == [0, 1], results
+    (_, out, _), = [r for r in results if r[0] == 0]
+    (_, _, err), = [r for r in results if r[0] == 1]
+    assert "wrote" in out and "o.obj: already exists" in err and err.count("\n") == 1
+
+
+def test_a_write_error_names_the_file(tmp_path):
+    path = write(tmp_path / "in.obj")
+    script = textwrap.dedent(f"""
+        import resource, signal, sys
+        from nmr_lite.cli import main
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # the write fails with EFBIG instead of killing the process
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+        sys.exit(main(["refine", {path!r}, "-o", {str(tmp_path / "o.obj")!r}, "--method", "loop", "--levels", "2"]))
+    """)
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1
+    assert result.stderr == f"nmr-lite: error: {tmp_path / 'o.obj'}: could not be written (File too large)\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.obj"]  # nothing half-written, no temporary file
+
+
+# ---------------------------------------------------------------- paths named for what they are
+
+
+def test_folders_given_for_files_and_files_for_folders_are_named(tmp_path, capsys):
+    path = write(tmp_path / "in.obj")
+    (tmp_path / "out").mkdir()
+    for output, message in [(str(tmp_path / "out") + "/", "out/: is a folder; give a file name, e.g. "),
+                            (str(tmp_path / "new") + "/", "new/: is a folder; give a file name"),
+                            (str(tmp_path / "noext"), "noext: no file suffix; give a name ending in one of .obj"),
+                            (str(tmp_path / "out"), "out: is a folder; give a file name")]:
+        assert main(["refine", path, "-o", output, "--method", "loop"]) == 1
+        assert message in capsys.readouterr().err
+    assert main(["refine", str(tmp_path / "out"), "-o", str(tmp_path / "o.obj"), "--method", "loop"]) == 1
+    assert "out: is a folder, not a mesh file" in capsys.readouterr().err
+    bench = tmp_path / "bench"
+    write(bench / "ball_coarse.obj")
+    write(bench / "ball_gt.obj")
+    (tmp_path / "report.txt").write_text("mine")
+    assert main(["eval", str(bench), "--methods", "loop", "-o", str(tmp_path / "report.txt")]) == 1
+    assert "report.txt: is a file, not a folder" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- reading without silent repair
+
+
+def test_an_obj_with_a_byte_order_mark_is_read_whole(tmp_path):
+    write(tmp_path / "m.obj")
+    (tmp_path / "bom.obj").write_bytes(b"\xef\xbb\xbf" + (tmp_path / "m.obj").read_bytes().split(b"\n", 1)[1])
+    V, F = load_mesh(tmp_path / "bom.obj")  # the first record is a vertex: it must not be lost
+    assert np.array_equal(V, V_ICO) and np.array_equal(F, F_ICO)
+
+
+@pytest.mark.parametrize("scale", [1e-9, 1e-3, 1.0, 1e9])
+def test_stl_vertices_are_merged_relative_to_the_mesh_size(tmp_path, scale):
+    trimesh.Trimesh(V_ICO * scale, F_ICO, process=False).export(tmp_path / "m.stl")
+    V, F = load_mesh(tmp_path / "m.stl")
+    assert V.shape == V_ICO.shape and len(F) == len(F_ICO)
+    assert np.abs(np.sort(V, axis=0) / scale - np.sort(V_ICO, axis=0)).max() < 1e-6  # float32 corners
+
+
+def test_coordinates_beyond_float64_refinement_are_named(tmp_path):
+    V, F = np.asarray(ICO_1.vertices), np.asarray(ICO_1.faces)
+    for method in ("nmr", "loop", "butterfly", "modified-butterfly", "midpoint"):
+        (V1, _), = refine(V * 1e149, F, 1, method=method)  # near the largest scale refined: as at scale 1
+        assert np.isfinite(V1).all() and np.abs(V1 / 1e149 - refine(V, F, 1, method=method)[0][0]).max() < 1e-9
+        with pytest.raises(MeshError, match=r"m\.obj: coordinates too large \(vertex \d+ is"):
+            refine(V * 1e151, F, 1, method=method, name="m.obj")
+    validate_mesh(V * 1e-200, F)  # tiny: the unit cube of validation does not underflow
+    (tmp_path / "big.obj").write_text("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in (V * 1e200).tolist())
+                                      + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in F.tolist()))
+    with pytest.raises(MeshError, match="big.obj: coordinates too large"):
+        load_mesh(tmp_path / "big.obj")
+
+
+@pytest.mark.parametrize("suffix", [".off", ".ply"])
+def test_a_truncated_off_or_ascii_ply_is_called_truncated(tmp_path, suffix):
+    trimesh.Trimesh(V_ICO, F_ICO, process=False).export(tmp_path / f"m{suffix}", encoding="ascii") \
+        if suffix == ".ply" else write(tmp_path / "m.off")
+    text = (tmp_path / f"m{suffix}").read_text()
+    (tmp_path / f"cut{suffix}").write_text(text[: int(len(text) * 0.8)])
+    with pytest.raises(MeshError, match=r"cut\.(off|ply): truncated or corrupt: 162 vertices and 320 faces declared, "
+                                        r"162 and \d+ read"):
+        load_mesh(tmp_path / f"cut{suffix}")
+
+
+# ---------------------------------------------------------------- every field of a pair file checked
+
+
+def _pair_fields(tmp_path):
+    make_training_set((V_ICO, F_ICO), tmp_path / "good", n_pairs=1, n_faces=200, levels=1, prefix="p", progress=False)
+    with np.load(tmp_path / "good" / "p_000.npz") as z:
+        return {key: z[key] for key in z.files}
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("gt", np.array(["a", "b", "c"]), r"field 'gt' must be a float array of shape \(nV_L, 3\), holds <U1 of shape \(3,\)"),
+    ("V", np.zeros((5, 2)), r"field 'V' must be a float array of shape \(nV, 3\), holds float64 of shape \(5, 2\)"),
+    ("F", np.zeros((5, 3)), r"field 'F' must be an integer array of shape \(nF, 3\), holds float64"),
+    ("levels", np.array([1, 2]), r"field 'levels' must be an integer \(a 0-d array\), holds int64 of shape \(2,\)"),
+    ("levels", np.float64(1.0), r"field 'levels' must be an integer"),
+    ("levels", np.int64(40), r"field 'levels' is 40, which gt of shape"),
+    ("levels", np.int64(-1), r"field 'levels' is -1"),
+    ("gt", np.array([object()], dtype=object), "field 'gt' holds Python objects, not numbers"),
+    ("V", np.zeros((3, 3), dtype=complex), r"field 'V' must be a float array .*holds complex128"),
+    ("gt", None, r"not a training pair \(\.npz with V, F, gt, levels\): missing \['gt'\]"),
+])
+def test_every_field_of_a_pair_file_is_checked(tmp_path, capsys, field, value, message):
+    fields = _pair_fields(tmp_path)
+    fields = {k: v for k, v in fields.items() if k != field} | ({} if value is None else {field: value})
+    (tmp_path / "bad").mkdir()
+    np.savez(tmp_path / "bad" / "p.npz", **fields)
+    with pytest.raises(MeshError, match=message) as info:
+        load_pair(tmp_path / "bad" / "p.npz")
+    assert str(tmp_path / "bad" / "p.npz") in str(info.value) and "allow_pickle" not in str(info.value)
+    assert main(["train", str(tmp_path / "bad"), "-o", str(tmp_path / "run"), "--levels", "1", "--epochs", "1"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and re.search(message, err), err
+
+
+@pytest.mark.parametrize("damage", ["truncated", "not a zip", "one array"])
+def test_an_unreadable_pair_file_is_named_in_one_line(tmp_path, capsys, damage):
+    fields = _pair_fields(tmp_path)
+    good = (tmp_path / "good" / "p_000.npz").read_bytes()
+    (tmp_path / "bad").mkdir()
+    bad = tmp_path / "bad" / "p.npz"
+    if damage == "one array":
+        np.save(bad.with_suffix(".npy"), fields["V"])
+        bad.with_suffix(".npy").rename(bad)
+    else:
+        bad.write_bytes(good[: len(good) // 2] if damage == "truncated" else os.urandom(500))
+    assert main(["train", str(tmp_path / "bad"), "-o", str(tmp_path / "run"), "--levels", "1", "--epochs", "1"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"nmr-lite: error: {bad}: ") and err.count("\n") == 1 and "allow_pickle" not in err, err

@@ -12,6 +12,7 @@ accept meshes with boundary; so does a network built with boundary support
 """
 
 import os
+
 import numpy as np
 import psutil
 import torch

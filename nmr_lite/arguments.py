@@ -25,8 +25,7 @@ class ArgumentError(ValueError):
     """An argument of the wrong type or out of range; the message names the argument and what it got.
 
     A ``ValueError``, so ``except ValueError`` catches it, and ``nmr-lite``
-    prints it as one ``nmr-lite: error:`` line. Not used in the notebooks
-    (its topic: notebook 05, the arguments of :func:`nmr_lite.refine`).
+    prints it as one ``nmr-lite: error:`` line.
 
     Examples
     --------
@@ -46,8 +45,7 @@ def _got(value):
 def check_int(name, value, minimum=None):
     """An integer argument (a Python or numpy integer, not a bool, a float or a string) of at least ``minimum``.
 
-    Not used in the notebooks; the functions of the module docstring call it
-    (its topic: notebook 05).
+    The functions of the module docstring call it.
 
     Parameters
     ----------
@@ -87,8 +85,7 @@ def check_int(name, value, minimum=None):
 def check_real(name, value, positive=False, minimum=None, maximum=None):
     """A finite real number (an integer or a float, not a bool, a complex number or a string).
 
-    Not used in the notebooks; the functions of the module docstring call it
-    (its topic: notebook 05).
+    The functions of the module docstring call it.
 
     Parameters
     ----------
@@ -136,8 +133,7 @@ def check_real(name, value, positive=False, minimum=None, maximum=None):
 def check_bool(name, value):
     """A ``True`` / ``False`` argument (a Python or numpy bool; not 0, 1 or a string).
 
-    Not used in the notebooks; the functions of the module docstring call it
-    (its topic: notebook 05).
+    The functions of the module docstring call it.
 
     Returns
     -------
@@ -164,8 +160,7 @@ def check_bool(name, value):
 def check_str(name, value, choices=None):
     """A string argument, one of ``choices`` if given.
 
-    Not used in the notebooks; the functions of the module docstring call it
-    (its topic: notebook 05).
+    The functions of the module docstring call it.
 
     Parameters
     ----------
@@ -200,8 +195,7 @@ def check_str(name, value, choices=None):
 def check_path(name, value):
     """A file or folder argument: a string or a path (``os.PathLike``), not empty.
 
-    Not used in the notebooks; the functions of the module docstring call it
-    (its topic: notebook 05).
+    The functions of the module docstring call it.
 
     Returns
     -------
@@ -230,8 +224,8 @@ def check_path(name, value):
 def check_paths(name, value):
     """One path or a non-empty list or tuple of them (folders and files a function reads).
 
-    Not used in the notebooks; :func:`nmr_lite.train.train` checks its data
-    folders with it (its topic: notebook 04).
+    :func:`nmr_lite.train.train` checks its data
+    folders with it.
 
     Returns
     -------
@@ -264,8 +258,8 @@ def check_device(name, value, used=True):
     With ``used`` (a network will run there), a GPU device is refused where
     torch sees no GPU, or not that many, before any work; without it only the
     spelling is checked (the classic schemes run on the CPU whatever the
-    device). Not used in the notebooks; the functions of the module docstring
-    and ``nmr-lite`` (``--device``) call it (its topic: notebook 05).
+    device). The functions of the module docstring
+    and ``nmr-lite`` (``--device``) call it.
 
     Parameters
     ----------

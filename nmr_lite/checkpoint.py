@@ -169,8 +169,8 @@ def save_torch(path, obj, overwrite=True):
 def first_line(exc):
     """The first line of an exception's message, or its type's name if it has none.
 
-    Not used in the notebooks; the refusals of weights that do not fit a
-    network quote torch's reason with it (its topic: notebook 03).
+    The refusals of weights that do not fit a
+    network quote torch's reason with it.
 
     Examples
     --------
@@ -270,9 +270,8 @@ a dict, may be left out."""
 def check_fields(source, state, kinds, what):
     """Refuse a loaded file whose fields are missing or of the wrong type, naming the file and the field.
 
-    Not used in the notebooks; :func:`model_from_checkpoint_dict` and resuming
-    a training run (:func:`nmr_lite.train.train`) check what they read with it
-    (its topic: notebook 04).
+    :func:`model_from_checkpoint_dict` and resuming
+    a training run (:func:`nmr_lite.train.train`) check what they read with it.
 
     Parameters
     ----------
@@ -315,8 +314,8 @@ def check_fields(source, state, kinds, what):
 def check_state_dict(source, state_dict, field):
     """Refuse weights that are not a dict of parameter names (strings) to tensors, naming the file.
 
-    Not used in the notebooks; :func:`model_from_checkpoint_dict` and resuming
-    a training run call it before ``load_state_dict`` (its topic: notebook 04).
+    :func:`model_from_checkpoint_dict` and resuming
+    a training run call it before ``load_state_dict``.
 
     Examples
     --------
@@ -537,9 +536,7 @@ def read_resume(path):
     tensors, ``data`` holds the ``train`` and ``val`` fingerprints of
     :func:`nmr_lite.train.data_fingerprint` (``val`` may be None), and
     ``epochs_done``, ``best_epoch`` and ``history`` describe one run (one
-    history row, a dict, per epoch done). Not used in the notebooks;
-    :func:`nmr_lite.train.train` calls it for ``resume=True`` (its topic:
-    notebook 04).
+    history row, a dict, per epoch done). :func:`nmr_lite.train.train` calls it for ``resume=True``.
 
     Parameters
     ----------
@@ -585,8 +582,7 @@ def load_resume(path, state, model, optimizer, scheduler):
 
     StepLR's ``load_state_dict`` takes any dict, so every field of a fresh
     scheduler's state must be there with the same type first. Not used in the
-    notebooks; :func:`nmr_lite.train.train` calls it after :func:`read_resume`
-    (its topic: notebook 04).
+    notebooks; :func:`nmr_lite.train.train` calls it after :func:`read_resume`.
 
     Parameters
     ----------

@@ -101,8 +101,7 @@ def merge_stl_vertices(V, F):
     trimesh's, merges every corner of a tiny mesh into a few). Corners closer
     than the tolerance, directly or through a chain, are one vertex, placed
     at the first of them; vertices are numbered in the order they first
-    appear. Not used in the notebooks; :func:`load_mesh` calls it (its topic:
-    notebook 01).
+    appear. :func:`load_mesh` calls it.
 
     Parameters
     ----------
@@ -343,8 +342,7 @@ class WriteError(OSError):
 
     An ``OSError`` with the system's ``errno`` (``errno.EFBIG`` for a file too
     large, ``errno.EEXIST`` for a name another writer claimed), printed by
-    ``nmr-lite`` as one ``nmr-lite: error:`` line. Not used in the notebooks;
-    :func:`atomic_write` raises it (its topic: notebook 01).
+    ``nmr-lite`` as one ``nmr-lite: error:`` line. :func:`atomic_write` raises it.
 
     Examples
     --------
@@ -379,8 +377,8 @@ def stale_temporaries(path):
     machine (``.NAME.PID@HOST.XXXXXXXX.tmp``); one whose process has ended on
     this machine was left by an interrupted run (SIGKILL, power loss) and will
     never be renamed. Files of other machines, and of processes that
-    still run, are not listed. Not used in the notebooks; :func:`atomic_write`
-    removes them before it writes ``path`` (its topic: notebook 01).
+    still run, are not listed. :func:`atomic_write`
+    removes them before it writes ``path``.
 
     Parameters
     ----------

@@ -551,7 +551,7 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
         For bad pairs (a pair file missing a field, or holding one of the
         wrong type, dtype or shape), or ``resume=True`` without a usable
         ``resume.pt`` (every field of it is checked:
-        :data:`RESUME_FIELDS`).
+        :data:`nmr_lite.checkpoint.RESUME_FIELDS`).
 
     Examples
     --------

@@ -26,7 +26,7 @@ LAYERS = {
     "api": 5, "train": 5,
     "benchmark": 6,
     "ablations": 7,
-    "cli": 8,
+    "cli": 8, "exercises": 8,
     "__init__": 9,
 }
 """Every module and its floor: a module may import only modules on lower floors."""

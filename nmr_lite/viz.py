@@ -490,23 +490,22 @@ def render_compare(meshes, titles=None, c=None, view=(20, -60), up="y", cmap="vi
     return fig
 
 
-def save_figure(fig, path, dpi=150, write=True):
+def save_figure(fig, path, dpi=150):
     """Save a Figure, creating its folder (e.g. ``docs/figures/``) if needed.
+
+    The notebooks call it only when their ``WRITE_FIGURES`` flag is on, so that
+    running them leaves the committed figures alone.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
     path : str or Path
     dpi : int
-    write : bool
-        False writes nothing and says so, so that a quick run never replaces
-        a committed figure, which comes from a full run, with a smaller
-        version.
 
     Returns
     -------
-    Path or None
-        Where the figure was written, or None when ``write`` is False.
+    Path
+        Where the figure was written.
 
     Examples
     --------
@@ -515,14 +514,9 @@ def save_figure(fig, path, dpi=150, write=True):
     >>> path = save_figure(fig, Path(tempfile.mkdtemp()) / "figures" / "empty.png", dpi=20)
     >>> path.name, path.is_file()
     ('empty.png', True)
-    >>> save_figure(fig, "never.png", write=False)
-    quick run: not writing never.png (figures are saved by full runs)
     >>> plt.close(fig)
     """
     path = Path(path)
-    if not write:
-        print(f"quick run: not writing {path} (figures are saved by full runs)")
-        return None
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
     return path

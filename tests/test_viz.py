@@ -204,9 +204,3 @@ def test_render_compare_and_save_figure(ico, tmp_path):
     path = viz.save_figure(fig, tmp_path / "docs" / "figures" / "pair.png")
     assert path.is_file() and path.stat().st_size > 1000
     matplotlib.pyplot.close(fig)
-
-
-def test_save_figure_writes_nothing_when_told_not_to(ico, tmp_path):
-    fig = viz.render(*ico)
-    assert viz.save_figure(fig, tmp_path / "f.png", write=False) is None and not (tmp_path / "f.png").exists()
-    matplotlib.pyplot.close(fig)

@@ -34,6 +34,9 @@ from nmr_lite.topology import edge_topology
 BASE_COLOR = (0.62, 0.74, 0.90)
 """RGB of a mesh drawn without colours (a light blue, as in the paper's figures)."""
 
+CLASS_COLORS = ("crimson", "gold", "tab:green", "tab:purple", "tab:orange", "tab:cyan")
+"""Colours of discrete classes (e.g. vertex valences), in order: the same in a viewer's legend and a static figure."""
+
 
 def _widgets():
     """ipywidgets, imported when a viewer is built: ``import nmr_lite`` works without the notebook extras."""
@@ -144,10 +147,14 @@ class _ThreeView:
                                    width=width, height=height, antialias=True)
         self.mesh = self.wire = None
 
-    def fit_camera(self, V):
-        lo, hi = V.min(axis=0), V.max(axis=0)
-        centre, diag = (lo + hi) / 2, float(np.linalg.norm(hi - lo))
-        self.camera.position = tuple(centre + np.array([0.0, 0.0, 1.6 * diag]))
+    def fit_camera(self, V, view, up):
+        # the direction of render's camera, in mesh coordinates; far enough back that the mesh fills the view
+        to_mesh = _UP[up].T
+        centre = (V.min(axis=0) + V.max(axis=0)) / 2
+        radius = float(np.linalg.norm(V - centre, axis=1).max()) or 1.0
+        distance = 1.1 * radius / np.sin(np.radians(self.camera.fov / 2))
+        self.camera.up = tuple(to_mesh[:, 2])
+        self.camera.position = tuple(centre + distance * (to_mesh @ view_direction(*view)))
         self.controls.target = tuple(centre)
         self.camera.lookAt(tuple(centre))
 
@@ -191,7 +198,7 @@ class _MeshplotView:
         self.widget = self.viewer._renderer  # meshplot's own subplot() displays this attribute too
         self.current = None
 
-    def fit_camera(self, V):
+    def fit_camera(self, V, view, up):
         pass  # meshplot fits its camera in add_mesh
 
     def show(self, V, F, colors, per, wireframe):
@@ -213,7 +220,7 @@ def _view(backend, width, height, shading):
 
 
 def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", backend=None,
-                width=600, height=400, title=None):
+                width=600, height=400, title=None, view=(20, -60), up="y", legend=None):
     """Interactive viewer with a level slider for the meshes of a refinement.
 
     Parameters
@@ -235,12 +242,22 @@ def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", b
     width, height : int
         Canvas size in pixels.
     title : str, optional
+    view : (elev, azim) in degrees
+        Where the camera starts, as in :func:`render` (default its
+        three-quarter view); it is framed on the first mesh. The pythreejs
+        viewer only: meshplot places its own camera.
+    up : {"y", "z"}
+        Which mesh axis points up, as in :func:`render`.
+    legend : dict of {str: colour}, optional
+        Labels and matplotlib colours shown in a row above the view, e.g. of
+        classes coloured with :data:`CLASS_COLORS`.
 
     Returns
     -------
     ipywidgets.VBox
         Controls (wireframe checkbox, level slider when there are several
-        levels) above the 3D view. Attribute ``view`` is the viewer object.
+        levels) and the legend above the 3D view. Attribute ``view`` is the
+        viewer object.
 
     Examples
     --------
@@ -251,8 +268,13 @@ def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", b
     >>> viewer = plot_levels([(V, F), (V1, F1)], wireframe=True, backend="pythreejs")
     >>> type(viewer).__name__, [type(w).__name__ for w in viewer.children[0].children]
     ('VBox', ['Checkbox', 'IntSlider'])
+    >>> viewer = plot_levels([(V, F)], c=["crimson"], legend={"all vertices": "crimson"}, backend="pythreejs")
+    >>> [type(w).__name__ for w in viewer.children]
+    ['HBox', 'HTML', 'Renderer']
     """
     widgets = _widgets()
+    if up not in _UP:
+        raise ValueError(f"up must be 'y' or 'z', got {up!r}")
     meshes = [check_arrays(V, F, f"meshes[{i}]") for i, (V, F) in enumerate(meshes)]
     if not meshes:
         raise ValueError("meshes is empty: give at least one (V, F)")
@@ -260,21 +282,27 @@ def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", b
     if len(c) != len(meshes):
         raise ValueError(f"{len(c)} colour arguments for {len(meshes)} meshes")
     colors = [map_colors(ci, len(V), len(F), cmap) for ci, (V, F) in zip(c, meshes)]
-    view = _view(backend, width, height, shading)
-    view.fit_camera(meshes[0][0])
-    view.show(*meshes[0], *colors[0], wireframe)
+    viewer = _view(backend, width, height, shading)
+    viewer.fit_camera(meshes[0][0], view, up)
+    viewer.show(*meshes[0], *colors[0], wireframe)
 
     box = widgets.Checkbox(value=wireframe, description="wireframe", indent=False)
-    box.observe(lambda change: view.set_wireframe(change["new"]), names="value")
+    box.observe(lambda change: viewer.set_wireframe(change["new"]), names="value")
     controls = [widgets.HTML(f"<b>{title}</b>")] if title else []
     controls.append(box)
     if len(meshes) > 1:
         slider = widgets.IntSlider(value=0, min=0, max=len(meshes) - 1, description="level")
-        slider.observe(lambda change: view.show(*meshes[change["new"]], *colors[change["new"]], box.value),
+        slider.observe(lambda change: viewer.show(*meshes[change["new"]], *colors[change["new"]], box.value),
                        names="value")
         controls.append(slider)
-    out = widgets.VBox([widgets.HBox(controls), view.widget])
-    out.view = view
+    rows = [widgets.HBox(controls)]
+    if legend:  # a square of every colour, then its label
+        rows.append(widgets.HTML(" &nbsp; ".join(
+            f'<span style="display:inline-block;width:0.9em;height:0.9em;vertical-align:middle;'
+            f'border:1px solid #444;background:{matplotlib.colors.to_hex(colour)}"></span> {label}'
+            for label, colour in legend.items())))
+    out = widgets.VBox([*rows, viewer.widget])
+    out.view = viewer
     return out
 
 

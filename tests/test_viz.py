@@ -128,6 +128,32 @@ def test_plot_levels_slider_switches_the_mesh(ico):
     assert view.mesh in view.scene.children
 
 
+def test_plot_levels_opens_at_renders_view_framed_on_the_mesh(ico):
+    V, F = ico
+    V = 3 * V + [10.0, 0, 0]  # off the origin: the camera looks at the mesh, not at 0
+    for view, up in (((20, -60), "y"), ((25, -60), "z")):
+        camera = viz.plot_levels([(V, F)], view=view, up=up, backend="pythreejs").view.camera
+        position, centre = np.asarray(camera.position), np.array([10.0, 0, 0])
+        direction = (position - centre) / np.linalg.norm(position - centre)
+        # the direction of render's camera, mapped back from matplotlib's z-up axes to the mesh's
+        assert np.allclose(direction, viz._UP[up].T @ viz.view_direction(*view))
+        assert abs(direction @ np.eye(3)).max() < 0.9  # a three-quarter view, not down an axis
+        assert np.allclose(camera.up, viz._UP[up].T[:, 2])  # the mesh's up axis is up on the screen
+        # framed: the bounding sphere (radius 3) just fits in the vertical field of view
+        half_angle = np.degrees(np.arcsin(3 / np.linalg.norm(position - centre)))
+        assert 0.8 * camera.fov / 2 < half_angle < camera.fov / 2
+
+
+def test_plot_levels_legend_shows_its_colours(ico):
+    V, F = ico
+    widget = viz.plot_levels([(V, F)], c=[np.tile(matplotlib.colors.to_rgb(viz.CLASS_COLORS[0]), (len(V), 1))],
+                             legend={"class 0": viz.CLASS_COLORS[0], "class 1": viz.CLASS_COLORS[1]},
+                             backend="pythreejs")
+    legend = widget.children[1].value
+    assert "class 0" in legend and "class 1" in legend
+    assert matplotlib.colors.to_hex(viz.CLASS_COLORS[0]) in legend and matplotlib.colors.to_hex(viz.CLASS_COLORS[1]) in legend
+
+
 def test_compare_builds_one_view_per_mesh(ico):
     V, F = ico
     widget = viz.compare([(V, F), (V * 2, F)], titles=["a", "b"], c=[None, V[:, 0]], backend="pythreejs")

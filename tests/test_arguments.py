@@ -23,7 +23,7 @@ from nmr_lite.mesh import MeshError
 from nmr_lite.mesh_io import save_mesh
 from nmr_lite.metrics import evaluate
 from nmr_lite.train import TrainConfig, train
-from tests.test_train import write_set
+from tests.fixtures import write_set
 
 ICO = trimesh.creation.icosphere(1)
 V, F = np.asarray(ICO.vertices), np.asarray(ICO.faces)

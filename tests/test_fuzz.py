@@ -28,7 +28,7 @@ from nmr_lite.mesh import MeshError, validate_mesh
 from nmr_lite.mesh_io import load_mesh, save_mesh
 from nmr_lite.model import NMR
 from nmr_lite.train import TrainConfig, train
-from tests.test_train import ellipsoid_pair
+from tests.fixtures import ellipsoid_pair
 
 FUZZ = settings(deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,

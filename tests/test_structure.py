@@ -248,6 +248,21 @@ def test_the_library_reads_its_environment_variables_only_and_writes_none():
     assert reads == ENVIRONMENT_READ
 
 
+def test_test_files_share_helpers_through_the_fixtures_module_only():
+    """A test file imports shared meshes and builders from tests/fixtures.py, never from another test file."""
+    problems = []
+    for path in sorted(PACKAGE.parent.joinpath("tests").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = [node.module or ""] if isinstance(node, ast.ImportFrom) else (
+                [alias.name for alias in node.names] if isinstance(node, ast.Import) else [])
+            for name in names:
+                parts = name.split(".")
+                local = parts[0] == "tests" or parts[0] == "conftest" or parts[0].startswith("test_")
+                if local and name != "tests.fixtures":
+                    problems.append(f"tests/{path.name}:{node.lineno}: imports {name}")
+    assert not problems, "\n".join(problems)
+
+
 def test_core_dependencies_alone_import_the_package_and_refine(tmp_path):
     """``import nmr_lite`` and ``nmr-lite refine`` work without the notebook and data extras."""
     blocked = ["ipywidgets", "pythreejs", "meshplot", "pymeshlab", "IPython", "jupyterlab", "nbval"]

@@ -17,9 +17,9 @@ import textwrap
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
-import psutil
 import pytest
 import torch
 import trimesh
@@ -522,6 +522,19 @@ def test_ctrl_c_at_any_moment_gives_one_line_and_status_130(tmp_path, moment):
     assert not (tmp_path / "o.obj").exists()
 
 
+def _children(pid):
+    """The ids of a process's children, from /proc."""
+    found = []
+    for stat_file in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat_file.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # the process ended meanwhile
+            continue
+        if int(fields[1]) == pid:  # field 4 of stat: the parent's id
+            found.append(int(stat_file.parent.name))
+    return found
+
+
 def _ignores_sigint(pid):
     with open(f"/proc/{pid}/status") as fh:
         ignored = next(int(line.split()[1], 16) for line in fh if line.startswith("SigIgn:"))
@@ -538,8 +551,7 @@ def test_ctrl_c_stops_the_worker_processes_without_their_tracebacks():
             sys.exit(130)
     """)
     process = _start([sys.executable, "-c", script], stderr=subprocess.PIPE, start_new_session=True)
-    parent = psutil.Process(process.pid)
-    _wait_for(lambda: len(parent.children()) == 2 and all(_ignores_sigint(c.pid) for c in parent.children()))
+    _wait_for(lambda: len(_children(process.pid)) == 2 and all(map(_ignores_sigint, _children(process.pid))))
     os.killpg(process.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
     start = time.monotonic()
     _, err = process.communicate(timeout=60)

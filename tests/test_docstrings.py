@@ -22,7 +22,9 @@ MODULES = [
     "ssp",
     "shapes",
     "model",
-    "viz",
+    "figures",
+    "viewers",
+    "explorer",
     "benchmark",
     "ablations",
 ]

@@ -337,6 +337,7 @@ class Explorer:
         self.plot_image = widgets.Image(format="png") if self.plot is not None else None
         self.widget = widgets.VBox([widgets.HTML(f"<b>{self._title()}</b>"), self.controls, row, self.colorbar,
                                     *([self.plot_image] if self.plot_image is not None else [])])
+        self.widget.add_class("nmr-explorer")  # what tests/browser looks for in the page
         self._aim()
         self._redraw()
         self._recolor()

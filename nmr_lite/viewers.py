@@ -52,10 +52,10 @@ def default_backend():
 
 
 def _frame(meshes):
-    """Centre and radius of the bounding box of (V, F) pairs: what a camera frames."""
+    """Centre of the bounding box of (V, F) pairs and the radius of the sphere about it that holds them."""
     points = np.concatenate([np.asarray(V) for V, _ in meshes])
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    return (lo + hi) / 2, max(float(np.linalg.norm(hi - lo)) / 2, 1e-12)
+    centre = (points.min(axis=0) + points.max(axis=0)) / 2
+    return centre, max(float(np.linalg.norm(points - centre, axis=1).max()), 1e-12)
 
 
 class _ThreeView:

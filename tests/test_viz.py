@@ -268,7 +268,7 @@ def test_explore_opens_at_a_three_quarter_view_framing_the_mesh(methods):
     assert Rotation.from_quat(viewer.camera.quaternion).apply([0.0, 1.0, 0.0])[1] > 0  # the y axis points up
     V = methods["midpoint"][0][0]
     centre = (V.min(axis=0) + V.max(axis=0)) / 2
-    radius = np.linalg.norm(V.max(axis=0) - V.min(axis=0)) / 2
+    radius = np.linalg.norm(V - centre, axis=1).max()
     assert radius / np.sin(np.radians(viewer.camera.fov / 2)) <= np.linalg.norm(position) < 2 * radius / np.sin(
         np.radians(viewer.camera.fov / 2))  # the whole mesh in view, and not lost in the distance
     for view in viewer.views:  # the meshes are drawn centred on the point the camera orbits

@@ -12,15 +12,13 @@ The default NMR ("Ours") appears in all three tables and is trained once::
 
 Writes ``ablations.md`` (the three tables), per table the benchmark's report
 folder, and per variant its run folder under ``runs/``.
-
-Notebook 03 runs the aggregation ablation (Table 6) in small and points here
-for the full comparison; the README reports the three tables.
 """
 
 from dataclasses import replace
 from pathlib import Path
 
 from nmr_lite.benchmark import markdown_table, run_benchmark
+from nmr_lite.mesh_io import atomic_write
 from nmr_lite.train import TrainConfig, train
 
 OURS = {}
@@ -55,8 +53,7 @@ SHORT_SCHEDULE = {"epochs": 60, "step": 20, "levels": 3, "batch_meshes": 4}
 def variant_config(base, change):
     """``base`` with one ablation switch changed (``loss`` or a model keyword).
 
-    Not called in the notebooks: :func:`run_ablations` builds every variant
-    with it (notebook 03 trains its aggregation variants the same way).
+    :func:`run_ablations` builds every variant with it.
 
     Parameters
     ----------
@@ -119,8 +116,7 @@ def run_ablations(train_dir, val_dir, test_dir, out_dir, base=None, *, tables=tu
     ValueError
         For an unknown table name (before anything is trained).
 
-    Not called in the notebooks: ``nmr-lite ablations`` runs it; notebook 03
-    runs the aggregation ablation in small and points here.
+    ``nmr-lite ablations`` runs it.
 
     Examples
     --------
@@ -151,11 +147,10 @@ def run_ablations(train_dir, val_dir, test_dir, out_dir, base=None, *, tables=tu
                 train(variant_config(base, change), train_dir, val_dir, run, progress=progress)
                 checkpoints[slug] = run / "best.pt"
         labelled = out_dir / "checkpoints"  # the benchmark labels a checkpoint by its file name
-        labelled.mkdir(parents=True, exist_ok=True)
         paths = []
         for change in rows.values():
             path = labelled / f"{_slug(change)}.pt"
-            path.write_bytes(checkpoints[_slug(change)].read_bytes())
+            atomic_write(path, checkpoints[_slug(change)].read_bytes())
             paths.append(path)
         result = run_benchmark(test_dir, paths, [eval_level], out_dir / name, n_samples=n_samples, device=device,
                                progress=progress)
@@ -164,5 +159,5 @@ def run_ablations(train_dir, val_dir, test_dir, out_dir, base=None, *, tables=tu
         markdown[name] = f"**{caption}** ({epochs} epochs, lr step {step}, trained on {Path(train_dir).name})\n\n" \
                          + markdown_table(summary, eval_level)
     text = "\n".join(markdown.values())
-    (out_dir / "ablations.md").write_text(text, encoding="utf-8")
+    atomic_write(out_dir / "ablations.md", text.encode("utf-8"))
     return markdown

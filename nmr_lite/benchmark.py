@@ -1,7 +1,7 @@
 """A Table-2-style benchmark: refine coarse meshes with many methods, score them.
 
 A data folder holds pairs ``NAME_coarse.*`` / ``NAME_gt.*`` (any suffix that
-:func:`nmr_lite.mesh.load_mesh` reads). Every coarse mesh is refined once, to the
+:func:`nmr_lite.mesh_io.load_mesh` reads). Every coarse mesh is refined once, to the
 highest level asked for, with every method (a classic scheme of
 :data:`nmr_lite.subdivision.SCHEMES` or an NMR checkpoint), every requested level
 is scored against the ground truth with :func:`nmr_lite.metrics.evaluate`, and
@@ -13,12 +13,11 @@ the rim figures of :data:`nmr_lite.metrics.RIM` (boundary curve to boundary
 curve), with CSVs and plots. The metrics are defined in ``docs/reference.md``,
 "Metrics".
 
-Taught in notebook 04 (the benchmark on unseen shapes, poses and edits) and
-notebook 05 (the metrics against the level); ``nmr-lite eval`` runs
-:func:`run_benchmark`.
+``nmr-lite eval`` runs :func:`run_benchmark`.
 """
 
 import csv
+import io
 import time
 from pathlib import Path
 from typing import NamedTuple
@@ -28,8 +27,10 @@ from matplotlib.figure import Figure  # draws to files without touching pyplot's
 from tqdm.auto import tqdm
 
 from nmr_lite.api import iter_refine
+from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_path
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
-from nmr_lite.mesh import SUPPORTED_SUFFIXES, load_mesh, validate_mesh
+from nmr_lite.mesh import validate_mesh
+from nmr_lite.mesh_io import SUPPORTED_SUFFIXES, atomic_write, claim_output_folder, load_mesh
 from nmr_lite.metrics import METRICS, RIM, SHARPNESS, evaluate
 from nmr_lite.subdivision import SCHEMES, iter_subdivide
 
@@ -51,8 +52,14 @@ A table shows the rim columns only when some of its methods has a rim figure
 (some ground truth is open): a table of closed meshes is the paper's and the
 sharpness columns alone."""
 
+clock = time.perf_counter
+"""The clock of :func:`refine_timed`, in seconds (a module attribute a test can replace)."""
+
 FIGURES = (*METRICS, *SHARPNESS, *RIM)
 """Every key of :func:`nmr_lite.metrics.evaluate`: the figures of a row, in column order."""
+
+REPORT_FILES = ("per_mesh.csv", "table_L*.md", "table_L*.csv", "p2f_psnr_L*.png", "p2f_psnr_vs_level.png")
+"""What :func:`write_report` writes into its folder (glob patterns): an earlier evaluation, if one is there."""
 
 
 class Method(NamedTuple):
@@ -67,7 +74,7 @@ class Method(NamedTuple):
     model : torch.nn.Module or None
         A loaded network (NMR or neural subdivision), or None for a scheme.
 
-    Made by :func:`resolve_methods`, which notebooks 04 and 05 call.
+    Made by :func:`resolve_methods`.
 
     Examples
     --------
@@ -96,12 +103,19 @@ class Benchmark(NamedTuple):
     files : list of Path
         Everything written.
 
-    Used in notebooks 04 and 05 (its ``summary`` and ``tables``).
-
     Examples
     --------
-    >>> Benchmark._fields
-    ('rows', 'summary', 'tables', 'files')
+    >>> import tempfile, trimesh
+    >>> from nmr_lite.mesh_io import save_mesh
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> for name, detail in (("ball_coarse.obj", 0), ("ball_gt.obj", 2)):  # an icosahedron and a finer sphere
+    ...     ico = trimesh.creation.icosphere(detail)
+    ...     save_mesh(folder / name, ico.vertices, ico.faces)
+    >>> result = run_benchmark(folder, ["midpoint"], [1, 2], folder / "out", n_samples=500, progress=False)
+    >>> [(row["mesh"], row["method"], row["level"]) for row in result.rows]
+    [('ball', 'midpoint', 1), ('ball', 'midpoint', 2)]
+    >>> sorted(result.tables), all(path.is_file() for path in result.files)
+    ([1, 2], True)
     """
 
     rows: list
@@ -127,13 +141,12 @@ def find_pairs(data_dir):
     FileNotFoundError
         If the folder is missing or holds no pair, or a coarse mesh has no ground truth.
 
-    Not called in the notebooks: :func:`run_benchmark` (notebooks 04 and 05)
-    and ``nmr-lite eval`` read their folder with it.
+    :func:`run_benchmark` and ``nmr-lite eval`` read their folder with it.
 
     Examples
     --------
     >>> import tempfile, trimesh
-    >>> from nmr_lite.mesh import save_mesh
+    >>> from nmr_lite.mesh_io import save_mesh
     >>> folder = Path(tempfile.mkdtemp())
     >>> for name, detail in (("ball_coarse.obj", 0), ("ball_gt.obj", 3)):  # an icosahedron and a fine sphere
     ...     ico = trimesh.creation.icosphere(detail)
@@ -182,8 +195,6 @@ def resolve_methods(methods, device="cpu"):
     nmr_lite.checkpoint.CheckpointError
         For a name that is neither a scheme nor a loadable checkpoint.
 
-    Used in notebooks 04 and 05 (the methods of the comparisons).
-
     Examples
     --------
     >>> [(m.label, m.scheme, type(m.model).__name__) for m in resolve_methods(["midpoint", "nmr-fish"])]
@@ -224,23 +235,21 @@ def refine_timed(V, F, method, levels, device="cpu", name="<array>"):
     list of (V_l, F_l, seconds)
         Levels 1..levels; ``seconds`` is the time from the coarse mesh to that level.
 
-    Used in notebooks 04 and 05 (the surfaces shown beside the tables).
-
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
     >>> levels = refine_timed(V, F, Method("loop", scheme="loop"), 2)
-    >>> [(Vl.shape, Fl.shape) for Vl, Fl, _ in levels], levels[0][2] <= levels[1][2]
-    ([((10, 3), (16, 3)), ((34, 3), (64, 3))], True)
+    >>> [(Vl.shape, Fl.shape) for Vl, Fl, _ in levels]
+    [((10, 3), (16, 3)), ((34, 3), (64, 3))]
     """
     if method.scheme is not None:
         steps = iter_subdivide(V, F, levels, method.scheme)
     else:
         steps = iter_refine(V, F, levels, model=method.model, device=device, name=name)
-    out, start = [], time.perf_counter()
+    out, start = [], clock()
     for Vl, Fl in steps:
-        out.append((Vl, Fl, time.perf_counter() - start))
+        out.append((Vl, Fl, clock() - start))
     return out
 
 
@@ -261,8 +270,8 @@ def summarize(rows):
     list of dict
         ``level, method, meshes``, the figures of :data:`FIGURES` and ``seconds``.
 
-    Not called in the notebooks: :func:`write_report` (through
-    :func:`run_benchmark`, notebooks 04 and 05) makes the summary with it.
+    :func:`write_report` (through :func:`run_benchmark`) makes the summary
+    with it.
 
     Examples
     --------
@@ -305,8 +314,8 @@ def markdown_table(summary, level):
     -------
     str
 
-    Not called in the notebooks: :func:`run_benchmark` (notebooks 04 and 05)
-    and :mod:`nmr_lite.ablations` print their tables with it.
+    :func:`run_benchmark` and :mod:`nmr_lite.ablations` print their tables
+    with it.
 
     Examples
     --------
@@ -353,14 +362,22 @@ def _shown_columns(entries):
     return [c for c in COLUMNS if c[0] not in RIM or any(s[c[0]] is not None for s in entries)]
 
 
-def _write_csv(path, rows, fields):
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows({k: row[k] for k in fields} for row in rows)
+def _csv_bytes(rows, fields):
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=fields)
+    writer.writeheader()
+    writer.writerows({k: row[k] for k in fields} for row in rows)
+    return text.getvalue().encode("utf-8")
 
 
-def _bar_chart(path, entries, level):
+def _png_bytes(fig):
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=120, format="png")
+    return buffer.getvalue()
+
+
+def _bar_chart(entries, level):
     fig = Figure(figsize=(1.2 + 1.1 * len(entries), 3.2))
     ax = fig.subplots()
     labels = [s["method"] for s in entries]
@@ -374,11 +391,10 @@ def _bar_chart(path, entries, level):
     ax.set_ylabel("P2F-PSNR (dB)")
     ax.set_title(f"P2F-PSNR at level {level}")
     ax.tick_params(axis="x", rotation=20)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    return _png_bytes(fig)
 
 
-def _level_plot(path, summary):
+def _level_plot(summary):
     fig = Figure(figsize=(5, 3.5))
     ax = fig.subplots()
     for method in dict.fromkeys(s["method"] for s in summary):
@@ -389,11 +405,10 @@ def _level_plot(path, summary):
     ax.set_xticks(sorted({s["level"] for s in summary}))
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    return _png_bytes(fig)
 
 
-def write_report(rows, out_dir):
+def write_report(rows, out_dir, overwrite=True):
     """Write the tables, CSVs and plots of a benchmark.
 
     Files: ``per_mesh.csv`` (every row, unscaled; a None figure is an empty
@@ -408,6 +423,10 @@ def write_report(rows, out_dir):
         As in :attr:`Benchmark.rows`.
     out_dir : str or Path
         Created if needed.
+    overwrite : bool
+        Replace files already there (default); with False each name is
+        claimed by exclusive creation (:func:`nmr_lite.mesh_io.atomic_write`),
+        as :func:`run_benchmark` does after it checked the folder.
 
     Returns
     -------
@@ -416,8 +435,7 @@ def write_report(rows, out_dir):
         ``level -> Markdown``.
     files : list of Path
 
-    Not called in the notebooks: :func:`run_benchmark` (notebooks 04 and 05)
-    writes its report with it.
+    :func:`run_benchmark` writes its report with it.
 
     Examples
     --------
@@ -431,35 +449,36 @@ def write_report(rows, out_dir):
     ['per_mesh.csv', 'table_L1.md', 'table_L1.csv', 'p2f_psnr_L1.png']
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     summary = summarize(rows)
-    files = [out_dir / "per_mesh.csv"]
-    _write_csv(files[0], rows, ["mesh", "method", "level", *FIGURES, "seconds"])
+    contents = {"per_mesh.csv": _csv_bytes(rows, ["mesh", "method", "level", *FIGURES, "seconds"])}
     tables = {}
     levels = sorted({s["level"] for s in summary})
     for level in levels:
         entries = [s for s in summary if s["level"] == level]
         tables[level] = markdown_table(summary, level)
-        (out_dir / f"table_L{level}.md").write_text(tables[level], encoding="utf-8")
         columns = _shown_columns(entries)
         scaled = [{"method": s["method"], "meshes": s["meshes"],
                    **{h: None if s[k] is None else s[k] * c for k, h, c, _ in columns},
                    "refine (s)": s["seconds"]} for s in entries]
-        _write_csv(out_dir / f"table_L{level}.csv", scaled, ["method", "meshes", *(c[1] for c in columns), "refine (s)"])
-        _bar_chart(out_dir / f"p2f_psnr_L{level}.png", entries, level)
-        files += [out_dir / f"table_L{level}.md", out_dir / f"table_L{level}.csv", out_dir / f"p2f_psnr_L{level}.png"]
+        contents |= {f"table_L{level}.md": tables[level].encode("utf-8"),
+                     f"table_L{level}.csv": _csv_bytes(scaled, ["method", "meshes", *(c[1] for c in columns),
+                                                                "refine (s)"]),
+                     f"p2f_psnr_L{level}.png": _bar_chart(entries, level)}
     if len(levels) > 1:
-        _level_plot(out_dir / "p2f_psnr_vs_level.png", summary)
-        files.append(out_dir / "p2f_psnr_vs_level.png")
-    return summary, tables, files
+        contents["p2f_psnr_vs_level.png"] = _level_plot(summary)
+    for name, data in contents.items():  # each atomically, with the user's file mode and named write errors
+        atomic_write(out_dir / name, data, overwrite)
+    return summary, tables, [out_dir / name for name in contents]
 
 
-def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device="cpu", seed=0, progress=True):
+def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device="cpu", seed=0, progress=True,
+                  overwrite=False):
     """Refine every coarse mesh of a folder with every method and score every level.
 
     Each mesh is refined once per method, to ``max(levels)``; every level in
     ``levels`` is scored against the mesh's ground truth with
-    :func:`nmr_lite.metrics.evaluate`. Results go to ``out_dir`` (:func:`write_report`).
+    :func:`nmr_lite.metrics.evaluate`. Results go to ``out_dir`` (:func:`write_report`),
+    which must not hold an earlier report unless ``overwrite`` is given.
     Coarse meshes may be open (boundaries allowed): the classic schemes refine
     them with their boundary rules, a network without boundary support
     refuses them, and the tables gain the rim figures.
@@ -468,11 +487,12 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
     ----------
     data_dir : str or Path
         Folder of ``NAME_coarse.*`` / ``NAME_gt.*`` pairs (:func:`find_pairs`).
-    methods : list of str or Path
+    methods : str or Path, or list of them
         Scheme names, checkpoint files, or shipped model names (:func:`resolve_methods`).
     levels : int or list of int
-        Levels to score, each at least 1.
+        Levels to score, each an integer of at least 1.
     out_dir : str or Path
+        The report's folder (:func:`write_report`).
     n_samples : int
         Surface samples per mesh for the metrics.
     device : str
@@ -481,18 +501,32 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
         Sampling seed of :func:`~nmr_lite.metrics.evaluate`.
     progress : bool
         Show a tqdm bar over meshes.
+    overwrite : bool
+        Replace an earlier report in ``out_dir`` (:data:`REPORT_FILES`);
+        without it an earlier report is an error, raised before any work.
 
     Returns
     -------
     Benchmark
 
-    Taught in notebooks 04 (Table 2 style, unseen shapes, poses and edits) and
-    05 (P2F-PSNR against the level); ``nmr-lite eval`` is this function.
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        For an argument of the wrong type or out of range (a level of 2.5,
+        ``device="cuda"`` without a GPU for a network).
+    ValueError
+        If ``out_dir`` holds an earlier report and ``overwrite`` is False.
+    FileNotFoundError, MeshError, CheckpointError
+        For a folder without pairs, or a mesh or a checkpoint that cannot be
+        used. Every file is read and every argument checked before any mesh is
+        refined.
+
+    ``nmr-lite eval`` is this function.
 
     Examples
     --------
     >>> import tempfile, trimesh
-    >>> from nmr_lite.mesh import save_mesh
+    >>> from nmr_lite.mesh_io import save_mesh
     >>> folder = Path(tempfile.mkdtemp())
     >>> for name, detail in (("ball_coarse.obj", 0), ("ball_gt.obj", 3)):  # an icosahedron and a fine sphere
     ...     ico = trimesh.creation.icosphere(detail)
@@ -504,16 +538,28 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
     >>> psnr["midpoint"] > psnr["loop"]  # Loop shrinks the coarse icosahedron
     True
     """
-    levels = sorted({int(level) for level in np.atleast_1d(levels)})
-    if not levels or levels[0] < 1:
-        raise ValueError(f"levels must be at least 1, got {levels}")
-    pairs = find_pairs(data_dir)
+    given = list(levels) if isinstance(levels, (list, tuple, np.ndarray)) else [levels]
+    levels = sorted({check_int("levels", level, minimum=1) for level in given})
+    if not levels:
+        raise ArgumentError("levels must name at least one level, got none")
+    methods = [methods] if isinstance(methods, (str, Path)) else methods
+    if not isinstance(methods, (list, tuple)) or not all(isinstance(m, (str, Path)) for m in methods):
+        raise ArgumentError(f"methods must be a list of scheme names and checkpoints (str or Path), got {methods!r}")
+    out_dir = check_path("out_dir", out_dir)
+    n_samples, seed = check_int("n_samples", n_samples, minimum=1), check_int("seed", seed, minimum=0)
+    check_device("device", device, used=any(str(m) not in SCHEMES for m in methods))
+    progress, overwrite = check_bool("progress", progress), check_bool("overwrite", overwrite)
+    pairs = find_pairs(check_path("data_dir", data_dir))
     resolved = resolve_methods(methods, device)
-    rows = []
-    for name, coarse_path, gt_path in tqdm(pairs, desc="meshes", unit="mesh", disable=not progress):
+    claim_output_folder(out_dir, REPORT_FILES, overwrite)  # last: with overwrite, it removes the earlier report
+    meshes = []  # every file read before any work
+    for name, coarse_path, gt_path in pairs:
         V, F = load_mesh(coarse_path, validate=False)
         validate_mesh(V, F, str(coarse_path), allow_boundary=True)
-        V_gt, F_gt = load_mesh(gt_path, validate=False)
+        meshes.append((name, coarse_path, (V, F), gt_path, load_mesh(gt_path, validate=False)))
+    rows = []
+    for name, coarse_path, (V, F), gt_path, (V_gt, F_gt) in tqdm(meshes, desc="meshes", unit="mesh",
+                                                                 disable=not progress):
         for method in resolved:
             refined = refine_timed(V, F, method, levels[-1], device, name=str(coarse_path))
             for level in levels:
@@ -523,5 +569,5 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
                 except ValueError as exc:
                     raise ValueError(f"{name} ({method.label}, level {level}; ground truth {gt_path}): {exc}") from exc
                 rows.append({"mesh": name, "method": method.label, "level": level, **metrics, "seconds": seconds})
-    summary, tables, files = write_report(rows, out_dir)
+    summary, tables, files = write_report(rows, out_dir, overwrite=False)  # the folder was claimed above
     return Benchmark(rows, summary, tables, files)

@@ -12,12 +12,11 @@ import os
 import sys
 import time
 from dataclasses import MISSING, fields
-from pathlib import Path
 
-import torch
 
 from nmr_lite.ablations import SHORT_SCHEDULE, TABLES, run_ablations
 from nmr_lite.api import RefinementError, iter_refine
+from nmr_lite.arguments import check_device, check_int
 from nmr_lite.benchmark import run_benchmark
 from nmr_lite.checkpoint import (
     DEFAULT_MODEL,
@@ -27,15 +26,13 @@ from nmr_lite.checkpoint import (
 )
 from nmr_lite.data import make_training_set
 from nmr_lite.datasets import SETS, make_data_small
-from nmr_lite.mesh import STL_NOTE, MeshError, check_output_path, load_mesh, save_mesh
+from nmr_lite.mesh import MeshError
+from nmr_lite.mesh_io import STL_NOTE, check_output_path, load_mesh, save_mesh
 from nmr_lite.subdivision import SCHEMES
 from nmr_lite.train import TrainConfig, train
 
-
-def _check_device(device):
-    """Refuse ``--device cuda`` where torch sees no GPU (called only where a network runs)."""
-    if device == "cuda" and not torch.cuda.is_available():
-        raise ValueError("--device cuda asked for, but torch sees no GPU")
+clock = time.perf_counter
+"""The clock of ``nmr-lite refine``'s per-level times, in seconds (a module attribute a test can replace)."""
 
 
 def _refine_command(args):
@@ -46,12 +43,11 @@ def _refine_command(args):
     existing file unless ``--overwrite``), the device, the checkpoint, the
     mesh and the memory the levels need.
     """
-    if args.levels < 1:
-        raise ValueError(f"--levels must be at least 1, got {args.levels}")
-    output = Path(args.output)
+    check_int("--levels", args.levels, minimum=1)
+    output = check_output_path(args.output, inputs=[args.input])  # as typed: "out/" is named a folder
     outputs = [output.with_name(f"{output.stem}_L{l}{output.suffix}") for l in range(1, args.levels + 1)]
     written = [output, *outputs] if args.all_levels else [output]
-    for path in written:
+    for path in written[1:]:
         check_output_path(path, inputs=[args.input])
     existing = [path for path in written if path.exists()]
     if existing and not args.overwrite:
@@ -59,7 +55,7 @@ def _refine_command(args):
                         f"{f' (and {len(existing) - 1} more of the outputs)' if len(existing) > 1 else ''}; "
                         f"pass --overwrite to replace it")
     if args.method == "nmr":
-        _check_device(args.device)
+        check_device("--device", args.device)
         model = load_checkpoint(args.checkpoint, args.device)
         label = model.name
     else:
@@ -67,13 +63,13 @@ def _refine_command(args):
     V, F = load_mesh(args.input, validate=False)  # iter_refine validates: boundaries only for the classic schemes
     levels = iter_refine(V, F, args.levels, model=model if args.method == "nmr" else None, device=args.device,
                          name=str(args.input), force=args.force, method=args.method)
-    start = time.perf_counter()
+    start = clock()
     for l, (Vl, Fl) in enumerate(levels, 1):
-        print(f"level {l}: {len(Fl)} faces, {len(Vl)} vertices, {time.perf_counter() - start:.3f} s ({label})")
+        print(f"level {l}: {len(Fl)} faces, {len(Vl)} vertices, {clock() - start:.3f} s ({label})")
         if args.all_levels:
-            save_mesh(outputs[l - 1], Vl, Fl)
-        start = time.perf_counter()
-    save_mesh(output, Vl, Fl)
+            save_mesh(outputs[l - 1], Vl, Fl, overwrite=args.overwrite)
+        start = clock()
+    save_mesh(output, Vl, Fl, overwrite=args.overwrite)  # without --overwrite: of two runs racing for it, one writes
     if output.suffix.lower() == ".stl":
         print(f"note: {STL_NOTE}")
     print(f"wrote {output}" + (f" and {outputs[0].name} .. {outputs[-1].name}" if args.all_levels else ""))
@@ -88,8 +84,8 @@ def add_config_arguments(parser, config_class):
     ``"flags"`` (the same kind of dict) become on/off flags, ``True`` when
     given. Underscores in names become dashes in flags.
 
-    Not used in the notebooks; :func:`build_parser` calls it for ``nmr-lite
-    train`` and ``nmr-lite ablations`` (its topic: notebook 04).
+    :func:`build_parser` calls it for ``nmr-lite train`` and ``nmr-lite
+    ablations``.
 
     Parameters
     ----------
@@ -124,8 +120,7 @@ def add_config_arguments(parser, config_class):
 def config_from_arguments(args, config_class):
     """The dataclass that :func:`add_config_arguments`' flags describe, from parsed arguments.
 
-    Not used in the notebooks; ``nmr-lite train`` and ``nmr-lite ablations``
-    call it (its topic: notebook 04).
+    ``nmr-lite train`` and ``nmr-lite ablations`` call it.
 
     Parameters
     ----------
@@ -159,7 +154,6 @@ def config_from_arguments(args, config_class):
 def _train_command(args):
     """``nmr-lite train``: build the config from parsed arguments, train, print where things went."""
     config = config_from_arguments(args, TrainConfig)
-    _check_device(config.device)
     result = train(config, args.data_dir, args.val, args.output, resume=args.resume, overwrite=args.overwrite)
     if int(os.environ.get("RANK", 0)) == 0:
         print(f"best epoch {result.best_epoch}: loss {result.best_loss:.6g}; wrote {result.run_dir}/best.pt, "
@@ -168,10 +162,9 @@ def _train_command(args):
 
 def _eval_command(args):
     """``nmr-lite eval``: run the benchmark and print the tables."""
-    if any(str(m) not in SCHEMES for m in args.methods):
-        _check_device(args.device)
+    check_device("--device", args.device, used=any(str(m) not in SCHEMES for m in args.methods))
     result = run_benchmark(args.data_dir, args.methods, args.levels, args.output, n_samples=args.samples,
-                           device=args.device, seed=args.seed)
+                           device=args.device, seed=args.seed, overwrite=args.overwrite)
     for table in result.tables.values():
         print(table)
     print("wrote " + ", ".join(str(p) for p in result.files))
@@ -195,7 +188,7 @@ def _make_data_command(args):
 def _ablations_command(args):
     """``nmr-lite ablations``: train and score the variants of Tables 5-7."""
     base = config_from_arguments(args, TrainConfig)
-    _check_device(base.device)
+    base.check()
     markdown = run_ablations(args.data_dir, args.val, args.test, args.output, base, tables=args.tables,
                              eval_level=args.eval_level, n_samples=args.samples)
     print("\n".join(markdown.values()))
@@ -206,8 +199,7 @@ def build_parser():
 
     Each sub-command stores its adapter in ``func``; ``ablations`` defaults to
     :data:`nmr_lite.ablations.SHORT_SCHEDULE` instead of the paper's 500 epochs.
-    Not used in the notebooks; :func:`main` calls it (its topics: notebook 03
-    for ablations, 04 for train, eval and make-data, 05 for refine).
+    :func:`main` calls it.
 
     Returns
     -------
@@ -256,6 +248,7 @@ def build_parser():
     p.add_argument("--samples", type=int, default=100_000, help="surface samples per mesh for the metrics")
     p.add_argument("--seed", type=int, default=0, help="sampling seed")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier evaluation in --output")
     p.set_defaults(func=_eval_command)
 
     p = sub.add_parser("make-data", help="make training pairs with SSP: the built-in fish dataset, or from your own fine mesh")
@@ -288,10 +281,6 @@ def build_parser():
 def main(argv=None):
     """Entry point of the ``nmr-lite`` console script (and of ``python -m nmr_lite.cli``).
 
-    Not used in the notebooks, which call the library (notebook 04 quotes
-    ``nmr-lite make-data data_small``); its topics: notebooks 03-05, as
-    :func:`build_parser`'s sub-commands.
-
     Parameters
     ----------
     argv : list of str, optional
@@ -303,13 +292,17 @@ def main(argv=None):
         The exit status: 0 on success; 1 for an error the library names
         (invalid mesh, checkpoint, refinement, file or value; out of memory),
         printed to stderr as one ``nmr-lite: error:`` line; 130 when
-        interrupted. Arguments argparse rejects exit with status 2
-        (``SystemExit``).
+        interrupted (Ctrl-C), with one line and no traceback at any moment:
+        while the package loads the console script's launcher
+        (``nmr_lite_cli``) answers it, and the workers of ``make-data``
+        ignore it while the parent stops them. Arguments argparse rejects
+        exit with status 2 (``SystemExit``).
 
     Examples
     --------
     >>> import tempfile
-    >>> from nmr_lite.mesh import save_mesh
+    >>> from pathlib import Path
+    >>> from nmr_lite.mesh_io import save_mesh
     >>> folder = Path(tempfile.mkdtemp())
     >>> save_mesh(folder / "tet.obj", [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]],
     ...           [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
@@ -321,8 +314,8 @@ def main(argv=None):
     >>> main(["refine", str(folder / "missing.obj"), "-o", str(folder / "out.obj"), "--method", "loop"])
     1
     """
-    args = build_parser().parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)
         args.func(args)
     except (MeshError, CheckpointError, RefinementError, OSError, ValueError) as exc:
         print(f"nmr-lite: error: {exc}", file=sys.stderr)

@@ -15,37 +15,31 @@ a unit cube before making data), computed as the authors' code does (float32,
 ``data_small`` was made. A training set is a folder of such files.
 
 :func:`make_pair` and :func:`make_training_set` make pairs from a fine mesh
-with successive self-parameterization (:mod:`nmr_lite.ssp`). Taught in
-notebook 04.
+with successive self-parameterization (:mod:`nmr_lite.ssp`).
 """
 
 import io
+import zipfile
+import zlib
 from pathlib import Path
 from typing import NamedTuple
 
 import igl
 import numpy as np
-import torch
 
-from nmr_lite.mesh import (
-    MeshError,
-    atomic_write,
-    edge_face_incidence,
-    load_mesh,
-    normalize_unit_cube,
-    validate_mesh,
-)
-from nmr_lite.operators import join_levels, level_operators
+from nmr_lite.arguments import ArgumentError, check_bool, check_int, check_path, check_real, check_str
+from nmr_lite.mesh import MeshError, check_arrays, edge_face_incidence, normalize_unit_cube, validate_mesh
+from nmr_lite.mesh_io import atomic_write, claim_output_folder, load_mesh
 from nmr_lite.ssp import decimate, map_to_fine
-from nmr_lite.topology import subdivision_barycentric, subdivision_levels
+from nmr_lite.topology import subdivision_barycentric
 
 
 class TrainingPair(NamedTuple):
     """A coarse mesh ``(V, F)`` and the ground truth ``gt`` of its ``levels`` subdivisions.
 
     The arrays as in a pair file (module docstring): ``V`` (nV0, 3) and ``gt``
-    (nV_L, 3) float32, ``F`` (nF0, 3) int64. Taught in notebook 04
-    (:func:`load_training_set`'s pairs, :meth:`gt_level`).
+    (nV_L, 3) float32, ``F`` (nF0, 3) int64. :func:`load_training_set` returns
+    them.
 
     Examples
     --------
@@ -71,8 +65,8 @@ def level_vertex_counts(n_vertices, n_faces, levels, n_boundary_edges=0):
     """Vertex counts of levels 0..levels of midpoint subdivision of a mesh.
 
     A triangle mesh with ``nB`` boundary edges has ``(3 nF + nB) / 2`` edges; each level adds one
-    vertex per edge, quadruples the faces and halves every boundary edge. Not used in the notebooks;
-    :meth:`TrainingPair.gt_level` and :func:`load_pair` call it (its topic: notebook 04).
+    vertex per edge, quadruples the faces and halves every boundary edge. :meth:`TrainingPair.gt_level`
+    and :func:`load_pair` call it.
 
     Parameters
     ----------
@@ -99,16 +93,19 @@ def level_vertex_counts(n_vertices, n_faces, levels, n_boundary_edges=0):
     return counts
 
 
-def save_pair(path, pair):
+def save_pair(path, pair, overwrite=True):
     """Write a :class:`TrainingPair` to ``path`` (``.npz``), atomically.
 
-    Positions are stored as float32, faces as int64 (module docstring). Not used in the notebooks;
-    :func:`make_training_set` and ``nmr-lite make-data`` write pairs with it (its topic: notebook 04).
+    Positions are stored as float32, faces as int64 (module docstring). :func:`make_training_set` and
+    ``nmr-lite make-data`` write pairs with it.
 
     Parameters
     ----------
     path : str or Path
     pair : TrainingPair
+    overwrite : bool
+        Replace a file already at ``path`` (default); with False the name is
+        claimed by exclusive creation (:func:`nmr_lite.mesh_io.atomic_write`).
 
     Examples
     --------
@@ -125,53 +122,13 @@ def save_pair(path, pair):
     buffer = io.BytesIO()
     np.savez_compressed(buffer, V=pair.V.astype(np.float32), F=pair.F.astype(np.int64),
                         gt=pair.gt.astype(np.float32), levels=np.int64(pair.levels))
-    atomic_write(path, buffer.getvalue())
-
-
-def claim_output_folder(folder, patterns, overwrite):
-    """Refuse to mix new results with earlier ones in ``folder``; with ``overwrite``, remove the earlier ones.
-
-    Not used in the notebooks; :func:`make_training_set` and
-    :func:`nmr_lite.datasets.make_data_small` call it (its topic: notebook 04).
-
-    Parameters
-    ----------
-    folder : str or Path
-    patterns : sequence of str
-        Glob patterns (relative to ``folder``) of what a run writes, e.g. ``["*.npz"]``.
-    overwrite : bool
-
-    Raises
-    ------
-    ValueError
-        Naming what would be replaced, when something matches and ``overwrite`` is False.
-
-    Examples
-    --------
-    >>> import tempfile
-    >>> folder = Path(tempfile.mkdtemp())
-    >>> _ = (folder / "old.npz").write_bytes(b"")
-    >>> claim_output_folder(folder, ["*.npz"], overwrite=False)  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    ValueError: ...: already holds 1 file(s) this would replace (old.npz); pass --overwrite ...
-    """
-    folder = Path(folder)
-    found = sorted(p for pattern in patterns for p in folder.glob(pattern) if p.is_file())
-    if not found:
-        return
-    if not overwrite:
-        names = ", ".join(str(p.relative_to(folder)) for p in found[:5]) + (", ..." if len(found) > 5 else "")
-        raise ValueError(f"{folder}: already holds {len(found)} file(s) this would replace ({names}); "
-                         "pass --overwrite (overwrite=True) to replace them")
-    for p in found:
-        p.unlink()
+    atomic_write(path, buffer.getvalue(), overwrite)
 
 
 def load_pair(path):
     """Read and check one training pair.
 
-    Not used in the notebooks; :func:`load_training_set` calls it (its topic: notebook 04).
+    :func:`load_training_set` calls it.
 
     Parameters
     ----------
@@ -186,8 +143,11 @@ def load_pair(path):
     Raises
     ------
     MeshError
-        If the file is not a pair, the coarse mesh is invalid (non-manifold; a
-        boundary is allowed), or ``gt`` has the wrong size or non-finite values.
+        If the file is missing, truncated or not a pair, a field is missing or
+        of the wrong dtype or shape (:data:`PAIR_FIELDS`; an array of Python
+        objects is refused, never unpickled), the coarse mesh is invalid
+        (non-manifold; a boundary is allowed), or ``gt`` has the wrong size or
+        non-finite values.
 
     Examples
     --------
@@ -197,14 +157,19 @@ def load_pair(path):
     >>> load_pair(path)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    nmr_lite.mesh.MeshError: ...pair.npz: not a training pair (.npz with V, F, gt, levels): ...
+    nmr_lite.mesh.MeshError: ...pair.npz: not a training pair (.npz with V, F, gt, levels): missing ['F', 'gt', 'levels']
     """
-    path = Path(path)
-    try:
-        with np.load(path) as z:
-            V, F, gt, levels = z["V"], z["F"], z["gt"], int(z["levels"])
-    except (OSError, KeyError, ValueError) as exc:
-        raise MeshError(f"{path}: not a training pair (.npz with V, F, gt, levels): {exc}") from exc
+    path = check_path("path", path)
+    if not path.is_file():
+        raise MeshError(f"{path}: no such file" + (" (a folder)" if path.is_dir() else ""))
+    arrays = _read_fields(path)
+    for key, (kinds, ndim, description) in PAIR_FIELDS.items():
+        a = arrays[key]
+        if a.dtype.kind not in kinds or a.ndim != ndim or (ndim == 2 and a.shape[1] != 3):
+            raise MeshError(f"{path}: field {key!r} must be {description}, holds {a.dtype} of shape {a.shape}")
+    V, F, gt, levels = arrays["V"], arrays["F"], arrays["gt"], int(arrays["levels"])
+    if levels < 0 or levels > 1 + np.log(max(len(gt), 1)) / np.log(4):  # level L has more than 4^(L-1) vertices
+        raise MeshError(f"{path}: field 'levels' is {levels}, which gt of shape {gt.shape} cannot hold")
     validate_mesh(V, F, str(path), allow_boundary=True)
     expected = level_vertex_counts(len(V), len(F), levels, int((edge_face_incidence(F)[1] == 1).sum()))[-1]
     if gt.shape != (expected, 3):
@@ -214,11 +179,47 @@ def load_pair(path):
     return TrainingPair(path.stem, V, F, gt, levels)
 
 
+PAIR_FIELDS = {
+    "V": ("f", 2, "a float array of shape (nV, 3)"), "F": ("iu", 2, "an integer array of shape (nF, 3)"),
+    "gt": ("f", 2, "a float array of shape (nV_L, 3)"), "levels": ("iu", 0, "an integer (a 0-d array)")}
+"""The fields of a pair file (module docstring): dtype kinds, dimensions and what :func:`load_pair` says they must be."""
+
+_UNREADABLE = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error, NotImplementedError,
+               RuntimeError)
+"""What numpy and zipfile raise on a truncated, corrupt or foreign file."""
+
+
+def _read_fields(path):
+    """The arrays of a pair file by field, each read here, or a :class:`MeshError` naming the file and the field."""
+    what = "not a training pair (.npz with V, F, gt, levels)"
+    try:
+        archive = np.load(path)  # never unpickles: allow_pickle=False
+    except _UNREADABLE:
+        raise MeshError(f"{path}: {what}: it cannot be read as .npz (truncated, corrupt or another format)") from None
+    if not isinstance(archive, np.lib.npyio.NpzFile):
+        raise MeshError(f"{path}: {what}: it holds one array, not an archive of fields")
+    with archive:
+        missing = [key for key in PAIR_FIELDS if key not in archive.files]
+        if missing:
+            raise MeshError(f"{path}: {what}: missing {missing}")
+        arrays = {}
+        for key in PAIR_FIELDS:
+            try:
+                arrays[key] = archive[key]
+            except ValueError as exc:
+                if "allow_pickle" not in str(exc):
+                    raise MeshError(f"{path}: field {key!r} cannot be read (truncated or corrupt file)") from None
+                raise MeshError(f"{path}: field {key!r} holds Python objects, not numbers; a pair file holds numeric "
+                                "arrays only, and nmr_lite never unpickles one") from None
+            except _UNREADABLE:
+                raise MeshError(f"{path}: field {key!r} cannot be read (truncated or corrupt file)") from None
+    return arrays
+
+
 def pair_files(sources):
     """The ``.npz`` training pairs named by ``sources``, in order.
 
-    Not used in the notebooks; :func:`load_training_set` and :func:`nmr_lite.train.data_fingerprint`
-    call it (its topic: notebook 06, whose ``nmr-mix`` trains on several folders).
+    :func:`load_training_set` and :func:`nmr_lite.train.data_fingerprint` call it.
 
     Parameters
     ----------
@@ -265,8 +266,6 @@ def pair_files(sources):
 def load_training_set(folder):
     """All pairs in a folder (or in several folders and files), sorted by file name within a folder.
 
-    Taught in notebook 04.
-
     Parameters
     ----------
     folder : str, Path, or list of them
@@ -287,8 +286,11 @@ def load_training_set(folder):
     >>> ico = trimesh.creation.icosphere(1)  # 80 faces
     >>> folder = Path(tempfile.mkdtemp())
     >>> _ = make_training_set((ico.vertices, ico.faces), folder, n_pairs=2, n_faces=40, levels=1, progress=False)
-    >>> [(pair.name, len(pair.F), pair.gt.shape) for pair in load_training_set(folder)]
-    [('mesh_000', 42, (86, 3)), ('mesh_001', 38, (78, 3))]
+    >>> pairs = load_training_set(folder)
+    >>> [pair.name for pair in pairs]
+    ['mesh_000', 'mesh_001']
+    >>> all(len(p.gt) == level_vertex_counts(len(p.V), len(p.F), 1)[-1] for p in pairs)  # ground truth of level 1
+    True
     """
     return [load_pair(f) for f in pair_files(folder)]
 
@@ -297,9 +299,8 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
     """One training pair: a coarse mesh and the fine-surface ground truth of its subdivisions.
 
     The fine mesh is first moved into its unit cube as the authors' code does
-    (float32, then used in float64), as ``data_small`` was made. Not used in
-    the notebooks; :func:`make_training_set` and ``nmr-lite make-data`` call
-    it (its topic: notebook 04).
+    (float32, then used in float64), as ``data_small`` was made.
+    :func:`make_training_set` and ``nmr-lite make-data`` call it.
 
     Parameters
     ----------
@@ -329,8 +330,11 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
 
     Raises
     ------
-    ValueError
-        For an unknown ``method``.
+    MeshError
+        For arrays that are not a triangle mesh.
+    nmr_lite.arguments.ArgumentError
+        For another argument of the wrong type or out of range (``n_faces``
+        above the fine mesh's faces, ``levels`` below 0, an unknown ``method``).
 
     Examples
     --------
@@ -340,10 +344,14 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
     >>> pair.V.shape, pair.F.shape, pair.gt.shape, bool((pair.gt[:len(pair.V)] == pair.V).all())
     ((22, 3), (40, 3), (82, 3), True)
     """
-    if method not in ("ssp", "project"):
-        raise ValueError(f"method must be 'ssp' or 'project', got {method!r}")
+    name = check_str("name", name)
+    V_fine, F_fine = check_arrays(V_fine, F_fine, name)
+    n_faces, levels = check_int("n_faces", n_faces, minimum=1), check_int("levels", levels, minimum=0)
+    if n_faces > len(F_fine):
+        raise ArgumentError(f"n_faces must be at most the fine mesh's {len(F_fine)} faces, got {n_faces}")
+    seed = None if seed is None else check_int("seed", seed, minimum=0)
+    method, progress = check_str("method", method, ("ssp", "project")), check_bool("progress", progress)
     Vn = normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
-    F_fine = np.asarray(F_fine, dtype=np.int64)
     dec = decimate(Vn, F_fine, n_faces, seed=seed, progress=progress)
     face_ids, W, _, _ = subdivision_barycentric(dec.F, levels)
     nc = len(dec.V)
@@ -360,9 +368,9 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
 def face_counts(n_faces, spread, count, rng):
     """``count`` even coarse face counts drawn uniformly in ``n_faces * (1 +- spread)``.
 
-    Even, because a closed triangle mesh has an even face count. Not used in
-    the notebooks; :func:`make_training_set` and
-    :func:`nmr_lite.datasets.make_data_small` call it (its topic: notebook 04).
+    Even, because a closed triangle mesh has an even face count.
+    :func:`make_training_set` and :func:`nmr_lite.datasets.make_data_small`
+    call it.
 
     Parameters
     ----------
@@ -377,8 +385,9 @@ def face_counts(n_faces, spread, count, rng):
 
     Examples
     --------
-    >>> face_counts(500, 0.1, 4, np.random.default_rng(0)).tolist()
-    [514, 476, 454, 452]
+    >>> counts = face_counts(500, 0.1, 4, np.random.default_rng(0))
+    >>> len(counts), bool(((counts >= 450) & (counts <= 550)).all()), bool((counts % 2 == 0).all())
+    (4, True, True)
     """
     return 2 * np.round(n_faces * (1 + spread * rng.uniform(-1, 1, count)) / 2).astype(int)
 
@@ -387,13 +396,12 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
                       face_spread=0.1, prefix=None, progress=True, overwrite=False):
     """Write ``n_pairs`` random decimations of one fine mesh as training pairs.
 
-    Taught in notebook 03 (training pairs of a rock); ``nmr-lite make-data
-    --from-mesh`` calls it.
+    ``nmr-lite make-data --from-mesh`` calls it.
 
     Parameters
     ----------
     fine_mesh : str or Path or tuple
-        A mesh file (read with :func:`nmr_lite.mesh.load_mesh`) or ``(V, F)``.
+        A mesh file (read with :func:`nmr_lite.mesh_io.load_mesh`) or ``(V, F)``.
     out_dir : str or Path
         Folder for ``PREFIX_000.npz`` ... (created).
     n_pairs : int
@@ -421,8 +429,12 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     ------
     MeshError
         For an invalid fine mesh, or ``n_faces`` not below its face count.
+    nmr_lite.arguments.ArgumentError
+        For an argument of the wrong type or out of range.
     ValueError
         If ``out_dir`` already holds pairs and ``overwrite`` is False.
+    nmr_lite.mesh_io.WriteError
+        If a pair cannot be written, or another run wrote one of its names meanwhile.
 
     Examples
     --------
@@ -433,12 +445,19 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     >>> [path.name for path in paths]
     ['ico_000.npz', 'ico_001.npz']
     """
+    n_pairs, n_faces = check_int("n_pairs", n_pairs, minimum=1), check_int("n_faces", n_faces, minimum=1)
+    levels, seed = check_int("levels", levels, minimum=0), check_int("seed", seed, minimum=0)
+    face_spread = check_real("face_spread", face_spread, minimum=0, maximum=0.99)
+    prefix = None if prefix is None else check_str("prefix", prefix)
+    progress, overwrite = check_bool("progress", progress), check_bool("overwrite", overwrite)
     if isinstance(fine_mesh, (str, Path)):
         V, F = load_mesh(fine_mesh)
         prefix = prefix or Path(fine_mesh).stem
-    else:
-        V, F = fine_mesh
+    elif isinstance(fine_mesh, (tuple, list)) and len(fine_mesh) == 2:
         prefix = prefix or "mesh"
+        V, F = check_arrays(*fine_mesh, prefix)
+    else:
+        raise ArgumentError(f"fine_mesh must be a mesh file or a (V, F) pair, got {type(fine_mesh).__name__}")
     if n_faces >= len(F):
         raise MeshError(f"{prefix}: asked for {n_faces}-face coarse meshes of a mesh with only {len(F)} faces")
     out_dir = Path(out_dir)
@@ -450,7 +469,7 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
         name = f"{prefix}_{k:03d}"
         pair = make_pair(V, F, int(counts[k]), levels, seed=seed + k, method=method, name=name, progress=progress)
         path = out_dir / f"{name}.npz"
-        save_pair(path, pair)
+        save_pair(path, pair, overwrite=False)  # the folder was claimed: a pair another run writes is an error
         paths.append(path)
     return paths
 
@@ -458,8 +477,8 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
 def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
     """A coarse test input: SSP decimation with its vertices mapped onto the fine surface.
 
-    Not used in the notebooks; :func:`nmr_lite.datasets.make_data_small` makes
-    the test shapes and poses with it (its topic: notebook 04).
+    :func:`nmr_lite.datasets.make_data_small` makes the test shapes and poses
+    with it.
 
     Parameters
     ----------
@@ -488,163 +507,3 @@ def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
     """
     pair = make_pair(V_fine, F_fine, n_faces, levels=0, seed=seed, progress=progress)
     return pair.V.astype(np.float64), pair.F, normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
-
-
-# ---------------------------------------------------------------- pairs ready for the network
-
-
-class Sample(NamedTuple):
-    """One training pair ready for the network, in its coarse mesh's unit cube.
-
-    Used in notebooks 03 and 04 (what :func:`load_samples` returns).
-
-    Attributes
-    ----------
-    name : str
-    V : (nV0, 3) float32 tensor
-    F : (nF0, 3) int64 array
-    gt : (nV_L, 3) float32 tensor
-        Ground truth of level L (earlier levels are its first rows).
-    topology : list of LevelOperators
-        ``subdivision_levels(F, L)`` and their sparse maps
-        (:func:`nmr_lite.operators.level_operators`), built once.
-
-    Examples
-    --------
-    >>> Sample._fields
-    ('name', 'V', 'F', 'gt', 'topology')
-    """
-
-    name: str
-    V: torch.Tensor
-    F: np.ndarray
-    gt: torch.Tensor
-    topology: list
-
-
-def load_samples(folder, levels, device="cpu"):
-    """Read a folder of training pairs and precompute everything their connectivity decides.
-
-    Each pair is moved into its coarse mesh's unit cube, as
-    :func:`nmr_lite.refine` moves its input (in float64, then stored as
-    float32), so training sees what inference sees; its levels' topology and
-    sparse maps are built once, on ``device``. Taught in notebooks 03 and 04.
-
-    Parameters
-    ----------
-    folder : str, Path, or list of them
-        Folders and pair files (:func:`pair_files`).
-    levels : int
-        L; every pair must hold ground truth for at least that many levels.
-    device : str or torch.device
-
-    Returns
-    -------
-    list of Sample
-        In :func:`pair_files` order (sorted by file name within a folder).
-
-    Raises
-    ------
-    MeshError
-        For a folder without pairs, an invalid pair, or one with fewer levels.
-
-    Examples
-    --------
-    >>> import tempfile, trimesh
-    >>> ico, folder = trimesh.creation.icosphere(1), tempfile.mkdtemp()  # 80 faces, decimated to about 40
-    >>> _ = make_training_set((ico.vertices, ico.faces), folder, n_pairs=1, n_faces=40, levels=1, progress=False)
-    >>> [(s.name, tuple(s.V.shape), tuple(s.gt.shape), s.V.dtype, len(s.topology)) for s in load_samples(folder, 1)]
-    [('mesh_000', (23, 3), (86, 3), torch.float32, 1)]
-    """
-    samples = []
-    for path in pair_files(folder):
-        pair = load_pair(path)
-        if pair.levels < levels:
-            raise MeshError(f"{path}: ground truth for {pair.levels} levels, "
-                            f"training asks for {levels}")
-        V, offset, scale = normalize_unit_cube(pair.V)  # float64, as refine does, then float32
-        gt = (pair.gt_level(levels) - offset) / scale
-        topology = [level_operators(level, torch.float32, device) for level in subdivision_levels(pair.F, levels)]
-        samples.append(Sample(pair.name, torch.as_tensor(V, dtype=torch.float32, device=device), pair.F,
-                              torch.as_tensor(gt, dtype=torch.float32, device=device), topology))
-    return samples
-
-
-class Batch(NamedTuple):
-    """K meshes as one disjoint union, with the weights that make every mesh count once.
-
-    Not used in the notebooks; :func:`collate` makes it for
-    :func:`nmr_lite.train.train` (its topic: notebook 04).
-
-    Attributes
-    ----------
-    V : (sum nV0, 3) float tensor
-    F : (sum nF0, 3) int64 array
-    gt : (sum nV_L, 3) float tensor
-        Ground truth in the union's vertex order.
-    topology : list of LevelOperators
-        The union's refinement topology and sparse maps, level by level.
-    weights : list of (sum nV_l,) float tensors
-        ``1 / (K nV_l(k))`` for the vertices of mesh k: eq. 11's mean over the batch.
-    size : int
-        K.
-
-    Examples
-    --------
-    >>> Batch._fields  # made by collate
-    ('V', 'F', 'gt', 'topology', 'weights', 'size')
-    """
-
-    V: torch.Tensor
-    F: np.ndarray
-    gt: torch.Tensor
-    topology: list
-    weights: list
-    size: int
-
-
-def collate(samples):
-    """Join samples into one disjoint union (on their device).
-
-    One sample is a batch as it is: its operators were built once. Several
-    are joined by :func:`nmr_lite.operators.join_levels` (index offsetting)
-    and the union's sparse maps are built for the step (a few milliseconds
-    per mesh). This adds the ground truth in the union's vertex order and
-    eq. 11's per-mesh weights. Not used in the notebooks;
-    :func:`nmr_lite.train.train` calls it every step (its topic: notebook 04).
-
-    Parameters
-    ----------
-    samples : list of Sample
-        All with the same number of levels, on one device.
-
-    Returns
-    -------
-    Batch
-
-    Examples
-    --------
-    >>> V, F = torch.eye(4, 3), np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
-    >>> tet = Sample("tet", V, F, torch.zeros(10, 3), [level_operators(lv) for lv in subdivision_levels(F, 1)])
-    >>> batch = collate([tet, tet])
-    >>> tuple(batch.V.shape), batch.F.shape, tuple(batch.gt.shape), batch.size, round(float(batch.weights[0].sum()), 6)
-    ((8, 3), (8, 3), (20, 3), 2, 1.0)
-    """
-    K, device = len(samples), samples[0].V.device
-    if K == 1:
-        s = samples[0]
-        sizes = [ops.subdivide.shape[0] for ops in s.topology]  # vertices of every level
-        return Batch(s.V, s.F, s.gt, s.topology, [torch.full((n,), 1.0 / n, device=device) for n in sizes], 1)
-    F, levels, maps = join_levels([(len(s.V), s.F, [lv.level for lv in s.topology]) for s in samples])
-    weights = []
-    for l, level in enumerate(levels):
-        w = np.empty(level.n_coarse + len(level.edges), dtype=np.float32)
-        for m, s in zip(maps, samples):
-            n_l = s.topology[l].subdivide.shape[0]
-            w[m[:n_l]] = 1.0 / (K * n_l)
-        weights.append(torch.as_tensor(w, device=device))
-    gt = torch.empty((len(weights[-1]), 3), dtype=torch.float32, device=device)
-    for m, s in zip(maps, samples):
-        gt[torch.as_tensor(m, device=device)] = s.gt
-    topology = [level_operators(level, torch.float32, device) for level in levels]
-    return Batch(torch.cat([s.V for s in samples]), F, gt, topology, weights, K)

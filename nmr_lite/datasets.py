@@ -2,25 +2,25 @@
 
 Procedural shapes (:mod:`nmr_lite.shapes`, :mod:`nmr_lite.families`) made
 into SSP training pairs (:mod:`nmr_lite.data`) and test meshes, in a process
-pool. Deterministic: the same command writes the same arrays.
+pool. Deterministic: the same command writes the same arrays. Every file is
+claimed by exclusive creation once the folder was checked: of two runs
+writing into one folder, one fails where the other wrote.
 """
 
 import contextlib
-from concurrent.futures import ProcessPoolExecutor
+import multiprocessing
+import signal
 from pathlib import Path
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from nmr_lite.data import (
-    claim_output_folder,
-    coarse_mesh,
-    face_counts,
-    make_pair,
-    save_pair,
-)
-from nmr_lite.families import FAMILIES, OPEN_FAMILIES, OPEN_TEST_SHAPES
-from nmr_lite.mesh import denormalize, normalize_unit_cube, save_mesh
+from nmr_lite.data import coarse_mesh, face_counts, make_pair, save_pair
+from nmr_lite.mesh_io import claim_output_folder
+from nmr_lite.families import FAMILIES
+from nmr_lite.open_surfaces import OPEN_FAMILIES, OPEN_TEST_SHAPES
+from nmr_lite.mesh import denormalize, normalize_unit_cube
+from nmr_lite.mesh_io import save_mesh
 from nmr_lite.shapes import POSES, SHAPES, TEST_SHAPES, fish
 
 STYLE_SETS = {
@@ -30,11 +30,12 @@ STYLE_SETS = {
                   ("worm", 1, 2)],
     "mix_val": [("part", 4, 1), ("worm", 2, 1)],
 }
-"""The training shapes of the style models (notebook 06): folder -> ``(family, seed, pairs)``.
+"""The training shapes of the style models: folder -> ``(family, seed, pairs)``.
 
 ``part_*``: one mechanical part (:func:`nmr_lite.families.part` 0), the
 training shape of ``nmr-part``; ``mix_*``: other parts and organic shapes
-that ``nmr-mix`` trains on beside the fish and part 0 (README, "Styles").
+that ``nmr-mix`` trains on beside the fish and part 0 (``docs/results.md``,
+"Refinement styles").
 """
 
 OPEN_SETS = {
@@ -43,7 +44,7 @@ OPEN_SETS = {
     "open_val": [("open_fish", 2, 1), ("tube", 2, 1), ("heightfield", 2, 1)],
 }
 """Training shapes with boundary: folder -> ``(family, seed, pairs)`` of
-:data:`nmr_lite.families.OPEN_FAMILIES`; the validation seeds are held out."""
+:data:`nmr_lite.open_surfaces.OPEN_FAMILIES`; the validation seeds are held out."""
 
 SETS = {
     "fish": ("fish_fine.ply", "fish_train/*.npz", "fish_val/*.npz"),
@@ -61,7 +62,7 @@ DATASET_FILES = tuple(pattern for patterns in SETS.values() for pattern in patte
 def _pair_job(job):
     """Worker: one training pair (module level so that a process pool can run it)."""
     V, F, path, n_faces, levels, seed = job
-    save_pair(path, make_pair(V, F, n_faces, levels, seed=seed, name=Path(path).stem, progress=False))
+    save_pair(path, make_pair(V, F, n_faces, levels, seed=seed, name=Path(path).stem, progress=False), overwrite=False)
     return path
 
 
@@ -70,8 +71,8 @@ def _test_shape_job(job):
     make, name, folder, fine_faces, n_faces, seed, suffix = job
     V, F = make(fine_faces)
     Vc, Fc, Vn = coarse_mesh(V, F, n_faces, seed)
-    save_mesh(Path(folder) / f"{name}_coarse{suffix}", Vc, Fc)
-    save_mesh(Path(folder) / f"{name}_gt{suffix}", Vn, F)
+    save_mesh(Path(folder) / f"{name}_coarse{suffix}", Vc, Fc, overwrite=False)
+    save_mesh(Path(folder) / f"{name}_gt{suffix}", Vn, F, overwrite=False)
     return name
 
 
@@ -112,8 +113,9 @@ def _pose_job(job):
     for name, pose in {"fish_rest": lambda P: P, **POSES}.items():
         gt = pose(V)
         Vn, offset, scale = normalize_unit_cube(gt, authors=True)
-        save_mesh(Path(folder) / f"{name}_coarse.ply", (pose(Vc) - offset.astype(np.float64)) / float(scale), Fc)
-        save_mesh(Path(folder) / f"{name}_gt.ply", Vn, F)
+        save_mesh(Path(folder) / f"{name}_coarse.ply", (pose(Vc) - offset.astype(np.float64)) / float(scale), Fc,
+                  overwrite=False)
+        save_mesh(Path(folder) / f"{name}_gt.ply", Vn, F, overwrite=False)
     return "poses"
 
 
@@ -122,9 +124,6 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
                     open_fine_faces=40000, sets=tuple(SETS), workers=2, seed=0, overwrite=False):
     """Build the repository's small dataset (``nmr-lite make-data data_small``).
 
-    Not called in the notebooks, which read the dataset it wrote (notebook 04
-    describes it and quotes the command; its topic: notebook 04).
-
     Layout under ``out_dir``:
 
     * ``fish_fine.ply``: the procedural training fish
@@ -132,7 +131,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       131,196 faces by default, four times level 3 of a 500-face input, so
       that the level-3 ground truth samples it below its own resolution), in
       the fish's own frame (not normalised), binary PLY with float64
-      coordinates (:func:`nmr_lite.mesh.save_mesh`; it reads back bit for bit).
+      coordinates (:func:`nmr_lite.mesh_io.save_mesh`; it reads back bit for bit).
     * ``fish_train/fish_NNN.npz``: ``n_train`` SSP pairs, random decimations
       (seeds ``seed + k``) to ``n_faces * (1 +- 0.2)`` faces (400-600 by
       default), ground truth of levels 1..``levels``.
@@ -144,7 +143,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       the same map applied to the coarse and the fine fish; this fish is
       ``fish(fine_faces)`` at the default grid step, not the training fish.
     * ``part_train/``, ``part_val/``, ``mix_train/``, ``mix_val/``: the
-      style sets of :data:`STYLE_SETS` (notebook 06), pairs
+      style sets of :data:`STYLE_SETS`, pairs
       ``FAMILYSEED_NNN.npz`` of coarse meshes of ``style_faces * (1 +- 0.2)``
       faces (256-384 by default) decimated from fine shapes of about
       ``style_fine_faces`` faces (:data:`nmr_lite.families.FAMILIES` at grid
@@ -153,9 +152,9 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
     * ``open_train/``, ``open_val/``: the open sets of :data:`OPEN_SETS`
       (meshes with boundary), pairs made as the style sets' but
       from fine shapes of about ``open_fine_faces`` faces
-      (:data:`nmr_lite.families.OPEN_FAMILIES`).
+      (:data:`nmr_lite.open_surfaces.OPEN_FAMILIES`).
     * ``test_open/NAME_coarse.ply``, ``test_open/NAME_gt.ply``: every unseen open
-      shape of :data:`nmr_lite.families.OPEN_TEST_SHAPES`, made as ``test/``
+      shape of :data:`nmr_lite.open_surfaces.OPEN_TEST_SHAPES`, made as ``test/``
       but stored as binary PLY (a third of the OBJ's size, same bits).
 
     Every file but ``fish_fine.ply`` is in its fine mesh's unit cube, computed
@@ -227,7 +226,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         for sub in ("fish_train", "fish_val"):
             (out / sub).mkdir(parents=True, exist_ok=True)
         V, F = fish(fish_faces, spacing=fish_spacing)
-        save_mesh(out / "fish_fine.ply", V, F)
+        save_mesh(out / "fish_fine.ply", V, F, overwrite=False)
         rng = np.random.default_rng(seed)
         for folder, count, first in (("fish_train", n_train, seed), ("fish_val", n_val, seed + 100)):
             faces = face_counts(n_faces, 0.2, count, rng)
@@ -261,9 +260,14 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
 
 
 def _run_jobs(jobs, workers, desc):
-    """Run ``(function, arguments)`` jobs on ``workers`` processes, in order, with a progress bar; their results."""
-    with ProcessPoolExecutor(workers) if workers > 1 else contextlib.nullcontext() as pool:
-        results = pool.map(_run_job, jobs) if pool else map(_run_job, jobs)
+    """Run ``(function, arguments)`` jobs on ``workers`` processes, in order, with a progress bar; their results.
+
+    The workers ignore Ctrl-C (no traceback from each of them); the parent
+    takes it, and leaving the pool's block on an exception terminates them.
+    """
+    with multiprocessing.Pool(workers, signal.signal, (signal.SIGINT, signal.SIG_IGN)) if workers > 1 \
+            else contextlib.nullcontext() as pool:
+        results = pool.imap(_run_job, jobs) if pool else map(_run_job, jobs)
         return list(tqdm(results, total=len(jobs), desc=desc, unit="job"))
 
 

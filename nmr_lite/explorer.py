@@ -23,17 +23,16 @@ import matplotlib.patches
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-from nmr_lite.figures import map_colors, render, view_direction
+from nmr_lite.figures import CLASS_COLORS, map_colors, render, view_direction
 from nmr_lite.mesh import check_arrays
 from nmr_lite.metrics import vertex_distances
 from nmr_lite.topology import edge_topology
 from nmr_lite.viewers import _frame, _ThreeView, _widgets
 
-CLASS_COLORS = {"old": "crimson", "new": "gold"}
-"""Vertex classes of :func:`explore`: the vertices a level keeps from the level before, and those it adds
-(the colours of notebook 01's figure of the octahedron's levels)."""
+CLASSES = {"old": CLASS_COLORS[0], "new": CLASS_COLORS[1]}
+"""Vertex classes of :func:`explore`: the vertices a level keeps from the level before, and those it adds."""
 MISSING_COLOR = (0.8, 0.8, 0.8)
-CMAPS = {"error": "inferno", "values": "viridis"}  # the error heat maps of notebooks 04-05; anything else
+CMAPS = {"error": "inferno", "values": "viridis"}  # as the static error heat maps; any other values
 
 
 def _cases(levels_by_method):
@@ -94,8 +93,6 @@ class Explorer:
     case, level, color, column, shown, wireframe
         What is shown: the shape (None without shapes), the level number, the
         colour mode, the column of 2D values, the method of every view.
-
-    Taught in notebooks 02-06 (their interactive figures).
 
     Examples
     --------
@@ -228,7 +225,7 @@ class Explorer:
             return map_colors(None, n, 0)[0]
         values = self.values(self.color, label, level, case)
         if self.color == "class":
-            return np.float32([matplotlib.colors.to_rgb(CLASS_COLORS["new" if v else "old"]) for v in (0, 1)])[
+            return np.float32([matplotlib.colors.to_rgb(CLASSES["new" if v else "old"]) for v in (0, 1)])[
                 values.astype(int)]
         if values is None:
             return np.tile(np.float32(MISSING_COLOR), (n, 1))
@@ -276,7 +273,7 @@ class Explorer:
         if extra:
             self.plot(fig.add_subplot(1, n + 1, n + 1), self.case, self.level)
         if self.color == "class":
-            fig.legend(handles=[matplotlib.patches.Patch(color=CLASS_COLORS[c], label=f"{c} vertices")
+            fig.legend(handles=[matplotlib.patches.Patch(color=CLASSES[c], label=f"{c} vertices")
                                 for c in ("old", "new")], loc="lower center", ncols=2, fontsize=8)
         elif self.color != "none":
             lo, hi, _ = self.scale()
@@ -367,9 +364,8 @@ class Explorer:
             view.set_colors(self.colors(label))
             header.value = self._heading(label)
         if self.color == "class":
-            self.colorbar.value = " ".join(
-                f'<span style="background:{CLASS_COLORS[c]};padding:0 8px">&nbsp;</span> {c} vertices' for c in
-                ("old", "new"))
+            self.colorbar.value = " ".join(f'<span style="background:{matplotlib.colors.to_hex(CLASSES[c])};'
+                                           f'padding:0 8px">&nbsp;</span> {c} vertices' for c in ("old", "new"))
         elif self.color == "none":
             self.colorbar.value = ""
         else:
@@ -417,7 +413,7 @@ class Explorer:
     def update(self, levels_by_method, values=None):
         """Show other meshes (and value sets) with the same methods and levels, keeping camera and colour scale.
 
-        Notebook 02 moves its mesh with sliders of its own through this.
+        Sliders of one's own (added to ``controls``) can move the meshes through it.
 
         Parameters
         ----------
@@ -456,7 +452,7 @@ def explore(levels_by_method, color=None, gt=None, values=None, views=None, leve
         cube), with one colour bar and one scale for every view and level (the
         99th percentile of all distances of a shape, as the static heat maps);
         the name of a set of ``values``; ``"class"`` old and new vertices of each
-        level (:data:`CLASS_COLORS`); None plain (:data:`BASE_COLOR`).
+        level (:data:`CLASSES`); None plain (:data:`nmr_lite.figures.BASE_COLOR`).
     gt : (V_gt, F_gt) or dict, optional
         The ground truth, or ``{shape: (V_gt, F_gt)}`` (a shape without one is
         drawn grey in ``"error"``).
@@ -465,8 +461,8 @@ def explore(levels_by_method, color=None, gt=None, values=None, views=None, leve
         ``{method: [array or None per level]}`` (nested by shape as
         ``levels_by_method`` is), or a callable ``f(shape, method, level)``
         returning one (``shape`` None without shapes). Arrays are ``(nV,)`` or
-        ``(nV, k)`` (a column slider picks the column: the six half-flaps of
-        notebook 03); NaN and None are drawn grey.
+        ``(nV, k)`` (a column slider picks the column, e.g. one of the six
+        half-flaps of attention weights); NaN and None are drawn grey.
     views : int, optional
         Number of views, 1 to 4; default ``min(4, number of methods)``. With
         more methods than views, each view has a method picker.
@@ -501,8 +497,6 @@ def explore(levels_by_method, color=None, gt=None, values=None, views=None, leve
         Bad meshes (naming the method and level), methods with different level
         counts or shapes with different methods, an unknown colour mode,
         ``"error"`` without ``gt``, or a view count outside 1-4.
-
-    Taught in notebooks 02-06 (the interactive version of each lesson's main figure).
 
     Examples
     --------

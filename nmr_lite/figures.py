@@ -5,8 +5,10 @@ writes a figure (``docs/figures``), :func:`plot_history` draws training curves. 
 Lambert-shaded by a light at the camera and depth-sorted by matplotlib's
 ``Poly3DCollection``; faces turned away from the camera are culled first (closed,
 outward-oriented meshes), which halves the work. :func:`map_colors` turns the colour
-argument of every figure and viewer into RGB, so that the interactive viewers of
-:mod:`nmr_lite.viz` (which also re-exports these names) look the same.
+argument of every figure and viewer into RGB, and :data:`CLASS_COLORS` colours
+classes the same everywhere, so that the interactive viewers (:mod:`nmr_lite.viewers`,
+:mod:`nmr_lite.explorer`) look like these figures. :mod:`nmr_lite.viz` re-exports
+all of them.
 """
 
 import json
@@ -21,6 +23,9 @@ from nmr_lite.mesh import check_arrays
 
 BASE_COLOR = (0.62, 0.74, 0.90)
 """RGB of a mesh drawn without colours (a light blue, as in the paper's figures)."""
+
+CLASS_COLORS = ("crimson", "gold", "tab:green", "tab:purple", "tab:orange", "tab:cyan")
+"""Colours of discrete classes (e.g. vertex valences), in order: the same in a viewer's legend and a static figure."""
 
 
 def map_colors(c, n_vertices, n_faces, cmap="viridis", vmin=None, vmax=None):
@@ -48,8 +53,7 @@ def map_colors(c, n_vertices, n_faces, cmap="viridis", vmin=None, vmax=None):
         If the length matches neither count, values are not finite, or RGB values
         lie outside [0, 1].
 
-    Not called in the notebooks: every viewer and render maps its ``c``
-    argument with it (notebooks 01-05).
+    Every viewer and render maps its ``c`` argument with it.
 
     Examples
     --------
@@ -92,9 +96,10 @@ _UP = {"y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]), "z": np.eye(3)}  # t
 def view_direction(elev, azim, up="z"):
     """Unit vector towards a camera at (elev, azim) degrees, as Axes3D.view_init.
 
-    Used in notebook 01 (which faces of a figure the camera sees); the 3D
-    viewers of :mod:`nmr_lite.viz` open along it, so that they start where the
-    static figures look from.
+    Its dot product with a face normal is positive where the camera sees the
+    face's front (how :func:`render` culls). The 3D viewers open along it, in
+    the mesh's coordinates (``up``), so that they start where the static
+    figures look from.
 
     Parameters
     ----------
@@ -153,8 +158,6 @@ def render(V, F, c=None, ax=None, view=(20, -60), up="y", cmap="viridis", wirefr
     Returns
     -------
     matplotlib.figure.Figure
-
-    Used in notebooks 02-05 (descriptor, attention weights, error heat maps).
 
     Examples
     --------
@@ -217,8 +220,6 @@ def render_compare(meshes, titles=None, c=None, view=(20, -60), up="y", cmap="vi
     -------
     matplotlib.figure.Figure
 
-    Used in notebook 01 (a tetrahedron before and after one midpoint step).
-
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
@@ -240,25 +241,22 @@ def render_compare(meshes, titles=None, c=None, view=(20, -60), up="y", cmap="vi
     return fig
 
 
-def save_figure(fig, path, dpi=150, write=True):
+def save_figure(fig, path, dpi=150):
     """Save a Figure, creating its folder (e.g. ``docs/figures/``) if needed.
+
+    The notebooks call it only when their ``WRITE_FIGURES`` flag is on, so that
+    running them leaves the committed figures alone.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
     path : str or Path
     dpi : int
-    write : bool
-        False writes nothing and says so: the notebooks' quick runs (CI) pass
-        ``write=not QUICK`` so that they never replace the committed figures,
-        which come from full runs, with their smaller versions.
 
     Returns
     -------
-    Path or None
-        Where the figure was written, or None when ``write`` is False.
-
-    Used in notebooks 01-05 (the figures in ``docs/figures``).
+    Path
+        Where the figure was written.
 
     Examples
     --------
@@ -267,14 +265,9 @@ def save_figure(fig, path, dpi=150, write=True):
     >>> path = save_figure(fig, Path(tempfile.mkdtemp()) / "figures" / "empty.png", dpi=20)
     >>> path.name, path.is_file()
     ('empty.png', True)
-    >>> save_figure(fig, "never.png", write=False)
-    quick run: not writing never.png (figures are saved by full runs)
     >>> plt.close(fig)
     """
     path = Path(path)
-    if not write:
-        print(f"quick run: not writing {path} (figures are saved by full runs)")
-        return None
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
     return path
@@ -282,8 +275,6 @@ def save_figure(fig, path, dpi=150, write=True):
 
 def plot_history(history, ax=None, title=None):
     """Plot the loss per level, training (solid) and validation (dashed), on a log scale.
-
-    Taught in notebook 04 (the loss curves of training).
 
     Parameters
     ----------

@@ -1,23 +1,19 @@
-"""Mesh input: load, validate and normalise closed triangle meshes.
+"""Mesh arrays: validation, the queries validation needs, and the float64 unit cube.
 
-NMR (paper Sec. 4.1) needs closed, edge-manifold, consistently oriented triangle
-meshes. Everything that reads a mesh from disk goes through :func:`load_mesh`,
-which refuses anything else with one :class:`MeshError` naming the problem and
-the file, before any geometry code sees the arrays.
+NMR (paper Sec. 4.1) refines edge-manifold, consistently oriented triangle
+meshes; a network built for boundaries (and every classic scheme) also takes
+open ones. :func:`check_arrays` and :func:`validate_mesh` refuse anything else
+with one :class:`MeshError` naming the problem and the source, before any
+geometry code sees the arrays. Reading and writing files is
+:mod:`nmr_lite.mesh_io`.
 """
-
-import os
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import scipy.sparse
 import scipy.sparse.csgraph
-import trimesh
 
 from nmr_lite.topology import edge_topology, half_edge_twins, half_edges, next_half_edge
 
-SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".off")
 
 REPAIR_HINT = (
     "NMR needs a closed, edge-manifold mesh: repair it first, for example with "
@@ -25,297 +21,32 @@ REPAIR_HINT = (
 )
 
 
+COORDINATE_LIMIT = 1e150
+"""The largest coordinate (in absolute value) the package refines: squared lengths of edges and
+differences stay far below float64's largest number (1.8e308), so no arithmetic of validation,
+refinement or placement can overflow; :func:`check_arrays` refuses larger ones as "coordinates too large"."""
+
+
 class MeshError(ValueError):
     """A mesh that NMR cannot refine; the message names the problem and the source.
 
-    Not used in the notebooks by name; :func:`load_mesh`, :func:`validate_mesh`
-    and :func:`nmr_lite.refine` raise it (its topic: notebook 01).
+    :func:`nmr_lite.mesh_io.load_mesh`, :func:`validate_mesh` and
+    :func:`nmr_lite.refine` raise it.
 
     Examples
     --------
-    >>> issubclass(MeshError, ValueError)  # ``except ValueError`` catches it too
-    True
+    >>> try:
+    ...     check_arrays(np.zeros((4, 2)), [[0, 1, 2]], "flat.obj")
+    ... except ValueError as error:  # a MeshError is a ValueError
+    ...     print(type(error).__name__, error)
+    MeshError flat.obj: vertices must be an (nV, 3) array, got shape (4, 2)
     """
-
-
-def _read_obj(path):
-    """Positions and triangles of an OBJ file, read strictly (``v`` and ``f`` records only).
-
-    trimesh's OBJ reader repairs silently (index 0 read as vertex 1, texture
-    seams split into separate vertices), so OBJ is parsed here: ``#`` comments
-    are dropped, ``f`` corners may carry ``/vt/vn`` (the position index is
-    used), negative indices count back from the last vertex (OBJ's relative
-    indices), and anything else wrong is an error naming the line.
-    """
-    V, F = [], []
-    with open(path, encoding="utf-8", errors="replace") as fh:
-        for number, line in enumerate(fh, 1):
-            tokens = line.split("#", 1)[0].split()
-            if not tokens:
-                continue
-            if tokens[0] == "v":
-                try:
-                    x, y, z = map(float, tokens[1:4])  # fewer than three numbers fails to unpack
-                except ValueError:
-                    raise MeshError(f"{path}:{number}: a vertex needs 3 numbers: {line.strip()!r}") from None
-                V.append([x, y, z])
-            elif tokens[0] == "f":
-                corners = []
-                for t in tokens[1:]:
-                    try:
-                        index = int(t.split("/", 1)[0])
-                    except ValueError:
-                        raise MeshError(f"{path}:{number}: face corner {t!r} is not an integer index") from None
-                    if index == 0:
-                        raise MeshError(f"{path}:{number}: face index 0; OBJ indices start at 1")
-                    corners.append(index - 1 if index > 0 else len(V) + index)
-                if len(corners) != 3:
-                    raise MeshError(f"{path}:{number}: non-triangle face ({len(corners)} corners); "
-                                    "NMR refines triangle meshes only")
-                F.append(corners)
-    return np.asarray(V, dtype=np.float64).reshape(-1, 3), np.asarray(F, dtype=np.int64).reshape(-1, 3)
-
-
-def _declared_face_count(path):
-    """The face count a PLY or OFF header declares, or None; trimesh triangulates polygons without saying so."""
-    with open(path, "rb") as fh:
-        head = fh.read(65536).decode("latin-1")
-    if path.suffix.lower() == ".ply":
-        for line in head.splitlines():
-            parts = line.split()
-            if len(parts) == 3 and parts[:2] == ["element", "face"] and parts[2].isdigit():
-                return int(parts[2])
-            if line.strip() == "end_header":
-                return None
-        return None
-    tokens = [t for line in head.splitlines() for t in line.split("#", 1)[0].split()]
-    if len(tokens) >= 3 and tokens[0].upper().endswith("OFF") and tokens[1].isdigit() and tokens[2].isdigit():
-        return int(tokens[2])
-    return None
-
-
-def load_mesh(path, validate=True):
-    """Read a triangle mesh without silent repairs.
-
-    OBJ is parsed strictly here (``#`` comments and ``/vt/vn`` corners are
-    read, index 0 and polygons refused); PLY, OFF and STL are read with
-    trimesh, without its processing, and refused if trimesh had to
-    triangulate polygons.
-
-    Used in notebooks 04 and 05 to read ``data_small`` (its topic: notebook 01).
-
-    Parameters
-    ----------
-    path : str or Path
-        An OBJ, PLY, STL or OFF file.
-    validate : bool
-        Run :func:`validate_mesh` (default). Turn off only for meshes you will
-        repair yourself.
-
-    Returns
-    -------
-    V : (nV, 3) float64 array
-        Vertex positions, in file order.
-    F : (nF, 3) int64 array
-        Triangle indices into ``V``, in file order.
-
-    Raises
-    ------
-    MeshError
-        If the file is missing, unreadable, holds polygons or bad indices, or
-        fails validation.
-
-    Examples
-    --------
-    >>> import tempfile
-    >>> path = Path(tempfile.mkdtemp()) / "quad.obj"
-    >>> _ = path.write_text("v 0 0 0\\nv 1 0 0\\nv 1 1 0\\nv 0 1 0\\nf 1 2 3 4\\n")
-    >>> load_mesh(path)  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    nmr_lite.mesh.MeshError: ...quad.obj:5: non-triangle face (4 corners); NMR refines triangle meshes only
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise MeshError(f"{path}: no such file")
-    suffix = path.suffix.lower()
-    if suffix not in SUPPORTED_SUFFIXES:
-        raise MeshError(f"{path}: unsupported format {path.suffix!r}; use one of {', '.join(SUPPORTED_SUFFIXES)}")
-    if suffix == ".obj":
-        V, F = _read_obj(path)
-    else:
-        try:
-            mesh = trimesh.load(path, process=False, maintain_order=True, force="mesh")
-        except Exception as exc:  # trimesh raises many types; report them as one
-            raise MeshError(f"{path}: could not be read as a mesh ({exc})") from exc
-        if suffix == ".stl":
-            # STL stores every triangle with its own corners: join coincident
-            # positions, the one step the format itself needs
-            mesh.merge_vertices()
-        V = np.asarray(mesh.vertices, dtype=np.float64)
-        F = np.asarray(mesh.faces, dtype=np.int64)
-        declared = _declared_face_count(path) if suffix in (".ply", ".off") else None
-        if declared is not None and declared != len(F):
-            raise MeshError(f"{path}: non-triangle faces ({declared} faces declared, {len(F)} triangles after "
-                            "triangulation); NMR refines triangle meshes only")
-    if validate:
-        validate_mesh(V, F, name=str(path))
-    return V, F
-
-
-STL_NOTE = "STL stores float32 coordinates (about 7 significant digits); use OBJ, PLY or OFF to keep float64"
-"""Why STL output is the one format that does not keep a result exactly."""
-
-
-def check_output_path(path, inputs=()):
-    """Check, before any work, that a mesh can be written to ``path``.
-
-    Nothing is written. Not used in the notebooks; :func:`save_mesh` and
-    ``nmr-lite refine`` call it (its topic: notebook 01).
-
-    Parameters
-    ----------
-    path : str or Path
-        The output file; its suffix must be one of :data:`SUPPORTED_SUFFIXES`.
-    inputs : sequence of str or Path
-        Files the run reads: writing over one of them is refused.
-
-    Returns
-    -------
-    Path
-        ``path`` as a :class:`~pathlib.Path`.
-
-    Raises
-    ------
-    MeshError
-        For an unsupported suffix, an output that is one of the inputs or a
-        folder, or a folder that cannot be written.
-
-    Examples
-    --------
-    >>> check_output_path("out.xyz")
-    Traceback (most recent call last):
-    ...
-    nmr_lite.mesh.MeshError: out.xyz: unsupported output format '.xyz'; use one of .obj, .ply, .stl, .off
-    """
-    path = Path(path)
-    if path.suffix.lower() not in SUPPORTED_SUFFIXES:
-        raise MeshError(f"{path}: unsupported output format {path.suffix!r}; use one of {', '.join(SUPPORTED_SUFFIXES)}")
-    if any(path.resolve() == Path(other).resolve() for other in inputs):
-        raise MeshError(f"{path}: is also the input; write the result to another file")
-    if path.is_dir():
-        raise MeshError(f"{path}: is a folder; give a file name")
-    folder = path.resolve().parent
-    while not folder.exists():
-        folder = folder.parent
-    if not folder.is_dir() or not os.access(folder, os.W_OK):
-        raise MeshError(f"{path}: cannot write in {folder}")
-    return path
-
-
-def _mesh_bytes(suffix, V, F):
-    """The file contents of ``(V, F)`` in a format; float64 kept exactly except in STL."""
-    if suffix == ".obj":
-        lines = ["# nmr_lite"] + [f"v {x!r} {y!r} {z!r}" for x, y, z in V.tolist()]
-        lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in F.tolist()]
-        return ("\n".join(lines) + "\n").encode()
-    if suffix == ".off":
-        lines = ["OFF", f"{len(V)} {len(F)} 0"] + [f"{x!r} {y!r} {z!r}" for x, y, z in V.tolist()]
-        lines += [f"3 {a} {b} {c}" for a, b, c in F.tolist()]
-        return ("\n".join(lines) + "\n").encode()
-    if suffix == ".ply":  # binary PLY with double coordinates (trimesh's exporter writes float32)
-        header = (f"ply\nformat binary_little_endian 1.0\ncomment nmr_lite\nelement vertex {len(V)}\n"
-                  "property double x\nproperty double y\nproperty double z\n"
-                  f"element face {len(F)}\nproperty list uchar int vertex_indices\nend_header\n")
-        faces = np.zeros(len(F), dtype=[("n", "u1"), ("v", "<i4", (3,))])
-        faces["n"], faces["v"] = 3, F
-        return header.encode() + V.astype("<f8").tobytes() + faces.tobytes()
-    return trimesh.Trimesh(V, F, process=False).export(file_type="stl")
-
-
-def save_mesh(path, V, F):
-    """Write ``(V, F)`` atomically, keeping the vertex and face order and float64 precision.
-
-    OBJ and OFF are written as text with every float64 digit (``repr``), PLY as
-    binary with double coordinates: all three read back bit for bit. STL can
-    only hold float32 (:data:`STL_NOTE`). The bytes go to a temporary file in
-    the same folder, which is then renamed over ``path``: an interruption
-    leaves either the old file or the new one, never a partial one.
-
-    Not used in the notebooks; ``nmr-lite refine`` and
-    :func:`nmr_lite.datasets.make_data_small` write their meshes with it (its
-    topic: notebook 01).
-
-    Parameters
-    ----------
-    path : str or Path
-        Output file; the suffix picks the format. Its folder is created.
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-
-    Raises
-    ------
-    MeshError
-        For an unsupported suffix or non-finite coordinates (nothing is written).
-
-    Examples
-    --------
-    >>> import tempfile
-    >>> V = np.array([[1e-30, 0, 0], [0, 1e30, 0], [0, 0, 1 / 3]])
-    >>> path = Path(tempfile.mkdtemp()) / "tri.obj"
-    >>> save_mesh(path, V, [[0, 1, 2]])
-    >>> bool((load_mesh(path, validate=False)[0] == V).all())
-    True
-    """
-    path = check_output_path(path)
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    if not np.all(np.isfinite(V)):
-        raise MeshError(f"{path}: refusing to write {int((~np.isfinite(V).all(axis=1)).sum())} non-finite vertices")
-    atomic_write(path, _mesh_bytes(path.suffix.lower(), V, F))
-
-
-def atomic_write(path, data):
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
-
-    An interruption at any point leaves either the old file or the new one,
-    never a partial one. The folder is created.
-
-    Not used in the notebooks; :func:`save_mesh`, the checkpoints, the training
-    pairs and the training history are written through it (its topic: notebook 01).
-
-    Parameters
-    ----------
-    path : str or Path
-    data : bytes
-
-    Examples
-    --------
-    >>> import tempfile
-    >>> path = Path(tempfile.mkdtemp()) / "a" / "b.txt"
-    >>> atomic_write(path, b"hello")
-    >>> path.read_bytes()
-    b'hello'
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def edge_face_incidence(F):
     """Undirected edges of a triangle soup and how many faces use each.
 
-    Not used in the notebooks; :func:`validate_mesh` calls it to find boundary
-    and non-manifold edges (its topic: notebook 01).
+    :func:`validate_mesh` calls it to find boundary and non-manifold edges.
 
     Parameters
     ----------
@@ -343,8 +74,7 @@ def check_arrays(V, F, name="<array>"):
     """Check the shapes, types and ranges of a triangle mesh's arrays (nothing about its surface).
 
     The one array check of the package: :func:`validate_mesh`, the metrics and
-    the viewers all start with it. Not used in the notebooks by name (its
-    topic: notebook 01).
+    the viewers all start with it.
 
     Parameters
     ----------
@@ -362,7 +92,9 @@ def check_arrays(V, F, name="<array>"):
     ------
     MeshError
         Naming ``name`` and the first problem: wrong shape, no faces, non-integer
-        or non-numeric arrays, NaN/inf coordinates, out-of-range indices.
+        indices, coordinates that are not real numbers (complex ones
+        included), NaN/inf coordinates, coordinates too large
+        (:data:`COORDINATE_LIMIT`), out-of-range or negative indices.
 
     Examples
     --------
@@ -381,11 +113,15 @@ def check_arrays(V, F, name="<array>"):
         raise MeshError(f"{name}: non-triangle faces (face array of shape {F.shape}); NMR refines triangle meshes only")
     if not np.issubdtype(F.dtype, np.integer):
         raise MeshError(f"{name}: face indices must be integers, got {F.dtype}")
-    if not np.issubdtype(V.dtype, np.number):
-        raise MeshError(f"{name}: vertex coordinates must be numbers, got {V.dtype}")
+    if not np.issubdtype(V.dtype, np.number) or np.iscomplexobj(V):
+        raise MeshError(f"{name}: vertex coordinates must be real numbers, got {V.dtype}")
     if not np.all(np.isfinite(V)):
         bad = int(np.flatnonzero(~np.isfinite(V).all(axis=1))[0])
         raise MeshError(f"{name}: NaN or infinite coordinates (vertex {bad} is {V[bad].tolist()})")
+    if len(V) and float(np.abs(V).max()) > COORDINATE_LIMIT:
+        bad = int(np.abs(V).max(axis=1).argmax())
+        raise MeshError(f"{name}: coordinates too large (vertex {bad} is {V[bad].tolist()}); float64 refines "
+                        f"coordinates up to {COORDINATE_LIMIT:.0e} in absolute value: scale the mesh down first")
     if F.min() < 0 or F.max() >= len(V):
         bad = int(np.flatnonzero((F < 0).any(axis=1) | (F >= len(V)).any(axis=1))[0])
         raise MeshError(f"{name}: face {bad} has vertex index out of range 0..{len(V) - 1}: {F[bad].tolist()}")
@@ -395,8 +131,8 @@ def check_arrays(V, F, name="<array>"):
 def validate_mesh(V, F, name="<array>", allow_boundary=False):
     """Check that ``(V, F)`` is a closed (or, if allowed, open), manifold, oriented triangle mesh.
 
-    Not used in the notebooks by name; :func:`load_mesh`, :func:`nmr_lite.refine`
-    and the training data call it (its topic: notebook 01).
+    :func:`nmr_lite.mesh_io.load_mesh`, :func:`nmr_lite.refine` and the
+    training data call it.
 
     Parameters
     ----------
@@ -432,10 +168,11 @@ def validate_mesh(V, F, name="<array>", allow_boundary=False):
     used[F.ravel()] = True
     if not used.all():
         raise MeshError(f"{name}: {int((~used).sum())} unreferenced vertices (first: {int(np.flatnonzero(~used)[0])}); remove them before refining")
-    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    double_area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
     extent = float(np.ptp(V, axis=0).max())
-    degenerate = (double_area <= 1e-14 * extent**2) | (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    U = (V - V.min(axis=0)) / (extent if extent > 0 else 1.0)  # the unit cube: no area over- or underflows
+    a, b, c = U[F[:, 0]], U[F[:, 1]], U[F[:, 2]]
+    double_area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    degenerate = (double_area <= 1e-14) | (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
     if degenerate.any():
         bad = int(np.flatnonzero(degenerate)[0])
         raise MeshError(f"{name}: {int(degenerate.sum())} zero-area faces (first: face {bad}, vertices {F[bad].tolist()})")
@@ -463,8 +200,7 @@ def non_manifold_vertices(F):
     the corner at the same vertex across the edge ``F[f, k] -> F[f, k+1]``,
     where a face lies across; a manifold vertex has all its corners in one
     connected component (a bowtie of two fans meeting at a boundary vertex has
-    two). Not used in the notebooks; :func:`validate_mesh` calls it (its topic:
-    notebook 01).
+    two). :func:`validate_mesh` calls it.
 
     Parameters
     ----------
@@ -506,10 +242,10 @@ def boundary_loops(F):
     """Every boundary loop of a manifold mesh as its vertices in order.
 
     Each boundary vertex starts one boundary half-edge (no twin,
-    :func:`nmr_lite.topology.half_edge_twins`): following them walks a loop
-    with the mesh on its left. Pointer doubling, no loop over mesh elements.
-    Not used in the notebooks; the tests of meshes with boundary call it (its
-    topic: notebook 01).
+    :func:`nmr_lite.topology.half_edge_twins`), so "the boundary vertex after
+    ``v``" is the end of that half-edge. A loop is walked from its smallest
+    vertex along these successors until it closes, with the mesh on its left.
+    The tests of meshes with boundary call it.
 
     Parameters
     ----------
@@ -526,26 +262,25 @@ def boundary_loops(F):
     [[0, 1, 2, 3]]
     """
     src, dst, _ = half_edges(F)
-    b, n = half_edge_twins(F) < 0, int(src.max()) + 1
-    succ, low = np.arange(n), np.arange(n)
-    succ[src[b]] = dst[b]  # interior vertices lead to themselves
-    hop = succ
-    for _ in range(n.bit_length()):  # low[v]: the smallest vertex of v's loop, where it starts
-        low, hop = np.minimum(low, low[hop]), hop[hop]
-    last = succ == low  # cut every loop after its last vertex; steps[v]: how far v is from it
-    steps, hop = (~last).astype(np.int64), np.where(last, np.arange(n), succ)
-    for _ in range(n.bit_length()):
-        steps, hop = steps + steps[hop], hop[hop]
-    on = np.flatnonzero(succ != np.arange(n))
-    ordered = on[np.lexsort((-steps[on], low[on]))]
-    return np.split(ordered, np.flatnonzero(np.diff(low[ordered])) + 1) if len(on) else []
+    boundary = half_edge_twins(F) < 0
+    after = dict(zip(src[boundary].tolist(), dst[boundary].tolist()))  # boundary vertex -> the next one
+    loops, seen = [], set()
+    for start in sorted(after):  # the first unseen vertex is the smallest of its loop
+        if start in seen:
+            continue
+        loop = [start]
+        while after[loop[-1]] != start:
+            loop.append(after[loop[-1]])
+        seen.update(loop)
+        loops.append(np.array(loop, dtype=np.int64))
+    return loops
 
 
 def triangle_quality(P, faces):
     """Shape quality ``4 sqrt(3) area / (l0^2 + l1^2 + l2^2)``: 1 equilateral, 0 degenerate.
 
-    Not used in the notebooks; :mod:`nmr_lite.ssp` refuses collapses that make bad triangles with it,
-    and the tests check remeshed shapes with it (its topic: notebook 04's data).
+    :mod:`nmr_lite.ssp` refuses collapses that make bad triangles with it, and the tests check
+    remeshed shapes with it.
 
     Parameters
     ----------
@@ -584,8 +319,7 @@ def normalize_unit_cube(V, authors=False):
     divide in float32; ``docs/reference.md``): needed only to reproduce their
     released outputs bit for bit, and inaccurate far from the origin.
 
-    Used in notebook 03 (its topic, normalisation: notebook 02);
-    :func:`nmr_lite.refine` and :func:`nmr_lite.train.load_samples` call it.
+    :func:`nmr_lite.refine` and :func:`nmr_lite.batches.load_samples` call it.
 
     Parameters
     ----------
@@ -625,8 +359,7 @@ def normalize_unit_cube(V, authors=False):
 def denormalize(Vn, offset, scale):
     """Undo :func:`normalize_unit_cube`: map normalised positions back, in float64.
 
-    Not used in the notebooks; :func:`nmr_lite.api.iter_refine` maps every level
-    back with it (its topic: notebook 02).
+    :func:`nmr_lite.api.iter_refine` maps every level back with it.
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """Training (paper Sec. 4.4 and 5.1.3): the recipe, batching over meshes, resume, DDP.
 
-Taught in notebook 04 (``04_train_single_fish``); ``nmr-lite train`` runs it.
+``nmr-lite train`` runs it.
 
 The paper's recipe is the default: Adam, learning rate 0.002 halved every 100
 epochs, 500 epochs, the Charbonnier loss against every level's ground truth
@@ -30,10 +30,10 @@ For short runs (notebooks, CI with ``NMR_LITE_QUICK=1``) use :func:`quick_config
 
 import csv
 import hashlib
+import inspect
 import io
 import json
 import os
-import random
 import time
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields
@@ -46,21 +46,35 @@ import torch
 import torch.distributed as dist
 from tqdm.auto import tqdm
 
+from nmr_lite.arguments import (
+    ArgumentError,
+    check_bool,
+    check_device,
+    check_int,
+    check_path,
+    check_paths,
+    check_real,
+    check_str,
+)
 from nmr_lite.checkpoint import (
-    CheckpointError,
-    read_checkpoint,
+    load_resume,
+    read_resume,
     save_checkpoint,
     save_torch,
     warm_start,
 )
-from nmr_lite.data import collate, load_samples, pair_files
+from nmr_lite.batches import collate, load_samples
+from nmr_lite.data import pair_files
 from nmr_lite.loss import LOSSES, deep_supervision
-from nmr_lite.mesh import atomic_write
+from nmr_lite.mesh_io import atomic_write
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
 
 MODELS = ("nmr", "ns")
 """Trainable networks: NMR and the neural subdivision baseline."""
+
+NETWORKS = {"nmr": NMR, "ns": NeuralSubdivision}
+"""The class each of :data:`MODELS` names."""
 
 NETWORK_OPTIONS = {
     "features": "vertex features, e.g. p, p+l1, p+l1+l2 (the network's default if omitted)",
@@ -83,7 +97,7 @@ PRECISIONS = ("float32", "bfloat16")
 class TrainConfig:
     """Everything that defines a training run; the defaults are the paper's recipe.
 
-    Taught in notebooks 03 and 04; ``nmr-lite train`` has one flag per field.
+    ``nmr-lite train`` has one flag per field.
 
     Attributes
     ----------
@@ -105,7 +119,9 @@ class TrainConfig:
     seed : int
         Seeds initialisation and the order of meshes. CPU runs with the same
         seed repeat bit for bit given the same torch thread count (another
-        count rounds matrix products differently).
+        count rounds matrix products differently); CUDA runs, given
+        ``CUBLAS_WORKSPACE_CONFIG=:4096:8`` in the environment the process
+        starts with (cuBLAS reads it; torch warns without it).
     device : {"cpu", "cuda"}
     init : str
         Start from a trained network's weights (a checkpoint file or a shipped
@@ -146,20 +162,39 @@ class TrainConfig:
         "choices": PRECISIONS})
 
     def check(self):
-        """Raise ``ValueError`` naming the first bad field; :func:`train` calls it first."""
-        if self.model not in MODELS:
-            raise ValueError(f"unknown model {self.model!r}; choose one of {MODELS}")
-        if self.loss not in LOSSES:
-            raise ValueError(f"unknown loss {self.loss!r}; choose one of {sorted(LOSSES)}")
-        if self.precision not in PRECISIONS:
-            raise ValueError(f"unknown precision {self.precision!r}; choose one of {PRECISIONS}")
-        if self.device not in ("cpu", "cuda"):
-            raise ValueError(f"device must be 'cpu' or 'cuda', got {self.device!r}")
+        """Refuse a field of the wrong type or out of range, naming it; :func:`train` calls it first.
+
+        Every field is checked (:mod:`nmr_lite.arguments`), ``model_kwargs``
+        against the network's constructor: its keywords, and each value of
+        the type of its default (a string, an integer of at least 1, a bool).
+        ``device="cuda"`` is refused where torch sees no GPU.
+
+        Raises
+        ------
+        nmr_lite.arguments.ArgumentError
+        """
+        check_str("model", self.model, MODELS)
+        check_str("loss", self.loss, tuple(LOSSES))
+        check_str("precision", self.precision, PRECISIONS)
+        check_str("device", self.device, ("cpu", "cuda"))
+        check_device("device", self.device)
         for name in ("epochs", "step", "levels", "batch_meshes"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
-        if not self.lr > 0:
-            raise ValueError(f"lr must be positive, got {self.lr}")
+            check_int(name, getattr(self, name), minimum=1)
+        check_int("seed", self.seed, minimum=0)
+        check_real("lr", self.lr, positive=True)
+        check_real("gamma", self.gamma, positive=True)
+        check_str("init", self.init)
+        if not isinstance(self.model_kwargs, dict):
+            raise ArgumentError(f"model_kwargs must be a dict, got {type(self.model_kwargs).__name__}")
+        network = NETWORKS[self.model]
+        defaults = {p.name: p.default for p in inspect.signature(network).parameters.values()}
+        for key, value in self.model_kwargs.items():
+            if key not in defaults:
+                raise ArgumentError(f"model_kwargs: {network.__name__} has no setting {key!r}; it has {sorted(defaults)}")
+            if isinstance(defaults[key], (bool, str)):
+                (check_bool if isinstance(defaults[key], bool) else check_str)(f"model_kwargs[{key!r}]", value)
+            else:  # the sizes: channels, hidden, latent
+                check_int(f"model_kwargs[{key!r}]", value, minimum=1)
 
 
 def quick_config(**overrides):
@@ -168,15 +203,15 @@ def quick_config(**overrides):
     On data_small's 12 fish pairs that is 300 steps, about 40 CPU-seconds
     on one thread, and enough to beat midpoint subdivision on the validation
     pairs clearly: from the second epoch on, and at the end by about a
-    quarter in validation loss and 40% in mean vertex error (notebook 04
-    asserts it). The paper's recipe (:class:`TrainConfig`)
-    runs 500 epochs at L = 3. Notebooks use it when ``NMR_LITE_QUICK=1``, as
-    CI sets. Taught in notebook 04.
+    quarter in validation loss and 40% in mean vertex error. The paper's
+    recipe (:class:`TrainConfig`) runs 500 epochs at L = 3. Notebooks use it
+    when ``NMR_LITE_QUICK=1``, as CI sets.
 
     Examples
     --------
-    >>> quick_config(seed=1)
-    TrainConfig(model='nmr', model_kwargs={}, epochs=25, lr=0.004, step=10, gamma=0.5, levels=2, loss='charbonnier', batch_meshes=1, seed=1, device='cpu', init='', precision='float32')
+    >>> config = quick_config(seed=1)
+    >>> config.epochs, config.levels, config.lr, config.seed
+    (25, 2, 0.004, 1)
     """
     return TrainConfig(**{"epochs": 25, "lr": 0.004, "step": 10, "levels": 2, "batch_meshes": 1, **overrides})
 
@@ -184,14 +219,14 @@ def quick_config(**overrides):
 def build_model(config):
     """The network ``config`` names, untrained or from ``config.init`` (seed torch first for a repeatable initialisation).
 
-    Not used in the notebooks; :func:`train` calls it (its topic: notebook 04).
+    :func:`train` calls it.
 
     Examples
     --------
     >>> type(build_model(TrainConfig(model="ns"))).__name__, build_model(TrainConfig()).config["aggregation"]
     ('NeuralSubdivision', 'attention')
     """
-    model = (NMR if config.model == "nmr" else NeuralSubdivision)(**config.model_kwargs)
+    model = NETWORKS[config.model](**config.model_kwargs)
     return warm_start(model, config.init) if config.init else model
 
 
@@ -201,13 +236,13 @@ def build_model(config):
 def refuse_open_pairs(model, samples):
     """Refuse pairs with a boundary for a network without boundary support, naming the way out.
 
-    Not used in the notebooks; :func:`train` calls it before the first step (its topic: notebook 04).
+    :func:`train` calls it before the first step.
 
     Parameters
     ----------
     model : torch.nn.Module
         Open pairs need ``NMR(boundary=True)`` (``model_kwargs={"boundary": True}``).
-    samples : list of nmr_lite.data.Sample
+    samples : list of nmr_lite.batches.Sample
 
     Raises
     ------
@@ -216,7 +251,7 @@ def refuse_open_pairs(model, samples):
 
     Examples
     --------
-    >>> from nmr_lite.data import Sample
+    >>> from nmr_lite.batches import Sample
     >>> from nmr_lite.operators import level_operators
     >>> from nmr_lite.topology import subdivision_levels
     >>> F = np.array([[0, 1, 2]])  # one triangle: open
@@ -237,8 +272,7 @@ def refuse_open_pairs(model, samples):
 def data_fingerprint(folder):
     """Where the data came from and a SHA-256 of its ``.npz`` files (names and bytes), for checkpoints.
 
-    Not used in the notebooks; :func:`train` stores it in every checkpoint
-    and checks it on resume (its topic: notebook 04).
+    :func:`train` stores it in every checkpoint and checks it on resume.
 
     Parameters
     ----------
@@ -274,8 +308,7 @@ def epoch_order(n, epoch, seed, rank=0, world=1):
     Like ``torch.utils.data.DistributedSampler``: the shuffle depends only on
     ``(seed, epoch)``, is padded by wrapping around to a multiple of ``world``,
     and rank ``r`` takes every ``world``-th index from ``r``, so all ranks run
-    the same number of steps. Not used in the notebooks; :func:`train` calls
-    it every epoch (its topic: notebook 04).
+    the same number of steps. :func:`train` calls it every epoch.
 
     Returns
     -------
@@ -283,8 +316,11 @@ def epoch_order(n, epoch, seed, rank=0, world=1):
 
     Examples
     --------
-    >>> [epoch_order(5, epoch=0, seed=0, rank=r, world=2).tolist() for r in (0, 1)]  # shuffle: 2 4 3 0 1, then 2
-    [[2, 3, 1], [4, 0, 2]]
+    >>> ranks = [epoch_order(5, epoch=0, seed=0, rank=r, world=2) for r in (0, 1)]
+    >>> [len(order) for order in ranks], sorted(set(np.concatenate(ranks).tolist()))  # one mesh twice, none left out
+    ([3, 3], [0, 1, 2, 3, 4])
+    >>> bool((epoch_order(5, 0, seed=0) == epoch_order(5, 0, seed=0)).all())  # the same (seed, epoch), the same order
+    True
     """
     order = np.random.default_rng([seed, epoch]).permutation(n)
     total = -(-n // world) * world
@@ -297,8 +333,6 @@ def epoch_order(n, epoch, seed, rank=0, world=1):
 
 class TrainResult(NamedTuple):
     """What :func:`train` returns.
-
-    Used in notebooks 03 and 04 (``history``, ``best_loss``, ``best_epoch``).
 
     Attributes
     ----------
@@ -314,8 +348,13 @@ class TrainResult(NamedTuple):
 
     Examples
     --------
-    >>> TrainResult._fields
-    ('model', 'history', 'run_dir', 'best_epoch', 'best_loss')
+    >>> import tempfile, trimesh
+    >>> from nmr_lite.data import make_training_set
+    >>> ico, data = trimesh.creation.icosphere(1), tempfile.mkdtemp()
+    >>> _ = make_training_set((ico.vertices, ico.faces), data, n_pairs=1, n_faces=20, levels=1, progress=False)
+    >>> result = train(TrainConfig(epochs=2, levels=1), data, out_dir=Path(tempfile.mkdtemp()) / "run", progress=False)
+    >>> [row["epoch"] for row in result.history], result.best_loss == min(row["train"] for row in result.history)
+    ([1, 2], True)
     """
 
     model: torch.nn.Module
@@ -326,18 +365,20 @@ class TrainResult(NamedTuple):
 
 
 @contextmanager
-def _seeded(config):
-    """Seed python, numpy and torch and switch on deterministic algorithms; restore after."""
-    before = torch.are_deterministic_algorithms_enabled()
-    if config.device == "cuda":
-        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
-    random.seed(config.seed)
-    np.random.seed(config.seed)
-    torch.manual_seed(config.seed)
+def _seeded(seed):
+    """Seed torch's CPU generator and switch on deterministic algorithms; give the caller back both after.
+
+    The network is initialised on the CPU (:func:`build_model`) and nothing
+    else in a run draws random numbers (:func:`epoch_order` has its own
+    generator), so the caller's random state is what it was before the run.
+    """
+    state, before = torch.get_rng_state(), torch.are_deterministic_algorithms_enabled()
+    torch.default_generator.manual_seed(seed)
     torch.use_deterministic_algorithms(True, warn_only=True)
     try:
         yield
     finally:
+        torch.set_rng_state(state)
         torch.use_deterministic_algorithms(before)
 
 
@@ -361,8 +402,7 @@ def run_epoch(model, batches, loss, levels, optimizer=None, precision="float32")
     Without ``optimizer``, no gradients (validation); ``loss`` is a value of
     :data:`nmr_lite.loss.LOSSES`; ``precision`` is :attr:`TrainConfig.precision`
     (``"bfloat16"``: the forward pass under ``torch.autocast``, the loss
-    outside it). Not used in the notebooks; :func:`train` calls it (its topic:
-    notebook 04).
+    outside it). :func:`train` calls it.
 
     Returns
     -------
@@ -372,7 +412,7 @@ def run_epoch(model, batches, loss, levels, optimizer=None, precision="float32")
     Examples
     --------
     >>> V, F = torch.eye(4, 3), np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
-    >>> from nmr_lite.data import Sample
+    >>> from nmr_lite.batches import Sample
     >>> from nmr_lite.operators import level_operators
     >>> from nmr_lite.topology import subdivision_levels
     >>> tet = Sample("tet", V, F, torch.zeros(10, 3), [level_operators(lv) for lv in subdivision_levels(F, 1)])
@@ -400,11 +440,12 @@ def _means(totals, prefix):
     return {prefix: sum(per_level), **{f"{prefix}_L{l}": v for l, v in enumerate(per_level, 1)}}
 
 
-def write_history(run_dir, history):
+def write_history(run_dir, history, overwrite=True):
     """Write the loss history as ``history.json`` and ``history.csv`` in ``run_dir`` (each atomically).
 
-    Not used in the notebooks; :func:`train` calls it every epoch (its topic:
-    notebook 04, which plots the history).
+    ``overwrite=False`` claims both names by exclusive creation
+    (:func:`nmr_lite.mesh_io.atomic_write`), as a new run's first epoch does.
+    :func:`train` calls it every epoch.
 
     Examples
     --------
@@ -415,12 +456,12 @@ def write_history(run_dir, history):
     ['epoch,train', '1,0.5', '2,0.25']
     """
     run_dir = Path(run_dir)
-    atomic_write(run_dir / "history.json", json.dumps(history, indent=1).encode())
+    atomic_write(run_dir / "history.json", json.dumps(history, indent=1).encode(), overwrite)
     text = io.StringIO()
     writer = csv.DictWriter(text, fieldnames=list(history[0]), lineterminator="\n")
     writer.writeheader()
     writer.writerows(history)
-    atomic_write(run_dir / "history.csv", text.getvalue().encode())
+    atomic_write(run_dir / "history.csv", text.getvalue().encode(), overwrite)
 
 
 def _checkpoint_metadata(config, data, epoch, loss_value):
@@ -430,14 +471,11 @@ def _checkpoint_metadata(config, data, epoch, loss_value):
 
 
 def _resume_state(run_dir, config, data):
-    """Load ``resume.pt`` and check it belongs to the same run (all settings but ``epochs`` and ``device``)."""
+    """Load ``resume.pt`` (every field checked) and check it belongs to the same run (all settings but ``epochs`` and ``device``)."""
     path = Path(run_dir) / "resume.pt"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: nothing to resume (no resume.pt in the run folder)")
-    state = read_checkpoint(path)
-    missing = RESUME_KEYS - set(state) if isinstance(state, dict) else RESUME_KEYS
-    if missing:
-        raise CheckpointError(f"{path}: not a resume.pt of an nmr_lite run (missing {sorted(missing)})")
+    state = read_resume(path)
     saved = state["train_config"]
     for f in fields(TrainConfig):
         before = saved.get(f.name, f.default)  # a field added since the run started has its default
@@ -456,10 +494,6 @@ def _resume_state(run_dir, config, data):
 RUN_FILES = ("best.pt", "last.pt", "resume.pt", "history.csv", "history.json")
 """What a run writes into its folder."""
 
-RESUME_KEYS = {"model", "optimizer", "scheduler", "history", "best_epoch", "best_loss", "train_config", "data",
-               "epochs_done"}
-"""What ``resume.pt`` holds."""
-
 
 def _claim_run_folder(run_dir, resume, overwrite):
     """Refuse to write over an earlier run unless asked to; with ``overwrite``, clear its files first."""
@@ -476,8 +510,6 @@ def _claim_run_folder(run_dir, resume, overwrite):
 def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress=True, overwrite=False,
           on_epoch=None):
     """Train a network on a folder of training pairs.
-
-    Taught in notebooks 03 (the aggregation ablation) and 04.
 
     Parameters
     ----------
@@ -500,7 +532,7 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
         ``resume``) an earlier run there is an error, never lost.
     on_epoch : callable, optional
         Called with the history (list of dict) after every epoch's files are
-        written, on rank 0: notebook 04 redraws its loss curves with it.
+        written, on rank 0 (to draw the loss curves while it trains, say).
 
     Returns
     -------
@@ -508,12 +540,18 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
 
     Raises
     ------
+    nmr_lite.arguments.ArgumentError
+        For an argument or a config field of the wrong type or out of range
+        (:meth:`TrainConfig.check`), ``device="cuda"`` without a GPU included.
     ValueError
-        For a bad config or device, an earlier run in ``out_dir``, a resume
-        with other settings or data, open pairs for a network without
-        boundary support (:func:`refuse_open_pairs`), or a non-finite loss.
+        For an earlier run in ``out_dir``, a resume with other settings or
+        data, open pairs for a network without boundary support
+        (:func:`refuse_open_pairs`), or a non-finite loss.
     MeshError, FileNotFoundError, CheckpointError
-        For bad pairs, or ``resume=True`` without a usable ``resume.pt``.
+        For bad pairs (a pair file missing a field, or holding one of the
+        wrong type, dtype or shape), or ``resume=True`` without a usable
+        ``resume.pt`` (every field of it is checked:
+        :data:`nmr_lite.checkpoint.RESUME_FIELDS`).
 
     Examples
     --------
@@ -525,14 +563,20 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
     >>> result.best_epoch, sorted(path.name for path in run.iterdir())
     (1, ['best.pt', 'history.csv', 'history.json', 'last.pt', 'resume.pt'])
     """
+    if not isinstance(config, TrainConfig):
+        raise ArgumentError(f"config must be a TrainConfig, got {type(config).__name__}")
     config.check()
-    if config.device == "cuda" and not torch.cuda.is_available():
-        raise ValueError("device 'cuda' asked for, but torch sees no GPU")
+    train_dir = check_paths("train_dir", train_dir)
+    val_dir = None if val_dir is None else check_paths("val_dir", val_dir)
+    run_dir = check_path("out_dir", out_dir)
+    resume, progress, overwrite = (check_bool(name, value) for name, value in
+                                   (("resume", resume), ("progress", progress), ("overwrite", overwrite)))
+    if on_epoch is not None and not callable(on_epoch):
+        raise ArgumentError(f"on_epoch must be callable or None, got {type(on_epoch).__name__}")
     rank, world, device, started = _distributed(config.device)
-    run_dir = Path(out_dir)
     loss = LOSSES[config.loss]
     try:
-        with _seeded(config):
+        with _seeded(config.seed):
             train_set = load_samples(train_dir, config.levels, device)
             val_set, val_batches = [], []
             if val_dir is not None and rank == 0:
@@ -548,13 +592,7 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
             history, best_epoch, best_loss, start = [], 0, float("inf"), 0
             if resume:
                 state = _resume_state(run_dir, config, data)
-                try:
-                    model.load_state_dict(state["model"])
-                    optimizer.load_state_dict(state["optimizer"])
-                    scheduler.load_state_dict(state["scheduler"])
-                except (RuntimeError, ValueError, KeyError) as exc:
-                    raise CheckpointError(f"{run_dir / 'resume.pt'}: its state does not fit this run "
-                                          f"({str(exc).splitlines()[0]})") from exc
+                load_resume(run_dir / "resume.pt", state, model, optimizer, scheduler)
                 history, best_epoch, best_loss, start = (state["history"], state["best_epoch"],
                                                          state["best_loss"], state["epochs_done"])
             net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
@@ -587,15 +625,16 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
                 score = row["val"] if val_batches else row["train"]
                 bar.set_postfix(loss=f"{row['train']:.3g}", **({"val": f"{row['val']:.3g}"} if val_batches else {}))
                 meta = _checkpoint_metadata(config, data, epoch + 1, score)
+                replace = resume or epoch > start  # a new run claims its files: of two runs in one folder, one writes
                 if score < best_loss:
                     best_epoch, best_loss = epoch + 1, score
-                    save_checkpoint(run_dir / "best.pt", model, **meta)
-                save_checkpoint(run_dir / "last.pt", model, **meta)
+                    save_checkpoint(run_dir / "best.pt", model, replace, **meta)
+                save_checkpoint(run_dir / "last.pt", model, replace, **meta)
                 save_torch(run_dir / "resume.pt", {
                     "model": model.state_dict(), "optimizer": optimizer.state_dict(),
                     "scheduler": scheduler.state_dict(), "history": history, "best_epoch": best_epoch,
-                    "best_loss": best_loss, **meta})
-                write_history(run_dir, history)
+                    "best_loss": best_loss, **meta}, replace)
+                write_history(run_dir, history, replace)
                 if on_epoch is not None:
                     on_epoch(history)
     finally:

@@ -13,6 +13,7 @@ import importlib
 import importlib.util
 
 import igl
+import matplotlib
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -36,8 +37,7 @@ def _widgets():
 def default_backend():
     """``"meshplot"`` when meshplot is importable, else ``"pythreejs"``.
 
-    Not called in the notebooks: :func:`plot` and :func:`plot_levels` (notebook
-    01) pick their backend with it.
+    The viewers (:func:`plot`, :func:`plot_levels`) pick their backend with it.
 
     Returns
     -------
@@ -199,7 +199,7 @@ def _view(backend, width, height, shading):
 
 
 def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", backend=None,
-                width=600, height=400, title=None):
+                width=600, height=400, title=None, view=(20, -60), up="y", legend=None):
     """Interactive viewer with a level slider for the meshes of a refinement.
 
     Parameters
@@ -221,16 +221,23 @@ def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", b
     width, height : int
         Canvas size in pixels.
     title : str, optional
+    view : (elev, azim) in degrees
+        Where the camera starts, as in :func:`nmr_lite.figures.render` (default its
+        three-quarter view); it is framed on the first mesh's bounding sphere.
+        The pythreejs viewer only: meshplot places its own camera.
+    up : {"y", "z"}
+        Which mesh axis points up, as in :func:`nmr_lite.figures.render`.
+    legend : dict of {str: colour}, optional
+        Labels and matplotlib colours shown in a row above the view, e.g. of
+        classes coloured with :data:`nmr_lite.figures.CLASS_COLORS`.
 
     Returns
     -------
     ipywidgets.VBox
         Controls (wireframe checkbox, level slider when there are several
-        levels) above the 3D view. Attribute ``view`` is the viewer object. The
-        view opens at a three-quarter view (``view_direction(20, -60, "y")``, as
-        :func:`render`); a level change updates the drawn buffers in place.
-
-    Used in notebook 01 (the levels of a subdivision, coloured by valence).
+        levels) and the legend above the 3D view. Attribute ``view`` is the
+        viewer object. A level change writes the level into the view's
+        existing buffers (pythreejs) rather than building a new scene.
 
     Examples
     --------
@@ -241,8 +248,13 @@ def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", b
     >>> viewer = plot_levels([(V, F), (V1, F1)], wireframe=True, backend="pythreejs")
     >>> type(viewer).__name__, [type(w).__name__ for w in viewer.children[0].children]
     ('VBox', ['Checkbox', 'IntSlider'])
+    >>> viewer = plot_levels([(V, F)], c=["crimson"], legend={"all vertices": "crimson"}, backend="pythreejs")
+    >>> [type(w).__name__ for w in viewer.children]
+    ['HBox', 'HTML', 'Renderer']
     """
     widgets = _widgets()
+    if up not in ("y", "z"):
+        raise ValueError(f"up must be 'y' or 'z', got {up!r}")
     meshes = [check_arrays(V, F, f"meshes[{i}]") for i, (V, F) in enumerate(meshes)]
     if not meshes:
         raise ValueError("meshes is empty: give at least one (V, F)")
@@ -250,24 +262,30 @@ def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", b
     if len(c) != len(meshes):
         raise ValueError(f"{len(c)} colour arguments for {len(meshes)} meshes")
     colors = [map_colors(ci, len(V), len(F), cmap) for ci, (V, F) in zip(c, meshes)]
-    view = _view(backend, width, height, shading)
-    view.aim(*_frame(meshes[:1]), view_direction(20, -60, "y"), (0.0, 1.0, 0.0))
+    viewer = _view(backend, width, height, shading)
+    viewer.aim(*_frame(meshes[:1]), view_direction(*view, up), (0.0, 1.0, 0.0) if up == "y" else (0.0, 0.0, 1.0))
     box = widgets.Checkbox(value=wireframe, description="wireframe", indent=False)
 
     def show(level):
         V, F = meshes[level]
-        view.show(V, F, *colors[level], edge_topology(F)[0], wireframe=box.value)
+        viewer.show(V, F, *colors[level], edge_topology(F)[0], wireframe=box.value)
 
     show(0)
-    box.observe(lambda change: view.set_wireframe(change["new"]), names="value")
+    box.observe(lambda change: viewer.set_wireframe(change["new"]), names="value")
     controls = [widgets.HTML(f"<b>{title}</b>")] if title else []
     controls.append(box)
     if len(meshes) > 1:
         slider = widgets.IntSlider(value=0, min=0, max=len(meshes) - 1, description="level")
         slider.observe(lambda change: show(change["new"]), names="value")
         controls.append(slider)
-    out = widgets.VBox([widgets.HBox(controls), view.widget])
-    out.view = view
+    rows = [widgets.HBox(controls)]
+    if legend:  # a square of every colour, then its label
+        rows.append(widgets.HTML(" &nbsp; ".join(
+            f'<span style="display:inline-block;width:0.9em;height:0.9em;vertical-align:middle;'
+            f'border:1px solid #444;background:{matplotlib.colors.to_hex(colour)}"></span> {label}'
+            for label, colour in legend.items())))
+    out = widgets.VBox([*rows, viewer.widget])
+    out.view = viewer
     return out
 
 
@@ -289,9 +307,6 @@ def plot(V, F, c=None, wireframe=False, shading=None, cmap="viridis", backend=No
     -------
     ipywidgets.VBox
         Wireframe checkbox above the 3D view; display it (last line of a cell).
-
-    Not called in the notebooks (they use :func:`nmr_lite.explorer.explore`
-    and :func:`plot_levels`); for interactive use.
 
     Examples
     --------
@@ -324,9 +339,7 @@ def compare(meshes, titles=None, c=None, wireframe=False, shading=None, cmap="vi
         Of one :func:`plot` widget per mesh, each with its own camera
         (:func:`nmr_lite.explorer.explore` links the cameras of its views).
 
-    Not called in the notebooks (they compare methods with
-    :func:`nmr_lite.explorer.explore` and the static
-    :func:`nmr_lite.figures.render_compare`); for interactive use.
+    :func:`nmr_lite.figures.render_compare` is its static counterpart.
 
     Examples
     --------

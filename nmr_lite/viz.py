@@ -1,22 +1,20 @@
-"""Looking at meshes: every viewer and figure of the notebooks, in one namespace.
+"""Looking at meshes: every viewer and figure, in one namespace.
 
 * Static matplotlib figures, which show in exported HTML and in print
   (:mod:`nmr_lite.figures`): :func:`render`, :func:`render_compare`,
-  :func:`save_figure`, :func:`plot_history`, :func:`view_direction`, and
-  :func:`map_colors`, which maps the colour argument of every viewer and figure.
+  :func:`save_figure`, :func:`plot_history`, :func:`view_direction`;
+  :func:`map_colors`, which maps the colour argument of every viewer and
+  figure, and :data:`CLASS_COLORS`, the palette of discrete classes.
 * One mesh at a time, interactive (:mod:`nmr_lite.viewers`): :func:`plot`,
   :func:`plot_levels` with a level slider, :func:`compare`; drawn by meshplot
   where it is installed, else by pythreejs.
 * Several methods level by level in linked views (:mod:`nmr_lite.explorer`):
   :func:`explore`, which returns an :class:`Explorer`.
-
-Every notebook uses this module: the interactive viewers in all six (notebook 01
-:func:`plot_levels`, notebooks 02-06 :func:`explore`), the static renders and
-:func:`save_figure` in all of them, the training curves in notebook 04.
 """
 
-from nmr_lite.explorer import CLASS_COLORS, Explorer, explore
-from nmr_lite.figures import BASE_COLOR, map_colors, plot_history, render, render_compare, save_figure, view_direction
+from nmr_lite.explorer import Explorer, explore
+from nmr_lite.figures import (BASE_COLOR, CLASS_COLORS, map_colors, plot_history, render, render_compare, save_figure,
+                              view_direction)
 from nmr_lite.viewers import compare, default_backend, plot, plot_levels
 
 __all__ = ["BASE_COLOR", "CLASS_COLORS", "Explorer", "compare", "default_backend", "explore", "map_colors", "plot",

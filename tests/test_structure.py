@@ -5,8 +5,11 @@ so the test also catches imports hidden inside functions.
 """
 
 import ast
+import io
 import subprocess
 import sys
+import textwrap
+import tokenize
 from pathlib import Path
 
 import pytest
@@ -15,22 +18,51 @@ PACKAGE = Path(__file__).resolve().parents[1] / "nmr_lite"
 
 LAYERS = {
     # ground floor: geometry and losses that need nothing of the package
-    "topology": 0, "loss": 0,
+    "topology": 0, "loss": 0, "arguments": 0,
     "mesh": 1, "descriptor": 1, "operators": 1,
-    "metrics": 2, "subdivision": 2, "ssp": 2, "shapes": 2, "model": 2, "figures": 2,
-    "data": 3, "neural_subdivision": 3, "families": 3, "viewers": 3,
-    "checkpoint": 4, "datasets": 4, "explorer": 4,
+    "mesh_io": 2, "metrics": 2, "subdivision": 2, "ssp": 2, "shapes": 2, "model": 2, "figures": 2,
+    "data": 3, "neural_subdivision": 3, "families": 3, "open_surfaces": 3, "viewers": 3,
+    "batches": 4, "checkpoint": 4, "datasets": 4, "explorer": 4,
     "api": 5, "train": 5, "viz": 5,
     "benchmark": 6,
     "ablations": 7,
-    "cli": 8,
+    "cli": 8, "exercises": 8,
     "__init__": 9,
 }
 """Every module and its floor: a module may import only modules on lower floors."""
 
-GROUND_FLOOR = ("topology", "loss")
+GROUND_FLOOR = ("topology", "loss", "arguments")
 
-MAX_LINES = 650  # "about 600": one job per module
+MAX_CODE_LINES = 400
+"""Lines of code a module may hold (docstrings, comments and blank lines not counted): one job per module."""
+
+
+def code_lines(text):
+    """How many lines of ``text`` (Python source) hold code: not blank, not only a comment, not in a docstring."""
+    docstrings = set()
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str):
+            docstrings.update(range(node.lineno, node.end_lineno + 1))
+    skip = {tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT, tokenize.ENDMARKER}
+    lines = set()
+    for token in tokenize.generate_tokens(io.StringIO(text).readline):
+        if token.type not in skip:
+            lines.update(range(token.start[0], token.end[0] + 1))
+    return len(lines - docstrings)
+
+
+def test_code_lines_counts_code_only():
+    text = textwrap.dedent('''\
+        """Module docstring,
+        two lines."""
+
+        # a comment
+        def f(x):
+            """Docstring."""
+            return (x +
+                    1)  # a trailing comment
+        ''')
+    assert code_lines(text) == 3
 
 
 def _modules():
@@ -126,7 +158,7 @@ def test_ground_floor_imports_nothing_of_the_package():
 def test_module_is_short_and_plain(name):
     path = PACKAGE / f"{name}.py"
     text = path.read_text()
-    assert len(text.splitlines()) <= MAX_LINES, f"{path.name} has {len(text.splitlines())} lines"
+    assert code_lines(text) <= MAX_CODE_LINES, f"{path.name} has {code_lines(text)} lines of code"
     tree = ast.parse(text)
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
@@ -135,17 +167,100 @@ def test_module_is_short_and_plain(name):
             raise AssertionError(f"{path.name}:{node.lineno}: sys.path is edited or read")
 
 
-def test_the_library_reads_one_environment_variable_only():
-    """Only the location of the authors' release is a setting from the environment."""
-    readers = []
+ENVIRONMENT_READ = {
+    "checkpoint": {"NMR_LITE_AUTHORS_RELEASE"},  # where the authors' release lies (AUTHORS_RELEASE_ENV)
+    "train": {"WORLD_SIZE", "LOCAL_RANK"},  # torchrun's
+    "cli": {"RANK"},  # torchrun's: only rank 0 prints
+}
+"""Every environment variable the library reads, by module."""
+
+
+def environment_access(text):
+    """``(reads, writes, other)`` of ``os.environ`` / ``os.getenv`` / ``os.putenv`` in ``text`` (Python source).
+
+    ``reads``: the names read (a string constant, or a module-level constant holding one); ``writes``: the
+    lines that set or delete a variable; ``other``: the lines that use ``os.environ`` in any other way.
+    """
+    tree = ast.parse(text)
+    constants = {target.id: node.value.value for node in tree.body if isinstance(node, ast.Assign)
+                 and isinstance(node.value, ast.Constant) for target in node.targets if isinstance(target, ast.Name)}
+
+    def name_of(node):
+        if isinstance(node, ast.Constant):
+            return node.value
+        return constants.get(getattr(node, "id", None), f"<unknown name at line {node.lineno}>")
+
+    def is_environ(node):
+        return isinstance(node, ast.Attribute) and node.attr == "environ"
+
+    reads, writes, seen = set(), [], set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+            if is_environ(node.func.value):  # os.environ.get(...), .setdefault(...), ...
+                seen.add(id(node.func.value))
+                if node.func.attr == "get":
+                    reads.add(name_of(node.args[0]))
+                else:
+                    writes.append(node.lineno)
+            elif node.func.attr == "getenv":
+                reads.add(name_of(node.args[0]))
+            elif node.func.attr in ("putenv", "unsetenv"):
+                writes.append(node.lineno)
+        elif isinstance(node, ast.Subscript) and is_environ(node.value):  # os.environ[...]
+            seen.add(id(node.value))
+            if isinstance(node.ctx, ast.Load):
+                reads.add(name_of(node.slice))
+            else:
+                writes.append(node.lineno)
+        elif isinstance(node, ast.Compare) and any(is_environ(c) for c in node.comparators):  # "X" in os.environ
+            seen.update(id(c) for c in node.comparators)
+            reads.add(name_of(node.left))
+    other = [node.lineno for node in ast.walk(tree) if is_environ(node) and id(node) not in seen]
+    return reads, sorted(writes), other
+
+
+def test_environment_access_finds_reads_and_writes():
+    text = textwrap.dedent("""\
+        import os
+        HOME = "HOME_DIR"
+        a = os.environ.get("A", 1)
+        b = os.environ[HOME]
+        c = "C" in os.environ or os.getenv("D")
+        os.environ["E"] = "1"
+        os.environ.setdefault("F", "2")
+        del os.environ["G"]
+        os.putenv("H", "3")
+        env = dict(os.environ)
+        """)
+    assert environment_access(text) == ({"A", "HOME_DIR", "C", "D"}, [6, 7, 8, 9], [10])
+
+
+def test_the_library_reads_its_environment_variables_only_and_writes_none():
+    """The library reads exactly the variables of ENVIRONMENT_READ, and sets, changes or deletes none."""
+    reads, problems = {}, []
     for name, path in _modules().items():
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Attribute) and node.attr == "environ":
-                readers.append((name, node.lineno))
-    names = {name for name, _ in readers}
-    assert names <= {"checkpoint", "train", "cli"}, readers  # train/cli: torchrun's RANK / WORLD_SIZE
-    text = (PACKAGE / "checkpoint.py").read_text()
-    assert "AUTHORS_RELEASE_ENV" in text
+        read, written, other = environment_access(path.read_text())
+        if read:
+            reads[name] = read
+        problems += [f"nmr_lite/{name}.py:{line}: writes the environment" for line in written]
+        problems += [f"nmr_lite/{name}.py:{line}: uses os.environ other than by reading a name" for line in other]
+    assert not problems, "\n".join(problems)
+    assert reads == ENVIRONMENT_READ
+
+
+def test_test_files_share_helpers_through_the_fixtures_module_only():
+    """A test file imports shared meshes and builders from tests/fixtures.py, never from another test file."""
+    problems = []
+    for path in sorted(PACKAGE.parent.joinpath("tests").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = [node.module or ""] if isinstance(node, ast.ImportFrom) else (
+                [alias.name for alias in node.names] if isinstance(node, ast.Import) else [])
+            for name in names:
+                parts = name.split(".")
+                local = parts[0] == "tests" or parts[0] == "conftest" or parts[0].startswith("test_")
+                if local and name != "tests.fixtures":
+                    problems.append(f"tests/{path.name}:{node.lineno}: imports {name}")
+    assert not problems, "\n".join(problems)
 
 
 def test_core_dependencies_alone_import_the_package_and_refine(tmp_path):

@@ -133,6 +133,37 @@ def test_plot_levels_slider_switches_the_mesh(ico):
     assert view.mesh in view.scene.children
 
 
+def test_plot_levels_opens_at_renders_view_framed_on_the_mesh(ico):
+    V, F = ico
+    V = 3 * V + [10.0, 0, 0]  # off the origin: the view is centred on the mesh, not on 0
+    for view, up in (((20, -60), "y"), ((25, -60), "z")):
+        viewer = viz.plot_levels([(V, F)], view=view, up=up, backend="pythreejs").view
+        camera = viewer.camera
+        np.testing.assert_allclose(viewer.mesh.position, [-10.0, 0, 0], atol=1e-12)  # drawn about the orbit's centre
+        position = np.asarray(camera.position)
+        direction = position / np.linalg.norm(position)
+        # the direction of render's camera, mapped back from matplotlib's z-up axes to the mesh's
+        assert np.allclose(direction, viz.view_direction(*view, up))
+        assert abs(direction @ np.eye(3)).max() < 0.9  # a three-quarter view, not down an axis
+        up_axis = [0.0, 1.0, 0.0] if up == "y" else [0.0, 0.0, 1.0]
+        assert np.allclose(camera.up, up_axis)  # the mesh's up axis is up on the screen
+        assert Rotation.from_quat(camera.quaternion).apply([0.0, 1.0, 0.0]) @ up_axis > 0
+        np.testing.assert_allclose(Rotation.from_quat(camera.quaternion).apply([0.0, 0.0, -1.0]), -direction, atol=1e-9)
+        # framed: the bounding sphere (radius 3) just fits in the vertical field of view
+        half_angle = np.degrees(np.arcsin(3 / np.linalg.norm(position)))
+        assert 0.8 * camera.fov / 2 < half_angle < camera.fov / 2
+
+
+def test_plot_levels_legend_shows_its_colours(ico):
+    V, F = ico
+    widget = viz.plot_levels([(V, F)], c=[np.tile(matplotlib.colors.to_rgb(viz.CLASS_COLORS[0]), (len(V), 1))],
+                             legend={"class 0": viz.CLASS_COLORS[0], "class 1": viz.CLASS_COLORS[1]},
+                             backend="pythreejs")
+    legend = widget.children[1].value
+    assert "class 0" in legend and "class 1" in legend
+    assert matplotlib.colors.to_hex(viz.CLASS_COLORS[0]) in legend and matplotlib.colors.to_hex(viz.CLASS_COLORS[1]) in legend
+
+
 def test_compare_builds_one_view_per_mesh(ico):
     V, F = ico
     widget = viz.compare([(V, F), (V * 2, F)], titles=["a", "b"], c=[None, V[:, 0]], backend="pythreejs")
@@ -208,12 +239,6 @@ def test_render_compare_and_save_figure(ico, tmp_path):
     assert len(fig.axes) == 2 and fig.axes[1].get_title() == "fine"
     path = viz.save_figure(fig, tmp_path / "docs" / "figures" / "pair.png")
     assert path.is_file() and path.stat().st_size > 1000
-    matplotlib.pyplot.close(fig)
-
-
-def test_save_figure_writes_nothing_when_told_not_to(ico, tmp_path):
-    fig = viz.render(*ico)
-    assert viz.save_figure(fig, tmp_path / "f.png", write=False) is None and not (tmp_path / "f.png").exists()
     matplotlib.pyplot.close(fig)
 
 
@@ -326,7 +351,8 @@ def test_a_method_picker_changes_its_own_view_only(methods):
 
 def test_vertex_classes_old_and_new(methods):
     viewer = viz.explore(methods, color="class", level=1)
-    old, new = (matplotlib.colors.to_rgb(viz.CLASS_COLORS[c]) for c in ("old", "new"))
+    old, new = (matplotlib.colors.to_rgb(explorer.CLASSES[c]) for c in ("old", "new"))
+    assert explorer.CLASSES == {"old": viz.CLASS_COLORS[0], "new": viz.CLASS_COLORS[1]}  # plot_levels' palette
     n_old = len(methods["midpoint"][0][0])
     colors = _array(viewer.views[0], "color")
     np.testing.assert_allclose(colors[:n_old], np.tile(old, (n_old, 1)), atol=1e-6)

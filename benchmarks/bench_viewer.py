@@ -24,7 +24,7 @@ import numpy as np
 
 from nmr_lite import viz
 from nmr_lite.benchmark import refine_timed, resolve_methods
-from nmr_lite.mesh import load_mesh
+from nmr_lite.mesh_io import load_mesh
 
 DATA = Path(__file__).resolve().parents[1] / "data_small" / "test"
 

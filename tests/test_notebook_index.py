@@ -208,7 +208,7 @@ def test_imports_module_attributes_and_dotted_uses_resolve_to_the_defining_modul
                      "import nmr_lite\nV = nmr_lite.refine(V, F)\nnmr_lite.metrics.psnr(0.1)\nnmr_lite.__version__",
                      "import nmr_lite.topology as topo\ntopo.Level._fields\nimport numpy as np\nnp.mean(V)")
     assert notebook_uses(path) == {
-        "nmr_lite.mesh.validate_mesh", "nmr_lite.mesh.MeshError", "nmr_lite.viz.plot_levels",
+        "nmr_lite.mesh.validate_mesh", "nmr_lite.mesh.MeshError", "nmr_lite.viewers.plot_levels",
         "nmr_lite.subdivision.loop_beta", "nmr_lite.api.refine", "nmr_lite.metrics.psnr",
         "nmr_lite.__version__", "nmr_lite.topology.Level"}
 

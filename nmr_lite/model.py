@@ -336,7 +336,7 @@ class NMR(RefinementNetwork):
         a flag that is 1 on a half-flap with a missing face (the two along the
         boundary of a new vertex on a boundary edge) and 0 elsewhere (C more
         parameters, 25,891 in all), and ``G`` pools the used edges only. Without
-        it (the default, and every checkpoint saved before) an open mesh is
+        it (the default, and every checkpoint without the setting) an open mesh is
         refused and nothing changes on a closed one. Not with ``"meshcnn"``.
 
     Examples

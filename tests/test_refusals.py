@@ -68,7 +68,7 @@ def test_a_ten_metre_mesh_in_world_coordinates_keeps_its_place():
     V = V_ICO * 5 + [4.5e5, 5.2e6, 100]
     fine = refine(V, F_ICO, 1)[-1][0]
     at_origin = refine(V_ICO * 5, F_ICO, 1)[-1][0]
-    assert np.abs(fine - [4.5e5, 5.2e6, 100] - at_origin).max() < 1e-4  # 0.26 m before: now sub-millimetre
+    assert np.abs(fine - [4.5e5, 5.2e6, 100] - at_origin).max() < 1e-4  # sub-millimetre on a 10 m mesh 5,000 km away
 
 
 @pytest.mark.parametrize("scale", [1e-12, 1e-6, 1e6, 1e12])

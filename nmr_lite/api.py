@@ -9,6 +9,9 @@ failure raises :class:`RefinementError` naming the level and the input.
 The classic schemes (``method="loop"``, ...) run through the same checks and
 accept meshes with boundary; so does a network built with boundary support
 (``NMR(boundary=True)``); the others need closed meshes.
+:func:`record_domain` gives a trained network the domain of its training
+inputs, which the shipped models carry (``docs/reference.md``, "Thin
+triangles and planar neighbourhoods").
 """
 
 import os
@@ -18,7 +21,8 @@ import psutil
 import torch
 
 from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_str
-from nmr_lite.checkpoint import DEFAULT_MODEL, load_checkpoint
+from nmr_lite.checkpoint import DEFAULT_MODEL, CheckpointError, load_checkpoint, save_checkpoint
+from nmr_lite.data import load_pair, pair_files
 from nmr_lite.mesh import (
     MeshError,
     check_arrays,
@@ -27,6 +31,8 @@ from nmr_lite.mesh import (
     normalize_unit_cube,
     validate_mesh,
 )
+from nmr_lite.model import NMR, filter_domain
+from nmr_lite.neural_subdivision import NeuralSubdivision, flattest_half_flap
 from nmr_lite.subdivision import SCHEMES, iter_subdivide
 
 BYTES_PER_FACE = {"network": 4000, "scheme": 400}
@@ -330,3 +336,71 @@ def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<
     [88, 352]
     """
     return list(iter_refine(V, F, levels, model, device, chunk_size, name, normalization, force, method))
+
+
+def record_domain(path_or_name, out, sources=None, levels=3):
+    """Save a copy of a checkpoint with the domain of its training inputs.
+
+    For NMR, the filter domain (:func:`nmr_lite.model.filter_domain`): what
+    the filter's input took when the network refined its training pairs'
+    coarse meshes, ``levels`` levels each; a network with one extends its
+    filter outside it (:meth:`nmr_lite.model.NMR.residual`). For neural
+    subdivision, its flattest half-flap
+    (:func:`nmr_lite.neural_subdivision.flattest_half_flap`). Weights and
+    metadata are kept. The shipped models were given theirs this way, from
+    the repository root:
+    ``record_domain("nmr_lite/weights/nmr-fish.pt", "nmr_lite/weights/nmr-fish.pt")``
+    (``docs/reference.md``, "Thin triangles and planar neighbourhoods").
+
+    Parameters
+    ----------
+    path_or_name : str or Path
+        A checkpoint of nmr_lite's format (:func:`nmr_lite.checkpoint.load_checkpoint`).
+    out : str or Path
+        Where to write the copy (may be the checkpoint itself).
+    sources : str, Path or list of them, optional
+        Training pairs (folders or ``.npz`` files, :func:`nmr_lite.data.pair_files`);
+        by default those the checkpoint's metadata names (``data.train.path``,
+        as training recorded them, relative to the folder it ran in).
+    levels : int
+
+    Returns
+    -------
+    NMR or NeuralSubdivision
+        The network with its domain, as saved.
+
+    Raises
+    ------
+    CheckpointError
+        For an NMR network without vertex features (``"meshcnn"``), or a
+        checkpoint that names no training data when ``sources`` is not given.
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> from pathlib import Path
+    >>> from nmr_lite.data import TrainingPair, save_pair
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> save_checkpoint(folder / "m.pt", NMR())
+    >>> ico = trimesh.creation.icosphere(1)  # a pair whose ground truth is its midpoint subdivision
+    >>> save_pair(folder / "p.npz", TrainingPair("ico", ico.vertices, ico.faces, ico.subdivide().vertices, levels=1))
+    >>> model = record_domain(folder / "m.pt", folder / "m.pt", sources=folder / "p.npz", levels=1)
+    >>> load_checkpoint(folder / "m.pt").domain == model.domain, len(model.domain.bound)
+    (True, 33)
+    """
+    model = load_checkpoint(path_or_name)
+    if isinstance(model, NMR) and model.features == "meshcnn":
+        raise CheckpointError(f"{path_or_name}: a filter domain needs vertex features, not features='meshcnn'")
+    if sources is None:
+        data = model.metadata.get("data")
+        sources = data.get("train", {}).get("path") if isinstance(data, dict) else None
+        if not sources:
+            raise CheckpointError(f"{path_or_name}: its metadata names no training data; pass the training pairs")
+    meshes = [(pair.V, pair.F) for pair in map(load_pair, pair_files(sources))]
+    if isinstance(model, NMR):
+        recorded = NMR(**{**model.config, "domain": filter_domain(model, meshes, levels)._asdict()})
+    else:
+        recorded = NeuralSubdivision(**{**model.config, "flattest": flattest_half_flap(model, meshes, levels)})
+    recorded.load_state_dict(model.state_dict())
+    save_checkpoint(out, recorded.eval(), **model.metadata)
+    return recorded.eval()

@@ -504,7 +504,9 @@ def warm_start(model, path_or_name):
     if type(source) is not type(model):
         raise ValueError(f"{path_or_name}: holds {type(source).__name__}, not the {type(model).__name__} being trained")
     # every setting, boundary spelled out (a closed NMR's config leaves it out); a closed network may start a boundary one
-    theirs, ours = ({**net.config, "boundary": getattr(net, "boundary", False)} for net in (source, model))
+    # the filter domain describes the source's weights, which training changes: not compared, not copied
+    theirs, ours = ({**{k: v for k, v in net.config.items() if k != "domain"}, "boundary": getattr(net, "boundary", False)}
+                    for net in (source, model))
     if not theirs["boundary"]:
         theirs["boundary"] = ours["boundary"]
     if theirs != ours:

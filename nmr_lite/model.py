@@ -4,8 +4,13 @@
 edge feature, ``G`` (graph attention aggregation, eqs. 6-9) pools the six edge
 features of a new vertex, ``V`` (vertex repositioning, eq. 10) predicts a
 residual in the local frame. Sizes follow Table 1: 25,827 parameters.
+A network with a filter domain (the shipped models) extends its filter beyond
+the inputs it was trained on by three rules that keep planes planar, slivers
+thin and offsets bounded (:meth:`NMR.residual`, :mod:`nmr_lite.domain`;
+``docs/reference.md``, "Thin triangles and planar neighbourhoods").
 """
 
+import copy
 import itertools
 
 import numpy as np
@@ -20,6 +25,7 @@ from nmr_lite.descriptor import (
     meshcnn_features,
     ring_input,
 )
+from nmr_lite.domain import checked_domain, domain_of, extend_filter
 from nmr_lite.operators import LevelOperators, level_operators
 from nmr_lite.topology import iter_subdivision_levels
 
@@ -338,6 +344,13 @@ class NMR(RefinementNetwork):
         parameters, 25,891 in all), and ``G`` pools the used edges only. Without
         it (the default, and every checkpoint saved before) an open mesh is
         refused and nothing changes on a closed one. Not with ``"meshcnn"``.
+    domain : nmr_lite.domain.FilterDomain or dict, optional
+        The domain of the trained filter (:func:`filter_domain`). With it,
+        :meth:`residual` extends the filter outside that domain (thin rings,
+        values beyond the training bound, flat rings), and inside it computes
+        exactly what the filter computes. Saved in the config only when set;
+        the shipped models have one, the authors' checkpoints none. Not with
+        ``"meshcnn"``.
 
     Examples
     --------
@@ -359,7 +372,7 @@ class NMR(RefinementNetwork):
     """
 
     def __init__(self, features="p+l1+l2", aggregation="attention", attention_input="v_j", channels=64,
-                 boundary=False):
+                 boundary=False, domain=None):
         super().__init__()
         if attention_input not in ATTENTION_INPUTS:
             raise ValueError(f"unknown attention_input {attention_input!r}; choose one of {ATTENTION_INPUTS}")
@@ -367,9 +380,15 @@ class NMR(RefinementNetwork):
             raise ValueError("attention_input='centre_l2' reads the centre's l2 and needs features='p+l1+l2'")
         if boundary and features == "meshcnn":
             raise ValueError("boundary=True needs vertex features: MeshCNN's edge features need both faces of an edge")
-        # boundary is saved only when set, so the config of a closed-mesh model is what it always was
+        if domain is not None and features == "meshcnn":
+            raise ValueError("a filter domain needs vertex features: features='meshcnn' has no 3-vectors to bound")
+        if domain is not None:
+            domain = checked_domain(domain, feature_dim(features))
+        # boundary and domain are saved only when set, so the config of a model without them is what it always was
         self.config = dict(features=features, aggregation=aggregation, attention_input=attention_input, channels=channels,
-                           **({"boundary": True} if boundary else {}))
+                           **({"boundary": True} if boundary else {}),
+                           **({"domain": domain._asdict()} if domain is not None else {}))
+        self.domain = domain
         self.features = features
         self.attention_input = attention_input
         self.boundary = boundary
@@ -400,6 +419,92 @@ class NMR(RefinementNetwork):
         f = self.edge_feature_embedding(X.to(dtype))
         masked = () if used is None else (used,)  # a closed mesh: G's two-argument call, as a custom G defines it
         return self.vertex_reposition(self.graph_attention_aggregation(f, spatial.to(dtype), *masked)).to(X.dtype)
+
+    def residual(self, X, spatial=None, used=None):
+        """The residual ``r`` of eq. 10 of every new vertex: :meth:`filter`, extended outside its domain.
+
+        Without a domain (the authors' checkpoints, networks built without
+        one) this is :meth:`filter`. With one it is
+        :func:`nmr_lite.domain.extend_filter`: the filter itself inside the
+        domain, and outside it thin one-rings stretched to the thinnest seen
+        (offsets across a sliver scale with its width), values beyond the
+        largest seen clipped with the residual faded, and no normal offset that
+        a planar neighbourhood cannot tell from its mirror image.
+
+        Parameters
+        ----------
+        X : (n, 6, D + e) float tensor
+            Half-flap inputs (:func:`nmr_lite.descriptor.ring_input`, then the
+            boundary flag if the network has one).
+        spatial : (n, 6, 3) float tensor, optional
+            Eq. 7's input; with a domain it is read from the input the rules give.
+        used : (n, 6) bool tensor, optional
+            The half-flaps that exist (all if omitted).
+
+        Returns
+        -------
+        (n, 3) float tensor, in each vertex's frame
+
+        Examples
+        --------
+        >>> _ = torch.manual_seed(0)
+        >>> model = NMR(domain={"bound": [1.0] * 33, "thinnest": 0.05, "flattest": 1e-3})
+        >>> X = torch.rand(5, 6, 33, dtype=torch.float64) - 0.5
+        >>> bool(torch.equal(model.residual(X), model.filter(X)))  # inside the domain: the filter itself
+        True
+        >>> flat = X * X.new_tensor([1.0, 1.0, 0.0]).repeat(11)  # every z zero: a planar neighbourhood
+        >>> model.residual(flat)[:, 2].abs().max().item()
+        0.0
+        """
+        if self.domain is None:
+            return self.filter(X, spatial, used)
+        return extend_filter(lambda Xd, u: self.filter(Xd, None, u), X, used, self.domain, feature_dim(self.features))
+
+    def level_inputs(self, P, ops, chunk_size=None):
+        """The network's input at one level, chunk by chunk: midpoints, descriptor, frames.
+
+        Parameters
+        ----------
+        P : (nV, 3) float tensor
+            Coarse positions.
+        ops : nmr_lite.operators.LevelOperators
+        chunk_size : int, optional
+            New vertices per chunk (all at once when gradients are needed).
+
+        Yields
+        ------
+        g : (m, 7, 3 k) float tensor
+            Features of each new vertex (row 0, at its midpoint) and of its ring.
+        X : (m, 6, D + e) float tensor
+            The filter's input (eq. 5's; MeshCNN's features for ``"meshcnn"``;
+            with the boundary flag last if the network has one).
+        R, s : (m, 3, 3), (m,) float tensors
+            Frames and scales (eqs. 2-4).
+        spatial : (m, 6, 3) float tensor
+            Eq. 7's input.
+        used : (m, 6) bool tensor or None
+            The half-flaps that exist (None: a closed mesh).
+        """
+        P1 = ops.subdivide @ P  # midpoint subdivision
+        f = [P1]
+        for _ in range(FEATURES[self.features] - 1):  # eq. 1: l1 = L p, l2 = L l1
+            f.append(ops.laplacian @ f[-1])
+        f = torch.cat(f, dim=1)
+        n = len(ops.ring)
+        step = n if chunk_size is None or torch.is_grad_enabled() else chunk_size
+        for start in range(0, n, step):
+            ring = ops.ring[start:start + step]
+            # the centre and one-ring of every new vertex: a sparse product when gradients flow (no scatter back)
+            g = (ops.gather @ f).reshape(n, 7, -1) if ops.gather is not None and step == n else f[ring]
+            used = None if ops.used is None else ops.used[start:start + step]  # None: a closed mesh
+            X, R, s = ring_input(g, self.tie_tolerance, used)
+            spatial = self.spatial_vectors(X)
+            if self.features == "meshcnn":  # Table 5: MeshCNN's edge features replace the descriptor as E's input
+                X = meshcnn_features(P1, ops.level.flaps[start:start + step])
+            if self.boundary:  # the boundary flag: 1 on a half-flap with a missing face, 0 elsewhere
+                flag = X.new_zeros(X.shape[:2]) if used is None else (used & ~complete_half_flaps(used)).to(X.dtype)
+                X = torch.cat([X, flag[:, :, None]], dim=2)
+            yield g, X, R, s, spatial, used
 
     def refine_level(self, P, coarse_faces, level, chunk_size=None):
         """One level: subdivide ``P`` with ``level``'s topology and move the new vertices.
@@ -437,30 +542,57 @@ class NMR(RefinementNetwork):
             ops = level_operators(level, P.dtype, P.device, gradients=torch.is_grad_enabled())
         if ops.used is not None and not self.boundary:
             raise ValueError("the mesh has a boundary: this network refines closed meshes only (build NMR(boundary=True))")
-        P1 = ops.subdivide @ P  # midpoint subdivision
-        f = [P1]
-        for _ in range(FEATURES[self.features] - 1):  # eq. 1: l1 = L p, l2 = L l1
-            f.append(ops.laplacian @ f[-1])
-        f = torch.cat(f, dim=1)
-        n = len(ops.ring)
-        step = n if chunk_size is None or torch.is_grad_enabled() else chunk_size
         moved = []
-        for start in range(0, n, step):
-            ring = ops.ring[start:start + step]
-            # the centre and one-ring of every new vertex: a sparse product when gradients flow (no scatter back)
-            g = (ops.gather @ f).reshape(n, 7, -1) if ops.gather is not None and step == n else f[ring]
-            used = None if ops.used is None else ops.used[start:start + step]  # None: a closed mesh
-            X, R, s = ring_input(g, self.tie_tolerance, used)
-            spatial = self.spatial_vectors(X)
-            if self.features == "meshcnn":  # Table 5: MeshCNN's edge features replace the descriptor as E's input
-                X = meshcnn_features(P1, ops.level.flaps[start:start + step])
-            if self.boundary:  # the boundary flag: 1 on a half-flap with a missing face, 0 elsewhere
-                flag = X.new_zeros(X.shape[:2]) if used is None else (used & ~complete_half_flaps(used)).to(X.dtype)
-                X = torch.cat([X, flag[:, :, None]], dim=2)
-            r = self.filter(X, spatial, used)
+        for g, X, R, s, spatial, used in self.level_inputs(P, ops, chunk_size):
+            r = self.residual(X, spatial, used)
             # eq. 10: back to world coordinates, p + s R^T r
             moved.append(g[:, 0, :3] + s[:, None] * torch.einsum("nab,na->nb", R, r))
         return torch.cat([P, *moved])
+
+
+def filter_domain(model, meshes, levels=3):
+    """The domain of an NMR network's filter: what its input takes when it refines ``meshes``.
+
+    Each mesh is refined ``levels`` times by the filter as it is (a domain the
+    network has is switched off), as in training: each level from the
+    previous level's output. Not used in the notebooks;
+    :func:`nmr_lite.api.record_domain` gives the shipped models theirs
+    (its topic: notebook 03).
+
+    Parameters
+    ----------
+    model : NMR
+    meshes : iterable of (V, F)
+        The coarse inputs of the training pairs, as training reads them.
+    levels : int
+
+    Returns
+    -------
+    nmr_lite.domain.FilterDomain
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> ico = trimesh.creation.icosphere(1)
+    >>> domain = filter_domain(NMR(), [(ico.vertices, ico.faces)], levels=2)
+    >>> len(domain.bound), 0 < domain.flattest < domain.thinnest <= 1
+    (33, True)
+    """
+    if not isinstance(model, NMR) or model.features == "meshcnn":
+        raise ValueError("filter_domain needs an NMR network with vertex features")
+    plain = copy.deepcopy(model)
+    plain.domain = None
+
+    def inputs():
+        for V, F in meshes:
+            P = torch.as_tensor(np.asarray(V), dtype=torch.float64)
+            for level in iter_subdivision_levels(np.asarray(F), levels):
+                ops = level_operators(level, P.dtype, P.device, gradients=False)
+                yield from ((X, used) for _, X, _, _, _, used in plain.level_inputs(P, ops))
+                P = plain.refine_level(P, None, ops)
+
+    with torch.no_grad():
+        return domain_of(inputs(), feature_dim(model.features))
 
 
 def count_parameters(model):

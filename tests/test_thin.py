@@ -1,0 +1,218 @@
+"""Thin triangles and planar neighbourhoods: what every shipped model guarantees on CAD-like meshes.
+
+Shapes where midpoint subdivision is exact or nearly so (``benchmarks/bench_thin.py``
+builds them and prints the figures; ``docs/reference.md``, "Thin triangles and
+planar neighbourhoods", explains the rules behind them):
+
+* a planar fan of slivers (aspect up to 1:1,000), in any orientation, stays in
+  its plane to 1e-9 of its extent after 3 levels, open (``nmr-open``) and
+  closed (a flat mesh with a fan beneath it, every NMR model): guaranteed by
+  the flat-ring rule, whatever the weights; ``ns-fish`` keeps planes planar
+  off the slivers (a turned grid) and on axis-aligned ones;
+* a box ``L x 1 x 1``, ``L = 1 ... 10,000``: its cross-section at most
+  doubles (half-width at most 1 for 0.5 as made; butterfly gives 0.75, the
+  models 0.54-0.86), and from ``L = 100`` on it no longer depends on ``L``
+  (to 1e-3): measured against the box's own cross-section, not its length.
+  Not within 1e-6: a network that rounds a cube's edges (``nmr-fish`` takes
+  a cube to 0.67) rounds a long box's too; the rules bound the offsets, the
+  style stays;
+* flat grids keep their rims straight to 1% of the edge length;
+* a faceted cylinder: the caps bulge and the side overshoots with every
+  shipped model (a style learned from smooth shapes; needs CAD-like training
+  data), so that check is an expected failure, strict, naming what it measured.
+
+Neural subdivision (``ns-fish``) is not scale-equivariant (the paper's Sec. 3):
+its offsets are absolute, so no local rule bounds them by a cross-section; its
+box and rim checks are expected failures too.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from benchmarks.bench_thin import (
+    box,
+    box_half_width,
+    cylinder_figures,
+    fan,
+    flat_figures,
+    flat_shapes,
+    grid,
+    pillow,
+)
+from nmr_lite.api import refine
+from nmr_lite.checkpoint import PRETRAINED, load_checkpoint, warm_start
+from nmr_lite.domain import FilterDomain, checked_domain, extend_filter
+from nmr_lite.mesh import load_mesh
+from nmr_lite.model import NMR
+from nmr_lite.neural_subdivision import NeuralSubdivision
+
+MODELS = list(PRETRAINED)
+DATA = Path(__file__).resolve().parents[1] / "data_small" / "test"
+ASPECTS = (1, 10, 100, 1_000, 10_000)
+
+
+def model(name):
+    return load_checkpoint(name)
+
+
+def rotated_plane_error(name, V, F, seed):
+    """Largest distance from the mesh's plane after 3 levels, the flat mesh turned and moved, over its extent."""
+    R = Rotation.random(random_state=seed).as_matrix()
+    offset = np.random.default_rng(seed).normal(size=3) * 10
+    P = refine(V @ R.T + offset, F, 3, model=model(name))[-1][0]
+    normal = R[:, 2]  # the plane z = 0, turned
+    return np.abs((P - offset) @ normal).max() / np.ptp(V, axis=0).max()
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_a_planar_fan_of_slivers_stays_in_its_plane(name, request):
+    if name == "ns-fish":
+        request.applymarker(pytest.mark.xfail(strict=True, reason="neural subdivision's displacements are absolute: "
+                                              "a plane turned off the axes is bent by rounding (1e-10 of a 1:1,000 "
+                                              "sliver) about as much as the flattest half-flap it was trained on (2e-8), "
+                                              "so its flat rule cannot tell the two apart; see the grid test below"))
+    V, F = fan()
+    assert np.ptp(V[1:, 1]) / np.diff(V[1:, 1]).min() > 300  # slivers: 1,000 times longer than the thinnest is wide
+    shapes = [pillow(V, F)] + ([(V, F)] if getattr(model(name), "boundary", False) else [])
+    for Vs, Fs in shapes:
+        errors = [rotated_plane_error(name, Vs, Fs, seed) for seed in (0, 1)]
+        print(f"{name}: {len(Fs)} faces, distance from the plane after 3 levels {max(errors):.2g} of the extent")
+        assert max(errors) < 1e-9
+
+
+def test_neural_subdivision_keeps_a_turned_grid_in_its_plane():
+    V, F = pillow(*grid())
+    errors = [rotated_plane_error("ns-fish", V, F, seed) for seed in (0, 1)]
+    print(f"ns-fish: a turned grid is {max(errors):.2g} of its extent off its plane after 3 levels")
+    assert max(errors) < 1e-9
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_flat_grids_stay_flat(name):
+    for label, (V, F, loop, is_open) in flat_shapes().items():
+        if is_open and not getattr(model(name), "boundary", False):
+            continue
+        z = max(z for z, _ in flat_figures(model(name), V, F, loop))
+        assert z < 1e-9, f"{label}: {z:.3g} out of the plane"
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_flat_grids_keep_their_rims_straight(name, request):
+    if name == "ns-fish":
+        request.applymarker(pytest.mark.xfail(strict=True, reason="neural subdivision moves rims by absolute offsets "
+                                              "(0.028 on a unit grid, 17% of an edge): not scale-equivariant"))
+    edge = 1 / 6  # grid(6)
+    for label, (V, F, loop, is_open) in flat_shapes().items():
+        if label.startswith("fan") or (is_open and not getattr(model(name), "boundary", False)):
+            continue
+        drift = max(d for _, d in flat_figures(model(name), V, F, loop))
+        print(f"{name} {label}: rim drift {drift:.2g} ({drift / edge:.2%} of an edge)")
+        assert drift < 0.01 * edge
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_a_box_keeps_its_cross_section_at_every_aspect_ratio(name, request):
+    if name == "ns-fish":
+        request.applymarker(pytest.mark.xfail(strict=True, reason="neural subdivision's offsets are absolute (not "
+                                              "scale-equivariant): a 10,000 x 1 x 1 box's half-width reaches about 1,500"))
+    widths = {L: max(box_half_width(model(name), *box(float(L)))) for L in ASPECTS}
+    widths["100, 192 faces"] = max(box_half_width(model(name), *box(100.0, 2)))
+    print(name, "half-width (0.5 as made):", {k: round(w, 3) for k, w in widths.items()})
+    assert max(widths.values()) <= 1.0  # the cross-section at most doubles
+    # past the thinnest trained ring the offsets follow the cross-section, not the length
+    assert abs(widths[10_000] - widths[100]) < 1e-3 and abs(widths[1_000] - widths[100]) < 1e-3
+
+
+@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.xfail(strict=True, reason="every shipped model bulges the caps of a 12-segment prism (0.03-0.3 of the "
+                   "radius) and overshoots its side: a style learned from smooth shapes, which no rule on the input "
+                   "can tell from a coarse rounded solid; a retraining on CAD-tessellated pairs is what it needs")
+def test_a_faceted_cylinders_new_vertices_move_toward_the_cylinder(name):
+    for segments in (12, 24):
+        rows = cylinder_figures(model(name), segments)
+        print(name, segments, rows)
+        sagitta = 1 - np.cos(np.pi / segments)
+        assert max(r["cap"] for r in rows) < 1e-9
+        assert max(r["over"] for r in rows) < 0.1 * sagitta
+
+
+# ---------------------------------------------------------------------------
+# the rules themselves
+
+
+def test_inside_the_domain_the_shipped_filter_is_the_trained_one():
+    # a smooth unseen shape never leaves nmr-mix's domain: its refinement is the trained network's, bit for bit
+    net = model("nmr-mix")
+    plain = NMR(**{k: v for k, v in net.config.items() if k != "domain"})
+    plain.load_state_dict(net.state_dict())
+    V, F = load_mesh(DATA / "blob_coarse.obj")
+    a, b = refine(V, F, 2, model=net)[-1][0], refine(V, F, 2, model=plain.eval())[-1][0]
+    assert np.array_equal(a, b)
+
+
+def test_each_rule_acts_only_outside_the_domain():
+    net = lambda X, used: torch.stack([X[:, :, 0].sum(1), X[:, :, 1].sum(1), X[:, :, 2].sum(1) + 1.0], 1)
+    domain = FilterDomain((1.0,) * 9, thinnest=0.1, flattest=0.01)
+    X = torch.zeros(1, 6, 9, dtype=torch.float64)
+    X[0, :, 0:3] = torch.tensor([0.5, 0.4, 0.2], dtype=torch.float64)  # inside: the filter itself
+    assert torch.equal(extend_filter(net, X, None, domain, 9), net(X, None))
+    thin = X.clone()
+    thin[0, :, 1:3] *= 0.01  # 100 times thinner: 22 times thinner than the thinnest
+    r = extend_filter(net, thin, None, domain, 9)
+    stretched = thin.clone()
+    stretched[0, :, 1:3] /= torch.linalg.vector_norm(thin[0, 0, 1:3]) / 0.1
+    expected = net(stretched, None)
+    expected[:, 1:] *= torch.linalg.vector_norm(thin[0, 0, 1:3]) / 0.1
+    assert torch.allclose(r, expected)
+    far = X.clone()
+    far[0, :, 0] = 4.0  # four times beyond the bound: clipped, and faded by 4
+    assert torch.allclose(extend_filter(net, far, None, domain, 9), net(far.clamp(-1, 1), None) / 4)
+    flat = X.clone()
+    flat[0, :, 2] = 0.0  # a planar input: the +1 in z has no side to go to
+    assert extend_filter(net, flat, None, domain, 9)[0, 2].item() == 0.0
+    half = X.clone()
+    half[0, :, 2] = 0.005  # half as flat as the flattest: a quarter of the even part stays
+    assert torch.allclose(extend_filter(net, half, None, domain, 9)[0, 2], torch.tensor(6 * 0.005 + 0.25, dtype=torch.float64))
+
+
+def test_a_domain_is_checked_and_saved_only_when_set():
+    assert "domain" not in NMR().config and NMR().domain is None
+    for bad, message in (({"bound": [1.0] * 33, "thinnest": 0.1}, "fields"),
+                         ({"bound": [1.0] * 9, "thinnest": 0.1, "flattest": 0.01}, "33 positive"),
+                         ({"bound": [1.0] * 33, "thinnest": -1.0, "flattest": 0.01}, "thinnest")):
+        with pytest.raises(ValueError, match=message):
+            NMR(domain=bad)
+    with pytest.raises(ValueError, match="vertex features"):
+        NMR(features="meshcnn", domain={"bound": [1.0] * 5, "thinnest": 0.1, "flattest": 0.01})
+    assert checked_domain(model("nmr-open").domain._asdict(), 33) == model("nmr-open").domain
+
+
+def test_every_shipped_model_has_its_domain_and_the_authors_have_none(official):
+    for name in MODELS:
+        net = model(name)
+        assert (net.domain if isinstance(net, NMR) else net.flattest) is not None, name
+    thingi = load_checkpoint(official / "ckpt" / "thingi10k_netparams.dat")
+    assert thingi.domain is None and "domain" not in thingi.config
+
+
+def test_warm_start_from_a_model_with_a_domain_does_not_copy_it():
+    started = warm_start(NMR(boundary=True), "nmr-mix")
+    assert started.domain is None and "domain" not in started.config
+
+
+def test_neural_subdivision_keeps_planes_planar_by_its_flat_rule():
+    plain = NeuralSubdivision(hidden=16, latent=8)
+    flat = NeuralSubdivision(hidden=16, latent=8, flattest=1e-3)
+    flat.load_state_dict(plain.state_dict())
+    V, F = pillow(*grid(4))
+    with torch.no_grad():
+        P_plain = plain(torch.as_tensor(V), F, levels=2)[-1]
+        P_flat = flat(torch.as_tensor(V), F, levels=2)[-1]
+    assert P_plain[:, 2].abs().max() > 1e-4  # an untrained network leaves the plane
+    assert P_flat[:, 2].abs().max() < 1e-12
+    with pytest.raises(ValueError, match="flattest"):
+        NeuralSubdivision(flattest=0.0)

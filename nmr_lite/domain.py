@@ -24,7 +24,7 @@ triangles and planar neighbourhoods"; ``benchmarks/bench_thin.py`` prints
 them. The functions take the half-flap input of
 :func:`nmr_lite.descriptor.ring_input` and its width ``D`` (33 for
 ``p+l1+l2``): every 3-vector of it is a position or Laplacian in the frame of
-eqs. 2-4, divided by ``s``. Not used in the notebooks (its topic: notebook 03).
+eqs. 2-4, divided by ``s``.
 """
 
 from typing import NamedTuple
@@ -70,6 +70,8 @@ class FilterDomain(NamedTuple):
 
 def checked_domain(domain, D):
     """A :class:`FilterDomain` from a FilterDomain or a dict, checked for an input of width ``D``.
+
+    :class:`nmr_lite.model.NMR` checks its ``domain`` with it.
 
     Raises
     ------
@@ -142,6 +144,7 @@ def mirror_half_flaps(X, D):
 def ring_widths(X, D, used=None):
     """The width of each one-ring across the frame's x axis: ``max_t sqrt(y_t^2 + z_t^2)`` of ``v_j``, (n,).
 
+
     Examples
     --------
     >>> X = torch.zeros(1, 6, 9); X[0, :, :3] = torch.tensor([1.0, 0.02, 0.0])  # a sliver along x
@@ -155,6 +158,7 @@ def ring_widths(X, D, used=None):
 def flatness(X, D):
     """The largest ``|z|`` among all the 3-vectors of each input, (n,): 0 for a planar neighbourhood.
 
+
     Examples
     --------
     >>> X = torch.zeros(2, 6, 9); X[1, 3, 8] = -0.5
@@ -166,6 +170,8 @@ def flatness(X, D):
 
 def domain_of(inputs, D):
     """The :class:`FilterDomain` of half-flap inputs: their bound, thinnest and flattest.
+
+    :func:`nmr_lite.model.filter_domain` calls it.
 
     Parameters
     ----------
@@ -222,7 +228,8 @@ def extend_filter(filter, X, used, domain, D):
 
     Rules 1 and 2 act on the input before rule 3 measures it. Inside the
     domain (``w >= thinnest``, ``rho = 1``, ``z >= flattest``) the result is
-    ``filter(X, used)`` bit for bit.
+    ``filter(X, used)`` bit for bit; :meth:`nmr_lite.model.NMR.residual`
+    calls it.
 
     Parameters
     ----------

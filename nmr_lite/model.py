@@ -555,9 +555,8 @@ def filter_domain(model, meshes, levels=3):
 
     Each mesh is refined ``levels`` times by the filter as it is (a domain the
     network has is switched off), as in training: each level from the
-    previous level's output. Not used in the notebooks;
-    :func:`nmr_lite.api.record_domain` gives the shipped models theirs
-    (its topic: notebook 03).
+    previous level's output. :func:`nmr_lite.api.record_domain` gives the
+    shipped models theirs.
 
     Parameters
     ----------

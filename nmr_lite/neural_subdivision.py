@@ -111,8 +111,7 @@ def half_flap_flatness(X, D, rotate_features=False):
 
     The size is the farthest of ``v_j, v_k, v_l`` from ``v_i`` (as NMR's
     descriptor is divided by its longest half-edge, eqs. 2-4). 0 for a planar
-    half-flap: in its own frame z is the normal. Not used in the notebooks
-    (its topic: notebook 05).
+    half-flap: in its own frame z is the normal.
 
     Examples
     --------
@@ -134,7 +133,7 @@ def planar_displacements(mlp, X, y, D, rotate_features, flattest):
     (the fade of :func:`nmr_lite.domain.extend_filter`),
     the mirror negating every z of the input; latent outputs are kept. A
     planar half-flap is its own mirror image, so it gets no normal
-    displacement.
+    displacement. :meth:`NeuralSubdivision.half_flap_step` calls it.
 
     Parameters
     ----------
@@ -328,9 +327,8 @@ def flattest_half_flap(model, meshes, levels=3):
     Every mesh is refined ``levels`` times by the network without the
     flat-half-flap rule, as in training; the result is the smallest
     :func:`half_flap_flatness` of the inputs of its three MLPs, at least
-    :data:`nmr_lite.domain.DOMAIN_FLOOR`. Not used in the notebooks;
-    :func:`nmr_lite.api.record_domain` gives ``ns-fish`` its value
-    (its topic: notebook 05).
+    :data:`nmr_lite.domain.DOMAIN_FLOOR`. :func:`nmr_lite.api.record_domain`
+    gives ``ns-fish`` its value.
 
     Parameters
     ----------

@@ -104,7 +104,7 @@ def test_flat_grids_stay_flat(name):
 def test_flat_grids_keep_their_rims_straight(name, request):
     if name == "ns-fish":
         request.applymarker(pytest.mark.xfail(strict=True, reason="neural subdivision moves rims by absolute offsets "
-                                              "(0.028 on a unit grid, 17% of an edge): not scale-equivariant"))
+                                              "(0.037 on a unit grid, 22% of an edge): not scale-equivariant"))
     edge = 1 / 6  # grid(6)
     for label, (V, F, loop, is_open) in flat_shapes().items():
         if label.startswith("fan") or (is_open and not getattr(model(name), "boundary", False)):

@@ -53,7 +53,8 @@ from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
 from nmr_lite.data import load_pair, pair_files
 from nmr_lite.descriptor import feature_dim
 from nmr_lite.domain import flatness, half_flap_vectors, mirror_half_flaps, ring_widths
-from nmr_lite.mesh import boundary_loops, load_mesh
+from nmr_lite.mesh import boundary_loops
+from nmr_lite.mesh_io import load_mesh
 from nmr_lite.metrics import evaluate
 from nmr_lite.model import NMR
 from nmr_lite.shapes import sd_cylinder

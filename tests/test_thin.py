@@ -46,7 +46,7 @@ from benchmarks.bench_thin import (
 from nmr_lite.api import refine
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint, warm_start
 from nmr_lite.domain import FilterDomain, checked_domain, extend_filter
-from nmr_lite.mesh import load_mesh
+from nmr_lite.mesh_io import load_mesh
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
 

@@ -2,7 +2,8 @@
 
 One pair is one ``.npz`` file holding
 
-* ``V`` (nV0, 3) float32: the coarse mesh's positions,
+* ``V`` (nV0, 3) float32: the coarse mesh's positions (on the fine surface,
+  or where the decimation's quadrics placed them: :data:`PLACEMENTS`),
 * ``F`` (nF0, 3) int64: its faces,
 * ``gt`` (nV_L, 3) float32: ground-truth positions of every vertex of the
   L-times midpoint-subdivided mesh on the fine surface. Old vertices keep their
@@ -15,7 +16,9 @@ a unit cube before making data), computed as the authors' code does (float32,
 ``data_small`` was made. A training set is a folder of such files.
 
 :func:`make_pair` and :func:`make_training_set` make pairs from a fine mesh
-with successive self-parameterization (:mod:`nmr_lite.ssp`).
+with successive self-parameterization (:mod:`nmr_lite.ssp`);
+:func:`coarse_mesh` makes the coarse test inputs of every decimation style
+(:data:`COARSE_STYLES`).
 """
 
 import io
@@ -32,6 +35,23 @@ from nmr_lite.mesh import MeshError, check_arrays, edge_face_incidence, normaliz
 from nmr_lite.mesh_io import atomic_write, claim_output_folder, load_mesh
 from nmr_lite.ssp import decimate, map_to_fine
 from nmr_lite.topology import subdivision_barycentric
+
+PLACEMENTS = ("surface", "quadric")
+"""Where a training pair's coarse vertices sit (:func:`make_pair`).
+
+``"surface"``: at their correspondents on the fine surface (``V == gt[:nV0]``);
+``"quadric"``: where SSP's quadric decimation put them
+(:attr:`nmr_lite.ssp.Decimation.V`), off the surface, as quadric decimators
+(qslim, MeshLab's) leave them. The ground truth is the same either way.
+"""
+
+COARSE_STYLES = (*PLACEMENTS, "qslim", "meshlab")
+"""The decimation styles of a coarse test input (:func:`coarse_mesh`).
+
+The two SSP :data:`PLACEMENTS`, and two outside decimators: libigl's
+``igl.qslim`` and PyMeshLab's quadric edge collapse
+(``meshing_decimation_quadric_edge_collapse``, the ``data`` extra).
+"""
 
 
 class TrainingPair(NamedTuple):
@@ -295,7 +315,8 @@ def load_training_set(folder):
     return [load_pair(f) for f in pair_files(folder)]
 
 
-def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True):
+def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True,
+              placement="surface"):
     """One training pair: a coarse mesh and the fine-surface ground truth of its subdivisions.
 
     The fine mesh is first moved into its unit cube as the authors' code does
@@ -320,13 +341,17 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
     name : str
     progress : bool
         Show the decimation's progress bar.
+    placement : {"surface", "quadric"}
+        Where the coarse vertices sit (:data:`PLACEMENTS`): ``"surface"``, the
+        ground truth of the coarse vertices; ``"quadric"``, where the
+        decimation placed them. ``F`` and ``gt`` do not depend on it.
 
     Returns
     -------
     TrainingPair
-        ``V`` (float32) is the ground truth of the coarse vertices (on the fine
-        surface, ``V == gt[:nV0]``), ``F`` int64, ``gt`` float32, everything in
-        the fine mesh's unit cube.
+        ``V`` (float32): the coarse vertices as ``placement`` says
+        (``V == gt[:nV0]`` for ``"surface"``), ``F`` int64, ``gt`` float32,
+        everything in the fine mesh's unit cube.
 
     Raises
     ------
@@ -334,7 +359,8 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
         For arrays that are not a triangle mesh.
     nmr_lite.arguments.ArgumentError
         For another argument of the wrong type or out of range (``n_faces``
-        above the fine mesh's faces, ``levels`` below 0, an unknown ``method``).
+        above the fine mesh's faces, ``levels`` below 0, an unknown ``method``
+        or ``placement``).
 
     Examples
     --------
@@ -343,6 +369,54 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
     >>> pair = make_pair(ico.vertices, ico.faces, 40, levels=1, progress=False)
     >>> pair.V.shape, pair.F.shape, pair.gt.shape, bool((pair.gt[:len(pair.V)] == pair.V).all())
     ((22, 3), (40, 3), (82, 3), True)
+    >>> off = make_pair(ico.vertices, ico.faces, 40, levels=1, progress=False, placement="quadric")
+    >>> bool((off.gt == pair.gt).all()), bool((off.V == pair.V).all())  # same truth, coarse vertices moved
+    (True, False)
+    """
+    placement = check_str("placement", placement, PLACEMENTS)
+    return make_placed_pairs(V_fine, F_fine, n_faces, levels, seed, method, name, progress, (placement,))[placement]
+
+
+def _check_placements(placements):
+    """The placements asked for, each one of :data:`PLACEMENTS`, at least one."""
+    placements = tuple(check_str("placement", p, PLACEMENTS) for p in placements)
+    if not placements:
+        raise ArgumentError(f"placement: name at least one of {', '.join(map(repr, PLACEMENTS))}")
+    return placements
+
+
+def make_placed_pairs(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True,
+                      placements=PLACEMENTS):
+    """The training pairs of one decimation, one per placement of its coarse vertices.
+
+    What :func:`make_pair` makes, for every placement of ``placements`` at the
+    cost of one decimation: the pairs share ``F`` and ``gt`` and differ in
+    ``V``. :func:`make_pair` calls it.
+
+    Parameters
+    ----------
+    V_fine, F_fine, n_faces, levels, seed, method, name, progress
+        As for :func:`make_pair`.
+    placements : sequence of str
+        Some of :data:`PLACEMENTS`.
+
+    Returns
+    -------
+    dict
+        placement -> :class:`TrainingPair`.
+
+    Raises
+    ------
+    MeshError, nmr_lite.arguments.ArgumentError
+        As :func:`make_pair` (and for no placement).
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> ico = trimesh.creation.icosphere(1)  # 80 faces
+    >>> pairs = make_placed_pairs(ico.vertices, ico.faces, 40, levels=1, progress=False)
+    >>> [(p, pair.V.shape, pair.gt.shape) for p, pair in pairs.items()]
+    [('surface', (22, 3), (82, 3)), ('quadric', (22, 3), (82, 3))]
     """
     name = check_str("name", name)
     V_fine, F_fine = check_arrays(V_fine, F_fine, name)
@@ -351,6 +425,7 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
         raise ArgumentError(f"n_faces must be at most the fine mesh's {len(F_fine)} faces, got {n_faces}")
     seed = None if seed is None else check_int("seed", seed, minimum=0)
     method, progress = check_str("method", method, ("ssp", "project")), check_bool("progress", progress)
+    placements = _check_placements(placements)
     Vn = normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
     dec = decimate(Vn, F_fine, n_faces, seed=seed, progress=progress)
     face_ids, W, _, _ = subdivision_barycentric(dec.F, levels)
@@ -362,7 +437,8 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
         mid = np.einsum("kc,kcd->kd", W, Vc[dec.F[face_ids]])
         gt = igl.point_mesh_squared_distance(mid, Vn, F_fine)[2]
         gt[:nc] = Vc
-    return TrainingPair(name, gt[:nc].astype(np.float32), dec.F, gt.astype(np.float32), levels)
+    V = {"surface": gt[:nc], "quadric": dec.V}
+    return {p: TrainingPair(name, V[p].astype(np.float32), dec.F, gt.astype(np.float32), levels) for p in placements}
 
 
 def face_counts(n_faces, spread, count, rng):
@@ -393,7 +469,7 @@ def face_counts(n_faces, spread, count, rng):
 
 
 def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, seed=0, method="ssp",
-                      face_spread=0.1, prefix=None, progress=True, overwrite=False):
+                      face_spread=0.1, prefix=None, progress=True, overwrite=False, placement="surface"):
     """Write ``n_pairs`` random decimations of one fine mesh as training pairs.
 
     ``nmr-lite make-data --from-mesh`` calls it.
@@ -419,6 +495,9 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     overwrite : bool
         Replace the pairs (``*.npz``) already in ``out_dir``; without it they
         are an error, so new and stale pairs never mix.
+    placement : str or sequence of str
+        :data:`PLACEMENTS` of the coarse vertices (:func:`make_pair`); with
+        several, pair ``k`` takes ``placement[k % len(placement)]``.
 
     Returns
     -------
@@ -430,7 +509,7 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     MeshError
         For an invalid fine mesh, or ``n_faces`` not below its face count.
     nmr_lite.arguments.ArgumentError
-        For an argument of the wrong type or out of range.
+        For an argument of the wrong type or out of range (an unknown ``placement``).
     ValueError
         If ``out_dir`` already holds pairs and ``overwrite`` is False.
     nmr_lite.mesh_io.WriteError
@@ -460,6 +539,7 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
         raise ArgumentError(f"fine_mesh must be a mesh file or a (V, F) pair, got {type(fine_mesh).__name__}")
     if n_faces >= len(F):
         raise MeshError(f"{prefix}: asked for {n_faces}-face coarse meshes of a mesh with only {len(F)} faces")
+    placements = _check_placements([placement] if isinstance(placement, str) else placement)
     out_dir = Path(out_dir)
     claim_output_folder(out_dir, ["*.npz"], overwrite)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -467,15 +547,16 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     paths = []
     for k in range(n_pairs):
         name = f"{prefix}_{k:03d}"
-        pair = make_pair(V, F, int(counts[k]), levels, seed=seed + k, method=method, name=name, progress=progress)
+        pair = make_pair(V, F, int(counts[k]), levels, seed=seed + k, method=method, name=name, progress=progress,
+                         placement=placements[k % len(placements)])
         path = out_dir / f"{name}.npz"
         save_pair(path, pair, overwrite=False)  # the folder was claimed: a pair another run writes is an error
         paths.append(path)
     return paths
 
 
-def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
-    """A coarse test input: SSP decimation with its vertices mapped onto the fine surface.
+def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False, style="surface"):
+    """A coarse test input in one decimation style, in the fine mesh's unit cube.
 
     :func:`nmr_lite.datasets.make_data_small` makes the test shapes and poses
     with it.
@@ -486,16 +567,33 @@ def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
     F_fine : (nF, 3) int array
     n_faces : int
     seed : int or None
+        SSP's collapse order (the outside decimators are deterministic).
     progress : bool
+    style : str
+        One of :data:`COARSE_STYLES`: ``"surface"`` (SSP decimation, its
+        vertices mapped onto the fine surface), ``"quadric"`` (SSP, vertices
+        where its quadrics put them), ``"qslim"`` (``igl.qslim``) or
+        ``"meshlab"`` (PyMeshLab's quadric edge collapse, keeping the topology
+        and the face orientations, quality threshold 0.3, optimal placement).
 
     Returns
     -------
     V : (nVc, 3) float64 array
-        In the fine mesh's unit cube (through float32, as :func:`make_pair`).
+        In the fine mesh's unit cube (through float32 for the SSP styles, as :func:`make_pair`).
     F : (nFc, 3) int64 array
     V_fine : (nV, 3) float64 array
         The fine mesh in its unit cube, computed in float32 as the authors'
         code does (``normalize_unit_cube(V_fine, authors=True)``), then cast.
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        For an unknown style, and as :func:`make_pair`.
+    MeshError
+        For arrays that are not a triangle mesh, or if an outside decimator returns a mesh that is not manifold or
+        oriented, or misses ``n_faces`` by more than 2%.
+    ImportError
+        For ``"meshlab"`` without PyMeshLab (``pip install -e '.[data]'``).
 
     Examples
     --------
@@ -504,6 +602,27 @@ def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False):
     >>> V, F, V_fine = coarse_mesh(ico.vertices, ico.faces, 40)
     >>> V.shape, F.shape, V_fine.shape, float(V_fine.min()), float(V_fine.max())
     ((22, 3), (40, 3), (42, 3), 0.0, 1.0)
+    >>> coarse_mesh(ico.vertices, ico.faces, 40, style="qslim")[1].shape
+    (40, 3)
     """
-    pair = make_pair(V_fine, F_fine, n_faces, levels=0, seed=seed, progress=progress)
-    return pair.V.astype(np.float64), pair.F, normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
+    style = check_str("style", style, COARSE_STYLES)
+    if style in PLACEMENTS:
+        pair = make_pair(V_fine, F_fine, n_faces, levels=0, seed=seed, progress=progress, placement=style)
+        return pair.V.astype(np.float64), pair.F, normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)
+    V_fine, F_fine = check_arrays(V_fine, F_fine, "fine mesh")
+    n_faces = check_int("n_faces", n_faces, minimum=1)
+    Vn = normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
+    if style == "qslim":
+        V, F = igl.qslim(Vn, F_fine, n_faces)[:2]
+    else:
+        import pymeshlab  # the data extra: imported only where it is used
+        meshes = pymeshlab.MeshSet()
+        meshes.add_mesh(pymeshlab.Mesh(Vn, F_fine))
+        meshes.meshing_decimation_quadric_edge_collapse(targetfacenum=n_faces, preservetopology=True,
+                                                        preservenormal=True, optimalplacement=True)
+        V, F = meshes.current_mesh().vertex_matrix(), meshes.current_mesh().face_matrix()
+    V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+    validate_mesh(V, F, f"{style} decimation to {n_faces} faces", allow_boundary=True)
+    if abs(len(F) - n_faces) > 0.02 * n_faces:
+        raise MeshError(f"{style} decimation to {n_faces} faces stopped at {len(F)} faces")
+    return V, F, Vn

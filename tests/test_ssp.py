@@ -19,6 +19,7 @@ from nmr_lite.data import (
     level_vertex_counts,
     load_training_set,
     make_pair,
+    make_placed_pairs,
     make_training_set,
 )
 from nmr_lite.mesh import boundary_loops, MeshError, normalize_unit_cube, validate_mesh
@@ -211,6 +212,51 @@ def test_coarse_mesh_and_pose_files(tmp_path):
         assert np.array_equal(Gc, Fc) and np.array_equal(Gg, F)
         # the coarse mesh was posed with the same map as the fine one: it still lies on it
         assert np.sqrt(igl.point_mesh_squared_distance(Wc, Wg, Gg)[0].max()) < 0.02, name
+
+
+def test_quadric_placement_keeps_the_exact_ground_truth(pair):
+    """The two placements of one decimation: the same faces and truth; coarse vertices on or off the surface."""
+    name, V, F, p = pair
+    pairs = make_placed_pairs(V, F, 160, levels=3, seed=1, progress=False)
+    surface, quadric = pairs["surface"], pairs["quadric"]
+    assert np.array_equal(surface.V, p.V) and np.array_equal(surface.gt, p.gt)  # make_pair's pair
+    assert np.array_equal(quadric.F, p.F) and np.array_equal(quadric.gt, p.gt)
+    Vn = normalize_unit_cube(V, authors=True)[0].astype(np.float64)
+    dec = ssp.decimate(Vn, F, 160, seed=1, progress=False)
+    assert np.array_equal(quadric.V, dec.V.astype(np.float32))  # where the collapses placed them
+    off = np.sqrt(igl.point_mesh_squared_distance(quadric.V.astype(np.float64), Vn, F)[0])
+    edge = np.linalg.norm(np.diff(quadric.V[quadric.F[:, :2]], axis=1), axis=2).mean()
+    assert np.median(off) > 1e-3 * edge, name  # off the fine surface, as a quadric decimator leaves them
+    assert off.max() < 0.2 * edge, name  # and near it
+    for level, flipped in enumerate(flipped_fractions(quadric), 1):  # measured against the quadric-placed faces
+        assert flipped <= 0.002, f"{name} level {level}: {flipped:.2%} of the subfaces flipped"
+
+
+def test_placement_in_training_sets(tmp_path):
+    V, F = MESHES["sphere"]
+    paths = make_training_set((V, F), tmp_path / "both", n_pairs=2, n_faces=150, levels=1, seed=7,
+                              placement=("surface", "quadric"), progress=False)
+    on, off = load_training_set(tmp_path / "both")
+    assert [path.name for path in paths] == ["mesh_000.npz", "mesh_001.npz"]
+    assert np.array_equal(on.V, on.gt[: len(on.V)]) and not np.array_equal(off.V, off.gt[: len(off.V)])
+    with pytest.raises(ValueError, match="unknown placement"):
+        make_training_set((V, F), tmp_path / "x", n_pairs=1, n_faces=150, placement="nearest", progress=False)
+    with pytest.raises(ValueError, match="unknown placement"):
+        make_pair(V, F, 150, placement="middle", progress=False)
+
+
+@pytest.mark.parametrize("style", ["qslim", "meshlab"])
+def test_outside_decimators_give_valid_inputs_near_the_fine_surface(style):
+    for name, (V, F) in MESHES.items():
+        Vc, Fc, Vn = coarse_mesh(V, F, 300, style=style)
+        validate_mesh(Vc, Fc, f"{style} {name}")
+        assert abs(len(Fc) - 300) <= 6 and Vn.min() == 0 and Vn.max() == 1
+        assert len(Vc) - len(Fc) // 2 == len(V) - len(F) // 2  # V - E + F: the genus survives
+        d = np.sqrt(igl.point_mesh_squared_distance(Vc, Vn, F)[0])
+        edge = np.linalg.norm(np.diff(Vc[Fc[:, :2]], axis=1), axis=2).mean()
+        assert np.median(d) > 1e-3 * edge and d.max() < 0.2 * edge, (style, name)  # off the surface, near it
+    with pytest.raises(ValueError, match="unknown style"):
+        coarse_mesh(V, F, 300, style="blender")
 
 
 # ---------------------------------------------------------------- meshes with boundary

@@ -138,6 +138,35 @@ def save_checkpoint(path, model, overwrite=True, **metadata):
                       "state_dict": model.state_dict(), "metadata": metadata}, overwrite)
 
 
+def training_epochs(metadata):
+    """The epochs of a trained checkpoint: of its weights, the best one, run, and configured.
+
+    Checkpoints of :func:`nmr_lite.train.train` record all four; older ones
+    recorded only the epoch of their weights (``epochs_done``), so their best
+    epoch and epochs run are None (unknown), as in the shipped models.
+
+    Parameters
+    ----------
+    metadata : dict
+        A loaded network's ``metadata`` (:func:`load_checkpoint`).
+
+    Returns
+    -------
+    dict
+        ``epoch``, ``best_epoch``, ``epochs_run``, ``epochs_configured`` (int or None).
+
+    Examples
+    --------
+    >>> training_epochs({"epoch": 62, "best_epoch": 62, "epochs_run": 162, "epochs_configured": 500})
+    {'epoch': 62, 'best_epoch': 62, 'epochs_run': 162, 'epochs_configured': 500}
+    >>> training_epochs({"epochs_done": 62, "train_config": {"epochs": 500}})  # an older checkpoint
+    {'epoch': 62, 'best_epoch': None, 'epochs_run': None, 'epochs_configured': 500}
+    """
+    return {"epoch": metadata.get("epoch", metadata.get("epochs_done")), "best_epoch": metadata.get("best_epoch"),
+            "epochs_run": metadata.get("epochs_run"),
+            "epochs_configured": metadata.get("epochs_configured", metadata.get("train_config", {}).get("epochs"))}
+
+
 def save_torch(path, obj, overwrite=True):
     """``torch.save`` through :func:`nmr_lite.mesh_io.atomic_write`: an interrupted save leaves the old file whole.
 

@@ -156,8 +156,9 @@ def _train_command(args):
     config = config_from_arguments(args, TrainConfig)
     result = train(config, args.data_dir, args.val, args.output, resume=args.resume, overwrite=args.overwrite)
     if int(os.environ.get("RANK", 0)) == 0:
-        print(f"best epoch {result.best_epoch}: loss {result.best_loss:.6g}; wrote {result.run_dir}/best.pt, "
-              f"last.pt, history.csv")
+        early = " (stopped early: no improvement for --patience epochs)" if len(result.history) < config.epochs else ""
+        print(f"best epoch {result.best_epoch} of {len(result.history)} run, {config.epochs} configured{early}: "
+              f"loss {result.best_loss:.6g}; wrote {result.run_dir}/best.pt, last.pt, history.csv")
 
 
 def _eval_command(args):

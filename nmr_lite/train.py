@@ -16,8 +16,11 @@ that is the recursive refinement the paper trains, and it is kept.
 
 A run writes into its folder: ``history.csv`` / ``history.json`` (losses per
 level, train and validation, every epoch), ``best.pt`` (lowest validation
-loss) and ``last.pt`` (both load with :func:`nmr_lite.load_checkpoint`), and
-``resume.pt`` (optimizer and scheduler state for ``resume=True``).
+loss) and ``last.pt`` (both load with :func:`nmr_lite.load_checkpoint`; their
+metadata name the epoch of their weights, the best epoch, the epochs run and
+the epochs configured), and ``resume.pt`` (optimizer and scheduler state for
+``resume=True``). With ``patience`` the run stops once validation has not
+improved for that many epochs.
 
 Under ``torchrun`` (``WORLD_SIZE`` set) the same code trains with
 DistributedDataParallel: every rank takes its share of the meshes of each
@@ -58,6 +61,7 @@ from nmr_lite.arguments import (
 )
 from nmr_lite.checkpoint import (
     load_resume,
+    read_checkpoint,
     read_resume,
     save_checkpoint,
     save_torch,
@@ -108,6 +112,10 @@ class TrainConfig:
         ``boundary``, ...).
     epochs : int
         Total epochs (500).
+    patience : int
+        Stop early once the validation loss (the training loss without a
+        validation set) has not improved for this many epochs; ``best.pt``
+        keeps the best epoch. 0 (the default) runs every epoch.
     lr, step, gamma : float, int, float
         Adam's learning rate (0.002), multiplied by ``gamma`` (0.5) every ``step`` (100) epochs.
     levels : int
@@ -147,6 +155,8 @@ class TrainConfig:
     model: str = field(default="nmr", metadata={"help": "nmr, or ns (neural subdivision)", "choices": MODELS})
     model_kwargs: dict = field(default_factory=dict, metadata={"options": NETWORK_OPTIONS, "flags": NETWORK_FLAGS})
     epochs: int = field(default=500, metadata={"help": "total epochs"})
+    patience: int = field(default=0, metadata={"help": "stop when validation has not improved for this many epochs "
+                                                        "(0: never stop early)"})
     lr: float = field(default=0.002, metadata={"help": "Adam's learning rate"})
     step: int = field(default=100, metadata={"help": "epochs between learning-rate decays"})
     gamma: float = field(default=0.5, metadata={"help": "learning-rate decay factor"})
@@ -181,6 +191,7 @@ class TrainConfig:
         for name in ("epochs", "step", "levels", "batch_meshes"):
             check_int(name, getattr(self, name), minimum=1)
         check_int("seed", self.seed, minimum=0)
+        check_int("patience", self.patience, minimum=0)
         check_real("lr", self.lr, positive=True)
         check_real("gamma", self.gamma, positive=True)
         check_str("init", self.init)
@@ -464,14 +475,16 @@ def write_history(run_dir, history, overwrite=True):
     atomic_write(run_dir / "history.csv", text.getvalue().encode(), overwrite)
 
 
-def _checkpoint_metadata(config, data, epoch, loss_value):
-    return {"train_config": asdict(config), "data": data, "epochs_done": epoch, "seed": config.seed,
-            "loss": loss_value, "nmr_lite_version": version("nmr_lite"), "torch_version": str(torch.__version__),
+def _checkpoint_metadata(config, data, epoch, loss_value, best_epoch, epochs_run):
+    """A checkpoint's metadata: weights of ``epoch``, the run's best epoch so far, the epochs run and configured."""
+    return {"train_config": asdict(config), "data": data, "epoch": epoch, "best_epoch": best_epoch,
+            "epochs_run": epochs_run, "epochs_configured": config.epochs, "seed": config.seed, "loss": loss_value,
+            "nmr_lite_version": version("nmr_lite"), "torch_version": str(torch.__version__),
             "torch_threads": torch.get_num_threads()}
 
 
 def _resume_state(run_dir, config, data):
-    """Load ``resume.pt`` (every field checked) and check it belongs to the same run (all settings but ``epochs`` and ``device``)."""
+    """Load ``resume.pt`` (every field checked) and check it belongs to the same run (all settings but ``epochs``, ``patience`` and ``device``)."""
     path = Path(run_dir) / "resume.pt"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: nothing to resume (no resume.pt in the run folder)")
@@ -479,7 +492,7 @@ def _resume_state(run_dir, config, data):
     saved = state["train_config"]
     for f in fields(TrainConfig):
         before = saved.get(f.name, f.default)  # a field added since the run started has its default
-        if f.name not in ("epochs", "device") and before != getattr(config, f.name):
+        if f.name not in ("epochs", "patience", "device") and before != getattr(config, f.name):
             raise ValueError(f"{path}: run was trained with {f.name}={before!r}, "
                              f"resuming with {getattr(config, f.name)!r}")
     def contents(fingerprints):  # what the data is, not where it lies: a moved folder still resumes
@@ -489,6 +502,18 @@ def _resume_state(run_dir, config, data):
         raise ValueError(f"{path}: run was trained on other data ({state['data']['train']['path']}, "
                          f"sha256 {state['data']['train']['sha256'][:12]}); the data changed")
     return state
+
+
+def _patience_ran_out(config, epochs_run, best_epoch):
+    """Whether ``config.patience`` epochs have passed since the best one (never with patience 0)."""
+    return config.patience > 0 and epochs_run - best_epoch >= config.patience
+
+
+def _record_epochs_run(path, epochs_run):
+    """Write into ``best.pt`` how many epochs the run has run (its weights stay those of the best epoch)."""
+    ckpt = read_checkpoint(path)
+    ckpt["metadata"]["epochs_run"] = epochs_run
+    save_torch(path, ckpt)
 
 
 RUN_FILES = ("best.pt", "last.pt", "resume.pt", "history.csv", "history.json")
@@ -524,7 +549,8 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
         The run folder (created).
     resume : bool
         Continue the run in ``out_dir`` from its ``resume.pt`` up to
-        ``config.epochs``; the result equals an uninterrupted run.
+        ``config.epochs`` (or until ``config.patience`` stops it); the result
+        equals an uninterrupted run.
     progress : bool
         Show a tqdm bar with the current losses.
     overwrite : bool
@@ -596,12 +622,17 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
                 history, best_epoch, best_loss, start = (state["history"], state["best_epoch"],
                                                          state["best_loss"], state["epochs_done"])
             net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+            stop = torch.tensor([float(_patience_ran_out(config, start, best_epoch))], device=device)
             if rank == 0:
                 _claim_run_folder(run_dir, resume, overwrite)
                 run_dir.mkdir(parents=True, exist_ok=True)
             bar = tqdm(range(start, config.epochs), initial=start, total=config.epochs,
                        desc=f"train {config.model}", disable=not progress or rank != 0)
             for epoch in bar:
+                if world > 1:
+                    dist.broadcast(stop, 0)  # rank 0 validates, so it decides when to stop early
+                if stop.item():
+                    break
                 tic = time.perf_counter()
                 order = epoch_order(len(train_set), epoch, config.seed, rank, world)
                 batches = (collate([train_set[i] for i in order[j:j + config.batch_meshes]])
@@ -624,16 +655,20 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
                 history.append(row)
                 score = row["val"] if val_batches else row["train"]
                 bar.set_postfix(loss=f"{row['train']:.3g}", **({"val": f"{row['val']:.3g}"} if val_batches else {}))
-                meta = _checkpoint_metadata(config, data, epoch + 1, score)
                 replace = resume or epoch > start  # a new run claims its files: of two runs in one folder, one writes
                 if score < best_loss:
                     best_epoch, best_loss = epoch + 1, score
-                    save_checkpoint(run_dir / "best.pt", model, replace, **meta)
+                    save_checkpoint(run_dir / "best.pt", model, replace,
+                                    **_checkpoint_metadata(config, data, epoch + 1, score, best_epoch, epoch + 1))
+                meta = _checkpoint_metadata(config, data, epoch + 1, score, best_epoch, epoch + 1)
                 save_checkpoint(run_dir / "last.pt", model, replace, **meta)
                 save_torch(run_dir / "resume.pt", {
                     "model": model.state_dict(), "optimizer": optimizer.state_dict(),
-                    "scheduler": scheduler.state_dict(), "history": history, "best_epoch": best_epoch,
-                    "best_loss": best_loss, **meta}, replace)
+                    "scheduler": scheduler.state_dict(), "history": history, "best_loss": best_loss,
+                    "epochs_done": epoch + 1, **meta}, replace)
+                if best_epoch != epoch + 1:
+                    _record_epochs_run(run_dir / "best.pt", epoch + 1)
+                stop[0] = float(_patience_ran_out(config, epoch + 1, best_epoch))
                 write_history(run_dir, history, replace)
                 if on_epoch is not None:
                     on_epoch(history)

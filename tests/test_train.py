@@ -2,6 +2,7 @@ import json
 import os
 import random
 import socket
+from dataclasses import replace
 
 import matplotlib
 import numpy as np
@@ -12,11 +13,11 @@ import trimesh
 
 from nmr_lite import load_checkpoint, save_mesh
 from nmr_lite.ablations import run_ablations, variant_config
-from nmr_lite.checkpoint import CheckpointError
+from nmr_lite.checkpoint import CheckpointError, training_epochs
 from nmr_lite.cli import main
 from nmr_lite.data import load_pair, save_pair
 from nmr_lite.mesh import MeshError
-from nmr_lite.topology import subdivision_levels
+from nmr_lite.topology import midpoint_subdivide, subdivision_levels
 from nmr_lite.train import (
     TrainConfig,
     build_model,
@@ -62,7 +63,12 @@ def test_training_lowers_the_loss_and_writes_the_run(data, tmp_path):
     assert json.loads((tmp_path / "run" / "history.json").read_text()) == h
     assert (tmp_path / "run" / "history.csv").read_text().splitlines()[0].startswith("epoch,lr,train,train_L1")
     best = load_checkpoint(tmp_path / "run" / "best.pt")
-    assert best.metadata["epochs_done"] == result.best_epoch
+    assert best.metadata["epoch"] == best.metadata["best_epoch"] == result.best_epoch
+    assert best.metadata["epochs_run"] == best.metadata["epochs_configured"] == 8
+    last = load_checkpoint(tmp_path / "run" / "last.pt").metadata
+    assert (last["epoch"], last["best_epoch"], last["epochs_run"]) == (8, result.best_epoch, 8)
+    assert training_epochs(best.metadata) == {"epoch": result.best_epoch, "best_epoch": result.best_epoch,
+                                              "epochs_run": 8, "epochs_configured": 8}
     assert best.metadata["loss"] == pytest.approx(min(row["val"] for row in h))
     assert best.metadata["data"]["train"]["files"] == 4 and len(best.metadata["data"]["train"]["sha256"]) == 64
     assert best.metadata["torch_version"] == torch.__version__ and best.metadata["seed"] == 0
@@ -148,6 +154,51 @@ def test_resume_continues_exactly(data, tmp_path):
         train(small(), *data, tmp_path / "never", resume=True, progress=False)
 
 
+def flat_set(folder, n):
+    """Validation pairs whose truth is plain midpoint subdivision: training on the ellipsoids makes them worse."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for i in range(n):
+        pair = ellipsoid_pair(f"f{i}", 200 + i)
+        V, F = pair.V.astype(np.float64), pair.F
+        for _ in range(pair.levels):
+            V, F, _ = midpoint_subdivide(V, F)
+        save_pair(folder / f"f{i}.npz", pair._replace(gt=V.astype(np.float32)))
+    return folder
+
+
+@pytest.fixture
+def worsening(tmp_path):
+    return write_set(tmp_path / "train", 4), flat_set(tmp_path / "flat", 2)
+
+
+def test_patience_stops_early_and_keeps_the_best_epoch(worsening, tmp_path, capsys):
+    config = small(epochs=40, step=40, lr=0.01, patience=3)
+    result = train(config, *worsening, tmp_path / "run", progress=False)
+    val = [row["val"] for row in result.history]
+    assert len(val) == result.best_epoch + 3 < 40, val  # stopped 3 epochs after the best
+    assert val[result.best_epoch - 1] == min(val) == result.best_loss
+    assert min(val[result.best_epoch:]) >= result.best_loss  # no improvement in the last 3
+    best = load_checkpoint(tmp_path / "run" / "best.pt")
+    assert training_epochs(best.metadata) == {"epoch": result.best_epoch, "best_epoch": result.best_epoch,
+                                              "epochs_run": len(val), "epochs_configured": 40}
+    assert training_epochs(load_checkpoint(tmp_path / "run" / "last.pt").metadata)["epoch"] == len(val)
+    # best.pt holds the weights the best epoch ended with: a run of that many epochs ends with them
+    short = train(replace(config, epochs=result.best_epoch, patience=0), *worsening, tmp_path / "short",
+                  progress=False)
+    assert same(weights(best), weights(short.model))
+    # resuming a run that stopped early trains no further; more patience continues it
+    again = train(config, *worsening, tmp_path / "run", resume=True, progress=False)
+    assert len(again.history) == len(val)
+    more = train(replace(config, patience=5), *worsening, tmp_path / "run", resume=True, progress=False)
+    assert len(more.history) == min(40, more.best_epoch + 5) > len(val)
+    run = tmp_path / "cli"
+    assert main(["train", str(worsening[0]), "--val", str(worsening[1]), "-o", str(run), "--epochs", "40",
+                 "--step", "40", "--levels", "2", "--batch-meshes", "2", "--lr", "0.01", "--patience", "3"]) == 0
+    assert f"best epoch {result.best_epoch} of {len(val)} run, 40 configured (stopped early" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="patience must be at least 0"):
+        train(small(patience=-1), *worsening, tmp_path / "bad", progress=False)
+
+
 def test_bad_data_and_config_are_named(data, tmp_path):
     with pytest.raises(MeshError, match="e0.npz: ground truth for 2 levels, training asks for 3"):
         train(small(levels=3), *data, tmp_path / "run", progress=False)
@@ -182,22 +233,34 @@ def test_quick_config_runs_a_short_recipe(data, tmp_path):
     assert result.history[0]["lr"] == quick_config().lr and result.history[-1]["lr"] < quick_config().lr
 
 
-def _ddp_worker(rank, port, data, out):
+def _ddp_worker(rank, port, data, out, overrides):
     os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), WORLD_SIZE="2", RANK=str(rank),
                       LOCAL_RANK=str(rank))
     torch.set_num_threads(1)
-    result = train(small(epochs=2), data[0], data[1], out / "run", progress=False)
+    result = train(small(**{"epochs": 2, **overrides}), data[0], data[1], out / "run", progress=False)
     torch.save(result.model.state_dict(), out / f"rank{rank}.pt")
 
 
-def test_ddp_replicas_stay_identical(data, tmp_path):
+def _run_ddp(data, out, **overrides):
+    """Train on two ranks (``small(**overrides)``); the two replicas' final weights."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     # spawn, as torchrun starts fresh processes: a forked child can hang in a thread pool (OpenMP, the sparse
     # products of nmr_lite.operators) that the parent had started
-    mp.start_processes(_ddp_worker, args=(port, data, tmp_path), nprocs=2, start_method="spawn")
-    r0, r1 = (torch.load(tmp_path / f"rank{r}.pt", weights_only=True) for r in range(2))
+    mp.start_processes(_ddp_worker, args=(port, data, out, overrides), nprocs=2, start_method="spawn")
+    return [torch.load(out / f"rank{r}.pt", weights_only=True) for r in range(2)]
+
+
+def test_ddp_stops_early_on_every_rank(worsening, tmp_path):
+    r0, r1 = _run_ddp(worsening, tmp_path, epochs=40, step=40, lr=0.01, patience=2)  # a rank left behind would hang
+    assert same(r0, r1)
+    epochs = training_epochs(load_checkpoint(tmp_path / "run" / "last.pt").metadata)
+    assert epochs["epochs_run"] == epochs["best_epoch"] + 2 < 40
+
+
+def test_ddp_replicas_stay_identical(data, tmp_path):
+    r0, r1 = _run_ddp(data, tmp_path)
     assert same(r0, r1)
     assert same(r0, weights(load_checkpoint(tmp_path / "run" / "last.pt")))  # only rank 0 wrote files
     single = train(small(epochs=2), *data, tmp_path / "single", progress=False)

@@ -24,8 +24,8 @@ from nmr_lite.checkpoint import (
     CheckpointError,
     load_checkpoint,
 )
-from nmr_lite.data import make_training_set
-from nmr_lite.datasets import SETS, make_data_small
+from nmr_lite.data import COARSE_STYLES, PLACEMENTS, make_training_set
+from nmr_lite.datasets import REAL_SETS, SETS, make_data_small, make_real_data
 from nmr_lite.mesh import MeshError
 from nmr_lite.mesh_io import STL_NOTE, check_output_path, load_mesh, save_mesh
 from nmr_lite.subdivision import SCHEMES
@@ -172,18 +172,40 @@ def _eval_command(args):
 
 
 def _make_data_command(args):
-    """``nmr-lite make-data``: the built-in dataset, or pairs from the user's own fine mesh."""
+    """``nmr-lite make-data``: the built-in dataset, pairs from the user's own fine mesh, or the real-mesh dataset."""
     start = time.perf_counter()
+    if args.source and args.from_mesh:
+        raise ValueError("--source (the real-mesh dataset) and --from-mesh (one mesh of yours) exclude each other")
+    if not args.source and (args.styles or args.test_faces or args.split):
+        raise ValueError("--styles, --test-faces and --split apply to the real-mesh dataset (--source) only")
+    parts = REAL_SETS if args.source else SETS
+    wrong = [name for name in args.only or () if name not in parts]
+    if wrong:
+        raise ValueError(f"--only {' '.join(wrong)}: not a part of this dataset; choose from {', '.join(parts)}")
     if args.from_mesh:
-        paths = make_training_set(args.from_mesh, args.out, n_pairs=args.pairs, n_faces=args.faces,
-                                  levels=args.levels, seed=args.seed, method=args.method, overwrite=args.overwrite)
+        paths = make_training_set(args.from_mesh, args.out, n_pairs=args.pairs or 10, n_faces=args.faces,
+                                  levels=args.levels, seed=args.seed, method=args.method, overwrite=args.overwrite,
+                                  placement=args.placement or "surface")
         print(f"wrote {len(paths)} training pairs ({args.method}) to {args.out} in {time.perf_counter() - start:.1f} s")
+        return
+    if args.method != "ssp":
+        raise ValueError("--method project applies to --from-mesh only; the datasets use SSP")
+    if args.source:
+        counts, skipped = make_real_data(args.out, args.source, n_faces=args.faces, test_faces=args.test_faces or 800,
+                                         pairs=args.pairs or 2, levels=args.levels,
+                                         placements=args.placement or PLACEMENTS, styles=args.styles or COARSE_STYLES,
+                                         sets=args.only or tuple(REAL_SETS), split=args.split, workers=args.workers,
+                                         seed=args.seed, overwrite=args.overwrite)
+        for where, why in skipped:
+            print(f"skipped {where}: {why}")
+        print(f"skipped {len(skipped)}; listed with the meshes used in {args.out}/real_corpus.csv")
     else:
-        if args.method != "ssp":
-            raise ValueError("--method project applies to --from-mesh only; the built-in dataset uses SSP")
-        counts = make_data_small(args.out, n_faces=args.faces, levels=args.levels, sets=args.only, workers=args.workers,
-                                 seed=args.seed, overwrite=args.overwrite)
-        print(f"wrote {counts} to {args.out} in {time.perf_counter() - start:.1f} s")
+        if args.placement:
+            raise ValueError("--placement applies to --from-mesh and --source; the built-in dataset's pairs lie on the "
+                             "surface")
+        counts = make_data_small(args.out, n_faces=args.faces, levels=args.levels, sets=args.only or tuple(SETS),
+                                 workers=args.workers, seed=args.seed, overwrite=args.overwrite)
+    print(f"wrote {counts} to {args.out} in {time.perf_counter() - start:.1f} s")
 
 
 def _ablations_command(args):
@@ -252,17 +274,31 @@ def build_parser():
     p.add_argument("--overwrite", action="store_true", help="replace an earlier evaluation in --output")
     p.set_defaults(func=_eval_command)
 
-    p = sub.add_parser("make-data", help="make training pairs with SSP: the built-in fish dataset, or from your own fine mesh")
+    p = sub.add_parser("make-data", help="make training pairs with SSP: the built-in fish dataset, from your own fine "
+                                         "mesh, or from installed real meshes")
     p.add_argument("out", help="output folder (e.g. data_small)")
     p.add_argument("--from-mesh", help="a closed fine mesh of yours: write --pairs random decimations of it to OUT")
-    p.add_argument("--pairs", type=int, default=10, help="pairs to make with --from-mesh")
-    p.add_argument("--faces", type=int, default=500, help="coarse face count (pairs spread it by +-10%%, the fish set by +-20%%)")
+    p.add_argument("--source", action="append", metavar="PATH",
+                   help="a folder or .tar.gz of real meshes (e.g. /usr/share/doc/libcgal-dev/data.tar.gz of "
+                        "libcgal-demo; repeatable): make the real-mesh dataset of nmr_lite/real_split.csv")
+    p.add_argument("--split", help="with --source: a split table of your own (CSV laid out as nmr_lite/real_split.csv)")
+    p.add_argument("--pairs", type=int, help="pairs to make with --from-mesh (default 10); decimations per training "
+                                             "and validation mesh with --source (default 2)")
+    p.add_argument("--faces", type=int, default=500, help="coarse face count (pairs spread it by +-10%%, the fish set and "
+                                                          "the real pairs by +-20%%)")
+    p.add_argument("--test-faces", type=int, help="coarse face count of the real test inputs (default 800)")
     p.add_argument("--levels", type=int, default=3, help="subdivision levels of the ground truth")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--method", default="ssp", choices=["ssp", "project"], help="ground truth by the SSP map or by closest points")
-    p.add_argument("--workers", type=int, default=2, help="processes for the built-in dataset")
-    p.add_argument("--only", nargs="+", choices=list(SETS), default=list(SETS),
-                   help="make only these parts of the built-in dataset (default: all)")
+    p.add_argument("--placement", nargs="+", choices=PLACEMENTS,
+                   help="where the pairs' coarse vertices sit: on the fine surface, or at the decimation's quadric "
+                        "optimum (default: surface with --from-mesh, both with --source)")
+    p.add_argument("--styles", nargs="+", choices=COARSE_STYLES,
+                   help="decimation styles of the real test inputs (default: all)")
+    p.add_argument("--workers", type=int, default=2, help="processes for the datasets")
+    p.add_argument("--only", nargs="+", choices=[*SETS, *REAL_SETS],
+                   help=f"make only these parts: of the built-in dataset ({', '.join(SETS)}) or, with --source, of the "
+                        f"real one ({', '.join(REAL_SETS)}); default: all")
     p.add_argument("--overwrite", action="store_true", help="replace what is already in OUT")
     p.set_defaults(func=_make_data_command)
 

@@ -391,7 +391,7 @@ def make_placed_pairs(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", n
 
     What :func:`make_pair` makes, for every placement of ``placements`` at the
     cost of one decimation: the pairs share ``F`` and ``gt`` and differ in
-    ``V``. :func:`make_pair` calls it.
+    ``V``. :func:`make_pair` and :func:`nmr_lite.datasets.make_real_data` call it.
 
     Parameters
     ----------
@@ -559,7 +559,8 @@ def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False, style="surface"
     """A coarse test input in one decimation style, in the fine mesh's unit cube.
 
     :func:`nmr_lite.datasets.make_data_small` makes the test shapes and poses
-    with it.
+    with it, :func:`nmr_lite.datasets.make_real_data` the real test inputs of
+    every style.
 
     Parameters
     ----------

@@ -1,26 +1,34 @@
-"""The recipe of the repository's small dataset, ``data_small/`` (``nmr-lite make-data data_small``).
+"""The recipes of the datasets: the repository's small one, ``data_small/``, and the real-mesh one.
 
-Procedural shapes (:mod:`nmr_lite.shapes`, :mod:`nmr_lite.families`) made
-into SSP training pairs (:mod:`nmr_lite.data`) and test meshes, in a process
-pool. Deterministic: the same command writes the same arrays. Every file is
+:func:`make_data_small` (``nmr-lite make-data data_small``): procedural
+shapes (:mod:`nmr_lite.shapes`, :mod:`nmr_lite.families`) made into SSP
+training pairs (:mod:`nmr_lite.data`) and test meshes. :func:`make_real_data`
+(``nmr-lite make-data OUT --source PATH``): the same from the real meshes of
+:mod:`nmr_lite.real_meshes`, in both coarse-vertex placements, with test
+inputs in every decimation style. Both run in a process pool and are
+deterministic: the same command writes the same arrays. Every file is
 claimed by exclusive creation once the folder was checked: of two runs
 writing into one folder, one fails where the other wrote.
 """
 
 import contextlib
+import csv
+import io
 import multiprocessing
 import signal
+import zlib
 from pathlib import Path
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from nmr_lite.data import coarse_mesh, face_counts, make_pair, save_pair
-from nmr_lite.mesh_io import claim_output_folder
+from nmr_lite.arguments import check_bool, check_int, check_path, check_paths, check_str
+from nmr_lite.data import COARSE_STYLES, PLACEMENTS, coarse_mesh, face_counts, make_pair, make_placed_pairs, save_pair
 from nmr_lite.families import FAMILIES
+from nmr_lite.mesh import MeshError, denormalize, normalize_unit_cube
+from nmr_lite.mesh_io import atomic_write, claim_output_folder, save_mesh
 from nmr_lite.open_surfaces import OPEN_FAMILIES, OPEN_TEST_SHAPES
-from nmr_lite.mesh import denormalize, normalize_unit_cube
-from nmr_lite.mesh_io import save_mesh
+from nmr_lite.real_meshes import read_corpus, read_split
 from nmr_lite.shapes import POSES, SHAPES, TEST_SHAPES, fish
 
 STYLE_SETS = {
@@ -257,6 +265,179 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         counts["test_open"] = len(OPEN_TEST_SHAPES)
     _run_jobs(jobs, workers, "make-data")
     return counts
+
+
+REAL_SETS = {
+    "real_pairs": ("real_train/*.npz", "real_val/*.npz", "real_open_train/*.npz", "real_open_val/*.npz"),
+    "real_test": ("real_test_*/*.ply",),
+}
+"""The parts of the real-mesh dataset :func:`make_real_data` can make, and what each writes (globs under its folder)."""
+
+
+def _placed_pairs_job(job):
+    """Worker: the pairs of one decimation of a real mesh, one per placement, as ``NAME_PLACEMENT_SEED.npz``."""
+    V, F, folder, name, n_faces, levels, seed, placements = job
+    pairs = make_placed_pairs(V, F, n_faces, levels, seed=seed, progress=False, placements=placements)
+    for placement, pair in pairs.items():
+        save_pair(Path(folder) / f"{name}_{placement}_{seed:03d}.npz", pair._replace(name=f"{name}_{placement}"),
+                  overwrite=False)
+    return []
+
+
+def _real_test_job(job):
+    """Worker: a real test mesh's coarse inputs, one per style in ``folders`` (style -> folder).
+
+    Written for every style or, if one decimator fails or misses the face
+    count by more than 2%, for none (the styles' means stay comparable);
+    returns ``(mesh, why)`` for each failure.
+    """
+    V, F, name, folders, n_faces, seed = job
+    coarse, failed = {}, []
+    placed = [style for style in folders if style in PLACEMENTS]  # the SSP styles share one decimation
+    if placed:
+        pairs = make_placed_pairs(V, F, n_faces, levels=0, seed=seed, progress=False, placements=placed)
+        coarse.update({style: (pair.V.astype(np.float64), pair.F) for style, pair in pairs.items()})
+    for style in folders:
+        try:
+            Vc, Fc = coarse[style] if style in coarse else coarse_mesh(V, F, n_faces, style=style)[:2]
+        except MeshError as exc:
+            failed.append((f"{name} ({style})", str(exc)))
+            continue
+        if abs(len(Fc) - n_faces) > 0.02 * n_faces:
+            failed.append((f"{name} ({style})", f"decimation stopped at {len(Fc)} faces (target {n_faces})"))
+        coarse[style] = Vc, Fc
+    if failed:
+        return [(where, f"{why}; no test input of this mesh is written") for where, why in failed]
+    Vn = normalize_unit_cube(V, authors=True)[0].astype(np.float64)  # as coarse_mesh's
+    for style, (Vc, Fc) in coarse.items():
+        save_mesh(Path(folders[style]) / f"{name}_coarse.ply", Vc, Fc, overwrite=False)
+        save_mesh(Path(folders[style]) / f"{name}_gt.ply", Vn, F, overwrite=False)
+    return []
+
+
+def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, levels=3, placements=PLACEMENTS,
+                   styles=COARSE_STYLES, sets=tuple(REAL_SETS), split=None, workers=2, seed=0, overwrite=False):
+    """Build the real-mesh dataset from installed meshes (``nmr-lite make-data OUT --source PATH``).
+
+    The meshes of ``sources`` are read, checked and split by
+    :func:`nmr_lite.real_meshes.read_corpus` (the split:
+    ``nmr_lite/real_split.csv``); a training or validation mesh needs twice
+    ``n_faces`` faces, a test mesh twice ``test_faces``. Layout under ``out_dir``:
+
+    * ``real_train/``, ``real_val/`` (closed meshes), ``real_open_train/``,
+      ``real_open_val/`` (meshes with boundary): ``pairs`` SSP decimations
+      of every mesh of the set to ``n_faces * (1 +- 0.2)`` faces (seeds
+      ``seed + k``, ``seed + 100 + k`` for validation), each written once per
+      placement as ``NAME_PLACEMENT_SEED.npz`` (:data:`nmr_lite.data.PLACEMENTS`:
+      the same ground truth, the coarse vertices on the surface or at SSP's
+      quadric optimum).
+    * ``real_test_STYLE/`` and ``real_test_open_STYLE/``, for every style of
+      ``styles`` (:data:`nmr_lite.data.COARSE_STYLES`): ``NAME_coarse.ply``,
+      a ``test_faces``-face input decimated in that style (SSP seed
+      ``seed + 1000``; the SSP styles share one decimation), and
+      ``NAME_gt.ply``, the whole real mesh: a benchmark folder for
+      ``nmr-lite eval`` (P2F needs no correspondence).
+    * ``real_corpus.csv``: every mesh file read, where it was read, and its
+      set or why it was skipped.
+
+    Everything is in its real mesh's unit cube (``normalize_unit_cube(...,
+    authors=True)``, as ``data_small``).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+    sources : list of str or Path
+        Folders and ``.tar.gz`` archives of meshes
+        (:func:`nmr_lite.real_meshes.default_sources`: those installed).
+    n_faces, test_faces : int
+        Coarse face counts of the pairs (spread by +-20%) and of the test inputs.
+    pairs : int
+        Decimations per training and validation mesh.
+    levels : int
+    placements : sequence of str
+        Of the pairs.
+    styles : sequence of str
+        Of the test inputs.
+    sets : sequence of str
+        Keys of :data:`REAL_SETS`: ``real_pairs``, ``real_test``.
+    split : str or Path, optional
+        A split table of your own, laid out as ``nmr_lite/real_split.csv``
+        (the default), read with :func:`nmr_lite.real_meshes.read_split`.
+    workers : int
+    seed : int
+    overwrite : bool
+        Replace an earlier dataset of the same parts in ``out_dir``.
+
+    Returns
+    -------
+    counts : dict
+        Files written per folder (pairs, or test meshes).
+    skipped : list of (str, str)
+        ``(mesh, why)`` for every mesh file or test input not made.
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        For an argument of the wrong type or out of range (an unknown set,
+        placement or style); checked before any work.
+    ValueError
+        For a bad split table, or an earlier dataset in ``out_dir`` without
+        ``overwrite``; checked before any work.
+    FileNotFoundError
+        For a source that is neither a folder nor a tar archive.
+
+    Examples
+    --------
+    A source without a mesh it can use makes nothing, and says why:
+
+    >>> import tempfile, trimesh
+    >>> source, out = Path(tempfile.mkdtemp()), Path(tempfile.mkdtemp())
+    >>> _ = trimesh.creation.icosphere(2).export(source / "ball.off")
+    >>> counts, skipped = make_real_data(out, [source], workers=1)
+    >>> counts, [why for _, why in skipped]
+    ({}, ['320 faces, fewer than any set of the corpus needs (1000)'])
+    """
+    sources = check_paths("sources", sources)
+    sources = sources if isinstance(sources, list) else [sources]
+    n_faces, test_faces = check_int("n_faces", n_faces, minimum=4), check_int("test_faces", test_faces, minimum=4)
+    pairs, levels = check_int("pairs", pairs, minimum=1), check_int("levels", levels, minimum=0)
+    workers, seed, overwrite = check_int("workers", workers, minimum=1), check_int("seed", seed, minimum=0), \
+        check_bool("overwrite", overwrite)
+    sets = [check_str("set", name, tuple(REAL_SETS)) for name in sets]
+    placements = [check_str("placement", name, PLACEMENTS) for name in placements]
+    styles = [check_str("style", name, COARSE_STYLES) for name in styles]
+    table = read_split(split)
+    out = check_path("out_dir", out_dir)
+    claim_output_folder(out, [pattern for name in sets for pattern in REAL_SETS[name]] + ["real_corpus.csv"],
+                        overwrite)
+    needs = {"train": 2 * n_faces, "val": 2 * n_faces, "test": 2 * test_faces}
+    meshes, skipped = read_corpus(sources, needs, table)
+    jobs, folders = [], set()
+    for mesh in meshes:
+        kind = "" if mesh.closed else "open_"
+        if mesh.entry.split == "test" and "real_test" in sets:
+            made = {style: out / f"real_test_{kind}{style}" for style in styles}
+            jobs.append((_real_test_job, (mesh.V, mesh.F, mesh.name, made, test_faces, seed + 1000)))
+        elif mesh.entry.split in ("train", "val") and "real_pairs" in sets:
+            made = {"pairs": out / f"real_{kind}{mesh.entry.split}"}
+            first = seed + 100 if mesh.entry.split == "val" else seed
+            sizes = face_counts(n_faces, 0.2, pairs, np.random.default_rng([seed, zlib.crc32(mesh.name.encode())]))
+            jobs += [(_placed_pairs_job, (mesh.V, mesh.F, made["pairs"], mesh.name, int(sizes[k]), levels, first + k,
+                                          tuple(placements))) for k in range(pairs)]
+        else:
+            continue
+        folders.update(made.values())
+    for folder in folders:
+        folder.mkdir(parents=True, exist_ok=True)
+    failed = [why for found in _run_jobs(jobs, workers, "make-data real") for why in found]
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(["where", "set", "skipped because"])
+    writer.writerows([(m.source, m.entry.split, "") for m in meshes] + [(where, "", why) for where, why in skipped + failed])
+    atomic_write(out / "real_corpus.csv", text.getvalue().encode(), overwrite=False)
+    counts = {f.name: len(list(f.glob("*.npz" if f.name.endswith(("train", "val")) else "*_coarse.ply")))
+              for f in sorted(folders)}
+    return counts, skipped + failed
 
 
 def _run_jobs(jobs, workers, desc):

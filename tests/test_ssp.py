@@ -232,7 +232,8 @@ def test_quadric_placement_keeps_the_exact_ground_truth(pair):
         assert flipped <= 0.002, f"{name} level {level}: {flipped:.2%} of the subfaces flipped"
 
 
-def test_placement_in_training_sets(tmp_path):
+def test_placement_in_training_sets_and_the_command(tmp_path, capsys):
+    from nmr_lite.cli import main
     V, F = MESHES["sphere"]
     paths = make_training_set((V, F), tmp_path / "both", n_pairs=2, n_faces=150, levels=1, seed=7,
                               placement=("surface", "quadric"), progress=False)
@@ -243,6 +244,13 @@ def test_placement_in_training_sets(tmp_path):
         make_training_set((V, F), tmp_path / "x", n_pairs=1, n_faces=150, placement="nearest", progress=False)
     with pytest.raises(ValueError, match="unknown placement"):
         make_pair(V, F, 150, placement="middle", progress=False)
+    save_mesh(tmp_path / "mine.obj", V, F)
+    assert main(["make-data", str(tmp_path / "q"), "--from-mesh", str(tmp_path / "mine.obj"), "--pairs", "1",
+                 "--faces", "150", "--levels", "1", "--placement", "quadric"]) == 0
+    [q] = load_training_set(tmp_path / "q")
+    assert not np.array_equal(q.V, q.gt[: len(q.V)])
+    assert main(["make-data", str(tmp_path / "d"), "--placement", "quadric"]) == 1
+    assert "--placement applies to --from-mesh and --source" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("style", ["qslim", "meshlab"])

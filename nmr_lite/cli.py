@@ -198,7 +198,7 @@ def _make_data_command(args):
                                          seed=args.seed, overwrite=args.overwrite)
         for where, why in skipped:
             print(f"skipped {where}: {why}")
-        print(f"skipped {len(skipped)}; listed with the meshes used in {args.out}/real_corpus.csv")
+        print(f"skipped {len(skipped)}; listed with the meshes used in {args.out}/real_pairs.csv and real_test.csv")
     else:
         if args.placement:
             raise ValueError("--placement applies to --from-mesh and --source; the built-in dataset's pairs lie on the "

@@ -268,8 +268,9 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
 
 
 REAL_SETS = {
-    "real_pairs": ("real_train/*.npz", "real_val/*.npz", "real_open_train/*.npz", "real_open_val/*.npz"),
-    "real_test": ("real_test_*/*.ply",),
+    "real_pairs": ("real_train/*.npz", "real_val/*.npz", "real_open_train/*.npz", "real_open_val/*.npz",
+                   "real_pairs.csv"),
+    "real_test": ("real_test_*/*.ply", "real_test.csv"),
 }
 """The parts of the real-mesh dataset :func:`make_real_data` can make, and what each writes (globs under its folder)."""
 
@@ -337,8 +338,8 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
       ``seed + 1000``; the SSP styles share one decimation), and
       ``NAME_gt.ply``, the whole real mesh: a benchmark folder for
       ``nmr-lite eval`` (P2F needs no correspondence).
-    * ``real_corpus.csv``: every mesh file read, where it was read, and its
-      set or why it was skipped.
+    * ``real_pairs.csv``, ``real_test.csv``: every mesh file read, where it
+      was read, and its set (the part's sets) or why it was skipped.
 
     Everything is in its real mesh's unit cube (``normalize_unit_cube(...,
     authors=True)``, as ``data_small``).
@@ -408,8 +409,7 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
     styles = [check_str("style", name, COARSE_STYLES) for name in styles]
     table = read_split(split)
     out = check_path("out_dir", out_dir)
-    claim_output_folder(out, [pattern for name in sets for pattern in REAL_SETS[name]] + ["real_corpus.csv"],
-                        overwrite)
+    claim_output_folder(out, [pattern for name in sets for pattern in REAL_SETS[name]], overwrite)
     needs = {"train": 2 * n_faces, "val": 2 * n_faces, "test": 2 * test_faces}
     meshes, skipped = read_corpus(sources, needs, table)
     jobs, folders = [], set()
@@ -430,11 +430,14 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
     for folder in folders:
         folder.mkdir(parents=True, exist_ok=True)
     failed = [why for found in _run_jobs(jobs, workers, "make-data real") for why in found]
-    text = io.StringIO()
-    writer = csv.writer(text, lineterminator="\n")
-    writer.writerow(["where", "set", "skipped because"])
-    writer.writerows([(m.source, m.entry.split, "") for m in meshes] + [(where, "", why) for where, why in skipped + failed])
-    atomic_write(out / "real_corpus.csv", text.getvalue().encode(), overwrite=False)
+    for part, splits in (("real_pairs", ("train", "val")), ("real_test", ("test",))):
+        if part in sets:
+            text = io.StringIO()
+            writer = csv.writer(text, lineterminator="\n")
+            writer.writerow(["where", "set", "skipped because"])
+            writer.writerows([(m.source, m.entry.split, "") for m in meshes if m.entry.split in splits]
+                             + [(where, "", why) for where, why in skipped + failed * (part == "real_test")])
+            atomic_write(out / f"{part}.csv", text.getvalue().encode(), overwrite=False)
     counts = {f.name: len(list(f.glob("*.npz" if f.name.endswith(("train", "val")) else "*_coarse.ply")))
               for f in sorted(folders)}
     return counts, skipped + failed

@@ -146,8 +146,9 @@ def test_make_real_data_writes_pairs_in_both_placements_and_test_inputs_in_every
         assert name == "bunny_ball" and abs(len(Fc) - 200) <= 4 and len(Fg) == 1280
         assert Vg.min() == 0 and Vg.max() == 1  # the real mesh in its unit cube
         assert find_pairs(out / f"real_test_open_{style}")[0][0] == "cup"
-    listed = (out / "real_corpus.csv").read_text()
+    listed = (out / "real_pairs.csv").read_text()
     assert "twins.off,,2 connected components" in listed and "ball.off,train," in listed
+    assert "bunny_ball.obj,test," in (out / "real_test.csv").read_text() and "bunny_ball.obj" not in listed
     with pytest.raises(ValueError, match="already holds"):
         make_real_data(out, [folder], split=table, workers=1)
     assert main(["make-data", str(tmp_path / "cli"), "--source", str(folder), "--split", str(table), "--faces", "100",
@@ -156,6 +157,9 @@ def test_make_real_data_writes_pairs_in_both_placements_and_test_inputs_in_every
     printed = capsys.readouterr().out
     assert "skipped " + str(folder / "twins.off") + ": 2 connected components" in printed
     assert sorted(p.name for p in (tmp_path / "cli" / "real_train").iterdir()) == ["ball_quadric_000.npz"]
+    assert main(["make-data", str(tmp_path / "cli"), "--source", str(folder), "--split", str(table), "--test-faces",
+                 "200", "--workers", "1", "--only", "real_test", "--styles", "qslim"]) == 0  # the other part, beside
+    assert [name for name, _, _ in find_pairs(tmp_path / "cli" / "real_test_qslim")] == ["bunny_ball"]
     assert main(["make-data", str(tmp_path / "x"), "--source", str(folder), "--only", "fish"]) == 1
     assert "--only fish: not a part of this dataset" in capsys.readouterr().err
     assert main(["make-data", str(tmp_path / "x"), "--styles", "qslim"]) == 1

@@ -3,20 +3,24 @@
     python benchmarks/bench_ssp.py                  # the 30,020-face fish to 500 faces
     python benchmarks/bench_ssp.py --faces 20000 --target 500 --levels 3
     python benchmarks/bench_ssp.py --shape tube --faces 20000 --target 300   # an open shape (two boundary loops)
+    python benchmarks/bench_ssp.py --mesh bull.off   # a mesh file, e.g. one of CGAL's (docs/training.md, "Real meshes")
 
 Builds the procedural fish (or, with ``--shape``, seed 0 of an open training
-family of ``nmr_lite.open_surfaces.OPEN_FAMILIES``) at ``--faces`` faces, then
-times, separately:
+family of ``nmr_lite.open_surfaces.OPEN_FAMILIES``) at ``--faces`` faces, or
+reads ``--mesh``, then times, separately:
 
 * decimation with the local LSCM flattenings (tqdm bar), greedy (QEM) and
   random (seeded) order: collapses made, collapses refused, seconds;
 * the map back to the fine surface of every vertex of levels 0..L;
 * the closest-point alternative (``method="project"``) for the same points;
-* the whole ``make_pair`` call.
+* the whole ``make_placed_pairs`` call (one decimation, both placements of
+  its coarse vertices: ``nmr_lite.data.PLACEMENTS``).
 
-and the flipped-subface fraction of the resulting ground truth per level, its
-largest distance to the fine surface and, on an open shape, the largest
-distance of a rim vertex of the finest level to the fine mesh's rim.
+and, per placement, the flipped-subface fraction of the resulting ground truth
+per level (against the coarse faces as placed) and the coarse vertices'
+distance to the fine surface; the ground truth's largest distance to the fine
+surface and, on an open shape, the largest distance of a rim vertex of the
+finest level to the fine mesh's rim.
 """
 
 import argparse
@@ -26,7 +30,8 @@ import igl
 import numpy as np
 
 from nmr_lite import ssp
-from nmr_lite.data import make_pair
+from nmr_lite.data import make_placed_pairs
+from nmr_lite.mesh_io import load_mesh
 from nmr_lite.open_surfaces import OPEN_FAMILIES
 from nmr_lite.mesh import edge_face_incidence, normalize_unit_cube
 from nmr_lite.metrics import feature_distances
@@ -51,10 +56,15 @@ def main():
     parser.add_argument("--levels", type=int, default=3)
     parser.add_argument("--shape", default="fish", choices=("fish", *OPEN_FAMILIES),
                         help="the fish, or seed 0 of an open training family (a mesh with boundary)")
+    parser.add_argument("--mesh", help="a mesh file instead of --shape (closed or open)")
     args = parser.parse_args()
 
     start = time.perf_counter()
-    V, F = fish(args.faces) if args.shape == "fish" else OPEN_FAMILIES[args.shape](0, n_faces=args.faces)
+    if args.mesh:
+        V, F = load_mesh(args.mesh)
+        args.shape = args.mesh
+    else:
+        V, F = fish(args.faces) if args.shape == "fish" else OPEN_FAMILIES[args.shape](0, n_faces=args.faces)
     print(f"fine {args.shape}: {len(F)} faces, {len(V)} vertices, built in {time.perf_counter() - start:.1f} s")
     Vn = normalize_unit_cube(V, authors=True)[0].astype(np.float64)  # the unit cube make_pair's ground truth is in
 
@@ -77,9 +87,14 @@ def main():
     print(f"map {len(W)} level-0..{args.levels} vertices to the fine surface: SSP {t_map:.2f} s, closest point {t_proj:.2f} s")
 
     start = time.perf_counter()
-    pair = make_pair(V, F, args.target, levels=args.levels, seed=0, progress=False)
-    print(f"make_pair (ssp, seed 0): {time.perf_counter() - start:.1f} s; flipped gt subfaces per level: "
-          + ", ".join(f"L{l} {100 * f:.2f}%" for l, f in enumerate(flipped_fractions(pair), 1)))
+    pairs = make_placed_pairs(V, F, args.target, levels=args.levels, seed=0, progress=False)
+    print(f"make_placed_pairs (ssp, seed 0): {time.perf_counter() - start:.1f} s")
+    for placement, pair in pairs.items():
+        off = np.sqrt(igl.point_mesh_squared_distance(pair.V.astype(np.float64), Vn, F)[0])
+        print(f"  {placement}: coarse vertices to the fine surface: mean {off.mean():.1e}, max {off.max():.1e}; "
+              "flipped gt subfaces per level: "
+              + ", ".join(f"L{l} {100 * f:.2f}%" for l, f in enumerate(flipped_fractions(pair), 1)))
+    pair = pairs["surface"]
     gt = pair.gt.astype(np.float64)
     print(f"ground truth to the fine surface: max {np.sqrt(igl.point_mesh_squared_distance(gt, Vn, F)[0].max()):.1e}")
     rims = [E[count == 1] for E, count in (edge_face_incidence(F), edge_face_incidence(subdivision_levels(pair.F, args.levels)[-1].faces))]

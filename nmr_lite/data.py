@@ -386,7 +386,7 @@ def _check_placements(placements):
 
 
 def make_placed_pairs(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True,
-                      placements=PLACEMENTS):
+                      placements=PLACEMENTS, max_miss=None):
     """The training pairs of one decimation, one per placement of its coarse vertices.
 
     What :func:`make_pair` makes, for every placement of ``placements`` at the
@@ -399,6 +399,11 @@ def make_placed_pairs(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", n
         As for :func:`make_pair`.
     placements : sequence of str
         Some of :data:`PLACEMENTS`.
+    max_miss : float, optional
+        Refuse, before any ground truth is mapped, a decimation that stops
+        more than this fraction of ``n_faces`` (and more than one face) away
+        from it (SSP stops early where no collapse passes its checks; a
+        warning says so).
 
     Returns
     -------
@@ -408,7 +413,8 @@ def make_placed_pairs(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", n
     Raises
     ------
     MeshError, nmr_lite.arguments.ArgumentError
-        As :func:`make_pair` (and for no placement).
+        As :func:`make_pair` (and for no placement); ``MeshError`` also for a
+        decimation that misses ``n_faces`` by more than ``max_miss``.
 
     Examples
     --------
@@ -426,8 +432,12 @@ def make_placed_pairs(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", n
     seed = None if seed is None else check_int("seed", seed, minimum=0)
     method, progress = check_str("method", method, ("ssp", "project")), check_bool("progress", progress)
     placements = _check_placements(placements)
+    max_miss = None if max_miss is None else check_real("max_miss", max_miss, minimum=0)
     Vn = normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
     dec = decimate(Vn, F_fine, n_faces, seed=seed, progress=progress)
+    if max_miss is not None and abs(len(dec.F) - n_faces) > max(max_miss * n_faces, 1):  # one below: an open mesh
+        raise MeshError(f"{name}: SSP decimation stopped at {len(dec.F)} faces (target {n_faces}): "
+                        "no collapse left that passes its checks")
     face_ids, W, _, _ = subdivision_barycentric(dec.F, levels)
     nc = len(dec.V)
     if method == "ssp":

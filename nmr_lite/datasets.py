@@ -16,6 +16,7 @@ import csv
 import io
 import multiprocessing
 import signal
+import warnings
 import zlib
 from pathlib import Path
 
@@ -275,10 +276,28 @@ REAL_SETS = {
 """The parts of the real-mesh dataset :func:`make_real_data` can make, and what each writes (globs under its folder)."""
 
 
+MAX_MISS = 0.02
+"""How far (a fraction of the face count asked for) a real mesh's decimation may stop from it; farther, it is skipped."""
+
+
+def _decimated_pairs(V, F, n_faces, levels, seed, placements, name):
+    """:func:`nmr_lite.data.make_placed_pairs` within :data:`MAX_MISS`, its early-stop warning left to the MeshError."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="decimation stopped")
+        return make_placed_pairs(V, F, n_faces, levels, seed=seed, name=name, progress=False, placements=placements,
+                                 max_miss=MAX_MISS)
+
+
 def _placed_pairs_job(job):
-    """Worker: the pairs of one decimation of a real mesh, one per placement, as ``NAME_PLACEMENT_SEED.npz``."""
+    """Worker: the pairs of one decimation of a real mesh, one per placement, as ``NAME_PLACEMENT_SEED.npz``.
+
+    Returns ``(mesh, why)`` if the decimation stopped short (nothing written), else nothing.
+    """
     V, F, folder, name, n_faces, levels, seed, placements = job
-    pairs = make_placed_pairs(V, F, n_faces, levels, seed=seed, progress=False, placements=placements)
+    try:
+        pairs = _decimated_pairs(V, F, n_faces, levels, seed, placements, f"{name} (seed {seed})")
+    except MeshError as exc:
+        return [(f"{name} (seed {seed})", str(exc).split(": ", 1)[1] + "; no pair of this decimation is written")]
     for placement, pair in pairs.items():
         save_pair(Path(folder) / f"{name}_{placement}_{seed:03d}.npz", pair._replace(name=f"{name}_{placement}"),
                   overwrite=False)
@@ -289,24 +308,23 @@ def _real_test_job(job):
     """Worker: a real test mesh's coarse inputs, one per style in ``folders`` (style -> folder).
 
     Written for every style or, if one decimator fails or misses the face
-    count by more than 2%, for none (the styles' means stay comparable);
-    returns ``(mesh, why)`` for each failure.
+    count by more than :data:`MAX_MISS`, for none (the styles' means stay
+    comparable); returns ``(mesh, why)`` for each failure.
     """
     V, F, name, folders, n_faces, seed = job
     coarse, failed = {}, []
     placed = [style for style in folders if style in PLACEMENTS]  # the SSP styles share one decimation
     if placed:
-        pairs = make_placed_pairs(V, F, n_faces, levels=0, seed=seed, progress=False, placements=placed)
-        coarse.update({style: (pair.V.astype(np.float64), pair.F) for style, pair in pairs.items()})
-    for style in folders:
         try:
-            Vc, Fc = coarse[style] if style in coarse else coarse_mesh(V, F, n_faces, style=style)[:2]
+            pairs = _decimated_pairs(V, F, n_faces, 0, seed, placed, name)
+            coarse.update({style: (pair.V.astype(np.float64), pair.F) for style, pair in pairs.items()})
+        except MeshError as exc:
+            failed += [(f"{name} ({style})", str(exc).split(": ", 1)[1]) for style in placed]
+    for style in [style for style in folders if style not in placed]:
+        try:
+            coarse[style] = coarse_mesh(V, F, n_faces, style=style)[:2]  # refused beyond 2% of n_faces
         except MeshError as exc:
             failed.append((f"{name} ({style})", str(exc)))
-            continue
-        if abs(len(Fc) - n_faces) > 0.02 * n_faces:
-            failed.append((f"{name} ({style})", f"decimation stopped at {len(Fc)} faces (target {n_faces})"))
-        coarse[style] = Vc, Fc
     if failed:
         return [(where, f"{why}; no test input of this mesh is written") for where, why in failed]
     Vn = normalize_unit_cube(V, authors=True)[0].astype(np.float64)  # as coarse_mesh's
@@ -331,7 +349,9 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
       ``seed + k``, ``seed + 100 + k`` for validation), each written once per
       placement as ``NAME_PLACEMENT_SEED.npz`` (:data:`nmr_lite.data.PLACEMENTS`:
       the same ground truth, the coarse vertices on the surface or at SSP's
-      quadric optimum).
+      quadric optimum). A decimation that stops short of its face count by
+      more than :data:`MAX_MISS` (SSP finds no collapse that passes its
+      checks) is skipped, and said so, before its ground truth is mapped.
     * ``real_test_STYLE/`` and ``real_test_open_STYLE/``, for every style of
       ``styles`` (:data:`nmr_lite.data.COARSE_STYLES`): ``NAME_coarse.ply``,
       a ``test_faces``-face input decimated in that style (SSP seed

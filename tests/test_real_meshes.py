@@ -8,9 +8,10 @@ import trimesh
 
 from nmr_lite.benchmark import find_pairs
 from nmr_lite.cli import main
-from nmr_lite.data import COARSE_STYLES, load_training_set
-from nmr_lite.datasets import make_real_data
+from nmr_lite.data import COARSE_STYLES, load_training_set, make_placed_pairs
+from nmr_lite.datasets import _placed_pairs_job, make_real_data
 from nmr_lite.mesh_io import load_mesh, save_mesh
+from nmr_lite.mesh import MeshError
 from nmr_lite.real_meshes import (
     CGAL_DATA,
     HELD_OUT,
@@ -20,6 +21,7 @@ from nmr_lite.real_meshes import (
     read_corpus,
     read_split,
 )
+from tests.fixtures import wavy_cylinder
 
 
 def write_table(path, rows):
@@ -164,6 +166,17 @@ def test_make_real_data_writes_pairs_in_both_placements_and_test_inputs_in_every
     assert "--only fish: not a part of this dataset" in capsys.readouterr().err
     assert main(["make-data", str(tmp_path / "x"), "--styles", "qslim"]) == 1
     assert "apply to the real-mesh dataset (--source) only" in capsys.readouterr().err
+
+
+def test_a_decimation_that_stops_short_is_refused_before_its_ground_truth_is_mapped(tmp_path):
+    V, F = wavy_cylinder(n=6, m=4)  # 48 faces: a tube of two 6-vertex loops keeps 6 faces at least
+    with pytest.raises(MeshError, match=r"tube: SSP decimation stopped at 6 faces \(target 4\)"):
+        with pytest.warns(UserWarning, match="decimation stopped"):
+            make_placed_pairs(V, F, 4, levels=1, name="tube", progress=False, max_miss=0.02)
+    assert len(make_placed_pairs(V, F, 12, levels=1, progress=False, max_miss=0.02)["surface"].F) == 11  # one below
+    why = _placed_pairs_job((V, F, tmp_path, "tube", 4, 1, 3, ("surface", "quadric")))
+    assert len(why) == 1 and why[0][0] == "tube (seed 3)" and "no pair of this decimation is written" in why[0][1]
+    assert not list(tmp_path.iterdir())
 
 
 def test_the_installed_corpus_matches_the_split_table():

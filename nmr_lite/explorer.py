@@ -331,7 +331,9 @@ class Explorer:
         self.wireframe_box.observe(lambda change: self._pick_wireframe(change["new"]), names="value")
         self.controls = widgets.HBox([*controls, self.column_slider, self.color_picker, self.wireframe_box])
         self.colorbar = widgets.HTML()
-        self.plot_image = widgets.Image(format="png") if self.plot is not None else None
+        # at its own size: a VBox stretches its children across, which would blow the plot up past the screen
+        self.plot_image = (widgets.Image(format="png", layout={"align_self": "flex-start"})
+                           if self.plot is not None else None)
         self.widget = widgets.VBox([widgets.HTML(f"<b>{self._title()}</b>"), self.controls, row, self.colorbar,
                                     *([self.plot_image] if self.plot_image is not None else [])])
         self.widget.add_class("nmr-explorer")  # what tests/browser looks for in the page

@@ -87,6 +87,7 @@ def _settle(page, canvases, before, seconds=20):
 
 def _move_slider(page, slider, to_right):
     handle, track = slider.query_selector(".noUi-handle"), slider.query_selector(".noUi-target")
+    handle.scroll_into_view_if_needed()  # a viewer taller than the window scrolls its controls out of reach
     h, t = handle.bounding_box(), track.bounding_box()
     target = t["x"] + t["width"] + 20 if to_right else t["x"] - 20
     _drag(page, h, target - (h["x"] + h["width"] / 2), 0)

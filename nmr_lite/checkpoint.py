@@ -141,9 +141,9 @@ def save_checkpoint(path, model, overwrite=True, **metadata):
 def training_epochs(metadata):
     """The epochs of a trained checkpoint: of its weights, the best one, run, and configured.
 
-    Checkpoints of :func:`nmr_lite.train.train` record all four; older ones
-    recorded only the epoch of their weights (``epochs_done``), so their best
-    epoch and epochs run are None (unknown), as in the shipped models.
+    Checkpoints of :func:`nmr_lite.train.train` and the shipped models record
+    all four; a checkpoint that records only the epoch of its weights
+    (``epochs_done``) gives None (unknown) for its best epoch and epochs run.
 
     Parameters
     ----------
@@ -159,7 +159,7 @@ def training_epochs(metadata):
     --------
     >>> training_epochs({"epoch": 62, "best_epoch": 62, "epochs_run": 162, "epochs_configured": 500})
     {'epoch': 62, 'best_epoch': 62, 'epochs_run': 162, 'epochs_configured': 500}
-    >>> training_epochs({"epochs_done": 62, "train_config": {"epochs": 500}})  # an older checkpoint
+    >>> training_epochs({"epochs_done": 62, "train_config": {"epochs": 500}})  # the epoch of its weights only
     {'epoch': 62, 'best_epoch': None, 'epochs_run': None, 'epochs_configured': 500}
     """
     return {"epoch": metadata.get("epoch", metadata.get("epochs_done")), "best_epoch": metadata.get("best_epoch"),

@@ -36,6 +36,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import igl
 import numpy as np
 import torch
 
@@ -534,6 +535,31 @@ def check_training_pair(make_and_measure_pair, fine):
     print(f"{len(pair.F)} coarse faces, {len(pair.gt)} ground-truth points, "
           f"farthest from the fine surface: {expected.max():.1e} (unit cube)")
 
+
+@_exercise(4)
+def check_signed_offsets(signed_offsets, inputs):
+    """The fish lesson's exercise 4: every coarse vertex's signed distance to its fine surface, outside positive.
+
+    ``inputs`` maps a name to ``(V_coarse, V_fine, F_fine)`` (closed fine meshes).
+    Compared with ``igl.signed_distance`` (winding-number sign), to 1e-9 of
+    the unit cube; prints each input's median offset and share of vertices
+    outside.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> ball = trimesh.creation.icosphere(3)
+    >>> outside = lambda V, V_fine, F_fine: np.linalg.norm(V, axis=1) - 1  # the unit sphere's signed distance
+    >>> check_signed_offsets(outside, {"ball": (1.01 * ball.vertices[:12], ball.vertices, ball.faces)})
+    ball: median offset +1.00e-02, 100% of the coarse vertices outside
+    exercise 4: correct
+    """
+    for name, (V, V_fine, F_fine) in inputs.items():
+        mine = _array(signed_offsets(V, V_fine, F_fine)).astype(np.float64)
+        expected = igl.signed_distance(np.asarray(V, dtype=np.float64), np.asarray(V_fine, dtype=np.float64),
+                                       np.asarray(F_fine, dtype=np.int64), sign_type=igl.SIGNED_DISTANCE_TYPE_WINDING_NUMBER)[0]
+        _compare(f"{name}: the signed offsets", expected, mine, ("vertex",), atol=1e-9)
+        print(f"{name}: median offset {np.median(mine):+.2e}, {np.mean(mine > 0):.0%} of the coarse vertices outside")
 
 # --- notebook 05: past the training level ------------------------------------------------------------
 

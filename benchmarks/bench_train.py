@@ -4,6 +4,8 @@
     python benchmarks/bench_train.py --meshes 12 --batch 1 4 12       # a fish-sized set
     python benchmarks/bench_train.py --data data_small/fish_train      # real pairs instead
     python benchmarks/bench_train.py --data data_small/fish_train --batch 1 --precision float32 bfloat16 --repeat 3
+    python benchmarks/bench_train.py --data data_small/fish_train --val data_small/fish_val --target nmr-fish \
+        --epochs 500 --patience 30 --batch 1 --threads 1 --precision bfloat16   # time to the shipped model's loss
 
 Synthetic pairs: a bumpy icosphere decimated to about ``--faces`` faces by
 libigl (irregular valences, like real coarse meshes); the ground truth is the
@@ -17,6 +19,12 @@ it is what an idle core would take), the CPU microseconds per supervised vertex
 the wall time extrapolated to 500 epochs. Several ``--precision`` values
 (:attr:`nmr_lite.train.TrainConfig.precision`) and ``--repeat`` take turns, so
 on a shared machine their ratio is measured under the same load.
+
+With ``--target MODEL`` (and ``--val``) it trains the recipe once per setting,
+``--patience`` stopping it, and prints when the validation loss first reached
+that of ``MODEL`` (a shipped name or checkpoint) on the same validation pairs:
+the epoch, the wall seconds and the CPU seconds from the start of training,
+and where the run's best epoch came.
 """
 
 import argparse
@@ -31,9 +39,12 @@ import numpy as np
 import torch
 import trimesh
 
+from nmr_lite.batches import collate, load_samples
+from nmr_lite.checkpoint import load_checkpoint
 from nmr_lite.data import level_vertex_counts, load_training_set, save_pair, TrainingPair
+from nmr_lite.loss import LOSSES
 from nmr_lite.topology import subdivision_levels
-from nmr_lite.train import PRECISIONS, TrainConfig, train
+from nmr_lite.train import PRECISIONS, TrainConfig, run_epoch, train
 
 
 def synthetic_pair(seed, faces, levels):
@@ -48,6 +59,28 @@ def synthetic_pair(seed, faces, levels):
         P = np.concatenate([P, P[level.edges].mean(axis=1)])
     gt = P + 0.01 * rng.standard_normal(P.shape)
     return TrainingPair(f"s{seed}", V.astype(np.float32), F, gt.astype(np.float32), levels)
+
+
+def validation_loss(model, val, levels, loss="charbonnier"):
+    """A network's validation loss as :func:`nmr_lite.train.train` records it: eq. 11's levels, each a mean over the pairs, summed."""
+    with torch.no_grad():
+        totals = run_epoch(model.eval(), [collate([s]) for s in load_samples(val, levels)], LOSSES[loss], levels)
+    return float((totals[:-1] / totals[-1]).sum())
+
+
+def time_to_target(config, data, val, run_dir, target):
+    """Train ``config`` and print when its validation loss first reached ``target``'s on ``val``."""
+    goal = validation_loss(load_checkpoint(target), val, config.levels, config.loss)
+    clocks = []  # (wall, CPU) seconds since the start, after every epoch
+    start = time.perf_counter(), time.process_time()
+    result = train(config, data, val, run_dir, progress=False, overwrite=True,
+                   on_epoch=lambda h: clocks.append((time.perf_counter() - start[0], time.process_time() - start[1])))
+    reached = next((k for k, row in enumerate(result.history) if row["val"] <= goal), None)
+    where = ("never reached it" if reached is None else
+             f"reached it at epoch {reached + 1}: {clocks[reached][0]:.0f} s wall, {clocks[reached][1]:.0f} CPU-s")
+    print(f"{config.precision}: {target}'s validation loss {goal:.6f}; this run {where}; best epoch "
+          f"{result.best_epoch} ({result.best_loss:.6f}) of {len(result.history)} run: {clocks[-1][0]:.0f} s wall, "
+          f"{clocks[-1][1]:.0f} CPU-s in all", flush=True)
 
 
 def main():
@@ -65,7 +98,11 @@ def main():
                         help="TrainConfig.precision; several take turns")
     parser.add_argument("--repeat", type=int, default=1, help="measure every setting this many times, in turn")
     parser.add_argument("--val", help="a folder of validation pairs, validated every epoch as in the recipe")
+    parser.add_argument("--target", help="a shipped name or checkpoint: time the training to its validation loss")
+    parser.add_argument("--patience", type=int, default=0, help="TrainConfig.patience (with --target)")
     args = parser.parse_args()
+    if args.target and not args.val:
+        parser.error("--target needs --val: the validation pairs both losses are measured on")
     if args.threads:
         torch.set_num_threads(args.threads)
     with tempfile.TemporaryDirectory() as tmp:
@@ -82,11 +119,15 @@ def main():
         print(f"{n} meshes, L={args.levels}, {supervised:,} supervised vertices per epoch, model {args.model}, "
               f"device {args.device}, torch threads {torch.get_num_threads()}, torch {torch.__version__}, "
               f"validation {args.val or 'none'}")
-        print(f"{'precision':>9} {'meshes/step':>11} {'wall s/epoch':>12} {'CPU s/epoch':>11} {'CPU us/vertex':>13} "
-              f"{'wall ms/mesh':>12} {'500 epochs':>10}")
+        if not args.target:
+            print(f"{'precision':>9} {'meshes/step':>11} {'wall s/epoch':>12} {'CPU s/epoch':>11} {'CPU us/vertex':>13} "
+                  f"{'wall ms/mesh':>12} {'500 epochs':>10}")
         for _, precision, k in itertools.product(range(args.repeat), args.precision, args.batch):
             config = TrainConfig(model=args.model, epochs=args.epochs, levels=args.levels, batch_meshes=k,
-                                 device=args.device, precision=precision)
+                                 device=args.device, precision=precision, patience=args.patience)
+            if args.target:
+                time_to_target(config, data, args.val, Path(tmp) / "run", args.target)
+                continue
             cpu = time.process_time()
             result = train(config, data, args.val, Path(tmp) / "run", progress=False, overwrite=True)
             cpu = (time.process_time() - cpu) / args.epochs

@@ -338,7 +338,7 @@ def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<
     return list(iter_refine(V, F, levels, model, device, chunk_size, name, normalization, force, method))
 
 
-def record_domain(path_or_name, out, sources=None, levels=3):
+def record_domain(path_or_name, out, sources=None, levels=3, thresholds_from=None):
     """Save a copy of a checkpoint with the domain of its training inputs.
 
     For NMR, the filter domain (:func:`nmr_lite.model.filter_domain`): what
@@ -363,6 +363,13 @@ def record_domain(path_or_name, out, sources=None, levels=3):
         by default those the checkpoint's metadata names (``data.train.path``,
         as training recorded them, relative to the folder it ran in).
     levels : int
+    thresholds_from : str or Path, optional
+        An NMR checkpoint with a domain whose thinnest and flattest one-rings
+        (the thresholds of rules 1 and 3 of :mod:`nmr_lite.domain`) replace
+        those of the training pairs; the bounds (rule 2) stay the pairs'.
+        For a network trained on meshes with exactly planar or sliver
+        one-rings (CAD-like real meshes), whose own thresholds would leave
+        those rules nothing to act on: ``nmr-real`` takes ``nmr-open``'s.
 
     Returns
     -------
@@ -398,7 +405,13 @@ def record_domain(path_or_name, out, sources=None, levels=3):
             raise CheckpointError(f"{path_or_name}: its metadata names no training data; pass the training pairs")
     meshes = [(pair.V, pair.F) for pair in map(load_pair, pair_files(sources))]
     if isinstance(model, NMR):
-        recorded = NMR(**{**model.config, "domain": filter_domain(model, meshes, levels)._asdict()})
+        domain = filter_domain(model, meshes, levels)
+        if thresholds_from is not None:
+            like = getattr(load_checkpoint(thresholds_from), "domain", None)
+            if like is None:
+                raise CheckpointError(f"{thresholds_from}: has no domain to take the thresholds from")
+            domain = domain._replace(thinnest=like.thinnest, flattest=like.flattest)
+        recorded = NMR(**{**model.config, "domain": domain._asdict()})
     else:
         recorded = NeuralSubdivision(**{**model.config, "flattest": flattest_half_flap(model, meshes, levels)})
     recorded.load_state_dict(model.state_dict())

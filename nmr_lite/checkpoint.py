@@ -33,7 +33,7 @@ from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
 
 PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt", "nmr-part": "nmr-part.pt", "nmr-mix": "nmr-mix.pt",
-              "nmr-open": "nmr-open.pt"}
+              "nmr-open": "nmr-open.pt", "nmr-real": "nmr-real.pt"}
 """Models shipped inside the package, by name -> file in ``nmr_lite/weights``.
 
 ``nmr-fish``: NMR trained on data_small's single fish with the paper's recipe;
@@ -45,7 +45,11 @@ the 14 pairs of ``data_small/mix_train``), the adaptive model of Fig. 14
 (``docs/results.md``, "Refinement styles"); ``nmr-open``: ``NMR(boundary=True)`` started
 from ``nmr-mix``'s weights and trained on its pairs and the open pairs of
 ``data_small/open_train``, the one shipped model that refines meshes with
-boundary (``docs/results.md``, "Meshes with boundary").
+boundary (``docs/results.md``, "Meshes with boundary"); ``nmr-real``:
+``nmr-open`` trained further on real meshes decimated with quadric
+placement, closed and open (``docs/training.md``, "Real meshes"), the model
+for coarse meshes made by a quadric decimator (qslim, MeshLab, Blender)
+(``docs/results.md``, "Real meshes").
 """
 
 DEFAULT_MODEL = "nmr-open"

@@ -123,7 +123,7 @@ def test_released_attention_input_needs_l2():
 
 def test_shipped_models_load_and_refine():
     nmr, ns = load_checkpoint("nmr-fish"), load_checkpoint("ns-fish")
-    assert set(PRETRAINED) == {"nmr-fish", "ns-fish", "nmr-part", "nmr-mix", "nmr-open"}
+    assert set(PRETRAINED) == {"nmr-fish", "ns-fish", "nmr-part", "nmr-mix", "nmr-open", "nmr-real"}
     assert isinstance(nmr, NMR) and count_parameters(nmr) == 25_827 and nmr.attention_input == "v_j"
     assert isinstance(ns, NeuralSubdivision)
     assert nmr.metadata["train_config"]["epochs"] == 500 and nmr.metadata["seed"] == 0
@@ -134,6 +134,9 @@ def test_shipped_models_load_and_refine():
     default = load_checkpoint(DEFAULT_MODEL)  # nmr-open: the boundary network, started from nmr-mix
     assert default.name == "nmr-open" and default.boundary and count_parameters(default) == 25_891
     assert default.metadata["train_config"]["init"] == "nmr-mix" and checkpoint_path("nmr-open").stat().st_size < 1_000_000
+    real = load_checkpoint("nmr-real")  # nmr-open trained further on quadric-placed real pairs
+    assert real.boundary and count_parameters(real) == 25_891 and real.metadata["train_config"]["init"] == "nmr-open"
+    assert real.domain is not None and checkpoint_path("nmr-real").stat().st_size < 1_000_000
     mesh = trimesh.creation.icosphere(1)
     for model in (None, nmr, ns):  # None: the default, nmr-open
         (V1, F1), (V2, F2) = refine(mesh.vertices, mesh.faces, 2, model=model)

@@ -412,10 +412,35 @@ def new_vertex_half_flaps(F, E, FE):
     >>> new_vertex_half_flaps([[0, 1, 2]], *edge_topology([[0, 1, 2]]))[0].tolist()  # a triangle's edge (0, 1)
     [[3, 0, -1, 4], [3, -1, -1, -1], [3, -1, -1, -1], [3, 1, 5, -1], [3, 5, 4, 1], [3, 4, 0, 5]]
     """
-    ring, used = new_vertex_rings(F, E, FE)
-    centre = np.broadcast_to((int(np.asarray(F).max()) + 1 + np.arange(len(E)))[:, None], ring.shape)
+    return ring_half_flaps(new_vertex_rings(F, E, FE)[0], int(np.asarray(F).max()) + 1)
+
+
+def ring_half_flaps(ring, first):
+    """The six half-flaps ``(m, R[t], R[t+1], R[t-1])`` of new vertices ``m = first + e`` from their rings.
+
+    An empty slot (``-1``) gives the row ``(m, -1, -1, -1)``; a half-flap that names an empty slot keeps
+    ``-1`` for that corner. :func:`new_vertex_half_flaps` and :func:`nmr_lite.adaptive.red_green` call it.
+
+    Parameters
+    ----------
+    ring : (n, 6) int array
+        Rings as :func:`new_vertex_rings` gives them, ``-1`` in empty slots.
+    first : int
+        Index of the first new vertex.
+
+    Returns
+    -------
+    (n, 6, 4) int64 array
+
+    Examples
+    --------
+    >>> ring_half_flaps(np.array([[0, 5, -1, 1, 6, 7]]), 4)[0, :3].tolist()
+    [[4, 0, 5, 7], [4, 5, -1, 0], [4, -1, -1, -1]]
+    """
+    ring = np.asarray(ring, dtype=np.int64)
+    centre = np.broadcast_to((first + np.arange(len(ring)))[:, None], ring.shape)
     flaps = np.stack([centre, ring, np.roll(ring, -1, axis=1), np.roll(ring, 1, axis=1)], axis=2)
-    flaps[~used, 1:] = -1
+    flaps[ring < 0, 1:] = -1
     return flaps
 
 

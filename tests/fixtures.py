@@ -37,6 +37,16 @@ TETRA_V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
 TETRA_F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
 
 
+def bipyramid(n):
+    """Two poles of valence ``n`` over an ``n``-gon of valence-4 vertices."""
+    angle = 2 * np.pi * np.arange(n) / n
+    V = np.concatenate([np.stack([np.cos(angle), np.sin(angle), np.zeros(n)], axis=1), [[0, 0, 1.3], [0, 0, -1.1]]])
+    ring = np.arange(n)
+    F = np.concatenate([np.stack([ring, (ring + 1) % n, np.full(n, n)], axis=1),
+                        np.stack([(ring + 1) % n, ring, np.full(n, n + 1)], axis=1)])
+    return V, F
+
+
 def bumpy_icosphere(seed=3):
     """An icosphere (80 faces) with every vertex pushed out by up to 20%, at random."""
     mesh = trimesh.creation.icosphere(1)

@@ -28,21 +28,12 @@ from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
 from nmr_lite.mesh_io import load_mesh
 from nmr_lite.ssp import decimate
 from nmr_lite.subdivision import SCHEMES, subdivide
+from tests.fixtures import bipyramid
 
 LEVELS = 2
 TOLERANCE = 1e-5
 EXAMPLES = 20
 DATA = Path(__file__).resolve().parents[1] / "data_small" / "test"
-
-
-def bipyramid(n):
-    """Two poles of valence ``n`` over an ``n``-gon of valence-4 vertices."""
-    angle = 2 * np.pi * np.arange(n) / n
-    V = np.concatenate([np.stack([np.cos(angle), np.sin(angle), np.zeros(n)], axis=1), [[0, 0, 1.3], [0, 0, -1.1]]])
-    ring = np.arange(n)
-    F = np.concatenate([np.stack([ring, (ring + 1) % n, np.full(n, n)], axis=1),
-                        np.stack([(ring + 1) % n, ring, np.full(n, n + 1)], axis=1)])
-    return V, F
 
 
 @lru_cache(maxsize=None)

@@ -89,8 +89,16 @@ def _undo_green(F, marked, green):
             len(kept) + np.arange(len(green)), F[c1, 1])
 
 
-def _edge_index(E, n, a, b):
-    """Rows of ``E`` (lexicographic, from ``edge_topology``) holding the edges ``(a, b)``; -1 where none."""
+def edge_rows(E, n, a, b):
+    """Rows of ``E`` (lexicographic, from ``edge_topology``) holding the edges ``(a, b)``; -1 where none.
+
+    ``n`` is more than every vertex index. :func:`nmr_lite.subdivision.adaptive_positions` calls it.
+
+    Examples
+    --------
+    >>> edge_rows(np.array([[0, 1], [0, 2], [1, 2]]), 4, np.array([2, 3]), np.array([1, 0])).tolist()
+    [2, -1]
+    """
     keys, want = E[:, 0] * n + E[:, 1], np.minimum(a, b) * n + np.maximum(a, b)
     at = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
     return np.where(keys[at] == want, at, -1)
@@ -106,7 +114,7 @@ def _closure(F, marked, green):
     E, FE = edge_topology(Fc)
     vertex = np.full(len(E), -1)
     vertex[FE[prow, 0]] = hang
-    sub = np.stack([_edge_index(E, n, Fc[prow, 0], hang), _edge_index(E, n, hang, Fc[prow, 1])], axis=1)
+    sub = np.stack([edge_rows(E, n, Fc[prow, 0], hang), edge_rows(E, n, hang, Fc[prow, 1])], axis=1)
     split = vertex >= 0
     while True:  # to the fixed point: a loop over closure rounds, not over mesh elements
         split[FE[red]] = True

@@ -28,6 +28,7 @@ whose first edge is ``(0, 2)``, so new vertex 6 is the one on it.
 
 import numpy as np
 
+from nmr_lite.adaptive import check_where, edge_rows, iter_adaptive
 from nmr_lite.topology import (
     edge_topology,
     half_edge_twins,
@@ -555,7 +556,42 @@ SCHEMES = {
 """Classic schemes by name: ``name -> function(V, F) -> (V1, F1)`` for one level."""
 
 
-def iter_subdivide(V, F, levels, method="midpoint"):
+def adaptive_positions(V, F, level, method="midpoint"):
+    """The positions of one adaptive level by a classic scheme: old vertices fixed, new ones by its edge rule.
+
+    The new vertex on each split edge of ``level`` (:func:`nmr_lite.adaptive.red_green` of ``F``) is
+    where the scheme puts the new vertex of that edge when it refines ``(V, F)`` uniformly: every split
+    edge is an edge of ``F``, and the rule reads ``F``'s faces around it (the green faces of ``F``
+    included). Old vertices keep their positions, also for Loop, whose uniform rule moves them: next to
+    an unrefined face a moved vertex would move that face too. With every face marked, midpoint gives
+    :func:`midpoint` bit for bit and Loop the edge points of :func:`loop_subdivide`.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+    level : nmr_lite.adaptive.AdaptiveLevel
+    method : str
+        A key of :data:`SCHEMES`.
+
+    Returns
+    -------
+    (nV + nS, 3) float64 array
+
+    Examples
+    --------
+    >>> from nmr_lite.adaptive import red_green
+    >>> V, F = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 1], [0, 1, 0]]), np.array([[0, 1, 2], [0, 2, 3]])
+    >>> adaptive_positions(V, F, red_green(F, [True, False]), "loop")[4:].tolist()  # (0, 1), (0, 2), (1, 2)
+    [[0.5, 0.0, 0.0], [0.5, 0.5, 0.375], [1.0, 0.5, 0.5]]
+    """
+    V = np.asarray(V, dtype=np.float64)
+    uniform, _ = SCHEMES[method](V, F)
+    rows = edge_rows(edge_topology(F)[0], len(V), level.edges[:, 0], level.edges[:, 1])
+    return np.concatenate([V, uniform[len(V) + rows]])
+
+
+def iter_subdivide(V, F, levels, method="midpoint", where=None):
     """Apply a classic scheme ``levels`` times, yielding every level.
 
     Parameters
@@ -565,6 +601,10 @@ def iter_subdivide(V, F, levels, method="midpoint"):
     levels : int
     method : str
         A key of :data:`SCHEMES`.
+    where : optional
+        Refine adaptively (:mod:`nmr_lite.adaptive`): a bool mask of ``F``'s faces, a callable
+        ``(V_l, F_l) -> mask`` called at every level, or a face budget (int) for the last level;
+        positions by :func:`adaptive_positions`. None (the default) refines every face.
 
     Yields
     ------
@@ -586,16 +626,23 @@ def iter_subdivide(V, F, levels, method="midpoint"):
     >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
     >>> [Fl.shape for _, Fl in iter_subdivide(V, F, 2, "loop")]
     [(32, 3), (128, 3)]
+    >>> [Fl.shape for _, Fl in iter_subdivide(V, F, 2, "loop", where=60)]  # a budget of 60 faces
+    [(18, 3), (60, 3)]
     """
     if method not in SCHEMES:
         raise ValueError(f"unknown subdivision method {method!r}; choose one of {sorted(SCHEMES)}")
     V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+    if where is not None:
+        place = lambda P, F, level: adaptive_positions(P, F, level, method)  # noqa: E731
+        for P, level in iter_adaptive(V, F, levels, check_where(where, len(F)), place):
+            yield P, level.faces
+        return
     for _ in range(levels):
         V, F = SCHEMES[method](V, F)
         yield V, F
 
 
-def subdivide(V, F, levels, method="midpoint"):
+def subdivide(V, F, levels, method="midpoint", where=None):
     """Apply a classic scheme ``levels`` times; the list of :func:`iter_subdivide`.
 
     Midpoint subdivision is the reference every refinement must beat.
@@ -607,6 +654,8 @@ def subdivide(V, F, levels, method="midpoint"):
     levels : int
     method : str
         A key of :data:`SCHEMES`.
+    where : optional
+        As :func:`iter_subdivide`.
 
     Returns
     -------
@@ -621,4 +670,4 @@ def subdivide(V, F, levels, method="midpoint"):
     >>> [(Vl.shape, Fl.shape) for Vl, Fl in levels]
     [((18, 3), (32, 3)), ((66, 3), (128, 3))]
     """
-    return list(iter_subdivide(V, F, levels, method))
+    return list(iter_subdivide(V, F, levels, method, where))

@@ -18,6 +18,7 @@ from nmr_lite.adaptive import (
 from nmr_lite.arguments import ArgumentError
 from nmr_lite.mesh import boundary_loops, edge_face_incidence, validate_mesh
 from nmr_lite.mesh_io import load_mesh
+from nmr_lite.subdivision import SCHEMES, subdivide
 from nmr_lite.topology import edge_topology, subdivision_levels
 from tests.fixtures import LOOPS, OPEN, bipyramid
 
@@ -200,3 +201,29 @@ def test_small_open_meshes_keep_their_loops(name):
     for P, level in iter_adaptive(V, F, 3, lambda V, F: rng.random(len(F)) < 0.5, midpoint_place):
         validate_mesh(P, level.faces, name, allow_boundary=True)
         assert len(boundary_loops(level.faces)) == LOOPS[name]
+
+
+@pytest.mark.parametrize("name", ["test/gear_coarse", "test_open/mask_coarse", "bipyramid8"])
+def test_schemes_every_face_marked(name):
+    V, F = shapes()[name]
+    everything = lambda V, F: np.ones(len(F), dtype=bool)  # noqa: E731
+    for (Vu, Fu), (Va, Fa) in zip(subdivide(V, F, 2, "midpoint"), subdivide(V, F, 2, "midpoint", where=everything)):
+        assert np.array_equal(Vu, Va) and np.array_equal(Fu, Fa)
+    (Vu, Fu), = subdivide(V, F, 1, "loop")
+    (Va, Fa), = subdivide(V, F, 1, "loop", where=np.ones(len(F), dtype=bool))
+    assert np.array_equal(Fu, Fa) and np.array_equal(Vu[len(V):], Va[len(V):])  # Loop's edge points
+    assert np.array_equal(Va[:len(V)], V)  # old vertices stay in adaptive mode
+
+
+@pytest.mark.parametrize("method", sorted(SCHEMES))
+@pytest.mark.parametrize("name", ["test/rock_coarse", "test_open/cloth_coarse"])
+def test_schemes_adaptive_old_vertices_fixed(method, name):
+    V, F = shapes()[name]
+    rng = np.random.default_rng(9)
+    levels = subdivide(V, F, 3, method, where=lambda V, F: rng.random(len(F)) < 0.2)
+    previous = np.asarray(V, dtype=np.float64)
+    for Vl, Fl in levels:
+        assert np.array_equal(Vl[:len(previous)], previous) and np.isfinite(Vl).all()
+        validate_mesh(Vl, Fl, name, allow_boundary=True)
+        previous = Vl
+    assert len(levels[-1][1]) < len(F) * 4 ** 3

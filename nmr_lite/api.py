@@ -20,6 +20,7 @@ import numpy as np
 import psutil
 import torch
 
+from nmr_lite.adaptive import check_where, iter_adaptive
 from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_str
 from nmr_lite.checkpoint import DEFAULT_MODEL, CheckpointError, load_checkpoint, save_checkpoint
 from nmr_lite.data import load_pair, pair_files
@@ -182,7 +183,7 @@ def _refuse_boundary(V, F, name, model):
 
 
 def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<array>",
-                normalization="float64", force=False, method="nmr"):
+                normalization="float64", force=False, method="nmr", where=None):
     """Refine a closed triangle mesh with a trained network (NMR or neural subdivision), level by level.
 
     With ``method`` one of the classic schemes, the mesh is refined by that
@@ -230,6 +231,18 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         ``"nmr"`` (a network: ``model``) or a classic scheme, a key of
         :data:`nmr_lite.subdivision.SCHEMES` (``"midpoint"``, ``"loop"``,
         ``"butterfly"``, ``"modified-butterfly"``; ``_`` for ``-`` is accepted).
+    where : optional
+        Refine adaptively, with conforming red-green refinement
+        (:mod:`nmr_lite.adaptive`; ``docs/reference.md``, "Adaptive
+        refinement"): a bool mask of the input's faces (every level refines
+        the faces inside marked ones), a callable ``(V_l, F_l) -> mask`` called
+        before every level with that level's mesh in the input's coordinates,
+        or a face budget (int): at most that many faces at the last level,
+        spent where :func:`nmr_lite.adaptive.dihedral_indicator` is highest.
+        None (the default) refines every face. A network needs boundary
+        support (``NMR(boundary=True)``, the shipped ``nmr-open``): the new
+        vertices next to green faces have masked ring slots, read as on a
+        boundary.
 
     Returns
     -------
@@ -237,16 +250,19 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         For levels 1..levels, in order, each made when it is asked for:
         ``(nV_l, 3)`` float64 positions in the input's coordinates (old
         vertices first, then one per edge, as
-        :func:`nmr_lite.topology.midpoint_faces` numbers them) and ``(nF_l, 3)``
-        int64 faces.
+        :func:`nmr_lite.topology.midpoint_faces` numbers them; with ``where``,
+        one per split edge, as :func:`nmr_lite.adaptive.red_green` numbers
+        them) and ``(nF_l, 3)`` int64 faces.
 
     Raises
     ------
     nmr_lite.arguments.ArgumentError
         For an argument of the wrong type or out of range (``levels`` 2.5 or
         ``"2"``, ``chunk_size`` 0), an unknown ``normalization`` or
-        ``method``, a ``model`` with a classic scheme, or ``device="cuda"``
-        where torch sees no GPU.
+        ``method``, a ``model`` with a classic scheme, ``device="cuda"``
+        where torch sees no GPU, a ``where`` that is no mask of the input's
+        faces, callable or budget (or a callable that returns no mask), or
+        ``where`` with a network without boundary support.
     MeshError
         For arrays that are not a mesh (complex or string coordinates
         included) or an invalid mesh (an open one, for a network without
@@ -269,6 +285,8 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     >>> from nmr_lite.model import NMR
     >>> [Fl.shape for _, Fl in iter_refine(*square, levels=1, model=NMR(boundary=True))]  # untrained, open
     [(8, 3)]
+    >>> [Fl.shape for _, Fl in iter_refine(V, F, levels=2, where=40)]  # a budget of 40 faces
+    [(10, 3), (34, 3)]
     """
     levels = check_int("levels", levels, minimum=1)
     normalization = check_str("normalization", normalization, ("float64", "authors"))
@@ -284,23 +302,38 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     chunk_size = check_int("chunk_size", chunk_size, minimum=1)
     name = check_str("name", name)
     V, F = check_arrays(V, _integral_faces(F, name), name)
+    where = check_where(where, len(F))
     check_refinement_size(len(F), levels, "network" if scheme == "nmr" else "scheme", force, name)
     validate_mesh(V, F, name, allow_boundary=True)  # non-manifold meshes are refused by every method
     if scheme != "nmr":
-        return ((_finite(Vl, l, scheme, name), Fl) for l, (Vl, Fl) in enumerate(iter_subdivide(V, F, levels, scheme), 1))
+        return ((_finite(Vl, l, scheme, name), Fl)
+                for l, (Vl, Fl) in enumerate(iter_subdivide(V, F, levels, scheme, where), 1))
     if model is None:
         model = DEFAULT_MODEL
     if not isinstance(model, torch.nn.Module):
         model = load_checkpoint(model, device)
     _refuse_boundary(V, F, name, model)
-    return _network_levels(V, F, levels, model.to(device), device, chunk_size, name, normalization)
+    if where is not None and not (isinstance(model, NMR) and model.boundary):
+        raise ArgumentError(f"where= needs an NMR network with boundary support (the shipped nmr-open, the default, "
+                            f"or NMR(boundary=True)): the new vertices next to green faces have masked ring slots; "
+                            f"{getattr(model, 'name', type(model).__name__)} has none")
+    return _network_levels(V, F, levels, model.to(device), device, chunk_size, name, normalization, where)
 
 
-def _network_levels(V, F, levels, model, device, chunk_size, name, normalization):
+def _adaptive_steps(model, P, F, levels, chunk_size, where, offset, scale):
+    """:meth:`NMR.iter_levels`'s steps on the adaptive levels of ``where`` (marks in the input's coordinates)."""
+    place = lambda P, F, level: model.refine_level(P, F, level, chunk_size)  # noqa: E731
+    view = lambda P: denormalize(P.cpu().numpy(), offset, scale)  # noqa: E731
+    return ((P, level.faces) for P, level in iter_adaptive(P, F, levels, where, place, view))
+
+
+def _network_levels(V, F, levels, model, device, chunk_size, name, normalization, where=None):
     """The levels of a checked refinement by a network (:func:`iter_refine`), made one by one."""
     Vn, offset, scale = normalize_unit_cube(V, authors=normalization == "authors")
     dtype = torch.float32 if normalization == "authors" else torch.float64
-    steps = model.iter_levels(torch.as_tensor(Vn, dtype=dtype, device=device), F, levels, chunk_size=chunk_size)
+    P = torch.as_tensor(Vn, dtype=dtype, device=device)
+    steps = (model.iter_levels(P, F, levels, chunk_size=chunk_size) if where is None
+             else _adaptive_steps(model, P, F, levels, chunk_size, where, offset, scale))
     for l in range(1, levels + 1):
         try:
             with torch.no_grad():  # per step: the caller's grad mode is untouched between levels
@@ -315,7 +348,7 @@ def _network_levels(V, F, levels, model, device, chunk_size, name, normalization
 
 
 def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<array>", normalization="float64",
-           force=False, method="nmr"):
+           force=False, method="nmr", where=None):
     """Refine a closed triangle mesh with a trained network, or any mesh with a classic scheme (``method``).
 
     A network built with ``NMR(boundary=True)`` refines open meshes too.
@@ -335,7 +368,7 @@ def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<
     >>> [len(Fl) for _, Fl in refine(V_cap, F_cap, 2, method="butterfly")]
     [88, 352]
     """
-    return list(iter_refine(V, F, levels, model, device, chunk_size, name, normalization, force, method))
+    return list(iter_refine(V, F, levels, model, device, chunk_size, name, normalization, force, method, where))
 
 
 def record_domain(path_or_name, out, sources=None, levels=3):

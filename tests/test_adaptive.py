@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from nmr_lite.adaptive import (
     budget_marks,
@@ -15,8 +16,10 @@ from nmr_lite.adaptive import (
     red_green,
     red_green_explicit,
 )
+from nmr_lite.api import refine
 from nmr_lite.arguments import ArgumentError
-from nmr_lite.mesh import boundary_loops, edge_face_incidence, validate_mesh
+from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
+from nmr_lite.mesh import boundary_loops, denormalize, edge_face_incidence, normalize_unit_cube, validate_mesh
 from nmr_lite.mesh_io import load_mesh
 from nmr_lite.subdivision import SCHEMES, subdivide
 from nmr_lite.topology import edge_topology, subdivision_levels
@@ -227,3 +230,68 @@ def test_schemes_adaptive_old_vertices_fixed(method, name):
         validate_mesh(Vl, Fl, name, allow_boundary=True)
         previous = Vl
     assert len(levels[-1][1]) < len(F) * 4 ** 3
+
+
+@lru_cache(maxsize=None)
+def network(name):
+    return load_checkpoint(name)
+
+
+def fixed_marks(F, seed=10, fraction=0.2):
+    """Random marks that depend on the face list only, so that a moved mesh gets the same ones."""
+    return np.random.default_rng(seed + len(F)).random(len(F)) < fraction
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_nmr_adaptive_is_manifold_finite_equivariant(name):
+    V, F = shapes()[name]
+    closed = is_closed(F)
+    where = lambda V, F: fixed_marks(F)  # noqa: E731
+    levels = refine(V, F, 2, model=network("nmr-open"), where=where)
+    previous, extent = V, float(np.ptp(V, axis=0).max())
+    for Vl, Fl in levels:
+        assert np.isfinite(Vl).all()
+        assert np.abs(Vl[:len(previous)] - previous).max() <= 1e-12 * extent  # old vertices fixed (unit cube and back)
+        validate_mesh(Vl, Fl, name, allow_boundary=not closed)
+        assert closed == (edge_face_incidence(Fl)[1] == 2).all()
+        previous = Vl
+    rng = np.random.default_rng(11)
+    for scale, offset in ((1e-6, 1e3), (1e6, -5.0), (3.0, 1e6)):
+        Q = np.linalg.qr(rng.standard_normal((3, 3)))[0]
+        Q *= np.sign(np.linalg.det(Q))  # a rotation
+        t = rng.standard_normal(3) * offset * extent * scale
+        moved = refine(V @ Q.T * scale + t, F, 2, model=network("nmr-open"), where=where)
+        for (Vm, Fm), (V0, F0) in zip(moved, levels):
+            assert np.array_equal(Fm, F0)
+            assert np.abs(Vm - (V0 @ Q.T * scale + t)).max() / (extent * scale) < 1e-5
+
+
+@pytest.mark.parametrize("name", ["test/gear_coarse", "test_open/mask_coarse", "bipyramid13"])
+def test_nmr_every_face_marked_is_uniform_bit_for_bit(name):
+    V, F = shapes()[name]
+    uniform = refine(V, F, 2, model=network("nmr-open"))
+    everything = refine(V, F, 2, model=network("nmr-open"), where=np.ones(len(F), dtype=bool))
+    for (Vu, Fu), (Va, Fa) in zip(uniform, everything):
+        assert torch.equal(torch.as_tensor(Vu), torch.as_tensor(Va)) and np.array_equal(Fu, Fa)
+
+
+@pytest.mark.parametrize("model", sorted(PRETRAINED))
+def test_uniform_path_is_the_networks_own(model):
+    V, F = shapes()["test/blob_coarse"]
+    net = network(model)
+    Vn, offset, scale = normalize_unit_cube(V)
+    with torch.no_grad():
+        direct = [denormalize(P.numpy(), offset, scale) for P in net(torch.as_tensor(Vn), F, levels=2)]
+    for (Vl, _), P in zip(refine(V, F, 2, model=net), direct):
+        assert torch.equal(torch.as_tensor(Vl), torch.as_tensor(P))
+    if not getattr(net, "boundary", False):
+        with pytest.raises(ArgumentError, match="where= needs an NMR network with boundary support"):
+            refine(V, F, 2, model=net, where=np.ones(len(F), dtype=bool))
+
+
+def test_budget_is_kept_and_spent():
+    V, F = shapes()["test/gear_coarse"]
+    for budget in (2 * len(F), 6 * len(F)):
+        Vl, Fl = refine(V, F, 2, model=network("nmr-open"), where=budget)[-1]
+        assert 0.9 * budget <= len(Fl) <= budget
+    assert len(refine(V, F, 2, model=network("nmr-open"), where=16 * len(F))[-1][1]) == 16 * len(F)

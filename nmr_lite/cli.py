@@ -13,10 +13,11 @@ import sys
 import time
 from dataclasses import MISSING, fields
 
+import numpy as np
 
 from nmr_lite.ablations import SHORT_SCHEDULE, TABLES, run_ablations
 from nmr_lite.api import RefinementError, iter_refine
-from nmr_lite.arguments import check_device, check_int
+from nmr_lite.arguments import ArgumentError, check_device, check_int, check_path
 from nmr_lite.benchmark import run_benchmark
 from nmr_lite.checkpoint import (
     DEFAULT_MODEL,
@@ -35,6 +36,58 @@ clock = time.perf_counter
 """The clock of ``nmr-lite refine``'s per-level times, in seconds (a module attribute a test can replace)."""
 
 
+def read_face_selection(path, n_faces):
+    """The faces a ``--select`` file names, one face index a line (blank lines skipped), as a face mask.
+
+    Parameters
+    ----------
+    path : str or Path
+    n_faces : int
+        Faces of the mesh the indices refer to.
+
+    Returns
+    -------
+    (n_faces,) bool array
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        Naming the file and the line: a line that is not an integer, an index out of range, or a file
+        that names no face; OSError for a file that cannot be read.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> path = Path(tempfile.mkdtemp()) / "faces.txt"
+    >>> _ = path.write_text("0\\n2\\n")
+    >>> read_face_selection(path, 4).tolist()
+    [True, False, True, False]
+    >>> _ = path.write_text("0\\n7\\n")
+    >>> read_face_selection(path, 4)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    nmr_lite.arguments.ArgumentError: .../faces.txt:2: face 7 is out of range 0..3 (the mesh has 4 faces)
+    """
+    path = check_path("--select", path)
+    mask = np.zeros(n_faces, dtype=bool)
+    for number, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+        text = line.strip()
+        if not text:
+            continue
+        try:
+            face = int(text)
+        except ValueError:
+            raise ArgumentError(f"{path}:{number}: {text[:40]!r} is not a face index (one integer a line)") from None
+        if not 0 <= face < n_faces:
+            raise ArgumentError(f"{path}:{number}: face {face} is out of range 0..{n_faces - 1} "
+                                f"(the mesh has {n_faces} faces)")
+        mask[face] = True
+    if not mask.any():
+        raise ArgumentError(f"{path}: names no face (one face index a line)")
+    return mask
+
+
 def _refine_command(args):
     """``nmr-lite refine``: refine one mesh file with a network or a classic scheme and write it.
 
@@ -44,6 +97,10 @@ def _refine_command(args):
     mesh and the memory the levels need.
     """
     check_int("--levels", args.levels, minimum=1)
+    if args.budget is not None:
+        check_int("--budget", args.budget, minimum=1)
+    if args.select is not None and not check_path("--select", args.select).is_file():
+        raise ArgumentError(f"{args.select}: no such file (--select takes a file of face indices, one a line)")
     output = check_output_path(args.output, inputs=[args.input])  # as typed: "out/" is named a folder
     outputs = [output.with_name(f"{output.stem}_L{l}{output.suffix}") for l in range(1, args.levels + 1)]
     written = [output, *outputs] if args.all_levels else [output]
@@ -61,8 +118,9 @@ def _refine_command(args):
     else:
         label = args.method
     V, F = load_mesh(args.input, validate=False)  # iter_refine validates: boundaries only for the classic schemes
+    where = args.budget if args.select is None else read_face_selection(args.select, len(F))
     levels = iter_refine(V, F, args.levels, model=model if args.method == "nmr" else None, device=args.device,
-                         name=str(args.input), force=args.force, method=args.method)
+                         name=str(args.input), force=args.force, method=args.method, where=where)
     start = clock()
     for l, (Vl, Fl) in enumerate(levels, 1):
         print(f"level {l}: {len(Fl)} faces, {len(Vl)} vertices, {clock() - start:.3f} s ({label})")
@@ -247,6 +305,11 @@ def build_parser():
     p.add_argument("--checkpoint", default=DEFAULT_MODEL,
                    help=f"checkpoint file or shipped name ({', '.join(PRETRAINED)}; default {DEFAULT_MODEL})")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    adaptive = p.add_mutually_exclusive_group()
+    adaptive.add_argument("--budget", type=int, metavar="FACES",
+                          help="refine adaptively to at most FACES faces, where the surface bends most")
+    adaptive.add_argument("--select", metavar="FACES_FILE",
+                          help="refine adaptively inside the faces FACES_FILE names, one face index a line")
     p.add_argument("--all-levels", action="store_true", help="also write OUTPUT_L1 .. OUTPUT_LN")
     p.add_argument("--force", action="store_true", help="refine even if the levels need more memory than is available")
     p.add_argument("--overwrite", action="store_true", help="replace output files that already exist")

@@ -752,3 +752,63 @@ def test_an_unreadable_pair_file_is_named_in_one_line(tmp_path, capsys, damage):
     assert main(["train", str(tmp_path / "bad"), "-o", str(tmp_path / "run"), "--levels", "1", "--epochs", "1"]) == 1
     err = capsys.readouterr().err
     assert err.startswith(f"nmr-lite: error: {bad}: ") and err.count("\n") == 1 and "allow_pickle" not in err, err
+
+
+# ---------------------------------------------------------------- adaptive refinement
+
+
+def test_refine_budget_from_the_command_line(tmp_path, capsys):
+    path = write(tmp_path / "ico.obj")
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "2", "--budget", "1000"]) == 0
+    V, F = load_mesh(tmp_path / "o.obj", validate=False)
+    assert 900 <= len(F) <= 1000
+    validate_mesh(V, F)  # closed, manifold: no crack
+    assert main(["refine", path, "-o", str(tmp_path / "m.obj"), "--levels", "2", "--budget", "1000",
+                 "--method", "midpoint"]) == 0
+
+
+def test_refine_select_from_the_command_line(tmp_path):
+    path = write(tmp_path / "ico.obj")
+    (tmp_path / "faces.txt").write_text("0\n3\n\n17\n")
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "1", "--select",
+                 str(tmp_path / "faces.txt")]) == 0
+    V, F = load_mesh(tmp_path / "o.obj", validate=False)
+    validate_mesh(V, F)
+    expected = refine(V_ICO, F_ICO, 1, where=np.isin(np.arange(len(F_ICO)), [0, 3, 17]))[0][1]
+    assert np.array_equal(F, expected)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("0\nx\n", "faces.txt:2: 'x' is not a face index (one integer a line)"),
+    ("0\n1.5\n", "faces.txt:2: '1.5' is not a face index"),
+    ("3\n-1\n", "faces.txt:2: face -1 is out of range 0..319 (the mesh has 320 faces)"),
+    ("320\n", "faces.txt:1: face 320 is out of range 0..319"),
+    ("\n\n", "faces.txt: names no face"),
+])
+def test_a_bad_select_file_is_refused_naming_file_and_line(tmp_path, capsys, text, message):
+    path = write(tmp_path / "ico.obj")
+    (tmp_path / "faces.txt").write_text(text)
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--select", str(tmp_path / "faces.txt")]) == 1
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "o.obj").exists()
+
+
+def test_select_and_budget_arguments_are_checked(tmp_path, capsys):
+    path = write(tmp_path / "ico.obj")
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--select", str(tmp_path / "none.txt")]) == 1
+    assert "none.txt: no such file (--select takes a file of face indices, one a line)" in capsys.readouterr().err
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--budget", "0"]) == 1
+    assert "--budget must be at least 1, got 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # argparse: one or the other
+        main(["refine", path, "-o", str(tmp_path / "o.obj"), "--budget", "9", "--select", "f.txt"])
+    assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--budget", "900", "--checkpoint", "nmr-fish"]) == 1
+    assert "where= needs an NMR network with boundary support" in capsys.readouterr().err
+
+
+def test_where_is_refused_unless_a_mask_callable_or_budget():
+    with pytest.raises(ValueError, match="where: a face mask needs one entry per input face, 320"):
+        refine(V_ICO, F_ICO, 1, where=np.ones(3, dtype=bool))
+    with pytest.raises(ValueError, match="where must be a face mask of bool, a callable or a face budget"):
+        refine(V_ICO, F_ICO, 1, where="everywhere")
+    with pytest.raises(ValueError, match="the callable must return a bool array of shape \\(320,\\) for level 1"):
+        refine(V_ICO, F_ICO, 1, where=lambda V, F: [True] * len(F))

@@ -422,13 +422,30 @@ def check_where(where, n_faces):
     return mask
 
 
+def level_target(n_faces, budget, level, levels):
+    """The face count a budget aims at after ``level`` of ``levels``, from ``n_faces`` before it.
+
+    The first level refines every face the budget allows (``min(4 nF, B)``): on every test shape the
+    first level of NMR gains the most, about 6 dB of P2F-PSNR over the coarse mesh. The later levels
+    grow the face count by the same factor each, ``nF (B / nF)^(1 / levels left)``, the last to ``B``.
+    ``docs/results.md``, "Adaptive refinement", has the measurements behind the choice.
+
+    Examples
+    --------
+    >>> level_target(100, 1600, 1, 3), level_target(400, 1600, 2, 3), level_target(800, 1600, 3, 3)
+    (400, 800, 1600)
+    """
+    if level == 1:
+        return min(4 * n_faces, budget)
+    return int(round(n_faces * (budget / n_faces) ** (1 / (levels - level + 1))))
+
+
 def level_marks(where, V, F, origin, green, level, levels):
     """The marks of one level from a checked ``where`` (:func:`check_where`).
 
     A mask marks the faces lying in marked input faces (``origin``: the input face of each face); a
     callable gets ``(V, F)`` and must return a bool mask of ``F``'s faces; a budget ``B`` gives this
-    level the target ``nF (B / nF)^(1 / (levels - level + 1))`` (the faces grow by the same factor at
-    every level left, ``B`` at the last) and marks by :func:`dihedral_indicator` (:func:`budget_marks`).
+    level the target :func:`level_target` and marks by :func:`dihedral_indicator` (:func:`budget_marks`).
 
     Examples
     --------
@@ -443,8 +460,7 @@ def level_marks(where, V, F, origin, green, level, levels):
                                 f"got {type(mask).__name__} {getattr(mask, 'dtype', '')} {getattr(mask, 'shape', '')}")
         return mask
     if isinstance(where, int):
-        target = int(round(len(F) * (where / len(F)) ** (1 / (levels - level + 1)))) if level < levels else where
-        return budget_marks(F, dihedral_indicator(V, F), target, green)
+        return budget_marks(F, dihedral_indicator(V, F), level_target(len(F), where, level, levels), green)
     return where[origin]
 
 

@@ -286,7 +286,7 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     >>> [Fl.shape for _, Fl in iter_refine(*square, levels=1, model=NMR(boundary=True))]  # untrained, open
     [(8, 3)]
     >>> [Fl.shape for _, Fl in iter_refine(V, F, levels=2, where=40)]  # a budget of 40 faces
-    [(10, 3), (34, 3)]
+    [(16, 3), (40, 3)]
     """
     levels = check_int("levels", levels, minimum=1)
     normalization = check_str("normalization", normalization, ("float64", "authors"))

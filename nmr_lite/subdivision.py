@@ -627,7 +627,7 @@ def iter_subdivide(V, F, levels, method="midpoint", where=None):
     >>> [Fl.shape for _, Fl in iter_subdivide(V, F, 2, "loop")]
     [(32, 3), (128, 3)]
     >>> [Fl.shape for _, Fl in iter_subdivide(V, F, 2, "loop", where=60)]  # a budget of 60 faces
-    [(18, 3), (60, 3)]
+    [(32, 3), (56, 3)]
     """
     if method not in SCHEMES:
         raise ValueError(f"unknown subdivision method {method!r}; choose one of {sorted(SCHEMES)}")

@@ -4,10 +4,11 @@
     python benchmarks/bench_adaptive.py --part quality|cost [--samples 30000] [--figure PATH]
 
 * quality: on data_small/test (closed) and data_small/test_open, P2F-PSNR
-  against the ground truth (``nmr_lite.metrics.evaluate``) for uniform
-  midpoint and uniform NMR (nmr-open) at levels 1-4, and adaptive midpoint and
-  adaptive NMR with face budgets of 10% ... 60% of level 3's faces, refined
-  over 3 and 4 levels (``refine(..., where=budget)``). Prints the mean face
+  against the ground truth (``nmr_lite.metrics.evaluate``) for uniform NMR
+  (nmr-open) at levels 1-3, adaptive NMR with face budgets of 10% ... 60% of
+  level 3's faces over 3 levels and 25%, 40% over 4, and midpoint, uniform
+  (level 1) and adaptive (25%): midpoint leaves the surface as it is, so one
+  figure holds for every face count (drawn as a line). Prints the mean face
   count and P2F-PSNR of every setting, whether the target is met (adaptive NMR
   at most 40% of uniform level 3's faces at its mean P2F-PSNR, or at level 2's
   face count at least 1 dB above it), and draws the curves.
@@ -42,11 +43,12 @@ FRACTIONS = (0.1, 0.15, 0.25, 0.4, 0.6)
 
 
 def settings():
-    """``(label, method, levels, fraction or None)`` of every curve point."""
-    out = [(f"uniform {m}", m, l, None) for m in ("midpoint", "nmr") for l in (1, 2, 3, 4)]
-    out += [("adaptive midpoint, 3 levels", "midpoint", 3, f) for f in FRACTIONS]
-    out += [(f"adaptive nmr, {l} levels", "nmr", l, f) for l in (3, 4) for f in FRACTIONS]
-    return out
+    """``(label, method, levels, fractions)``: uniform runs give every level up to ``levels``."""
+    return [("uniform midpoint", "midpoint", 1, None),  # midpoint leaves the surface as it is, at every level
+            ("adaptive midpoint, 3 levels", "midpoint", 3, (0.25,)),
+            ("uniform nmr", "nmr", 3, None),
+            ("adaptive nmr, 3 levels", "nmr", 3, FRACTIONS),
+            ("adaptive nmr, 4 levels", "nmr", 4, (0.25, 0.4))]
 
 
 def quality(samples):
@@ -56,15 +58,19 @@ def quality(samples):
         for name, coarse, gt in find_pairs(folder):
             V, F = load_mesh(coarse, validate=False)
             V_gt, F_gt = load_mesh(gt, validate=False)
-            for label, method, levels, fraction in settings():
-                where = None if fraction is None else int(round(fraction * 64 * len(F)))
-                Vl, Fl = refine(V, F, levels, model=model if method == "nmr" else None, method=method,
-                                where=where)[-1]
-                psnr = evaluate(Vl, Fl, V_gt, F_gt, n_samples=samples)["P2F_PSNR"]
-                rows.append(dict(set=kind, mesh=name, setting=label, levels=levels, fraction=fraction,
-                                 faces=len(Fl), ratio=len(Fl) / (64 * len(F)), psnr=psnr))
-                print(f"{kind:6s} {name:18s} {label:28s} L{levels} {fraction or '':>5} {len(Fl):7d} faces "
-                      f"{psnr:6.2f} dB", flush=True)
+            for label, method, levels, fractions in settings():
+                net = model if method == "nmr" else None
+                if fractions is None:
+                    runs = [(l, None, mesh) for l, mesh in enumerate(refine(V, F, levels, model=net, method=method), 1)]
+                else:
+                    runs = [(levels, f, refine(V, F, levels, model=net, method=method,
+                                               where=int(round(f * 64 * len(F))))[-1]) for f in fractions]
+                for l, fraction, (Vl, Fl) in runs:
+                    psnr = evaluate(Vl, Fl, V_gt, F_gt, n_samples=samples)["P2F_PSNR"]
+                    rows.append(dict(set=kind, mesh=name, setting=label, levels=l, fraction=fraction,
+                                     faces=len(Fl), ratio=len(Fl) / (64 * len(F)), psnr=psnr))
+                    print(f"{kind:6s} {name:18s} {label:28s} L{l} {fraction or '':>5} {len(Fl):7d} faces "
+                          f"{psnr:6.2f} dB", flush=True)
     return rows
 
 
@@ -97,6 +103,10 @@ def report(summary, figure):
                       f"{ratio:6.3f}  {psnr:6.2f}")
         for label, points in curves.items():
             points = sorted(points)
+            if "midpoint" in label:  # the coarse surface at every face count
+                ax.axhline(np.mean([p[1] for p in points]), linestyle="-" if label.startswith("uniform") else "--",
+                           color="grey" if label.startswith("uniform") else "black", label=label, linewidth=1)
+                continue
             style = "-o" if label.startswith("uniform") else "--s"
             ax.semilogx([p[0] * 64 for p in points], [p[1] for p in points], style, label=label, markersize=4)
         l2 = summary[(kind, "uniform nmr", 2, None)]
@@ -156,7 +166,7 @@ def cost():
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--part", choices=["quality", "cost", "all"], default="all")
-    parser.add_argument("--samples", type=int, default=30_000, help="surface samples per mesh for P2F")
+    parser.add_argument("--samples", type=int, default=20_000, help="surface samples per mesh for P2F")
     parser.add_argument("--figure", default=str(ROOT / "docs" / "rate_distortion.png"))
     parser.add_argument("--cost-child", nargs=2, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from nmr_lite.adaptive import budget_marks, dihedral_indicator, output_faces, red_green
 from nmr_lite.api import refine
 from nmr_lite.data import TrainingPair, level_vertex_counts
 from nmr_lite.descriptor import TIE_TOLERANCE, intrinsic_descriptor, local_frames, uniform_laplacian
@@ -686,3 +687,75 @@ def check_box_style(train_box_style, cube, fish, bulge):
     print(f"cube bulge at level 2: your box style {mine:.4f}, nmr-fish {theirs:.4f}")
     _require(mine < 0.5 * theirs, f"the cube refined by your model: expected a bulge below half of nmr-fish's "
                                   f"({0.5 * theirs:.4f}), got {mine:.4f}")
+
+
+# --- notebook 07: adaptive refinement ------------------------------------------------------------------
+
+
+def _random_levels(F, levels=3, fraction=0.2, seed=0):
+    """``levels`` red-green levels of ``F`` by random marks: ``[(F_l, green_l, marks_l, level_l), ...]``."""
+    rng, out, green = np.random.default_rng(seed), [], None
+    for _ in range(levels):
+        marked = rng.random(len(F)) < fraction
+        level = red_green(F, marked, green)
+        out.append((F, green, marked, level))
+        F, green = level.faces, level.green
+    return out
+
+
+@_exercise(1)
+def check_next_to_green(next_to_green, meshes):
+    """The adaptive lesson's exercise 1: which new vertices have a green face beside their edge.
+
+    Examples
+    --------
+    >>> square = {"square": (np.eye(4, 3), np.array([[0, 1, 2], [0, 2, 3]]))}
+    >>> check_next_to_green(lambda level: np.zeros(len(level.edges), dtype=bool), square)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    nmr_lite.exercises.ExerciseError: exercise 1, square, level 1, new vertex 0: expected True, got False ...
+    """
+    for name, (V, F) in meshes.items():
+        for l, (_, _, _, level) in enumerate(_random_levels(F, fraction=0.5), 1):
+            mine = next_to_green(level)
+            first = level.faces[level.green[:, 0], 1]  # (x, q, z): the new vertex q of every green pair
+            _compare(f"{name}, level {l}", np.isin(level.n_coarse + np.arange(len(level.edges)), first), mine,
+                     ("new vertex",))
+
+
+@_exercise(2)
+def check_closure_faces(closure_faces, meshes):
+    """The adaptive lesson's exercise 2: the face count of one red-green level, against ``output_faces``.
+
+    Examples
+    --------
+    >>> tet = {"tetrahedron": (np.eye(4, 3), np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]))}
+    >>> check_closure_faces(lambda F, marked: len(F) + 3 * int(marked.sum()), tet)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    nmr_lite.exercises.ExerciseError: exercise 2, tetrahedron, marks ...: expected ..., got ...
+    """
+    for name, (V, F) in meshes.items():
+        rng = np.random.default_rng(len(F))
+        for fraction in (0.0, 0.05, 0.2, 0.5, 1.0):
+            marked = rng.random(len(F)) < fraction
+            mine = int(closure_faces(F, marked))
+            _expect(f"{name}, marks {np.flatnonzero(marked)[:4].tolist()}...", output_faces(F, marked), mine)
+
+
+@_exercise(3)
+def check_longest_edge(longest_edge, V, F, V_gt, F_gt, budget, model):
+    """The adaptive lesson's exercise 3: the longest edge of every face, then P2F-PSNR at one budget by it.
+
+    Examples
+    --------
+    >>> V, F = np.eye(4, 3), np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> check_longest_edge(lambda V, F: np.ones(len(F)), V, F, V, F, 10, None)
+    Traceback (most recent call last):
+    nmr_lite.exercises.ExerciseError: exercise 3, longest edges, face 0: expected 1.41421, got 1 (4 of 4 differ)
+    """
+    mine = longest_edge(V, F)
+    expected = np.linalg.norm(V[F[:, [1, 2, 0]]] - V[F], axis=2).max(axis=1)
+    _compare("longest edges", expected, mine, ("face",), rtol=1e-9)
+    for label, indicator in (("longest edge", longest_edge), ("dihedral_indicator", dihedral_indicator)):
+        where = budget_marks(F, indicator(V, F), budget)  # one level: no green faces to count
+        Vl, Fl = refine(V, F, 1, model=model, where=where)[0]
+        print(f"{label}: {len(Fl)} faces, P2F-PSNR {evaluate(Vl, Fl, V_gt, F_gt, n_samples=20_000)['P2F_PSNR']:.2f} dB")

@@ -14,9 +14,11 @@ import trimesh
 from IPython.core.interactiveshell import InteractiveShell
 
 from nmr_lite import exercises
+from nmr_lite.adaptive import output_faces
 from nmr_lite.exercises import (ExerciseError, check_boundary_counts, check_butterfly_point, check_channel_normalize,
-                                check_edge_counts, check_feature_edges, check_laplacian_at, check_loop_beta,
-                                check_one_ring, check_pooling_weights, check_psnr_from_distances, check_valences)
+                                check_closure_faces, check_edge_counts, check_feature_edges, check_laplacian_at,
+                                check_loop_beta, check_next_to_green, check_one_ring, check_pooling_weights,
+                                check_psnr_from_distances, check_valences)
 from nmr_lite.descriptor import uniform_laplacian
 from nmr_lite.mesh import boundary_loops
 from nmr_lite.metrics import feature_edges, psnr
@@ -187,3 +189,22 @@ def test_the_boundary_counts_of_an_open_mesh_are_checked(capsys):
 def _box():
     box = trimesh.creation.box()
     return np.asarray(box.vertices), np.asarray(box.faces)
+
+
+def test_adaptive_checks_accept_right_answers_and_name_wrong_ones(capsys):
+    meshes = {"icosphere": (np.asarray(ICO.vertices), np.asarray(ICO.faces)),
+              "open icosphere": (np.asarray(ICO.vertices), np.asarray(ICO.faces)[1:])}
+
+    def next_to_green(level):
+        ring = level.flaps[:, :, 1]
+        return ((ring[:, 1] >= 0) & (ring[:, 2] < 0)) | ((ring[:, 4] >= 0) & (ring[:, 5] < 0))
+
+    check_next_to_green(next_to_green, meshes)
+    check_closure_faces(output_faces, meshes)
+    assert capsys.readouterr().out.count("correct") == 2
+    with pytest.raises(ExerciseError, match="exercise 1, open icosphere, level 1, new vertex"):
+        check_next_to_green(lambda level: (level.flaps[:, :, 1] < 0).any(axis=1), meshes)  # boundaries counted too
+    with pytest.raises(ExerciseError, match="exercise 2, icosphere, marks"):
+        check_closure_faces(lambda F, marked: len(F) + 3 * int(marked.sum()), meshes)  # no closure
+    check_closure_faces(stub, meshes)
+    assert "exercise 2: not attempted yet (`stub` is still the stub)" in capsys.readouterr().out

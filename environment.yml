@@ -26,4 +26,5 @@ dependencies:
   - pip
   - pip:
       - pymeshlab
+      - manifold3d
       - -e .

@@ -2,6 +2,7 @@
 
     python benchmarks/bench_thin.py                          # every part but candidates, every shipped model
     python benchmarks/bench_thin.py --part shapes --models nmr-open nmr-mix
+    python benchmarks/bench_thin.py --part cad               # the CAD test parts, plain and with the domain
     python benchmarks/bench_thin.py --part candidates --models nmr-open
 
 Every model is run twice: ``plain``, its network with the filter domain
@@ -28,6 +29,12 @@ the shipped model (:meth:`nmr_lite.model.NMR.residual`,
 * ``procedural``: the test shapes (``data_small/test``, ``test_open``) at
   level 3: the largest vertex difference between plain and domain, and mean
   P2F-PSNR of both where they differ (100,000 samples, as ``nmr-lite eval``).
+* ``cad``: the CAD test parts (``data_small/test_cad``,
+  :mod:`nmr_lite.cad_parts`): P2F-PSNR per part at level 3 and the mean at
+  levels 1-3 (100,000 samples, as ``nmr-lite eval``), and how far the faces
+  on the parts' flat faces end up from their plane at level 3 (the largest
+  and the median distance, units of the ground truth's extent; the share
+  within 1e-9), plain and with the domain, midpoint as the reference.
 * ``candidates``: mean P2F-PSNR at level 3 on the same shapes of the
   experiments' candidate fixes that change every vertex (the symmetrised
   filters, eq. 10 with the shortest half-edge), against the plain network
@@ -49,6 +56,7 @@ import trimesh
 
 from nmr_lite import refine
 from nmr_lite.benchmark import find_pairs
+from nmr_lite.cad_parts import flat_faces, plane_distances
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
 from nmr_lite.data import load_pair, pair_files
 from nmr_lite.descriptor import feature_dim
@@ -470,6 +478,26 @@ def part_procedural(models, samples):
                   f"{np.mean(scores['domain']):.3f} |", flush=True)
 
 
+def part_cad(models, samples):
+    pairs = [(name, load_mesh(coarse), load_mesh(gt)) for name, coarse, gt in find_pairs(ROOT / "data_small" / "test_cad")]
+    print("\n## CAD parts (data_small/test_cad): P2F-PSNR at level 3, mean at levels 1 / 2 / 3, flat faces at level 3\n")
+    print("| model | run | " + " | ".join(name for name, _, _ in pairs) + " | mean L1 / L2 / L3 | flat faces off "
+          "their plane: largest, median, share within 1e-9 |")
+    print("|---|---|" + "---:|" * (len(pairs) + 1) + "---|")
+    for name, model in [("midpoint", "midpoint"), *models]:
+        runs = [("-", model)] if isinstance(model, str) else [("plain", without_domain(model)), ("domain", model)]
+        for label, net in runs:
+            psnr, off = np.zeros((LEVELS, len(pairs))), []
+            for k, (_, (V, F), (Vg, Fg)) in enumerate(pairs):
+                levels = refine(V, F, LEVELS, model=net)
+                psnr[:, k] = [evaluate(*mesh, Vg, Fg, n_samples=samples)["P2F_PSNR"] for mesh in levels]
+                off.append(plane_distances(V, F, *levels[-1])[np.tile(flat_faces(V, F, Vg, Fg), 4 ** LEVELS)])
+            off = np.concatenate(off)
+            print(f"| {name} | {label} | " + " | ".join(f"{x:.2f}" for x in psnr[-1]) + " | "
+                  + " / ".join(f"{x:.2f}" for x in psnr.mean(axis=1)) + f" | {off.max():.2g}, {np.median(off):.2g}, "
+                  f"{(off <= 1e-9).mean():.0%} |", flush=True)
+
+
 def mean_psnr(net, folder, samples):
     """Mean P2F-PSNR at level 3 of a network on a folder of test pairs, and the per-mesh figures."""
     scores = []
@@ -500,8 +528,9 @@ def part_candidates(models, samples):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=("shapes", "inputs", "experiments", "procedural", "candidates"), nargs="+",
-                        default=["shapes", "inputs", "experiments", "procedural"])
+    parser.add_argument("--part", choices=("shapes", "inputs", "experiments", "procedural", "cad", "candidates"),
+                        nargs="+",
+                        default=["shapes", "inputs", "experiments", "procedural", "cad"])
     parser.add_argument("--models", nargs="+", default=list(PRETRAINED), choices=list(PRETRAINED))
     parser.add_argument("--samples", type=int, default=100_000, help="surface samples of the P2F figures")
     parser.add_argument("--threads", type=int, default=1)
@@ -511,7 +540,7 @@ def main():
     start = time.perf_counter()
     for part in args.part:
         {"shapes": part_shapes, "inputs": part_inputs, "experiments": part_experiments,
-         "procedural": lambda m: part_procedural(m, args.samples),
+         "procedural": lambda m: part_procedural(m, args.samples), "cad": lambda m: part_cad(m, args.samples),
          "candidates": lambda m: part_candidates(m, args.samples)}[part](models)
     print(f"\n({time.perf_counter() - start:.0f} s)")
 

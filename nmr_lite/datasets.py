@@ -24,6 +24,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from nmr_lite.arguments import check_bool, check_int, check_path, check_paths, check_str
+from nmr_lite.cad_parts import CAD_PARTS, cad_pair
 from nmr_lite.data import COARSE_STYLES, PLACEMENTS, coarse_mesh, face_counts, make_pair, make_placed_pairs, save_pair
 from nmr_lite.families import FAMILIES
 from nmr_lite.mesh import MeshError, denormalize, normalize_unit_cube
@@ -61,6 +62,7 @@ SETS = {
     "poses": ("poses/*.ply",),
     "styles": tuple(f"{folder}/*.npz" for folder in STYLE_SETS),
     "open": (*(f"{folder}/*.npz" for folder in OPEN_SETS), "test_open/*.ply"),
+    "cad": ("test_cad/*.ply",),
 }
 """The parts of the dataset :func:`make_data_small` can make, and what each writes (globs under its folder)."""
 
@@ -82,6 +84,15 @@ def _test_shape_job(job):
     Vc, Fc, Vn = coarse_mesh(V, F, n_faces, seed)
     save_mesh(Path(folder) / f"{name}_coarse{suffix}", Vc, Fc, overwrite=False)
     save_mesh(Path(folder) / f"{name}_gt{suffix}", Vn, F, overwrite=False)
+    return name
+
+
+def _cad_part_job(job):
+    """Worker: a CAD test part (:func:`nmr_lite.cad_parts.cad_pair`), its coarse input and ground truth as PLY."""
+    name, folder = job
+    Vc, Fc, Vg, Fg = cad_pair(name)
+    save_mesh(Path(folder) / f"{name}_coarse.ply", Vc, Fc, overwrite=False)
+    save_mesh(Path(folder) / f"{name}_gt.ply", Vg, Fg, overwrite=False)
     return name
 
 
@@ -165,6 +176,10 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
     * ``test_open/NAME_coarse.ply``, ``test_open/NAME_gt.ply``: every unseen open
       shape of :data:`nmr_lite.open_surfaces.OPEN_TEST_SHAPES`, made as ``test/``
       but stored as binary PLY (a third of the OBJ's size, same bits).
+    * ``test_cad/NAME_coarse.ply``, ``test_cad/NAME_gt.ply``: every CAD part of
+      :data:`nmr_lite.cad_parts.CAD_PARTS`, tessellated as CAD exporters do, with
+      14 segments to a circle (the input) and 256 (the ground truth): no SSP,
+      no decimation (:func:`nmr_lite.cad_parts.cad_pair`; needs manifold3d).
 
     Every file but ``fish_fine.ply`` is in its fine mesh's unit cube, computed
     as the authors' code does (float32, ``normalize_unit_cube(..., authors=True)``).
@@ -191,7 +206,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         Face count of the fine shapes of the open sets (their coarse meshes have ``style_faces``).
     sets : sequence of str
         Which parts of the dataset to make (keys of :data:`SETS`: ``fish``,
-        ``test``, ``poses``, ``styles``, ``open``; all by default). Only their files
+        ``test``, ``poses``, ``styles``, ``open``, ``cad``; all by default). Only their files
         are checked against ``overwrite``.
     workers : int
         Processes to run the jobs on (results do not depend on it).
@@ -264,6 +279,10 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         jobs += [(_test_shape_job, (make, name, out / "test_open", fine_faces, n_faces, seed, ".ply"))
                  for name, make in OPEN_TEST_SHAPES.items()]
         counts["test_open"] = len(OPEN_TEST_SHAPES)
+    if "cad" in sets:
+        (out / "test_cad").mkdir(parents=True, exist_ok=True)
+        jobs += [(_cad_part_job, (name, out / "test_cad")) for name in CAD_PARTS]
+        counts["test_cad"] = len(CAD_PARTS)
     _run_jobs(jobs, workers, "make-data")
     return counts
 

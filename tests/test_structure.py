@@ -21,6 +21,7 @@ LAYERS = {
     "topology": 0, "loss": 0, "arguments": 0,
     "mesh": 1, "descriptor": 1, "operators": 1, "domain": 1, "adaptive": 1,
     "mesh_io": 2, "metrics": 2, "subdivision": 2, "ssp": 2, "shapes": 2, "model": 2, "figures": 2,
+    "cad_parts": 2,
     "data": 3, "neural_subdivision": 3, "families": 3, "open_surfaces": 3, "viewers": 3, "real_meshes": 3,
     "batches": 4, "checkpoint": 4, "datasets": 4, "explorer": 4,
     "api": 5, "train": 5, "viz": 5,

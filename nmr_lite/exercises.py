@@ -42,6 +42,7 @@ import torch
 
 from nmr_lite.adaptive import budget_marks, dihedral_indicator, output_faces, red_green
 from nmr_lite.api import refine
+from nmr_lite.cad_parts import plane_distances
 from nmr_lite.data import TrainingPair, level_vertex_counts
 from nmr_lite.descriptor import TIE_TOLERANCE, intrinsic_descriptor, local_frames, uniform_laplacian
 from nmr_lite.loss import deep_supervision
@@ -713,6 +714,27 @@ def check_box_style(train_box_style, cube, fish, bulge):
     print(f"cube bulge at level 2: your box style {mine:.4f}, nmr-fish {theirs:.4f}")
     _require(mine < 0.5 * theirs, f"the cube refined by your model: expected a bulge below half of nmr-fish's "
                                   f"({0.5 * theirs:.4f}), got {mine:.4f}")
+
+
+@_exercise(4)
+def check_plane_distances(off_plane, coarse, refined):
+    """The styles lesson's exercise 4: how far every refined face of a CAD part is from its coarse face's plane.
+
+    ``coarse`` is ``(Vc, Fc)``, ``refined`` maps a method's name to its refinement ``(V, F)`` of ``coarse``.
+
+    Examples
+    --------
+    >>> V, F = np.eye(4, 3), np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]])  # a tetrahedron
+    >>> refined = {"midpoint": midpoint_subdivide(V, F)[:2]}
+    >>> check_plane_distances(lambda Vc, Fc, V, F: np.ones(len(F)), (V, F), refined)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    nmr_lite.exercises.ExerciseError: exercise 4, the plate refined by midpoint, face 0: expected ..., got 1 (16 of 16 differ)
+    >>> check_plane_distances(plane_distances, (V, F), refined)
+    exercise 4: correct
+    """
+    for name, (V, F) in refined.items():
+        mine = off_plane(*coarse, V, F)
+        _compare(f"the plate refined by {name}", plane_distances(*coarse, V, F), mine, ("face",), atol=1e-12)
 
 
 # --- notebook 07: adaptive refinement ------------------------------------------------------------------

@@ -30,11 +30,12 @@ the shipped model (:meth:`nmr_lite.model.NMR.residual`,
   level 3: the largest vertex difference between plain and domain, and mean
   P2F-PSNR of both where they differ (100,000 samples, as ``nmr-lite eval``).
 * ``cad``: the CAD test parts (``data_small/test_cad``,
-  :mod:`nmr_lite.cad_parts`): P2F-PSNR per part at level 3 and the mean at
-  levels 1-3 (100,000 samples, as ``nmr-lite eval``), and how far the faces
-  on the parts' flat faces end up from their plane at level 3 (the largest
-  and the median distance, units of the ground truth's extent; the share
-  within 1e-9), plain and with the domain, midpoint as the reference.
+  :mod:`nmr_lite.cad_parts`) at level 3: P2F-PSNR per part and the mean
+  (100,000 samples, as ``nmr-lite eval``), the largest vertex difference
+  between plain and domain, and how far the faces on the parts' flat faces
+  end up from their plane (the largest and the median distance, units of the
+  ground truth's extent; the share within 1e-9), plain and with the domain,
+  midpoint as the reference.
 * ``candidates``: mean P2F-PSNR at level 3 on the same shapes of the
   experiments' candidate fixes that change every vertex (the symmetrised
   filters, eq. 10 with the shortest half-edge), against the plain network
@@ -480,22 +481,29 @@ def part_procedural(models, samples):
 
 def part_cad(models, samples):
     pairs = [(name, load_mesh(coarse), load_mesh(gt)) for name, coarse, gt in find_pairs(ROOT / "data_small" / "test_cad")]
-    print("\n## CAD parts (data_small/test_cad): P2F-PSNR at level 3, mean at levels 1 / 2 / 3, flat faces at level 3\n")
-    print("| model | run | " + " | ".join(name for name, _, _ in pairs) + " | mean L1 / L2 / L3 | flat faces off "
-          "their plane: largest, median, share within 1e-9 |")
-    print("|---|---|" + "---:|" * (len(pairs) + 1) + "---|")
+    print("\n## CAD parts (data_small/test_cad), level 3: P2F-PSNR, and the flat faces' distance from their planes\n")
+    print("| model | run | " + " | ".join(name for name, _, _ in pairs) + " | mean | largest vertex difference "
+          "plain - domain | flat faces off their plane: largest, median, share within 1e-9 |")
+    print("|---|---|" + "---:|" * (len(pairs) + 2) + "---|")
     for name, model in [("midpoint", "midpoint"), *models]:
         runs = [("-", model)] if isinstance(model, str) else [("plain", without_domain(model)), ("domain", model)]
+        results, plain_psnr = {}, []
         for label, net in runs:
-            psnr, off = np.zeros((LEVELS, len(pairs))), []
-            for k, (_, (V, F), (Vg, Fg)) in enumerate(pairs):
-                levels = refine(V, F, LEVELS, model=net)
-                psnr[:, k] = [evaluate(*mesh, Vg, Fg, n_samples=samples)["P2F_PSNR"] for mesh in levels]
-                off.append(plane_distances(V, F, *levels[-1])[np.tile(flat_faces(V, F, Vg, Fg), 4 ** LEVELS)])
+            kwargs = {"method": net} if isinstance(net, str) else {"model": net}
+            results[label] = [refine(V, F, LEVELS, **kwargs)[-1] for _, (V, F), _ in pairs]
+        for label, meshes in results.items():
+            psnr, off, differ = [], [], 0.0
+            for k, ((_, (V, F), (Vg, Fg)), mesh) in enumerate(zip(pairs, meshes)):
+                other = results.get("domain" if label == "plain" else "plain", meshes)[k]
+                d = np.abs(mesh[0] - other[0]).max()
+                differ = max(differ, d)
+                same = label == "domain" and d == 0  # the plain run's figure, not sampled again
+                psnr.append(plain_psnr[k] if same else evaluate(*mesh, Vg, Fg, n_samples=samples)["P2F_PSNR"])
+                off.append(plane_distances(V, F, *mesh)[np.tile(flat_faces(V, F, Vg, Fg), 4 ** LEVELS)])
+            plain_psnr = psnr
             off = np.concatenate(off)
-            print(f"| {name} | {label} | " + " | ".join(f"{x:.2f}" for x in psnr[-1]) + " | "
-                  + " / ".join(f"{x:.2f}" for x in psnr.mean(axis=1)) + f" | {off.max():.2g}, {np.median(off):.2g}, "
-                  f"{(off <= 1e-9).mean():.0%} |", flush=True)
+            print(f"| {name} | {label} | " + " | ".join(f"{x:.2f}" for x in psnr) + f" | {np.mean(psnr):.2f} | "
+                  f"{differ:.2g} | {off.max():.2g}, {np.median(off):.2g}, {(off <= 1e-9).mean():.0%} |", flush=True)
 
 
 def mean_psnr(net, folder, samples):

@@ -389,7 +389,7 @@ def checkpoint_path(path_or_name):
     >>> checkpoint_path("no-such.pt")
     Traceback (most recent call last):
     ...
-    nmr_lite.checkpoint.CheckpointError: no-such.pt: no such checkpoint file (shipped models: nmr-fish, nmr-mix, nmr-open, nmr-part, ns-fish)
+    nmr_lite.checkpoint.CheckpointError: no-such.pt: no such checkpoint file (shipped models: nmr-fish, nmr-mix, nmr-open, nmr-part, nmr-real, ns-fish)
     """
     if str(path_or_name) in PRETRAINED:
         return Path(str(resources.files("nmr_lite") / "weights" / PRETRAINED[str(path_or_name)]))

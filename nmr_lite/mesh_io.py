@@ -60,6 +60,8 @@ def _read_obj(path):
                         raise MeshError(f"{path}:{number}: face corner {t!r} is not an integer index") from None
                     if index == 0:
                         raise MeshError(f"{path}:{number}: face index 0; OBJ indices start at 1")
+                    if abs(index) >= 2 ** 62:  # past any vertex count, and past what an int64 array holds
+                        raise MeshError(f"{path}:{number}: face index {index} is out of range")
                     corners.append(index - 1 if index > 0 else len(V) + index)
                 if len(corners) != 3:
                     raise MeshError(f"{path}:{number}: non-triangle face ({len(corners)} corners); "

@@ -319,6 +319,7 @@ def test_cuda_is_checked_only_where_a_network_runs(tmp_path, capsys):
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n", "face corner 'x' is not an integer"),
     ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n", "non-triangle face (4 corners)"),
     ("v 0 0\n", "a vertex needs 3 numbers"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999\n", "face index 99999999999999999999 is out of range"),
 ])
 def test_bad_obj_records_are_refused_with_their_line(tmp_path, text, message):
     (tmp_path / "m.obj").write_text(text)

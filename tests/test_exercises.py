@@ -1,8 +1,11 @@
-"""The exercise checks (:mod:`nmr_lite.exercises`): what a right, a wrong, a missing and a stale answer get.
+"""The exercise checks: what a right, a wrong, a missing and a stale answer get.
 
-The notebooks run every check on the real inputs under nbval (the solutions
-must pass, the lessons print "not attempted yet"); here each behaviour is
-pinned on small meshes, with answers built from the library.
+How a check runs is :mod:`nmr_lite.exercises`; the lessons' checks are in
+:mod:`nmr_lite.exercises_mesh`, :mod:`nmr_lite.exercises_network` and
+:mod:`nmr_lite.exercises_refinement`. The notebooks run every check on the
+real inputs under nbval (the solutions must pass, the lessons print "not
+attempted yet"); here each behaviour is pinned on small meshes, with answers
+built from the library.
 """
 
 import json
@@ -13,13 +16,14 @@ import torch
 import trimesh
 from IPython.core.interactiveshell import InteractiveShell
 
-from nmr_lite import exercises
 from nmr_lite.adaptive import output_faces
-from nmr_lite.exercises import (ExerciseError, check_boundary_counts, check_butterfly_point, check_channel_normalize,
-                                check_closure_faces, check_edge_counts, check_feature_edges, check_laplacian_at,
-                                check_loop_beta, check_next_to_green, check_one_ring, check_pooling_weights,
-                                check_psnr_from_distances, check_valences)
 from nmr_lite.descriptor import uniform_laplacian
+from nmr_lite.exercises import ExerciseError
+from nmr_lite.exercises_mesh import (check_boundary_counts, check_edge_counts, check_laplacian_at, check_one_ring,
+                                     check_valences)
+from nmr_lite.exercises_network import check_channel_normalize, check_pooling_weights, check_psnr_from_distances
+from nmr_lite.exercises_refinement import (check_butterfly_point, check_closure_faces, check_feature_edges,
+                                           check_loop_beta, check_next_to_green)
 from nmr_lite.mesh import boundary_loops
 from nmr_lite.metrics import feature_edges, psnr
 from nmr_lite.model import channel_normalize
@@ -118,7 +122,8 @@ def test_an_error_inside_the_answer_keeps_the_answers_traceback():
     with pytest.raises(IndexError) as info:
         check_valences(valence_from_faces, CLOSED)
     assert info.traceback[-1].name == "valence_from_faces"
-    assert all(entry.path != exercises.__file__ for entry in info.traceback[1:])
+    # the wrapper's re-raise, then the answer: none of the check's own frames (check_valences) in between
+    assert [entry.name for entry in info.traceback[1:]] == ["run", "valence_from_faces"]
 
 
 def test_an_answer_the_check_cannot_use_is_a_short_error():
@@ -141,7 +146,7 @@ def shell(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     shell = InteractiveShell.instance()
     shell.user_ns.update(__session__=str(tmp_path / "lesson.ipynb"), CLOSED=CLOSED)
-    shell.run_cell("from nmr_lite.exercises import check_valences")
+    shell.run_cell("from nmr_lite.exercises_mesh import check_valences")
     yield shell
     InteractiveShell.clear_instance()
 

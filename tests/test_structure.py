@@ -17,8 +17,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "nmr_lite"
 
 LAYERS = {
-    # ground floor: geometry and losses that need nothing of the package
-    "topology": 0, "loss": 0, "arguments": 0,
+    # ground floor: geometry, losses, argument checks and the exercises' checking that need nothing of the package
+    "topology": 0, "loss": 0, "arguments": 0, "exercises": 0,
     "mesh": 1, "descriptor": 1, "operators": 1, "domain": 1, "adaptive": 1,
     "mesh_io": 2, "metrics": 2, "subdivision": 2, "ssp": 2, "shapes": 2, "model": 2, "figures": 2,
     "cad_parts": 2,
@@ -27,12 +27,12 @@ LAYERS = {
     "api": 5, "train": 5, "viz": 5,
     "benchmark": 6,
     "ablations": 7,
-    "cli": 8, "exercises": 8,
+    "cli": 8, "exercises_mesh": 8, "exercises_network": 8, "exercises_refinement": 8,
     "__init__": 9,
 }
 """Every module and its floor: a module may import only modules on lower floors."""
 
-GROUND_FLOOR = ("topology", "loss", "arguments")
+GROUND_FLOOR = ("topology", "loss", "arguments", "exercises")
 
 MAX_CODE_LINES = 400
 """Lines of code a module may hold (docstrings, comments and blank lines not counted): one job per module."""

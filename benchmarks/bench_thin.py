@@ -59,6 +59,7 @@ from nmr_lite import refine
 from nmr_lite.benchmark import find_pairs
 from nmr_lite.cad_parts import flat_faces, plane_distances
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
+from nmr_lite.connectivity import edge_topology
 from nmr_lite.data import load_pair, pair_files
 from nmr_lite.descriptor import feature_dim
 from nmr_lite.domain import flatness, half_flap_vectors, mirror_half_flaps, ring_widths
@@ -67,7 +68,7 @@ from nmr_lite.mesh_io import load_mesh
 from nmr_lite.metrics import evaluate
 from nmr_lite.model import NMR
 from nmr_lite.shapes import sd_cylinder
-from nmr_lite.topology import edge_topology, midpoint_subdivide
+from nmr_lite.topology import midpoint_subdivide
 
 LEVELS = 3
 ROOT = Path(__file__).resolve().parents[1]

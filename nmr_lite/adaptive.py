@@ -21,7 +21,7 @@ twice in one level. Marking every face of a mesh without green faces gives
 
 Numbering (``docs/reference.md``, "Adaptive refinement"): old vertices keep
 their indices; the new vertex of the ``s``-th split edge without a vertex, in
-the lexicographic edge order of :func:`nmr_lite.topology.edge_topology`, is
+the lexicographic edge order of :func:`nmr_lite.connectivity.edge_topology`, is
 ``nV + s``. Faces: the children of the red faces in the block order of
 :func:`nmr_lite.topology.midpoint_faces` (less the corner children closed
 green), then the first children of all green faces, then their second
@@ -42,7 +42,8 @@ from typing import NamedTuple
 import numpy as np
 
 from nmr_lite.arguments import ArgumentError, check_int
-from nmr_lite.topology import edge_topology, half_edge_twins, midpoint_faces, opposite_vertex_dict, ring_half_flaps
+from nmr_lite.connectivity import edge_topology, half_edge_twins, opposite_vertex_dict
+from nmr_lite.topology import midpoint_faces, ring_half_flaps
 
 
 class AdaptiveLevel(NamedTuple):

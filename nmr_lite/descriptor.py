@@ -14,7 +14,7 @@ numpy arrays one vertex at a time and read like the paper.
 import numpy as np
 import torch
 
-from nmr_lite.topology import laplacian_neighbours
+from nmr_lite.connectivity import laplacian_neighbours
 
 FEATURES = {"p": 1, "p+l1": 2, "p+l1+l2": 3, "meshcnn": 1}
 """Input features (Table 5 ablation) and how many 3-vectors of vertex features each reads.
@@ -63,7 +63,7 @@ def uniform_laplacian(P, F, order=1):
 
     ``l^(n+1)_i = l^(n)_i - mean_{j in N(i)} l^(n)_j`` with ``l^(0) = p``;
     on a boundary, ``N(i)`` is the two neighbours along it (the
-    boundary-curve Laplacian; :func:`nmr_lite.topology.laplacian_neighbours`
+    boundary-curve Laplacian; :func:`nmr_lite.connectivity.laplacian_neighbours`
     says why).
 
     Parameters

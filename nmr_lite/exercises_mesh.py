@@ -2,8 +2,8 @@
 
 The topology lesson's four (the valences, Euler's formula and the counts
 after midpoint steps, the one-ring walk, the boundary edges and the valences
-of the new vertices) are compared with :mod:`nmr_lite.topology` and
-:func:`nmr_lite.mesh.boundary_loops`; the descriptor lesson's three (a
+of the new vertices) are compared with :mod:`nmr_lite.connectivity`,
+:mod:`nmr_lite.topology` and :func:`nmr_lite.mesh.boundary_loops`; the descriptor lesson's three (a
 vertex's uniform Laplacian, the descriptor without its scale, the frame of a
 half-edge) with :mod:`nmr_lite.descriptor`.
 
@@ -14,10 +14,11 @@ and a stale answer, and how a lesson and its solutions notebook call it, is in :
 import numpy as np
 import torch
 
+from nmr_lite.connectivity import edge_topology, one_ring_explicit, opposite_vertex_dict
 from nmr_lite.descriptor import TIE_TOLERANCE, intrinsic_descriptor, local_frames, uniform_laplacian
 from nmr_lite.exercises import compare, exercise, expect
 from nmr_lite.mesh import boundary_loops
-from nmr_lite.topology import edge_topology, midpoint_subdivide, one_ring_explicit, opposite_vertex_dict
+from nmr_lite.topology import midpoint_subdivide
 
 
 # --- notebook 01: the topology update ----------------------------------------------------------------

@@ -22,12 +22,12 @@ import torch
 from nmr_lite.adaptive import budget_marks, dihedral_indicator, output_faces, red_green
 from nmr_lite.api import refine
 from nmr_lite.cad_parts import plane_distances
+from nmr_lite.connectivity import edge_topology
 from nmr_lite.exercises import WrongAnswer, compare, exercise, expect, require
 from nmr_lite.mesh import boundary_loops
 from nmr_lite.metrics import evaluate, feature_edges
 from nmr_lite.model import NMR
 from nmr_lite.subdivision import butterfly_subdivide, loop_beta, loop_subdivide
-from nmr_lite.topology import edge_topology
 
 
 # --- notebook 05: past the training level ------------------------------------------------------------

@@ -23,10 +23,10 @@ import matplotlib.patches
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+from nmr_lite.connectivity import edge_topology
 from nmr_lite.figures import CLASS_COLORS, map_colors, render, view_direction
 from nmr_lite.mesh import check_arrays
 from nmr_lite.metrics import vertex_distances
-from nmr_lite.topology import edge_topology
 from nmr_lite.viewers import _frame, _ThreeView, _widgets
 
 CLASSES = {"old": CLASS_COLORS[0], "new": CLASS_COLORS[1]}

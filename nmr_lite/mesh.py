@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.csgraph
 
-from nmr_lite.topology import edge_topology, half_edge_twins, half_edges, next_half_edge
+from nmr_lite.connectivity import edge_topology, half_edge_twins, half_edges, next_half_edge
 
 
 REPAIR_HINT = (
@@ -56,7 +56,7 @@ def edge_face_incidence(F):
     -------
     E : (nE, 2) int64 array
         Unique edges ``(a, b)`` with ``a < b``, sorted lexicographically
-        (:func:`nmr_lite.topology.edge_topology`).
+        (:func:`nmr_lite.connectivity.edge_topology`).
     counts : (nE,) int64 array
         Number of faces containing each edge.
 
@@ -242,7 +242,7 @@ def boundary_loops(F):
     """Every boundary loop of a manifold mesh as its vertices in order.
 
     Each boundary vertex starts one boundary half-edge (no twin,
-    :func:`nmr_lite.topology.half_edge_twins`), so "the boundary vertex after
+    :func:`nmr_lite.connectivity.half_edge_twins`), so "the boundary vertex after
     ``v``" is the end of that half-edge. A loop is walked from its smallest
     vertex along these successors until it closes, with the mesh on its left.
     The tests of meshes with boundary call it.

@@ -22,8 +22,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from nmr_lite.arguments import check_int, check_real
+from nmr_lite.connectivity import edge_topology
 from nmr_lite.mesh import check_arrays, edge_face_incidence
-from nmr_lite.topology import edge_topology
 
 METRICS = ("HD", "CD", "P2P", "P2F", "P2P_PSNR", "P2F_PSNR")
 """Keys of :func:`evaluate`, in the column order of Table 2."""
@@ -202,7 +202,7 @@ def feature_edges(V, F, angle=30.0):
     -------
     (k, 2) int64 array
         Vertex pairs ``(a, b)``, ``a < b``, in the lexicographic order of
-        :func:`nmr_lite.topology.edge_topology`.
+        :func:`nmr_lite.connectivity.edge_topology`.
 
     :func:`evaluate` finds the ground truth's features with it.
     :func:`feature_edges_explicit` is the same with loops.

@@ -51,10 +51,11 @@ import numpy as np
 import torch
 from torch import nn
 
+from nmr_lite.connectivity import edge_topology, half_flaps
 from nmr_lite.descriptor import local_frames, vertex_features
 from nmr_lite.domain import DOMAIN_FLOOR
 from nmr_lite.model import MLP, RefinementNetwork
-from nmr_lite.topology import edge_topology, half_flaps, iter_subdivision_levels
+from nmr_lite.topology import iter_subdivision_levels
 
 
 def rigid_half_flap_input(h, flaps, rotate_features=False):
@@ -83,7 +84,7 @@ def rigid_half_flap_input(h, flaps, rotate_features=False):
 
     Examples
     --------
-    >>> from nmr_lite.topology import half_flaps
+    >>> from nmr_lite.connectivity import half_flaps
     >>> h = torch.tensor([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> flaps = torch.as_tensor(half_flaps([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]))  # (12, 4)
     >>> X, R = rigid_half_flap_input(h, flaps)
@@ -301,7 +302,7 @@ class NeuralSubdivision(RefinementNetwork):
         -------
         (nV + nE, D) float tensor
             Features of the midpoint-subdivided mesh: old vertices first, then
-            new vertex ``nV + e`` of edge ``e`` of :func:`nmr_lite.topology.edge_topology`.
+            new vertex ``nV + e`` of edge ``e`` of :func:`nmr_lite.connectivity.edge_topology`.
         """
         E, FE = edge_topology(F)
         flaps = torch.as_tensor(half_flaps(F), device=h.device)  # half-edge 3 f + c lies on edge FE[f, c]

@@ -18,9 +18,9 @@ import scipy.sparse.csgraph
 import scipy.spatial
 import trimesh
 
+from nmr_lite.connectivity import half_edge_twins
 from nmr_lite.mesh import boundary_loops, validate_mesh
 from nmr_lite.shapes import fish, remesh, rotate
-from nmr_lite.topology import half_edge_twins
 
 
 def _loop_points(loop, surface, length):

@@ -20,7 +20,8 @@ import numpy as np
 import scipy.sparse
 import torch
 
-from nmr_lite.topology import Level, laplacian_neighbours, subdivision_operator
+from nmr_lite.connectivity import laplacian_neighbours
+from nmr_lite.topology import Level, subdivision_operator
 
 
 def _torch_csr(M, dtype, device):
@@ -115,7 +116,7 @@ def laplacian_operator(F, n_vertices):
     ----------
     F : (nF, 3) int array
         Edge-manifold and oriented; on a boundary, the boundary-curve
-        Laplacian (:func:`nmr_lite.topology.laplacian_neighbours` says why).
+        Laplacian (:func:`nmr_lite.connectivity.laplacian_neighbours` says why).
     n_vertices : int
 
     Returns

@@ -41,8 +41,8 @@ import igl
 import numpy as np
 from tqdm.auto import tqdm
 
+from nmr_lite.connectivity import edge_topology, half_edge_twins, half_edges
 from nmr_lite.mesh import boundary_loops, triangle_quality, validate_mesh
-from nmr_lite.topology import edge_topology, half_edge_twins, half_edges
 
 
 class Collapse(NamedTuple):

@@ -2,7 +2,7 @@
 
 Every scheme returns the same connectivity as :func:`nmr_lite.topology.midpoint_subdivide`
 (old vertices first, new vertex ``nV + e`` on edge ``e`` of
-:func:`nmr_lite.topology.edge_topology`, faces from
+:func:`nmr_lite.connectivity.edge_topology`, faces from
 :func:`nmr_lite.topology.midpoint_faces`) and differs only in where it puts the
 vertices. All of them take edge-manifold, consistently oriented meshes, closed or with boundaries
 (``validate_mesh(..., allow_boundary=True)`` checks that before any of this runs), and have boundary
@@ -15,7 +15,7 @@ the mesh with Python loops and dictionaries and reads like the papers;
 ``*_subdivide`` does the same with numpy on half-edge arrays, with no Python
 loop over mesh elements. The tests assert that each pair agrees.
 
-Half-edges, twins and one-rings come from :mod:`nmr_lite.topology`'s building blocks.
+Half-edges, twins and one-rings come from the building blocks of :mod:`nmr_lite.connectivity`.
 What each scheme computes, and how it relates to libigl's and PyMeshLab's
 versions: ``docs/reference.md``, "Baselines".
 
@@ -29,18 +29,16 @@ whose first edge is ``(0, 2)``, so new vertex 6 is the one on it.
 import numpy as np
 
 from nmr_lite.adaptive import check_where, edge_rows, iter_adaptive
-from nmr_lite.topology import (
+from nmr_lite.connectivity import (
     edge_topology,
     half_edge_twins,
     half_edges,
-    midpoint_faces,
-    midpoint_subdivide,
-    midpoint_subdivide_explicit,
     next_half_edge,
     one_ring_explicit,
     opposite_vertex_dict,
     prev_half_edge,
 )
+from nmr_lite.topology import midpoint_faces, midpoint_subdivide, midpoint_subdivide_explicit
 
 
 def midpoint(V, F):

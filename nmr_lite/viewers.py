@@ -17,9 +17,9 @@ import matplotlib
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from nmr_lite.connectivity import edge_topology
 from nmr_lite.figures import map_colors, view_direction
 from nmr_lite.mesh import check_arrays
-from nmr_lite.topology import edge_topology
 
 RIM_COLOR = "magenta"  # boundary edges of open meshes
 FOV = 30  # degrees, vertical field of view of the 3D views

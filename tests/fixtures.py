@@ -9,8 +9,9 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from nmr_lite.connectivity import half_edge_twins, half_edges
 from nmr_lite.data import save_pair, TrainingPair
-from nmr_lite.topology import half_edge_twins, half_edges, subdivision_levels
+from nmr_lite.topology import subdivision_levels
 
 
 # ---------------------------------------------------------------- closed meshes

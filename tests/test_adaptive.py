@@ -19,10 +19,11 @@ from nmr_lite.adaptive import (
 from nmr_lite.api import refine
 from nmr_lite.arguments import ArgumentError
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
+from nmr_lite.connectivity import edge_topology
 from nmr_lite.mesh import boundary_loops, denormalize, edge_face_incidence, normalize_unit_cube, validate_mesh
 from nmr_lite.mesh_io import load_mesh
 from nmr_lite.subdivision import SCHEMES, subdivide
-from nmr_lite.topology import edge_topology, subdivision_levels
+from nmr_lite.topology import subdivision_levels
 from tests.fixtures import LOOPS, OPEN, bipyramid
 
 DATA = Path(__file__).resolve().parents[1] / "data_small"

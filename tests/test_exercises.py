@@ -17,6 +17,7 @@ import trimesh
 from IPython.core.interactiveshell import InteractiveShell
 
 from nmr_lite.adaptive import output_faces
+from nmr_lite.connectivity import edge_topology, one_ring_explicit, opposite_vertex_dict
 from nmr_lite.descriptor import uniform_laplacian
 from nmr_lite.exercises import ExerciseError
 from nmr_lite.exercises_mesh import (check_boundary_counts, check_edge_counts, check_laplacian_at, check_one_ring,
@@ -28,7 +29,7 @@ from nmr_lite.mesh import boundary_loops
 from nmr_lite.metrics import feature_edges, psnr
 from nmr_lite.model import channel_normalize
 from nmr_lite.subdivision import butterfly_subdivide, loop_beta
-from nmr_lite.topology import edge_topology, midpoint_subdivide, one_ring_explicit, opposite_vertex_dict
+from nmr_lite.topology import midpoint_subdivide
 
 ICO = trimesh.creation.icosphere(1)
 TORUS = trimesh.creation.torus(1.0, 0.3, major_sections=12, minor_sections=6)

@@ -13,6 +13,7 @@ from benchmarks.bench_ssp import (
     flipped_fractions,  # what the benchmark prints, the fraction per level
 )
 from nmr_lite import datasets, ssp
+from nmr_lite.connectivity import half_edge_twins
 from nmr_lite.data import (
     coarse_mesh,
     face_counts,
@@ -24,7 +25,7 @@ from nmr_lite.data import (
 )
 from nmr_lite.mesh import boundary_loops, MeshError, normalize_unit_cube, validate_mesh
 from nmr_lite.mesh_io import load_mesh, save_mesh
-from nmr_lite.topology import half_edge_twins, subdivision_barycentric, subdivision_levels
+from nmr_lite.topology import subdivision_barycentric, subdivision_levels
 from tests.fixtures import OPEN_PATCHES, PATCH_LOOPS, rim_half_edges, wavy_cylinder
 
 

@@ -17,22 +17,22 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "nmr_lite"
 
 LAYERS = {
-    # ground floor: geometry, losses, argument checks and the exercises' checking that need nothing of the package
-    "topology": 0, "loss": 0, "arguments": 0, "exercises": 0,
-    "mesh": 1, "descriptor": 1, "operators": 1, "domain": 1, "adaptive": 1,
-    "mesh_io": 2, "metrics": 2, "subdivision": 2, "ssp": 2, "shapes": 2, "model": 2, "figures": 2,
-    "cad_parts": 2,
-    "data": 3, "neural_subdivision": 3, "families": 3, "open_surfaces": 3, "viewers": 3, "real_meshes": 3,
-    "batches": 4, "checkpoint": 4, "datasets": 4, "explorer": 4,
-    "api": 5, "train": 5, "viz": 5,
-    "benchmark": 6,
-    "ablations": 7,
-    "cli": 8, "exercises_mesh": 8, "exercises_network": 8, "exercises_refinement": 8,
-    "__init__": 9,
+    # ground floor: half-edges, losses, argument checks and the exercises' checking that need nothing of the package
+    "connectivity": 0, "loss": 0, "arguments": 0, "exercises": 0,
+    "topology": 1, "mesh": 1, "descriptor": 1, "domain": 1,
+    "operators": 2, "adaptive": 2, "mesh_io": 2, "metrics": 2, "ssp": 2, "shapes": 2, "figures": 2, "cad_parts": 2,
+    "subdivision": 3, "model": 3, "data": 3, "families": 3, "open_surfaces": 3, "viewers": 3, "real_meshes": 3,
+    "neural_subdivision": 4, "batches": 4, "datasets": 4, "explorer": 4,
+    "checkpoint": 5, "viz": 5,
+    "api": 6, "train": 6,
+    "benchmark": 7,
+    "ablations": 8, "exercises_mesh": 8, "exercises_network": 8, "exercises_refinement": 8,
+    "cli": 9,
+    "__init__": 10,
 }
 """Every module and its floor: a module may import only modules on lower floors."""
 
-GROUND_FLOOR = ("topology", "loss", "arguments", "exercises")
+GROUND_FLOOR = ("connectivity", "loss", "arguments", "exercises")
 
 MAX_CODE_LINES = 400
 """Lines of code a module may hold (docstrings, comments and blank lines not counted): one job per module."""

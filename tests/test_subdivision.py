@@ -8,6 +8,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from nmr_lite.cli import main
+from nmr_lite.connectivity import edge_topology, opposite_vertex_dict, vertex_valence
 from nmr_lite.mesh import boundary_loops, validate_mesh
 from nmr_lite.mesh_io import load_mesh, save_mesh
 from nmr_lite.subdivision import (
@@ -22,7 +23,7 @@ from nmr_lite.subdivision import (
     modified_butterfly_weights,
     subdivide,
 )
-from nmr_lite.topology import edge_topology, midpoint_subdivide, opposite_vertex_dict, vertex_valence
+from nmr_lite.topology import midpoint_subdivide
 from tests.fixtures import fan, SQUARE
 
 TWINS = {

@@ -1,12 +1,9 @@
 import numpy as np
 import pytest
 
+from nmr_lite.connectivity import edge_topology, half_edge_twins, half_flaps, half_flaps_explicit, vertex_valence
 from nmr_lite.mesh import boundary_loops, validate_mesh
 from nmr_lite.topology import (
-    edge_topology,
-    half_edge_twins,
-    half_flaps,
-    half_flaps_explicit,
     midpoint_subdivide,
     midpoint_subdivide_explicit,
     new_vertex_half_flaps,
@@ -14,7 +11,6 @@ from nmr_lite.topology import (
     new_vertex_rings,
     subdivision_barycentric,
     subdivision_levels,
-    vertex_valence,
 )
 from tests.fixtures import boundary_edges, LOOPS, MESHES
 

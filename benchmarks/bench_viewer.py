@@ -4,7 +4,7 @@
     python benchmarks/bench_viewer.py --repeat 5
 
 Four methods (midpoint, Loop, modified butterfly, nmr-fish) refine
-``data_small/test/gear_coarse.obj`` (500 faces) to level 3 (32,000 faces each),
+``data_small/test/gear_coarse.ply`` (500 faces) to level 3 (32,000 faces each),
 in four linked views coloured by the distance to the ground truth. A level change
 is a change of the level slider: every view writes the level's positions, faces,
 edges and colours into its existing pythreejs buffers and the widgets serialise
@@ -49,8 +49,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeat", type=int, default=5, help="changes back and forth after the first ones")
     args = parser.parse_args()
-    coarse = load_mesh(DATA / "gear_coarse.obj")
-    gt = load_mesh(DATA / "gear_gt.obj", validate=False)
+    coarse = load_mesh(DATA / "gear_coarse.ply")
+    gt = load_mesh(DATA / "gear_gt.ply", validate=False)
     methods = resolve_methods(["midpoint", "loop", "modified-butterfly", "nmr-fish"])
     levels = {m.label: [coarse, *(step[:2] for step in refine_timed(*coarse, m, 3))] for m in methods}
     wall, cpu = timed(lambda: viz.explore(levels, color="error", gt=gt, level=2))

@@ -58,7 +58,7 @@ OPEN_SETS = {
 
 SETS = {
     "fish": ("fish_fine.ply", "fish_train/*.npz", "fish_val/*.npz"),
-    "test": ("test/*.obj",),
+    "test": ("test/*.ply",),
     "poses": ("poses/*.ply",),
     "styles": tuple(f"{folder}/*.npz" for folder in STYLE_SETS),
     "open": (*(f"{folder}/*.npz" for folder in OPEN_SETS), "test_open/*.ply"),
@@ -78,12 +78,12 @@ def _pair_job(job):
 
 
 def _test_shape_job(job):
-    """Worker: an unseen test shape's fine mesh (``make(fine_faces)``) and coarse input, as ``suffix`` files."""
-    make, name, folder, fine_faces, n_faces, seed, suffix = job
+    """Worker: an unseen test shape's fine mesh (``make(fine_faces)``) and coarse input, as binary PLY."""
+    make, name, folder, fine_faces, n_faces, seed = job
     V, F = make(fine_faces)
     Vc, Fc, Vn = coarse_mesh(V, F, n_faces, seed)
-    save_mesh(Path(folder) / f"{name}_coarse{suffix}", Vc, Fc, overwrite=False)
-    save_mesh(Path(folder) / f"{name}_gt{suffix}", Vn, F, overwrite=False)
+    save_mesh(Path(folder) / f"{name}_coarse.ply", Vc, Fc, overwrite=False)
+    save_mesh(Path(folder) / f"{name}_gt.ply", Vn, F, overwrite=False)
     return name
 
 
@@ -156,8 +156,9 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       (seeds ``seed + k``) to ``n_faces * (1 +- 0.2)`` faces (400-600 by
       default), ground truth of levels 1..``levels``.
     * ``fish_val/fish_NNN.npz``: ``n_val`` more with seeds from ``seed + 100``.
-    * ``test/NAME_coarse.obj``, ``test/NAME_gt.obj``: every unseen shape of
-      :data:`nmr_lite.shapes.TEST_SHAPES`, coarse input (``n_faces``) and fine truth.
+    * ``test/NAME_coarse.ply``, ``test/NAME_gt.ply``: every unseen shape of
+      :data:`nmr_lite.shapes.TEST_SHAPES`, coarse input (``n_faces``) and fine
+      truth, binary PLY.
     * ``poses/NAME_coarse.ply``, ``poses/NAME_gt.ply``: one held-out coarse fish
       (seed ``seed + 1000``) at rest and under :data:`nmr_lite.shapes.POSES`,
       the same map applied to the coarse and the fine fish; this fish is
@@ -174,8 +175,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       from fine shapes of about ``open_fine_faces`` faces
       (:data:`nmr_lite.open_surfaces.OPEN_FAMILIES`).
     * ``test_open/NAME_coarse.ply``, ``test_open/NAME_gt.ply``: every unseen open
-      shape of :data:`nmr_lite.open_surfaces.OPEN_TEST_SHAPES`, made as ``test/``
-      but stored as binary PLY (a third of the OBJ's size, same bits).
+      shape of :data:`nmr_lite.open_surfaces.OPEN_TEST_SHAPES`, made as ``test/``.
     * ``test_cad/NAME_coarse.ply``, ``test_cad/NAME_gt.ply``: every CAD part of
       :data:`nmr_lite.cad_parts.CAD_PARTS`, tessellated as CAD exporters do, with
       14 segments to a circle (the input) and 256 (the ground truth): no SSP,
@@ -264,7 +264,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         counts["poses"] = 1 + len(POSES)
     if "test" in sets:
         (out / "test").mkdir(parents=True, exist_ok=True)
-        jobs += [(_test_shape_job, (SHAPES[name], name, out / "test", fine_faces, n_faces, seed, ".obj"))
+        jobs += [(_test_shape_job, (SHAPES[name], name, out / "test", fine_faces, n_faces, seed))
                  for name in TEST_SHAPES]
         counts["test"] = len(TEST_SHAPES)
     if "styles" in sets:
@@ -276,7 +276,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
                                        levels, seed, workers, n_faces=open_fine_faces)
         jobs, counts = jobs + more, {**counts, **made}
         (out / "test_open").mkdir(parents=True, exist_ok=True)
-        jobs += [(_test_shape_job, (make, name, out / "test_open", fine_faces, n_faces, seed, ".ply"))
+        jobs += [(_test_shape_job, (make, name, out / "test_open", fine_faces, n_faces, seed))
                  for name, make in OPEN_TEST_SHAPES.items()]
         counts["test_open"] = len(OPEN_TEST_SHAPES)
     if "cad" in sets:

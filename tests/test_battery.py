@@ -42,7 +42,7 @@ def meshes():
     out = {f"icosphere{k}": trimesh.creation.icosphere(k) for k in (1, 2)}
     out["torus"] = trimesh.creation.torus(1.0, 0.3, major_sections=20, minor_sections=10)
     out = {name: (np.asarray(m.vertices), np.asarray(m.faces)) for name, m in out.items()}
-    for path in sorted(DATA.glob("*_coarse.obj")):
+    for path in sorted(DATA.glob("*_coarse.ply")):
         out[path.stem] = load_mesh(path)
     bumpy = trimesh.creation.icosphere(3)
     V = np.asarray(bumpy.vertices) * (1 + 0.1 * rng.standard_normal((len(bumpy.vertices), 1)))

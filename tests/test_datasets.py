@@ -41,6 +41,19 @@ def test_make_data_makes_only_the_sets_asked_for(tmp_path, monkeypatch):
         datasets.make_data_small(tmp_path, sets=["fishes"])
 
 
+def test_make_data_writes_the_closed_test_shapes_as_binary_ply(tmp_path, monkeypatch):
+    monkeypatch.setattr(datasets, "TEST_SHAPES", ["blob"])
+    kwargs = dict(n_faces=150, fine_faces=1500, sets=["test"], workers=1)
+    assert datasets.make_data_small(tmp_path, **kwargs) == {"test": 1}
+    assert sorted(p.name for p in (tmp_path / "test").iterdir()) == ["blob_coarse.ply", "blob_gt.ply"]
+    for part in ("coarse", "gt"):
+        assert (tmp_path / "test" / f"blob_{part}.ply").read_bytes().startswith(b"ply\nformat binary_little_endian")
+    _, F = load_mesh(tmp_path / "test" / "blob_coarse.ply")  # closed, so it passes validation
+    assert len(F) == 150 and 1000 < len(load_mesh(tmp_path / "test" / "blob_gt.ply", validate=False)[1]) < 2000
+    with pytest.raises(ValueError, match=r"already holds 2 file\(s\)"):  # SETS["test"] names the PLY pair
+        datasets.make_data_small(tmp_path, **kwargs)
+
+
 def test_make_data_makes_the_open_set(tmp_path, monkeypatch):
     monkeypatch.setattr(datasets, "OPEN_SETS", {"open_train": [("tube", 0, 1)], "open_val": [("heightfield", 0, 1)]})
     monkeypatch.setattr(datasets, "OPEN_TEST_SHAPES", {"mask": OPEN_TEST_SHAPES["mask"]})

@@ -370,5 +370,5 @@ def test_the_checks_find_missing_files():
     assert "no such file docs/figures/NN_none.png" in text
     assert "docs/reference.md has no heading #no-such-heading" in text
     assert len(problems) == 3, text
-    good = "`data_small/test/NAME_coarse.obj`, `notebooks/NN_*.ipynb`, `data_small/fish_train/fish_00{0,1}.npz`."
+    good = "`data_small/test/NAME_coarse.ply`, `notebooks/NN_*.ipynb`, `data_small/fish_train/fish_00{0,1}.npz`."
     assert path_problems(good, ROOT / "README.md", "good.md") == []

@@ -4,9 +4,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import trimesh
 
 from nmr_lite.mesh import boundary_loops, MeshError, validate_mesh
 from nmr_lite.mesh_io import load_mesh, save_mesh
+from nmr_lite.shapes import TEST_SHAPES
 from tests.fixtures import TETRA_F, TETRA_V
 
 
@@ -59,6 +61,19 @@ def test_load_reads_the_shipped_open_test_meshes():
     for path in paths:
         V, F = load_mesh(path)
         assert len(boundary_loops(F)) == 3, path  # the mask's rim and its two eye holes
+
+
+def test_the_shipped_closed_test_meshes_read_back_from_an_exporters_obj(tmp_path):
+    # data_small/test is binary PLY; trimesh's OBJ of the same arrays (a comment line, 8 decimals) reads back equal
+    folder = Path(__file__).resolve().parents[1] / "data_small" / "test"
+    paths = sorted(folder.glob("*.ply"))
+    assert len(paths) == 2 * len(TEST_SHAPES), f"{len(paths)} PLY files in {folder}"
+    for path in paths:
+        V, F = load_mesh(path, validate=path.stem.endswith("_coarse"))
+        obj = tmp_path / f"{path.stem}.obj"
+        obj.write_text(trimesh.Trimesh(V, F, process=False).export(file_type="obj"))
+        V2, F2 = load_mesh(obj, validate=False)
+        assert np.array_equal(V2, V) and np.array_equal(F2, F), path
 
 
 def test_missing_and_unsupported(tmp_path):

@@ -93,7 +93,7 @@ def test_the_closed_pillow_refines_to_finite_positions(model):
 
 
 def test_neural_subdivision_on_the_folded_gear_stays_finite():
-    V, F = load_mesh(os.path.join(os.path.dirname(__file__), "..", "data_small", "test", "gear_coarse.obj"))
+    V, F = load_mesh(os.path.join(os.path.dirname(__file__), "..", "data_small", "test", "gear_coarse.ply"))
     for Vl, _ in refine(V, F, 3, model="ns-fish"):
         assert np.isfinite(Vl).all()
 

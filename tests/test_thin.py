@@ -149,7 +149,7 @@ def test_inside_the_domain_the_shipped_filter_is_the_trained_one():
     net = model("nmr-mix")
     plain = NMR(**{k: v for k, v in net.config.items() if k != "domain"})
     plain.load_state_dict(net.state_dict())
-    V, F = load_mesh(DATA / "blob_coarse.obj")
+    V, F = load_mesh(DATA / "blob_coarse.ply")
     a, b = refine(V, F, 2, model=net)[-1][0], refine(V, F, 2, model=plain.eval())[-1][0]
     assert np.array_equal(a, b)
 

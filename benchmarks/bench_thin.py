@@ -61,7 +61,7 @@ from nmr_lite.cad_parts import flat_faces, plane_distances
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
 from nmr_lite.data import load_pair, pair_files
 from nmr_lite.descriptor import feature_dim
-from nmr_lite.domain import flatness, half_flap_vectors, mirror_half_flaps, ring_widths
+from nmr_lite.domain import flatness, half_flap_vectors, ring_widths
 from nmr_lite.mesh import boundary_loops
 from nmr_lite.mesh_io import load_mesh
 from nmr_lite.metrics import evaluate
@@ -332,7 +332,7 @@ def part_inputs(models):
                              f"{(big & (ratio > 1)).sum().item() / max(big.sum().item(), 1):.0%}" if big.any() else "-",
                              f"{ring_widths(X, probe.D, used).min().item():.2g}"))
             print(f"| {shape} | " + " | ".join(" / ".join(c[i] for c in cols) for i in range(5)) + " |", flush=True)
-        # the normal residual on exactly planar inputs (every z of the input below 1e-12)
+        # the normal residual on exactly planar one-rings (every z of their positions below 1e-12)
         planar = []
         for V, F, _, is_open in flat_shapes().values():
             if is_open and not getattr(model, "boundary", False):
@@ -387,6 +387,12 @@ def clipped(bound):
 
 
 REVERSE = [0, 5, 4, 3, 2, 1]
+
+
+def mirror_half_flaps(X, D):
+    """The mirror through each frame's tangent plane: every 3-vector's z negated (columns after ``D`` kept)."""
+    flip = X.new_tensor([1.0, 1.0, -1.0]).repeat(D // 3)
+    return torch.cat([X[:, :, :D] * flip, X[:, :, D:]], dim=2)
 
 
 def mirror_y(X, used, k):

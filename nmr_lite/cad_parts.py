@@ -240,15 +240,117 @@ def part_mesh(name, segments):
     """
     if name not in CAD_PARTS:
         raise ValueError(f"unknown CAD part {name!r}; choose from {', '.join(CAD_PARTS)}")
-    solid = CAD_PARTS[name](segments)
+    return solid_mesh(CAD_PARTS[name](segments), f"CAD part {name} of {segments} segments")
+
+
+def solid_mesh(solid, label):
+    """The triangle mesh of a manifold3d solid, checked: closed, manifold, one piece, outward oriented.
+
+    Returns ``V`` (nV, 3) float64 and ``F`` (nF, 3) int64; a ``ValueError``
+    that names ``label`` for a solid that is not one valid piece.
+
+    Examples
+    --------
+    >>> V, F = solid_mesh(_box((0, 0, 0), (1, 2, 3)), "a box")
+    >>> V.shape, F.shape
+    ((8, 3), (12, 3))
+    """
     mesh = solid.to_mesh64()
     V = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
     F = np.asarray(mesh.tri_verts, dtype=np.int64)
-    label = f"CAD part {name} of {segments} segments"
     validate_mesh(V, F, label)
     if len(solid.decompose()) != 1:
         raise ValueError(f"{label}: the part is not one piece")
     return V, F
+
+
+TRAINING_SEGMENTS = (10, 24)
+"""The fewest and most segments to a circle of a CAD training part's coarse mesh."""
+
+
+def _features(rng, width, depth, height, count):
+    """``count`` random features on the top face ``[0, width] x [0, depth]`` at ``height`` of a base."""
+    features = []
+    for _ in range(count):
+        kind = rng.choice(["hole", "boss", "pocket", "groove", "cone"])
+        size = min(width, depth)
+        r = rng.uniform(0.08, 0.22) * size
+        x, y = rng.uniform(r + 0.05 * size, width - r - 0.05 * size), rng.uniform(r + 0.05 * size, depth - r - 0.05 * size)
+        features.append((kind, x, y, r, rng.uniform(0.3, 0.8) * height, int(rng.integers(2))))
+    return features
+
+
+def _apply(solid, features, height, width, depth, segments):
+    """The base ``solid`` with the ``features`` of :func:`_features` cut or added."""
+    for kind, x, y, r, h, axis in features:
+        if kind == "hole":
+            solid = solid - _cylinder(r, height + 0.2, segments, (x, y, -0.1))
+        elif kind == "boss":
+            solid = solid + _cylinder(r * 1.4, h, segments, (x, y, height - 1e-3)) \
+                - _cylinder(r * 0.6, height + h + 0.2, segments, (x, y, -0.1))
+        elif kind == "pocket":
+            solid = solid - _box((x - r, y - 0.7 * r, height - 0.5 * h), (x + r, y + 0.7 * r, height + 0.1))
+        elif kind == "groove":
+            length = width if axis == 0 else depth
+            at = (-0.1, y, height) if axis == 0 else (x, -0.1, height)
+            solid = solid - _cylinder(0.6 * r, length + 0.2, segments, at, axis=axis)
+        else:
+            solid = solid + _cylinder(r * 1.5, h, segments, (x, y, height - 1e-3), top=r * 0.7)
+    return solid
+
+
+def training_part(seed):
+    """A random CAD training part: a block, a disc or a turned base with 2-4 holes, bosses, pockets, grooves or cones.
+
+    None of :data:`CAD_PARTS`; the design is drawn from ``seed`` once and
+    built at any number of segments, so that the coarse input and the ground
+    truth of a training pair are the same part. Designs that do not make one
+    valid piece are drawn again.
+
+    Parameters
+    ----------
+    seed : int
+
+    Returns
+    -------
+    callable
+        ``(segments) -> manifold3d.Manifold``.
+
+    Examples
+    --------
+    >>> build = training_part(3)
+    >>> V, F = solid_mesh(build(12), "part 3")
+    >>> bool(len(F) > 12), build(12).genus() == build(256).genus()
+    (True, True)
+    """
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        kind = rng.choice(["block", "disc", "turned"], p=[0.45, 0.3, 0.25])
+        width, depth, height = rng.uniform(1.5, 4.0), rng.uniform(1.0, 3.0), rng.uniform(0.25, 1.2)
+        features = _features(rng, width, depth, height, int(rng.integers(2, 5)))
+        steps = np.sort(rng.uniform(0.3, 1.0, 3))[::-1] * depth / 2
+        lengths = rng.uniform(0.2, 0.8, 3) * height
+
+        def build(segments, kind=kind, width=width, depth=depth, height=height, features=features, steps=steps,
+                  lengths=lengths):
+            if kind == "block":
+                base = _box((0.0, 0.0, 0.0), (width, depth, height))
+            elif kind == "disc":
+                base = _cylinder(depth / 2, height, segments, (depth / 2, depth / 2, 0.0))
+                width = depth
+            else:
+                z = np.concatenate([[0.0], np.cumsum(lengths)])
+                profile = [(0.0, 0.0)] + [(r, z[i + k]) for i, r in enumerate(steps) for k in (0, 1)] + [(0.0, z[-1])]
+                return _revolve(profile, segments) - _cylinder(steps[-1] * 0.4, z[-1] + 0.2, segments, (0, 0, -0.1))
+            return _apply(base, [f for f in features if f[1] < width and f[2] < depth], height, width, depth, segments)
+
+        try:
+            for segments in (TRAINING_SEGMENTS[0], FINE_SEGMENTS):
+                solid_mesh(build(segments), f"CAD training part {seed}")
+        except ValueError:
+            continue
+        return build
+    raise ValueError(f"no valid CAD training part drawn from seed {seed}")
 
 
 def cad_pair(name, coarse=COARSE_SEGMENTS, fine=FINE_SEGMENTS):

@@ -26,7 +26,7 @@ from nmr_lite.checkpoint import (
     load_checkpoint,
 )
 from nmr_lite.data import COARSE_STYLES, PLACEMENTS, make_training_set
-from nmr_lite.datasets import REAL_SETS, SETS, make_data_small, make_real_data
+from nmr_lite.datasets import DATA_SMALL_SETS, REAL_SETS, SETS, make_data_small, make_real_data
 from nmr_lite.mesh import MeshError
 from nmr_lite.mesh_io import STL_NOTE, check_output_path, load_mesh, save_mesh
 from nmr_lite.subdivision import SCHEMES
@@ -261,7 +261,7 @@ def _make_data_command(args):
         if args.placement:
             raise ValueError("--placement applies to --from-mesh and --source; the built-in dataset's pairs lie on the "
                              "surface")
-        counts = make_data_small(args.out, n_faces=args.faces, levels=args.levels, sets=args.only or tuple(SETS),
+        counts = make_data_small(args.out, n_faces=args.faces, levels=args.levels, sets=args.only or DATA_SMALL_SETS,
                                  workers=args.workers, seed=args.seed, overwrite=args.overwrite)
     print(f"wrote {counts} to {args.out} in {time.perf_counter() - start:.1f} s")
 
@@ -361,7 +361,7 @@ def build_parser():
     p.add_argument("--workers", type=int, default=2, help="processes for the datasets")
     p.add_argument("--only", nargs="+", choices=[*SETS, *REAL_SETS],
                    help=f"make only these parts: of the built-in dataset ({', '.join(SETS)}) or, with --source, of the "
-                        f"real one ({', '.join(REAL_SETS)}); default: all")
+                        f"real one ({', '.join(REAL_SETS)}); default: all (of the built-in dataset, all but cad_pairs)")
     p.add_argument("--overwrite", action="store_true", help="replace what is already in OUT")
     p.set_defaults(func=_make_data_command)
 

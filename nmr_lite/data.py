@@ -444,11 +444,46 @@ def make_placed_pairs(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", n
         gt = map_to_fine(dec, face_ids, W)
     else:
         Vc = igl.point_mesh_squared_distance(dec.V, Vn, F_fine)[2]
-        mid = np.einsum("kc,kcd->kd", W, Vc[dec.F[face_ids]])
-        gt = igl.point_mesh_squared_distance(mid, Vn, F_fine)[2]
+        gt = projected_ground_truth(Vc, dec.F, Vn, F_fine, levels)
         gt[:nc] = Vc
     V = {"surface": gt[:nc], "quadric": dec.V}
     return {p: TrainingPair(name, V[p].astype(np.float32), dec.F, gt.astype(np.float32), levels) for p in placements}
+
+
+def projected_ground_truth(V, F, V_fine, F_fine, levels):
+    """The closest point on the fine surface of every vertex of ``levels`` midpoint subdivisions of ``(V, F)``.
+
+    The ground truth of a pair whose coarse mesh is not a decimation of the
+    fine one (a CAD part tessellated with fewer segments,
+    :func:`nmr_lite.datasets.make_data_small`'s ``cad_pairs``), and of
+    ``method="project"`` of :func:`make_pair`.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+        The coarse mesh.
+    V_fine : (nVf, 3) float array
+    F_fine : (nFf, 3) int array
+        The fine surface, in the same frame.
+    levels : int
+
+    Returns
+    -------
+    (nV_levels, 3) float64 array
+        In the vertex order of :func:`nmr_lite.topology.subdivision_levels`.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> coarse, fine = trimesh.creation.icosphere(0), trimesh.creation.icosphere(4)
+    >>> gt = projected_ground_truth(coarse.vertices, coarse.faces, fine.vertices, fine.faces, 1)
+    >>> gt.shape, bool(np.abs(np.linalg.norm(gt, axis=1) - 1).max() < 0.01)  # the midpoints, onto the sphere
+    ((42, 3), True)
+    """
+    face_ids, W, _, _ = subdivision_barycentric(np.asarray(F), levels)
+    P = np.einsum("kc,kcd->kd", W, np.asarray(V, dtype=np.float64)[np.asarray(F)[face_ids]])
+    return igl.point_mesh_squared_distance(P, np.asarray(V_fine, dtype=np.float64), np.asarray(F_fine))[2]
 
 
 def face_counts(n_faces, spread, count, rng):

@@ -24,8 +24,18 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from nmr_lite.arguments import check_bool, check_int, check_path, check_paths, check_str
-from nmr_lite.cad_parts import CAD_PARTS, cad_pair
-from nmr_lite.data import COARSE_STYLES, PLACEMENTS, coarse_mesh, face_counts, make_pair, make_placed_pairs, save_pair
+from nmr_lite.cad_parts import CAD_PARTS, FINE_SEGMENTS, TRAINING_SEGMENTS, cad_pair, solid_mesh, training_part
+from nmr_lite.data import (
+    COARSE_STYLES,
+    PLACEMENTS,
+    TrainingPair,
+    coarse_mesh,
+    face_counts,
+    make_pair,
+    make_placed_pairs,
+    projected_ground_truth,
+    save_pair,
+)
 from nmr_lite.families import FAMILIES
 from nmr_lite.mesh import MeshError, denormalize, normalize_unit_cube
 from nmr_lite.mesh_io import atomic_write, claim_output_folder, save_mesh
@@ -63,11 +73,18 @@ SETS = {
     "styles": tuple(f"{folder}/*.npz" for folder in STYLE_SETS),
     "open": (*(f"{folder}/*.npz" for folder in OPEN_SETS), "test_open/*.ply"),
     "cad": ("test_cad/*.ply",),
+    "cad_pairs": ("cad_train/*.npz", "cad_val/*.npz"),
 }
 """The parts of the dataset :func:`make_data_small` can make, and what each writes (globs under its folder)."""
 
-DATASET_FILES = tuple(pattern for patterns in SETS.values() for pattern in patterns)
-"""What :func:`make_data_small` writes, as glob patterns under its folder."""
+DATA_SMALL_SETS = tuple(name for name in SETS if name != "cad_pairs")
+"""The parts ``data_small/`` holds: all but ``cad_pairs``, the CAD training pairs, which are made where they are trained."""
+
+CAD_PAIRS = {"cad_train": (0, 24), "cad_val": (100, 6)}
+"""The CAD training pairs: folder -> (first seed, count) of :func:`nmr_lite.cad_parts.training_part`."""
+
+DATASET_FILES = tuple(pattern for name in DATA_SMALL_SETS for pattern in SETS[name])
+"""What ``data_small/`` holds, as glob patterns under its folder."""
 
 
 def _pair_job(job):
@@ -94,6 +111,24 @@ def _cad_part_job(job):
     save_mesh(Path(folder) / f"{name}_coarse.ply", Vc, Fc, overwrite=False)
     save_mesh(Path(folder) / f"{name}_gt.ply", Vg, Fg, overwrite=False)
     return name
+
+
+def _cad_training_pair_job(job):
+    """Worker: a CAD training pair of seed ``seed``: the part at its coarse segments, the truth projected on it at 256.
+
+    The coarse segments are drawn from ``seed`` in :data:`nmr_lite.cad_parts.TRAINING_SEGMENTS`.
+    """
+    seed, levels, path = job
+    build = training_part(seed)
+    segments = int(np.random.default_rng(seed).integers(TRAINING_SEGMENTS[0], TRAINING_SEGMENTS[1] + 1))
+    label = f"CAD training part {seed}"
+    Vc, Fc = solid_mesh(build(segments), label)
+    Vg, Fg = solid_mesh(build(FINE_SEGMENTS), label)
+    Vg, offset, scale = normalize_unit_cube(Vg)
+    Vc = (Vc - offset) / scale
+    gt = projected_ground_truth(Vc, Fc, Vg, Fg, levels)
+    save_pair(path, TrainingPair(f"cad_{seed:03d}", Vc, Fc, gt, levels), overwrite=False)
+    return seed
 
 
 def _fine_shape_job(job):
@@ -141,7 +176,7 @@ def _pose_job(job):
 
 def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, fish_faces=140000,
                     fish_spacing=0.0045, style_faces=320, style_fine_faces=50000, style_spacing=0.01,
-                    open_fine_faces=40000, sets=tuple(SETS), workers=2, seed=0, overwrite=False):
+                    open_fine_faces=40000, sets=DATA_SMALL_SETS, workers=2, seed=0, overwrite=False):
     """Build the repository's small dataset (``nmr-lite make-data data_small``).
 
     Layout under ``out_dir``:
@@ -180,6 +215,13 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
       :data:`nmr_lite.cad_parts.CAD_PARTS`, tessellated as CAD exporters do, with
       14 segments to a circle (the input) and 256 (the ground truth): no SSP,
       no decimation (:func:`nmr_lite.cad_parts.cad_pair`; needs manifold3d).
+    * ``cad_train/cad_NNN.npz``, ``cad_val/cad_NNN.npz`` (``cad_pairs``, not in
+      ``data_small`` and not made unless asked for): training pairs of the
+      random parts of :func:`nmr_lite.cad_parts.training_part` (seeds of
+      :data:`CAD_PAIRS`), the coarse mesh the part at 10-24 segments, the
+      ground truth of levels 1..``levels`` the closest point on the part at
+      256 (:func:`nmr_lite.data.projected_ground_truth`), in the fine part's
+      unit cube.
 
     Every file but ``fish_fine.ply`` is in its fine mesh's unit cube, computed
     as the authors' code does (float32, ``normalize_unit_cube(..., authors=True)``).
@@ -206,7 +248,8 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         Face count of the fine shapes of the open sets (their coarse meshes have ``style_faces``).
     sets : sequence of str
         Which parts of the dataset to make (keys of :data:`SETS`: ``fish``,
-        ``test``, ``poses``, ``styles``, ``open``, ``cad``; all by default). Only their files
+        ``test``, ``poses``, ``styles``, ``open``, ``cad``, ``cad_pairs``; by default
+        :data:`DATA_SMALL_SETS`, all but ``cad_pairs``). Only their files
         are checked against ``overwrite``.
     workers : int
         Processes to run the jobs on (results do not depend on it).
@@ -283,6 +326,12 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         (out / "test_cad").mkdir(parents=True, exist_ok=True)
         jobs += [(_cad_part_job, (name, out / "test_cad")) for name in CAD_PARTS]
         counts["test_cad"] = len(CAD_PARTS)
+    if "cad_pairs" in sets:
+        for folder, (first, count) in CAD_PAIRS.items():
+            (out / folder).mkdir(parents=True, exist_ok=True)
+            jobs += [(_cad_training_pair_job, (first + k, levels, out / folder / f"cad_{first + k:03d}.npz"))
+                     for k in range(count)]
+            counts[folder] = count
     _run_jobs(jobs, workers, "make-data")
     return counts
 

@@ -13,11 +13,13 @@ and extends it outside by three rules:
    sliver scale with its width, not with ``s`` of eq. 10 (its length);
 2. input values beyond the largest seen are clipped, and the residual is
    divided by how far outside they were: the filter does not extrapolate;
-3. where the input is flatter than any seen, the part of the normal residual
-   that is even under the mirror through the tangent plane is faded out
-   (quadratically, so that rounding-level departures from a plane are not
-   amplified from level to level): an exactly planar neighbourhood gets no
-   normal offset, by symmetry.
+3. where the new vertex's one-ring is flatter than any seen (the positions
+   of its half-flaps, not their Laplacians, which reach past the two faces
+   the vertex was inserted in; on a boundary edge, its one face, the
+   Laplacians too), the normal residual is faded out, to exactly 0 below
+   half that flatness (so that rounding-level departures from a plane are
+   not amplified from level to level): a new vertex inside a planar face
+   gets no normal offset.
 
 What each rule fixes, with the measurements: ``docs/reference.md``, "Thin
 triangles and planar neighbourhoods"; ``benchmarks/bench_thin.py`` prints
@@ -33,8 +35,16 @@ import numpy as np
 import torch
 
 DOMAIN_FLOOR = 1e-9
-"""The smallest ``thinnest`` and ``flattest`` a domain holds: a training one-ring flat or
-collinear to rounding still leaves rules 1 and 3 a threshold."""
+"""The smallest ``thinnest`` a domain holds (a training one-ring collinear to rounding still
+leaves rule 1 a threshold), and the smallest ``flattest`` of neural subdivision's half-flap rule."""
+
+PLANAR_TOLERANCE = 1e-6
+"""The smallest ``flattest`` a domain holds: a one-ring whose positions leave its plane by less
+than this (units of ``s``) is planar, whatever the training meshes held. A CAD part read from a
+float32 file keeps its planes (the CAD test set rounded to float32 refines as in float64); a
+smooth surface is this flat only where it is locally planar, where the normal offset is about 0
+(the flattest one-rings of the closed test shapes at level 3: 5.8e-7 on the pretzel, 1.6e-6 to
+3.3e-6 on the six others)."""
 
 
 class FilterDomain(NamedTuple):
@@ -53,8 +63,8 @@ class FilterDomain(NamedTuple):
         The smallest width of a one-ring: the largest distance of a neighbour
         from the frame's x axis, in units of ``s`` (eqs. 2-4).
     flattest : float
-        The smallest, over the inputs, of the largest ``|z|`` among all the
-        3-vectors of an input (its positions and Laplacians, eqs. 2-4).
+        The smallest, over the inputs, of the :func:`flatness` of an input:
+        the largest ``|z|`` of the positions of its one-ring (eqs. 2-4).
 
     Examples
     --------
@@ -115,32 +125,6 @@ def half_flap_vectors(X, D):
     return X[:, :, :D].reshape(len(X), 6, D // 3, 3)
 
 
-def mirror_half_flaps(X, D):
-    """The input of the mirror image through each frame's tangent plane: every 3-vector's z negated.
-
-    The mirror keeps x, y, the ring order and the frame (its z, the
-    normalised sum of two face normals, maps to itself), so this is the
-    descriptor of the mirrored neighbourhood. Columns after ``D`` are kept.
-
-    Parameters
-    ----------
-    X : (n, 6, D + e) float tensor
-    D : int
-
-    Returns
-    -------
-    (n, 6, D + e) float tensor
-
-    Examples
-    --------
-    >>> X = torch.arange(9.0).expand(1, 6, 9)  # features="p": v_j, v_k, v_l
-    >>> mirror_half_flaps(X, 9)[0, 0].tolist()
-    [0.0, 1.0, -2.0, 3.0, 4.0, -5.0, 6.0, 7.0, -8.0]
-    """
-    flip = X.new_tensor([1.0, 1.0, -1.0]).repeat(D // 3)
-    return torch.cat([X[:, :, :D] * flip, X[:, :, D:]], dim=2)
-
-
 def ring_widths(X, D, used=None):
     """The width of each one-ring across the frame's x axis: ``max_t sqrt(y_t^2 + z_t^2)`` of ``v_j``, (n,).
 
@@ -155,17 +139,31 @@ def ring_widths(X, D, used=None):
     return (width if used is None else torch.where(used, width, 0)).amax(dim=1)
 
 
-def flatness(X, D):
-    """The largest ``|z|`` among all the 3-vectors of each input, (n,): 0 for a planar neighbourhood.
+def flatness(X, D, used=None):
+    """How far each input's one-ring leaves its plane, (n,): 0 for a planar one-ring.
 
+    For a full one-ring, the largest ``|z|`` of the positions of ``v_j``,
+    ``v_k`` and ``v_l`` of its six half-flaps (eqs. 2-4): they lie in the two
+    faces the new vertex was inserted in. The Laplacians are left out, since
+    they reach the neighbours of those faces (on a CAD part, the walls around
+    a flat face). A one-ring with a slot missing (``used``; a new vertex on a
+    boundary edge) lies in one face, planar whatever the surface, so its
+    Laplacians count too: the largest ``|z|`` of all its 3-vectors.
 
     Examples
     --------
-    >>> X = torch.zeros(2, 6, 9); X[1, 3, 8] = -0.5
+    >>> X = torch.zeros(2, 6, 9); X[1, 3, 8] = -0.5  # features="p": v_j, v_k, v_l
     >>> flatness(X, 9).tolist()
     [0.0, 0.5]
+    >>> X = torch.zeros(2, 6, 33); X[:, :, 2] = 0.25  # p+l1+l2: a Laplacian of the centre off the plane
+    >>> used = torch.tensor([[True] * 6, [True] * 5 + [False]])  # the second on a boundary
+    >>> flatness(X, 33, used).tolist()
+    [0.0, 0.25]
     """
-    return half_flap_vectors(X, D)[..., 2].abs().amax(dim=(1, 2))
+    k = (D + 3) // 12
+    V = half_flap_vectors(X, D)[..., 2].abs()
+    positions = V[:, :, [k - 1, 2 * k - 1, 3 * k - 1]].amax(dim=(1, 2))
+    return positions if used is None else torch.where(used.all(dim=1), positions, V.amax(dim=(1, 2)))
 
 
 def domain_of(inputs, D):
@@ -183,7 +181,8 @@ def domain_of(inputs, D):
     -------
     FilterDomain
         A column never nonzero gets the smallest bound of the others;
-        ``thinnest`` and ``flattest`` are at least :data:`DOMAIN_FLOOR`.
+        ``thinnest`` is at least :data:`DOMAIN_FLOOR`, ``flattest`` at least
+        :data:`PLANAR_TOLERANCE`.
 
     Examples
     --------
@@ -198,12 +197,12 @@ def domain_of(inputs, D):
             continue
         bound = torch.maximum(bound, X[:, :, :D].abs().amax(dim=(0, 1)).to(bound))
         thinnest = min(thinnest, ring_widths(X, D, used).min().item())
-        flattest = min(flattest, flatness(X, D).min().item())
+        flattest = min(flattest, flatness(X, D, used).min().item())
     if not np.isfinite(thinnest):
         raise ValueError("a filter domain needs at least one input")
     positive = bound[bound > 0]
     bound = torch.where(bound > 0, bound, positive.min() if len(positive) else torch.tensor(1.0, dtype=bound.dtype))
-    return FilterDomain(tuple(bound.tolist()), max(thinnest, DOMAIN_FLOOR), max(flattest, DOMAIN_FLOOR))
+    return FilterDomain(tuple(bound.tolist()), max(thinnest, DOMAIN_FLOOR), max(flattest, PLANAR_TOLERANCE))
 
 
 def extend_filter(filter, X, used, domain, D):
@@ -216,15 +215,15 @@ def extend_filter(filter, X, used, domain, D):
     2. *Beyond the bound.* The input is clipped to ``[-bound, bound]`` and the
        residual divided by ``rho >= 1``, the largest ratio of a value to its
        bound (1 inside).
-    3. *Flat rings.* Where the input's :func:`flatness` ``z`` is below
-       ``domain.flattest``, the part of ``r_z`` even under the mirror through
-       the tangent plane (:func:`mirror_half_flaps`),
-       ``(r_z(X) + r_z(mirror X)) / 2``, is scaled by ``(z / flattest)^2``. The
-       odd part is kept, so ``r_z`` is 0 on an exactly planar input; the square
-       keeps a plane that rounding has bent by ``z`` from being pushed out by
-       more than ``z^2 / flattest^2`` of the even part, so three levels stay
-       within 1e-12 of the plane where a linear fade amplifies ``z`` about 70
-       times a level.
+    3. *Flat rings.* ``r_z`` is scaled by ``clip(2 z / flattest - 1, 0, 1)``,
+       with ``z`` the one-ring's :func:`flatness` (its positions; with its
+       Laplacians where a slot is missing): 0 on a one-ring flatter than
+       ``flattest / 2``, the filter's from ``flattest`` on, linear between.
+       A plane that rounding has bent (``z`` about 1e-12 of ``s``) gets no
+       normal offset at all, so it stays a plane level after level; a fade
+       that only reaches 0 at ``z = 0`` amplifies that bend (a quadratic one
+       took a turned 1:1,000 fan 2.7e-4 of its extent off its plane by level
+       3 at ``flattest`` = 1e-6).
 
     Rules 1 and 2 act on the input before rule 3 measures it. Inside the
     domain (``w >= thinnest``, ``rho = 1``, ``z >= flattest``) the result is
@@ -268,11 +267,7 @@ def extend_filter(filter, X, used, domain, D):
     rho = (V.abs() / bound).amax(dim=(1, 2)).clamp(min=1.0)
     X = torch.cat([torch.maximum(torch.minimum(V, bound), -bound), X[:, :, D:]], dim=2)
     r = filter(X, used)
-    # 3. flat rings: fade the part of r_z that the mirror through the tangent plane keeps
-    fade = ((flatness(X, D) / domain.flattest) ** 2).clamp(max=1.0)
-    near = torch.nonzero(fade < 1)[:, 0]
-    if len(near):
-        mirrored = filter(mirror_half_flaps(X[near], D), None if used is None else used[near])
-        even = (r[near, 2] + mirrored[:, 2]) * 0.5
-        r = r - torch.zeros_like(r).index_put((near, torch.full_like(near, 2)), (1 - fade[near]) * even)
+    # 3. flat rings: no r_z below flattest / 2, all of it from flattest on
+    fade = (2 * flatness(X, D, used) / domain.flattest - 1).clamp(min=0.0, max=1.0)
+    r = r * torch.stack([ones, ones, fade], dim=1)
     return r * torch.stack([ones, across, across], dim=1) / rho[:, None]

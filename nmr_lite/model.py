@@ -428,8 +428,8 @@ class NMR(RefinementNetwork):
         :func:`nmr_lite.domain.extend_filter`: the filter itself inside the
         domain, and outside it thin one-rings stretched to the thinnest seen
         (offsets across a sliver scale with its width), values beyond the
-        largest seen clipped with the residual faded, and no normal offset that
-        a planar neighbourhood cannot tell from its mirror image.
+        largest seen clipped with the residual faded, and no normal offset for
+        a new vertex whose one-ring is planar.
 
         Parameters
         ----------

@@ -9,6 +9,7 @@ them (strict expected failure, naming what it measured).
 
 from pathlib import Path
 
+import igl
 import numpy as np
 import pytest
 import scipy.sparse.csgraph
@@ -26,7 +27,10 @@ from nmr_lite.cad_parts import (
     flat_faces,
     part_mesh,
     plane_distances,
+    solid_mesh,
+    training_part,
 )
+from nmr_lite.data import load_pair
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
 from nmr_lite.mesh import validate_mesh
 from nmr_lite.mesh_io import load_mesh
@@ -151,6 +155,46 @@ def test_make_data_makes_the_cad_set(tmp_path, monkeypatch):
     assert np.array_equal(Vc, cad_pair("nut")[0]) and np.array_equal(Fc, cad_pair("nut")[1])
     with pytest.raises(ValueError, match="already holds 4 file"):
         datasets.make_data_small(tmp_path, sets=["cad"], workers=1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_training_part_is_one_valid_piece_at_every_segment_count_and_no_test_part(seed):
+    build = training_part(seed)
+    volumes = []
+    for segments in (10, 17, 24, FINE_SEGMENTS):
+        V, F = solid_mesh(build(segments), f"part {seed}")  # validated: closed, manifold, one piece
+        volumes.append(signed_volume(V, F))
+    assert build(10).genus() == build(FINE_SEGMENTS).genus()
+    assert volumes[-1] == pytest.approx(volumes[0], rel=0.1)  # the same design at 10 and 256 segments
+    extents = np.sort(np.ptp(V, axis=0))
+    for name in CAD_PARTS:  # not a test part: another size or another volume
+        Vt, Ft = part_mesh(name, FINE_SEGMENTS)
+        same_box = np.allclose(np.sort(np.ptp(Vt, axis=0)), extents, rtol=0.01)
+        assert not (same_box and signed_volume(Vt, Ft) == pytest.approx(volumes[-1], rel=0.01)), name
+
+
+def test_training_parts_are_drawn_from_their_seed():
+    a, b = solid_mesh(training_part(7)(12), "a"), solid_mesh(training_part(7)(12), "b")
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert len(solid_mesh(training_part(8)(12), "c")[1]) != len(a[1]) or not np.array_equal(
+        solid_mesh(training_part(8)(12), "c")[0], a[0])
+
+
+def test_make_data_makes_the_cad_training_pairs_only_when_asked(tmp_path, monkeypatch):
+    assert "cad_pairs" in datasets.SETS and "cad_pairs" not in datasets.DATA_SMALL_SETS
+    monkeypatch.setattr(datasets, "CAD_PAIRS", {"cad_train": (0, 2), "cad_val": (100, 1)})
+    assert datasets.make_data_small(tmp_path, sets=["cad_pairs"], levels=2, workers=1) == {"cad_train": 2, "cad_val": 1}
+    pair = load_pair(tmp_path / "cad_train" / "cad_001.npz")
+    assert pair.levels == 2 and len(pair.gt) == len(pair.gt_level(2))
+    Vg, Fg = solid_mesh(training_part(1)(FINE_SEGMENTS), "part 1")
+    lo, hi = Vg.min(axis=0), np.ptp(Vg, axis=0).max()
+    d = np.sqrt(igl.point_mesh_squared_distance(pair.gt.astype(np.float64), (Vg - lo) / hi, Fg)[0])
+    assert d.max() < 1e-6  # the ground truth lies on the fine part (float32)
+    assert np.abs(pair.gt[:len(pair.V)] - pair.V).max() < 1e-3  # the coarse vertices: on the part, near the 256-gon
+    again = datasets.make_data_small(tmp_path / "again", sets=["cad_pairs"], levels=2, workers=1)
+    assert again == {"cad_train": 2, "cad_val": 1}
+    twin = load_pair(tmp_path / "again" / "cad_train" / "cad_001.npz")
+    assert np.array_equal(twin.V, pair.V) and np.array_equal(twin.gt, pair.gt)  # deterministic
 
 
 @pytest.fixture(scope="module")

@@ -227,10 +227,11 @@ def test_midpoint_keeps_every_flat_face_in_its_plane(cad_set):
 
 
 @pytest.mark.parametrize("name", PRETRAINED)
-@pytest.mark.xfail(strict=True, reason="every shipped model moves the plate's flat faces by 0.09-1.4% of its extent "
-                   "(median over its subfaces at level 2), up to 0.5-9%: a CAD flat face has no vertex inside, so "
-                   "every new vertex on it has a one-ring that reaches a hole or a side at 90 degrees, and the "
-                   "domain's flat rule, which needs a flat input, never applies (docs/results.md, CAD meshes)")
+@pytest.mark.xfail(strict=True, reason="every shipped model moves the plate's flat faces by 0.04-0.4% of its extent "
+                   "(median over its subfaces at level 2; ns-fish 3%), up to 1-4%: the flat rule keeps a new vertex "
+                   "whose one-ring is planar in its plane, but a CAD flat face has no vertex inside, its outline is "
+                   "creases, the networks move the creases' new vertices, and the one-rings next to them are not "
+                   "planar at the next level (docs/results.md, CAD meshes)")
 def test_a_model_keeps_a_cad_plates_flat_faces_in_their_planes(name, cad_set):
     Vc, Fc, Vg, Fg = cad_set["plate"]
     V, F = refine(Vc, Fc, 2, model=load_checkpoint(name))[-1]

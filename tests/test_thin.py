@@ -11,10 +11,10 @@ planar neighbourhoods", explains the rules behind them):
   off the slivers (a turned grid) and on axis-aligned ones;
 * a box ``L x 1 x 1``, ``L = 1 ... 10,000``: its cross-section at most
   doubles (half-width at most 1 for 0.5 as made; butterfly gives 0.75, the
-  models 0.54-0.86), and from ``L = 100`` on it no longer depends on ``L``
-  (to 1e-3): measured against the box's own cross-section, not its length.
+  models 0.52-0.85), and from ``L = 100`` on it depends on ``L`` by at most
+  3e-3: measured against the box's own cross-section, not its length.
   Not within 1e-6: a network that rounds a cube's edges (``nmr-fish`` takes
-  a cube to 0.67) rounds a long box's too; the rules bound the offsets, the
+  a cube to 0.59) rounds a long box's too; the rules bound the offsets, the
   style stays;
 * flat grids keep their rims straight to 1% of the edge length;
 * a faceted cylinder: the caps bulge and the side overshoots with every

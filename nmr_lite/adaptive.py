@@ -37,6 +37,7 @@ end (slot 1 or 4) and an empty slot (``-1``) after it: a missing corner is
 marked, never invented, as on a boundary.
 """
 
+import inspect
 from typing import NamedTuple
 
 import numpy as np
@@ -441,11 +442,50 @@ def level_target(n_faces, budget, level, levels):
     return int(round(n_faces * (budget / n_faces) ** (1 / (levels - level + 1))))
 
 
-def level_marks(where, V, F, origin, green, level, levels):
+def takes_offsets(where):
+    """Whether a ``where`` callable takes a third argument, the predicted offsets (:func:`level_marks`).
+
+    Examples
+    --------
+    >>> takes_offsets(lambda V, F: None), takes_offsets(lambda V, F, offsets: None), takes_offsets(print)
+    (False, True, True)
+    """
+    try:
+        parameters = inspect.signature(where).parameters.values()
+    except (TypeError, ValueError):  # no signature to read: called with the two arguments
+        return False
+    kinds = [p.kind for p in parameters]
+    positional = sum(k in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) for p, k in zip(parameters, kinds))
+    return positional >= 3 or inspect.Parameter.VAR_POSITIONAL in kinds
+
+
+def predicted_offsets(P, F, place, view):
+    """How far the refinement would move the new vertices of ``F``'s faces if it refined them all, (nF,) float64.
+
+    One uniform step of ``place`` (every face marked, :func:`red_green`): for each
+    face, the largest distance of the new vertex on one of its three edges from
+    that edge's midpoint, in the coordinates of ``view``. A ``where`` callable
+    that takes three arguments gets these as its third (:func:`level_marks`).
+
+    Examples
+    --------
+    >>> V, F = np.eye(4)[:, :3], np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> lift = lambda P, F, level: np.concatenate([P, P[level.edges].mean(axis=1) + [0, 0, 0.1]])
+    >>> predicted_offsets(V, F, lift, np.asarray).round(6).tolist()  # every new vertex lifted by 0.1
+    [0.1, 0.1, 0.1, 0.1]
+    """
+    uniform = red_green(F, np.ones(len(F), dtype=bool))
+    V, Vu = view(P), view(place(P, F, uniform))
+    moved = np.linalg.norm(Vu[len(V):] - V[uniform.edges].mean(axis=1), axis=1)
+    return moved[edge_topology(F)[1]].max(axis=1)  # uniform.edges are edge_topology's edges, in its order
+
+
+def level_marks(where, V, F, origin, green, level, levels, offsets=None):
     """The marks of one level from a checked ``where`` (:func:`check_where`).
 
     A mask marks the faces lying in marked input faces (``origin``: the input face of each face); a
-    callable gets ``(V, F)`` and must return a bool mask of ``F``'s faces; a budget ``B`` gives this
+    callable gets ``(V, F)``, or ``(V, F, offsets)`` if it takes three arguments (``offsets``:
+    :func:`predicted_offsets`), and must return a bool mask of ``F``'s faces; a budget ``B`` gives this
     level the target :func:`level_target` and marks by :func:`dihedral_indicator` (:func:`budget_marks`).
 
     Examples
@@ -453,9 +493,11 @@ def level_marks(where, V, F, origin, green, level, levels):
     >>> tet = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
     >>> level_marks(np.array([True, False, False, False]), None, tet, np.arange(4), None, 1, 1).tolist()
     [True, False, False, False]
+    >>> level_marks(lambda V, F, offsets: offsets > 0.5, None, tet, None, None, 1, 1, np.arange(4.0)).tolist()
+    [False, True, True, True]
     """
     if callable(where):
-        mask = where(V, F)
+        mask = where(V, F) if offsets is None else where(V, F, offsets)
         if not (isinstance(mask, np.ndarray) and mask.dtype == bool and mask.shape == (len(F),)):
             raise ArgumentError(f"where: the callable must return a bool array of shape ({len(F)},) for level {level}, "
                                 f"got {type(mask).__name__} {getattr(mask, 'dtype', '')} {getattr(mask, 'shape', '')}")
@@ -494,8 +536,10 @@ def iter_adaptive(P, F, levels, where, place, view=np.asarray):
     """
     F = np.asarray(F, dtype=np.int64)
     origin, green = np.arange(len(F)), None
+    offsets = callable(where) and takes_offsets(where)
     for level in range(1, levels + 1):
-        marked = level_marks(where, view(P), F, origin, green, level, levels)
+        predicted = predicted_offsets(P, F, place, view) if offsets else None
+        marked = level_marks(where, view(P), F, origin, green, level, levels, predicted)
         topology = red_green(F, marked, green)
         P = place(P, F, topology)
         F, green, origin = topology.faces, topology.green, origin[topology.parent]

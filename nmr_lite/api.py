@@ -236,8 +236,11 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         (:mod:`nmr_lite.adaptive`; ``docs/reference.md``, "Adaptive
         refinement"): a bool mask of the input's faces (every level refines
         the faces inside marked ones), a callable ``(V_l, F_l) -> mask`` called
-        before every level with that level's mesh in the input's coordinates,
-        or a face budget (int): at most that many faces at the last level,
+        before every level with that level's mesh in the input's coordinates
+        (``(V_l, F_l, offsets) -> mask`` if it takes three arguments: each
+        face's largest predicted offset, how far one uniform step would move
+        the new vertices on its edges from their midpoints,
+        :func:`nmr_lite.adaptive.predicted_offsets`), or a face budget (int): at most that many faces at the last level,
         spent where :func:`nmr_lite.adaptive.dihedral_indicator` is highest.
         None (the default) refines every face. A network needs boundary
         support (``NMR(boundary=True)``, the shipped ``nmr-open``): the new

@@ -601,7 +601,8 @@ def iter_subdivide(V, F, levels, method="midpoint", where=None):
         A key of :data:`SCHEMES`.
     where : optional
         Refine adaptively (:mod:`nmr_lite.adaptive`): a bool mask of ``F``'s faces, a callable
-        ``(V_l, F_l) -> mask`` called at every level, or a face budget (int) for the last level;
+        ``(V_l, F_l) -> mask`` (or ``(V_l, F_l, offsets) -> mask``, :func:`nmr_lite.adaptive.level_marks`)
+        called at every level, or a face budget (int) for the last level;
         positions by :func:`adaptive_positions`. None (the default) refines every face.
 
     Yields

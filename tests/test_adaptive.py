@@ -13,8 +13,10 @@ from nmr_lite.adaptive import (
     dihedral_indicator,
     iter_adaptive,
     output_faces,
+    predicted_offsets,
     red_green,
     red_green_explicit,
+    takes_offsets,
 )
 from nmr_lite.api import refine
 from nmr_lite.arguments import ArgumentError
@@ -296,3 +298,33 @@ def test_budget_is_kept_and_spent():
         Vl, Fl = refine(V, F, 2, model=network("nmr-open"), where=budget)[-1]
         assert 0.9 * budget <= len(Fl) <= budget
     assert len(refine(V, F, 2, model=network("nmr-open"), where=16 * len(F))[-1][1]) == 16 * len(F)
+
+
+def test_a_callable_of_three_arguments_gets_the_networks_predicted_offsets():
+    V, F = shapes()["test/blob_coarse"]
+    model, seen = network("nmr-open"), []
+
+    def where(V, F, offsets):
+        seen.append((len(F), offsets.copy()))
+        return offsets >= np.median(offsets)  # refine where the network would move vertices most
+
+    levels = refine(V, F, 2, model=model, where=where)
+    assert [n for n, _ in seen] == [len(F), len(levels[0][1])]
+    uniform = refine(V, F, 1, model=model)[0][0]  # what one uniform level moves, face by face
+    E, FE = edge_topology(F)
+    moved = np.linalg.norm(uniform[len(V):] - V[E].mean(axis=1), axis=1)[FE].max(axis=1)
+    assert np.allclose(seen[0][1], moved, rtol=1e-9, atol=1e-12 * np.ptp(V))
+    assert (seen[0][1] > 0).all() and seen[1][1].shape == (len(levels[0][1]),)
+    two = refine(V, F, 2, model=model, where=lambda V, F: np.ones(len(F), dtype=bool))
+    assert len(levels[-1][1]) < len(two[-1][1])  # the marks acted: not every face refined
+
+
+def test_predicted_offsets_of_midpoint_subdivision_are_zero_and_twoargument_callables_get_none():
+    V, F = bipyramid(5)
+    place = lambda P, F, level: np.concatenate([P, P[level.edges].mean(axis=1)])  # noqa: E731
+    assert np.array_equal(predicted_offsets(V, F, place, np.asarray), np.zeros(len(F)))
+    assert not takes_offsets(lambda V, F: None) and takes_offsets(lambda V, F, offsets: None)
+    assert takes_offsets(lambda *args: None) and not takes_offsets(lambda V, F, *, offsets=None: None)
+    calls = []
+    subdivide(V, F, 1, "loop", where=lambda V, F, offsets: calls.append(offsets) or np.ones(len(F), dtype=bool))
+    assert len(calls) == 1 and (calls[0] > 0).all()  # Loop moves every new vertex off its midpoint

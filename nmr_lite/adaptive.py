@@ -443,20 +443,25 @@ def level_target(n_faces, budget, level, levels):
 
 
 def takes_offsets(where):
-    """Whether a ``where`` callable takes a third argument, the predicted offsets (:func:`level_marks`).
+    """Whether a ``where`` callable needs a third argument, the predicted offsets (:func:`level_marks`).
+
+    It does if it has three positional parameters without a default, or takes ``*args``; a third
+    parameter with a default (``def marks(V, F, state=state)``) gets nothing.
 
     Examples
     --------
     >>> takes_offsets(lambda V, F: None), takes_offsets(lambda V, F, offsets: None), takes_offsets(print)
     (False, True, True)
+    >>> takes_offsets(lambda V, F, counts=None: None)
+    False
     """
     try:
-        parameters = inspect.signature(where).parameters.values()
+        parameters = list(inspect.signature(where).parameters.values())
     except (TypeError, ValueError):  # no signature to read: called with the two arguments
         return False
-    kinds = [p.kind for p in parameters]
-    positional = sum(k in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) for p, k in zip(parameters, kinds))
-    return positional >= 3 or inspect.Parameter.VAR_POSITIONAL in kinds
+    positional = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    required = sum(p.kind in positional and p.default is inspect.Parameter.empty for p in parameters)
+    return required >= 3 or any(p.kind is inspect.Parameter.VAR_POSITIONAL for p in parameters)
 
 
 def predicted_offsets(P, F, place, view):

@@ -237,7 +237,7 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         refinement"): a bool mask of the input's faces (every level refines
         the faces inside marked ones), a callable ``(V_l, F_l) -> mask`` called
         before every level with that level's mesh in the input's coordinates
-        (``(V_l, F_l, offsets) -> mask`` if it takes three arguments: each
+        (``(V_l, F_l, offsets) -> mask`` if it needs three arguments: each
         face's largest predicted offset, how far one uniform step would move
         the new vertices on its edges from their midpoints,
         :func:`nmr_lite.adaptive.predicted_offsets`), or a face budget (int): at most that many faces at the last level,

@@ -325,6 +325,7 @@ def test_predicted_offsets_of_midpoint_subdivision_are_zero_and_twoargument_call
     assert np.array_equal(predicted_offsets(V, F, place, np.asarray), np.zeros(len(F)))
     assert not takes_offsets(lambda V, F: None) and takes_offsets(lambda V, F, offsets: None)
     assert takes_offsets(lambda *args: None) and not takes_offsets(lambda V, F, *, offsets=None: None)
+    assert not takes_offsets(lambda V, F, state=None: None)  # a default: state the caller keeps, not offsets
     calls = []
     subdivide(V, F, 1, "loop", where=lambda V, F, offsets: calls.append(offsets) or np.ones(len(F), dtype=bool))
     assert len(calls) == 1 and (calls[0] > 0).all()  # Loop moves every new vertex off its midpoint

@@ -14,6 +14,7 @@ Every check is an :func:`nmr_lite.exercises.exercise`: what it says for a right,
 and a stale answer, and how a lesson and its solutions notebook call it, is in :mod:`nmr_lite.exercises`.
 """
 
+import copy
 import tempfile
 
 import numpy as np
@@ -163,6 +164,9 @@ def check_sharpness(sharpness, refined, gt):
 def check_box_style(train_box_style, cube, fish, bulge):
     """The styles lesson's exercise 3: a model trained on a box keeps ``cube`` flatter (``bulge``) than ``fish``.
 
+    Both networks as trained: ``fish``'s filter domain (:mod:`nmr_lite.domain`) is switched off, since a
+    model fresh from ``nmr-lite train`` has none.
+
     Examples
     --------
     >>> def train_box_style(workdir):
@@ -176,11 +180,13 @@ def check_box_style(train_box_style, cube, fish, bulge):
     expect("the model", "NMR", type(model).__name__)
     require(model.metadata.get("data", {}).get("train", {}).get("files", 0) >= 1,
              "expected a model loaded from a checkpoint of nmr_lite.train (its metadata names the training pairs)")
+    plain = copy.deepcopy(fish)
+    plain.domain = None  # the fish's network as trained: a model fresh from training has no filter domain either
     mine = bulge(refine(*cube, 2, model=model)[-1][0])
-    theirs = bulge(refine(*cube, 2, model=fish)[-1][0])
-    print(f"cube bulge at level 2: your box style {mine:.4f}, nmr-fish {theirs:.4f}")
+    theirs = bulge(refine(*cube, 2, model=plain)[-1][0])
+    print(f"cube bulge at level 2: your box style {mine:.4f}, nmr-fish's network {theirs:.4f}")
     require(mine < 0.5 * theirs, f"the cube refined by your model: expected a bulge below half of nmr-fish's "
-                                  f"({0.5 * theirs:.4f}), got {mine:.4f}")
+                                  f"network's ({0.5 * theirs:.4f}), got {mine:.4f}")
 
 
 @exercise(4)

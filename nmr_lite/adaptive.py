@@ -541,9 +541,9 @@ def iter_adaptive(P, F, levels, where, place, view=np.asarray):
     """
     F = np.asarray(F, dtype=np.int64)
     origin, green = np.arange(len(F)), None
-    offsets = callable(where) and takes_offsets(where)
+    wants_offsets = callable(where) and takes_offsets(where)
     for level in range(1, levels + 1):
-        predicted = predicted_offsets(P, F, place, view) if offsets else None
+        predicted = predicted_offsets(P, F, place, view) if wants_offsets else None
         marked = level_marks(where, view(P), F, origin, green, level, levels, predicted)
         topology = red_green(F, marked, green)
         P = place(P, F, topology)

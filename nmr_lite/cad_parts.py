@@ -377,8 +377,25 @@ def cad_pair(name, coarse=COARSE_SEGMENTS, fine=FINE_SEGMENTS):
     >>> float(np.ptp(Vg, axis=0).max()), len(Fc) < len(Fg)
     (1.0, True)
     """
-    Vc, Fc = part_mesh(name, coarse)
-    Vg, Fg = part_mesh(name, fine)
+    if name not in CAD_PARTS:
+        raise ValueError(f"unknown CAD part {name!r}; choose from {', '.join(CAD_PARTS)}")
+    return solid_pair(CAD_PARTS[name], f"CAD part {name}", coarse, fine)
+
+
+def solid_pair(build, label, coarse, fine=FINE_SEGMENTS):
+    """A part ``build(segments)`` at ``coarse`` and at ``fine`` segments, both in the fine mesh's unit cube.
+
+    What :func:`cad_pair` returns for a test part and the CAD training pairs
+    (:func:`training_part`) are made of; ``label`` names the part in errors.
+
+    Examples
+    --------
+    >>> Vc, Fc, Vg, Fg = solid_pair(training_part(3), "part 3", 12)
+    >>> float(Vg.min()), float(np.ptp(Vg, axis=0).max()), len(Fc) < len(Fg)
+    (0.0, 1.0, True)
+    """
+    Vc, Fc = solid_mesh(build(coarse), f"{label} of {coarse} segments")
+    Vg, Fg = solid_mesh(build(fine), f"{label} of {fine} segments")
     Vg, offset, scale = normalize_unit_cube(Vg)
     return (Vc - offset) / scale, Fc, Vg, Fg
 

@@ -24,7 +24,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from nmr_lite.arguments import check_bool, check_int, check_path, check_paths, check_str
-from nmr_lite.cad_parts import CAD_PARTS, FINE_SEGMENTS, TRAINING_SEGMENTS, cad_pair, solid_mesh, training_part
+from nmr_lite.cad_parts import CAD_PARTS, TRAINING_SEGMENTS, cad_pair, solid_pair, training_part
 from nmr_lite.data import (
     COARSE_STYLES,
     PLACEMENTS,
@@ -121,11 +121,7 @@ def _cad_training_pair_job(job):
     seed, levels, path = job
     build = training_part(seed)
     segments = int(np.random.default_rng(seed).integers(TRAINING_SEGMENTS[0], TRAINING_SEGMENTS[1] + 1))
-    label = f"CAD training part {seed}"
-    Vc, Fc = solid_mesh(build(segments), label)
-    Vg, Fg = solid_mesh(build(FINE_SEGMENTS), label)
-    Vg, offset, scale = normalize_unit_cube(Vg)
-    Vc = (Vc - offset) / scale
+    Vc, Fc, Vg, Fg = solid_pair(build, f"CAD training part {seed}", segments)
     gt = projected_ground_truth(Vc, Fc, Vg, Fg, levels)
     save_pair(path, TrainingPair(f"cad_{seed:03d}", Vc, Fc, gt, levels), overwrite=False)
     return seed

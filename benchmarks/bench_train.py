@@ -17,7 +17,7 @@ this is the figure that does not depend on what else runs; with ``--threads 1``
 it is what an idle core would take), the CPU microseconds per supervised vertex
 (every vertex of levels 1..L of every pair: comparable across data sets) and
 the wall time extrapolated to 500 epochs. Several ``--precision`` values
-(:attr:`nmr_lite.train.TrainConfig.precision`) and ``--repeat`` take turns, so
+(:attr:`nmr_lite.train_config.TrainConfig.precision`) and ``--repeat`` take turns, so
 on a shared machine their ratio is measured under the same load.
 
 With ``--target MODEL`` (and ``--val``) it trains the recipe once per setting,
@@ -44,7 +44,8 @@ from nmr_lite.checkpoint import load_checkpoint
 from nmr_lite.data import level_vertex_counts, load_training_set, save_pair, TrainingPair
 from nmr_lite.loss import LOSSES
 from nmr_lite.topology import subdivision_levels
-from nmr_lite.train import PRECISIONS, TrainConfig, run_epoch, train
+from nmr_lite.train import run_epoch, train
+from nmr_lite.train_config import PRECISIONS, TrainConfig
 
 
 def synthetic_pair(seed, faces, levels):

@@ -19,7 +19,8 @@ from pathlib import Path
 
 from nmr_lite.benchmark import markdown_table, run_benchmark
 from nmr_lite.mesh_io import atomic_write
-from nmr_lite.train import TrainConfig, train
+from nmr_lite.train import train
+from nmr_lite.train_config import TrainConfig
 
 OURS = {}
 """The paper's NMR: p+l1+l2 features, graph attention aggregation, Charbonnier loss."""
@@ -57,13 +58,13 @@ def variant_config(base, change):
 
     Parameters
     ----------
-    base : nmr_lite.train.TrainConfig
+    base : nmr_lite.train_config.TrainConfig
     change : dict
         One row of :data:`TABLES`: ``{"loss": ...}`` or network keywords.
 
     Returns
     -------
-    nmr_lite.train.TrainConfig
+    nmr_lite.train_config.TrainConfig
         A copy; ``base`` is unchanged.
 
     Examples

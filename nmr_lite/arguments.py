@@ -2,7 +2,7 @@
 
 :func:`nmr_lite.refine` and :func:`nmr_lite.api.iter_refine`,
 :func:`nmr_lite.metrics.evaluate`, :func:`nmr_lite.benchmark.run_benchmark`,
-:class:`nmr_lite.train.TrainConfig` and :func:`nmr_lite.train.train`,
+:class:`nmr_lite.train_config.TrainConfig` and :func:`nmr_lite.train.train`,
 :func:`nmr_lite.data.make_pair` and :func:`nmr_lite.mesh_io.save_mesh` check
 every argument with these functions before any work, so that no argument
 reaches numpy or torch unchecked; ``nmr-lite`` checks its flags with the same

@@ -499,7 +499,7 @@ def warm_start(model, path_or_name):
     more input column, the boundary flag, and its weights start at 0: on a
     closed mesh (flag 0 everywhere) the network then computes what the closed
     model computes, and training only has to learn the rim.
-    :func:`nmr_lite.train.build_model` calls it for ``TrainConfig.init``
+    :func:`nmr_lite.train_config.build_model` calls it for ``TrainConfig.init``
     (``nmr-lite train --init``).
 
     Parameters

@@ -30,7 +30,8 @@ from nmr_lite.datasets import DATA_SMALL_SETS, REAL_SETS, SETS, make_data_small,
 from nmr_lite.mesh import MeshError
 from nmr_lite.mesh_io import STL_NOTE, check_output_path, load_mesh, save_mesh
 from nmr_lite.subdivision import SCHEMES
-from nmr_lite.train import TrainConfig, train
+from nmr_lite.train import train
+from nmr_lite.train_config import TrainConfig
 
 clock = time.perf_counter
 """The clock of ``nmr-lite refine``'s per-level times, in seconds (a module attribute a test can replace)."""
@@ -149,7 +150,7 @@ def add_config_arguments(parser, config_class):
     ----------
     parser : argparse.ArgumentParser
     config_class : dataclass type
-        E.g. :class:`nmr_lite.train.TrainConfig`; every field needs a default.
+        E.g. :class:`nmr_lite.train_config.TrainConfig`; every field needs a default.
 
     Examples
     --------

@@ -22,7 +22,8 @@ from nmr_lite.data import make_pair, make_training_set
 from nmr_lite.mesh import MeshError
 from nmr_lite.mesh_io import save_mesh
 from nmr_lite.metrics import evaluate
-from nmr_lite.train import TrainConfig, train
+from nmr_lite.train import train
+from nmr_lite.train_config import TrainConfig
 from tests.fixtures import write_set
 
 ICO = trimesh.creation.icosphere(1)

@@ -7,7 +7,7 @@ import torch
 from nmr_lite.batches import collate, load_samples
 from nmr_lite.operators import join_levels
 from nmr_lite.topology import subdivision_levels
-from nmr_lite.train import build_model, TrainConfig
+from nmr_lite.train_config import TrainConfig, build_model
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 

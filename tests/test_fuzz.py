@@ -27,7 +27,8 @@ from nmr_lite.data import PAIR_FIELDS, TrainingPair, load_pair, save_pair
 from nmr_lite.mesh import MeshError, validate_mesh
 from nmr_lite.mesh_io import load_mesh, save_mesh
 from nmr_lite.model import NMR
-from nmr_lite.train import TrainConfig, train
+from nmr_lite.train import train
+from nmr_lite.train_config import TrainConfig
 from tests.fixtures import ellipsoid_pair
 
 FUZZ = settings(deadline=None, derandomize=True, database=None,

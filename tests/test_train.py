@@ -18,13 +18,8 @@ from nmr_lite.cli import main
 from nmr_lite.data import load_pair, save_pair
 from nmr_lite.mesh import MeshError
 from nmr_lite.topology import midpoint_subdivide, subdivision_levels
-from nmr_lite.train import (
-    TrainConfig,
-    build_model,
-    epoch_order,
-    quick_config,
-    train,
-)
+from nmr_lite.train import epoch_order, train
+from nmr_lite.train_config import TrainConfig, build_model, quick_config
 from nmr_lite.viz import plot_history
 from tests.fixtures import ellipsoid_pair, write_set
 

@@ -8,6 +8,8 @@ raise the package's error naming the argument and what it got, never a
 result. The command line shares the same checks.
 """
 
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -31,8 +33,9 @@ V, F = np.asarray(ICO.vertices), np.asarray(ICO.faces)
 NO_GPU = not torch.cuda.is_available()
 
 
-def _refused(call, message):
-    with pytest.raises(ArgumentError, match=message) as info:
+def _refusal(call):
+    """The message of the ArgumentError ``call()`` raises; the test fails if it raises none (or another error)."""
+    with pytest.raises(ArgumentError) as info:
         call()
     return str(info.value)
 
@@ -58,15 +61,15 @@ def _refused(call, message):
 ])
 @pytest.mark.parametrize("entry", [refine, iter_refine])
 def test_refine_names_every_bad_argument_when_called(entry, kwargs, message):
-    _refused(lambda: entry(V, F, **{"levels": 1, **kwargs}), message)  # iter_refine too: before any next()
+    assert re.search(message, _refusal(lambda: entry(V, F, **{"levels": 1, **kwargs})))  # iter_refine too: before any next()
 
 
 @pytest.mark.skipif(not NO_GPU, reason="this machine has a GPU: the no-GPU refusal cannot be seen here")
 def test_cuda_without_a_gpu_is_refused_by_the_api_as_by_the_cli(tmp_path, capsys):
-    _refused(lambda: refine(V, F, 1, device="cuda"), "device='cuda' asked for, but torch sees no GPU")
-    _refused(lambda: iter_refine(V, F, 1, device="cuda:1"), "torch sees no GPU")
+    assert "device='cuda' asked for, but torch sees no GPU" in _refusal(lambda: refine(V, F, 1, device="cuda"))
+    assert "torch sees no GPU" in _refusal(lambda: iter_refine(V, F, 1, device="cuda:1"))
     assert len(refine(V, F, 1, method="loop", device="cuda")[0][1]) == 4 * len(F)  # a scheme runs on the CPU
-    _refused(lambda: TrainConfig(device="cuda").check(), "device='cuda' asked for, but torch sees no GPU")
+    assert "device='cuda' asked for, but torch sees no GPU" in _refusal(lambda: TrainConfig(device="cuda").check())
     save_mesh(tmp_path / "in.obj", V, F)
     assert main(["refine", str(tmp_path / "in.obj"), "-o", str(tmp_path / "o.obj"), "--device", "cuda"]) == 1
     assert "--device cuda asked for, but torch sees no GPU" in capsys.readouterr().err
@@ -94,7 +97,7 @@ def test_numpy_integers_and_bools_are_accepted():
     ({"feature_radius": float("nan")}, "feature_radius must be a finite number"),
 ])
 def test_evaluate_names_every_bad_argument(kwargs, message):
-    _refused(lambda: evaluate(V, F, V, F, **{"n_samples": 100, **kwargs}), message)
+    assert re.search(message, _refusal(lambda: evaluate(V, F, V, F, **{"n_samples": 100, **kwargs})))
 
 
 @pytest.fixture
@@ -122,7 +125,7 @@ def bench(tmp_path):
 def test_run_benchmark_names_every_bad_argument_before_any_work(bench, tmp_path, kwargs, message):
     args = {"data_dir": bench, "methods": ["loop"], "levels": [1], "out_dir": tmp_path / "out", "n_samples": 100,
             "progress": False, **kwargs}
-    _refused(lambda: run_benchmark(**args), message)
+    assert re.search(message, _refusal(lambda: run_benchmark(**args)))
     assert not (tmp_path / "out").exists()
 
 
@@ -155,7 +158,7 @@ def test_run_benchmark_takes_one_method_and_one_level(bench, tmp_path):
     ("model_kwargs", {"features": ["p"]}, r"model_kwargs\['features'\] must be a string"),
 ])
 def test_every_train_config_field_is_checked(field, value, message):
-    _refused(lambda: TrainConfig(**{field: value}).check(), message)
+    assert re.search(message, _refusal(lambda: TrainConfig(**{field: value}).check()))
 
 
 def test_train_names_its_bad_arguments_before_any_work(tmp_path):
@@ -171,7 +174,7 @@ def test_train_names_its_bad_arguments_before_any_work(tmp_path):
                             ({"config": TrainConfig(model="ns", model_kwargs={"latent": 1.5})},
                              r"model_kwargs\['latent'\] must be an integer")]:
         args = {"config": config, "train_dir": data, "out_dir": tmp_path / "run", "progress": False, **kwargs}
-        _refused(lambda: train(**args), message)
+        assert re.search(message, _refusal(lambda: train(**args))), kwargs
     assert not (tmp_path / "run").exists()
 
 

@@ -2,6 +2,7 @@
 
     python benchmarks/bench_adaptive.py                  # both parts, writes docs/rate_distortion.png
     python benchmarks/bench_adaptive.py --part quality|cost [--samples 30000] [--figure PATH]
+    python benchmarks/bench_adaptive.py --part quality --adaptive-model runs/nmr-adaptive/best.pt
 
 * quality: on data_small/test (closed) and data_small/test_open, P2F-PSNR
   against the ground truth (``nmr_lite.metrics.evaluate``) for uniform NMR
@@ -11,7 +12,9 @@
   figure holds for every face count (drawn as a line). Prints the mean face
   count and P2F-PSNR of every setting, whether the target is met (adaptive NMR
   at most 40% of uniform level 3's faces at its mean P2F-PSNR, or at level 2's
-  face count at least 1 dB above it), and draws the curves.
+  face count at least 1 dB above it), and draws the curves. ``--model`` and
+  ``--adaptive-model`` name the networks of the uniform and the adaptive runs
+  (both ``nmr-open`` unless given).
 * cost: a bumpy torus of 1,600 faces refined by uniform NMR to levels 2 and 3
   and adaptively to the same face counts, each in a fresh process: wall and
   CPU seconds, and peak resident memory.
@@ -51,15 +54,15 @@ def settings():
             ("adaptive nmr, 4 levels", "nmr", 4, (0.25, 0.4))]
 
 
-def quality(samples):
-    model = load_checkpoint("nmr-open")
+def quality(samples, uniform_model="nmr-open", adaptive_model="nmr-open"):
+    model, adaptive = load_checkpoint(uniform_model), load_checkpoint(adaptive_model)
     rows = []
     for kind, folder in SETS.items():
         for name, coarse, gt in find_pairs(folder):
             V, F = load_mesh(coarse, validate=False)
             V_gt, F_gt = load_mesh(gt, validate=False)
             for label, method, levels, fractions in settings():
-                net = model if method == "nmr" else None
+                net = None if method != "nmr" else model if fractions is None else adaptive
                 if fractions is None:
                     runs = [(l, None, mesh) for l, mesh in enumerate(refine(V, F, levels, model=net, method=method), 1)]
                 else:
@@ -168,13 +171,15 @@ def main():
     parser.add_argument("--part", choices=["quality", "cost", "all"], default="all")
     parser.add_argument("--samples", type=int, default=20_000, help="surface samples per mesh for P2F")
     parser.add_argument("--figure", default=str(ROOT / "docs" / "rate_distortion.png"))
+    parser.add_argument("--model", default="nmr-open", help="the network of the uniform runs")
+    parser.add_argument("--adaptive-model", default="nmr-open", help="the network of the adaptive runs")
     parser.add_argument("--cost-child", nargs=2, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.cost_child:
         levels, budget = args.cost_child
         return cost_child(levels, budget or None)
     if args.part in ("quality", "all"):
-        report(summarize(quality(args.samples)), args.figure)
+        report(summarize(quality(args.samples, args.model, args.adaptive_model)), args.figure)
     if args.part in ("cost", "all"):
         cost()
 

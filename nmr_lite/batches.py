@@ -2,8 +2,10 @@
 
 :func:`load_samples` reads a folder of pair files (:mod:`nmr_lite.data`) and
 precomputes what each pair's connectivity decides (its levels' topology and
-sparse maps, :mod:`nmr_lite.operators`); :func:`collate` joins several samples
-into one disjoint union with per-mesh weights, the network's batch.
+sparse maps, :mod:`nmr_lite.operators`); :func:`adaptive_sample` gives a
+sample an adaptive topology (:mod:`nmr_lite.adaptive`) with the ground truth of
+the uniform levels; :func:`collate` joins several samples into one disjoint
+union with per-mesh weights, the network's batch.
 """
 
 from typing import NamedTuple
@@ -11,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from nmr_lite.adaptive import dihedral_indicator, red_green
 from nmr_lite.data import load_pair, pair_files
 from nmr_lite.mesh import MeshError, normalize_unit_cube
 from nmr_lite.operators import join_levels, level_operators
@@ -30,7 +33,12 @@ class Sample(NamedTuple):
         Ground truth of level L (earlier levels are its first rows).
     topology : list of LevelOperators
         ``subdivision_levels(F, L)`` and their sparse maps
-        (:func:`nmr_lite.operators.level_operators`), built once.
+        (:func:`nmr_lite.operators.level_operators`), built once; an
+        :func:`adaptive_sample` holds red-green levels.
+    known : (nV_L,) bool tensor or None
+        The vertices that have a ground truth (None: all). A vertex of an
+        adaptive sample finer than level L of the uniform hierarchy has none
+        and gets no weight in the loss.
 
     Examples
     --------
@@ -45,9 +53,88 @@ class Sample(NamedTuple):
     F: np.ndarray
     gt: torch.Tensor
     topology: list
+    known: torch.Tensor = None
 
 
-def load_samples(folder, levels, device="cpu"):
+ADAPTIVE_MARKS = ("random", "curvature")
+"""How :func:`adaptive_sample` marks a level's faces: at random, or those of highest
+:func:`nmr_lite.adaptive.dihedral_indicator` (on the ground truth), a fraction drawn per level."""
+
+
+def adaptive_sample(sample, marks, seed):
+    """A sample refined adaptively: red-green levels, with the ground truth of the uniform ones.
+
+    Level ``l`` marks a fraction ``U(0.2, 0.8)`` of its faces (``marks``:
+    :data:`ADAPTIVE_MARKS`) and refines them by :func:`nmr_lite.adaptive.red_green`.
+    Every vertex red-green refinement makes is the midpoint of an edge of the
+    uniform hierarchy (SSP's successive map sends it where the uniform vertex
+    on that edge goes), so its ground truth is that uniform vertex's; a vertex
+    on an edge the L uniform levels never split (a corner child split twice in
+    one level, and what lies on it later) is marked unknown (:attr:`Sample.known`).
+
+    Parameters
+    ----------
+    sample : Sample
+        A uniform sample (:func:`load_samples`).
+    marks : str
+        One of :data:`ADAPTIVE_MARKS`.
+    seed : int
+        Seeds the fractions and random marks.
+
+    Returns
+    -------
+    Sample
+        Named ``"<name>~<marks><seed>"``, on ``sample``'s device.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> from nmr_lite.topology import subdivision_levels
+    >>> ico = trimesh.creation.icosphere(1)
+    >>> V, F = torch.as_tensor(ico.vertices, dtype=torch.float32), ico.faces
+    >>> levels = subdivision_levels(F, 2)
+    >>> uniform = Sample("ico", V, F, torch.zeros(levels[1].n_coarse + len(levels[1].edges), 3),
+    ...                  [level_operators(lv) for lv in levels])
+    >>> a = adaptive_sample(uniform, "random", 0)
+    >>> a.name, len(a.topology), len(a.gt) == len(a.known) == a.topology[-1].subdivide.shape[0]
+    ('ico~random0', 2, True)
+    >>> len(a.gt) < len(uniform.gt)  # fewer vertices than uniform level 2
+    True
+    """
+    if marks not in ADAPTIVE_MARKS:
+        raise ValueError(f"marks must be one of {ADAPTIVE_MARKS}, got {marks!r}")
+    rng = np.random.default_rng(seed)
+    device = sample.V.device
+    uniform_vertex = {}  # an edge of the uniform hierarchy -> the vertex on it
+    for ops in sample.topology:
+        level = ops.level
+        uniform_vertex.update(zip(map(tuple, level.edges.tolist()), range(level.n_coarse, level.n_coarse + len(level.edges))))
+    gt = sample.gt.cpu().numpy().astype(np.float64)
+    ids = np.arange(len(sample.V))  # vertex of the adaptive mesh -> its uniform vertex (-1: none)
+    P = gt[: len(ids)].copy()  # positions to mark by: the ground truth, midpoints where there is none
+    F, green, topology = np.asarray(sample.F), None, []
+    for _ in sample.topology:
+        fraction = rng.uniform(0.2, 0.8)
+        if marks == "random":
+            marked = rng.random(len(F)) < fraction
+        else:
+            indicator = dihedral_indicator(P, F)
+            marked = indicator >= np.quantile(indicator, 1 - fraction)
+        level = red_green(F, marked, green)
+        ends = ids[level.edges]
+        key = np.sort(ends, axis=1).tolist()
+        new = np.array([uniform_vertex.get(tuple(k), -1) if min(k) >= 0 else -1 for k in key], dtype=np.int64)
+        P = np.concatenate([P, np.where((new >= 0)[:, None], gt[np.maximum(new, 0)], P[level.edges].mean(axis=1))])
+        ids = np.concatenate([ids, new])
+        topology.append(level_operators(level, torch.float32, device))
+        F, green = level.faces, level.green
+    known = ids >= 0
+    return Sample(f"{sample.name}~{marks}{seed}", sample.V, sample.F,
+                  torch.as_tensor(np.where(known[:, None], gt[np.maximum(ids, 0)], 0.0), dtype=torch.float32, device=device),
+                  topology, torch.as_tensor(known, device=device))
+
+
+def load_samples(folder, levels, device="cpu", adaptive=0):
     """Read a folder of training pairs and precompute everything their connectivity decides.
 
     Each pair is moved into its coarse mesh's unit cube, as
@@ -62,11 +149,16 @@ def load_samples(folder, levels, device="cpu"):
     levels : int
         L; every pair must hold ground truth for at least that many levels.
     device : str or torch.device
+    adaptive : int
+        Adaptive copies of every pair (:func:`adaptive_sample`), marks
+        alternating through :data:`ADAPTIVE_MARKS`; copy ``k`` of pair ``i``
+        is seeded ``i * adaptive + k``.
 
     Returns
     -------
     list of Sample
-        In :func:`pair_files` order (sorted by file name within a folder).
+        In :func:`pair_files` order (sorted by file name within a folder),
+        then the adaptive copies, pair by pair.
 
     Raises
     ------
@@ -96,7 +188,8 @@ def load_samples(folder, levels, device="cpu"):
         topology = [level_operators(level, torch.float32, device) for level in subdivision_levels(pair.F, levels)]
         samples.append(Sample(pair.name, torch.as_tensor(V, dtype=torch.float32, device=device), pair.F,
                               torch.as_tensor(gt, dtype=torch.float32, device=device), topology))
-    return samples
+    return samples + [adaptive_sample(s, ADAPTIVE_MARKS[k % len(ADAPTIVE_MARKS)], i * adaptive + k)
+                      for i, s in enumerate(samples) for k in range(adaptive)]
 
 
 class Batch(NamedTuple):
@@ -134,6 +227,15 @@ class Batch(NamedTuple):
     size: int
 
 
+def _mesh_weights(sample, n, K):
+    """Eq. 11's weights of one mesh's first ``n`` vertices in a batch of ``K``: ``1 / (K n_known)`` where known."""
+    device = sample.V.device
+    if sample.known is None:
+        return torch.full((n,), 1.0 / (K * n), device=device)
+    known = sample.known[:n]
+    return known.to(torch.float32) / (K * max(int(known.sum()), 1))
+
+
 def collate(samples):
     """Join samples into one disjoint union (on their device).
 
@@ -165,14 +267,14 @@ def collate(samples):
     if K == 1:
         s = samples[0]
         sizes = [ops.subdivide.shape[0] for ops in s.topology]  # vertices of every level
-        return Batch(s.V, s.F, s.gt, s.topology, [torch.full((n,), 1.0 / n, device=device) for n in sizes], 1)
+        return Batch(s.V, s.F, s.gt, s.topology, [_mesh_weights(s, n, 1) for n in sizes], 1)
     F, levels, maps = join_levels([(len(s.V), s.F, [lv.level for lv in s.topology]) for s in samples])
     weights = []
     for l, level in enumerate(levels):
         w = np.empty(level.n_coarse + len(level.edges), dtype=np.float32)
         for m, s in zip(maps, samples):
             n_l = s.topology[l].subdivide.shape[0]
-            w[m[:n_l]] = 1.0 / (K * n_l)
+            w[m[:n_l]] = _mesh_weights(s, n_l, K).cpu().numpy()
         weights.append(torch.as_tensor(w, device=device))
     gt = torch.empty((len(weights[-1]), 3), dtype=torch.float32, device=device)
     for m, s in zip(maps, samples):

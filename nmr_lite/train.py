@@ -415,10 +415,10 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
     loss = LOSSES[config.loss]
     try:
         with _seeded(config.seed):
-            train_set = load_samples(train_dir, config.levels, device)
+            train_set = load_samples(train_dir, config.levels, device, config.adaptive)
             val_set, val_batches = [], []
             if val_dir is not None and rank == 0:
-                val_set = load_samples(val_dir, config.levels, device)
+                val_set = load_samples(val_dir, config.levels, device, config.adaptive)
                 val_batches = [collate(val_set[i:i + config.batch_meshes])
                                for i in range(0, len(val_set), config.batch_meshes)]
             data = {"train": data_fingerprint(train_dir),

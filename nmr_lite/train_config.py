@@ -67,6 +67,13 @@ class TrainConfig:
     levels : int
         Refinement levels L trained with deep supervision (3); independent of
         how many levels the trained network is later run for.
+    adaptive : int
+        Adaptive copies of every training and validation pair
+        (:func:`nmr_lite.batches.load_samples`): the pair refined by
+        red-green refinement under random or curvature marks, its ground
+        truth that of the uniform levels. 0 (the default) trains on uniform
+        refinement only; more needs ``NMR(boundary=True)``, whose masked rings
+        hold the new vertices next to green faces.
     loss : {"charbonnier", "l2"}
     batch_meshes : int
         Meshes per step, joined into one disjoint union.
@@ -107,6 +114,8 @@ class TrainConfig:
     step: int = field(default=100, metadata={"help": "epochs between learning-rate decays"})
     gamma: float = field(default=0.5, metadata={"help": "learning-rate decay factor"})
     levels: int = field(default=3, metadata={"help": "refinement levels trained (deep supervision)"})
+    adaptive: int = field(default=0, metadata={"help": "adaptive copies of every pair: red-green refinement under "
+                                                        "random or curvature marks (needs --boundary)"})
     loss: str = field(default="charbonnier", metadata={"help": "eq. 11's per-vertex loss", "choices": tuple(LOSSES)})
     batch_meshes: int = field(default=1, metadata={"help": "meshes joined into one step"})
     seed: int = field(default=0, metadata={"help": "initialisation and mesh order"})
@@ -138,6 +147,7 @@ class TrainConfig:
             check_int(name, getattr(self, name), minimum=1)
         check_int("seed", self.seed, minimum=0)
         check_int("patience", self.patience, minimum=0)
+        check_int("adaptive", self.adaptive, minimum=0)
         check_real("lr", self.lr, positive=True)
         check_real("gamma", self.gamma, positive=True)
         check_str("init", self.init)
@@ -152,6 +162,10 @@ class TrainConfig:
                 (check_bool if isinstance(defaults[key], bool) else check_str)(f"model_kwargs[{key!r}]", value)
             else:  # the sizes: channels, hidden, latent
                 check_int(f"model_kwargs[{key!r}]", value, minimum=1)
+        if self.adaptive and not (self.model == "nmr" and self.model_kwargs.get("boundary")):
+            raise ArgumentError(f"adaptive={self.adaptive} needs NMR(boundary=True) (model='nmr', model_kwargs="
+                                "{'boundary': True}; nmr-lite train --boundary): the new vertices next to green "
+                                "faces have masked ring slots")
 
 
 def quick_config(**overrides):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from nmr_lite.batches import collate, load_samples
+from nmr_lite.batches import ADAPTIVE_MARKS, adaptive_sample, collate, load_samples
 from nmr_lite.operators import join_levels
 from nmr_lite.topology import subdivision_levels
 from nmr_lite.train_config import TrainConfig, build_model
@@ -60,3 +60,51 @@ def test_collate_of_open_meshes_equals_the_union_built_directly(open_pairs):
     _, _, maps = join_levels([(len(s.V), s.F, [lv.level for lv in s.topology]) for s in samples])
     for m, s in zip(maps, samples):
         assert torch.equal(batch.gt[torch.as_tensor(m)], s.gt)
+
+
+@pytest.mark.parametrize("marks", ADAPTIVE_MARKS)
+@pytest.mark.parametrize("kind", ["closed", "open"])
+def test_an_adaptive_sample_takes_the_ground_truth_of_the_uniform_vertex_at_its_point(data, open_pairs, marks, kind):
+    # with the uniform midpoint subdivision as "ground truth", an adaptive vertex's ground truth must be
+    # the adaptive midpoint subdivision's position: both are the same point of the coarse surface
+    [uniform] = load_samples(data[0] if kind == "closed" else open_pairs, 2)[:1]
+    P = uniform.V
+    for ops in uniform.topology:
+        P = ops.subdivide @ P
+    uniform = uniform._replace(gt=P)
+    sample = adaptive_sample(uniform, marks, seed=3)
+    P = uniform.V
+    for ops in sample.topology:
+        P = ops.subdivide @ P
+    assert len(sample.gt) == len(sample.known) == len(P) < len(uniform.gt)  # refined somewhere, not everywhere
+    assert bool(sample.known.all())  # these two levels split only edges of the uniform hierarchy
+    torch.testing.assert_close(sample.gt, P, rtol=0, atol=1e-6)
+    if kind == "open":
+        assert all(ops.used is not None and not bool(ops.used.all()) for ops in sample.topology)
+
+
+def test_adaptive_copies_join_a_batch_with_each_mesh_counted_once(data):
+    samples = load_samples(data[0], 2, adaptive=2)
+    assert [s.name for s in samples[4:7]] == ["e0~random0", "e0~curvature1", "e1~random2"]
+    assert len(samples) == 12 and samples[5].known is not None and samples[0].known is None
+    batch = collate([samples[0], samples[5], samples[6]])
+    for w, ops in zip(batch.weights, batch.topology):
+        assert len(w) == ops.subdivide.shape[0] and float(w.sum()) == pytest.approx(1.0)
+    model = build_model(TrainConfig(model="nmr", model_kwargs={"boundary": True}))
+    levels = model(batch.V, batch.F, 2, topology=batch.topology)
+    assert [len(P) for P in levels] == [ops.subdivide.shape[0] for ops in batch.topology]
+    assert all(bool(torch.isfinite(P).all()) for P in levels)
+
+
+def test_an_unknown_vertex_gets_no_weight(data):
+    sample = adaptive_sample(load_samples(data[0], 2)[0], "curvature", seed=0)
+    known = sample.known.clone()
+    known[len(sample.V)] = False  # as for a vertex on an edge the uniform levels never split
+    batch = collate([sample._replace(known=known)])
+    assert float(batch.weights[0][len(sample.V)]) == 0.0
+    assert float(batch.weights[0].sum()) == pytest.approx(1.0) and float(batch.weights[1].sum()) == pytest.approx(1.0)
+
+
+def test_adaptive_sample_names_the_marks_it_knows():
+    with pytest.raises(ValueError, match="marks must be one of"):
+        adaptive_sample(None, "uniform", 0)

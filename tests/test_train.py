@@ -13,6 +13,7 @@ import trimesh
 
 from nmr_lite import load_checkpoint, save_mesh
 from nmr_lite.ablations import run_ablations, variant_config
+from nmr_lite.arguments import ArgumentError
 from nmr_lite.checkpoint import CheckpointError, training_epochs
 from nmr_lite.cli import main
 from nmr_lite.data import load_pair, save_pair
@@ -305,6 +306,21 @@ def test_training_on_open_pairs_needs_a_boundary_network(open_pairs, tmp_path):
     with torch.no_grad():
         (P,) = result.model(torch.as_tensor(pair.V), pair.F, levels=1)
     assert P.shape == (len(pair.gt_level(1)), 3) and torch.isfinite(P).all()
+
+
+def test_adaptive_copies_train_beside_the_pairs_and_need_a_boundary_network(data, tmp_path, capsys):
+    config = TrainConfig(epochs=2, levels=2, batch_meshes=3, adaptive=2, model_kwargs={"boundary": True}, lr=0.004)
+    result = train(config, data[0], data[1], out_dir=tmp_path / "run", progress=False)
+    assert len(result.history) == 2 and all(np.isfinite(row["train"]) and np.isfinite(row["val"])
+                                            for row in result.history)
+    assert result.history[-1]["train"] < result.history[0]["train"]
+    assert load_checkpoint(tmp_path / "run" / "best.pt").metadata["train_config"]["adaptive"] == 2
+    for bad in (dict(), dict(model="ns")):  # a closed NMR, neural subdivision: no masked rings
+        with pytest.raises(ArgumentError, match=r"adaptive=1 needs NMR\(boundary=True\)"):
+            train(TrainConfig(epochs=1, adaptive=1, **bad), data[0], out_dir=tmp_path / "closed", progress=False)
+    assert not (tmp_path / "closed").exists()
+    assert main(["train", str(data[0]), "-o", str(tmp_path / "cli"), "--epochs", "1", "--adaptive", "1"]) == 1
+    assert "adaptive=1 needs NMR(boundary=True)" in capsys.readouterr().err
 
 
 def test_warm_start_from_a_closed_model_keeps_its_closed_outputs_and_learns_the_rim(open_pairs, tmp_path, capsys):

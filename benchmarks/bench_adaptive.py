@@ -2,7 +2,7 @@
 
     python benchmarks/bench_adaptive.py                  # both parts, writes docs/rate_distortion.png
     python benchmarks/bench_adaptive.py --part quality|cost [--samples 30000] [--figure PATH]
-    python benchmarks/bench_adaptive.py --part quality --adaptive-model runs/nmr-adaptive/best.pt
+    python benchmarks/bench_adaptive.py --part quality --adaptive-model runs/nmr-adaptive/nmr-adaptive.pt
 
 * quality: on data_small/test (closed) and data_small/test_open, P2F-PSNR
   against the ground truth (``nmr_lite.metrics.evaluate``) for uniform NMR
@@ -14,7 +14,7 @@
   at most 40% of uniform level 3's faces at its mean P2F-PSNR, or at level 2's
   face count at least 1 dB above it), and draws the curves. ``--model`` and
   ``--adaptive-model`` name the networks of the uniform and the adaptive runs
-  (both ``nmr-open`` unless given).
+  (``nmr-open``, the default, unless given).
 * cost: a bumpy torus of 1,600 faces refined by uniform NMR to levels 2 and 3
   and adaptively to the same face counts, each in a fresh process: wall and
   CPU seconds, and peak resident memory.
@@ -33,6 +33,7 @@ import numpy as np
 import trimesh
 
 from nmr_lite import load_checkpoint, load_mesh, refine
+from nmr_lite.checkpoint import DEFAULT_MODEL
 from nmr_lite.benchmark import find_pairs
 from nmr_lite.metrics import evaluate
 
@@ -54,7 +55,7 @@ def settings():
             ("adaptive nmr, 4 levels", "nmr", 4, (0.25, 0.4))]
 
 
-def quality(samples, uniform_model="nmr-open", adaptive_model="nmr-open"):
+def quality(samples, uniform_model=DEFAULT_MODEL, adaptive_model=DEFAULT_MODEL):
     model, adaptive = load_checkpoint(uniform_model), load_checkpoint(adaptive_model)
     rows = []
     for kind, folder in SETS.items():
@@ -171,8 +172,8 @@ def main():
     parser.add_argument("--part", choices=["quality", "cost", "all"], default="all")
     parser.add_argument("--samples", type=int, default=20_000, help="surface samples per mesh for P2F")
     parser.add_argument("--figure", default=str(ROOT / "docs" / "rate_distortion.png"))
-    parser.add_argument("--model", default="nmr-open", help="the network of the uniform runs")
-    parser.add_argument("--adaptive-model", default="nmr-open", help="the network of the adaptive runs")
+    parser.add_argument("--model", default=DEFAULT_MODEL, help="the network of the uniform runs")
+    parser.add_argument("--adaptive-model", default=DEFAULT_MODEL, help="the network of the adaptive runs")
     parser.add_argument("--cost-child", nargs=2, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.cost_child:

@@ -3,6 +3,7 @@
     python benchmarks/bench_thin.py                          # every part but candidates, every shipped model
     python benchmarks/bench_thin.py --part shapes --models nmr-open nmr-mix
     python benchmarks/bench_thin.py --part cad               # the CAD test parts, plain and with the domain
+    python benchmarks/bench_thin.py --part facets            # the CAD parts' facet edges at level 1
     python benchmarks/bench_thin.py --part candidates --models nmr-open
 
 Every model is run twice: ``plain``, its network with the filter domain
@@ -36,6 +37,13 @@ the shipped model (:meth:`nmr_lite.model.NMR.residual`,
   end up from their plane (the largest and the median distance, units of the
   ground truth's extent; the share within 1e-9), plain and with the domain,
   midpoint as the reference.
+* ``facets``: the CAD test parts at level 1, the new vertices on the edges
+  between two facets of a cylinder, cone or hole (neither face on a flat
+  face of the part, the faces not coplanar), convex and concave apart: the
+  share a model moves to the outside of the bend (along the sum of the two
+  face normals), and their median distance from the ground truth (units of
+  its extent), midpoint's beside it. A facet edge of a 14-segment prism runs
+  along the true cylinder, so midpoint leaves its new vertex almost on it.
 * ``candidates``: mean P2F-PSNR at level 3 on the same shapes of the
   experiments' candidate fixes that change every vertex (the symmetrised
   filters, eq. 10 with the shortest half-edge), against the plain network
@@ -51,6 +59,7 @@ import copy
 import time
 from pathlib import Path
 
+import igl
 import numpy as np
 import torch
 import trimesh
@@ -513,6 +522,52 @@ def part_cad(models, samples):
                   f"{differ:.2g} | {off.max():.2g}, {np.median(off):.2g}, {(off <= 1e-9).mean():.0%} |", flush=True)
 
 
+def facet_edges(V, F, Vg, Fg):
+    """The edges between two facets of a curved part of a CAD input.
+
+    Returns ``(e, faces, convex, normal)``: their indices in
+    :func:`nmr_lite.connectivity.edge_topology`'s order (the new vertex of
+    level 1 on edge ``e`` is ``nV + e``), their two faces, whether the bend is
+    convex, and the unit normals of ``F``.
+    """
+    E, FE = edge_topology(F)[:2]
+    normal = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    faces = np.full((len(E), 2), -1)
+    for f, row in enumerate(FE):
+        for e in row:
+            faces[e, int(faces[e, 0] >= 0)] = f
+    closed = faces[:, 1] >= 0
+    bend = np.linalg.norm(np.cross(normal[faces[:, 0]], normal[np.maximum(faces[:, 1], 0)]), axis=1)
+    e = np.flatnonzero(closed & ~flat_faces(V, F, Vg, Fg)[faces].any(axis=1) & (bend > 1e-6))
+    opposite = F[faces[e, 1]].sum(axis=1) - E[e].sum(axis=1)  # face 1's corner off the edge
+    convex = ((V[opposite] - V[E[e, 0]]) * normal[faces[e, 0]]).sum(axis=1) < 0  # below face 0's plane
+    return e, faces[e], convex, normal
+
+
+def part_facets(models):
+    pairs = [(load_mesh(coarse), load_mesh(gt)) for _, coarse, gt in find_pairs(ROOT / "data_small" / "test_cad")]
+    print("\n## CAD parts, level 1: new vertices on the edges between the facets of curved parts\n")
+    print("| model | convex: moved outward, median distance from the truth | "
+          "concave: moved outward, median distance from the truth |")
+    print("|---|---|---|")
+    for name, model in [("midpoint", "midpoint"), *models]:
+        kwargs = {"method": model} if isinstance(model, str) else {"model": model}
+        moved, distance = {True: [], False: []}, {True: [], False: []}
+        for (V, F), (Vg, Fg) in pairs:
+            e, faces, convex, normal = facet_edges(V, F, Vg, Fg)
+            P = refine(V, F, 1, **kwargs)[-1][0]
+            new, mid = P[len(V) + e], P[len(V) + e] if name == "midpoint" else refine(V, F, 1, method="midpoint")[-1][0][len(V) + e]
+            step = ((new - mid) * normal[faces].sum(axis=1)).sum(axis=1)
+            d = np.sqrt(igl.point_mesh_squared_distance(new, Vg, np.asarray(Fg, dtype=np.int64))[0])
+            for c in (True, False):
+                moved[c].append(step[convex == c] > 1e-12)
+                distance[c].append(d[convex == c] / np.ptp(Vg, axis=0).max())
+        cells = [f"{np.concatenate(moved[c]).mean():.0%}, {np.median(np.concatenate(distance[c])):.2e} "
+                 f"({sum(map(len, moved[c]))} vertices)" for c in (True, False)]
+        print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
+
+
 def mean_psnr(net, folder, samples):
     """Mean P2F-PSNR at level 3 of a network on a folder of test pairs, and the per-mesh figures."""
     scores = []
@@ -543,9 +598,10 @@ def part_candidates(models, samples):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=("shapes", "inputs", "experiments", "procedural", "cad", "candidates"),
+    parser.add_argument("--part", choices=("shapes", "inputs", "experiments", "procedural", "cad", "facets",
+                                           "candidates"),
                         nargs="+",
-                        default=["shapes", "inputs", "experiments", "procedural", "cad"])
+                        default=["shapes", "inputs", "experiments", "procedural", "cad", "facets"])
     parser.add_argument("--models", nargs="+", default=list(PRETRAINED), choices=list(PRETRAINED))
     parser.add_argument("--samples", type=int, default=100_000, help="surface samples of the P2F figures")
     parser.add_argument("--threads", type=int, default=1)
@@ -556,6 +612,7 @@ def main():
     for part in args.part:
         {"shapes": part_shapes, "inputs": part_inputs, "experiments": part_experiments,
          "procedural": lambda m: part_procedural(m, args.samples), "cad": lambda m: part_cad(m, args.samples),
+         "facets": part_facets,
          "candidates": lambda m: part_candidates(m, args.samples)}[part](models)
     print(f"\n({time.perf_counter() - start:.0f} s)")
 

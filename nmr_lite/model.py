@@ -25,7 +25,7 @@ from nmr_lite.descriptor import (
     meshcnn_features,
     ring_input,
 )
-from nmr_lite.domain import checked_domain, domain_of, extend_filter
+from nmr_lite.domain import checked_domain, domain_of, extend_filter, keep_to_pieces
 from nmr_lite.operators import LevelOperators, level_operators
 from nmr_lite.topology import iter_subdivision_levels
 
@@ -518,8 +518,9 @@ class NMR(RefinementNetwork):
         ----------
         P : (nV, 3) float tensor
             Coarse positions.
-        coarse_faces : (nF, 3) int array
-            Unused: ``level`` holds all the topology NMR needs.
+        coarse_faces : (nF, 3) int array or None
+            The coarse faces, for the domain's rule 4 (:func:`nmr_lite.domain.keep_to_pieces`);
+            unused without a domain or if None.
         level : nmr_lite.topology.Level or nmr_lite.operators.LevelOperators
             A bare ``Level`` is turned into its sparse operators here;
             training passes them built once per pair.
@@ -542,12 +543,18 @@ class NMR(RefinementNetwork):
             ops = level_operators(level, P.dtype, P.device, gradients=torch.is_grad_enabled())
         if ops.used is not None and not self.boundary:
             raise ValueError("the mesh has a boundary: this network refines closed meshes only (build NMR(boundary=True))")
-        moved = []
+        midpoints, offsets = [], []
         for g, X, R, s, spatial, used in self.level_inputs(P, ops, chunk_size):
             r = self.residual(X, spatial, used)
             # eq. 10: back to world coordinates, p + s R^T r
-            moved.append(g[:, 0, :3] + s[:, None] * torch.einsum("nab,na->nb", R, r))
-        return torch.cat([P, *moved])
+            midpoints.append(g[:, 0, :3])
+            offsets.append(s[:, None] * torch.einsum("nab,na->nb", R, r))
+        if not offsets:  # a level that splits no edge
+            return P.clone()
+        offsets = torch.cat(offsets)
+        if self.domain is not None and coarse_faces is not None:  # rule 4: keep to the planar pieces
+            offsets = keep_to_pieces(P, coarse_faces, ops.level.edges, offsets)
+        return torch.cat([P, torch.cat(midpoints) + offsets])
 
 
 def filter_domain(model, meshes, levels=3):

@@ -226,12 +226,10 @@ def test_midpoint_keeps_every_flat_face_in_its_plane(cad_set):
         assert plane_distances(Vc, Fc, V, F)[np.tile(flat, 16)].max() < 1e-12, name
 
 
-@pytest.mark.parametrize("name", PRETRAINED)
-@pytest.mark.xfail(strict=True, reason="every shipped model moves the plate's flat faces by 0.04-0.4% of its extent "
-                   "(median over its subfaces at level 2; ns-fish 3%), up to 1-4%: the flat rule keeps a new vertex "
-                   "whose one-ring is planar in its plane, but a CAD flat face has no vertex inside, its outline is "
-                   "creases, the networks move the creases' new vertices, and the one-rings next to them are not "
-                   "planar at the next level (docs/results.md, CAD meshes)")
+@pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.xfail(
+    strict=True, reason="neural subdivision has no rule 4: its flat rule is per half-flap, and it moves the plate's "
+    "flat faces by 1.4% of the extent in the median over their subfaces at level 2, up to 9%")) if name == "ns-fish"
+    else name for name in PRETRAINED])
 def test_a_model_keeps_a_cad_plates_flat_faces_in_their_planes(name, cad_set):
     Vc, Fc, Vg, Fg = cad_set["plate"]
     V, F = refine(Vc, Fc, 2, model=load_checkpoint(name))[-1]

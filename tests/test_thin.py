@@ -9,17 +9,18 @@ planar neighbourhoods", explains the rules behind them):
   closed (a flat mesh with a fan beneath it, every NMR model): guaranteed by
   the flat-ring rule, whatever the weights; ``ns-fish`` keeps planes planar
   off the slivers (a turned grid) and on axis-aligned ones;
-* a box ``L x 1 x 1``, ``L = 1 ... 10,000``: its cross-section at most
-  doubles (half-width at most 1 for 0.5 as made; butterfly gives 0.75, the
-  models 0.52-0.85), and from ``L = 100`` on it depends on ``L`` by at most
-  3e-3: measured against the box's own cross-section, not its length.
-  Not within 1e-6: a network that rounds a cube's edges (``nmr-fish`` takes
-  a cube to 0.59) rounds a long box's too; the rules bound the offsets, the
-  style stays;
+* a box ``L x 1 x 1``, ``L = 1 ... 10,000``, stays that box to 1e-6 of its
+  half-width: its sides are flat faces of the part meeting at 90 degrees,
+  and rule 4 (planar pieces) keeps every crease's new vertex at its
+  midpoint and every side's in its plane;
 * flat grids keep their rims straight to 1% of the edge length;
-* a faceted cylinder: the caps bulge and the side overshoots with every
-  shipped model (a style learned from smooth shapes; needs CAD-like training
-  data), so that check is an expected failure, strict, naming what it measured.
+* a faceted cylinder: rule 4 keeps the caps planar and level 1 on the prism,
+  but from level 2 on the side overshoots with every shipped model (a style
+  learned from smooth shapes), so that check is an expected failure, strict,
+  naming what it measured;
+* the planar pieces themselves: the vectorized and the loop version agree,
+  on CAD parts, boxes, prisms and smooth meshes (no piece at all), whatever
+  the pose and the scale.
 
 Neural subdivision (``ns-fish``) is not scale-equivariant (the paper's Sec. 3):
 its offsets are absolute, so no local rule bounds them by a cross-section; its
@@ -31,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import trimesh
 from scipy.spatial.transform import Rotation
 
 from benchmarks.bench_thin import (
@@ -45,7 +47,18 @@ from benchmarks.bench_thin import (
 )
 from nmr_lite.api import refine
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint, warm_start
-from nmr_lite.domain import FilterDomain, checked_domain, extend_filter
+from nmr_lite.connectivity import edge_topology
+from nmr_lite.domain import (
+    FACET,
+    FLAT,
+    FREE,
+    FilterDomain,
+    checked_domain,
+    extend_filter,
+    keep_to_pieces,
+    planar_pieces,
+    planar_pieces_explicit,
+)
 from nmr_lite.mesh_io import load_mesh
 from nmr_lite.model import NMR
 from nmr_lite.neural_subdivision import NeuralSubdivision
@@ -122,16 +135,17 @@ def test_a_box_keeps_its_cross_section_at_every_aspect_ratio(name, request):
     widths = {L: max(box_half_width(model(name), *box(float(L)))) for L in ASPECTS}
     widths["100, 192 faces"] = max(box_half_width(model(name), *box(100.0, 2)))
     print(name, "half-width (0.5 as made):", {k: round(w, 3) for k, w in widths.items()})
-    assert max(widths.values()) <= 1.0  # the cross-section at most doubles
-    # past the thinnest trained ring the offsets follow the cross-section, not the length (measured: within
-    # 2.3e-3 for every shipped model, 0.3% of the half-width; the creases' offsets differ, the faces' are 0)
-    assert abs(widths[10_000] - widths[100]) < 3e-3 and abs(widths[1_000] - widths[100]) < 3e-3
+    # the sides are flat faces of the part meeting at 90 degrees: rule 4 keeps every crease's new vertex at its
+    # midpoint and every face's in its plane, so the box stays the box it was (measured: 0.5 to rounding)
+    assert max(abs(w - 0.5) for w in widths.values()) <= 1e-6
 
 
 @pytest.mark.parametrize("name", MODELS)
-@pytest.mark.xfail(strict=True, reason="every shipped model bulges the caps of a 12-segment prism (0.03-0.3 of the "
-                   "radius) and overshoots its side: a style learned from smooth shapes, which no rule on the input "
-                   "can tell from a coarse rounded solid; a retraining on CAD-tessellated pairs is what it needs")
+@pytest.mark.xfail(strict=True, reason="rule 4 keeps a prism's caps planar and its level 1 on the prism, but from "
+                   "level 2 on, once the rims' new vertices have left the facets' planes, every shipped model moves "
+                   "the side's new vertices as on a smooth shape and overshoots it (level 3: nmr-open by 0.97 and 1.2 "
+                   "of the 12- and 24-segment sagittas, nmr-real by 0.18 and 0.33; ns-fish, without rule 4, bulges "
+                   "the caps too)")
 def test_a_faceted_cylinders_new_vertices_move_toward_the_cylinder(name):
     for segments in (12, 24):
         rows = cylinder_figures(model(name), segments)
@@ -143,6 +157,57 @@ def test_a_faceted_cylinders_new_vertices_move_toward_the_cylinder(name):
 
 # ---------------------------------------------------------------------------
 # the rules themselves
+
+
+def _partition(piece):
+    """A labelling's partition of the faces, independent of the labels."""
+    return sorted(map(tuple, (np.flatnonzero(piece == p).tolist() for p in np.unique(piece))))
+
+
+@pytest.fixture(scope="module")
+def piece_meshes():
+    prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)
+    sphere = trimesh.creation.icosphere(2)
+    V, F = load_mesh(Path(__file__).resolve().parents[1] / "data_small" / "test_cad" / "plate_coarse.ply")
+    return {"box": box(100.0), "prism": (prism.vertices, prism.faces), "plate": (V, F),
+            "sphere": (sphere.vertices, sphere.faces), "blob": load_mesh(DATA / "blob_coarse.ply")}
+
+
+@pytest.mark.parametrize("name", ["box", "prism", "plate", "sphere", "blob"])
+def test_planar_pieces_and_their_loop_twin_agree_in_any_pose(piece_meshes, name):
+    V, F = piece_meshes[name]
+    kind, piece, _ = planar_pieces(V, F)
+    kind_loop, piece_loop, _ = planar_pieces_explicit(V, F)
+    assert np.array_equal(kind, kind_loop) and _partition(piece) == _partition(piece_loop)
+    R = Rotation.random(random_state=1).as_matrix()
+    moved = planar_pieces(1e-3 * V @ R.T + 1e4, F)  # a thousandth the size, turned, far from the origin
+    assert np.array_equal(moved[0], kind) and _partition(moved[1]) == _partition(piece)
+    counts = {k: int((kind == k).sum()) for k in (FREE, FACET, FLAT)}
+    expected = {"box": {FREE: 0, FACET: 0, FLAT: 12}, "prism": {FREE: 0, FACET: 24, FLAT: 24},
+                "sphere": {FREE: 320, FACET: 0, FLAT: 0}, "blob": {FREE: len(F), FACET: 0, FLAT: 0}}
+    if name in expected:
+        assert counts == expected[name]
+    else:  # the plate: its top, bottom and four sides are flat, its five holes' walls facets (14 quads each)
+        assert counts[FREE] == 0 and counts[FACET] == 5 * 14 * 2 and len(np.unique(piece[kind == FLAT])) == 6
+
+
+def test_rule_4_keeps_offsets_to_the_planes_and_leaves_smooth_meshes_alone(piece_meshes):
+    V, F = piece_meshes["prism"]
+    E = edge_topology(F)[0]
+    rng = np.random.default_rng(0)
+    offsets = torch.as_tensor(rng.normal(size=(len(E), 3)))
+    kept = keep_to_pieces(torch.as_tensor(V), F, E, offsets).numpy()
+    for e, (a, b) in enumerate(E):
+        if V[a, 2] == V[b, 2]:  # a rim chord or inside a cap: in the cap's plane
+            assert abs(kept[e, 2]) < 1e-12
+        elif np.allclose(V[a, :2], V[b, :2]):  # a ruling between two side facets: at its midpoint
+            assert np.abs(kept[e]).max() == 0.0
+        else:  # a facet's diagonal: the network's offset, untouched
+            assert np.array_equal(kept[e], offsets[e].numpy())
+    V, F = piece_meshes["blob"]
+    E = edge_topology(F)[0]
+    offsets = torch.as_tensor(rng.normal(size=(len(E), 3)))
+    assert keep_to_pieces(torch.as_tensor(V), F, E, offsets) is offsets
 
 
 def test_inside_the_domain_the_shipped_filter_is_the_trained_one():

@@ -4,6 +4,7 @@
     python benchmarks/bench_thin.py --part shapes --models nmr-open nmr-mix
     python benchmarks/bench_thin.py --part cad               # the CAD test parts, plain and with the domain
     python benchmarks/bench_thin.py --part facets            # the CAD parts' facet edges at level 1
+    python benchmarks/bench_thin.py --part cad_training --samples 20000 --models nmr-open
     python benchmarks/bench_thin.py --part candidates --models nmr-open
 
 Every model is run twice: ``plain``, its network with the filter domain
@@ -37,13 +38,17 @@ the shipped model (:meth:`nmr_lite.model.NMR.residual`,
   end up from their plane (the largest and the median distance, units of the
   ground truth's extent; the share within 1e-9), plain and with the domain,
   midpoint as the reference.
-* ``facets``: the CAD test parts at level 1, the new vertices on the edges
+* ``facets``: the CAD test parts at level 1, plain and with the domain, the new vertices on the edges
   between two facets of a cylinder, cone or hole (neither face on a flat
   face of the part, the faces not coplanar), convex and concave apart: the
   share a model moves to the outside of the bend (along the sum of the two
   face normals), and their median distance from the ground truth (units of
   its extent), midpoint's beside it. A facet edge of a 14-segment prism runs
   along the true cylinder, so midpoint leaves its new vertex almost on it.
+* ``cad_training``: the 24 CAD training parts (``nmr_lite.cad_parts.training_part``,
+  seeds 0-23 at the coarse segments their training pairs have) at level 3:
+  P2F-PSNR per part and the mean, midpoint and every model as shipped
+  (what rule 4 does on parts no test measured).
 * ``candidates``: mean P2F-PSNR at level 3 on the same shapes of the
   experiments' candidate fixes that change every vertex (the symmetrised
   filters, eq. 10 with the shortest half-edge), against the plain network
@@ -66,7 +71,7 @@ import trimesh
 
 from nmr_lite import refine
 from nmr_lite.benchmark import find_pairs
-from nmr_lite.cad_parts import flat_faces, plane_distances
+from nmr_lite.cad_parts import TRAINING_SEGMENTS, flat_faces, plane_distances, solid_pair, training_part
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
 from nmr_lite.connectivity import edge_topology
 from nmr_lite.data import load_pair, pair_files
@@ -548,10 +553,13 @@ def facet_edges(V, F, Vg, Fg):
 def part_facets(models):
     pairs = [(load_mesh(coarse), load_mesh(gt)) for _, coarse, gt in find_pairs(ROOT / "data_small" / "test_cad")]
     print("\n## CAD parts, level 1: new vertices on the edges between the facets of curved parts\n")
-    print("| model | convex: moved outward, median distance from the truth | "
+    print("| model | run | convex: moved outward, median distance from the truth | "
           "concave: moved outward, median distance from the truth |")
-    print("|---|---|---|")
-    for name, model in [("midpoint", "midpoint"), *models]:
+    print("|---|---|---|---|")
+    runs = [("midpoint", "-", "midpoint")]
+    for name, model in models:
+        runs += [(name, "plain", without_domain(model)), (name, "domain", model)]
+    for name, label, model in runs:
         kwargs = {"method": model} if isinstance(model, str) else {"model": model}
         moved, distance = {True: [], False: []}, {True: [], False: []}
         for (V, F), (Vg, Fg) in pairs:
@@ -565,7 +573,24 @@ def part_facets(models):
                 distance[c].append(d[convex == c] / np.ptp(Vg, axis=0).max())
         cells = [f"{np.concatenate(moved[c]).mean():.0%}, {np.median(np.concatenate(distance[c])):.2e} "
                  f"({sum(map(len, moved[c]))} vertices)" for c in (True, False)]
-        print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
+        print(f"| {name} | {label} | " + " | ".join(cells) + " |", flush=True)
+
+
+def part_cad_training(models, samples):
+    pairs = []
+    for seed in range(24):  # the seeds and segments of make-data's cad_train pairs
+        segments = int(np.random.default_rng(seed).integers(TRAINING_SEGMENTS[0], TRAINING_SEGMENTS[1] + 1))
+        pairs.append(solid_pair(training_part(seed), f"CAD training part {seed}", segments))
+    print("\n## CAD training parts 0-23, level 3: P2F-PSNR per part (dB)\n")
+    print("| model | " + " | ".join(str(k) for k in range(len(pairs))) + " | mean |")
+    print("|---|" + "---:|" * (len(pairs) + 1))
+    for name, model in [("midpoint", "midpoint"), *models]:
+        if not isinstance(model, (str, NMR)):
+            continue
+        kwargs = {"method": model} if isinstance(model, str) else {"model": model}
+        psnr = [evaluate(*refine(Vc, Fc, LEVELS, **kwargs)[-1], Vg, Fg, n_samples=samples)["P2F_PSNR"]
+                for Vc, Fc, Vg, Fg in pairs]
+        print(f"| {name} | " + " | ".join(f"{x:.1f}" for x in psnr) + f" | {np.mean(psnr):.2f} |", flush=True)
 
 
 def mean_psnr(net, folder, samples):
@@ -599,7 +624,7 @@ def part_candidates(models, samples):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--part", choices=("shapes", "inputs", "experiments", "procedural", "cad", "facets",
-                                           "candidates"),
+                                           "cad_training", "candidates"),
                         nargs="+",
                         default=["shapes", "inputs", "experiments", "procedural", "cad", "facets"])
     parser.add_argument("--models", nargs="+", default=list(PRETRAINED), choices=list(PRETRAINED))
@@ -613,6 +638,7 @@ def main():
         {"shapes": part_shapes, "inputs": part_inputs, "experiments": part_experiments,
          "procedural": lambda m: part_procedural(m, args.samples), "cad": lambda m: part_cad(m, args.samples),
          "facets": part_facets,
+         "cad_training": lambda m: part_cad_training(m, args.samples),
          "candidates": lambda m: part_candidates(m, args.samples)}[part](models)
     print(f"\n({time.perf_counter() - start:.0f} s)")
 

@@ -143,8 +143,8 @@ def test_a_box_keeps_its_cross_section_at_every_aspect_ratio(name, request):
 @pytest.mark.parametrize("name", MODELS)
 @pytest.mark.xfail(strict=True, reason="rule 4 keeps a prism's caps planar and its level 1 on the prism, but from "
                    "level 2 on, once the rims' new vertices have left the facets' planes, every shipped model moves "
-                   "the side's new vertices as on a smooth shape and overshoots it (level 3: nmr-open by 0.97 and 1.2 "
-                   "of the 12- and 24-segment sagittas, nmr-real by 0.18 and 0.33; ns-fish, without rule 4, bulges "
+                   "the side's new vertices as on a smooth shape and overshoots it (level 3: nmr-open by 0.91 and 1.2 "
+                   "of the 12- and 24-segment sagittas, nmr-real by 0.19 and 0.33; ns-fish, without rule 4, bulges "
                    "the caps too)")
 def test_a_faceted_cylinders_new_vertices_move_toward_the_cylinder(name):
     for segments in (12, 24):

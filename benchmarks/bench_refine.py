@@ -1,7 +1,7 @@
 """Speed of NMR refinement on this machine, in the columns of the paper's Table 4.
 
-    python benchmarks/bench_refine.py            # all three parts
-    python benchmarks/bench_refine.py --part table4|loop|memory
+    python benchmarks/bench_refine.py            # all four parts
+    python benchmarks/bench_refine.py --part table4|loop|memory|adaptive
 
 * table4: one level for inputs of 100 ... 25,600 faces: preprocessing (topology
   update + half-flaps + descriptor), network, I/O (read input OBJ, write output
@@ -9,6 +9,9 @@
 * loop: 3 levels of an 800-face mesh, NMR against libigl's ``igl.loop``.
 * memory: level 3 of a 25,600-face mesh (1.6M faces) in a fresh process,
   peak resident memory.
+* adaptive: adaptive refinement against uniform refinement at the same output
+  size, wall and CPU seconds and peak memory, each in a fresh process
+  (``benchmarks/bench_adaptive.py --part cost``, which it runs).
 
 Uses the authors' Thingi10K checkpoint when their files are found
 (``nmr_lite.checkpoint.authors_release``), otherwise a randomly initialised
@@ -121,7 +124,7 @@ def memory_child():
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--part", choices=["table4", "loop", "memory", "all"], default="all")
+    parser.add_argument("--part", choices=["table4", "loop", "memory", "adaptive", "all"], default="all")
     parser.add_argument("--memory-child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.memory_child:
@@ -137,6 +140,8 @@ def main():
     if args.part in ("memory", "all"):
         # a fresh process, so the peak belongs to this run alone
         subprocess.run([sys.executable, __file__, "--memory-child"], check=True)
+    if args.part in ("adaptive", "all"):
+        subprocess.run([sys.executable, str(Path(__file__).with_name("bench_adaptive.py")), "--part", "cost"], check=True)
 
 
 if __name__ == "__main__":

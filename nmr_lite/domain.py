@@ -6,7 +6,8 @@ longer than wide, and planar faces whose neighbourhoods are exactly flat.
 :class:`FilterDomain` records the inputs a network was trained on (the
 largest value of each input column, the thinnest and the flattest one-ring);
 :func:`extend_filter` evaluates the filter inside that domain, bit for bit,
-and extends it outside by three rules:
+and extends it outside by three rules; a fourth keeps to the flat faces of a
+CAD part, which the coarse mesh shows and no one-ring does:
 
 1. a one-ring thinner than any in training is stretched across its long edge
    to the thinnest width, and its residual squeezed back: offsets across a

@@ -6,8 +6,10 @@ features of a new vertex, ``V`` (vertex repositioning, eq. 10) predicts a
 residual in the local frame. Sizes follow Table 1: 25,827 parameters.
 A network with a filter domain (the shipped models) extends its filter beyond
 the inputs it was trained on by three rules that keep planes planar, slivers
-thin and offsets bounded (:meth:`NMR.residual`, :mod:`nmr_lite.domain`;
-``docs/reference.md``, "Thin triangles and planar neighbourhoods").
+thin and offsets bounded (:meth:`NMR.residual`), and keeps the new vertices on
+a CAD part's flat faces by a fourth (:meth:`NMR.refine_level`;
+:mod:`nmr_lite.domain`; ``docs/reference.md``, "Thin triangles and planar
+neighbourhoods").
 """
 
 import copy

@@ -76,7 +76,7 @@ from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
 from nmr_lite.connectivity import edge_topology
 from nmr_lite.data import load_pair, pair_files
 from nmr_lite.descriptor import feature_dim
-from nmr_lite.domain import flatness, half_flap_vectors, ring_widths
+from nmr_lite.domain import edge_faces, flatness, half_flap_vectors, ring_widths
 from nmr_lite.mesh import boundary_loops
 from nmr_lite.mesh_io import load_mesh
 from nmr_lite.metrics import evaluate
@@ -530,24 +530,20 @@ def part_cad(models, samples):
 def facet_edges(V, F, Vg, Fg):
     """The edges between two facets of a curved part of a CAD input.
 
-    Returns ``(e, faces, convex, normal)``: their indices in
+    Returns ``(e, faces, convex, normal, midpoints)``: their indices in
     :func:`nmr_lite.connectivity.edge_topology`'s order (the new vertex of
     level 1 on edge ``e`` is ``nV + e``), their two faces, whether the bend is
-    convex, and the unit normals of ``F``.
+    convex, the unit normals of ``F`` and the edges' midpoints.
     """
-    E, FE = edge_topology(F)[:2]
+    E, faces = edge_faces(F)
     normal = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    faces = np.full((len(E), 2), -1)
-    for f, row in enumerate(FE):
-        for e in row:
-            faces[e, int(faces[e, 0] >= 0)] = f
     closed = faces[:, 1] >= 0
     bend = np.linalg.norm(np.cross(normal[faces[:, 0]], normal[np.maximum(faces[:, 1], 0)]), axis=1)
     e = np.flatnonzero(closed & ~flat_faces(V, F, Vg, Fg)[faces].any(axis=1) & (bend > 1e-6))
     opposite = F[faces[e, 1]].sum(axis=1) - E[e].sum(axis=1)  # face 1's corner off the edge
     convex = ((V[opposite] - V[E[e, 0]]) * normal[faces[e, 0]]).sum(axis=1) < 0  # below face 0's plane
-    return e, faces[e], convex, normal
+    return e, faces[e], convex, normal, V[E[e]].mean(axis=1)
 
 
 def part_facets(models):
@@ -563,9 +559,8 @@ def part_facets(models):
         kwargs = {"method": model} if isinstance(model, str) else {"model": model}
         moved, distance = {True: [], False: []}, {True: [], False: []}
         for (V, F), (Vg, Fg) in pairs:
-            e, faces, convex, normal = facet_edges(V, F, Vg, Fg)
-            P = refine(V, F, 1, **kwargs)[-1][0]
-            new, mid = P[len(V) + e], P[len(V) + e] if name == "midpoint" else refine(V, F, 1, method="midpoint")[-1][0][len(V) + e]
+            e, faces, convex, normal, mid = facet_edges(V, F, Vg, Fg)
+            new = refine(V, F, 1, **kwargs)[-1][0][len(V) + e]
             step = ((new - mid) * normal[faces].sum(axis=1)).sum(axis=1)
             d = np.sqrt(igl.point_mesh_squared_distance(new, Vg, np.asarray(Fg, dtype=np.int64))[0])
             for c in (True, False):

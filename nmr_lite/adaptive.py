@@ -43,7 +43,7 @@ from typing import NamedTuple
 import numpy as np
 
 from nmr_lite.arguments import ArgumentError, check_int
-from nmr_lite.connectivity import edge_topology, half_edge_twins, opposite_vertex_dict
+from nmr_lite.connectivity import edge_rows, edge_topology, half_edge_twins, opposite_vertex_dict
 from nmr_lite.topology import midpoint_faces, ring_half_flaps
 
 
@@ -89,21 +89,6 @@ def _undo_green(F, marked, green):
     Fc = np.concatenate([F[kept], parents])
     return (Fc, np.concatenate([marked[kept], marked[c1] | marked[c2]]), np.concatenate([kept, c1]),
             len(kept) + np.arange(len(green)), F[c1, 1])
-
-
-def edge_rows(E, n, a, b):
-    """Rows of ``E`` (lexicographic, from ``edge_topology``) holding the edges ``(a, b)``; -1 where none.
-
-    ``n`` is more than every vertex index. :func:`nmr_lite.subdivision.adaptive_positions` calls it.
-
-    Examples
-    --------
-    >>> edge_rows(np.array([[0, 1], [0, 2], [1, 2]]), 4, np.array([2, 3]), np.array([1, 0])).tolist()
-    [2, -1]
-    """
-    keys, want = E[:, 0] * n + E[:, 1], np.minimum(a, b) * n + np.maximum(a, b)
-    at = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
-    return np.where(keys[at] == want, at, -1)
 
 
 def _closure(F, marked, green):

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from nmr_lite.adaptive import dihedral_indicator, red_green
+from nmr_lite.connectivity import edge_rows
 from nmr_lite.data import load_pair, pair_files
 from nmr_lite.mesh import MeshError, normalize_unit_cube
 from nmr_lite.operators import join_levels, level_operators
@@ -105,10 +106,7 @@ def adaptive_sample(sample, marks, seed):
         raise ValueError(f"marks must be one of {ADAPTIVE_MARKS}, got {marks!r}")
     rng = np.random.default_rng(seed)
     device = sample.V.device
-    uniform_vertex = {}  # an edge of the uniform hierarchy -> the vertex on it
-    for ops in sample.topology:
-        level = ops.level
-        uniform_vertex.update(zip(map(tuple, level.edges.tolist()), range(level.n_coarse, level.n_coarse + len(level.edges))))
+    uniform = [ops.level for ops in sample.topology]
     gt = sample.gt.cpu().numpy().astype(np.float64)
     ids = np.arange(len(sample.V))  # vertex of the adaptive mesh -> its uniform vertex (-1: none)
     P = gt[: len(ids)].copy()  # positions to mark by: the ground truth, midpoints where there is none
@@ -121,9 +119,12 @@ def adaptive_sample(sample, marks, seed):
             indicator = dihedral_indicator(P, F)
             marked = indicator >= np.quantile(indicator, 1 - fraction)
         level = red_green(F, marked, green)
-        ends = ids[level.edges]
-        key = np.sort(ends, axis=1).tolist()
-        new = np.array([uniform_vertex.get(tuple(k), -1) if min(k) >= 0 else -1 for k in key], dtype=np.int64)
+        a, b = ids[level.edges].T
+        new = np.full(len(a), -1, dtype=np.int64)  # the uniform vertex on each split edge, if any level made one
+        for u in uniform:
+            rows = edge_rows(u.edges, len(gt), a, b)
+            hit = (a >= 0) & (b >= 0) & (rows >= 0)
+            new[hit] = u.n_coarse + rows[hit]
         P = np.concatenate([P, np.where((new >= 0)[:, None], gt[np.maximum(new, 0)], P[level.edges].mean(axis=1))])
         ids = np.concatenate([ids, new])
         topology.append(level_operators(level, torch.float32, device))

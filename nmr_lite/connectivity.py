@@ -167,6 +167,21 @@ def edge_topology(F):
     return E, np.ascontiguousarray(FE)
 
 
+def edge_rows(E, n, a, b):
+    """Rows of ``E`` (lexicographic, from ``edge_topology``) holding the edges ``(a, b)``; -1 where none.
+
+    ``n`` is more than every vertex index; ``a`` and ``b`` may come in either order.
+
+    Examples
+    --------
+    >>> edge_rows(np.array([[0, 1], [0, 2], [1, 2]]), 4, np.array([2, 3]), np.array([1, 0])).tolist()
+    [2, -1]
+    """
+    keys, want = E[:, 0] * n + E[:, 1], np.minimum(a, b) * n + np.maximum(a, b)
+    at = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
+    return np.where(keys[at] == want, at, -1)
+
+
 def half_flaps(F):
     """Half-flap ``(i, j, k, l)`` of every half-edge ``3 f + c``.
 

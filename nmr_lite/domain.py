@@ -45,7 +45,7 @@ import scipy.sparse
 import torch
 from scipy.sparse.csgraph import connected_components
 
-from nmr_lite.connectivity import edge_topology
+from nmr_lite.connectivity import edge_rows, edge_topology
 
 DOMAIN_FLOOR = 1e-9
 """The smallest ``thinnest`` a domain holds (a training one-ring collinear to rounding still
@@ -302,45 +302,56 @@ def extend_filter(filter, X, used, domain, D):
     return r * torch.stack([ones, across, across], dim=1) / rho[:, None]
 
 
-def edge_faces(F, edges):
-    """The faces on each side of each edge, ``(nS, 2)`` int64, ``-1`` where there is none.
+def edge_faces(F):
+    """Every edge of a mesh and the faces on its two sides: ``E`` (nE, 2) and ``(nE, 2)`` int64, ``-1`` for none.
 
-    ``edges`` (nS, 2), ``a < b``; an edge that is not one of ``F``'s has ``-1`` on both sides.
-    Faces are listed in the order of :func:`nmr_lite.connectivity.edge_topology`'s face-edge table.
+    ``E`` is :func:`nmr_lite.connectivity.edge_topology`'s (lexicographic); the faces of an edge are listed
+    in face order.
 
     Examples
     --------
-    >>> edge_faces(np.array([[0, 1, 2], [0, 2, 3]]), np.array([[0, 2], [2, 3], [1, 3]])).tolist()
-    [[0, 1], [1, -1], [-1, -1]]
+    >>> E, sides = edge_faces(np.array([[0, 1, 2], [0, 2, 3]]))
+    >>> E.tolist(), sides.tolist()
+    ([[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]], [[0, -1], [0, 1], [1, -1], [0, -1], [1, -1]])
     """
-    F, edges = np.asarray(F, dtype=np.int64), np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     E, FE = edge_topology(F)
     order = np.argsort(FE.ravel(), kind="stable")
     face = np.repeat(np.arange(len(F)), 3)[order]
     first = np.searchsorted(FE.ravel()[order], np.arange(len(E)))
     count = np.bincount(FE.ravel(), minlength=len(E))
-    sides = np.stack([face[first], np.where(count == 2, face[np.minimum(first + 1, len(face) - 1)], -1)], axis=1)
-    n = int(F.max()) + 1 if F.size else 0
-    keys, wanted = E[:, 0] * n + E[:, 1], edges[:, 0] * n + edges[:, 1]
-    row = np.minimum(np.searchsorted(keys, wanted), max(len(keys) - 1, 0))
-    found = (len(keys) > 0) & (keys[row] == wanted) if len(keys) else np.zeros(len(edges), dtype=bool)
-    return np.where(found[:, None], sides[row], -1)
+    return E, np.stack([face[first], np.where(count == 2, face[np.minimum(first + 1, len(face) - 1)], -1)], axis=1)
 
 
 def _piece_graph(P, F, tolerance):
-    """Unit normals, the faces of every edge, and which edges join two coplanar faces (:func:`planar_pieces`)."""
-    E = edge_topology(F)[0]
+    """The edges, the faces of each, unit normals, and which edges join two coplanar faces (:func:`planar_pieces`)."""
+    E, sides = edge_faces(F)
     normal = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
     area = np.linalg.norm(normal, axis=1)
     normal = normal / np.where(area > 0, area, 1.0)[:, None]
-    sides = edge_faces(F, E)
     a, b = sides[:, 0], np.maximum(sides[:, 1], 0)
-    extent = np.ptp(P, axis=0).max() if len(P) else 0.0
     corners_off = np.abs(((P[F[b]] - P[F[a]][:, :1]) * normal[a][:, None]).sum(axis=2)).max(axis=1)
     coplanar = ((sides[:, 1] >= 0) & (area[a] > 0) & (area[b] > 0)
                 & (np.linalg.norm(np.cross(normal[a], normal[b]), axis=1) < tolerance)
-                & (corners_off <= tolerance * extent))
-    return E, normal, sides, coplanar
+                & (corners_off <= tolerance * np.ptp(P, axis=0).max()))
+    return E, sides, normal, coplanar
+
+
+def _pieces(P, F, tolerance):
+    """:func:`planar_pieces`' kind, piece and normal, with the edges and their faces it read them from."""
+    E, sides, normal, coplanar = _piece_graph(P, F, tolerance)
+    a, b = sides[coplanar, 0], sides[coplanar, 1]
+    graph = scipy.sparse.coo_matrix((np.ones(len(a)), (a, b)), shape=(len(F), len(F)))
+    _, piece = connected_components(graph, directed=False)
+    size = np.bincount(piece, minlength=len(F))
+    planar = size[piece] >= 2
+    a, b = sides[:, 0], np.maximum(sides[:, 1], 0)
+    angle = np.arctan2(np.linalg.norm(np.cross(normal[a], normal[b]), axis=1), (normal[a] * normal[b]).sum(axis=1))
+    meet = (sides[:, 1] >= 0) & ~coplanar & planar[a] & planar[b] & (angle < FACET_ANGLE)
+    facet = np.zeros(len(F), dtype=bool)
+    facet[piece[a[meet]]] = facet[piece[b[meet]]] = True
+    facet &= size == 2
+    kind = np.where(planar, np.where(facet[piece], FACET, FLAT), FREE)
+    return kind, piece.astype(np.int64), normal, E, sides
 
 
 def planar_pieces(P, F, tolerance=PLANAR_TOLERANCE):
@@ -388,19 +399,7 @@ def planar_pieces(P, F, tolerance=PLANAR_TOLERANCE):
     True
     """
     P, F = np.asarray(P, dtype=np.float64), np.asarray(F, dtype=np.int64)
-    E, normal, sides, coplanar = _piece_graph(P, F, tolerance)
-    a, b = sides[coplanar, 0], sides[coplanar, 1]
-    graph = scipy.sparse.coo_matrix((np.ones(len(a)), (a, b)), shape=(len(F), len(F)))
-    _, piece = connected_components(graph, directed=False)
-    size = np.bincount(piece, minlength=len(F))
-    planar = size[piece] >= 2
-    a, b = sides[:, 0], np.maximum(sides[:, 1], 0)
-    angle = np.arctan2(np.linalg.norm(np.cross(normal[a], normal[b]), axis=1), (normal[a] * normal[b]).sum(axis=1))
-    meet = (sides[:, 1] >= 0) & ~coplanar & planar[a] & planar[b] & (angle < FACET_ANGLE)
-    facet = np.zeros(len(F), dtype=bool)
-    facet[piece[a[meet]]] = facet[piece[b[meet]]] = True
-    facet &= size == 2
-    return np.where(planar, np.where(facet[piece], FACET, FLAT), FREE), piece.astype(np.int64), normal
+    return _pieces(P, F, tolerance)[:3]
 
 
 def planar_pieces_explicit(P, F, tolerance=PLANAR_TOLERANCE):
@@ -418,7 +417,7 @@ def planar_pieces_explicit(P, F, tolerance=PLANAR_TOLERANCE):
     (True, 14)
     """
     P, F = np.asarray(P, dtype=np.float64), np.asarray(F, dtype=np.int64)
-    E, normal, sides, coplanar = _piece_graph(P, F, tolerance)
+    _, sides, normal, coplanar = _piece_graph(P, F, tolerance)
     neighbours = [[] for _ in F]
     for (f, g), joined in zip(sides.tolist(), coplanar.tolist()):
         if joined:
@@ -485,9 +484,10 @@ def keep_to_pieces(P, F, edges, offsets):
     >>> int((kept.abs().sum(dim=1) == 0).sum()), len(E)  # every edge of a box: its creases and its sides' diagonals
     (18, 18)
     """
-    kind, piece, normal = planar_pieces(P.detach().cpu().numpy(), F)
-    sides = edge_faces(F, edges)
-    f, g = sides[:, 0], sides[:, 1]
+    F, edges = np.asarray(F, dtype=np.int64), np.asarray(edges, dtype=np.int64)
+    kind, piece, normal, E, sides = _pieces(P.detach().cpu().numpy().astype(np.float64), F, PLANAR_TOLERANCE)
+    rows = edge_rows(E, len(P), edges[:, 0], edges[:, 1])  # the split edges of an adaptive level are a subset
+    f, g = np.where(rows >= 0, sides[rows, 0], -1), np.where(rows >= 0, sides[rows, 1], -1)
     kf, kg = np.where(f >= 0, kind[f], FREE), np.where(g >= 0, kind[np.maximum(g, 0)], FREE)
     apart = (f >= 0) & ((g < 0) | (piece[f] != piece[np.maximum(g, 0)]))
     still = (g >= 0) & (((kf == FLAT) & (kg == FLAT)) | (apart & (kf == FACET) & (kg == FACET)))

@@ -28,8 +28,9 @@ whose first edge is ``(0, 2)``, so new vertex 6 is the one on it.
 
 import numpy as np
 
-from nmr_lite.adaptive import check_where, edge_rows, iter_adaptive
+from nmr_lite.adaptive import check_where, iter_adaptive
 from nmr_lite.connectivity import (
+    edge_rows,
     edge_topology,
     half_edge_twins,
     half_edges,

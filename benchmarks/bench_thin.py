@@ -71,16 +71,23 @@ import trimesh
 
 from nmr_lite import refine
 from nmr_lite.benchmark import find_pairs
-from nmr_lite.cad_parts import TRAINING_SEGMENTS, flat_faces, plane_distances, solid_pair, training_part
+from nmr_lite.cad_parts import (
+    TRAINING_SEGMENTS,
+    flat_faces,
+    plane_distances,
+    solid_pair,
+    training_part,
+)
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
 from nmr_lite.connectivity import edge_topology
 from nmr_lite.data import load_pair, pair_files
 from nmr_lite.descriptor import feature_dim
-from nmr_lite.domain import edge_faces, flatness, half_flap_vectors, ring_widths
+from nmr_lite.domain import flatness, half_flap_vectors, ring_widths
 from nmr_lite.mesh import boundary_loops
 from nmr_lite.mesh_io import load_mesh
 from nmr_lite.metrics import evaluate
 from nmr_lite.model import NMR
+from nmr_lite.pieces import edge_faces
 from nmr_lite.shapes import sd_cylinder
 from nmr_lite.topology import midpoint_subdivide
 

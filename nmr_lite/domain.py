@@ -6,8 +6,9 @@ longer than wide, and planar faces whose neighbourhoods are exactly flat.
 :class:`FilterDomain` records the inputs a network was trained on (the
 largest value of each input column, the thinnest and the flattest one-ring);
 :func:`extend_filter` evaluates the filter inside that domain, bit for bit,
-and extends it outside by three rules; a fourth keeps to the flat faces of a
-CAD part, which the coarse mesh shows and no one-ring does:
+and extends it outside by three rules; a fourth, in :mod:`nmr_lite.pieces`,
+keeps to the flat faces and ruled strips of a CAD part, which the coarse
+mesh shows and no one-ring does:
 
 1. a one-ring thinner than any in training is stretched across its long edge
    to the thinnest width, and its residual squeezed back: offsets across a
@@ -21,12 +22,9 @@ CAD part, which the coarse mesh shows and no one-ring does:
    half that flatness (so that rounding-level departures from a plane are
    not amplified from level to level): a new vertex inside a planar face
    gets no normal offset;
-4. a new vertex on a flat face of a CAD part keeps to it
-   (:func:`planar_pieces`, :func:`keep_to_pieces`): at its midpoint inside
-   a flat face, on an edge between two flat faces (a straight crease) and
-   on one between two facets of a curved surface (a ruling of a cylinder or
-   cone); in the flat face's plane on any other edge of a flat face (a
-   hole's rim, the edge of a fillet).
+4. a new vertex on a flat face of a CAD part keeps to it, and one on a
+   faceted cylinder or cone to its rulings
+   (:func:`nmr_lite.pieces.keep_to_pieces`).
    Rules 1-3 act on the filter's input and residual in the local frame;
    rule 4 on the offset in world coordinates, with the coarse mesh's faces.
 
@@ -41,11 +39,7 @@ eqs. 2-4, divided by ``s``.
 from typing import NamedTuple
 
 import numpy as np
-import scipy.sparse
 import torch
-from scipy.sparse.csgraph import connected_components
-
-from nmr_lite.connectivity import edge_rows, edge_topology
 
 DOMAIN_FLOOR = 1e-9
 """The smallest ``thinnest`` a domain holds (a training one-ring collinear to rounding still
@@ -58,22 +52,6 @@ float32 file keeps its planes (the CAD test set rounded to float32 refines as in
 smooth surface is this flat only where it is locally planar, where the normal offset is about 0
 (the flattest one-rings of the closed test shapes at level 3: 5.8e-7 on the pretzel, 1.6e-6 to
 3.3e-6 on the six others)."""
-
-
-FACET_ANGLE = np.pi / 4
-"""A planar piece of two faces (an exporter's quad) that meets another piece at less than this
-(45 degrees) is a facet of a curved surface: a cylinder or cone exported with more than 8
-segments a circle (rule 4). Every other piece is a flat face of the part, as a box's sides or a
-plate's face, which meets a fillet's first facet at a small angle."""
-
-FREE = 0
-"""A face in no planar piece (:func:`planar_pieces`): on a smooth surface, every face."""
-
-FACET = 1
-"""A face in a facet of a curved surface (:func:`planar_pieces`)."""
-
-FLAT = 2
-"""A face in a flat face of the part (:func:`planar_pieces`)."""
 
 
 class FilterDomain(NamedTuple):
@@ -300,203 +278,3 @@ def extend_filter(filter, X, used, domain, D):
     fade = (2 * flatness(X, D, used) / domain.flattest - 1).clamp(min=0.0, max=1.0)
     r = r * torch.stack([ones, ones, fade], dim=1)
     return r * torch.stack([ones, across, across], dim=1) / rho[:, None]
-
-
-def edge_faces(F):
-    """Every edge of a mesh and the faces on its two sides: ``E`` (nE, 2) and ``(nE, 2)`` int64, ``-1`` for none.
-
-    ``E`` is :func:`nmr_lite.connectivity.edge_topology`'s (lexicographic); the faces of an edge are listed
-    in face order.
-
-    Examples
-    --------
-    >>> E, sides = edge_faces(np.array([[0, 1, 2], [0, 2, 3]]))
-    >>> E.tolist(), sides.tolist()
-    ([[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]], [[0, -1], [0, 1], [1, -1], [0, -1], [1, -1]])
-    """
-    E, FE = edge_topology(F)
-    order = np.argsort(FE.ravel(), kind="stable")
-    face = np.repeat(np.arange(len(F)), 3)[order]
-    first = np.searchsorted(FE.ravel()[order], np.arange(len(E)))
-    count = np.bincount(FE.ravel(), minlength=len(E))
-    return E, np.stack([face[first], np.where(count == 2, face[np.minimum(first + 1, len(face) - 1)], -1)], axis=1)
-
-
-def _piece_graph(P, F, tolerance):
-    """The edges, the faces of each, unit normals, and which edges join two coplanar faces (:func:`planar_pieces`)."""
-    E, sides = edge_faces(F)
-    normal = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
-    area = np.linalg.norm(normal, axis=1)
-    normal = normal / np.where(area > 0, area, 1.0)[:, None]
-    a, b = sides[:, 0], np.maximum(sides[:, 1], 0)
-    corners_off = np.abs(((P[F[b]] - P[F[a]][:, :1]) * normal[a][:, None]).sum(axis=2)).max(axis=1)
-    coplanar = ((sides[:, 1] >= 0) & (area[a] > 0) & (area[b] > 0)
-                & (np.linalg.norm(np.cross(normal[a], normal[b]), axis=1) < tolerance)
-                & (corners_off <= tolerance * np.ptp(P, axis=0).max()))
-    return E, sides, normal, coplanar
-
-
-def _pieces(P, F, tolerance):
-    """:func:`planar_pieces`' kind, piece and normal, with the edges and their faces it read them from."""
-    E, sides, normal, coplanar = _piece_graph(P, F, tolerance)
-    a, b = sides[coplanar, 0], sides[coplanar, 1]
-    graph = scipy.sparse.coo_matrix((np.ones(len(a)), (a, b)), shape=(len(F), len(F)))
-    _, piece = connected_components(graph, directed=False)
-    size = np.bincount(piece, minlength=len(F))
-    planar = size[piece] >= 2
-    a, b = sides[:, 0], np.maximum(sides[:, 1], 0)
-    angle = np.arctan2(np.linalg.norm(np.cross(normal[a], normal[b]), axis=1), (normal[a] * normal[b]).sum(axis=1))
-    meet = (sides[:, 1] >= 0) & ~coplanar & planar[a] & planar[b] & (angle < FACET_ANGLE)
-    facet = np.zeros(len(F), dtype=bool)
-    facet[piece[a[meet]]] = facet[piece[b[meet]]] = True
-    facet &= size == 2
-    kind = np.where(planar, np.where(facet[piece], FACET, FLAT), FREE)
-    return kind, piece.astype(np.int64), normal, E, sides
-
-
-def planar_pieces(P, F, tolerance=PLANAR_TOLERANCE):
-    """The planar pieces of a mesh: what each face is (free, facet or flat) and which piece it is in.
-
-    A planar piece is a connected set of at least two faces, each pair of
-    neighbours coplanar: parallel unit normals (cross product below
-    ``tolerance``; a face folded over in its plane, its normal reversed,
-    stays in the piece) and the corners of one within ``tolerance`` of the
-    mesh's extent from the other's plane. A piece of two faces (a quad, as
-    exporters write a cylinder's facets) that meets another piece across an
-    edge at less than :data:`FACET_ANGLE` is a facet of a curved surface;
-    every other piece is a flat face of the part. A face in no piece is
-    free: on a smooth surface, every face. The loop twin is
-    :func:`planar_pieces_explicit`.
-
-    Parameters
-    ----------
-    P : (nV, 3) float array
-    F : (nF, 3) int array
-    tolerance : float
-
-    Returns
-    -------
-    kind : (nF,) int64 array
-        :data:`FREE`, :data:`FACET` or :data:`FLAT`.
-    piece : (nF,) int64 array
-        A label per face: faces of one piece share it (a free face has its own).
-    normal : (nF, 3) float64 array
-        Unit face normals (0 for a face of zero area).
-
-    Examples
-    --------
-    >>> import trimesh
-    >>> box = trimesh.creation.box()  # six sides of two triangles, meeting at 90 degrees
-    >>> kind, piece, _ = planar_pieces(box.vertices, box.faces)
-    >>> sorted(set(kind.tolist())), len(set(piece.tolist()))
-    ([2], 6)
-    >>> prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)  # sides meet at 30 degrees
-    >>> kind, _, _ = planar_pieces(prism.vertices, prism.faces)
-    >>> int((kind == FACET).sum()), int((kind == FLAT).sum())  # 12 side quads of 2 triangles; the caps
-    (24, 24)
-    >>> sphere = trimesh.creation.icosphere(2)  # a smooth surface: no two faces coplanar
-    >>> bool((planar_pieces(sphere.vertices, sphere.faces)[0] == FREE).all())
-    True
-    """
-    P, F = np.asarray(P, dtype=np.float64), np.asarray(F, dtype=np.int64)
-    return _pieces(P, F, tolerance)[:3]
-
-
-def planar_pieces_explicit(P, F, tolerance=PLANAR_TOLERANCE):
-    """:func:`planar_pieces` with explicit loops: a flood fill from face to face across coplanar edges.
-
-    Pieces are labelled in the order of their first face; :func:`planar_pieces`'
-    labels may differ, the partition and the kinds may not.
-
-    Examples
-    --------
-    >>> import trimesh
-    >>> prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)
-    >>> kind, piece, _ = planar_pieces_explicit(prism.vertices, prism.faces)
-    >>> bool(np.array_equal(kind, planar_pieces(prism.vertices, prism.faces)[0])), len(set(piece.tolist()))
-    (True, 14)
-    """
-    P, F = np.asarray(P, dtype=np.float64), np.asarray(F, dtype=np.int64)
-    _, sides, normal, coplanar = _piece_graph(P, F, tolerance)
-    neighbours = [[] for _ in F]
-    for (f, g), joined in zip(sides.tolist(), coplanar.tolist()):
-        if joined:
-            neighbours[f].append(g)
-            neighbours[g].append(f)
-    piece = [-1] * len(F)
-    for start in range(len(F)):
-        if piece[start] < 0:
-            piece[start], stack = start, [start]
-            while stack:
-                for g in neighbours[stack.pop()]:
-                    if piece[g] < 0:
-                        piece[g] = start
-                        stack.append(g)
-    size = {}
-    for p in piece:
-        size[p] = size.get(p, 0) + 1
-    facet = set()
-    for (f, g), joined in zip(sides.tolist(), coplanar.tolist()):
-        if g >= 0 and not joined and size[piece[f]] >= 2 and size[piece[g]] >= 2:  # two pieces meet here
-            cosine = float(normal[f] @ normal[g])
-            sine = float(np.linalg.norm(np.cross(normal[f], normal[g])))
-            if np.arctan2(sine, cosine) < FACET_ANGLE:
-                facet.update((piece[f], piece[g]))
-    kind = [FREE if size[p] < 2 else FACET if p in facet and size[p] == 2 else FLAT for p in piece]
-    return np.array(kind, dtype=np.int64), np.array(piece, dtype=np.int64), normal
-
-
-def keep_to_pieces(P, F, edges, offsets):
-    """Rule 4: the offsets of new vertices on the edges between planar pieces, kept to their planes.
-
-    For the new vertex on edge ``(a, b)`` with faces ``f`` and ``g``
-    (:func:`planar_pieces`): its offset is 0 if both are flat (inside a flat
-    face, where midpoint subdivision is exact, or on a crease between two),
-    or in two different facets (a ruling); otherwise, if one is flat, the
-    part of the offset along its normal is removed: between a flat face and
-    a facet or a free face (a hole's rim grows rounder in the face's plane),
-    or on a flat face's boundary. Everything else keeps its offset: a mesh
-    without planar pieces (a smooth surface) gets ``offsets`` back unchanged.
-
-    Parameters
-    ----------
-    P : (nV, 3) float tensor
-        The coarse positions.
-    F : (nF, 3) int array
-        The coarse faces.
-    edges : (nS, 2) int array
-        The edges that get a new vertex, ``a < b`` (every edge of ``F``, or
-        the split edges of an adaptive level).
-    offsets : (nS, 3) float tensor
-        Each new vertex's position minus its edge's midpoint.
-
-    Returns
-    -------
-    (nS, 3) float tensor
-
-    Examples
-    --------
-    >>> import trimesh
-    >>> box = trimesh.creation.box()
-    >>> E = edge_topology(box.faces)[0]
-    >>> offsets = torch.ones(len(E), 3, dtype=torch.float64)
-    >>> kept = keep_to_pieces(torch.as_tensor(box.vertices), box.faces, E, offsets)
-    >>> int((kept.abs().sum(dim=1) == 0).sum()), len(E)  # every edge of a box: its creases and its sides' diagonals
-    (18, 18)
-    """
-    F, edges = np.asarray(F, dtype=np.int64), np.asarray(edges, dtype=np.int64)
-    kind, piece, normal, E, sides = _pieces(P.detach().cpu().numpy().astype(np.float64), F, PLANAR_TOLERANCE)
-    rows = edge_rows(E, len(P), edges[:, 0], edges[:, 1])  # the split edges of an adaptive level are a subset
-    f, g = np.where(rows >= 0, sides[rows, 0], -1), np.where(rows >= 0, sides[rows, 1], -1)
-    kf, kg = np.where(f >= 0, kind[f], FREE), np.where(g >= 0, kind[np.maximum(g, 0)], FREE)
-    apart = (f >= 0) & ((g < 0) | (piece[f] != piece[np.maximum(g, 0)]))
-    still = (g >= 0) & (((kf == FLAT) & (kg == FLAT)) | (apart & (kf == FACET) & (kg == FACET)))
-    in_f = (f >= 0) & ~still & (kf == FLAT)
-    in_g = (g >= 0) & ~still & ~in_f & (kg == FLAT)
-    if not (still.any() or in_f.any() or in_g.any()):
-        return offsets
-    plane = np.zeros((len(edges), 3))
-    plane[in_f], plane[in_g] = normal[f[in_f]], normal[g[in_g]]
-    plane = torch.as_tensor(plane, dtype=offsets.dtype, device=offsets.device)
-    offsets = offsets - (offsets * plane).sum(dim=1, keepdim=True) * plane
-    return torch.where(torch.as_tensor(still, device=offsets.device)[:, None], 0, offsets)

@@ -8,12 +8,13 @@ A network with a filter domain (the shipped models) extends its filter beyond
 the inputs it was trained on by three rules that keep planes planar, slivers
 thin and offsets bounded (:meth:`NMR.residual`), and keeps the new vertices on
 a CAD part's flat faces by a fourth (:meth:`NMR.refine_level`;
-:mod:`nmr_lite.domain`; ``docs/reference.md``, "Thin triangles and planar
+:mod:`nmr_lite.pieces`; ``docs/reference.md``, "Thin triangles and planar
 neighbourhoods").
 """
 
 import copy
 import itertools
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -27,8 +28,9 @@ from nmr_lite.descriptor import (
     meshcnn_features,
     ring_input,
 )
-from nmr_lite.domain import checked_domain, domain_of, extend_filter, keep_to_pieces
+from nmr_lite.domain import checked_domain, domain_of, extend_filter
 from nmr_lite.operators import LevelOperators, level_operators
+from nmr_lite.pieces import child_cells, facet_cells, keep_to_pieces
 from nmr_lite.topology import iter_subdivision_levels
 
 AGGREGATIONS = ("attention", "average", "max", "concat")
@@ -255,13 +257,42 @@ class VertexRepositioning(nn.Module):
         return self.mlp(f)
 
 
+class Refined(NamedTuple):
+    """What :meth:`NMR.iter_levels` carries from one level to the next.
+
+    Attributes
+    ----------
+    positions : (nV, 3) float tensor
+    cells : (nC, 7) int64 array or None
+        The input's faceted cells (:func:`nmr_lite.pieces.facet_cells`), followed
+        through the levels for rule 4; None for a network without a domain.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)
+    >>> net = NMR(domain={"bound": [1.0] * 33, "thinnest": 0.01, "flattest": 1e-3})
+    >>> state = net.initial_state(torch.as_tensor(prism.vertices), prism.faces)
+    >>> state.cells.shape  # its 12 side quads
+    (12, 7)
+    >>> level = next(iter_subdivision_levels(prism.faces, 1))
+    >>> with torch.no_grad():
+    ...     state = net.refine_level(state, prism.faces, level)
+    >>> tuple(state.positions.shape), state.cells.shape
+    ((98, 3), (48, 7))
+    """
+
+    positions: torch.Tensor
+    cells: np.ndarray = None
+
+
 class RefinementNetwork(nn.Module):
     """What the two refining networks share: refine level by level, yielding each level.
 
     A subclass says how a level is made, :meth:`refine_level`, and what it
-    carries from one level to the next (NMR: positions; neural subdivision:
-    positions and latent features), through :meth:`initial_state` and
-    :meth:`positions`. ``iter_levels`` and ``forward`` are written once, here.
+    carries from one level to the next (NMR: positions, and the cells of
+    rule 4; neural subdivision: positions and latent features), through
+    :meth:`initial_state` and :meth:`positions`. ``iter_levels`` and ``forward`` are written once, here.
 
     The base class of :class:`NMR` and of
     :class:`nmr_lite.neural_subdivision.NeuralSubdivision`.
@@ -508,6 +539,15 @@ class NMR(RefinementNetwork):
                 X = torch.cat([X, flag[:, :, None]], dim=2)
             yield g, X, R, s, spatial, used
 
+    def initial_state(self, V, F, chunk_size=None):
+        """The coarse positions, and the cells of rule 4 found on them if the network has a domain."""
+        cells = None if self.domain is None else facet_cells(V.detach().cpu().numpy(), F)
+        return Refined(V, cells)
+
+    def positions(self, state):
+        """The positions of a :class:`Refined` state, or the state itself if it is bare positions."""
+        return state.positions if isinstance(state, Refined) else state
+
     def refine_level(self, P, coarse_faces, level, chunk_size=None):
         """One level: subdivide ``P`` with ``level``'s topology and move the new vertices.
 
@@ -518,11 +558,13 @@ class NMR(RefinementNetwork):
 
         Parameters
         ----------
-        P : (nV, 3) float tensor
-            Coarse positions.
+        P : (nV, 3) float tensor or Refined
+            Coarse positions; or a :class:`Refined` state, whose cells rule 4
+            follows (:meth:`iter_levels` passes one: a cell of the input stays
+            a cell at every level, its rulings straight).
         coarse_faces : (nF, 3) int array or None
-            The coarse faces, for the domain's rule 4 (:func:`nmr_lite.domain.keep_to_pieces`);
-            unused without a domain or if None.
+            The coarse faces, for the domain's rule 4 (:func:`nmr_lite.pieces.keep_to_pieces`;
+            with bare positions, it finds the cells on them); unused without a domain or if None.
         level : nmr_lite.topology.Level or nmr_lite.operators.LevelOperators
             A bare ``Level`` is turned into its sparse operators here;
             training passes them built once per pair.
@@ -532,14 +574,17 @@ class NMR(RefinementNetwork):
 
         Returns
         -------
-        (nV + nE, 3) float tensor
-            Old vertices unchanged, new vertex ``nV + e`` moved by eq. 10.
+        (nV + nE, 3) float tensor, or Refined
+            Old vertices unchanged, new vertex ``nV + e`` moved by eq. 10; a
+            ``Refined`` state with the level's cells' children for a ``Refined``.
 
         Raises
         ------
         ValueError
             For a mesh with boundary, unless the network was built with ``boundary=True``.
         """
+        state, cells = (P, P.cells) if isinstance(P, Refined) else (None, None)
+        P = P if state is None else state.positions
         ops = level
         if not isinstance(level, LevelOperators):  # a bare Level: its maps, with transposes only if needed
             ops = level_operators(level, P.dtype, P.device, gradients=torch.is_grad_enabled())
@@ -552,11 +597,15 @@ class NMR(RefinementNetwork):
             midpoints.append(g[:, 0, :3])
             offsets.append(s[:, None] * torch.einsum("nab,na->nb", R, r))
         if not offsets:  # a level that splits no edge
-            return P.clone()
-        offsets = torch.cat(offsets)
-        if self.domain is not None and coarse_faces is not None:  # rule 4: keep to the planar pieces
-            offsets = keep_to_pieces(P, coarse_faces, ops.level.edges, offsets)
-        return torch.cat([P, torch.cat(midpoints) + offsets])
+            refined = P.clone()
+        else:
+            offsets = torch.cat(offsets)
+            if self.domain is not None and coarse_faces is not None:  # rule 4: keep to the planar pieces
+                offsets = keep_to_pieces(P, coarse_faces, ops.level.edges, offsets, cells)
+            refined = torch.cat([P, torch.cat(midpoints) + offsets])
+        if state is None:
+            return refined
+        return Refined(refined, None if cells is None else child_cells(cells, ops.level.edges, len(P)))
 
 
 def filter_domain(model, meshes, levels=3):

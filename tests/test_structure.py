@@ -20,7 +20,7 @@ LAYERS = {
     # ground floor: half-edges, losses, argument checks and the exercises' checking that need nothing of the package
     "connectivity": 0, "loss": 0, "arguments": 0, "exercises": 0,
     "topology": 1, "mesh": 1, "descriptor": 1, "domain": 1,
-    "operators": 2, "adaptive": 2, "mesh_io": 2, "metrics": 2, "ssp": 2, "shapes": 2, "figures": 2, "cad_parts": 2,
+    "operators": 2, "adaptive": 2, "pieces": 2, "mesh_io": 2, "metrics": 2, "ssp": 2, "shapes": 2, "figures": 2, "cad_parts": 2,
     "subdivision": 3, "model": 3, "data": 3, "families": 3, "open_surfaces": 3, "viewers": 3, "real_meshes": 3,
     "neural_subdivision": 4, "batches": 4, "datasets": 4, "explorer": 4,
     "checkpoint": 5, "viz": 5,

@@ -38,6 +38,7 @@ from scipy.spatial.transform import Rotation
 from benchmarks.bench_thin import (
     box,
     box_half_width,
+    cylinder,
     cylinder_figures,
     fan,
     flat_figures,
@@ -47,21 +48,23 @@ from benchmarks.bench_thin import (
 )
 from nmr_lite.api import refine
 from nmr_lite.checkpoint import PRETRAINED, load_checkpoint, warm_start
-from nmr_lite.connectivity import edge_topology
-from nmr_lite.domain import (
+from nmr_lite.connectivity import edge_rows, edge_topology
+from nmr_lite.domain import FilterDomain, checked_domain, extend_filter
+from nmr_lite.mesh_io import load_mesh
+from nmr_lite.model import NMR, Refined
+from nmr_lite.neural_subdivision import NeuralSubdivision
+from nmr_lite.pieces import (
     FACET,
     FLAT,
     FREE,
-    FilterDomain,
-    checked_domain,
-    extend_filter,
+    child_cells,
+    facet_cells,
+    facet_cells_explicit,
     keep_to_pieces,
     planar_pieces,
     planar_pieces_explicit,
 )
-from nmr_lite.mesh_io import load_mesh
-from nmr_lite.model import NMR
-from nmr_lite.neural_subdivision import NeuralSubdivision
+from nmr_lite.topology import subdivision_levels
 
 MODELS = list(PRETRAINED)
 DATA = Path(__file__).resolve().parents[1] / "data_small" / "test"
@@ -141,18 +144,17 @@ def test_a_box_keeps_its_cross_section_at_every_aspect_ratio(name, request):
 
 
 @pytest.mark.parametrize("name", MODELS)
-@pytest.mark.xfail(strict=True, reason="rule 4 keeps a prism's caps planar and its level 1 on the prism, but from "
-                   "level 2 on, once the rims' new vertices have left the facets' planes, every shipped model moves "
-                   "the side's new vertices as on a smooth shape and overshoots it (level 3: nmr-open by 0.91 and 1.2 "
-                   "of the 12- and 24-segment sagittas, nmr-real by 0.19 and 0.33; ns-fish, without rule 4, bulges "
-                   "the caps too)")
-def test_a_faceted_cylinders_new_vertices_move_toward_the_cylinder(name):
+def test_a_faceted_cylinders_new_vertices_move_toward_the_cylinder(name, request):
+    if name == "ns-fish":
+        request.applymarker(pytest.mark.xfail(strict=True, reason="neural subdivision has no rule 4: it bulges the caps "
+                                              "(0.25-0.29 of the radius) and its side overshoots by 10 sagittas (24 segments)"))
     for segments in (12, 24):
         rows = cylinder_figures(model(name), segments)
         print(name, segments, rows)
         sagitta = 1 - np.cos(np.pi / segments)
         assert max(r["cap"] for r in rows) < 1e-9
         assert max(r["over"] for r in rows) < 0.1 * sagitta
+        assert max(r["away"] for r in rows) == 0.0  # no side vertex ends farther from it than the midpoint it left
 
 
 # ---------------------------------------------------------------------------
@@ -197,17 +199,86 @@ def test_rule_4_keeps_offsets_to_the_planes_and_leaves_smooth_meshes_alone(piece
     rng = np.random.default_rng(0)
     offsets = torch.as_tensor(rng.normal(size=(len(E), 3)))
     kept = keep_to_pieces(torch.as_tensor(V), F, E, offsets).numpy()
+    alpha = 2 * np.pi / 12
+    four_point = 9 / 8 * np.cos(alpha / 2) - 1 / 8 * np.cos(3 * alpha / 2)  # the scheme's new radius on a 12-gon
+    rims = 0
     for e, (a, b) in enumerate(E):
-        if V[a, 2] == V[b, 2]:  # a rim chord or inside a cap: in the cap's plane
-            assert abs(kept[e, 2]) < 1e-12
-        elif np.allclose(V[a, :2], V[b, :2]):  # a ruling between two side facets: at its midpoint
+        new = 0.5 * (V[a] + V[b]) + kept[e]
+        if V[a, 2] == V[b, 2] and min(np.hypot(*V[a, :2]), np.hypot(*V[b, :2])) > 0.5:  # a rim chord: four-point
+            angle = np.arctan2(V[a, 1] + V[b, 1], V[a, 0] + V[b, 0])
+            assert np.allclose(new, [four_point * np.cos(angle), four_point * np.sin(angle), V[a, 2]], atol=1e-12)
+            rims += 1
+        elif V[a, 2] == V[b, 2] or np.allclose(V[a, :2], V[b, :2]):  # inside a cap, or a ruling: at its midpoint
             assert np.abs(kept[e]).max() == 0.0
-        else:  # a facet's diagonal: the network's offset, untouched
-            assert np.array_equal(kept[e], offsets[e].numpy())
+        else:  # a cell's diagonal: at the mean of the new vertices on its two chords
+            quad = set(F[np.any(F == a, axis=1) & np.any(F == b, axis=1)].ravel().tolist())  # its four corners
+            chords = [c for c, (x, y) in enumerate(E) if {x, y} <= quad and V[x, 2] == V[y, 2]]
+            ends = [0.5 * (V[E[c, 0]] + V[E[c, 1]]) + kept[c] for c in chords]
+            assert len(chords) == 2 and np.allclose(new, 0.5 * (ends[0] + ends[1]), atol=1e-12)
+    assert rims == 24
     V, F = piece_meshes["blob"]
     E = edge_topology(F)[0]
     offsets = torch.as_tensor(rng.normal(size=(len(E), 3)))
     assert keep_to_pieces(torch.as_tensor(V), F, E, offsets) is offsets
+
+
+@pytest.mark.parametrize("name", ["box", "prism", "plate", "sphere", "blob"])
+def test_facet_cells_and_their_loop_twin_agree_in_any_pose(piece_meshes, name):
+    V, F = piece_meshes[name]
+    cells = facet_cells(V, F)
+    assert np.array_equal(cells, facet_cells_explicit(V, F))
+    R = Rotation.random(random_state=2).as_matrix()
+    assert np.array_equal(facet_cells(1e3 * V @ R.T - 1e5, F), cells)  # a thousand times the size, turned, far away
+    expected = {"box": 0, "prism": 12, "plate": 5 * 14, "sphere": 0, "blob": 0}[name]
+    assert len(cells) == expected
+    E = edge_topology(F)[0]
+    assert np.array_equal(cells[:, 4:], np.c_[np.arange(len(cells)), np.zeros((len(cells), 2), dtype=int)])
+    for q in cells[:, :4]:  # chords q0 q1, q2 q3 and rulings q1 q2, q3 q0 are edges, and one diagonal is
+        assert np.all(edge_rows(E, len(V), q, np.roll(q, -1)) >= 0)
+        assert (edge_rows(E, len(V), q[[0, 1]], q[[2, 3]]) >= 0).sum() == 1
+
+
+@pytest.mark.parametrize("name", ["nmr-open", "nmr-fish"])
+def test_a_cylinders_cells_stay_cells_and_its_rulings_straight_at_every_level(name):
+    V, F = cylinder(12)
+    net = model(name)
+    state, faces = net.initial_state(torch.as_tensor(V), F), F
+    assert isinstance(state, Refined) and len(state.cells) == 12
+    homes = refine(V, F, 3, method="midpoint")
+    for l, level in enumerate(subdivision_levels(F, 3), 1):
+        q, n = state.cells, len(state.positions)
+        with torch.no_grad():
+            state = net.refine_level(state, faces, level)
+        faces, P = level.faces, state.positions.numpy()
+        chord_a, chord_b, first, second = (n + edge_rows(level.edges, n, q[:, i], q[:, j])
+                                           for i, j in ((0, 1), (2, 3), (0, 2), (1, 3)))
+        across = np.maximum(first, second)  # the diagonal's new vertex (the other is n - 1)
+        assert np.abs(P[across] - 0.5 * (P[chord_a] + P[chord_b])).max() < 1e-12
+        H = homes[l - 1][0]  # where midpoint subdivision puts each vertex: a coarse ruling's stay on it
+        on_ruling = np.abs(np.hypot(H[:, 0], H[:, 1]) - 1.0) < 1e-12
+        assert np.abs(P[on_ruling] - H[on_ruling]).max() < 1e-12
+        assert len(state.cells) == 12 * 4**l
+        E = edge_topology(faces)[0]
+        for i, j in ((0, 1), (1, 2), (2, 3), (3, 0)):  # every side of every cell is an edge of the level
+            assert np.all(edge_rows(E, len(P), state.cells[:, i], state.cells[:, j]) >= 0)
+
+
+def test_child_cells_split_a_cell_in_four_that_tile_it():
+    cells = np.array([[0, 1, 2, 3, 0, 0, 0]])
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    level = subdivision_levels(F, 1)[0]
+    children = child_cells(cells, level.edges, 4)
+    assert children.shape == (4, 7)
+    assert sorted(map(tuple, children[:, 5:].tolist())) == [(0, 0), (0, 1), (1, 0), (1, 1)]  # columns, rows
+    # each child is two of the level's faces, and the four children are all of them
+    faces = {tuple(sorted(f)) for f in level.faces.tolist()}
+    covered = set()
+    for q in children[:, :4].tolist():
+        halves = [tuple(sorted(t)) for t in ((q[0], q[1], q[2]), (q[0], q[2], q[3]), (q[1], q[2], q[3]), (q[0], q[1], q[3]))]
+        inside = [t for t in halves if t in faces]
+        assert len(inside) == 2
+        covered |= set(inside)
+    assert covered == faces
 
 
 def test_inside_the_domain_the_shipped_filter_is_the_trained_one():

@@ -502,20 +502,21 @@ def iter_adaptive(P, F, levels, where, place, view=np.asarray):
 
     Parameters
     ----------
-    P : (nV, 3) array or tensor
-        Coarse positions, in whatever ``place`` takes.
+    P : (nV, 3) array or tensor, or a state
+        Coarse positions, or whatever ``place`` takes (a network's state,
+        :meth:`nmr_lite.model.NMR.initial_state`).
     F : (nF, 3) int array
     levels : int
     where : checked by :func:`check_where` (not None)
     place : callable
-        ``place(P, F, level) -> P1``: the positions of the refined mesh (old vertices first).
+        ``place(P, F, level) -> P1``: the positions (or state) of the refined mesh (old vertices first).
     view : callable
         ``view(P)``: the positions the marks are computed from (``where``'s coordinates).
 
     Yields
     ------
     (P_l, AdaptiveLevel)
-        For levels 1..levels.
+        For levels 1..levels; ``P_l`` as ``place`` returned it.
 
     Examples
     --------

@@ -324,10 +324,14 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
 
 
 def _adaptive_steps(model, P, F, levels, chunk_size, where, offset, scale):
-    """:meth:`NMR.iter_levels`'s steps on the adaptive levels of ``where`` (marks in the input's coordinates)."""
-    place = lambda P, F, level: model.refine_level(P, F, level, chunk_size)  # noqa: E731
-    view = lambda P: denormalize(P.cpu().numpy(), offset, scale)  # noqa: E731
-    return ((P, level.faces) for P, level in iter_adaptive(P, F, levels, where, place, view))
+    """:meth:`NMR.iter_levels`'s steps on the adaptive levels of ``where`` (marks in the input's coordinates).
+
+    The network's state (its positions and rule 4's cells) goes from level to level as in ``iter_levels``.
+    """
+    place = lambda state, F, level: model.refine_level(state, F, level, chunk_size)  # noqa: E731
+    view = lambda state: denormalize(model.positions(state).cpu().numpy(), offset, scale)  # noqa: E731
+    steps = iter_adaptive(model.initial_state(P, F, chunk_size), F, levels, where, place, view)
+    return ((model.positions(state), level.faces) for state, level in steps)
 
 
 def _network_levels(V, F, levels, model, device, chunk_size, name, normalization, where=None):

@@ -176,8 +176,12 @@ def edge_rows(E, n, a, b):
     --------
     >>> edge_rows(np.array([[0, 1], [0, 2], [1, 2]]), 4, np.array([2, 3]), np.array([1, 0])).tolist()
     [2, -1]
+    >>> edge_rows(np.zeros((0, 2), dtype=np.int64), 4, np.array([2]), np.array([1])).tolist()  # no edges
+    [-1]
     """
     keys, want = E[:, 0] * n + E[:, 1], np.minimum(a, b) * n + np.maximum(a, b)
+    if not len(keys):
+        return np.full(np.shape(want), -1, dtype=np.int64)
     at = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
     return np.where(keys[at] == want, at, -1)
 

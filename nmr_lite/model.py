@@ -263,7 +263,7 @@ class Refined(NamedTuple):
     Attributes
     ----------
     positions : (nV, 3) float tensor
-    cells : (nC, 7) int64 array or None
+    cells : (nC, 8) int64 array or None
         The input's faceted cells (:func:`nmr_lite.pieces.facet_cells`), followed
         through the levels for rule 4; None for a network without a domain.
 
@@ -274,12 +274,12 @@ class Refined(NamedTuple):
     >>> net = NMR(domain={"bound": [1.0] * 33, "thinnest": 0.01, "flattest": 1e-3})
     >>> state = net.initial_state(torch.as_tensor(prism.vertices), prism.faces)
     >>> state.cells.shape  # its 12 side quads
-    (12, 7)
+    (12, 8)
     >>> level = next(iter_subdivision_levels(prism.faces, 1))
     >>> with torch.no_grad():
     ...     state = net.refine_level(state, prism.faces, level)
     >>> tuple(state.positions.shape), state.cells.shape
-    ((98, 3), (48, 7))
+    ((98, 3), (48, 8))
     """
 
     positions: torch.Tensor

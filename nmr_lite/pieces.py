@@ -209,10 +209,10 @@ def _cells(F, kind, piece, E, sides):
 
 
 def _in_strips(corners):
-    """Cells of the input: the corners, then each its own strip (root), column 0 and row 0."""
+    """Cells of the input: the corners, then each its own strip, in its column 0 and row 0 of 1 row."""
     corners = np.asarray(corners, dtype=np.int64).reshape(-1, 4)
-    at = np.zeros((len(corners), 3), dtype=np.int64)
-    at[:, 0] = np.arange(len(corners))
+    at = np.zeros((len(corners), 4), dtype=np.int64)
+    at[:, 0], at[:, 3] = np.arange(len(corners)), 1
     return np.concatenate([corners, at], axis=1)
 
 
@@ -229,7 +229,8 @@ def facet_cells(P, F, tolerance=PLANAR_TOLERANCE):
     ``q0 q2`` or ``q1 q3``, whichever is an edge. :func:`child_cells` follows
     them through the levels, each in the strip of the input's cell it came
     from: a grid of ``2**l`` columns across the rulings and ``2**l`` rows along
-    them after ``l`` levels. The loop twin is :func:`facet_cells_explicit`.
+    them after ``l`` uniform levels (an adaptive level drops the cells it
+    does not split whole). The loop twin is :func:`facet_cells_explicit`.
 
     Parameters
     ----------
@@ -239,10 +240,11 @@ def facet_cells(P, F, tolerance=PLANAR_TOLERANCE):
 
     Returns
     -------
-    (nC, 7) int64 array
+    (nC, 8) int64 array
         Per cell its corners ``q0 .. q3``, then its strip (the input's cell it
-        lies in), column and row in it: here ``i, 0, 0`` for cell ``i``. In
-        the order of the cells' diagonals in :func:`nmr_lite.connectivity.edge_topology`.
+        lies in), its column and row in it and the strip's rows: here
+        ``i, 0, 0, 1`` for cell ``i``. In the order of the cells' diagonals in
+        :func:`nmr_lite.connectivity.edge_topology`.
 
     Examples
     --------
@@ -250,13 +252,13 @@ def facet_cells(P, F, tolerance=PLANAR_TOLERANCE):
     >>> prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)  # 12 side quads between 12 rulings
     >>> cells = facet_cells(prism.vertices, prism.faces)
     >>> cells.shape
-    (12, 7)
+    (12, 8)
     >>> z = prism.vertices[cells[:, :4], 2]  # a ruling joins the two caps; a chord lies in one of them
     >>> bool(np.all(z[:, 0] == z[:, 1]) and np.all(z[:, 1] != z[:, 2]))
     True
     >>> box = trimesh.creation.box()  # flat faces only
     >>> facet_cells(box.vertices, box.faces).shape
-    (0, 7)
+    (0, 8)
     """
     P, F = np.asarray(P, dtype=np.float64), np.asarray(F, dtype=np.int64)
     kind, piece, _, E, sides = _pieces(P, F, tolerance)
@@ -307,36 +309,44 @@ def child_cells(cells, edges, n_coarse):
     their first and third sides lie on the chords' halves or on the line
     ``m30 m m12`` across the cell, their second and fourth on the rulings'
     halves or on the line ``m01 m m23`` along them. Column ``c`` and row
-    ``r`` of a strip become columns ``2c, 2c + 1`` and rows ``2r, 2r + 1``.
+    ``r`` of a strip of ``R`` rows become columns ``2c, 2c + 1`` and rows
+    ``2r, 2r + 1`` of ``2R``. A cell whose sides and diagonal are not all
+    split (an adaptive level's) has no children.
 
     Parameters
     ----------
-    cells : (nC, 7) int array
+    cells : (nC, 8) int array
         As :func:`facet_cells` gives them.
     edges : (nE, 2) int array
-        The level's edges (lexicographic, :attr:`nmr_lite.topology.Level.edges`):
+        The level's split edges (lexicographic, as :attr:`nmr_lite.topology.Level.edges`):
         new vertex ``n_coarse + e`` on edge ``e``.
     n_coarse : int
 
     Returns
     -------
-    (4 nC, 7) int64 array
+    (4 nC', 8) int64 array
+        The children of the ``nC'`` cells split whole.
 
     Examples
     --------
-    >>> cells = np.array([[0, 1, 2, 3, 0, 0, 0]])  # a quad with diagonal 0-2, strip 0
+    >>> cells = np.array([[0, 1, 2, 3, 0, 0, 0, 1]])  # a quad with diagonal 0-2, a strip of one row
     >>> edges = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]])
-    >>> child_cells(cells, edges, 4).tolist()
+    >>> child_cells(cells, edges, 4)[:, :7].tolist()
     [[0, 4, 5, 6, 0, 0, 0], [4, 1, 7, 5, 0, 1, 0], [5, 7, 2, 8, 0, 1, 1], [6, 5, 8, 3, 0, 0, 1]]
+    >>> child_cells(cells, edges[[0, 1, 3, 4]], 4).shape  # side 0-3 not split: no children
+    (0, 8)
     """
     cells, edges = np.asarray(cells, dtype=np.int64), np.asarray(edges, dtype=np.int64)
-    q0, q1, q2, q3, strip, column, row = cells.T
-    m01, m12, m23, m30 = (n_coarse + edge_rows(edges, n_coarse, x, y) for x, y in ((q0, q1), (q1, q2), (q2, q3), (q3, q0)))
+    q0, q1, q2, q3 = cells[:, :4].T
+    sides = np.stack([edge_rows(edges, n_coarse, x, y) for x, y in ((q0, q1), (q1, q2), (q2, q3), (q3, q0))])
     first = edge_rows(edges, n_coarse, q0, q2)
-    m = n_coarse + np.where(first >= 0, first, edge_rows(edges, n_coarse, q1, q3))
+    across = np.where(first >= 0, first, edge_rows(edges, n_coarse, q1, q3))
+    whole = np.all(sides >= 0, axis=0) & (across >= 0)
+    (q0, q1, q2, q3, strip, column, row, rows), (m01, m12, m23, m30), m = (
+        cells[whole].T, n_coarse + sides[:, whole], n_coarse + across[whole])
     children = ((q0, m01, m, m30, 0, 0), (m01, q1, m12, m, 1, 0), (m, m12, q2, m23, 1, 1), (m30, m, m23, q3, 0, 1))
-    return np.concatenate([np.stack([a, b, c, d, strip, 2 * column + u, 2 * row + t], axis=1)
-                           for a, b, c, d, u, t in children])
+    return np.concatenate([np.stack([a, b, c, d, strip, 2 * column + u, 2 * row + t, 2 * rows], axis=1)
+                           for a, b, c, d, u, t in children]).reshape(-1, 8)
 
 
 def _rim_neighbours(kind, piece, E, sides):
@@ -413,7 +423,7 @@ def keep_to_pieces(P, F, edges, offsets, cells=None):
         the split edges of an adaptive level).
     offsets : (nS, 3) float tensor
         Each new vertex's position minus its edge's midpoint.
-    cells : (nC, 7) int array, optional
+    cells : (nC, 8) int array, optional
         The cells of this level, followed from the input by :func:`child_cells`
         (a refined cell is a facet that is not planar); found on ``(P, F)`` if
         omitted. Their faces are facets, each cell a piece of its own.
@@ -479,7 +489,7 @@ def _ruled(P, edges, offsets, cells):
     vertices on the strip's end chords in its column; then each cell's
     diagonal vertex to the mean of its two chords'.
     """
-    q0, q1, q2, q3, strip, column, row = cells.T
+    q0, q1, q2, q3, strip, column, row, rows = cells.T
     n = len(P)
     chord_a, chord_b = edge_rows(edges, n, q0, q1), edge_rows(edges, n, q2, q3)
     across = edge_rows(edges, n, q0, q2)
@@ -489,11 +499,12 @@ def _ruled(P, edges, offsets, cells):
         return offsets
     ends = torch.as_tensor(edges, device=P.device)
     new = (0.5 * (P[ends[:, 0]] + P[ends[:, 1]])).to(offsets) + offsets
-    rows, key = row.max() + 1, strip * (column.max() + 1) + column  # every strip has the same rows after l levels
+    key = strip * (column.max() + 1) + column  # the columns of all strips
     top, bottom = np.full(key.max() + 1, -1), np.full(key.max() + 1, -1)
-    top[key[row == 0]], bottom[key[row == rows - 1]] = chord_a[row == 0], chord_b[row == rows - 1]
+    top[key[whole & (row == 0)]] = chord_a[whole & (row == 0)]
+    bottom[key[whole & (row == rows - 1)]] = chord_b[whole & (row == rows - 1)]
     inner = whole & (row > 0) & (top[key] >= 0) & (bottom[key] >= 0)
-    t = torch.as_tensor(row[inner] / rows, dtype=offsets.dtype, device=offsets.device)[:, None]
+    t = torch.as_tensor(row[inner] / rows[inner], dtype=offsets.dtype, device=offsets.device)[:, None]
     a, b, at = (torch.as_tensor(x, device=offsets.device) for x in (top[key[inner]], bottom[key[inner]], chord_a[inner]))
     new = new.index_copy(0, at, (1 - t) * new[a] + t * new[b])
     chord_a, chord_b, across = (torch.as_tensor(x[whole], device=offsets.device) for x in (chord_a, chord_b, across))

@@ -269,9 +269,10 @@ def test_nmr_adaptive_is_manifold_finite_equivariant(name):
             assert np.abs(Vm - (V0 @ Q.T * scale + t)).max() / (extent * scale) < 1e-5
 
 
-@pytest.mark.parametrize("name", ["test/gear_coarse", "test_open/mask_coarse", "bipyramid13"])
+@pytest.mark.parametrize("name", ["test/gear_coarse", "test_open/mask_coarse", "bipyramid13", "test_cad/plate_coarse"])
 def test_nmr_every_face_marked_is_uniform_bit_for_bit(name):
-    V, F = shapes()[name]
+    # the CAD plate: rule 4's cells of its holes' walls are followed through the adaptive levels as through the uniform
+    V, F = shapes()[name] if not name.startswith("test_cad") else load_mesh(DATA / f"{name}.ply")
     uniform = refine(V, F, 2, model=network("nmr-open"))
     everything = refine(V, F, 2, model=network("nmr-open"), where=np.ones(len(F), dtype=bool))
     for (Vu, Fu), (Va, Fa) in zip(uniform, everything):
@@ -290,6 +291,19 @@ def test_uniform_path_is_the_networks_own(model):
     if not getattr(net, "boundary", False):
         with pytest.raises(ArgumentError, match="where= needs an NMR network with boundary support"):
             refine(V, F, 2, model=net, where=np.ones(len(F), dtype=bool))
+
+
+def test_an_adaptive_cad_part_keeps_its_flat_faces_flat():
+    V, F = load_mesh(DATA / "test_cad" / "plate_coarse.ply")
+    marked = np.random.default_rng(3).random(len(F)) < 0.5  # a fixed mask: the same red-green levels for every method
+    refined = refine(V, F, 3, model=network("nmr-open"), where=marked)
+    homes = refine(V, F, 3, method="midpoint", where=marked)  # where each vertex sits on the coarse plate
+    extent = np.ptp(V, axis=0).max()
+    for (Vl, Fl), (H, Fh) in zip(refined, homes):
+        assert np.array_equal(Fl, Fh) and np.isfinite(Vl).all()
+        for z in (V[:, 2].min(), V[:, 2].max()):  # the plate's top and bottom
+            on = np.abs(H[:, 2] - z) < 1e-12 * extent
+            assert on.sum() > len(V) and np.abs(Vl[on, 2] - z).max() < 1e-12 * extent
 
 
 def test_budget_is_kept_and_spent():

@@ -232,7 +232,7 @@ def test_facet_cells_and_their_loop_twin_agree_in_any_pose(piece_meshes, name):
     expected = {"box": 0, "prism": 12, "plate": 5 * 14, "sphere": 0, "blob": 0}[name]
     assert len(cells) == expected
     E = edge_topology(F)[0]
-    assert np.array_equal(cells[:, 4:], np.c_[np.arange(len(cells)), np.zeros((len(cells), 2), dtype=int)])
+    assert np.array_equal(cells[:, 4:], np.c_[np.arange(len(cells)), np.zeros((len(cells), 2), dtype=int), np.ones(len(cells), dtype=int)])
     for q in cells[:, :4]:  # chords q0 q1, q2 q3 and rulings q1 q2, q3 q0 are edges, and one diagonal is
         assert np.all(edge_rows(E, len(V), q, np.roll(q, -1)) >= 0)
         assert (edge_rows(E, len(V), q[[0, 1]], q[[2, 3]]) >= 0).sum() == 1
@@ -264,12 +264,13 @@ def test_a_cylinders_cells_stay_cells_and_its_rulings_straight_at_every_level(na
 
 
 def test_child_cells_split_a_cell_in_four_that_tile_it():
-    cells = np.array([[0, 1, 2, 3, 0, 0, 0]])
+    cells = np.array([[0, 1, 2, 3, 0, 0, 0, 1]])
     F = np.array([[0, 1, 2], [0, 2, 3]])
     level = subdivision_levels(F, 1)[0]
     children = child_cells(cells, level.edges, 4)
-    assert children.shape == (4, 7)
-    assert sorted(map(tuple, children[:, 5:].tolist())) == [(0, 0), (0, 1), (1, 0), (1, 1)]  # columns, rows
+    assert children.shape == (4, 8)
+    assert sorted(map(tuple, children[:, 5:7].tolist())) == [(0, 0), (0, 1), (1, 0), (1, 1)]  # columns, rows
+    assert np.all(children[:, 7] == 2)  # of a strip of two rows
     # each child is two of the level's faces, and the four children are all of them
     faces = {tuple(sorted(f)) for f in level.faces.tolist()}
     covered = set()

@@ -202,8 +202,8 @@ def _cells(F, kind, piece, E, sides):
     side = edge_rows(E, n, quad, np.roll(quad, -1, axis=1))  # (nQ, 4): rows of ab, bc, cd, da
     s, t = sides[side, 0], sides[side, 1]
     ruling = (t >= 0) & (kind[s] == FACET) & (kind[np.maximum(t, 0)] == FACET) & (piece[s] != piece[np.maximum(t, 0)])
-    first = ruling[:, 1] & ruling[:, 3] & ~ruling[:, 0] & ~ruling[:, 2]  # bc and da rulings: (a, b, c, d)
-    second = ruling[:, 0] & ruling[:, 2] & ~ruling[:, 1] & ~ruling[:, 3]  # ab and cd: (b, c, d, a)
+    first = ruling[:, 1] & ruling[:, 3] & ~(ruling[:, 0] & ruling[:, 2])  # bc and da rulings: (a, b, c, d)
+    second = ruling[:, 0] & ruling[:, 2] & ~(ruling[:, 1] & ruling[:, 3])  # ab and cd: (b, c, d, a)
     corners = np.where(second[:, None], np.roll(quad, -1, axis=1), quad)[first | second]
     return _in_strips(corners)
 
@@ -219,11 +219,14 @@ def _in_strips(corners):
 def facet_cells(P, F, tolerance=PLANAR_TOLERANCE):
     """The cells of a mesh's faceted surfaces: facets of two faces between two opposite rulings.
 
-    A facet (:func:`planar_pieces`) is a quad of two coplanar faces; the edges
-    it shares with other facets are rulings of the cylinder or cone it is a
-    facet of. A facet with exactly two rulings, opposite each other, is a
-    cell: a piece of a ruled strip (a cylinder's or cone's side), refined
-    linearly along its rulings (:func:`keep_to_pieces`). Each cell is its four
+    A facet (:func:`planar_pieces`) is a quad of two coplanar faces. The
+    edges it shares with the facets of its own strip (a cylinder's or cone's
+    side) are rulings, on opposite sides of it; a third side shared with a
+    facet is where two strips meet (a cylinder and its chamfer), a chord of
+    both. So a facet that shares two opposite sides with other facets, and
+    not all four, is a cell: a piece of a ruled strip, refined linearly along
+    its rulings (:func:`keep_to_pieces`); one that shares all four (a quad of
+    a surface of revolution's grid) is not. Each cell is its four
     corners ``q0, q1, q2, q3`` in its faces' order, ``q0 q1`` and ``q2 q3``
     its chords, ``q1 q2`` and ``q3 q0`` its rulings; its diagonal is
     ``q0 q2`` or ``q1 q3``, whichever is an edge. :func:`child_cells` follows
@@ -292,10 +295,10 @@ def facet_cells_explicit(P, F, tolerance=PLANAR_TOLERANCE):
         a, b, c = face[(at + 2) % 3], face[at], face[(at + 1) % 3]
         d = next(x for x in F[g].tolist() if x not in (u, v))
         quad = [a, b, c, d]
-        sides_ruling = [ruling(quad[i], quad[(i + 1) % 4]) for i in range(4)]
-        if sides_ruling == [False, True, False, True]:
+        shared = [ruling(quad[i], quad[(i + 1) % 4]) for i in range(4)]  # the sides shared with another facet
+        if shared[1] and shared[3] and not (shared[0] and shared[2]):
             cells.append(quad)
-        elif sides_ruling == [True, False, True, False]:
+        elif shared[0] and shared[2] and not (shared[1] and shared[3]):
             cells.append(quad[1:] + quad[:1])
     return _in_strips(cells)
 
@@ -393,8 +396,9 @@ def keep_to_pieces(P, F, edges, offsets, cells=None):
 
     * offset 0 if both are flat (inside a flat face, where midpoint
       subdivision is exact, or on a crease between two), or on a ruling
-      (between two facets, or a side ``q1 q2`` or ``q3 q0`` of a cell,
-      :func:`facet_cells`);
+      (a side ``q1 q2`` or ``q3 q0`` of a cell, :func:`facet_cells`, or an
+      edge between two facets that are no cells); a chord two cells of two
+      strips share (a cylinder's edge to its chamfer) is the network's;
     * on a flat face's curved rim (a flat face on one side, a facet on the
       other, and so on the rim's edges before and after it): the four-point
       scheme along the rim, ``(9 (a + b) - (p + q)) / 16`` with ``p`` and

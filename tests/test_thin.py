@@ -171,7 +171,8 @@ def piece_meshes():
     prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)
     sphere = trimesh.creation.icosphere(2)
     V, F = load_mesh(Path(__file__).resolve().parents[1] / "data_small" / "test_cad" / "plate_coarse.ply")
-    return {"box": box(100.0), "prism": (prism.vertices, prism.faces), "plate": (V, F),
+    shaft = load_mesh(Path(__file__).resolve().parents[1] / "data_small" / "test_cad" / "shaft_coarse.ply")
+    return {"box": box(100.0), "prism": (prism.vertices, prism.faces), "plate": (V, F), "shaft": shaft,
             "sphere": (sphere.vertices, sphere.faces), "blob": load_mesh(DATA / "blob_coarse.ply")}
 
 
@@ -222,14 +223,15 @@ def test_rule_4_keeps_offsets_to_the_planes_and_leaves_smooth_meshes_alone(piece
     assert keep_to_pieces(torch.as_tensor(V), F, E, offsets) is offsets
 
 
-@pytest.mark.parametrize("name", ["box", "prism", "plate", "sphere", "blob"])
+@pytest.mark.parametrize("name", ["box", "prism", "plate", "shaft", "sphere", "blob"])
 def test_facet_cells_and_their_loop_twin_agree_in_any_pose(piece_meshes, name):
     V, F = piece_meshes[name]
     cells = facet_cells(V, F)
     assert np.array_equal(cells, facet_cells_explicit(V, F))
     R = Rotation.random(random_state=2).as_matrix()
     assert np.array_equal(facet_cells(1e3 * V @ R.T - 1e5, F), cells)  # a thousand times the size, turned, far away
-    expected = {"box": 0, "prism": 12, "plate": 5 * 14, "sphere": 0, "blob": 0}[name]
+    # the shaft: 66 quads between two rulings, 56 of them sharing a third side with another facet
+    expected = {"box": 0, "prism": 12, "plate": 5 * 14, "shaft": 66, "sphere": 0, "blob": 0}[name]
     assert len(cells) == expected
     E = edge_topology(F)[0]
     assert np.array_equal(cells[:, 4:], np.c_[np.arange(len(cells)), np.zeros((len(cells), 2), dtype=int), np.ones(len(cells), dtype=int)])

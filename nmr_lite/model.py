@@ -30,7 +30,7 @@ from nmr_lite.descriptor import (
 )
 from nmr_lite.domain import checked_domain, domain_of, extend_filter
 from nmr_lite.operators import LevelOperators, level_operators
-from nmr_lite.pieces import child_cells, facet_cells, keep_to_pieces
+from nmr_lite.pieces import child_cells, facet_cells, flat_labels, keep_to_pieces
 from nmr_lite.topology import iter_subdivision_levels
 
 AGGREGATIONS = ("attention", "average", "max", "concat")
@@ -266,6 +266,9 @@ class Refined(NamedTuple):
     cells : (nC, 8) int64 array or None
         The input's faceted cells (:func:`nmr_lite.pieces.facet_cells`), followed
         through the levels for rule 4; None for a network without a domain.
+    flats : (nF,) int64 array or None
+        The flat face of the part each face lies in (:func:`nmr_lite.pieces.flat_labels`),
+        followed through the levels for rule 4; None for a network without a domain.
 
     Examples
     --------
@@ -284,6 +287,7 @@ class Refined(NamedTuple):
 
     positions: torch.Tensor
     cells: np.ndarray = None
+    flats: np.ndarray = None
 
 
 class RefinementNetwork(nn.Module):
@@ -541,8 +545,10 @@ class NMR(RefinementNetwork):
 
     def initial_state(self, V, F, chunk_size=None):
         """The coarse positions, and the cells of rule 4 found on them if the network has a domain."""
-        cells = None if self.domain is None else facet_cells(V.detach().cpu().numpy(), F)
-        return Refined(V, cells)
+        if self.domain is None:
+            return Refined(V)
+        P = V.detach().cpu().numpy()
+        return Refined(V, facet_cells(P, F), flat_labels(P, F))
 
     def positions(self, state):
         """The positions of a :class:`Refined` state, or the state itself if it is bare positions."""
@@ -583,7 +589,7 @@ class NMR(RefinementNetwork):
         ValueError
             For a mesh with boundary, unless the network was built with ``boundary=True``.
         """
-        state, cells = (P, P.cells) if isinstance(P, Refined) else (None, None)
+        state, cells, flats = (P, P.cells, P.flats) if isinstance(P, Refined) else (None, None, None)
         P = P if state is None else state.positions
         ops = level
         if not isinstance(level, LevelOperators):  # a bare Level: its maps, with transposes only if needed
@@ -601,11 +607,17 @@ class NMR(RefinementNetwork):
         else:
             offsets = torch.cat(offsets)
             if self.domain is not None and coarse_faces is not None:  # rule 4: keep to the planar pieces
-                offsets = keep_to_pieces(P, coarse_faces, ops.level.edges, offsets, cells)
+                if flats is not None:
+                    flats = flat_labels(P.detach().cpu().numpy(), coarse_faces, flats)
+                offsets = keep_to_pieces(P, coarse_faces, ops.level.edges, offsets, cells, flats)
             refined = torch.cat([P, torch.cat(midpoints) + offsets])
         if state is None:
             return refined
-        return Refined(refined, None if cells is None else child_cells(cells, ops.level.edges, len(P)))
+        if cells is None:
+            return Refined(refined)
+        faces = ops.level.faces  # each face's parent: an adaptive level says; a uniform one splits face f into f + k nF
+        parent = getattr(ops.level, "parent", np.arange(len(faces)) % max(len(np.asarray(coarse_faces)), 1))
+        return Refined(refined, child_cells(cells, ops.level.edges, len(P)), None if flats is None else flats[parent])
 
 
 def filter_domain(model, meshes, levels=3):

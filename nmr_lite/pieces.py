@@ -388,7 +388,51 @@ def _rim_neighbours(kind, piece, E, sides):
     return out
 
 
-def keep_to_pieces(P, F, edges, offsets, cells=None):
+def flat_labels(P, F, inherited=None, tolerance=PLANAR_TOLERANCE):
+    """The flat face of the part each face lies in: its label, -1 for none.
+
+    The flat pieces of :func:`planar_pieces`, and where ``inherited`` gives a
+    label (the flat face a face's parent lay in, a level before), that one:
+    rule 4 keeps a flat face in its plane, so its subfaces stay a flat face
+    at every level, however thin. Read again, a sliver's normal is only as
+    good as its width allows (far from the origin, 1e-9 of the extent in
+    position turns a 1:1,000 sliver's normal by 1e-6, the tolerance), and a
+    flat face could fall apart into pieces.
+
+    Parameters
+    ----------
+    P : (nV, 3) float array
+    F : (nF, 3) int array
+    inherited : (nF,) int array, optional
+        A flat face's label per face, -1 for none.
+    tolerance : float
+
+    Returns
+    -------
+    (nF,) int64 array
+        The inherited labels, then the flat pieces found on faces without
+        one, labelled after them.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> box = trimesh.creation.box()  # six sides of two triangles
+    >>> flat_labels(box.vertices, box.faces).tolist() == planar_pieces(box.vertices, box.faces)[1].tolist()
+    True
+    >>> labels = flat_labels(box.vertices, box.faces, inherited=np.full(12, 7))  # told: one flat face
+    >>> sorted(set(labels.tolist()))
+    [7]
+    """
+    P, F = np.asarray(P, dtype=np.float64), np.asarray(F, dtype=np.int64)
+    kind, piece, _ = _pieces(P, F, tolerance)[:3]
+    found = np.where(kind == FLAT, piece, -1)
+    if inherited is None:
+        return found.astype(np.int64)
+    inherited = np.asarray(inherited, dtype=np.int64)
+    return np.where(inherited >= 0, inherited, np.where(found >= 0, inherited.max(initial=-1) + 1 + found, -1))
+
+
+def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None):
     """Rule 4: the offsets of new vertices on the edges between planar pieces, kept to their planes.
 
     For the new vertex on edge ``(a, b)`` with faces ``f`` and ``g``
@@ -431,6 +475,9 @@ def keep_to_pieces(P, F, edges, offsets, cells=None):
         The cells of this level, followed from the input by :func:`child_cells`
         (a refined cell is a facet that is not planar); found on ``(P, F)`` if
         omitted. Their faces are facets, each cell a piece of its own.
+    flats : (nF,) int array, optional
+        The flat face each face lies in (:func:`flat_labels`, with the labels
+        followed from the level before); read on ``(P, F)`` if omitted.
 
     Returns
     -------
@@ -455,6 +502,10 @@ def keep_to_pieces(P, F, edges, offsets, cells=None):
     diagonal = np.where(first >= 0, first, edge_rows(E, n, q1, q3))
     in_cell = np.full(len(F), -1)
     in_cell[sides[diagonal[diagonal >= 0]].ravel()] = np.repeat(np.flatnonzero(diagonal >= 0), 2)
+    if flats is not None:  # the flat faces followed from the input: labels apart from every other
+        flats = np.asarray(flats, dtype=np.int64)
+        kind = np.where(flats >= 0, FLAT, np.where(kind == FLAT, FREE, kind))
+        piece = np.where(flats >= 0, len(F) + len(cells) + flats, piece)
     kind = np.where(in_cell >= 0, FACET, kind)
     piece = np.where(in_cell >= 0, len(F) + in_cell, piece)  # each cell a piece, apart from every other label
     rows = edge_rows(E, n, edges[:, 0], edges[:, 1])  # the split edges of an adaptive level are a subset

@@ -265,6 +265,21 @@ def test_a_cylinders_cells_stay_cells_and_its_rulings_straight_at_every_level(na
             assert np.all(edge_rows(E, len(P), state.cells[:, i], state.cells[:, j]) >= 0)
 
 
+@pytest.mark.parametrize("part", ["plate", "shaft"])
+def test_a_cad_part_refines_alike_turned_tiny_huge_and_far_away(part):
+    # rule 4 follows the input's flat faces and cells through the levels: far away, where rounding turns a sliver's
+    # normal by about the planar tolerance, a flat face must not fall apart into pieces (measured: within 5.5e-9)
+    V, F = load_mesh(Path(__file__).resolve().parents[1] / "data_small" / "test_cad" / f"{part}_coarse.ply")
+    levels = refine(V, F, 3, model=model("nmr-open"))
+    extent = np.ptp(V, axis=0).max()
+    for seed, (scale, offset) in enumerate(((1e-3, 1e4), (1e3, -1e2), (1.0, 1e6))):
+        R = Rotation.random(random_state=seed).as_matrix()
+        moved = refine(scale * V @ R.T + offset, F, 3, model=model("nmr-open"))
+        for (Pm, Fm), (P0, F0) in zip(moved, levels):
+            assert np.array_equal(Fm, F0)
+            assert np.abs(Pm - (scale * P0 @ R.T + offset)).max() < 1e-6 * scale * extent
+
+
 def test_child_cells_split_a_cell_in_four_that_tile_it():
     cells = np.array([[0, 1, 2, 3, 0, 0, 0, 1]])
     F = np.array([[0, 1, 2], [0, 2, 3]])

@@ -607,9 +607,10 @@ class NMR(RefinementNetwork):
         else:
             offsets = torch.cat(offsets)
             if self.domain is not None and coarse_faces is not None:  # rule 4: keep to the planar pieces
-                if flats is not None:
-                    flats = flat_labels(P.detach().cpu().numpy(), coarse_faces, flats)
-                offsets = keep_to_pieces(P, coarse_faces, ops.level.edges, offsets, cells, flats)
+                if flats is None:
+                    offsets = keep_to_pieces(P, coarse_faces, ops.level.edges, offsets, cells)
+                else:
+                    offsets, flats = keep_to_pieces(P, coarse_faces, ops.level.edges, offsets, cells, flats)
             refined = torch.cat([P, torch.cat(midpoints) + offsets])
         if state is None:
             return refined

@@ -425,9 +425,14 @@ def flat_labels(P, F, inherited=None, tolerance=PLANAR_TOLERANCE):
     """
     P, F = np.asarray(P, dtype=np.float64), np.asarray(F, dtype=np.int64)
     kind, piece, _ = _pieces(P, F, tolerance)[:3]
-    found = np.where(kind == FLAT, piece, -1)
+    return _flat_labels(kind, piece, inherited)
+
+
+def _flat_labels(kind, piece, inherited):
+    """:func:`flat_labels` from :func:`_pieces`' kinds and pieces."""
+    found = np.where(kind == FLAT, piece, -1).astype(np.int64)
     if inherited is None:
-        return found.astype(np.int64)
+        return found
     inherited = np.asarray(inherited, dtype=np.int64)
     return np.where(inherited >= 0, inherited, np.where(found >= 0, inherited.max(initial=-1) + 1 + found, -1))
 
@@ -476,12 +481,16 @@ def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None):
         (a refined cell is a facet that is not planar); found on ``(P, F)`` if
         omitted. Their faces are facets, each cell a piece of its own.
     flats : (nF,) int array, optional
-        The flat face each face lies in (:func:`flat_labels`, with the labels
-        followed from the level before); read on ``(P, F)`` if omitted.
+        The flat face each face's parent lay in, a level before (-1 for
+        none; :func:`flat_labels`' ``inherited``): faces with a label stay
+        flat faces, the others are read on ``(P, F)``. All are read if
+        omitted.
 
     Returns
     -------
     (nS, 3) float tensor
+        With ``flats``, also the ``(nF,)`` int64 labels of :func:`flat_labels`
+        this level used, for the next level's ``flats``.
 
     Examples
     --------
@@ -494,16 +503,22 @@ def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None):
     (18, 18)
     """
     F, edges = np.asarray(F, dtype=np.int64), np.asarray(edges, dtype=np.int64)
-    n = len(P)
     kind, piece, normal, E, sides = _pieces(P.detach().cpu().numpy().astype(np.float64), F, PLANAR_TOLERANCE)
     cells = _cells(F, kind, piece, E, sides) if cells is None else np.asarray(cells, dtype=np.int64)
+    used = None if flats is None else _flat_labels(kind, piece, flats)
+    kept = _kept(P, F, edges, offsets, cells, used, kind, piece, normal, E, sides)
+    return kept if flats is None else (kept, used)
+
+
+def _kept(P, F, edges, offsets, cells, flats, kind, piece, normal, E, sides):
+    """:func:`keep_to_pieces` on the pieces read: the offsets."""
+    n = len(P)
     q0, q1, q2, q3 = cells[:, :4].T
     first = edge_rows(E, n, q0, q2)
     diagonal = np.where(first >= 0, first, edge_rows(E, n, q1, q3))
     in_cell = np.full(len(F), -1)
     in_cell[sides[diagonal[diagonal >= 0]].ravel()] = np.repeat(np.flatnonzero(diagonal >= 0), 2)
     if flats is not None:  # the flat faces followed from the input: labels apart from every other
-        flats = np.asarray(flats, dtype=np.int64)
         kind = np.where(flats >= 0, FLAT, np.where(kind == FLAT, FREE, kind))
         piece = np.where(flats >= 0, len(F) + len(cells) + flats, piece)
     kind = np.where(in_cell >= 0, FACET, kind)

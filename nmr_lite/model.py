@@ -294,9 +294,10 @@ class RefinementNetwork(nn.Module):
     """What the two refining networks share: refine level by level, yielding each level.
 
     A subclass says how a level is made, :meth:`refine_level`, and what it
-    carries from one level to the next (NMR: positions, and the cells of
-    rule 4; neural subdivision: positions and latent features), through
-    :meth:`initial_state` and :meth:`positions`. ``iter_levels`` and ``forward`` are written once, here.
+    carries from one level to the next (NMR: positions, and rule 4's cells
+    and flat faces; neural subdivision: positions and latent features),
+    through :meth:`initial_state` and :meth:`positions`. ``iter_levels`` and
+    ``forward`` are written once, here.
 
     The base class of :class:`NMR` and of
     :class:`nmr_lite.neural_subdivision.NeuralSubdivision`.
@@ -544,7 +545,7 @@ class NMR(RefinementNetwork):
             yield g, X, R, s, spatial, used
 
     def initial_state(self, V, F, chunk_size=None):
-        """The coarse positions, and the cells of rule 4 found on them if the network has a domain."""
+        """The coarse positions, and rule 4's cells and flat faces found on them if the network has a domain."""
         if self.domain is None:
             return Refined(V)
         P = V.detach().cpu().numpy()
@@ -617,7 +618,7 @@ class NMR(RefinementNetwork):
         if cells is None:
             return Refined(refined)
         faces = ops.level.faces  # each face's parent: an adaptive level says; a uniform one splits face f into f + k nF
-        parent = getattr(ops.level, "parent", np.arange(len(faces)) % max(len(np.asarray(coarse_faces)), 1))
+        parent = getattr(ops.level, "parent", np.arange(len(faces)) % (len(faces) // 4))
         return Refined(refined, child_cells(cells, ops.level.edges, len(P)), None if flats is None else flats[parent])
 
 

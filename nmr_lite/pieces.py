@@ -189,6 +189,12 @@ def planar_pieces_explicit(P, F, tolerance=PLANAR_TOLERANCE):
     return np.array(kind, dtype=np.int64), np.array(piece, dtype=np.int64), normal
 
 
+def _between_facets(kind, piece, sides):
+    """Which edges join two facets of two pieces (the rulings of :func:`facet_cells`): (nE,) bool."""
+    f, g = sides[:, 0], np.maximum(sides[:, 1], 0)
+    return (sides[:, 1] >= 0) & (kind[f] == FACET) & (kind[g] == FACET) & (piece[f] != piece[g])
+
+
 def _cells(F, kind, piece, E, sides):
     """:func:`facet_cells` from :func:`_pieces`' kinds, pieces, edges and their faces."""
     n = int(F.max()) + 1 if len(F) else 0
@@ -199,12 +205,10 @@ def _cells(F, kind, piece, E, sides):
     b, a, c = F[f, at], F[f, (at + 2) % 3], F[f, (at + 1) % 3]  # a -> b -> c in f's order
     d = F[g][(F[g] != u[:, None]) & (F[g] != v[:, None])]
     quad = np.stack([a, b, c, d], axis=1)
-    side = edge_rows(E, n, quad, np.roll(quad, -1, axis=1))  # (nQ, 4): rows of ab, bc, cd, da
-    s, t = sides[side, 0], sides[side, 1]
-    ruling = (t >= 0) & (kind[s] == FACET) & (kind[np.maximum(t, 0)] == FACET) & (piece[s] != piece[np.maximum(t, 0)])
+    ruling = _between_facets(kind, piece, sides)[edge_rows(E, n, quad, np.roll(quad, -1, axis=1))]  # ab, bc, cd, da
     first = ruling[:, 1] & ruling[:, 3] & ~(ruling[:, 0] & ruling[:, 2])  # bc and da rulings: (a, b, c, d)
-    second = ruling[:, 0] & ruling[:, 2] & ~(ruling[:, 1] & ruling[:, 3])  # ab and cd: (b, c, d, a)
-    corners = np.where(second[:, None], np.roll(quad, -1, axis=1), quad)[first | second]
+    second = ruling[:, 0] & ruling[:, 2] & ~(ruling[:, 1] & ruling[:, 3])  # ab and cd: (a, d, c, b)
+    corners = np.where(second[:, None], quad[:, [0, 3, 2, 1]], quad)[first | second]
     return _in_strips(corners)
 
 
@@ -227,9 +231,9 @@ def facet_cells(P, F, tolerance=PLANAR_TOLERANCE):
     not all four, is a cell: a piece of a ruled strip, refined linearly along
     its rulings (:func:`keep_to_pieces`); one that shares all four (a quad of
     a surface of revolution's grid) is not. Each cell is its four
-    corners ``q0, q1, q2, q3`` in its faces' order, ``q0 q1`` and ``q2 q3``
-    its chords, ``q1 q2`` and ``q3 q0`` its rulings; its diagonal is
-    ``q0 q2`` or ``q1 q3``, whichever is an edge. :func:`child_cells` follows
+    corners ``q0, q1, q2, q3`` round the quad, ``q0 q1`` and ``q2 q3`` its
+    chords, ``q1 q2`` and ``q3 q0`` its rulings, ``q0 q2`` its diagonal (the
+    edge its two faces share). :func:`child_cells` follows
     them through the levels, each in the strip of the input's cell it came
     from: a grid of ``2**l`` columns across the rulings and ``2**l`` rows along
     them after ``l`` uniform levels (an adaptive level drops the cells it
@@ -299,7 +303,7 @@ def facet_cells_explicit(P, F, tolerance=PLANAR_TOLERANCE):
         if shared[1] and shared[3] and not (shared[0] and shared[2]):
             cells.append(quad)
         elif shared[0] and shared[2] and not (shared[1] and shared[3]):
-            cells.append(quad[1:] + quad[:1])
+            cells.append([a, d, c, b])
     return _in_strips(cells)
 
 
@@ -311,7 +315,9 @@ def child_cells(cells, edges, n_coarse):
     ``(m01, q1, m12, m)``, ``(m, m12, q2, m23)`` and ``(m30, m, m23, q3)``:
     their first and third sides lie on the chords' halves or on the line
     ``m30 m m12`` across the cell, their second and fourth on the rulings'
-    halves or on the line ``m01 m m23`` along them. Column ``c`` and row
+    halves or on the line ``m01 m m23`` along them, and their first and
+    third corners are joined by their diagonals (midpoint subdivision splits
+    the two faces so). Column ``c`` and row
     ``r`` of a strip of ``R`` rows become columns ``2c, 2c + 1`` and rows
     ``2r, 2r + 1`` of ``2R``. A cell whose sides and diagonal are not all
     split (an adaptive level's) has no children.
@@ -342,8 +348,7 @@ def child_cells(cells, edges, n_coarse):
     cells, edges = np.asarray(cells, dtype=np.int64), np.asarray(edges, dtype=np.int64)
     q0, q1, q2, q3 = cells[:, :4].T
     sides = np.stack([edge_rows(edges, n_coarse, x, y) for x, y in ((q0, q1), (q1, q2), (q2, q3), (q3, q0))])
-    first = edge_rows(edges, n_coarse, q0, q2)
-    across = np.where(first >= 0, first, edge_rows(edges, n_coarse, q1, q3))
+    across = edge_rows(edges, n_coarse, q0, q2)
     whole = np.all(sides >= 0, axis=0) & (across >= 0)
     (q0, q1, q2, q3, strip, column, row, rows), (m01, m12, m23, m30), m = (
         cells[whole].T, n_coarse + sides[:, whole], n_coarse + across[whole])
@@ -514,8 +519,7 @@ def _kept(P, F, edges, offsets, cells, flats, kind, piece, normal, E, sides):
     """:func:`keep_to_pieces` on the pieces read: the offsets."""
     n = len(P)
     q0, q1, q2, q3 = cells[:, :4].T
-    first = edge_rows(E, n, q0, q2)
-    diagonal = np.where(first >= 0, first, edge_rows(E, n, q1, q3))
+    diagonal = edge_rows(E, n, q0, q2)
     in_cell = np.full(len(F), -1)
     in_cell[sides[diagonal[diagonal >= 0]].ravel()] = np.repeat(np.flatnonzero(diagonal >= 0), 2)
     if flats is not None:  # the flat faces followed from the input: labels apart from every other
@@ -526,9 +530,9 @@ def _kept(P, F, edges, offsets, cells, flats, kind, piece, normal, E, sides):
     rows = edge_rows(E, n, edges[:, 0], edges[:, 1])  # the split edges of an adaptive level are a subset
     f, g = np.where(rows >= 0, sides[rows, 0], -1), np.where(rows >= 0, sides[rows, 1], -1)
     kf, kg = np.where(f >= 0, kind[f], FREE), np.where(g >= 0, kind[np.maximum(g, 0)], FREE)
-    apart = (f >= 0) & ((g < 0) | (piece[f] != piece[np.maximum(g, 0)]))
     uncelled = (in_cell[np.maximum(f, 0)] < 0) & (in_cell[np.maximum(g, 0)] < 0)  # a cell's sides: rulings, chords
-    still = (g >= 0) & (((kf == FLAT) & (kg == FLAT)) | (apart & (kf == FACET) & (kg == FACET) & uncelled))
+    joint = (rows >= 0) & _between_facets(kind, piece, sides)[np.maximum(rows, 0)]
+    still = ((g >= 0) & (kf == FLAT) & (kg == FLAT)) | (joint & uncelled)
     for x, y in ((q1, q2), (q3, q0)):  # the cells' rulings
         ruling = edge_rows(edges, n, x, y)
         still[ruling[ruling >= 0]] = True
@@ -561,9 +565,7 @@ def _ruled(P, edges, offsets, cells):
     """
     q0, q1, q2, q3, strip, column, row, rows = cells.T
     n = len(P)
-    chord_a, chord_b = edge_rows(edges, n, q0, q1), edge_rows(edges, n, q2, q3)
-    across = edge_rows(edges, n, q0, q2)
-    across = np.where(across >= 0, across, edge_rows(edges, n, q1, q3))
+    chord_a, chord_b, across = edge_rows(edges, n, q0, q1), edge_rows(edges, n, q2, q3), edge_rows(edges, n, q0, q2)
     whole = (chord_a >= 0) & (chord_b >= 0) & (across >= 0)  # an adaptive level may split some of a cell only
     if not whole.any():
         return offsets

@@ -237,7 +237,7 @@ def test_facet_cells_and_their_loop_twin_agree_in_any_pose(piece_meshes, name):
     assert np.array_equal(cells[:, 4:], np.c_[np.arange(len(cells)), np.zeros((len(cells), 2), dtype=int), np.ones(len(cells), dtype=int)])
     for q in cells[:, :4]:  # chords q0 q1, q2 q3 and rulings q1 q2, q3 q0 are edges, and one diagonal is
         assert np.all(edge_rows(E, len(V), q, np.roll(q, -1)) >= 0)
-        assert (edge_rows(E, len(V), q[[0, 1]], q[[2, 3]]) >= 0).sum() == 1
+        assert (edge_rows(E, len(V), q[[0, 1]], q[[2, 3]]) >= 0).tolist() == [True, False]  # the diagonal: q0 q2
 
 
 @pytest.mark.parametrize("name", ["nmr-open", "nmr-fish"])

@@ -5,7 +5,7 @@
     python benchmarks/bench_adaptive.py --part quality --adaptive-model runs/nmr-adaptive/nmr-adaptive.pt
 
 * quality: on data_small/test (closed) and data_small/test_open, P2F-PSNR
-  against the ground truth (``nmr_lite.metrics.evaluate``) for uniform NMR
+  against the ground truth (``nmr_lite.evaluation.metrics.evaluate``) for uniform NMR
   (nmr-open) at levels 1-3, adaptive NMR with face budgets of 10% ... 60% of
   level 3's faces over 3 levels and 25%, 40% over 4, and midpoint, uniform
   (level 1) and adaptive (25%): midpoint leaves the surface as it is, so one
@@ -33,9 +33,9 @@ import numpy as np
 import trimesh
 
 from nmr_lite import load_checkpoint, load_mesh, refine
-from nmr_lite.checkpoint import DEFAULT_MODEL
-from nmr_lite.benchmark import find_pairs
-from nmr_lite.metrics import evaluate
+from nmr_lite.checkpoints.format import DEFAULT_MODEL
+from nmr_lite.evaluation.benchmark import find_pairs
+from nmr_lite.evaluation.metrics import evaluate
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

@@ -14,7 +14,7 @@
   (``benchmarks/bench_adaptive.py --part cost``, which it runs).
 
 Uses the authors' Thingi10K checkpoint when their files are found
-(``nmr_lite.checkpoint.authors_release``), otherwise a randomly initialised
+(``nmr_lite.checkpoints.format.authors_release``), otherwise a randomly initialised
 network of the same size (the cost is the same).
 """
 
@@ -32,12 +32,12 @@ import torch
 import trimesh
 
 from nmr_lite import load_checkpoint, load_mesh, refine, save_mesh
-from nmr_lite.checkpoint import authors_release
-from nmr_lite.descriptor import ring_input
-from nmr_lite.mesh import normalize_unit_cube
-from nmr_lite.model import NMR
-from nmr_lite.operators import level_operators
-from nmr_lite.topology import subdivision_levels
+from nmr_lite.checkpoints.format import authors_release
+from nmr_lite.nmr.descriptor import ring_input
+from nmr_lite.mesh.checks import normalize_unit_cube
+from nmr_lite.nmr.model import NMR
+from nmr_lite.nmr.operators import level_operators
+from nmr_lite.nmr.topology import subdivision_levels
 
 RELEASE = authors_release()
 

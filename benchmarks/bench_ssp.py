@@ -6,7 +6,7 @@
     python benchmarks/bench_ssp.py --mesh bull.off   # a mesh file, e.g. one of CGAL's (docs/training.md, "Real meshes")
 
 Builds the procedural fish (or, with ``--shape``, seed 0 of an open training
-family of ``nmr_lite.open_surfaces.OPEN_FAMILIES``) at ``--faces`` faces, or
+family of ``nmr_lite.data.open_surfaces.OPEN_FAMILIES``) at ``--faces`` faces, or
 reads ``--mesh``, then times, separately:
 
 * decimation with the local LSCM flattenings (tqdm bar), greedy (QEM) and
@@ -14,7 +14,7 @@ reads ``--mesh``, then times, separately:
 * the map back to the fine surface of every vertex of levels 0..L;
 * the closest-point alternative (``method="project"``) for the same points;
 * the whole ``make_placed_pairs`` call (one decimation, both placements of
-  its coarse vertices: ``nmr_lite.data.PLACEMENTS``).
+  its coarse vertices: ``nmr_lite.data.pairs.PLACEMENTS``).
 
 and, per placement, the flipped-subface fraction of the resulting ground truth
 per level (against the coarse faces as placed) and the coarse vertices'
@@ -29,14 +29,14 @@ import time
 import igl
 import numpy as np
 
-from nmr_lite import ssp
-from nmr_lite.data import make_placed_pairs
-from nmr_lite.mesh_io import load_mesh
-from nmr_lite.open_surfaces import OPEN_FAMILIES
-from nmr_lite.mesh import edge_face_incidence, normalize_unit_cube
-from nmr_lite.metrics import feature_distances
-from nmr_lite.shapes import fish
-from nmr_lite.topology import subdivision_barycentric, subdivision_levels
+from nmr_lite.data import ssp
+from nmr_lite.data.pairs import make_placed_pairs
+from nmr_lite.mesh.io import load_mesh
+from nmr_lite.data.open_surfaces import OPEN_FAMILIES
+from nmr_lite.mesh.checks import edge_face_incidence, normalize_unit_cube
+from nmr_lite.evaluation.metrics import feature_distances
+from nmr_lite.data.shapes import fish
+from nmr_lite.nmr.topology import subdivision_barycentric, subdivision_levels
 
 
 def flipped_fractions(pair):

@@ -9,8 +9,8 @@
 
 Every model is run twice: ``plain``, its network with the filter domain
 switched off (what every model computed before it had one), and ``domain``,
-the shipped model (:meth:`nmr_lite.model.NMR.residual`,
-:mod:`nmr_lite.domain`). Parts:
+the shipped model (:meth:`nmr_lite.nmr.model.NMR.residual`,
+:mod:`nmr_lite.rules.domain`). Parts:
 
 * ``shapes``: boxes ``L x 1 x 1`` of 12 faces (``L = 1 ... 10,000``) and of
   192 (``L = 100``), a flat fan of slivers (aspect up to 1:1,000) and a flat
@@ -32,7 +32,7 @@ the shipped model (:meth:`nmr_lite.model.NMR.residual`,
   level 3: the largest vertex difference between plain and domain, and mean
   P2F-PSNR of both where they differ (100,000 samples, as ``nmr-lite eval``).
 * ``cad``: the CAD test parts (``data_small/test_cad``,
-  :mod:`nmr_lite.cad_parts`) at level 3: P2F-PSNR per part and the mean
+  :mod:`nmr_lite.data.cad_parts`) at level 3: P2F-PSNR per part and the mean
   (100,000 samples, as ``nmr-lite eval``), the largest vertex difference
   between plain and domain, and how far the faces on the parts' flat faces
   end up from their plane (the largest and the median distance, units of the
@@ -45,7 +45,7 @@ the shipped model (:meth:`nmr_lite.model.NMR.residual`,
   face normals), and their median distance from the ground truth (units of
   its extent), midpoint's beside it. A facet edge of a 14-segment prism runs
   along the true cylinder, so midpoint leaves its new vertex almost on it.
-* ``cad_training``: the 24 CAD training parts (``nmr_lite.cad_parts.training_part``,
+* ``cad_training``: the 24 CAD training parts (``nmr_lite.data.cad_parts.training_part``,
   seeds 0-23 at the coarse segments their training pairs have) at level 3:
   P2F-PSNR per part and the mean, midpoint and every model as shipped
   (what rule 4 does on parts no test measured).
@@ -70,26 +70,26 @@ import torch
 import trimesh
 
 from nmr_lite import refine
-from nmr_lite.benchmark import find_pairs
-from nmr_lite.cad_parts import (
+from nmr_lite.evaluation.benchmark import find_pairs
+from nmr_lite.data.cad_parts import (
     TRAINING_SEGMENTS,
     flat_faces,
     plane_distances,
     solid_pair,
     training_part,
 )
-from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
-from nmr_lite.connectivity import edge_topology
-from nmr_lite.data import load_pair, pair_files
-from nmr_lite.descriptor import feature_dim
-from nmr_lite.domain import flatness, half_flap_vectors, ring_widths
-from nmr_lite.mesh import boundary_loops
-from nmr_lite.mesh_io import load_mesh
-from nmr_lite.metrics import evaluate
-from nmr_lite.model import NMR
-from nmr_lite.pieces import edge_faces
-from nmr_lite.shapes import sd_cylinder
-from nmr_lite.topology import midpoint_subdivide
+from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint
+from nmr_lite.nmr.connectivity import edge_topology
+from nmr_lite.data.pairs import load_pair, pair_files
+from nmr_lite.nmr.descriptor import feature_dim
+from nmr_lite.rules.domain import flatness, half_flap_vectors, ring_widths
+from nmr_lite.mesh.checks import boundary_loops
+from nmr_lite.mesh.io import load_mesh
+from nmr_lite.evaluation.metrics import evaluate
+from nmr_lite.nmr.model import NMR
+from nmr_lite.rules.cad import edge_faces
+from nmr_lite.data.shapes import sd_cylinder
+from nmr_lite.nmr.topology import midpoint_subdivide
 
 LEVELS = 3
 ROOT = Path(__file__).resolve().parents[1]
@@ -538,7 +538,7 @@ def facet_edges(V, F, Vg, Fg):
     """The edges between two facets of a curved part of a CAD input.
 
     Returns ``(e, faces, convex, normal, midpoints)``: their indices in
-    :func:`nmr_lite.connectivity.edge_topology`'s order (the new vertex of
+    :func:`nmr_lite.nmr.connectivity.edge_topology`'s order (the new vertex of
     level 1 on edge ``e`` is ``nV + e``), their two faces, whether the bend is
     convex, the unit normals of ``F`` and the edges' midpoints.
     """

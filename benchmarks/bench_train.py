@@ -17,7 +17,7 @@ this is the figure that does not depend on what else runs; with ``--threads 1``
 it is what an idle core would take), the CPU microseconds per supervised vertex
 (every vertex of levels 1..L of every pair: comparable across data sets) and
 the wall time extrapolated to 500 epochs. Several ``--precision`` values
-(:attr:`nmr_lite.train_config.TrainConfig.precision`) and ``--repeat`` take turns, so
+(:attr:`nmr_lite.training.config.TrainConfig.precision`) and ``--repeat`` take turns, so
 on a shared machine their ratio is measured under the same load.
 
 With ``--target MODEL`` (and ``--val``) it trains the recipe once per setting,
@@ -39,13 +39,13 @@ import numpy as np
 import torch
 import trimesh
 
-from nmr_lite.batches import collate, load_samples
-from nmr_lite.checkpoint import load_checkpoint
-from nmr_lite.data import level_vertex_counts, load_training_set, save_pair, TrainingPair
-from nmr_lite.loss import LOSSES
-from nmr_lite.topology import subdivision_levels
-from nmr_lite.train import run_epoch, train
-from nmr_lite.train_config import PRECISIONS, TrainConfig
+from nmr_lite.data.batches import collate, load_samples
+from nmr_lite.checkpoints.format import load_checkpoint
+from nmr_lite.data.pairs import level_vertex_counts, load_training_set, save_pair, TrainingPair
+from nmr_lite.nmr.loss import LOSSES
+from nmr_lite.nmr.topology import subdivision_levels
+from nmr_lite.training.train import run_epoch, train
+from nmr_lite.training.config import PRECISIONS, TrainConfig
 
 
 def synthetic_pair(seed, faces, levels):
@@ -63,7 +63,7 @@ def synthetic_pair(seed, faces, levels):
 
 
 def validation_loss(model, val, levels, loss="charbonnier"):
-    """A network's validation loss as :func:`nmr_lite.train.train` records it: eq. 11's levels, each a mean over the pairs, summed."""
+    """A network's validation loss as :func:`nmr_lite.training.train.train` records it: eq. 11's levels, each a mean over the pairs, summed."""
     with torch.no_grad():
         totals = run_epoch(model.eval(), [collate([s]) for s in load_samples(val, levels)], LOSSES[loss], levels)
     return float((totals[:-1] / totals[-1]).sum())

@@ -1,4 +1,4 @@
-"""Time of a level change in ``nmr_lite.viz.explore``'s linked views, on this machine.
+"""Time of a level change in ``nmr_lite.lessons.viz.explore``'s linked views, on this machine.
 
     python benchmarks/bench_viewer.py             # 4 views of the gear, level 2 -> 3 (32,000 faces)
     python benchmarks/bench_viewer.py --repeat 5
@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from nmr_lite import viz
-from nmr_lite.benchmark import refine_timed, resolve_methods
-from nmr_lite.mesh_io import load_mesh
+from nmr_lite.lessons import viz
+from nmr_lite.evaluation.benchmark import refine_timed, resolve_methods
+from nmr_lite.mesh.io import load_mesh
 
 DATA = Path(__file__).resolve().parents[1] / "data_small" / "test"
 

@@ -3,9 +3,9 @@
 from importlib.metadata import version
 
 from nmr_lite.api import refine
-from nmr_lite.checkpoint import load_checkpoint
-from nmr_lite.mesh import MeshError, validate_mesh
-from nmr_lite.mesh_io import load_mesh, save_mesh
+from nmr_lite.checkpoints.format import load_checkpoint
+from nmr_lite.mesh.checks import MeshError, validate_mesh
+from nmr_lite.mesh.io import load_mesh, save_mesh
 
 __version__ = version("nmr_lite")
 

@@ -20,11 +20,11 @@ import numpy as np
 import psutil
 import torch
 
-from nmr_lite.adaptive import check_where, iter_adaptive
+from nmr_lite.adaptive.red_green import check_where, iter_adaptive
 from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_str
-from nmr_lite.checkpoint import DEFAULT_MODEL, CheckpointError, load_checkpoint, save_checkpoint
-from nmr_lite.data import load_pair, pair_files
-from nmr_lite.mesh import (
+from nmr_lite.checkpoints.format import DEFAULT_MODEL, CheckpointError, load_checkpoint, save_checkpoint
+from nmr_lite.data.pairs import load_pair, pair_files
+from nmr_lite.mesh.checks import (
     MeshError,
     check_arrays,
     denormalize,
@@ -32,9 +32,9 @@ from nmr_lite.mesh import (
     normalize_unit_cube,
     validate_mesh,
 )
-from nmr_lite.model import NMR, filter_domain
-from nmr_lite.neural_subdivision import NeuralSubdivision, flattest_half_flap
-from nmr_lite.subdivision import SCHEMES, iter_subdivide
+from nmr_lite.nmr.model import NMR, filter_domain
+from nmr_lite.baselines.neural_subdivision import NeuralSubdivision, flattest_half_flap
+from nmr_lite.baselines.subdivision import SCHEMES, iter_subdivide
 
 BYTES_PER_FACE = {"network": 4000, "scheme": 400}
 """Peak memory per face of the finest level, rounded up from a measurement (an icosphere of 5,120 faces
@@ -87,7 +87,7 @@ def refinement_size(n_faces, levels, kind="network"):
     levels : int
     kind : {"network", "scheme"}
         A network (:func:`iter_refine`) or a classic scheme
-        (:func:`nmr_lite.subdivision.iter_subdivide`); see :data:`BYTES_PER_FACE`.
+        (:func:`nmr_lite.baselines.subdivision.iter_subdivide`); see :data:`BYTES_PER_FACE`.
 
     Returns
     -------
@@ -187,7 +187,7 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     """Refine a closed triangle mesh with a trained network (NMR or neural subdivision), level by level.
 
     With ``method`` one of the classic schemes, the mesh is refined by that
-    scheme instead (:func:`nmr_lite.subdivision.iter_subdivide`), after the
+    scheme instead (:func:`nmr_lite.baselines.subdivision.iter_subdivide`), after the
     same checks; these accept meshes with boundary and use their boundary
     rules. A network refuses open meshes unless it was built with boundary
     support (``NMR(boundary=True)``).
@@ -200,10 +200,10 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     before it returns the levels to iterate over: every argument's type and
     range (:mod:`nmr_lite.arguments`), the levels' memory
     (:func:`check_refinement_size`), the mesh
-    (:func:`nmr_lite.mesh.validate_mesh`, boundaries allowed), then the model
+    (:func:`nmr_lite.mesh.checks.validate_mesh`, boundaries allowed), then the model
     is loaded and an open mesh refused if the model has no boundary support.
 
-    :func:`refine` and :func:`nmr_lite.benchmark.run_benchmark` run it.
+    :func:`refine` and :func:`nmr_lite.evaluation.benchmark.run_benchmark` run it.
 
     Parameters
     ----------
@@ -223,25 +223,25 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         Where the mesh came from, for error messages.
     normalization : {"float64", "authors"}
         ``"authors"``: the authors' float32 unit cube
-        (:func:`nmr_lite.mesh.normalize_unit_cube` with ``authors=True``) and
+        (:func:`nmr_lite.mesh.checks.normalize_unit_cube` with ``authors=True``) and
         float32 geometry, only to reproduce their released outputs.
     force : bool
         Skip the memory check of :func:`check_refinement_size`.
     method : str
         ``"nmr"`` (a network: ``model``) or a classic scheme, a key of
-        :data:`nmr_lite.subdivision.SCHEMES` (``"midpoint"``, ``"loop"``,
+        :data:`nmr_lite.baselines.subdivision.SCHEMES` (``"midpoint"``, ``"loop"``,
         ``"butterfly"``, ``"modified-butterfly"``; ``_`` for ``-`` is accepted).
     where : optional
         Refine adaptively, with conforming red-green refinement
-        (:mod:`nmr_lite.adaptive`; ``docs/reference.md``, "Adaptive
+        (:mod:`nmr_lite.adaptive.red_green`; ``docs/reference.md``, "Adaptive
         refinement"): a bool mask of the input's faces (every level refines
         the faces inside marked ones), a callable ``(V_l, F_l) -> mask`` called
         before every level with that level's mesh in the input's coordinates
         (``(V_l, F_l, offsets) -> mask`` if it needs three arguments: each
         face's largest predicted offset, how far one uniform step would move
         the new vertices on its edges from their midpoints,
-        :func:`nmr_lite.adaptive.predicted_offsets`), or a face budget (int): at most that many faces at the last level,
-        spent where :func:`nmr_lite.adaptive.dihedral_indicator` is highest.
+        :func:`nmr_lite.adaptive.red_green.predicted_offsets`), or a face budget (int): at most that many faces at the last level,
+        spent where :func:`nmr_lite.adaptive.red_green.dihedral_indicator` is highest.
         None (the default) refines every face. A network needs boundary
         support (``NMR(boundary=True)``, the shipped ``nmr-open``): the new
         vertices next to green faces have masked ring slots, read as on a
@@ -253,8 +253,8 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         For levels 1..levels, in order, each made when it is asked for:
         ``(nV_l, 3)`` float64 positions in the input's coordinates (old
         vertices first, then one per edge, as
-        :func:`nmr_lite.topology.midpoint_faces` numbers them; with ``where``,
-        one per split edge, as :func:`nmr_lite.adaptive.red_green` numbers
+        :func:`nmr_lite.nmr.topology.midpoint_faces` numbers them; with ``where``,
+        one per split edge, as :func:`nmr_lite.adaptive.red_green.red_green` numbers
         them) and ``(nF_l, 3)`` int64 faces.
 
     Raises
@@ -285,7 +285,7 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
     >>> square = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]), [[0, 1, 2], [0, 2, 3]]  # open
     >>> [Fl.shape for _, Fl in iter_refine(*square, levels=2, method="loop")]
     [(8, 3), (32, 3)]
-    >>> from nmr_lite.model import NMR
+    >>> from nmr_lite.nmr.model import NMR
     >>> [Fl.shape for _, Fl in iter_refine(*square, levels=1, model=NMR(boundary=True))]  # untrained, open
     [(8, 3)]
     >>> [Fl.shape for _, Fl in iter_refine(V, F, levels=2, where=40)]  # a budget of 40 faces
@@ -381,12 +381,12 @@ def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<
 def record_domain(path_or_name, out, sources=None, levels=3, thresholds_from=None):
     """Save a copy of a checkpoint with the domain of its training inputs.
 
-    For NMR, the filter domain (:func:`nmr_lite.model.filter_domain`): what
+    For NMR, the filter domain (:func:`nmr_lite.nmr.model.filter_domain`): what
     the filter's input took when the network refined its training pairs'
     coarse meshes, ``levels`` levels each; a network with one extends its
-    filter outside it (:meth:`nmr_lite.model.NMR.residual`). For neural
+    filter outside it (:meth:`nmr_lite.nmr.model.NMR.residual`). For neural
     subdivision, its flattest half-flap
-    (:func:`nmr_lite.neural_subdivision.flattest_half_flap`). Weights and
+    (:func:`nmr_lite.baselines.neural_subdivision.flattest_half_flap`). Weights and
     metadata are kept. The shipped models were given theirs this way, from
     the repository root:
     ``record_domain("nmr_lite/weights/nmr-fish.pt", "nmr_lite/weights/nmr-fish.pt")``
@@ -395,17 +395,17 @@ def record_domain(path_or_name, out, sources=None, levels=3, thresholds_from=Non
     Parameters
     ----------
     path_or_name : str or Path
-        A checkpoint of nmr_lite's format (:func:`nmr_lite.checkpoint.load_checkpoint`).
+        A checkpoint of nmr_lite's format (:func:`nmr_lite.checkpoints.format.load_checkpoint`).
     out : str or Path
         Where to write the copy (may be the checkpoint itself).
     sources : str, Path or list of them, optional
-        Training pairs (folders or ``.npz`` files, :func:`nmr_lite.data.pair_files`);
+        Training pairs (folders or ``.npz`` files, :func:`nmr_lite.data.pairs.pair_files`);
         by default those the checkpoint's metadata names (``data.train.path``,
         as training recorded them, relative to the folder it ran in).
     levels : int
     thresholds_from : str or Path, optional
         An NMR checkpoint with a domain whose thinnest and flattest one-rings
-        (the thresholds of rules 1 and 3 of :mod:`nmr_lite.domain`) replace
+        (the thresholds of rules 1 and 3 of :mod:`nmr_lite.rules.domain`) replace
         those of the training pairs; the bounds (rule 2) stay the pairs'.
         For a network trained on meshes with exactly planar or sliver
         one-rings (CAD-like real meshes), whose own thresholds would leave
@@ -426,7 +426,7 @@ def record_domain(path_or_name, out, sources=None, levels=3, thresholds_from=Non
     --------
     >>> import tempfile, trimesh
     >>> from pathlib import Path
-    >>> from nmr_lite.data import TrainingPair, save_pair
+    >>> from nmr_lite.data.pairs import TrainingPair, save_pair
     >>> folder = Path(tempfile.mkdtemp())
     >>> save_checkpoint(folder / "m.pt", NMR())
     >>> ico = trimesh.creation.icosphere(1)  # a pair whose ground truth is its midpoint subdivision

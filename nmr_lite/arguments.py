@@ -1,9 +1,9 @@
 """The one check of arguments at the package's boundary: type, range and choice, named in the message.
 
 :func:`nmr_lite.refine` and :func:`nmr_lite.api.iter_refine`,
-:func:`nmr_lite.metrics.evaluate`, :func:`nmr_lite.benchmark.run_benchmark`,
-:class:`nmr_lite.train_config.TrainConfig` and :func:`nmr_lite.train.train`,
-:func:`nmr_lite.data.make_pair` and :func:`nmr_lite.mesh_io.save_mesh` check
+:func:`nmr_lite.evaluation.metrics.evaluate`, :func:`nmr_lite.evaluation.benchmark.run_benchmark`,
+:class:`nmr_lite.training.config.TrainConfig` and :func:`nmr_lite.training.train.train`,
+:func:`nmr_lite.data.pairs.make_pair` and :func:`nmr_lite.mesh.io.save_mesh` check
 every argument with these functions before any work, so that no argument
 reaches numpy or torch unchecked; ``nmr-lite`` checks its flags with the same
 functions, naming the flag (``--levels``) instead of the argument. Each
@@ -224,7 +224,7 @@ def check_path(name, value):
 def check_paths(name, value):
     """One path or a non-empty list or tuple of them (folders and files a function reads).
 
-    :func:`nmr_lite.train.train` checks its data
+    :func:`nmr_lite.training.train.train` checks its data
     folders with it.
 
     Returns

@@ -15,23 +15,23 @@ from dataclasses import MISSING, fields
 
 import numpy as np
 
-from nmr_lite.ablations import SHORT_SCHEDULE, TABLES, run_ablations
+from nmr_lite.training.ablations import SHORT_SCHEDULE, TABLES, run_ablations
 from nmr_lite.api import RefinementError, iter_refine
 from nmr_lite.arguments import ArgumentError, check_device, check_int, check_path
-from nmr_lite.benchmark import run_benchmark
-from nmr_lite.checkpoint import (
+from nmr_lite.evaluation.benchmark import run_benchmark
+from nmr_lite.checkpoints.format import (
     DEFAULT_MODEL,
     PRETRAINED,
     CheckpointError,
     load_checkpoint,
 )
-from nmr_lite.data import COARSE_STYLES, PLACEMENTS, make_training_set
-from nmr_lite.datasets import DATA_SMALL_SETS, REAL_SETS, SETS, make_data_small, make_real_data
-from nmr_lite.mesh import MeshError
-from nmr_lite.mesh_io import STL_NOTE, check_output_path, load_mesh, save_mesh
-from nmr_lite.subdivision import SCHEMES
-from nmr_lite.train import train
-from nmr_lite.train_config import TrainConfig
+from nmr_lite.data.pairs import COARSE_STYLES, PLACEMENTS, make_training_set
+from nmr_lite.data.datasets import DATA_SMALL_SETS, REAL_SETS, SETS, make_data_small, make_real_data
+from nmr_lite.mesh.checks import MeshError
+from nmr_lite.mesh.io import STL_NOTE, check_output_path, load_mesh, save_mesh
+from nmr_lite.baselines.subdivision import SCHEMES
+from nmr_lite.training.train import train
+from nmr_lite.training.config import TrainConfig
 
 clock = time.perf_counter
 """The clock of ``nmr-lite refine``'s per-level times, in seconds (a module attribute a test can replace)."""
@@ -150,7 +150,7 @@ def add_config_arguments(parser, config_class):
     ----------
     parser : argparse.ArgumentParser
     config_class : dataclass type
-        E.g. :class:`nmr_lite.train_config.TrainConfig`; every field needs a default.
+        E.g. :class:`nmr_lite.training.config.TrainConfig`; every field needs a default.
 
     Examples
     --------
@@ -280,7 +280,7 @@ def build_parser():
     """The argument parser of ``nmr-lite``: sub-commands refine, train, eval, make-data and ablations.
 
     Each sub-command stores its adapter in ``func``; ``ablations`` defaults to
-    :data:`nmr_lite.ablations.SHORT_SCHEDULE` instead of the paper's 500 epochs.
+    :data:`nmr_lite.training.ablations.SHORT_SCHEDULE` instead of the paper's 500 epochs.
     :func:`main` calls it.
 
     Returns
@@ -344,8 +344,8 @@ def build_parser():
     p.add_argument("--from-mesh", help="a closed fine mesh of yours: write --pairs random decimations of it to OUT")
     p.add_argument("--source", action="append", metavar="PATH",
                    help="a folder or .tar.gz of real meshes (e.g. /usr/share/doc/libcgal-dev/data.tar.gz of "
-                        "libcgal-demo; repeatable): make the real-mesh dataset of nmr_lite/real_split.csv")
-    p.add_argument("--split", help="with --source: a split table of your own (CSV laid out as nmr_lite/real_split.csv)")
+                        "libcgal-demo; repeatable): make the real-mesh dataset of nmr_lite/data/real_split.csv")
+    p.add_argument("--split", help="with --source: a split table of your own (CSV laid out as nmr_lite/data/real_split.csv)")
     p.add_argument("--pairs", type=int, help="pairs to make with --from-mesh (default 10); decimations per training "
                                              "and validation mesh with --source (default 2)")
     p.add_argument("--faces", type=int, default=500, help="coarse face count (pairs spread it by +-10%%, the fish set and "
@@ -403,7 +403,7 @@ def main(argv=None):
     --------
     >>> import tempfile
     >>> from pathlib import Path
-    >>> from nmr_lite.mesh_io import save_mesh
+    >>> from nmr_lite.mesh.io import save_mesh
     >>> folder = Path(tempfile.mkdtemp())
     >>> save_mesh(folder / "tet.obj", [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]],
     ...           [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])

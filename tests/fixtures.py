@@ -9,9 +9,9 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from nmr_lite.connectivity import half_edge_twins, half_edges
-from nmr_lite.data import save_pair, TrainingPair
-from nmr_lite.topology import subdivision_levels
+from nmr_lite.nmr.connectivity import half_edge_twins, half_edges
+from nmr_lite.data.pairs import save_pair, TrainingPair
+from nmr_lite.nmr.topology import subdivision_levels
 
 
 # ---------------------------------------------------------------- closed meshes
@@ -176,7 +176,7 @@ def rim_half_edges(F):
     return src[b], dst[b]
 
 
-# ---------------------------------------------------------------- open families and test shapes (nmr_lite.open_surfaces)
+# ---------------------------------------------------------------- open families and test shapes (nmr_lite.data.open_surfaces)
 
 OPEN_SHAPE_LOOPS = {"open_fish": 1, "shell": 1, "tube": 2, "heightfield": 1,
                     "bumpy_hemisphere": 1, "terrain": 1, "pinched_cylinder": 2, "cloth": 1, "mask": 3}

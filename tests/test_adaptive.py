@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from nmr_lite.adaptive import (
+from nmr_lite.adaptive.red_green import (
     budget_marks,
     check_where,
     dihedral_indicator,
@@ -20,12 +20,12 @@ from nmr_lite.adaptive import (
 )
 from nmr_lite.api import refine
 from nmr_lite.arguments import ArgumentError
-from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
-from nmr_lite.connectivity import edge_topology
-from nmr_lite.mesh import boundary_loops, denormalize, edge_face_incidence, normalize_unit_cube, validate_mesh
-from nmr_lite.mesh_io import load_mesh
-from nmr_lite.subdivision import SCHEMES, subdivide
-from nmr_lite.topology import subdivision_levels
+from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint
+from nmr_lite.nmr.connectivity import edge_topology
+from nmr_lite.mesh.checks import boundary_loops, denormalize, edge_face_incidence, normalize_unit_cube, validate_mesh
+from nmr_lite.mesh.io import load_mesh
+from nmr_lite.baselines.subdivision import SCHEMES, subdivide
+from nmr_lite.nmr.topology import subdivision_levels
 from tests.fixtures import LOOPS, OPEN, bipyramid
 
 DATA = Path(__file__).resolve().parents[1] / "data_small"

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from nmr_lite import refine
-from nmr_lite.mesh import boundary_loops, validate_mesh
-from nmr_lite.subdivision import subdivide
+from nmr_lite.mesh.checks import boundary_loops, validate_mesh
+from nmr_lite.baselines.subdivision import subdivide
 from tests.fixtures import grid, half_sphere, SQUARE
 
 

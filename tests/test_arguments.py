@@ -18,14 +18,14 @@ import trimesh
 from nmr_lite import refine
 from nmr_lite.api import check_refinement_size, iter_refine
 from nmr_lite.arguments import ArgumentError, check_device, check_int, check_path, check_real
-from nmr_lite.benchmark import run_benchmark
+from nmr_lite.evaluation.benchmark import run_benchmark
 from nmr_lite.cli import main
-from nmr_lite.data import make_pair, make_training_set
-from nmr_lite.mesh import MeshError
-from nmr_lite.mesh_io import save_mesh
-from nmr_lite.metrics import evaluate
-from nmr_lite.train import train
-from nmr_lite.train_config import TrainConfig
+from nmr_lite.data.pairs import make_pair, make_training_set
+from nmr_lite.mesh.checks import MeshError
+from nmr_lite.mesh.io import save_mesh
+from nmr_lite.evaluation.metrics import evaluate
+from nmr_lite.training.train import train
+from nmr_lite.training.config import TrainConfig
 from tests.fixtures import write_set
 
 ICO = trimesh.creation.icosphere(1)

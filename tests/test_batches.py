@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from nmr_lite.batches import ADAPTIVE_MARKS, adaptive_sample, collate, load_samples
-from nmr_lite.operators import join_levels
-from nmr_lite.topology import subdivision_levels
-from nmr_lite.train_config import TrainConfig, build_model
+from nmr_lite.data.batches import ADAPTIVE_MARKS, adaptive_sample, collate, load_samples
+from nmr_lite.nmr.operators import join_levels
+from nmr_lite.nmr.topology import subdivision_levels
+from nmr_lite.training.config import TrainConfig, build_model
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 

@@ -24,10 +24,10 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from nmr_lite.api import refine
-from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
-from nmr_lite.mesh_io import load_mesh
-from nmr_lite.ssp import decimate
-from nmr_lite.subdivision import SCHEMES, subdivide
+from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint
+from nmr_lite.mesh.io import load_mesh
+from nmr_lite.data.ssp import decimate
+from nmr_lite.baselines.subdivision import SCHEMES, subdivide
 from tests.fixtures import bipyramid
 
 LEVELS = 2

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite import benchmark
-from nmr_lite.benchmark import (
+from nmr_lite.evaluation import benchmark
+from nmr_lite.evaluation.benchmark import (
     COLUMNS,
     FIGURES,
     Method,
@@ -18,11 +18,11 @@ from nmr_lite.benchmark import (
     run_benchmark,
     summarize,
 )
-from nmr_lite.checkpoint import CheckpointError
+from nmr_lite.checkpoints.format import CheckpointError
 from nmr_lite.cli import main
-from nmr_lite.mesh_io import save_mesh
-from nmr_lite.metrics import METRICS, RIM, SHARPNESS
-from nmr_lite.subdivision import SCHEMES, subdivide
+from nmr_lite.mesh.io import save_mesh
+from nmr_lite.evaluation.metrics import METRICS, RIM, SHARPNESS
+from nmr_lite.baselines.subdivision import SCHEMES, subdivide
 from tests.fixtures import grid
 
 CLASSIC = ["midpoint", "loop", "butterfly", "modified-butterfly"]

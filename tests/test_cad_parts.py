@@ -1,4 +1,4 @@
-"""The CAD test parts (:mod:`nmr_lite.cad_parts`) and the CAD test set, ``data_small/test_cad``.
+"""The CAD test parts (:mod:`nmr_lite.data.cad_parts`) and the CAD test set, ``data_small/test_cad``.
 
 The set is what a CAD exporter writes: closed, manifold, one piece, no vertex
 inside a flat face (each flat face triangulated from its outline, into
@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import scipy.sparse.csgraph
 
-from nmr_lite import datasets
+from nmr_lite.data import datasets
 from nmr_lite.api import refine
-from nmr_lite.cad_parts import (
+from nmr_lite.data.cad_parts import (
     CAD_PARTS,
     COARSE_SEGMENTS,
     FINE_SEGMENTS,
@@ -30,11 +30,11 @@ from nmr_lite.cad_parts import (
     solid_mesh,
     training_part,
 )
-from nmr_lite.data import load_pair
-from nmr_lite.checkpoint import PRETRAINED, load_checkpoint
-from nmr_lite.mesh import validate_mesh
-from nmr_lite.mesh_io import load_mesh
-from nmr_lite.topology import midpoint_subdivide
+from nmr_lite.data.pairs import load_pair
+from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint
+from nmr_lite.mesh.checks import validate_mesh
+from nmr_lite.mesh.io import load_mesh
+from nmr_lite.nmr.topology import midpoint_subdivide
 
 DATA = Path(__file__).resolve().parents[1] / "data_small" / "test_cad"
 

@@ -5,8 +5,8 @@ import pytest
 import torch
 
 from nmr_lite import load_checkpoint, load_mesh, refine
-from nmr_lite.mesh import normalize_unit_cube
-from nmr_lite.topology import subdivision_levels
+from nmr_lite.mesh.checks import normalize_unit_cube
+from nmr_lite.nmr.topology import subdivision_levels
 
 
 TIE_GAP = 4 * torch.finfo(torch.float32).eps

@@ -6,9 +6,9 @@ import pytest
 import trimesh
 
 from nmr_lite.cli import main
-from nmr_lite.mesh import boundary_loops, validate_mesh
-from nmr_lite.mesh_io import load_mesh, save_mesh
-from nmr_lite.subdivision import SCHEMES, subdivide
+from nmr_lite.mesh.checks import boundary_loops, validate_mesh
+from nmr_lite.mesh.io import load_mesh, save_mesh
+from nmr_lite.baselines.subdivision import SCHEMES, subdivide
 from tests.fixtures import half_sphere
 
 

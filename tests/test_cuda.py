@@ -6,8 +6,8 @@ import torch
 import trimesh
 
 from nmr_lite import refine
-from nmr_lite.train import train
-from nmr_lite.train_config import TrainConfig
+from nmr_lite.training.train import train
+from nmr_lite.training.config import TrainConfig
 from tests.fixtures import write_set  # the small ellipsoid pairs of the training tests
 
 pytestmark = pytest.mark.skipif(not torch.cuda.is_available(), reason="torch sees no GPU: the CUDA path is not run")

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite.data import (
+from nmr_lite.data.pairs import (
     TrainingPair,
     level_vertex_counts,
     load_pair,
@@ -10,8 +10,8 @@ from nmr_lite.data import (
     pair_files,
     save_pair,
 )
-from nmr_lite.mesh import MeshError
-from nmr_lite.topology import subdivision_levels
+from nmr_lite.mesh.checks import MeshError
+from nmr_lite.nmr.topology import subdivision_levels
 from tests.fixtures import rim_half_edges
 
 

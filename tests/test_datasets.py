@@ -6,13 +6,13 @@ import igl
 import numpy as np
 import pytest
 
-from nmr_lite import datasets, families
-from nmr_lite.data import load_pair
-from nmr_lite.datasets import OPEN_SETS, STYLE_SETS
-from nmr_lite.mesh import boundary_loops, validate_mesh
-from nmr_lite.mesh_io import load_mesh
-from nmr_lite.open_surfaces import OPEN_TEST_SHAPES
-from nmr_lite.shapes import TEST_SHAPES
+from nmr_lite.data import datasets, families
+from nmr_lite.data.pairs import load_pair
+from nmr_lite.data.datasets import OPEN_SETS, STYLE_SETS
+from nmr_lite.mesh.checks import boundary_loops, validate_mesh
+from nmr_lite.mesh.io import load_mesh
+from nmr_lite.data.open_surfaces import OPEN_TEST_SHAPES
+from nmr_lite.data.shapes import TEST_SHAPES
 from tests.fixtures import OPEN_SHAPE_LOOPS
 
 

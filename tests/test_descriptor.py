@@ -6,8 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from nmr_lite.connectivity import half_flaps, laplacian_neighbours
-from nmr_lite.descriptor import (
+from nmr_lite.nmr.connectivity import half_flaps, laplacian_neighbours
+from nmr_lite.nmr.descriptor import (
     TIE_TOLERANCE,
     complete_half_flaps,
     feature_dim,
@@ -21,9 +21,9 @@ from nmr_lite.descriptor import (
     uniform_laplacian,
     uniform_laplacian_explicit,
 )
-from nmr_lite.mesh import edge_face_incidence
-from nmr_lite.operators import laplacian_operator
-from nmr_lite.topology import midpoint_subdivide, subdivision_levels
+from nmr_lite.mesh.checks import edge_face_incidence
+from nmr_lite.nmr.operators import laplacian_operator
+from nmr_lite.nmr.topology import midpoint_subdivide, subdivision_levels
 from tests.fixtures import bumpy_icosphere, cylinder, grid, hemisphere
 
 ICO = trimesh.creation.icosphere(1)

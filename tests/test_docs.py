@@ -333,7 +333,7 @@ BROKEN = """Text with `nmr-lite refine in.obj -o out.obj --levls 3` and `nmr-lit
 ```bash
 OMP_NUM_THREADS=1 nmr-lite eval data_small/test --methods loop -o out/x \\
     --levels 1 two
-python -m nmr_lite.ablations data_small/fish_train --test data_small/test -o out/a
+python -m nmr_lite.training.ablations data_small/fish_train --test data_small/test -o out/a
 nmr-lite refine INPUT -o OUTPUT --levels N [--method nmr|loop|spline]
 ```
 
@@ -348,8 +348,8 @@ def test_the_checks_find_broken_commands(argparse_raises):
     assert "broken.md:1: 'refine in.obj -o out.obj --levls 3'" in text
     assert "nmr-lite train has no option --no-such-flag" in text
     assert "broken.md:4:" in text and "'two'" in text
-    assert "broken.md:6: python -m nmr_lite.ablations runs nothing" in text
-    assert "python -m nmr_lite.ablations runs nothing" in text
+    assert "broken.md:6: python -m nmr_lite.training.ablations runs nothing" in text
+    assert "python -m nmr_lite.training.ablations runs nothing" in text
     assert "'spline'" in text and "invalid choice" in text
     assert len(problems) == 5, text
 

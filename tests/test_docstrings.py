@@ -155,9 +155,9 @@ def test_every_cross_reference_in_a_docstring_resolves(path):
 
 
 def test_a_stale_cross_reference_does_not_resolve():
-    assert resolves("nmr_lite.batches.load_samples", ["nmr_lite.mesh"])
-    assert resolves("refine_level", ["nmr_lite.model.NMR", "nmr_lite.model"])  # a method, from inside its class
-    assert resolves("TrainConfig.model_kwargs", ["nmr_lite.train_config"])  # a dataclass field without a class attribute
-    assert not resolves("nmr_lite.train.load_samples", ["nmr_lite.mesh"])
-    assert not resolves("load_mesh", ["nmr_lite.mesh"])
-    assert resolves("validate_mesh", ["nmr_lite.shapes"])  # imported there: a short name reads as that import
+    assert resolves("nmr_lite.data.batches.load_samples", ["nmr_lite.mesh.checks"])
+    assert resolves("refine_level", ["nmr_lite.nmr.model.NMR", "nmr_lite.nmr.model"])  # a method, from inside its class
+    assert resolves("TrainConfig.model_kwargs", ["nmr_lite.training.config"])  # a dataclass field without a class attribute
+    assert not resolves("nmr_lite.training.train.load_samples", ["nmr_lite.mesh.checks"])
+    assert not resolves("load_mesh", ["nmr_lite.mesh.checks"])
+    assert resolves("validate_mesh", ["nmr_lite.data.shapes"])  # imported there: a short name reads as that import

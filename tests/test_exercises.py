@@ -1,8 +1,8 @@
 """The exercise checks: what a right, a wrong, a missing and a stale answer get.
 
-How a check runs is :mod:`nmr_lite.exercises`; the lessons' checks are in
-:mod:`nmr_lite.exercises_mesh`, :mod:`nmr_lite.exercises_network` and
-:mod:`nmr_lite.exercises_refinement`. The notebooks run every check on the
+How a check runs is :mod:`nmr_lite.lessons.exercises`; the lessons' checks are in
+:mod:`nmr_lite.lessons.exercises_mesh`, :mod:`nmr_lite.lessons.exercises_network` and
+:mod:`nmr_lite.lessons.exercises_refinement`. The notebooks run every check on the
 real inputs under nbval (the solutions must pass, the lessons print "not
 attempted yet"); here each behaviour is pinned on small meshes, with answers
 built from the library.
@@ -16,20 +16,20 @@ import torch
 import trimesh
 from IPython.core.interactiveshell import InteractiveShell
 
-from nmr_lite.adaptive import output_faces
-from nmr_lite.connectivity import edge_topology, one_ring_explicit, opposite_vertex_dict
-from nmr_lite.descriptor import uniform_laplacian
-from nmr_lite.exercises import ExerciseError
-from nmr_lite.exercises_mesh import (check_boundary_counts, check_edge_counts, check_laplacian_at, check_one_ring,
+from nmr_lite.adaptive.red_green import output_faces
+from nmr_lite.nmr.connectivity import edge_topology, one_ring_explicit, opposite_vertex_dict
+from nmr_lite.nmr.descriptor import uniform_laplacian
+from nmr_lite.lessons.exercises import ExerciseError
+from nmr_lite.lessons.exercises_mesh import (check_boundary_counts, check_edge_counts, check_laplacian_at, check_one_ring,
                                      check_valences)
-from nmr_lite.exercises_network import check_channel_normalize, check_pooling_weights, check_psnr_from_distances
-from nmr_lite.exercises_refinement import (check_butterfly_point, check_closure_faces, check_feature_edges,
+from nmr_lite.lessons.exercises_network import check_channel_normalize, check_pooling_weights, check_psnr_from_distances
+from nmr_lite.lessons.exercises_refinement import (check_butterfly_point, check_closure_faces, check_feature_edges,
                                            check_loop_beta, check_next_to_green)
-from nmr_lite.mesh import boundary_loops
-from nmr_lite.metrics import feature_edges, psnr
-from nmr_lite.model import channel_normalize
-from nmr_lite.subdivision import butterfly_subdivide, loop_beta
-from nmr_lite.topology import midpoint_subdivide
+from nmr_lite.mesh.checks import boundary_loops
+from nmr_lite.evaluation.metrics import feature_edges, psnr
+from nmr_lite.nmr.model import channel_normalize
+from nmr_lite.baselines.subdivision import butterfly_subdivide, loop_beta
+from nmr_lite.nmr.topology import midpoint_subdivide
 
 ICO = trimesh.creation.icosphere(1)
 TORUS = trimesh.creation.torus(1.0, 0.3, major_sections=12, minor_sections=6)
@@ -147,7 +147,7 @@ def shell(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     shell = InteractiveShell.instance()
     shell.user_ns.update(__session__=str(tmp_path / "lesson.ipynb"), CLOSED=CLOSED)
-    shell.run_cell("from nmr_lite.exercises_mesh import check_valences")
+    shell.run_cell("from nmr_lite.lessons.exercises_mesh import check_valences")
     yield shell
     InteractiveShell.clear_instance()
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite import families
-from nmr_lite.mesh import validate_mesh
+from nmr_lite.data import families
+from nmr_lite.mesh.checks import validate_mesh
 
 
 @pytest.fixture(scope="module")

@@ -22,13 +22,13 @@ import trimesh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from nmr_lite.checkpoint import CheckpointError, load_checkpoint, read_checkpoint, read_resume, save_checkpoint
-from nmr_lite.data import PAIR_FIELDS, TrainingPair, load_pair, save_pair
-from nmr_lite.mesh import MeshError, validate_mesh
-from nmr_lite.mesh_io import load_mesh, save_mesh
-from nmr_lite.model import NMR
-from nmr_lite.train import train
-from nmr_lite.train_config import TrainConfig
+from nmr_lite.checkpoints.format import CheckpointError, load_checkpoint, read_checkpoint, read_resume, save_checkpoint
+from nmr_lite.data.pairs import PAIR_FIELDS, TrainingPair, load_pair, save_pair
+from nmr_lite.mesh.checks import MeshError, validate_mesh
+from nmr_lite.mesh.io import load_mesh, save_mesh
+from nmr_lite.nmr.model import NMR
+from nmr_lite.training.train import train
+from nmr_lite.training.config import TrainConfig
 from tests.fixtures import ellipsoid_pair
 
 FUZZ = settings(deadline=None, derandomize=True, database=None,

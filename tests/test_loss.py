@@ -3,7 +3,7 @@ import math
 import pytest
 import torch
 
-from nmr_lite.loss import charbonnier, deep_supervision, l2
+from nmr_lite.nmr.loss import charbonnier, deep_supervision, l2
 
 
 def test_charbonnier_squares_the_l1_norm():

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite.connectivity import opposite_vertex_dict
-from nmr_lite.mesh import boundary_loops, denormalize, MeshError, non_manifold_vertices, normalize_unit_cube, validate_mesh
+from nmr_lite.nmr.connectivity import opposite_vertex_dict
+from nmr_lite.mesh.checks import boundary_loops, denormalize, MeshError, non_manifold_vertices, normalize_unit_cube, validate_mesh
 from tests.fixtures import boundary_edges, compact, LOOPS, TETRA_F, TETRA_V
 
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite.mesh import boundary_loops, MeshError, validate_mesh
-from nmr_lite.mesh_io import load_mesh, save_mesh
-from nmr_lite.shapes import TEST_SHAPES
+from nmr_lite.mesh.checks import boundary_loops, MeshError, validate_mesh
+from nmr_lite.mesh.io import load_mesh, save_mesh
+from nmr_lite.data.shapes import TEST_SHAPES
 from tests.fixtures import TETRA_F, TETRA_V
 
 

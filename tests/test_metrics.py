@@ -5,8 +5,8 @@ import pytest
 import trimesh
 
 import nmr_lite
-from nmr_lite.mesh import boundary_loops
-from nmr_lite.metrics import (
+from nmr_lite.mesh.checks import boundary_loops
+from nmr_lite.evaluation.metrics import (
     METRICS,
     RIM,
     SHARPNESS,
@@ -22,7 +22,7 @@ from nmr_lite.metrics import (
     unit_cube,
     vertex_distances,
 )
-from nmr_lite.subdivision import subdivide
+from nmr_lite.baselines.subdivision import subdivide
 from tests.fixtures import annulus, grid, hemisphere, MESHES
 
 

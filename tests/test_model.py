@@ -5,7 +5,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from nmr_lite import load_checkpoint, refine
-from nmr_lite.checkpoint import (
+from nmr_lite.checkpoints.format import (
     DEFAULT_MODEL,
     PRETRAINED,
     CheckpointError,
@@ -13,18 +13,18 @@ from nmr_lite.checkpoint import (
     model_from_checkpoint_dict,
     save_checkpoint,
 )
-from nmr_lite.descriptor import local_frames, meshcnn_features
-from nmr_lite.model import (
+from nmr_lite.nmr.descriptor import local_frames, meshcnn_features
+from nmr_lite.nmr.model import (
     AGGREGATIONS,
     NMR,
     GraphAttentionAggregation,
     channel_normalize,
     count_parameters,
 )
-from nmr_lite.mesh import MeshError
-from nmr_lite.neural_subdivision import NeuralSubdivision
-from nmr_lite.operators import level_operators
-from nmr_lite.topology import midpoint_subdivide, subdivision_levels
+from nmr_lite.mesh.checks import MeshError
+from nmr_lite.baselines.neural_subdivision import NeuralSubdivision
+from nmr_lite.nmr.operators import level_operators
+from nmr_lite.nmr.topology import midpoint_subdivide, subdivision_levels
 from tests.fixtures import bumpy_icosphere, hemisphere
 
 

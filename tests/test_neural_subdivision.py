@@ -4,16 +4,16 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from nmr_lite import load_checkpoint
-from nmr_lite.checkpoint import save_checkpoint
-from nmr_lite.connectivity import half_flaps
-from nmr_lite.descriptor import uniform_laplacian
-from nmr_lite.model import count_parameters
-from nmr_lite.neural_subdivision import (
+from nmr_lite.checkpoints.format import save_checkpoint
+from nmr_lite.nmr.connectivity import half_flaps
+from nmr_lite.nmr.descriptor import uniform_laplacian
+from nmr_lite.nmr.model import count_parameters
+from nmr_lite.baselines.neural_subdivision import (
     NeuralSubdivision,
     mean_pool,
     rigid_half_flap_input,
 )
-from nmr_lite.topology import midpoint_subdivide, subdivision_levels
+from nmr_lite.nmr.topology import midpoint_subdivide, subdivision_levels
 
 ICO = trimesh.creation.icosphere(1)
 

@@ -6,7 +6,7 @@ left out) and collects what its code takes from nmr_lite:
 
 * names imported with ``from nmr_lite.X import a, b`` (or ``from nmr_lite import refine``);
 * attributes of an imported module: ``from nmr_lite import viz`` then ``viz.plot_levels``,
-  ``import nmr_lite`` then ``nmr_lite.refine`` or ``nmr_lite.metrics.psnr``.
+  ``import nmr_lite`` then ``nmr_lite.refine`` or ``nmr_lite.evaluation.metrics.psnr``.
 
 Each name is resolved, through the package's own re-exports, to the module that defines it
 (``nmr_lite.refine`` is ``nmr_lite.api.refine``). The resolution reads nmr_lite's source with ``ast``,
@@ -203,14 +203,14 @@ def _notebook(tmp_path, *sources):
 
 def test_imports_module_attributes_and_dotted_uses_resolve_to_the_defining_module(tmp_path):
     path = _notebook(tmp_path,
-                     "%matplotlib inline\nfrom nmr_lite.mesh import validate_mesh, MeshError\n!ls",
+                     "%matplotlib inline\nfrom nmr_lite.mesh.checks import validate_mesh, MeshError\n!ls",
                      "from nmr_lite import viz, subdivision as schemes\nviz.plot_levels(x).view\nschemes.loop_beta(3)",
                      "import nmr_lite\nV = nmr_lite.refine(V, F)\nnmr_lite.metrics.psnr(0.1)\nnmr_lite.__version__",
-                     "import nmr_lite.topology as topo\ntopo.Level._fields\nimport numpy as np\nnp.mean(V)")
+                     "import nmr_lite.nmr.topology as topo\ntopo.Level._fields\nimport numpy as np\nnp.mean(V)")
     assert notebook_uses(path) == {
-        "nmr_lite.mesh.validate_mesh", "nmr_lite.mesh.MeshError", "nmr_lite.viewers.plot_levels",
-        "nmr_lite.subdivision.loop_beta", "nmr_lite.api.refine", "nmr_lite.metrics.psnr",
-        "nmr_lite.__version__", "nmr_lite.topology.Level"}
+        "nmr_lite.mesh.checks.validate_mesh", "nmr_lite.mesh.checks.MeshError", "nmr_lite.lessons.viewers.plot_levels",
+        "nmr_lite.baselines.subdivision.loop_beta", "nmr_lite.api.refine", "nmr_lite.evaluation.metrics.psnr",
+        "nmr_lite.__version__", "nmr_lite.nmr.topology.Level"}
 
 
 def test_a_name_the_package_lacks_is_an_error_naming_the_notebook(tmp_path):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from nmr_lite.descriptor import (
+from nmr_lite.nmr.descriptor import (
     half_flap_input,
     local_frames,
     ring_frames,
@@ -12,9 +12,9 @@ from nmr_lite.descriptor import (
     uniform_laplacian,
     vertex_features,
 )
-from nmr_lite.model import NMR
-from nmr_lite.operators import laplacian_operator, level_operators, sparse_matrix
-from nmr_lite.topology import midpoint_subdivide, subdivision_levels
+from nmr_lite.nmr.model import NMR
+from nmr_lite.nmr.operators import laplacian_operator, level_operators, sparse_matrix
+from nmr_lite.nmr.topology import midpoint_subdivide, subdivision_levels
 
 
 def test_sparse_product_and_its_gradient_equal_the_dense_ones():

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite.benchmark import find_pairs
+from nmr_lite.evaluation.benchmark import find_pairs
 from nmr_lite.cli import main
-from nmr_lite.data import COARSE_STYLES, load_training_set, make_placed_pairs
-from nmr_lite.datasets import _placed_pairs_job, make_real_data
-from nmr_lite.mesh_io import load_mesh, save_mesh
-from nmr_lite.mesh import MeshError
-from nmr_lite.real_meshes import (
+from nmr_lite.data.pairs import COARSE_STYLES, load_training_set, make_placed_pairs
+from nmr_lite.data.datasets import _placed_pairs_job, make_real_data
+from nmr_lite.mesh.io import load_mesh, save_mesh
+from nmr_lite.mesh.checks import MeshError
+from nmr_lite.data.real_meshes import (
     CGAL_DATA,
     HELD_OUT,
     SPLIT_COLUMNS,
@@ -105,7 +105,7 @@ def test_read_corpus_checks_every_mesh_and_says_why_it_skipped(source):
     assert why == {
         "small.off": "80 faces, fewer than the 200 a val mesh needs (twice its coarse face count)",
         "square.obj": f"{folder / 'square.obj'}:5: non-triangle face (4 corners); NMR refines triangle meshes only",
-        "stranger.off": "not in the split table (nmr_lite/real_split.csv)",
+        "stranger.off": "not in the split table (nmr_lite/data/real_split.csv)",
         "twins.off": "2 connected components; the corpus takes one-piece meshes",
     }, why
     V, F = load_mesh(folder / "ball.off")

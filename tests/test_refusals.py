@@ -24,21 +24,22 @@ import pytest
 import torch
 import trimesh
 
-from nmr_lite import benchmark, cli, refine
+from nmr_lite import cli, refine
+from nmr_lite.evaluation import benchmark
 from nmr_lite.api import (
     RefinementError,
     check_refinement_size,
     iter_refine,
     refinement_size,
 )
-from nmr_lite.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from nmr_lite.checkpoints.format import CheckpointError, load_checkpoint, save_checkpoint
 from nmr_lite.cli import main
-from nmr_lite.data import load_pair, make_training_set
-from nmr_lite.descriptor import local_frames, local_frames_explicit
-from nmr_lite.mesh import boundary_loops, MeshError, validate_mesh
-from nmr_lite.mesh_io import WriteError, load_mesh, save_mesh, stale_temporaries
-from nmr_lite.model import NMR
-from nmr_lite.subdivision import subdivide
+from nmr_lite.data.pairs import load_pair, make_training_set
+from nmr_lite.nmr.descriptor import local_frames, local_frames_explicit
+from nmr_lite.mesh.checks import boundary_loops, MeshError, validate_mesh
+from nmr_lite.mesh.io import WriteError, load_mesh, save_mesh, stale_temporaries
+from nmr_lite.nmr.model import NMR
+from nmr_lite.baselines.subdivision import subdivide
 from tests.fixtures import write_set  # the small ellipsoid pairs of the training tests
 
 ICO = trimesh.creation.icosphere(2)
@@ -134,7 +135,7 @@ def test_an_interrupted_write_leaves_the_old_file_and_the_next_write_removes_its
     before = open(old, "rb").read()
     script = textwrap.dedent(f"""
         import os, signal, numpy as np
-        from nmr_lite import mesh_io
+        from nmr_lite.mesh import io as mesh_io
         def die(fd):
             os.kill(os.getpid(), signal.SIGKILL)  # killed mid-write, before the rename
         mesh_io.os.fsync = die
@@ -545,7 +546,7 @@ def _ignores_sigint(pid):
 def test_ctrl_c_stops_the_worker_processes_without_their_tracebacks():
     script = textwrap.dedent("""
         import sys, time
-        from nmr_lite.datasets import _run_jobs
+        from nmr_lite.data.datasets import _run_jobs
         try:
             _run_jobs([(time.sleep, 60)] * 4, 2, "sleep")
         except KeyboardInterrupt:

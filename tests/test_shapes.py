@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite import shapes
-from nmr_lite.mesh import validate_mesh
+from nmr_lite.data import shapes
+from nmr_lite.mesh.checks import validate_mesh
 
 # coarse grids keep these fast; data_small uses the defaults (about 20,000 faces)
 FAST = {

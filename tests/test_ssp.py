@@ -12,9 +12,9 @@ import trimesh
 from benchmarks.bench_ssp import (
     flipped_fractions,  # what the benchmark prints, the fraction per level
 )
-from nmr_lite import datasets, ssp
-from nmr_lite.connectivity import half_edge_twins
-from nmr_lite.data import (
+from nmr_lite.data import datasets, ssp
+from nmr_lite.nmr.connectivity import half_edge_twins
+from nmr_lite.data.pairs import (
     coarse_mesh,
     face_counts,
     level_vertex_counts,
@@ -23,9 +23,9 @@ from nmr_lite.data import (
     make_placed_pairs,
     make_training_set,
 )
-from nmr_lite.mesh import boundary_loops, MeshError, normalize_unit_cube, validate_mesh
-from nmr_lite.mesh_io import load_mesh, save_mesh
-from nmr_lite.topology import subdivision_barycentric, subdivision_levels
+from nmr_lite.mesh.checks import boundary_loops, MeshError, normalize_unit_cube, validate_mesh
+from nmr_lite.mesh.io import load_mesh, save_mesh
+from nmr_lite.nmr.topology import subdivision_barycentric, subdivision_levels
 from tests.fixtures import OPEN_PATCHES, PATCH_LOOPS, rim_half_edges, wavy_cylinder
 
 

@@ -17,22 +17,21 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "nmr_lite"
 
 LAYERS = {
-    # ground floor: half-edges, losses, argument checks and the exercises' checking that need nothing of the package
-    "connectivity": 0, "loss": 0, "arguments": 0, "exercises": 0,
-    "topology": 1, "mesh": 1, "descriptor": 1, "domain": 1,
-    "operators": 2, "adaptive": 2, "pieces": 2, "mesh_io": 2, "metrics": 2, "ssp": 2, "shapes": 2, "figures": 2, "cad_parts": 2,
-    "subdivision": 3, "model": 3, "data": 3, "families": 3, "open_surfaces": 3, "viewers": 3, "real_meshes": 3,
-    "neural_subdivision": 4, "batches": 4, "datasets": 4, "explorer": 4,
-    "checkpoint": 5, "viz": 5,
-    "api": 6, "train_config": 6,
-    "benchmark": 7, "train": 7,
-    "ablations": 8, "exercises_mesh": 8, "exercises_network": 8, "exercises_refinement": 8,
+    "nmr.connectivity": 0, "nmr.loss": 0, "arguments": 0, "lessons.exercises": 0,
+    "nmr.topology": 1, "mesh.checks": 1, "nmr.descriptor": 1, "rules.domain": 1,
+    "nmr.operators": 2, "adaptive.red_green": 2, "rules.cad": 2, "mesh.io": 2, "evaluation.metrics": 2, "data.ssp": 2, "data.shapes": 2, "lessons.figures": 2, "data.cad_parts": 2,
+    "baselines.subdivision": 3, "nmr.model": 3, "data.pairs": 3, "data.families": 3, "data.open_surfaces": 3, "lessons.viewers": 3, "data.real_meshes": 3,
+    "baselines.neural_subdivision": 4, "data.batches": 4, "data.datasets": 4, "lessons.explorer": 4,
+    "checkpoints.format": 5, "lessons.viz": 5,
+    "api": 6, "training.config": 6,
+    "evaluation.benchmark": 7, "training.train": 7,
+    "training.ablations": 8, "lessons.exercises_mesh": 8, "lessons.exercises_network": 8, "lessons.exercises_refinement": 8,
     "cli": 9,
     "__init__": 10,
 }
 """Every module and its floor: a module may import only modules on lower floors."""
 
-GROUND_FLOOR = ("connectivity", "loss", "arguments", "exercises")
+GROUND_FLOOR = ("nmr.connectivity", "nmr.loss", "arguments", "lessons.exercises")
 
 MAX_CODE_LINES = 400
 """Lines of code a module may hold (docstrings, comments and blank lines not counted): one job per module."""
@@ -67,7 +66,8 @@ def test_code_lines_counts_code_only():
 
 
 def _modules():
-    return {p.stem: p for p in sorted(PACKAGE.glob("*.py"))}
+    """Every module of the package by its dotted name below ``nmr_lite`` (a subpackage's face as ``sub.__init__``)."""
+    return {".".join(p.relative_to(PACKAGE).with_suffix("").parts): p for p in sorted(PACKAGE.rglob("*.py"))}
 
 
 def _package_imports(tree):
@@ -76,14 +76,15 @@ def _package_imports(tree):
     out = []
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "nmr_lite":
-            parts = node.module.split(".")
-            names = [parts[1]] if len(parts) > 1 else [a.name for a in node.names]
+            module = node.module.partition(".")[2]
+            names = [module] if module and module not in SUBPACKAGES else [
+                ".".join(filter(None, (module, a.name))) for a in node.names]
             out += [(name, node.lineno, id(node) in top_level) for name in names]
         elif isinstance(node, ast.Import):
             for alias in node.names:
                 parts = alias.name.split(".")
                 if parts[0] == "nmr_lite":
-                    out.append((parts[1] if len(parts) > 1 else "__init__", node.lineno, id(node) in top_level))
+                    out.append((".".join(parts[1:]) or "__init__", node.lineno, id(node) in top_level))
     return out
 
 
@@ -95,8 +96,40 @@ def _graph():
     return graph
 
 
+SUBPACKAGES = ("nmr", "baselines", "rules", "adaptive", "mesh", "evaluation", "data", "checkpoints", "training", "lessons")
+"""The package's folders by job; each face (``__init__``) holds only a docstring."""
+
+
 def test_every_module_has_a_floor():
-    assert set(_modules()) == set(LAYERS), "place new modules in LAYERS (and remove deleted ones)"
+    faces = {f"{sub}.__init__" for sub in SUBPACKAGES}
+    assert set(_modules()) - faces == set(LAYERS), "place new modules in LAYERS (and remove deleted ones)"
+    assert {name.partition(".")[0] for name in LAYERS if "." in name} == set(SUBPACKAGES)
+
+
+@pytest.mark.parametrize("sub", SUBPACKAGES)
+def test_a_subpackage_face_holds_only_its_docstring(sub):
+    body = ast.parse((PACKAGE / sub / "__init__.py").read_text()).body
+    assert len(body) == 1 and isinstance(body[0].value, ast.Constant), f"nmr_lite/{sub}/__init__.py holds code"
+
+
+def test_the_papers_path_imports_nothing_outside_itself():
+    """``nmr_lite.nmr`` is the paper's method as published: it imports no other part of the package."""
+    problems = [f"nmr_lite.{name} imports nmr_lite.{target}" for name, imports in _graph().items()
+                if name.startswith("nmr.") for target, _, _ in imports if not target.startswith("nmr.")]
+    assert not problems, "\n".join(problems)
+
+
+@pytest.mark.parametrize("name", ["nmr.model", "baselines.neural_subdivision", "baselines.subdivision"])
+def test_the_networks_and_baselines_import_no_rule(name):
+    """The network as published and the baselines hold no rule: the rules are a layer above them."""
+    graph = _graph()
+    seen, todo = set(), [name]
+    while todo:  # everything the module imports, directly or not
+        for target, _, _ in graph[todo.pop()]:
+            if target not in seen:
+                seen.add(target)
+                todo.append(target)
+    assert not [t for t in seen if t.startswith("rules.")], f"nmr_lite.{name} reaches {sorted(seen)}"
 
 
 def test_imports_only_go_down_and_only_at_module_level():
@@ -104,11 +137,11 @@ def test_imports_only_go_down_and_only_at_module_level():
     for name, imports in _graph().items():
         for target, line, top in imports:
             if not top:
-                problems.append(f"nmr_lite/{name}.py:{line}: function-level import of nmr_lite.{target}")
+                problems.append(f"nmr_lite.{name}:{line}: function-level import of nmr_lite.{target}")
             if target not in LAYERS:
-                problems.append(f"nmr_lite/{name}.py:{line}: imports unknown nmr_lite.{target}")
+                problems.append(f"nmr_lite.{name}:{line}: imports unknown nmr_lite.{target}")
             elif LAYERS[target] >= LAYERS[name]:
-                problems.append(f"nmr_lite/{name}.py:{line}: imports nmr_lite.{target} from floor {LAYERS[name]} "
+                problems.append(f"nmr_lite.{name}:{line}: imports nmr_lite.{target} from floor {LAYERS[name]} "
                                 f"(it is on floor {LAYERS[target]})")
     assert not problems, "\n".join(problems)
 
@@ -152,12 +185,12 @@ def test_import_graph_is_acyclic():
 def test_ground_floor_imports_nothing_of_the_package():
     graph = _graph()
     for name in GROUND_FLOOR:
-        assert not graph[name], f"nmr_lite/{name}.py imports {[t for t, _, _ in graph[name]]}"
+        assert not graph[name], f"nmr_lite.{name} imports {[t for t, _, _ in graph[name]]}"
 
 
 @pytest.mark.parametrize("name", sorted(LAYERS))
 def test_module_is_short_and_plain(name):
-    path = PACKAGE / f"{name}.py"
+    path = _modules()[name]
     text = path.read_text()
     assert code_lines(text) <= MAX_CODE_LINES, f"{path.name} has {code_lines(text)} lines of code"
     tree = ast.parse(text)
@@ -169,8 +202,8 @@ def test_module_is_short_and_plain(name):
 
 
 ENVIRONMENT_READ = {
-    "checkpoint": {"NMR_LITE_AUTHORS_RELEASE"},  # where the authors' release lies (AUTHORS_RELEASE_ENV)
-    "train": {"WORLD_SIZE", "LOCAL_RANK"},  # torchrun's
+    "checkpoints.format": {"NMR_LITE_AUTHORS_RELEASE"},  # where the authors' release lies (AUTHORS_RELEASE_ENV)
+    "training.train": {"WORLD_SIZE", "LOCAL_RANK"},  # torchrun's
     "cli": {"RANK"},  # torchrun's: only rank 0 prints
 }
 """Every environment variable the library reads, by module."""
@@ -243,8 +276,8 @@ def test_the_library_reads_its_environment_variables_only_and_writes_none():
         read, written, other = environment_access(path.read_text())
         if read:
             reads[name] = read
-        problems += [f"nmr_lite/{name}.py:{line}: writes the environment" for line in written]
-        problems += [f"nmr_lite/{name}.py:{line}: uses os.environ other than by reading a name" for line in other]
+        problems += [f"nmr_lite.{name}:{line}: writes the environment" for line in written]
+        problems += [f"nmr_lite.{name}:{line}: uses os.environ other than by reading a name" for line in other]
     assert not problems, "\n".join(problems)
     assert reads == ENVIRONMENT_READ
 

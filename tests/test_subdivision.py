@@ -8,10 +8,10 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from nmr_lite.cli import main
-from nmr_lite.connectivity import edge_topology, opposite_vertex_dict, vertex_valence
-from nmr_lite.mesh import boundary_loops, validate_mesh
-from nmr_lite.mesh_io import load_mesh, save_mesh
-from nmr_lite.subdivision import (
+from nmr_lite.nmr.connectivity import edge_topology, opposite_vertex_dict, vertex_valence
+from nmr_lite.mesh.checks import boundary_loops, validate_mesh
+from nmr_lite.mesh.io import load_mesh, save_mesh
+from nmr_lite.baselines.subdivision import (
     SCHEMES,
     butterfly_subdivide,
     butterfly_subdivide_explicit,
@@ -23,7 +23,7 @@ from nmr_lite.subdivision import (
     modified_butterfly_weights,
     subdivide,
 )
-from nmr_lite.topology import midpoint_subdivide
+from nmr_lite.nmr.topology import midpoint_subdivide
 from tests.fixtures import fan, SQUARE
 
 TWINS = {

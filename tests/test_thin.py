@@ -47,13 +47,13 @@ from benchmarks.bench_thin import (
     pillow,
 )
 from nmr_lite.api import refine
-from nmr_lite.checkpoint import PRETRAINED, load_checkpoint, warm_start
-from nmr_lite.connectivity import edge_rows, edge_topology
-from nmr_lite.domain import FilterDomain, checked_domain, extend_filter
-from nmr_lite.mesh_io import load_mesh
-from nmr_lite.model import NMR, Refined
-from nmr_lite.neural_subdivision import NeuralSubdivision
-from nmr_lite.pieces import (
+from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint, warm_start
+from nmr_lite.nmr.connectivity import edge_rows, edge_topology
+from nmr_lite.rules.domain import FilterDomain, checked_domain, extend_filter
+from nmr_lite.mesh.io import load_mesh
+from nmr_lite.nmr.model import NMR, Refined
+from nmr_lite.baselines.neural_subdivision import NeuralSubdivision
+from nmr_lite.rules.cad import (
     FACET,
     FLAT,
     FREE,
@@ -64,7 +64,7 @@ from nmr_lite.pieces import (
     planar_pieces,
     planar_pieces_explicit,
 )
-from nmr_lite.topology import subdivision_levels
+from nmr_lite.nmr.topology import subdivision_levels
 
 MODELS = list(PRETRAINED)
 DATA = Path(__file__).resolve().parents[1] / "data_small" / "test"

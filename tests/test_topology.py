@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from nmr_lite.connectivity import edge_topology, half_edge_twins, half_flaps, half_flaps_explicit, vertex_valence
-from nmr_lite.mesh import boundary_loops, validate_mesh
-from nmr_lite.topology import (
+from nmr_lite.nmr.connectivity import edge_topology, half_edge_twins, half_flaps, half_flaps_explicit, vertex_valence
+from nmr_lite.mesh.checks import boundary_loops, validate_mesh
+from nmr_lite.nmr.topology import (
     midpoint_subdivide,
     midpoint_subdivide_explicit,
     new_vertex_half_flaps,

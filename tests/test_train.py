@@ -12,16 +12,16 @@ import torch.multiprocessing as mp
 import trimesh
 
 from nmr_lite import load_checkpoint, save_mesh
-from nmr_lite.ablations import run_ablations, variant_config
+from nmr_lite.training.ablations import run_ablations, variant_config
 from nmr_lite.arguments import ArgumentError
-from nmr_lite.checkpoint import CheckpointError, training_epochs
+from nmr_lite.checkpoints.format import CheckpointError, training_epochs
 from nmr_lite.cli import main
-from nmr_lite.data import load_pair, save_pair
-from nmr_lite.mesh import MeshError
-from nmr_lite.topology import midpoint_subdivide, subdivision_levels
-from nmr_lite.train import epoch_order, train
-from nmr_lite.train_config import TrainConfig, build_model, quick_config
-from nmr_lite.viz import plot_history
+from nmr_lite.data.pairs import load_pair, save_pair
+from nmr_lite.mesh.checks import MeshError
+from nmr_lite.nmr.topology import midpoint_subdivide, subdivision_levels
+from nmr_lite.training.train import epoch_order, train
+from nmr_lite.training.config import TrainConfig, build_model, quick_config
+from nmr_lite.lessons.viz import plot_history
 from tests.fixtures import ellipsoid_pair, write_set
 
 matplotlib.use("Agg")
@@ -243,7 +243,7 @@ def _run_ddp(data, out, **overrides):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     # spawn, as torchrun starts fresh processes: a forked child can hang in a thread pool (OpenMP, the sparse
-    # products of nmr_lite.operators) that the parent had started
+    # products of nmr_lite.nmr.operators) that the parent had started
     mp.start_processes(_ddp_worker, args=(port, data, out, overrides), nprocs=2, start_method="spawn")
     return [torch.load(out / f"rank{r}.pt", weights_only=True) for r in range(2)]
 

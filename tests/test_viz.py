@@ -10,11 +10,11 @@ import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from nmr_lite import explorer, viewers, viz
-from nmr_lite.connectivity import edge_topology
-from nmr_lite.metrics import vertex_distances
-from nmr_lite.subdivision import subdivide
-from nmr_lite.topology import midpoint_subdivide
+from nmr_lite.lessons import explorer, viewers, viz
+from nmr_lite.nmr.connectivity import edge_topology
+from nmr_lite.evaluation.metrics import vertex_distances
+from nmr_lite.baselines.subdivision import subdivide
+from nmr_lite.nmr.topology import midpoint_subdivide
 
 matplotlib.use("Agg")
 

@@ -1,4 +1,4 @@
-"""Real-browser check: ``nmr_lite.viz.plot`` draws a 3D view in JupyterLab (marker ``browser``; see conftest.py).
+"""Real-browser check: ``nmr_lite.lessons.viz.plot`` draws a 3D view in JupyterLab (marker ``browser``; see conftest.py).
 
 JupyterLab serves a temporary folder holding a one-cell notebook that plots an
 icosphere; headless Chromium runs all cells, waits for the pythreejs canvas and
@@ -19,7 +19,7 @@ pytestmark = pytest.mark.browser
 
 CELL = """\
 import trimesh
-from nmr_lite import viz
+from nmr_lite.lessons import viz
 sphere = trimesh.creation.icosphere(2)
 viz.plot(sphere.vertices, sphere.faces, c=sphere.vertices[:, 1], wireframe=True, backend="pythreejs")"""
 

@@ -7,7 +7,7 @@ the test runs all cells through JupyterLab's "Run All" and checks that
 
 * no cell output holds an error, and no widget failed to display;
 * every 3D canvas (pythreejs) is drawn and not blank;
-* in every linked viewer (``nmr_lite.viz.explore``, DOM class ``nmr-explorer``)
+* in every linked viewer (``nmr_lite.lessons.viz.explore``, DOM class ``nmr-explorer``)
   orbiting the first view turns its neighbours, dragging a slider changes the
   canvases, and changing a dropdown (a view's method picker, else the colour
   picker) changes them; the time from releasing the level slider onto the

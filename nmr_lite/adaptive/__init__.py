@@ -1,0 +1,1 @@
+"""Adaptive refinement: conforming red-green refinement and where to refine."""

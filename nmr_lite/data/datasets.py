@@ -1,0 +1,545 @@
+"""The recipes of the datasets: the repository's small one, ``data_small/``, and the real-mesh one.
+
+:func:`make_data_small` (``nmr-lite make-data data_small``): procedural
+shapes (:mod:`nmr_lite.data.shapes`, :mod:`nmr_lite.data.families`) made into SSP
+training pairs (:mod:`nmr_lite.data.pairs`) and test meshes. :func:`make_real_data`
+(``nmr-lite make-data OUT --source PATH``): the same from the real meshes of
+:mod:`nmr_lite.data.real_meshes`, in both coarse-vertex placements, with test
+inputs in every decimation style. Both run in a process pool and are
+deterministic: the same command writes the same arrays. Every file is
+claimed by exclusive creation once the folder was checked: of two runs
+writing into one folder, one fails where the other wrote.
+"""
+
+import contextlib
+import csv
+import io
+import multiprocessing
+import signal
+import warnings
+import zlib
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from nmr_lite.arguments import check_bool, check_int, check_path, check_paths, check_str
+from nmr_lite.data.cad_parts import CAD_PARTS, TRAINING_SEGMENTS, cad_pair, solid_pair, training_part
+from nmr_lite.data.pairs import (
+    COARSE_STYLES,
+    PLACEMENTS,
+    TrainingPair,
+    coarse_mesh,
+    face_counts,
+    make_pair,
+    make_placed_pairs,
+    projected_ground_truth,
+    save_pair,
+)
+from nmr_lite.data.families import FAMILIES
+from nmr_lite.mesh.checks import MeshError, denormalize, normalize_unit_cube
+from nmr_lite.mesh.io import atomic_write, claim_output_folder, save_mesh
+from nmr_lite.data.open_surfaces import OPEN_FAMILIES, OPEN_TEST_SHAPES
+from nmr_lite.data.real_meshes import read_corpus, read_split
+from nmr_lite.data.shapes import POSES, SHAPES, TEST_SHAPES, fish
+
+STYLE_SETS = {
+    "part_train": [("part", 0, 6)],
+    "part_val": [("part", 0, 2)],
+    "mix_train": [("part", 1, 2), ("part", 2, 2), ("part", 3, 2), ("vase", 0, 2), ("vase", 1, 2), ("worm", 0, 2),
+                  ("worm", 1, 2)],
+    "mix_val": [("part", 4, 1), ("worm", 2, 1)],
+}
+"""The training shapes of the style models: folder -> ``(family, seed, pairs)``.
+
+``part_*``: one mechanical part (:func:`nmr_lite.data.families.part` 0), the
+training shape of ``nmr-part``; ``mix_*``: other parts and organic shapes
+that ``nmr-mix`` trains on beside the fish and part 0 (``docs/results.md``,
+"Refinement styles").
+"""
+
+OPEN_SETS = {
+    "open_train": [("open_fish", 0, 2), ("open_fish", 1, 1), ("shell", 0, 2), ("shell", 1, 1), ("tube", 0, 2),
+                   ("tube", 1, 1), ("heightfield", 0, 2), ("heightfield", 1, 1)],
+    "open_val": [("open_fish", 2, 1), ("tube", 2, 1), ("heightfield", 2, 1)],
+}
+"""Training shapes with boundary: folder -> ``(family, seed, pairs)`` of
+:data:`nmr_lite.data.open_surfaces.OPEN_FAMILIES`; the validation seeds are held out."""
+
+SETS = {
+    "fish": ("fish_fine.ply", "fish_train/*.npz", "fish_val/*.npz"),
+    "test": ("test/*.ply",),
+    "poses": ("poses/*.ply",),
+    "styles": tuple(f"{folder}/*.npz" for folder in STYLE_SETS),
+    "open": (*(f"{folder}/*.npz" for folder in OPEN_SETS), "test_open/*.ply"),
+    "cad": ("test_cad/*.ply",),
+    "cad_pairs": ("cad_train/*.npz", "cad_val/*.npz"),
+}
+"""The parts of the dataset :func:`make_data_small` can make, and what each writes (globs under its folder)."""
+
+DATA_SMALL_SETS = tuple(name for name in SETS if name != "cad_pairs")
+"""The parts ``data_small/`` holds: all but ``cad_pairs``, the CAD training pairs, which are made where they are trained."""
+
+CAD_PAIRS = {"cad_train": (0, 24), "cad_val": (100, 6)}
+"""The CAD training pairs: folder -> (first seed, count) of :func:`nmr_lite.data.cad_parts.training_part`."""
+
+DATASET_FILES = tuple(pattern for name in DATA_SMALL_SETS for pattern in SETS[name])
+"""What ``data_small/`` holds, as glob patterns under its folder."""
+
+
+def _pair_job(job):
+    """Worker: one training pair (module level so that a process pool can run it)."""
+    V, F, path, n_faces, levels, seed = job
+    save_pair(path, make_pair(V, F, n_faces, levels, seed=seed, name=Path(path).stem, progress=False), overwrite=False)
+    return path
+
+
+def _test_shape_job(job):
+    """Worker: an unseen test shape's fine mesh (``make(fine_faces)``) and coarse input, as binary PLY."""
+    make, name, folder, fine_faces, n_faces, seed = job
+    V, F = make(fine_faces)
+    Vc, Fc, Vn = coarse_mesh(V, F, n_faces, seed)
+    save_mesh(Path(folder) / f"{name}_coarse.ply", Vc, Fc, overwrite=False)
+    save_mesh(Path(folder) / f"{name}_gt.ply", Vn, F, overwrite=False)
+    return name
+
+
+def _cad_part_job(job):
+    """Worker: a CAD test part (:func:`nmr_lite.data.cad_parts.cad_pair`), its coarse input and ground truth as PLY."""
+    name, folder = job
+    Vc, Fc, Vg, Fg = cad_pair(name)
+    save_mesh(Path(folder) / f"{name}_coarse.ply", Vc, Fc, overwrite=False)
+    save_mesh(Path(folder) / f"{name}_gt.ply", Vg, Fg, overwrite=False)
+    return name
+
+
+def _cad_training_pair_job(job):
+    """Worker: a CAD training pair of seed ``seed``: the part at its coarse segments, the truth projected on it at 256.
+
+    The coarse segments are drawn from ``seed`` in :data:`nmr_lite.data.cad_parts.TRAINING_SEGMENTS`.
+    """
+    seed, levels, path = job
+    build = training_part(seed)
+    segments = int(np.random.default_rng(seed).integers(TRAINING_SEGMENTS[0], TRAINING_SEGMENTS[1] + 1))
+    Vc, Fc, Vg, Fg = solid_pair(build, f"CAD training part {seed}", segments)
+    gt = projected_ground_truth(Vc, Fc, Vg, Fg, levels)
+    save_pair(path, TrainingPair(f"cad_{seed:03d}", Vc, Fc, gt, levels), overwrite=False)
+    return seed
+
+
+def _fine_shape_job(job):
+    """Worker: the fine mesh of one training shape of a family, ``make(seed, **kwargs)``."""
+    make, seed, kwargs = job
+    return make(seed, **kwargs)
+
+
+def _family_pair_jobs(out, folders, families, rng, faces, levels, seed, workers, **fine):
+    """Make the fine shapes of ``folders`` (folder -> ``(family, seed, pairs)``); the jobs of their pairs, their counts.
+
+    Pairs ``out/FOLDER/FAMILYSEED_NNN.npz`` of ``faces * (1 +- 0.2)`` coarse
+    faces (drawn from ``rng``), decimation seeds ``seed + k`` (``seed + 100 + k``
+    in ``*_val`` folders); ``fine``: the keyword arguments of ``families[family]``.
+    """
+    shapes = sorted({(family, number) for entries in folders.values() for family, number, _ in entries})
+    made = dict(zip(shapes, _run_jobs([(_fine_shape_job, (families[family], number, fine)) for family, number in shapes],
+                                      workers, "fine shapes")))
+    jobs = []
+    for folder, entries in folders.items():
+        (out / folder).mkdir(parents=True, exist_ok=True)
+        first = seed + 100 if folder.endswith("_val") else seed
+        for family, number, count in entries:
+            sizes = face_counts(faces, 0.2, count, rng)
+            for k in range(count):
+                path = out / folder / f"{family}{number}_{first + k:03d}.npz"
+                jobs.append((_pair_job, (*made[family, number], path, int(sizes[k]), levels, first + k)))
+    return jobs, {folder: sum(count for _, _, count in entries) for folder, entries in folders.items()}
+
+
+def _pose_job(job):
+    """Worker: one held-out coarse fish, posed and edited with its fine fish (paper Figs. 9, 10)."""
+    V, F, folder, n_faces, seed = job
+    Vc, Fc, _ = coarse_mesh(V, F, n_faces, seed)
+    _, offset, scale = normalize_unit_cube(V, authors=True)  # as data_small was made
+    Vc = denormalize(Vc, offset, scale)  # back to the fish's own frame, where the poses are defined
+    for name, pose in {"fish_rest": lambda P: P, **POSES}.items():
+        gt = pose(V)
+        Vn, offset, scale = normalize_unit_cube(gt, authors=True)
+        save_mesh(Path(folder) / f"{name}_coarse.ply", (pose(Vc) - offset.astype(np.float64)) / float(scale), Fc,
+                  overwrite=False)
+        save_mesh(Path(folder) / f"{name}_gt.ply", Vn, F, overwrite=False)
+    return "poses"
+
+
+def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, fish_faces=140000,
+                    fish_spacing=0.0045, style_faces=320, style_fine_faces=50000, style_spacing=0.01,
+                    open_fine_faces=40000, sets=DATA_SMALL_SETS, workers=2, seed=0, overwrite=False):
+    """Build the repository's small dataset (``nmr-lite make-data data_small``).
+
+    Layout under ``out_dir``:
+
+    * ``fish_fine.ply``: the procedural training fish
+      (:func:`nmr_lite.data.shapes.fish` of ``fish_faces``, grid step ``fish_spacing``:
+      131,196 faces by default, four times level 3 of a 500-face input, so
+      that the level-3 ground truth samples it below its own resolution), in
+      the fish's own frame (not normalised), binary PLY with float64
+      coordinates (:func:`nmr_lite.mesh.io.save_mesh`; it reads back bit for bit).
+    * ``fish_train/fish_NNN.npz``: ``n_train`` SSP pairs, random decimations
+      (seeds ``seed + k``) to ``n_faces * (1 +- 0.2)`` faces (400-600 by
+      default), ground truth of levels 1..``levels``.
+    * ``fish_val/fish_NNN.npz``: ``n_val`` more with seeds from ``seed + 100``.
+    * ``test/NAME_coarse.ply``, ``test/NAME_gt.ply``: every unseen shape of
+      :data:`nmr_lite.data.shapes.TEST_SHAPES`, coarse input (``n_faces``) and fine
+      truth, binary PLY.
+    * ``poses/NAME_coarse.ply``, ``poses/NAME_gt.ply``: one held-out coarse fish
+      (seed ``seed + 1000``) at rest and under :data:`nmr_lite.data.shapes.POSES`,
+      the same map applied to the coarse and the fine fish; this fish is
+      ``fish(fine_faces)`` at the default grid step, not the training fish.
+    * ``part_train/``, ``part_val/``, ``mix_train/``, ``mix_val/``: the
+      style sets of :data:`STYLE_SETS`, pairs
+      ``FAMILYSEED_NNN.npz`` of coarse meshes of ``style_faces * (1 +- 0.2)``
+      faces (256-384 by default) decimated from fine shapes of about
+      ``style_fine_faces`` faces (:data:`nmr_lite.data.families.FAMILIES` at grid
+      step ``style_spacing``); decimation seeds ``seed + k`` in the training
+      folders, ``seed + 100 + k`` in the validation ones.
+    * ``open_train/``, ``open_val/``: the open sets of :data:`OPEN_SETS`
+      (meshes with boundary), pairs made as the style sets' but
+      from fine shapes of about ``open_fine_faces`` faces
+      (:data:`nmr_lite.data.open_surfaces.OPEN_FAMILIES`).
+    * ``test_open/NAME_coarse.ply``, ``test_open/NAME_gt.ply``: every unseen open
+      shape of :data:`nmr_lite.data.open_surfaces.OPEN_TEST_SHAPES`, made as ``test/``.
+    * ``test_cad/NAME_coarse.ply``, ``test_cad/NAME_gt.ply``: every CAD part of
+      :data:`nmr_lite.data.cad_parts.CAD_PARTS`, tessellated as CAD exporters do, with
+      14 segments to a circle (the input) and 256 (the ground truth): no SSP,
+      no decimation (:func:`nmr_lite.data.cad_parts.cad_pair`; needs manifold3d).
+    * ``cad_train/cad_NNN.npz``, ``cad_val/cad_NNN.npz`` (``cad_pairs``, not in
+      ``data_small`` and not made unless asked for): training pairs of the
+      random parts of :func:`nmr_lite.data.cad_parts.training_part` (seeds of
+      :data:`CAD_PAIRS`), the coarse mesh the part at 10-24 segments, the
+      ground truth of levels 1..``levels`` the closest point on the part at
+      256 (:func:`nmr_lite.data.pairs.projected_ground_truth`), in the fine part's
+      unit cube.
+
+    Every file but ``fish_fine.ply`` is in its fine mesh's unit cube, computed
+    as the authors' code does (float32, ``normalize_unit_cube(..., authors=True)``).
+    The run is deterministic.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+    n_train, n_val : int
+    n_faces : int
+        Coarse face count (training pairs spread it by +-20%).
+    levels : int
+    fine_faces : int
+        Face count of the fine test shapes and of the posed fish.
+    fish_faces : int
+        Face count asked of the fine training fish.
+    fish_spacing : float
+        Its marching-cubes grid step (see :func:`nmr_lite.data.shapes.fish`).
+    style_faces, style_fine_faces : int
+        Coarse and fine face counts of the style sets.
+    style_spacing : float
+        Marching-cubes grid step of their fine shapes.
+    open_fine_faces : int
+        Face count of the fine shapes of the open sets (their coarse meshes have ``style_faces``).
+    sets : sequence of str
+        Which parts of the dataset to make (keys of :data:`SETS`: ``fish``,
+        ``test``, ``poses``, ``styles``, ``open``, ``cad``, ``cad_pairs``; by default
+        :data:`DATA_SMALL_SETS`, all but ``cad_pairs``). Only their files
+        are checked against ``overwrite``.
+    workers : int
+        Processes to run the jobs on (results do not depend on it).
+    seed : int
+    overwrite : bool
+        Replace an earlier dataset in ``out_dir`` (its meshes and pairs; other
+        files such as a README stay); without it an earlier one is an error.
+
+    Returns
+    -------
+    dict
+        Counts of what was written, e.g. ``{"train": ..., "val": ..., "test": ...,
+        "poses": ..., "part_train": ..., ...}`` (the sets made).
+
+    Raises
+    ------
+    ValueError
+        For an unknown set, or if ``out_dir`` already holds files of the sets
+        asked for (:data:`SETS`) and ``overwrite`` is False; checked before any work.
+
+    Examples
+    --------
+    Building it takes 15-20 minutes on two cores (and about 10 GB of memory for
+    the fine fish's marching cubes); refusing to mix with an earlier one does not:
+
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> _ = (folder / "fish_fine.ply").write_bytes(b"")
+    >>> make_data_small(folder)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: ...: already holds 1 file(s) this would replace (fish_fine.ply); pass --overwrite ...
+    """
+    unknown = sorted(set(sets) - set(SETS))
+    if unknown:
+        raise ValueError(f"unknown dataset part(s) {', '.join(unknown)}; choose from {', '.join(SETS)}")
+    out = Path(out_dir)
+    claim_output_folder(out, [pattern for name in sets for pattern in SETS[name]], overwrite)
+    jobs, counts = [], {}
+    if "fish" in sets:
+        for sub in ("fish_train", "fish_val"):
+            (out / sub).mkdir(parents=True, exist_ok=True)
+        V, F = fish(fish_faces, spacing=fish_spacing)
+        save_mesh(out / "fish_fine.ply", V, F, overwrite=False)
+        rng = np.random.default_rng(seed)
+        for folder, count, first in (("fish_train", n_train, seed), ("fish_val", n_val, seed + 100)):
+            faces = face_counts(n_faces, 0.2, count, rng)
+            for k in range(count):
+                path = out / folder / f"fish_{first + k:03d}.npz"
+                jobs.append((_pair_job, (V, F, path, int(faces[k]), levels, first + k)))
+        counts.update(train=n_train, val=n_val)
+    if "poses" in sets:
+        (out / "poses").mkdir(parents=True, exist_ok=True)
+        jobs.append((_pose_job, (*fish(fine_faces), out / "poses", n_faces, seed + 1000)))  # not the training fish
+        counts["poses"] = 1 + len(POSES)
+    if "test" in sets:
+        (out / "test").mkdir(parents=True, exist_ok=True)
+        jobs += [(_test_shape_job, (SHAPES[name], name, out / "test", fine_faces, n_faces, seed))
+                 for name in TEST_SHAPES]
+        counts["test"] = len(TEST_SHAPES)
+    if "styles" in sets:
+        more, made = _family_pair_jobs(out, STYLE_SETS, FAMILIES, np.random.default_rng(seed + 2000), style_faces,
+                                       levels, seed, workers, n_faces=style_fine_faces, spacing=style_spacing)
+        jobs, counts = jobs + more, {**counts, **made}
+    if "open" in sets:
+        more, made = _family_pair_jobs(out, OPEN_SETS, OPEN_FAMILIES, np.random.default_rng(seed + 3000), style_faces,
+                                       levels, seed, workers, n_faces=open_fine_faces)
+        jobs, counts = jobs + more, {**counts, **made}
+        (out / "test_open").mkdir(parents=True, exist_ok=True)
+        jobs += [(_test_shape_job, (make, name, out / "test_open", fine_faces, n_faces, seed))
+                 for name, make in OPEN_TEST_SHAPES.items()]
+        counts["test_open"] = len(OPEN_TEST_SHAPES)
+    if "cad" in sets:
+        (out / "test_cad").mkdir(parents=True, exist_ok=True)
+        jobs += [(_cad_part_job, (name, out / "test_cad")) for name in CAD_PARTS]
+        counts["test_cad"] = len(CAD_PARTS)
+    if "cad_pairs" in sets:
+        for folder, (first, count) in CAD_PAIRS.items():
+            (out / folder).mkdir(parents=True, exist_ok=True)
+            jobs += [(_cad_training_pair_job, (first + k, levels, out / folder / f"cad_{first + k:03d}.npz"))
+                     for k in range(count)]
+            counts[folder] = count
+    _run_jobs(jobs, workers, "make-data")
+    return counts
+
+
+REAL_SETS = {
+    "real_pairs": ("real_train/*.npz", "real_val/*.npz", "real_open_train/*.npz", "real_open_val/*.npz",
+                   "real_pairs.csv"),
+    "real_test": ("real_test_*/*.ply", "real_test.csv"),
+}
+"""The parts of the real-mesh dataset :func:`make_real_data` can make, and what each writes (globs under its folder)."""
+
+
+MAX_MISS = 0.02
+"""How far (a fraction of the face count asked for) a real mesh's decimation may stop from it; farther, it is skipped."""
+
+
+def _decimated_pairs(V, F, n_faces, levels, seed, placements, name):
+    """:func:`nmr_lite.data.pairs.make_placed_pairs` within :data:`MAX_MISS`, its early-stop warning left to the MeshError."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="decimation stopped")
+        return make_placed_pairs(V, F, n_faces, levels, seed=seed, name=name, progress=False, placements=placements,
+                                 max_miss=MAX_MISS)
+
+
+def _placed_pairs_job(job):
+    """Worker: the pairs of one decimation of a real mesh, one per placement, as ``NAME_PLACEMENT_SEED.npz``.
+
+    Returns ``(mesh, why)`` if the decimation stopped short (nothing written), else nothing.
+    """
+    V, F, folder, name, n_faces, levels, seed, placements = job
+    try:
+        pairs = _decimated_pairs(V, F, n_faces, levels, seed, placements, f"{name} (seed {seed})")
+    except MeshError as exc:
+        return [(f"{name} (seed {seed})", str(exc).split(": ", 1)[1] + "; no pair of this decimation is written")]
+    for placement, pair in pairs.items():
+        save_pair(Path(folder) / f"{name}_{placement}_{seed:03d}.npz", pair._replace(name=f"{name}_{placement}"),
+                  overwrite=False)
+    return []
+
+
+def _real_test_job(job):
+    """Worker: a real test mesh's coarse inputs, one per style in ``folders`` (style -> folder).
+
+    Written for every style or, if one decimator fails or misses the face
+    count by more than :data:`MAX_MISS`, for none (the styles' means stay
+    comparable); returns ``(mesh, why)`` for each failure.
+    """
+    V, F, name, folders, n_faces, seed = job
+    coarse, failed = {}, []
+    placed = [style for style in folders if style in PLACEMENTS]  # the SSP styles share one decimation
+    if placed:
+        try:
+            pairs = _decimated_pairs(V, F, n_faces, 0, seed, placed, name)
+            coarse.update({style: (pair.V.astype(np.float64), pair.F) for style, pair in pairs.items()})
+        except MeshError as exc:
+            failed += [(f"{name} ({style})", str(exc).split(": ", 1)[1]) for style in placed]
+    for style in [style for style in folders if style not in placed]:
+        try:
+            coarse[style] = coarse_mesh(V, F, n_faces, style=style)[:2]  # refused beyond 2% of n_faces
+        except MeshError as exc:
+            failed.append((f"{name} ({style})", str(exc)))
+    if failed:
+        return [(where, f"{why}; no test input of this mesh is written") for where, why in failed]
+    Vn = normalize_unit_cube(V, authors=True)[0].astype(np.float64)  # as coarse_mesh's
+    for style, (Vc, Fc) in coarse.items():
+        save_mesh(Path(folders[style]) / f"{name}_coarse.ply", Vc, Fc, overwrite=False)
+        save_mesh(Path(folders[style]) / f"{name}_gt.ply", Vn, F, overwrite=False)
+    return []
+
+
+def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, levels=3, placements=PLACEMENTS,
+                   styles=COARSE_STYLES, sets=tuple(REAL_SETS), split=None, workers=2, seed=0, overwrite=False):
+    """Build the real-mesh dataset from installed meshes (``nmr-lite make-data OUT --source PATH``).
+
+    The meshes of ``sources`` are read, checked and split by
+    :func:`nmr_lite.data.real_meshes.read_corpus` (the split:
+    ``nmr_lite/data/real_split.csv``); a training or validation mesh needs twice
+    ``n_faces`` faces, a test mesh twice ``test_faces``. Layout under ``out_dir``:
+
+    * ``real_train/``, ``real_val/`` (closed meshes), ``real_open_train/``,
+      ``real_open_val/`` (meshes with boundary): ``pairs`` SSP decimations
+      of every mesh of the set to ``n_faces * (1 +- 0.2)`` faces (seeds
+      ``seed + k``, ``seed + 100 + k`` for validation), each written once per
+      placement as ``NAME_PLACEMENT_SEED.npz`` (:data:`nmr_lite.data.pairs.PLACEMENTS`:
+      the same ground truth, the coarse vertices on the surface or at SSP's
+      quadric optimum). A decimation that stops short of its face count by
+      more than :data:`MAX_MISS` (SSP finds no collapse that passes its
+      checks) is skipped, and said so, before its ground truth is mapped.
+    * ``real_test_STYLE/`` and ``real_test_open_STYLE/``, for every style of
+      ``styles`` (:data:`nmr_lite.data.pairs.COARSE_STYLES`): ``NAME_coarse.ply``,
+      a ``test_faces``-face input decimated in that style (SSP seed
+      ``seed + 1000``; the SSP styles share one decimation), and
+      ``NAME_gt.ply``, the whole real mesh: a benchmark folder for
+      ``nmr-lite eval`` (P2F needs no correspondence).
+    * ``real_pairs.csv``, ``real_test.csv``: every mesh file read, where it
+      was read, and its set (the part's sets) or why it was skipped.
+
+    Everything is in its real mesh's unit cube (``normalize_unit_cube(...,
+    authors=True)``, as ``data_small``).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+    sources : list of str or Path
+        Folders and ``.tar.gz`` archives of meshes
+        (:func:`nmr_lite.data.real_meshes.default_sources`: those installed).
+    n_faces, test_faces : int
+        Coarse face counts of the pairs (spread by +-20%) and of the test inputs.
+    pairs : int
+        Decimations per training and validation mesh.
+    levels : int
+    placements : sequence of str
+        Of the pairs.
+    styles : sequence of str
+        Of the test inputs.
+    sets : sequence of str
+        Keys of :data:`REAL_SETS`: ``real_pairs``, ``real_test``.
+    split : str or Path, optional
+        A split table of your own, laid out as ``nmr_lite/data/real_split.csv``
+        (the default), read with :func:`nmr_lite.data.real_meshes.read_split`.
+    workers : int
+    seed : int
+    overwrite : bool
+        Replace an earlier dataset of the same parts in ``out_dir``.
+
+    Returns
+    -------
+    counts : dict
+        Files written per folder (pairs, or test meshes).
+    skipped : list of (str, str)
+        ``(mesh, why)`` for every mesh file or test input not made.
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        For an argument of the wrong type or out of range (an unknown set,
+        placement or style); checked before any work.
+    ValueError
+        For a bad split table, or an earlier dataset in ``out_dir`` without
+        ``overwrite``; checked before any work.
+    FileNotFoundError
+        For a source that is neither a folder nor a tar archive.
+
+    Examples
+    --------
+    A source without a mesh it can use makes nothing, and says why:
+
+    >>> import tempfile, trimesh
+    >>> source, out = Path(tempfile.mkdtemp()), Path(tempfile.mkdtemp())
+    >>> _ = trimesh.creation.icosphere(2).export(source / "ball.off")
+    >>> counts, skipped = make_real_data(out, [source], workers=1)
+    >>> counts, [why for _, why in skipped]
+    ({}, ['320 faces, fewer than any set of the corpus needs (1000)'])
+    """
+    sources = check_paths("sources", sources)
+    sources = sources if isinstance(sources, list) else [sources]
+    n_faces, test_faces = check_int("n_faces", n_faces, minimum=4), check_int("test_faces", test_faces, minimum=4)
+    pairs, levels = check_int("pairs", pairs, minimum=1), check_int("levels", levels, minimum=0)
+    workers, seed, overwrite = check_int("workers", workers, minimum=1), check_int("seed", seed, minimum=0), \
+        check_bool("overwrite", overwrite)
+    sets = [check_str("set", name, tuple(REAL_SETS)) for name in sets]
+    placements = [check_str("placement", name, PLACEMENTS) for name in placements]
+    styles = [check_str("style", name, COARSE_STYLES) for name in styles]
+    table = read_split(split)
+    out = check_path("out_dir", out_dir)
+    claim_output_folder(out, [pattern for name in sets for pattern in REAL_SETS[name]], overwrite)
+    needs = {"train": 2 * n_faces, "val": 2 * n_faces, "test": 2 * test_faces}
+    meshes, skipped = read_corpus(sources, needs, table)
+    jobs, folders = [], set()
+    for mesh in meshes:
+        kind = "" if mesh.closed else "open_"
+        if mesh.entry.split == "test" and "real_test" in sets:
+            made = {style: out / f"real_test_{kind}{style}" for style in styles}
+            jobs.append((_real_test_job, (mesh.V, mesh.F, mesh.name, made, test_faces, seed + 1000)))
+        elif mesh.entry.split in ("train", "val") and "real_pairs" in sets:
+            made = {"pairs": out / f"real_{kind}{mesh.entry.split}"}
+            first = seed + 100 if mesh.entry.split == "val" else seed
+            sizes = face_counts(n_faces, 0.2, pairs, np.random.default_rng([seed, zlib.crc32(mesh.name.encode())]))
+            jobs += [(_placed_pairs_job, (mesh.V, mesh.F, made["pairs"], mesh.name, int(sizes[k]), levels, first + k,
+                                          tuple(placements))) for k in range(pairs)]
+        else:
+            continue
+        folders.update(made.values())
+    for folder in folders:
+        folder.mkdir(parents=True, exist_ok=True)
+    failed = [why for found in _run_jobs(jobs, workers, "make-data real") for why in found]
+    for part, splits in (("real_pairs", ("train", "val")), ("real_test", ("test",))):
+        if part in sets:
+            text = io.StringIO()
+            writer = csv.writer(text, lineterminator="\n")
+            writer.writerow(["where", "set", "skipped because"])
+            writer.writerows([(m.source, m.entry.split, "") for m in meshes if m.entry.split in splits]
+                             + [(where, "", why) for where, why in skipped + failed * (part == "real_test")])
+            atomic_write(out / f"{part}.csv", text.getvalue().encode(), overwrite=False)
+    counts = {f.name: len(list(f.glob("*.npz" if f.name.endswith(("train", "val")) else "*_coarse.ply")))
+              for f in sorted(folders)}
+    return counts, skipped + failed
+
+
+def _run_jobs(jobs, workers, desc):
+    """Run ``(function, arguments)`` jobs on ``workers`` processes, in order, with a progress bar; their results.
+
+    The workers ignore Ctrl-C (no traceback from each of them); the parent
+    takes it, and leaving the pool's block on an exception terminates them.
+    """
+    with multiprocessing.Pool(workers, signal.signal, (signal.SIGINT, signal.SIG_IGN)) if workers > 1 \
+            else contextlib.nullcontext() as pool:
+        results = pool.imap(_run_job, jobs) if pool else map(_run_job, jobs)
+        return list(tqdm(results, total=len(jobs), desc=desc, unit="job"))
+
+
+def _run_job(job):
+    """Worker entry: ``(function, arguments)``."""
+    fn, args = job
+    return fn(args)

@@ -1,0 +1,674 @@
+"""Training pairs on disk: a coarse mesh and the ground truth of its subdivided vertices.
+
+One pair is one ``.npz`` file holding
+
+* ``V`` (nV0, 3) float32: the coarse mesh's positions (on the fine surface,
+  or where the decimation's quadrics placed them: :data:`PLACEMENTS`),
+* ``F`` (nF0, 3) int64: its faces,
+* ``gt`` (nV_L, 3) float32: ground-truth positions of every vertex of the
+  L-times midpoint-subdivided mesh on the fine surface. Old vertices keep their
+  indices, so the ground truth of level ``l`` is ``gt[:nV_l]``.
+* ``levels`` (int): L.
+
+All positions are in the fine mesh's unit cube (the paper scales every mesh to
+a unit cube before making data), computed as the authors' code does (float32,
+:func:`nmr_lite.mesh.checks.normalize_unit_cube` with ``authors=True``), as
+``data_small`` was made. A training set is a folder of such files.
+
+:func:`make_pair` and :func:`make_training_set` make pairs from a fine mesh
+with successive self-parameterization (:mod:`nmr_lite.data.ssp`);
+:func:`coarse_mesh` makes the coarse test inputs of every decimation style
+(:data:`COARSE_STYLES`).
+"""
+
+import io
+import zipfile
+import zlib
+from pathlib import Path
+from typing import NamedTuple
+
+import igl
+import numpy as np
+
+from nmr_lite.arguments import ArgumentError, check_bool, check_int, check_path, check_real, check_str
+from nmr_lite.mesh.checks import MeshError, check_arrays, edge_face_incidence, normalize_unit_cube, validate_mesh
+from nmr_lite.mesh.io import atomic_write, claim_output_folder, load_mesh
+from nmr_lite.data.ssp import decimate, map_to_fine
+from nmr_lite.nmr.topology import subdivision_barycentric
+
+PLACEMENTS = ("surface", "quadric")
+"""Where a training pair's coarse vertices sit (:func:`make_pair`).
+
+``"surface"``: at their correspondents on the fine surface (``V == gt[:nV0]``);
+``"quadric"``: where SSP's quadric decimation put them
+(:attr:`nmr_lite.data.ssp.Decimation.V`), off the surface, as quadric decimators
+(qslim, MeshLab's) leave them. The ground truth is the same either way.
+"""
+
+COARSE_STYLES = (*PLACEMENTS, "qslim", "meshlab")
+"""The decimation styles of a coarse test input (:func:`coarse_mesh`).
+
+The two SSP :data:`PLACEMENTS`, and two outside decimators: libigl's
+``igl.qslim`` and PyMeshLab's quadric edge collapse
+(``meshing_decimation_quadric_edge_collapse``, the ``data`` extra).
+"""
+
+
+class TrainingPair(NamedTuple):
+    """A coarse mesh ``(V, F)`` and the ground truth ``gt`` of its ``levels`` subdivisions.
+
+    The arrays as in a pair file (module docstring): ``V`` (nV0, 3) and ``gt``
+    (nV_L, 3) float32, ``F`` (nF0, 3) int64. :func:`load_training_set` returns
+    them.
+
+    Examples
+    --------
+    >>> F = np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
+    >>> pair = TrainingPair("tet", np.eye(4, 3), F, np.zeros((34, 3)), levels=2)
+    >>> pair.gt_level(1).shape, pair.gt_level(2).shape  # 4 + 6 vertices, then + 24
+    ((10, 3), (34, 3))
+    """
+
+    name: str
+    V: np.ndarray
+    F: np.ndarray
+    gt: np.ndarray
+    levels: int
+
+    def gt_level(self, level):
+        """Ground-truth positions of level ``level`` (1-based; 0 gives the coarse vertices): the first ``nV_level`` rows."""
+        n_boundary = int((edge_face_incidence(self.F)[1] == 1).sum())
+        return self.gt[: level_vertex_counts(len(self.V), len(self.F), level, n_boundary)[-1]]
+
+
+def level_vertex_counts(n_vertices, n_faces, levels, n_boundary_edges=0):
+    """Vertex counts of levels 0..levels of midpoint subdivision of a mesh.
+
+    A triangle mesh with ``nB`` boundary edges has ``(3 nF + nB) / 2`` edges; each level adds one
+    vertex per edge, quadruples the faces and halves every boundary edge. :meth:`TrainingPair.gt_level`
+    and :func:`load_pair` call it.
+
+    Parameters
+    ----------
+    n_vertices, n_faces : int
+        Of the coarse mesh.
+    levels : int
+    n_boundary_edges : int
+        Of the coarse mesh (0: closed).
+
+    Returns
+    -------
+    list of int
+        ``levels + 1`` counts, the coarse mesh's first.
+
+    Examples
+    --------
+    >>> level_vertex_counts(4, 4, 3), level_vertex_counts(3, 1, 2, 3)  # a tetrahedron; a triangle
+    ([4, 10, 34, 130], [3, 6, 15])
+    """
+    counts = [n_vertices]
+    for _ in range(levels):
+        counts.append(counts[-1] + (3 * n_faces + n_boundary_edges) // 2)
+        n_faces, n_boundary_edges = 4 * n_faces, 2 * n_boundary_edges
+    return counts
+
+
+def save_pair(path, pair, overwrite=True):
+    """Write a :class:`TrainingPair` to ``path`` (``.npz``), atomically.
+
+    Positions are stored as float32, faces as int64 (module docstring). :func:`make_training_set` and
+    ``nmr-lite make-data`` write pairs with it.
+
+    Parameters
+    ----------
+    path : str or Path
+    pair : TrainingPair
+    overwrite : bool
+        Replace a file already at ``path`` (default); with False the name is
+        claimed by exclusive creation (:func:`nmr_lite.mesh.io.atomic_write`).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from nmr_lite.nmr.topology import midpoint_subdivide
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    >>> path = Path(tempfile.mkdtemp()) / "tet.npz"
+    >>> save_pair(path, TrainingPair("tet", V, F, midpoint_subdivide(V, F)[0], 1))  # gt: the midpoints
+    >>> pair = load_pair(path)
+    >>> pair.name, pair.V.dtype, pair.gt.shape, pair.levels
+    ('tet', dtype('float32'), (10, 3), 1)
+    """
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, V=pair.V.astype(np.float32), F=pair.F.astype(np.int64),
+                        gt=pair.gt.astype(np.float32), levels=np.int64(pair.levels))
+    atomic_write(path, buffer.getvalue(), overwrite)
+
+
+def load_pair(path):
+    """Read and check one training pair.
+
+    :func:`load_training_set` calls it.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.npz`` file written by :func:`save_pair`.
+
+    Returns
+    -------
+    TrainingPair
+        Named after the file's stem, with the arrays as stored.
+
+    Raises
+    ------
+    MeshError
+        If the file is missing, truncated or not a pair, a field is missing or
+        of the wrong dtype or shape (:data:`PAIR_FIELDS`; an array of Python
+        objects is refused, never unpickled), the coarse mesh is invalid
+        (non-manifold; a boundary is allowed), or ``gt`` has the wrong size or
+        non-finite values.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> path = Path(tempfile.mkdtemp()) / "pair.npz"
+    >>> np.savez(path, V=np.zeros((3, 3)))
+    >>> load_pair(path)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    nmr_lite.mesh.checks.MeshError: ...pair.npz: not a training pair (.npz with V, F, gt, levels): missing ['F', 'gt', 'levels']
+    """
+    path = check_path("path", path)
+    if not path.is_file():
+        raise MeshError(f"{path}: no such file" + (" (a folder)" if path.is_dir() else ""))
+    arrays = _read_fields(path)
+    for key, (kinds, ndim, description) in PAIR_FIELDS.items():
+        a = arrays[key]
+        if a.dtype.kind not in kinds or a.ndim != ndim or (ndim == 2 and a.shape[1] != 3):
+            raise MeshError(f"{path}: field {key!r} must be {description}, holds {a.dtype} of shape {a.shape}")
+    V, F, gt, levels = arrays["V"], arrays["F"], arrays["gt"], int(arrays["levels"])
+    if levels < 0 or levels > 1 + np.log(max(len(gt), 1)) / np.log(4):  # level L has more than 4^(L-1) vertices
+        raise MeshError(f"{path}: field 'levels' is {levels}, which gt of shape {gt.shape} cannot hold")
+    validate_mesh(V, F, str(path), allow_boundary=True)
+    expected = level_vertex_counts(len(V), len(F), levels, int((edge_face_incidence(F)[1] == 1).sum()))[-1]
+    if gt.shape != (expected, 3):
+        raise MeshError(f"{path}: gt has shape {gt.shape}, expected ({expected}, 3) for {levels} levels")
+    if not np.all(np.isfinite(gt)):
+        raise MeshError(f"{path}: gt has NaN or infinite values")
+    return TrainingPair(path.stem, V, F, gt, levels)
+
+
+PAIR_FIELDS = {
+    "V": ("f", 2, "a float array of shape (nV, 3)"), "F": ("iu", 2, "an integer array of shape (nF, 3)"),
+    "gt": ("f", 2, "a float array of shape (nV_L, 3)"), "levels": ("iu", 0, "an integer (a 0-d array)")}
+"""The fields of a pair file (module docstring): dtype kinds, dimensions and what :func:`load_pair` says they must be."""
+
+_UNREADABLE = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error, NotImplementedError,
+               RuntimeError)
+"""What numpy and zipfile raise on a truncated, corrupt or foreign file."""
+
+
+def _read_fields(path):
+    """The arrays of a pair file by field, each read here, or a :class:`MeshError` naming the file and the field."""
+    what = "not a training pair (.npz with V, F, gt, levels)"
+    try:
+        archive = np.load(path)  # never unpickles: allow_pickle=False
+    except _UNREADABLE:
+        raise MeshError(f"{path}: {what}: it cannot be read as .npz (truncated, corrupt or another format)") from None
+    if not isinstance(archive, np.lib.npyio.NpzFile):
+        raise MeshError(f"{path}: {what}: it holds one array, not an archive of fields")
+    with archive:
+        missing = [key for key in PAIR_FIELDS if key not in archive.files]
+        if missing:
+            raise MeshError(f"{path}: {what}: missing {missing}")
+        arrays = {}
+        for key in PAIR_FIELDS:
+            try:
+                arrays[key] = archive[key]
+            except ValueError as exc:
+                if "allow_pickle" not in str(exc):
+                    raise MeshError(f"{path}: field {key!r} cannot be read (truncated or corrupt file)") from None
+                raise MeshError(f"{path}: field {key!r} holds Python objects, not numbers; a pair file holds numeric "
+                                "arrays only, and nmr_lite never unpickles one") from None
+            except _UNREADABLE:
+                raise MeshError(f"{path}: field {key!r} cannot be read (truncated or corrupt file)") from None
+    return arrays
+
+
+def pair_files(sources):
+    """The ``.npz`` training pairs named by ``sources``, in order.
+
+    :func:`load_training_set` and :func:`nmr_lite.training.train.data_fingerprint` call it.
+
+    Parameters
+    ----------
+    sources : str, Path, or list of them
+        Folders (each gives its ``*.npz``, sorted by name) and single ``.npz``
+        files, in the order given.
+
+    Returns
+    -------
+    list of Path
+
+    Raises
+    ------
+    MeshError
+        For a folder without pairs, a path that is neither a folder nor an
+        ``.npz`` file, or a pair named twice.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> _ = [(folder / name).write_bytes(b"") for name in ("b.npz", "a.npz")]
+    >>> [f.name for f in pair_files(folder)], [f.name for f in pair_files([folder / "b.npz", folder / "a.npz"])]
+    (['a.npz', 'b.npz'], ['b.npz', 'a.npz'])
+    """
+    seen = {}  # resolved path -> the path as named, in order
+    for source in [sources] if isinstance(sources, (str, Path)) else sources:
+        source = Path(source)
+        if source.is_dir():
+            found = sorted(source.glob("*.npz"))
+            if not found:
+                raise MeshError(f"{source}: no training pairs (*.npz) found")
+        elif source.suffix == ".npz" and source.is_file():
+            found = [source]
+        else:
+            raise MeshError(f"{source}: no training pairs (*.npz) found: not a folder or an .npz file")
+        for f in found:
+            if f.resolve() in seen:
+                raise MeshError(f"{f}: named twice among the training pairs")
+            seen[f.resolve()] = f
+    return list(seen.values())
+
+
+def load_training_set(folder):
+    """All pairs in a folder (or in several folders and files), sorted by file name within a folder.
+
+    Parameters
+    ----------
+    folder : str, Path, or list of them
+        See :func:`pair_files`.
+
+    Returns
+    -------
+    list of TrainingPair
+
+    Raises
+    ------
+    MeshError
+        If a folder holds no ``*.npz``, or for the first pair :func:`load_pair` refuses.
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> ico = trimesh.creation.icosphere(1)  # 80 faces
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> _ = make_training_set((ico.vertices, ico.faces), folder, n_pairs=2, n_faces=40, levels=1, progress=False)
+    >>> pairs = load_training_set(folder)
+    >>> [pair.name for pair in pairs]
+    ['mesh_000', 'mesh_001']
+    >>> all(len(p.gt) == level_vertex_counts(len(p.V), len(p.F), 1)[-1] for p in pairs)  # ground truth of level 1
+    True
+    """
+    return [load_pair(f) for f in pair_files(folder)]
+
+
+def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True,
+              placement="surface"):
+    """One training pair: a coarse mesh and the fine-surface ground truth of its subdivisions.
+
+    The fine mesh is first moved into its unit cube as the authors' code does
+    (float32, then used in float64), as ``data_small`` was made.
+    :func:`make_training_set` and ``nmr-lite make-data`` call it.
+
+    Parameters
+    ----------
+    V_fine : (nV, 3) float array
+    F_fine : (nF, 3) int array
+        Edge-manifold fine mesh, closed or with boundary (:func:`nmr_lite.data.ssp.decimate` keeps the rim).
+    n_faces : int
+        Face count of the coarse mesh.
+    levels : int
+        Subdivision levels ``L`` of the ground truth.
+    seed : int or None
+        Collapse order (see :func:`nmr_lite.data.ssp.decimate`).
+    method : {"ssp", "project"}
+        ``"ssp"``: ground truth through the successive map (coarse vertices too);
+        ``"project"``: the closest point on the fine surface of the coarse
+        vertices and then of the midpoints of those.
+    name : str
+    progress : bool
+        Show the decimation's progress bar.
+    placement : {"surface", "quadric"}
+        Where the coarse vertices sit (:data:`PLACEMENTS`): ``"surface"``, the
+        ground truth of the coarse vertices; ``"quadric"``, where the
+        decimation placed them. ``F`` and ``gt`` do not depend on it.
+
+    Returns
+    -------
+    TrainingPair
+        ``V`` (float32): the coarse vertices as ``placement`` says
+        (``V == gt[:nV0]`` for ``"surface"``), ``F`` int64, ``gt`` float32,
+        everything in the fine mesh's unit cube.
+
+    Raises
+    ------
+    MeshError
+        For arrays that are not a triangle mesh.
+    nmr_lite.arguments.ArgumentError
+        For another argument of the wrong type or out of range (``n_faces``
+        above the fine mesh's faces, ``levels`` below 0, an unknown ``method``
+        or ``placement``).
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> ico = trimesh.creation.icosphere(1)  # 80 faces
+    >>> pair = make_pair(ico.vertices, ico.faces, 40, levels=1, progress=False)
+    >>> pair.V.shape, pair.F.shape, pair.gt.shape, bool((pair.gt[:len(pair.V)] == pair.V).all())
+    ((22, 3), (40, 3), (82, 3), True)
+    >>> off = make_pair(ico.vertices, ico.faces, 40, levels=1, progress=False, placement="quadric")
+    >>> bool((off.gt == pair.gt).all()), bool((off.V == pair.V).all())  # same truth, coarse vertices moved
+    (True, False)
+    """
+    placement = check_str("placement", placement, PLACEMENTS)
+    return make_placed_pairs(V_fine, F_fine, n_faces, levels, seed, method, name, progress, (placement,))[placement]
+
+
+def _check_placements(placements):
+    """The placements asked for, each one of :data:`PLACEMENTS`, at least one."""
+    placements = tuple(check_str("placement", p, PLACEMENTS) for p in placements)
+    if not placements:
+        raise ArgumentError(f"placement: name at least one of {', '.join(map(repr, PLACEMENTS))}")
+    return placements
+
+
+def make_placed_pairs(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True,
+                      placements=PLACEMENTS, max_miss=None):
+    """The training pairs of one decimation, one per placement of its coarse vertices.
+
+    What :func:`make_pair` makes, for every placement of ``placements`` at the
+    cost of one decimation: the pairs share ``F`` and ``gt`` and differ in
+    ``V``. :func:`make_pair` and :func:`nmr_lite.data.datasets.make_real_data` call it.
+
+    Parameters
+    ----------
+    V_fine, F_fine, n_faces, levels, seed, method, name, progress
+        As for :func:`make_pair`.
+    placements : sequence of str
+        Some of :data:`PLACEMENTS`.
+    max_miss : float, optional
+        Refuse, before any ground truth is mapped, a decimation that stops
+        more than this fraction of ``n_faces`` (and more than one face) away
+        from it (SSP stops early where no collapse passes its checks; a
+        warning says so).
+
+    Returns
+    -------
+    dict
+        placement -> :class:`TrainingPair`.
+
+    Raises
+    ------
+    MeshError, nmr_lite.arguments.ArgumentError
+        As :func:`make_pair` (and for no placement); ``MeshError`` also for a
+        decimation that misses ``n_faces`` by more than ``max_miss``.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> ico = trimesh.creation.icosphere(1)  # 80 faces
+    >>> pairs = make_placed_pairs(ico.vertices, ico.faces, 40, levels=1, progress=False)
+    >>> [(p, pair.V.shape, pair.gt.shape) for p, pair in pairs.items()]
+    [('surface', (22, 3), (82, 3)), ('quadric', (22, 3), (82, 3))]
+    """
+    name = check_str("name", name)
+    V_fine, F_fine = check_arrays(V_fine, F_fine, name)
+    n_faces, levels = check_int("n_faces", n_faces, minimum=1), check_int("levels", levels, minimum=0)
+    if n_faces > len(F_fine):
+        raise ArgumentError(f"n_faces must be at most the fine mesh's {len(F_fine)} faces, got {n_faces}")
+    seed = None if seed is None else check_int("seed", seed, minimum=0)
+    method, progress = check_str("method", method, ("ssp", "project")), check_bool("progress", progress)
+    placements = _check_placements(placements)
+    max_miss = None if max_miss is None else check_real("max_miss", max_miss, minimum=0)
+    Vn = normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
+    dec = decimate(Vn, F_fine, n_faces, seed=seed, progress=progress)
+    if max_miss is not None and abs(len(dec.F) - n_faces) > max(max_miss * n_faces, 1):  # one below: an open mesh
+        raise MeshError(f"{name}: SSP decimation stopped at {len(dec.F)} faces (target {n_faces}): "
+                        "no collapse left that passes its checks")
+    face_ids, W, _, _ = subdivision_barycentric(dec.F, levels)
+    nc = len(dec.V)
+    if method == "ssp":
+        gt = map_to_fine(dec, face_ids, W)
+    else:
+        Vc = igl.point_mesh_squared_distance(dec.V, Vn, F_fine)[2]
+        gt = projected_ground_truth(Vc, dec.F, Vn, F_fine, levels)
+        gt[:nc] = Vc
+    V = {"surface": gt[:nc], "quadric": dec.V}
+    return {p: TrainingPair(name, V[p].astype(np.float32), dec.F, gt.astype(np.float32), levels) for p in placements}
+
+
+def projected_ground_truth(V, F, V_fine, F_fine, levels):
+    """The closest point on the fine surface of every vertex of ``levels`` midpoint subdivisions of ``(V, F)``.
+
+    The ground truth of a pair whose coarse mesh is not a decimation of the
+    fine one (a CAD part tessellated with fewer segments,
+    :func:`nmr_lite.data.datasets.make_data_small`'s ``cad_pairs``), and of
+    ``method="project"`` of :func:`make_pair`.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+        The coarse mesh.
+    V_fine : (nVf, 3) float array
+    F_fine : (nFf, 3) int array
+        The fine surface, in the same frame.
+    levels : int
+
+    Returns
+    -------
+    (nV_levels, 3) float64 array
+        In the vertex order of :func:`nmr_lite.nmr.topology.subdivision_levels`.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> coarse, fine = trimesh.creation.icosphere(0), trimesh.creation.icosphere(4)
+    >>> gt = projected_ground_truth(coarse.vertices, coarse.faces, fine.vertices, fine.faces, 1)
+    >>> gt.shape, bool(np.abs(np.linalg.norm(gt, axis=1) - 1).max() < 0.01)  # the midpoints, onto the sphere
+    ((42, 3), True)
+    """
+    face_ids, W, _, _ = subdivision_barycentric(np.asarray(F), levels)
+    P = np.einsum("kc,kcd->kd", W, np.asarray(V, dtype=np.float64)[np.asarray(F)[face_ids]])
+    return igl.point_mesh_squared_distance(P, np.asarray(V_fine, dtype=np.float64), np.asarray(F_fine))[2]
+
+
+def face_counts(n_faces, spread, count, rng):
+    """``count`` even coarse face counts drawn uniformly in ``n_faces * (1 +- spread)``.
+
+    Even, because a closed triangle mesh has an even face count.
+    :func:`make_training_set` and :func:`nmr_lite.data.datasets.make_data_small`
+    call it.
+
+    Parameters
+    ----------
+    n_faces : int
+    spread : float
+    count : int
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    (count,) int array
+
+    Examples
+    --------
+    >>> counts = face_counts(500, 0.1, 4, np.random.default_rng(0))
+    >>> len(counts), bool(((counts >= 450) & (counts <= 550)).all()), bool((counts % 2 == 0).all())
+    (4, True, True)
+    """
+    return 2 * np.round(n_faces * (1 + spread * rng.uniform(-1, 1, count)) / 2).astype(int)
+
+
+def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, seed=0, method="ssp",
+                      face_spread=0.1, prefix=None, progress=True, overwrite=False, placement="surface"):
+    """Write ``n_pairs`` random decimations of one fine mesh as training pairs.
+
+    ``nmr-lite make-data --from-mesh`` calls it.
+
+    Parameters
+    ----------
+    fine_mesh : str or Path or tuple
+        A mesh file (read with :func:`nmr_lite.mesh.io.load_mesh`) or ``(V, F)``.
+    out_dir : str or Path
+        Folder for ``PREFIX_000.npz`` ... (created).
+    n_pairs : int
+    n_faces : int
+        Mean coarse face count; pair ``k`` draws it uniformly within
+        ``n_faces * (1 +- face_spread)`` (even).
+    levels : int
+    seed : int
+        Pair ``k`` uses collapse seed ``seed + k``.
+    method : {"ssp", "project"}
+    face_spread : float
+    prefix : str or None
+        File name prefix; the mesh file's stem by default.
+    progress : bool
+    overwrite : bool
+        Replace the pairs (``*.npz``) already in ``out_dir``; without it they
+        are an error, so new and stale pairs never mix.
+    placement : str or sequence of str
+        :data:`PLACEMENTS` of the coarse vertices (:func:`make_pair`); with
+        several, pair ``k`` takes ``placement[k % len(placement)]``.
+
+    Returns
+    -------
+    list of Path
+        The files written, in order.
+
+    Raises
+    ------
+    MeshError
+        For an invalid fine mesh, or ``n_faces`` not below its face count.
+    nmr_lite.arguments.ArgumentError
+        For an argument of the wrong type or out of range (an unknown ``placement``).
+    ValueError
+        If ``out_dir`` already holds pairs and ``overwrite`` is False.
+    nmr_lite.mesh.io.WriteError
+        If a pair cannot be written, or another run wrote one of its names meanwhile.
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> ico = trimesh.creation.icosphere(1)
+    >>> paths = make_training_set((ico.vertices, ico.faces), tempfile.mkdtemp(), n_pairs=2, n_faces=40, levels=1,
+    ...                           prefix="ico", progress=False)
+    >>> [path.name for path in paths]
+    ['ico_000.npz', 'ico_001.npz']
+    """
+    n_pairs, n_faces = check_int("n_pairs", n_pairs, minimum=1), check_int("n_faces", n_faces, minimum=1)
+    levels, seed = check_int("levels", levels, minimum=0), check_int("seed", seed, minimum=0)
+    face_spread = check_real("face_spread", face_spread, minimum=0, maximum=0.99)
+    prefix = None if prefix is None else check_str("prefix", prefix)
+    progress, overwrite = check_bool("progress", progress), check_bool("overwrite", overwrite)
+    if isinstance(fine_mesh, (str, Path)):
+        V, F = load_mesh(fine_mesh)
+        prefix = prefix or Path(fine_mesh).stem
+    elif isinstance(fine_mesh, (tuple, list)) and len(fine_mesh) == 2:
+        prefix = prefix or "mesh"
+        V, F = check_arrays(*fine_mesh, prefix)
+    else:
+        raise ArgumentError(f"fine_mesh must be a mesh file or a (V, F) pair, got {type(fine_mesh).__name__}")
+    if n_faces >= len(F):
+        raise MeshError(f"{prefix}: asked for {n_faces}-face coarse meshes of a mesh with only {len(F)} faces")
+    placements = _check_placements([placement] if isinstance(placement, str) else placement)
+    out_dir = Path(out_dir)
+    claim_output_folder(out_dir, ["*.npz"], overwrite)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    counts = face_counts(n_faces, face_spread, n_pairs, np.random.default_rng(seed))
+    paths = []
+    for k in range(n_pairs):
+        name = f"{prefix}_{k:03d}"
+        pair = make_pair(V, F, int(counts[k]), levels, seed=seed + k, method=method, name=name, progress=progress,
+                         placement=placements[k % len(placements)])
+        path = out_dir / f"{name}.npz"
+        save_pair(path, pair, overwrite=False)  # the folder was claimed: a pair another run writes is an error
+        paths.append(path)
+    return paths
+
+
+def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False, style="surface"):
+    """A coarse test input in one decimation style, in the fine mesh's unit cube.
+
+    :func:`nmr_lite.data.datasets.make_data_small` makes the test shapes and poses
+    with it, :func:`nmr_lite.data.datasets.make_real_data` the real test inputs of
+    every style.
+
+    Parameters
+    ----------
+    V_fine : (nV, 3) float array
+    F_fine : (nF, 3) int array
+    n_faces : int
+    seed : int or None
+        SSP's collapse order (the outside decimators are deterministic).
+    progress : bool
+    style : str
+        One of :data:`COARSE_STYLES`: ``"surface"`` (SSP decimation, its
+        vertices mapped onto the fine surface), ``"quadric"`` (SSP, vertices
+        where its quadrics put them), ``"qslim"`` (``igl.qslim``) or
+        ``"meshlab"`` (PyMeshLab's quadric edge collapse, keeping the topology
+        and the face orientations, quality threshold 0.3, optimal placement).
+
+    Returns
+    -------
+    V : (nVc, 3) float64 array
+        In the fine mesh's unit cube (through float32 for the SSP styles, as :func:`make_pair`).
+    F : (nFc, 3) int64 array
+    V_fine : (nV, 3) float64 array
+        The fine mesh in its unit cube, computed in float32 as the authors'
+        code does (``normalize_unit_cube(V_fine, authors=True)``), then cast.
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        For an unknown style, and as :func:`make_pair`.
+    MeshError
+        For arrays that are not a triangle mesh, or if an outside decimator returns a mesh that is not manifold or
+        oriented, or misses ``n_faces`` by more than 2%.
+    ImportError
+        For ``"meshlab"`` without PyMeshLab (``pip install -e '.[data]'``).
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> ico = trimesh.creation.icosphere(1)
+    >>> V, F, V_fine = coarse_mesh(ico.vertices, ico.faces, 40)
+    >>> V.shape, F.shape, V_fine.shape, float(V_fine.min()), float(V_fine.max())
+    ((22, 3), (40, 3), (42, 3), 0.0, 1.0)
+    >>> coarse_mesh(ico.vertices, ico.faces, 40, style="qslim")[1].shape
+    (40, 3)
+    """
+    style = check_str("style", style, COARSE_STYLES)
+    if style in PLACEMENTS:
+        pair = make_pair(V_fine, F_fine, n_faces, levels=0, seed=seed, progress=progress, placement=style)
+        return pair.V.astype(np.float64), pair.F, normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)
+    V_fine, F_fine = check_arrays(V_fine, F_fine, "fine mesh")
+    n_faces = check_int("n_faces", n_faces, minimum=1)
+    Vn = normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
+    if style == "qslim":
+        V, F = igl.qslim(Vn, F_fine, n_faces)[:2]
+    else:
+        import pymeshlab  # the data extra: imported only where it is used
+        meshes = pymeshlab.MeshSet()
+        meshes.add_mesh(pymeshlab.Mesh(Vn, F_fine))
+        meshes.meshing_decimation_quadric_edge_collapse(targetfacenum=n_faces, preservetopology=True,
+                                                        preservenormal=True, optimalplacement=True)
+        V, F = meshes.current_mesh().vertex_matrix(), meshes.current_mesh().face_matrix()
+    V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+    validate_mesh(V, F, f"{style} decimation to {n_faces} faces", allow_boundary=True)
+    if abs(len(F) - n_faces) > 0.02 * n_faces:
+        raise MeshError(f"{style} decimation to {n_faces} faces stopped at {len(F)} faces")
+    return V, F, Vn

@@ -1,0 +1,1 @@
+"""What the notebooks use and nothing else needs: figures, viewers and the exercises' checks."""

@@ -1,0 +1,1 @@
+"""Training: the settings, the trainer and the ablations."""

@@ -26,7 +26,7 @@ import pytest
 
 import nmr_lite
 
-MODULES = sorted(info.name for info in pkgutil.iter_modules(nmr_lite.__path__))
+MODULES = sorted(info.name.partition(".")[2] for info in pkgutil.walk_packages(nmr_lite.__path__, "nmr_lite."))
 """Every module of ``nmr_lite``: all are held to the rule."""
 
 EXAMPLES = re.compile(r"^[ \t]*Examples[ \t]*\n[ \t]*-{3,}[ \t]*\n(.*)", re.MULTILINE | re.DOTALL)
@@ -53,11 +53,11 @@ def docstrings(path):
                   and isinstance(node.value.value, str))
 
 
-SOURCES = sorted(Path(nmr_lite.__file__).parent.glob("*.py"))
+SOURCES = sorted(Path(nmr_lite.__file__).parent.rglob("*.py"))
 
 
 def test_every_module_is_found():
-    assert {"topology", "api", "viz"} <= set(MODULES), f"pkgutil found only {MODULES}"
+    assert {"nmr.topology", "api", "lessons.viz"} <= set(MODULES), f"pkgutil found only {MODULES}"
 
 
 @pytest.mark.parametrize("module_name", MODULES)

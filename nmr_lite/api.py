@@ -8,10 +8,10 @@ before any work, and a level with a non-finite vertex or an out-of-memory
 failure raises :class:`RefinementError` naming the level and the input.
 The classic schemes (``method="loop"``, ...) run through the same checks and
 accept meshes with boundary; so does a network built with boundary support
-(``NMR(boundary=True)``); the others need closed meshes.
-:func:`record_domain` gives a trained network the domain of its training
-inputs, which the shipped models carry (``docs/reference.md``, "Thin
-triangles and planar neighbourhoods").
+(``NMR(boundary=True)``); the others need closed meshes. ``rules=`` is the
+switch of the rules layer (:mod:`nmr_lite.rules.layer`): ``"all"`` (the
+default) refines with every rule a checkpoint records, ``"none"`` with the
+network as published.
 """
 
 import os
@@ -20,10 +20,9 @@ import numpy as np
 import psutil
 import torch
 
-from nmr_lite.adaptive.red_green import check_where, iter_adaptive
+from nmr_lite.adaptive.policy import check_where, iter_adaptive
 from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_str
-from nmr_lite.checkpoints.format import DEFAULT_MODEL, CheckpointError, load_checkpoint, save_checkpoint
-from nmr_lite.data.pairs import load_pair, pair_files
+from nmr_lite.checkpoints.format import DEFAULT_MODEL, load_checkpoint
 from nmr_lite.mesh.checks import (
     MeshError,
     check_arrays,
@@ -32,9 +31,9 @@ from nmr_lite.mesh.checks import (
     normalize_unit_cube,
     validate_mesh,
 )
-from nmr_lite.nmr.model import NMR, filter_domain
-from nmr_lite.baselines.neural_subdivision import NeuralSubdivision, flattest_half_flap
 from nmr_lite.baselines.subdivision import SCHEMES, iter_subdivide
+from nmr_lite.nmr.model import NMR
+from nmr_lite.rules.layer import with_rules
 
 BYTES_PER_FACE = {"network": 4000, "scheme": 400}
 """Peak memory per face of the finest level, rounded up from a measurement (an icosphere of 5,120 faces
@@ -182,8 +181,8 @@ def _refuse_boundary(V, F, name, model):
                         f"{getattr(model, 'name', type(model).__name__)} has none") from None
 
 
-def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<array>",
-                normalization="float64", force=False, method="nmr", where=None):
+def iter_refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000, name="<array>",
+                normalization="float64", force=False, method="nmr", where=None, rules="all"):
     """Refine a closed triangle mesh with a trained network (NMR or neural subdivision), level by level.
 
     With ``method`` one of the classic schemes, the mesh is refined by that
@@ -240,12 +239,18 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         (``(V_l, F_l, offsets) -> mask`` if it needs three arguments: each
         face's largest predicted offset, how far one uniform step would move
         the new vertices on its edges from their midpoints,
-        :func:`nmr_lite.adaptive.red_green.predicted_offsets`), or a face budget (int): at most that many faces at the last level,
-        spent where :func:`nmr_lite.adaptive.red_green.dihedral_indicator` is highest.
+        :func:`nmr_lite.adaptive.policy.predicted_offsets`), or a face budget (int): at most that many faces at the last level,
+        spent where :func:`nmr_lite.adaptive.policy.dihedral_indicator` is highest.
         None (the default) refines every face. A network needs boundary
         support (``NMR(boundary=True)``, the shipped ``nmr-open``): the new
         vertices next to green faces have masked ring slots, read as on a
         boundary.
+    rules : "all", "none", str or list of str
+        The rules on top of the network (:data:`nmr_lite.rules.layer.RULES`):
+        ``"all"``, every rule its checkpoint records (none for the authors'
+        checkpoints and for a network built here); ``"none"``, the network as
+        published; names (a list, or joined by commas), just those. Only
+        ``"all"`` with a classic scheme, which has no rules.
 
     Returns
     -------
@@ -298,6 +303,8 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
         raise ArgumentError(f"unknown method {method!r}; choose 'nmr' (a network) or one of {sorted(SCHEMES)}")
     if scheme != "nmr" and model is not None:
         raise ArgumentError(f"model= applies to the networks (method='nmr'), not to {method!r}")
+    if scheme != "nmr" and rules != "all":
+        raise ArgumentError(f"rules= applies to the networks (method='nmr'), not to {method!r}")
     if not (model is None or isinstance(model, (str, os.PathLike, torch.nn.Module))):
         raise ArgumentError(f"model must be a network, a checkpoint file or a shipped model's name, "
                             f"got {type(model).__name__}")
@@ -313,20 +320,20 @@ def iter_refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, na
                 for l, (Vl, Fl) in enumerate(iter_subdivide(V, F, levels, scheme, where), 1))
     if model is None:
         model = DEFAULT_MODEL
-    if not isinstance(model, torch.nn.Module):
-        model = load_checkpoint(model, device)
+    model = with_rules(model, rules) if isinstance(model, torch.nn.Module) else load_checkpoint(model, device, rules)
     _refuse_boundary(V, F, name, model)
-    if where is not None and not (isinstance(model, NMR) and model.boundary):
+    if where is not None and not (isinstance(getattr(model, "network", model), NMR) and model.boundary):
         raise ArgumentError(f"where= needs an NMR network with boundary support (the shipped nmr-open, the default, "
                             f"or NMR(boundary=True)): the new vertices next to green faces have masked ring slots; "
                             f"{getattr(model, 'name', type(model).__name__)} has none")
-    return _network_levels(V, F, levels, model.to(device), device, chunk_size, name, normalization, where)
+    return _network_levels(V, F, levels, model.to(device), device=device, chunk_size=chunk_size, name=name,
+                           normalization=normalization, where=where)
 
 
-def _adaptive_steps(model, P, F, levels, chunk_size, where, offset, scale):
+def _adaptive_steps(model, P, F, *, levels, chunk_size, where, offset, scale):
     """:meth:`NMR.iter_levels`'s steps on the adaptive levels of ``where`` (marks in the input's coordinates).
 
-    The network's state (its positions and rule 4's cells) goes from level to level as in ``iter_levels``.
+    The network's state (its positions, and what its rules follow) goes from level to level as in ``iter_levels``.
     """
     place = lambda state, F, level: model.refine_level(state, F, level, chunk_size)  # noqa: E731
     view = lambda state: denormalize(model.positions(state).cpu().numpy(), offset, scale)  # noqa: E731
@@ -334,13 +341,14 @@ def _adaptive_steps(model, P, F, levels, chunk_size, where, offset, scale):
     return ((model.positions(state), level.faces) for state, level in steps)
 
 
-def _network_levels(V, F, levels, model, device, chunk_size, name, normalization, where=None):
+def _network_levels(V, F, levels, model, *, device, chunk_size, name, normalization, where):
     """The levels of a checked refinement by a network (:func:`iter_refine`), made one by one."""
     Vn, offset, scale = normalize_unit_cube(V, authors=normalization == "authors")
     dtype = torch.float32 if normalization == "authors" else torch.float64
     P = torch.as_tensor(Vn, dtype=dtype, device=device)
     steps = (model.iter_levels(P, F, levels, chunk_size=chunk_size) if where is None
-             else _adaptive_steps(model, P, F, levels, chunk_size, where, offset, scale))
+             else _adaptive_steps(model, P, F, levels=levels, chunk_size=chunk_size, where=where, offset=offset,
+                                  scale=scale))
     for l in range(1, levels + 1):
         try:
             with torch.no_grad():  # per step: the caller's grad mode is untouched between levels
@@ -354,8 +362,8 @@ def _network_levels(V, F, levels, model, device, chunk_size, name, normalization
         yield denormalize(P, offset, scale), faces
 
 
-def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<array>", normalization="float64",
-           force=False, method="nmr", where=None):
+def refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000, name="<array>", normalization="float64",
+           force=False, method="nmr", where=None, rules="all"):
     """Refine a closed triangle mesh with a trained network, or any mesh with a classic scheme (``method``).
 
     A network built with ``NMR(boundary=True)`` refines open meshes too.
@@ -375,85 +383,5 @@ def refine(V, F, levels=3, model=None, device="cpu", chunk_size=200_000, name="<
     >>> [len(Fl) for _, Fl in refine(V_cap, F_cap, 2, method="butterfly")]
     [88, 352]
     """
-    return list(iter_refine(V, F, levels, model, device, chunk_size, name, normalization, force, method, where))
-
-
-def record_domain(path_or_name, out, sources=None, levels=3, thresholds_from=None):
-    """Save a copy of a checkpoint with the domain of its training inputs.
-
-    For NMR, the filter domain (:func:`nmr_lite.nmr.model.filter_domain`): what
-    the filter's input took when the network refined its training pairs'
-    coarse meshes, ``levels`` levels each; a network with one extends its
-    filter outside it (:meth:`nmr_lite.nmr.model.NMR.residual`). For neural
-    subdivision, its flattest half-flap
-    (:func:`nmr_lite.baselines.neural_subdivision.flattest_half_flap`). Weights and
-    metadata are kept. The shipped models were given theirs this way, from
-    the repository root:
-    ``record_domain("nmr_lite/weights/nmr-fish.pt", "nmr_lite/weights/nmr-fish.pt")``
-    (``docs/reference.md``, "Thin triangles and planar neighbourhoods").
-
-    Parameters
-    ----------
-    path_or_name : str or Path
-        A checkpoint of nmr_lite's format (:func:`nmr_lite.checkpoints.format.load_checkpoint`).
-    out : str or Path
-        Where to write the copy (may be the checkpoint itself).
-    sources : str, Path or list of them, optional
-        Training pairs (folders or ``.npz`` files, :func:`nmr_lite.data.pairs.pair_files`);
-        by default those the checkpoint's metadata names (``data.train.path``,
-        as training recorded them, relative to the folder it ran in).
-    levels : int
-    thresholds_from : str or Path, optional
-        An NMR checkpoint with a domain whose thinnest and flattest one-rings
-        (the thresholds of rules 1 and 3 of :mod:`nmr_lite.rules.domain`) replace
-        those of the training pairs; the bounds (rule 2) stay the pairs'.
-        For a network trained on meshes with exactly planar or sliver
-        one-rings (CAD-like real meshes), whose own thresholds would leave
-        those rules nothing to act on: ``nmr-real`` takes ``nmr-open``'s.
-
-    Returns
-    -------
-    NMR or NeuralSubdivision
-        The network with its domain, as saved.
-
-    Raises
-    ------
-    CheckpointError
-        For an NMR network without vertex features (``"meshcnn"``), or a
-        checkpoint that names no training data when ``sources`` is not given.
-
-    Examples
-    --------
-    >>> import tempfile, trimesh
-    >>> from pathlib import Path
-    >>> from nmr_lite.data.pairs import TrainingPair, save_pair
-    >>> folder = Path(tempfile.mkdtemp())
-    >>> save_checkpoint(folder / "m.pt", NMR())
-    >>> ico = trimesh.creation.icosphere(1)  # a pair whose ground truth is its midpoint subdivision
-    >>> save_pair(folder / "p.npz", TrainingPair("ico", ico.vertices, ico.faces, ico.subdivide().vertices, levels=1))
-    >>> model = record_domain(folder / "m.pt", folder / "m.pt", sources=folder / "p.npz", levels=1)
-    >>> load_checkpoint(folder / "m.pt").domain == model.domain, len(model.domain.bound)
-    (True, 33)
-    """
-    model = load_checkpoint(path_or_name)
-    if isinstance(model, NMR) and model.features == "meshcnn":
-        raise CheckpointError(f"{path_or_name}: a filter domain needs vertex features, not features='meshcnn'")
-    if sources is None:
-        data = model.metadata.get("data")
-        sources = data.get("train", {}).get("path") if isinstance(data, dict) else None
-        if not sources:
-            raise CheckpointError(f"{path_or_name}: its metadata names no training data; pass the training pairs")
-    meshes = [(pair.V, pair.F) for pair in map(load_pair, pair_files(sources))]
-    if isinstance(model, NMR):
-        domain = filter_domain(model, meshes, levels)
-        if thresholds_from is not None:
-            like = getattr(load_checkpoint(thresholds_from), "domain", None)
-            if like is None:
-                raise CheckpointError(f"{thresholds_from}: has no domain to take the thresholds from")
-            domain = domain._replace(thinnest=like.thinnest, flattest=like.flattest)
-        recorded = NMR(**{**model.config, "domain": domain._asdict()})
-    else:
-        recorded = NeuralSubdivision(**{**model.config, "flattest": flattest_half_flap(model, meshes, levels)})
-    recorded.load_state_dict(model.state_dict())
-    save_checkpoint(out, recorded.eval(), **model.metadata)
-    return recorded.eval()
+    return list(iter_refine(V, F, levels, model, device=device, chunk_size=chunk_size, name=name,
+                            normalization=normalization, force=force, method=method, where=where, rules=rules))

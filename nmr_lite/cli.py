@@ -30,6 +30,7 @@ from nmr_lite.data.datasets import DATA_SMALL_SETS, REAL_SETS, SETS, make_data_s
 from nmr_lite.mesh.checks import MeshError
 from nmr_lite.mesh.io import STL_NOTE, check_output_path, load_mesh, save_mesh
 from nmr_lite.baselines.subdivision import SCHEMES
+from nmr_lite.rules.layer import RULES
 from nmr_lite.training.train import train
 from nmr_lite.training.config import TrainConfig
 
@@ -114,14 +115,15 @@ def _refine_command(args):
                         f"pass --overwrite to replace it")
     if args.method == "nmr":
         check_device("--device", args.device)
-        model = load_checkpoint(args.checkpoint, args.device)
-        label = model.name
+        model = load_checkpoint(args.checkpoint, args.device, args.rules)
+        label = f"{model.name}, rules: {', '.join(getattr(model, 'rules', ())) or 'none (as published)'}"
     else:
         label = args.method
     V, F = load_mesh(args.input, validate=False)  # iter_refine validates: boundaries only for the classic schemes
     where = args.budget if args.select is None else read_face_selection(args.select, len(F))
     levels = iter_refine(V, F, args.levels, model=model if args.method == "nmr" else None, device=args.device,
-                         name=str(args.input), force=args.force, method=args.method, where=where)
+                         name=str(args.input), force=args.force, method=args.method, where=where,
+                         rules=args.rules if args.method == "nmr" else "all")
     start = clock()
     for l, (Vl, Fl) in enumerate(levels, 1):
         print(f"level {l}: {len(Fl)} faces, {len(Vl)} vertices, {clock() - start:.3f} s ({label})")
@@ -224,7 +226,7 @@ def _eval_command(args):
     """``nmr-lite eval``: run the benchmark and print the tables."""
     check_device("--device", args.device, used=any(str(m) not in SCHEMES for m in args.methods))
     result = run_benchmark(args.data_dir, args.methods, args.levels, args.output, n_samples=args.samples,
-                           device=args.device, seed=args.seed, overwrite=args.overwrite)
+                           device=args.device, seed=args.seed, overwrite=args.overwrite, rules=args.rules)
     for table in result.tables.values():
         print(table)
     print("wrote " + ", ".join(str(p) for p in result.files))
@@ -306,6 +308,9 @@ def build_parser():
     p.add_argument("--checkpoint", default=DEFAULT_MODEL,
                    help=f"checkpoint file or shipped name ({', '.join(PRETRAINED)}; default {DEFAULT_MODEL})")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    p.add_argument("--rules", default="all", metavar="RULES",
+                   help="the project's rules on top of the network: all (every rule the checkpoint records), none (the "
+                        f"network as published), or names joined by commas ({', '.join(RULES)}); default all")
     adaptive = p.add_mutually_exclusive_group()
     adaptive.add_argument("--budget", type=int, metavar="FACES",
                           help="refine adaptively to at most FACES faces, where the surface bends most")
@@ -335,6 +340,9 @@ def build_parser():
     p.add_argument("--samples", type=int, default=100_000, help="surface samples per mesh for the metrics")
     p.add_argument("--seed", type=int, default=0, help="sampling seed")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    p.add_argument("--rules", default="all", metavar="RULES",
+                   help="the project's rules on top of the network: all (every rule the checkpoint records), none (the "
+                        f"network as published), or names joined by commas ({', '.join(RULES)}); default all")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier evaluation in --output")
     p.set_defaults(func=_eval_command)
 

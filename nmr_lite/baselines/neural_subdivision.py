@@ -31,11 +31,8 @@ implemented here"):
   al.'s latent width ``D = 32``, of which the first three are the displacement;
 * average pooling onto vertices and edges, as Liu et al.; trained with L2.
 
-With ``flattest`` set (the shipped ``ns-fish``), a half-flap flatter than
-any in training gets no displacement along its normal that its mirror image
-through the tangent plane would not get with the opposite sign: planes stay
-planar (:func:`planar_displacements`; ``docs/reference.md``, "Thin triangles
-and planar neighbourhoods").
+This is the method as Liu et al. publish it; the project's flat-half-flap
+rule sits in the rules layer (:mod:`nmr_lite.rules.flat_half_flaps`).
 
 Departures from Liu et al.: this package's vertex and face numbering (the
 same 1-to-4 split as their Loop topology, numbered differently); the level-0 output of the initialization step is not returned, so a
@@ -45,17 +42,12 @@ base class :class:`nmr_lite.nmr.model.RefinementNetwork`) is ``h``, not position
 alone: a level needs the latent features of the previous one.
 """
 
-import copy
-
-import numpy as np
 import torch
 from torch import nn
 
 from nmr_lite.nmr.connectivity import edge_topology, half_flaps
 from nmr_lite.nmr.descriptor import local_frames, vertex_features
-from nmr_lite.rules.domain import DOMAIN_FLOOR
 from nmr_lite.nmr.model import MLP, RefinementNetwork
-from nmr_lite.nmr.topology import iter_subdivision_levels
 
 
 def rigid_half_flap_input(h, flaps, rotate_features=False):
@@ -100,75 +92,6 @@ def rigid_half_flap_input(h, flaps, rotate_features=False):
     return torch.cat([p, rest], dim=2).reshape(len(flaps), -1)[:, 3:], R
 
 
-def _vector_z_columns(D, rotate_features):
-    """Columns of a :func:`rigid_half_flap_input` row that are z components: of v_j, v_k, v_l's positions,
-    and of the rotated features (``l1``, D = 6) of all four vertices."""
-    columns = [v * D - 1 for v in (1, 2, 3)]
-    return columns + ([v * D + 2 for v in range(4)] if rotate_features else [])
-
-
-def half_flap_flatness(X, D, rotate_features=False):
-    """The largest ``|z|`` of the 3-vectors of each half-flap input over its size, (m,).
-
-    The size is the farthest of ``v_j, v_k, v_l`` from ``v_i`` (as NMR's
-    descriptor is divided by its longest half-edge, eqs. 2-4). 0 for a planar
-    half-flap: in its own frame z is the normal.
-
-    Examples
-    --------
-    >>> X = torch.zeros(2, 4 * 6 - 3); X[:, 3] = 2.0; X[1, 11] = 0.5  # v_j at x = 2; v_k 0.5 above the plane
-    >>> half_flap_flatness(X, 6).tolist()
-    [0.0, 0.25]
-    """
-    size = torch.stack([torch.linalg.vector_norm(X[:, v * D - 3:v * D], dim=1) for v in (1, 2, 3)], dim=1).amax(dim=1)
-    z = X[:, _vector_z_columns(D, rotate_features)].abs().amax(dim=1)
-    return z / torch.where(size > 0, size, torch.ones_like(size))
-
-
-def planar_displacements(mlp, X, y, D, rotate_features, flattest):
-    """The flat-half-flap rule: fade the part of the z displacement that the tangent-plane mirror keeps.
-
-    Where a half-flap's :func:`half_flap_flatness` ``z`` is below
-    ``flattest``, the displacement's z component (column 2 of ``y``) loses
-    ``1 - (z / flattest)^2`` of its even part ``(y_z(X) + y_z(mirror X)) / 2``
-    (the fade of :func:`nmr_lite.rules.domain.extend_filter`),
-    the mirror negating every z of the input; latent outputs are kept. A
-    planar half-flap is its own mirror image, so it gets no normal
-    displacement. :meth:`NeuralSubdivision.half_flap_step` calls it.
-
-    Parameters
-    ----------
-    mlp : MLP
-    X : (m, 4 D - 3) float tensor
-        :func:`rigid_half_flap_input`'s rows.
-    y : (m, D_out) float tensor
-        ``mlp`` of them, displacement first.
-    D : int
-    rotate_features : bool
-    flattest : float
-
-    Returns
-    -------
-    (m, D_out) float tensor
-
-    Examples
-    --------
-    >>> mlp = MLP((21, 8, 6), nn.ReLU())
-    >>> X = torch.rand(5, 21); X[:, _vector_z_columns(6, True)] = 0  # planar half-flaps
-    >>> y = planar_displacements(mlp, X, mlp(X), 6, True, flattest=1e-3)
-    >>> y[:, 2].abs().max().item(), bool(torch.equal(y[:, 3:], mlp(X)[:, 3:]))
-    (0.0, True)
-    """
-    fade = ((half_flap_flatness(X, D, rotate_features) / flattest) ** 2).clamp(max=1.0)
-    near = torch.nonzero(fade < 1)[:, 0]
-    if not len(near):
-        return y
-    mirrored = X[near].clone()
-    mirrored[:, _vector_z_columns(D, rotate_features)] *= -1
-    even = (y[near, 2] + mlp(mirrored.to(mlp.layer_in.weight.dtype)).to(y.dtype)[:, 2]) * 0.5
-    return y - torch.zeros_like(y).index_put((near, torch.full_like(near, 2)), (1 - fade[near]) * even)
-
-
 def mean_pool(values, index, n):
     """Average the rows of ``values`` (m, D) that share ``index`` (m,) into ``n`` rows.
 
@@ -201,11 +124,6 @@ class NeuralSubdivision(RefinementNetwork):
         Hidden width H of the three MLPs (64, as NMR trains it; Liu et al. 32).
     latent : int
         Width D of the per-vertex feature: 3 position + D - 3 latent (32).
-    flattest : float, optional
-        The flattest half-flap of the training inputs (:func:`half_flap_flatness`,
-        :func:`flattest_half_flap`); flatter ones get no normal displacement
-        that a plane cannot justify (:func:`planar_displacements`). Saved in
-        the config only when set; ``ns-fish`` has it.
 
     Examples
     --------
@@ -215,12 +133,9 @@ class NeuralSubdivision(RefinementNetwork):
     [(10, 3), (34, 3)]
     """
 
-    def __init__(self, hidden=64, latent=32, flattest=None):
+    def __init__(self, hidden=64, latent=32):
         super().__init__()
-        if flattest is not None and not (isinstance(flattest, float) and 0 < flattest < float("inf")):
-            raise ValueError(f"flattest must be a positive float, got {flattest!r}")
-        self.config = dict(hidden=hidden, latent=latent, **({"flattest": flattest} if flattest is not None else {}))
-        self.flattest = flattest
+        self.config = dict(hidden=hidden, latent=latent)
         self.initialization = MLP((4 * 6 - 3, hidden, hidden, latent), nn.ReLU())
         self.vertex_step = MLP((4 * latent - 3, hidden, hidden, latent), nn.ReLU())
         self.edge_step = MLP((4 * latent - 3, hidden, hidden, latent), nn.ReLU())
@@ -228,7 +143,7 @@ class NeuralSubdivision(RefinementNetwork):
             if isinstance(layer, nn.Linear):
                 nn.init.xavier_normal_(layer.weight)  # as Liu et al. initialise; biases keep PyTorch's default
 
-    def half_flap_step(self, mlp, h, flaps, rotate_features=False, chunk_size=None, record=None):
+    def half_flap_step(self, mlp, h, flaps, rotate_features=False, chunk_size=None, hook=None):
         """Run ``mlp`` on every half-flap; return ``(displacement in world coordinates, latent)``.
 
         Parameters
@@ -240,8 +155,10 @@ class NeuralSubdivision(RefinementNetwork):
             See :func:`rigid_half_flap_input`.
         chunk_size : int, optional
             Half-flaps per MLP call (bounds memory when no gradient is needed).
-        record : list, optional
-            Gets the :func:`half_flap_flatness` of every chunk (for :func:`flattest_half_flap`).
+        hook : callable, optional
+            ``hook(mlp, X, y, D, rotate_features) -> y``, called on every chunk's
+            inputs ``X`` and outputs ``y``: the way a layer above the network
+            reads or changes what the MLP gives.
 
         Returns
         -------
@@ -253,14 +170,12 @@ class NeuralSubdivision(RefinementNetwork):
         for start in range(0, len(flaps), step):
             X, R = rigid_half_flap_input(h, flaps[start:start + step], rotate_features)
             y = mlp(X.to(mlp.layer_in.weight.dtype)).to(X.dtype)  # float64 geometry, float32 weights
-            if record is not None:
-                record.append(half_flap_flatness(X, D, rotate_features))
-            if self.flattest is not None:
-                y = planar_displacements(mlp, X, y, D, rotate_features, self.flattest)
+            if hook is not None:
+                y = hook(mlp, X, y, D, rotate_features)
             out.append(torch.cat([torch.einsum("mab,ma->mb", R, y[:, :3]), y[:, 3:]], dim=1))  # frame -> world
         return torch.cat(out)
 
-    def initial_state(self, V, F, chunk_size=None, record=None):
+    def initial_state(self, V, F, chunk_size=None, hook=None):
         """Initialization step: input features ``(p, l1)`` to the first ``h``, input vertices moved.
 
         Parameters
@@ -269,7 +184,7 @@ class NeuralSubdivision(RefinementNetwork):
         F : (nF, 3) int array
         chunk_size : int, optional
             Half-flaps per MLP call.
-        record : list, optional
+        hook : callable, optional
             As :meth:`half_flap_step`.
 
         Returns
@@ -279,10 +194,10 @@ class NeuralSubdivision(RefinementNetwork):
         """
         flaps = torch.as_tensor(half_flaps(F), device=V.device)
         f = vertex_features(V, F, "p+l1")
-        y = mean_pool(self.half_flap_step(self.initialization, f, flaps, True, chunk_size, record), flaps[:, 0], len(V))
+        y = mean_pool(self.half_flap_step(self.initialization, f, flaps, True, chunk_size, hook), flaps[:, 0], len(V))
         return torch.cat([V + y[:, :3], y[:, 3:]], dim=1)
 
-    def refine_level(self, h, F, level=None, chunk_size=None, record=None):
+    def refine_level(self, h, F, level=None, chunk_size=None, hook=None):
         """One level: vertex step on the coarse mesh, then edge step for the new vertices.
 
         Parameters
@@ -295,7 +210,7 @@ class NeuralSubdivision(RefinementNetwork):
             Unused: the edges are recomputed from ``F`` (the same as ``level.edges``).
         chunk_size : int, optional
             Half-flaps per MLP call.
-        record : list, optional
+        hook : callable, optional
             As :meth:`half_flap_step`.
 
         Returns
@@ -309,10 +224,10 @@ class NeuralSubdivision(RefinementNetwork):
         edge_of = torch.as_tensor(FE.ravel(), device=h.device)
         n = len(h)
         # vertex step: average the outgoing half-flaps onto each old vertex
-        y = mean_pool(self.half_flap_step(self.vertex_step, h, flaps, chunk_size=chunk_size, record=record), flaps[:, 0], n)
+        y = mean_pool(self.half_flap_step(self.vertex_step, h, flaps, chunk_size=chunk_size, hook=hook), flaps[:, 0], n)
         h = torch.cat([h[:, :3] + y[:, :3], y[:, 3:]], dim=1)
         # edge step, on the moved mesh: average the two half-flaps of each edge onto its midpoint
-        y = mean_pool(self.half_flap_step(self.edge_step, h, flaps, chunk_size=chunk_size, record=record), edge_of, len(E))
+        y = mean_pool(self.half_flap_step(self.edge_step, h, flaps, chunk_size=chunk_size, hook=hook), edge_of, len(E))
         E = torch.as_tensor(E, device=h.device)
         midpoints = (h[E[:, 0], :3] + h[E[:, 1], :3]) * 0.5
         return torch.cat([h, torch.cat([midpoints + y[:, :3], y[:, 3:]], dim=1)])
@@ -320,44 +235,3 @@ class NeuralSubdivision(RefinementNetwork):
     def positions(self, state):
         """Columns 0-2 of the per-vertex features ``h``."""
         return state[:, :3]
-
-
-def flattest_half_flap(model, meshes, levels=3):
-    """The flattest half-flap input a neural subdivision network gets on ``meshes``: its ``flattest``.
-
-    Every mesh is refined ``levels`` times by the network without the
-    flat-half-flap rule, as in training; the result is the smallest
-    :func:`half_flap_flatness` of the inputs of its three MLPs, at least
-    :data:`nmr_lite.rules.domain.DOMAIN_FLOOR`. :func:`nmr_lite.api.record_domain`
-    gives ``ns-fish`` its value.
-
-    Parameters
-    ----------
-    model : NeuralSubdivision
-    meshes : iterable of (V, F)
-    levels : int
-
-    Returns
-    -------
-    float
-
-    Examples
-    --------
-    >>> import trimesh
-    >>> ico = trimesh.creation.icosphere(1)
-    >>> 0 < flattest_half_flap(NeuralSubdivision(), [(ico.vertices, ico.faces)], levels=1) < 1
-    True
-    """
-    plain = copy.deepcopy(model)
-    plain.flattest = None
-    record = []
-    with torch.no_grad():
-        for V, F in meshes:
-            faces = np.asarray(F)
-            state = plain.initial_state(torch.as_tensor(np.asarray(V), dtype=torch.float64), faces, record=record)
-            for level in iter_subdivision_levels(faces, levels):
-                state = plain.refine_level(state, faces, level, record=record)
-                faces = level.faces
-    if not record:
-        raise ValueError("flattest_half_flap needs at least one mesh")
-    return max(torch.cat(record).min().item(), DOMAIN_FLOOR)

@@ -28,9 +28,10 @@ from pathlib import Path
 import torch
 
 from nmr_lite.arguments import ArgumentError, check_device
-from nmr_lite.mesh.io import atomic_write
+from nmr_lite.mesh.files import atomic_write
 from nmr_lite.nmr.model import NMR
 from nmr_lite.baselines.neural_subdivision import NeuralSubdivision
+from nmr_lite.rules.layer import Ruled, with_rules
 
 PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt", "nmr-part": "nmr-part.pt", "nmr-mix": "nmr-mix.pt",
               "nmr-open": "nmr-open.pt", "nmr-real": "nmr-real.pt"}
@@ -116,7 +117,7 @@ def authors_release():
 
 
 def save_checkpoint(path, model, overwrite=True, **metadata):
-    """Save ``model`` in nmr_lite's format: state_dict, config and any metadata.
+    """Save ``model`` in nmr_lite's format: state_dict, config, its rules' settings and any metadata.
 
     Written atomically (:func:`save_torch`). :func:`nmr_lite.training.train.train`
     writes ``best.pt`` and ``last.pt`` with it.
@@ -124,7 +125,9 @@ def save_checkpoint(path, model, overwrite=True, **metadata):
     Parameters
     ----------
     path : str or Path
-    model : NMR or NeuralSubdivision
+    model : NMR, NeuralSubdivision or nmr_lite.rules.layer.Ruled
+        A :class:`~nmr_lite.rules.layer.Ruled` network is saved as its network,
+        with the settings of its rules in the field ``rules`` beside the config.
     overwrite : bool
         As :func:`save_torch`.
     **metadata
@@ -138,8 +141,10 @@ def save_checkpoint(path, model, overwrite=True, **metadata):
     >>> load_checkpoint(path).metadata
     {'note': 'untrained'}
     """
-    save_torch(path, {"format": "nmr_lite", "architecture": type(model).__name__, "config": model.config,
-                      "state_dict": model.state_dict(), "metadata": metadata}, overwrite)
+    network, rules = (model.network, model.settings) if isinstance(model, Ruled) else (model, {})
+    save_torch(path, {"format": "nmr_lite", "architecture": type(network).__name__, "config": network.config,
+                      "state_dict": network.state_dict(), "metadata": metadata, **({"rules": rules} if rules else {})},
+               overwrite)
 
 
 def training_epochs(metadata):
@@ -172,7 +177,7 @@ def training_epochs(metadata):
 
 
 def save_torch(path, obj, overwrite=True):
-    """``torch.save`` through :func:`nmr_lite.mesh.io.atomic_write`: an interrupted save leaves the old file whole.
+    """``torch.save`` through :func:`nmr_lite.mesh.files.atomic_write`: an interrupted save leaves the old file whole.
 
     :func:`save_checkpoint` and training's ``resume.pt`` use it.
 
@@ -184,7 +189,7 @@ def save_torch(path, obj, overwrite=True):
         tensors and plain containers only.
     overwrite : bool
         Replace a file already at ``path`` (default); with False the name is
-        claimed by exclusive creation (:func:`nmr_lite.mesh.io.atomic_write`).
+        claimed by exclusive creation (:func:`nmr_lite.mesh.files.atomic_write`).
 
     Examples
     --------
@@ -273,7 +278,7 @@ def model_from_checkpoint_dict(ckpt, source):
         if not isinstance(metadata, dict):
             raise CheckpointError(f"{source}: field 'metadata' must be a dict, holds {type(metadata).__name__}")
         try:
-            model = ARCHITECTURES[ckpt["architecture"]](**ckpt["config"])
+            model = ARCHITECTURES[ckpt["architecture"]](**network_config(ckpt["config"]))
             model.load_state_dict(ckpt["state_dict"])
         except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError) as exc:
             raise CheckpointError(f"{source}: the weights do not fit the {ckpt['architecture']} network "
@@ -293,6 +298,50 @@ def model_from_checkpoint_dict(ckpt, source):
     else:
         raise CheckpointError(f"{source}: not an NMR checkpoint (neither nmr_lite's format nor the authors' state_dict)")
     return model.eval()
+
+
+RULE_SETTINGS = ("domain", "flattest")
+"""The settings of the rules (:mod:`nmr_lite.rules.layer`): saved in the field ``rules``; a file that holds
+them in its config (the format before the rules were a layer) still loads."""
+
+
+def network_config(config):
+    """A checkpoint's network config without the settings of the rules (:data:`RULE_SETTINGS`).
+
+    Examples
+    --------
+    >>> network_config({"features": "p+l1+l2", "domain": {"bound": [1.0]}})
+    {'features': 'p+l1+l2'}
+    """
+    return {k: v for k, v in config.items() if k not in RULE_SETTINGS}
+
+
+def rule_settings(ckpt):
+    """What a checkpoint records for its rules: its field ``rules``, or the rule settings in its config.
+
+    Parameters
+    ----------
+    ckpt : dict
+        What ``torch.load`` returned; the authors' state_dicts record none.
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> rule_settings({"format": "nmr_lite", "config": {"hidden": 64, "flattest": 1e-3}})
+    {'flattest': 0.001}
+    >>> rule_settings({"format": "nmr_lite", "config": {}, "rules": {"flattest": 1e-3}})
+    {'flattest': 0.001}
+    """
+    if not (isinstance(ckpt, dict) and ckpt.get("format") == "nmr_lite"):
+        return {}
+    rules = ckpt.get("rules", {})
+    if not isinstance(rules, dict):
+        raise CheckpointError(f"field 'rules' must be a dict, holds {type(rules).__name__}")
+    config = ckpt.get("config", {})
+    return {**{k: config[k] for k in RULE_SETTINGS if k in config}, **rules}
 
 
 CHECKPOINT_FIELDS = {"architecture": (str, "a string"), "config": (dict, "a dict"), "state_dict": (dict, "a dict")}
@@ -445,8 +494,8 @@ def read_checkpoint(path):
                               f"file of tensors and plain containers ({type(exc).__name__})") from None
 
 
-def load_checkpoint(path_or_name, device="cpu"):
-    """Load a trained network from a file or by the name of a shipped model.
+def load_checkpoint(path_or_name, device="cpu", rules="all"):
+    """Load a trained network from a file or by the name of a shipped model, with its rules.
 
     Reads nmr_lite's own checkpoints and the authors' released ``.dat``
     state_dicts (which switch on their attention input and their tie-breaking,
@@ -458,11 +507,15 @@ def load_checkpoint(path_or_name, device="cpu"):
         A checkpoint file, or a key of :data:`PRETRAINED`.
     device : str
         Where to put the network.
+    rules : "all", "none", str or list of str
+        The rules on top (:func:`nmr_lite.rules.layer.select_rules`): every one
+        the checkpoint records by default; ``"none"``, the network as published.
 
     Returns
     -------
     torch.nn.Module
-        The network in eval mode, with a ``metadata`` dict and a ``name``
+        The network in eval mode (a :class:`~nmr_lite.rules.layer.Ruled` one
+        where rules apply), with a ``metadata`` dict and a ``name``
         (the shipped name or the path it was loaded from).
 
     Raises
@@ -478,17 +531,24 @@ def load_checkpoint(path_or_name, device="cpu"):
     Examples
     --------
     >>> model = load_checkpoint("nmr-fish")
-    >>> model.name, type(model).__name__
-    ('nmr-fish', 'NMR')
+    >>> model.name, type(model).__name__, type(model.network).__name__
+    ('nmr-fish', 'Ruled', 'NMR')
+    >>> type(load_checkpoint("nmr-fish", rules="none")).__name__
+    'NMR'
     """
     if not isinstance(path_or_name, (str, os.PathLike)):
         raise ArgumentError(f"path_or_name must be a checkpoint file or a shipped model's name, "
                             f"got {type(path_or_name).__name__}")
     check_device("device", device)
     path = checkpoint_path(path_or_name)
-    model = model_from_checkpoint_dict(read_checkpoint(path), str(path_or_name))
+    ckpt = read_checkpoint(path)
+    model = model_from_checkpoint_dict(ckpt, str(path_or_name))
     model.name = str(path_or_name)
-    return model.to(device)
+    try:
+        settings = rule_settings(ckpt)
+    except CheckpointError as exc:
+        raise CheckpointError(f"{path_or_name}: {exc}") from None
+    return with_rules(model, rules, settings).to(device)
 
 
 def warm_start(model, path_or_name):
@@ -533,13 +593,11 @@ def warm_start(model, path_or_name):
     ...
     ValueError: nmr-open: holds NMR with boundary=True, not the boundary=False being trained
     """
-    source = load_checkpoint(path_or_name)
+    source = load_checkpoint(path_or_name, rules="none")
     if type(source) is not type(model):
         raise ValueError(f"{path_or_name}: holds {type(source).__name__}, not the {type(model).__name__} being trained")
     # every setting, boundary spelled out (a closed NMR's config leaves it out); a closed network may start a boundary one
-    # the filter domain describes the source's weights, which training changes: not compared, not copied
-    theirs, ours = ({**{k: v for k, v in net.config.items() if k != "domain"}, "boundary": getattr(net, "boundary", False)}
-                    for net in (source, model))
+    theirs, ours = ({**net.config, "boundary": getattr(net, "boundary", False)} for net in (source, model))
     if not theirs["boundary"]:
         theirs["boundary"] = ours["boundary"]
     if theirs != ours:

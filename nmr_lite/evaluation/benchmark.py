@@ -29,8 +29,10 @@ from tqdm.auto import tqdm
 from nmr_lite.api import iter_refine
 from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_path
 from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint
+from nmr_lite.rules.layer import with_rules
 from nmr_lite.mesh.checks import validate_mesh
-from nmr_lite.mesh.io import SUPPORTED_SUFFIXES, atomic_write, claim_output_folder, load_mesh
+from nmr_lite.mesh.files import atomic_write, claim_output_folder
+from nmr_lite.mesh.io import SUPPORTED_SUFFIXES, load_mesh
 from nmr_lite.evaluation.metrics import METRICS, RIM, SHARPNESS, evaluate
 from nmr_lite.baselines.subdivision import SCHEMES, iter_subdivide
 
@@ -174,7 +176,7 @@ def find_pairs(data_dir):
     return [(name, coarse[name], gt[name]) for name in sorted(coarse)]
 
 
-def resolve_methods(methods, device="cpu"):
+def resolve_methods(methods, device="cpu", rules="all"):
     """Turn method names and checkpoints into :class:`Method` s, loading networks once.
 
     Parameters
@@ -183,6 +185,10 @@ def resolve_methods(methods, device="cpu"):
         Names of :data:`~nmr_lite.baselines.subdivision.SCHEMES`, checkpoint files (labelled
         by their stem) or names of :data:`~nmr_lite.checkpoints.format.PRETRAINED` models.
     device : str
+    rules : "all", "none", str or list of str
+        The rules on top of every network (:func:`nmr_lite.rules.layer.select_rules`).
+        A network run otherwise than as shipped is labelled so: ``"nmr-open (as
+        published)"`` without its rules, ``"nmr-open (+planar-faces)"`` with some.
 
     Returns
     -------
@@ -198,7 +204,9 @@ def resolve_methods(methods, device="cpu"):
     Examples
     --------
     >>> [(m.label, m.scheme, type(m.model).__name__) for m in resolve_methods(["midpoint", "nmr-fish"])]
-    [('midpoint', 'midpoint', 'NoneType'), ('nmr-fish', None, 'NMR')]
+    [('midpoint', 'midpoint', 'NoneType'), ('nmr-fish', None, 'Ruled')]
+    >>> [m.label for m in resolve_methods(["nmr-fish"], rules="none")]
+    ['nmr-fish (as published)']
     """
     out = []
     for spec in methods:
@@ -207,7 +215,12 @@ def resolve_methods(methods, device="cpu"):
             out.append(Method(spec, scheme=spec))
         else:
             label = spec if spec in PRETRAINED else Path(spec).stem
-            out.append(Method(label, model=load_checkpoint(spec, device)))
+            shipped = load_checkpoint(spec, device)
+            model = with_rules(shipped, rules)
+            applied = getattr(model, "rules", ())
+            if applied != getattr(shipped, "rules", ()):
+                label += f" (+{','.join(applied)})" if applied else " (as published)"
+            out.append(Method(label, model=model))
     labels = [m.label for m in out]
     if len(set(labels)) < len(labels):
         raise ValueError(f"two methods share a label: {labels}; rename a checkpoint file")
@@ -425,7 +438,7 @@ def write_report(rows, out_dir, overwrite=True):
         Created if needed.
     overwrite : bool
         Replace files already there (default); with False each name is
-        claimed by exclusive creation (:func:`nmr_lite.mesh.io.atomic_write`),
+        claimed by exclusive creation (:func:`nmr_lite.mesh.files.atomic_write`),
         as :func:`run_benchmark` does after it checked the folder.
 
     Returns
@@ -471,8 +484,8 @@ def write_report(rows, out_dir, overwrite=True):
     return summary, tables, [out_dir / name for name in contents]
 
 
-def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device="cpu", seed=0, progress=True,
-                  overwrite=False):
+def run_benchmark(data_dir, methods, levels, out_dir, *, n_samples=100_000, device="cpu", seed=0, progress=True,
+                  overwrite=False, rules="all"):
     """Refine every coarse mesh of a folder with every method and score every level.
 
     Each mesh is refined once per method, to ``max(levels)``; every level in
@@ -504,6 +517,8 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
     overwrite : bool
         Replace an earlier report in ``out_dir`` (:data:`REPORT_FILES`);
         without it an earlier report is an error, raised before any work.
+    rules : "all", "none", str or list of str
+        The rules on top of every network, as :func:`resolve_methods`.
 
     Returns
     -------
@@ -550,7 +565,7 @@ def run_benchmark(data_dir, methods, levels, out_dir, n_samples=100_000, device=
     check_device("device", device, used=any(str(m) not in SCHEMES for m in methods))
     progress, overwrite = check_bool("progress", progress), check_bool("overwrite", overwrite)
     pairs = find_pairs(check_path("data_dir", data_dir))
-    resolved = resolve_methods(methods, device)
+    resolved = resolve_methods(methods, device, rules)
     claim_output_folder(out_dir, REPORT_FILES, overwrite)  # last: with overwrite, it removes the earlier report
     meshes = []  # every file read before any work
     for name, coarse_path, gt_path in pairs:

@@ -4,17 +4,11 @@
 edge feature, ``G`` (graph attention aggregation, eqs. 6-9) pools the six edge
 features of a new vertex, ``V`` (vertex repositioning, eq. 10) predicts a
 residual in the local frame. Sizes follow Table 1: 25,827 parameters.
-A network with a filter domain (the shipped models) extends its filter beyond
-the inputs it was trained on by three rules that keep planes planar, slivers
-thin and offsets bounded (:meth:`NMR.residual`), and keeps the new vertices on
-a CAD part's flat faces by a fourth (:meth:`NMR.refine_level`;
-:mod:`nmr_lite.rules.cad`; ``docs/reference.md``, "Thin triangles and planar
-neighbourhoods").
+This is the network as published; the project's rules sit in a layer above it
+(:mod:`nmr_lite.rules.layer`).
 """
 
-import copy
 import itertools
-from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -28,9 +22,7 @@ from nmr_lite.nmr.descriptor import (
     meshcnn_features,
     ring_input,
 )
-from nmr_lite.rules.domain import checked_domain, domain_of, extend_filter
 from nmr_lite.nmr.operators import LevelOperators, level_operators
-from nmr_lite.rules.cad import child_cells, facet_cells, flat_labels, keep_to_pieces
 from nmr_lite.nmr.topology import iter_subdivision_levels
 
 AGGREGATIONS = ("attention", "average", "max", "concat")
@@ -257,45 +249,13 @@ class VertexRepositioning(nn.Module):
         return self.mlp(f)
 
 
-class Refined(NamedTuple):
-    """What :meth:`NMR.iter_levels` carries from one level to the next.
-
-    Attributes
-    ----------
-    positions : (nV, 3) float tensor
-    cells : (nC, 8) int64 array or None
-        The input's faceted cells (:func:`nmr_lite.rules.cad.facet_cells`), followed
-        through the levels for rule 4; None for a network without a domain.
-    flats : (nF,) int64 array or None
-        The flat face of the part each face lies in (:func:`nmr_lite.rules.cad.flat_labels`),
-        followed through the levels for rule 4; None for a network without a domain.
-
-    Examples
-    --------
-    >>> import trimesh
-    >>> prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)
-    >>> net = NMR(domain={"bound": [1.0] * 33, "thinnest": 0.01, "flattest": 1e-3})
-    >>> state = net.initial_state(torch.as_tensor(prism.vertices), prism.faces)
-    >>> state.cells.shape  # its 12 side quads
-    (12, 8)
-    >>> level = next(iter_subdivision_levels(prism.faces, 1))
-    >>> with torch.no_grad():
-    ...     state = net.refine_level(state, prism.faces, level)
-    >>> tuple(state.positions.shape), state.cells.shape
-    ((98, 3), (48, 8))
-    """
-
-    positions: torch.Tensor
-    cells: np.ndarray = None
-    flats: np.ndarray = None
-
-
 class RefinementNetwork(nn.Module):
     """What the two refining networks share: refine level by level, yielding each level.
 
     A subclass says how a level is made, :meth:`refine_level`, and what it
-    carries from one level to the next (NMR: positions, and rule 4's cells
-    and flat faces; neural subdivision: positions and latent features),
+    carries from one level to the next (NMR: positions; neural subdivision:
+    positions and latent features; the rules layer: positions and what its
+    rules follow),
     through :meth:`initial_state` and :meth:`positions`. ``iter_levels`` and
     ``forward`` are written once, here.
 
@@ -382,13 +342,6 @@ class NMR(RefinementNetwork):
         parameters, 25,891 in all), and ``G`` pools the used edges only. Without
         it (the default, and every checkpoint without the setting) an open mesh is
         refused and nothing changes on a closed one. Not with ``"meshcnn"``.
-    domain : nmr_lite.rules.domain.FilterDomain or dict, optional
-        The domain of the trained filter (:func:`filter_domain`). With it,
-        :meth:`residual` extends the filter outside that domain (thin rings,
-        values beyond the training bound, flat rings), and inside it computes
-        exactly what the filter computes. Saved in the config only when set;
-        the shipped models have one, the authors' checkpoints none. Not with
-        ``"meshcnn"``.
 
     Examples
     --------
@@ -410,7 +363,7 @@ class NMR(RefinementNetwork):
     """
 
     def __init__(self, features="p+l1+l2", aggregation="attention", attention_input="v_j", channels=64,
-                 boundary=False, domain=None):
+                 boundary=False):
         super().__init__()
         if attention_input not in ATTENTION_INPUTS:
             raise ValueError(f"unknown attention_input {attention_input!r}; choose one of {ATTENTION_INPUTS}")
@@ -418,15 +371,9 @@ class NMR(RefinementNetwork):
             raise ValueError("attention_input='centre_l2' reads the centre's l2 and needs features='p+l1+l2'")
         if boundary and features == "meshcnn":
             raise ValueError("boundary=True needs vertex features: MeshCNN's edge features need both faces of an edge")
-        if domain is not None and features == "meshcnn":
-            raise ValueError("a filter domain needs vertex features: features='meshcnn' has no 3-vectors to bound")
-        if domain is not None:
-            domain = checked_domain(domain, feature_dim(features))
-        # boundary and domain are saved only when set, so the config of a model without them is what it always was
+        # boundary is saved only when set: the config of a closed network reads as the paper's settings
         self.config = dict(features=features, aggregation=aggregation, attention_input=attention_input, channels=channels,
-                           **({"boundary": True} if boundary else {}),
-                           **({"domain": domain._asdict()} if domain is not None else {}))
-        self.domain = domain
+                           **({"boundary": True} if boundary else {}))
         self.features = features
         self.attention_input = attention_input
         self.boundary = boundary
@@ -457,46 +404,6 @@ class NMR(RefinementNetwork):
         f = self.edge_feature_embedding(X.to(dtype))
         masked = () if used is None else (used,)  # a closed mesh: G's two-argument call, as a custom G defines it
         return self.vertex_reposition(self.graph_attention_aggregation(f, spatial.to(dtype), *masked)).to(X.dtype)
-
-    def residual(self, X, spatial=None, used=None):
-        """The residual ``r`` of eq. 10 of every new vertex: :meth:`filter`, extended outside its domain.
-
-        Without a domain (the authors' checkpoints, networks built without
-        one) this is :meth:`filter`. With one it is
-        :func:`nmr_lite.rules.domain.extend_filter`: the filter itself inside the
-        domain, and outside it thin one-rings stretched to the thinnest seen
-        (offsets across a sliver scale with its width), values beyond the
-        largest seen clipped with the residual faded, and no normal offset for
-        a new vertex whose one-ring is planar.
-
-        Parameters
-        ----------
-        X : (n, 6, D + e) float tensor
-            Half-flap inputs (:func:`nmr_lite.nmr.descriptor.ring_input`, then the
-            boundary flag if the network has one).
-        spatial : (n, 6, 3) float tensor, optional
-            Eq. 7's input; with a domain it is read from the input the rules give.
-        used : (n, 6) bool tensor, optional
-            The half-flaps that exist (all if omitted).
-
-        Returns
-        -------
-        (n, 3) float tensor, in each vertex's frame
-
-        Examples
-        --------
-        >>> _ = torch.manual_seed(0)
-        >>> model = NMR(domain={"bound": [1.0] * 33, "thinnest": 0.05, "flattest": 1e-3})
-        >>> X = torch.rand(5, 6, 33, dtype=torch.float64) - 0.5
-        >>> bool(torch.equal(model.residual(X), model.filter(X)))  # inside the domain: the filter itself
-        True
-        >>> flat = X * X.new_tensor([1.0, 1.0, 0.0]).repeat(11)  # every z zero: a planar neighbourhood
-        >>> model.residual(flat)[:, 2].abs().max().item()
-        0.0
-        """
-        if self.domain is None:
-            return self.filter(X, spatial, used)
-        return extend_filter(lambda Xd, u: self.filter(Xd, None, u), X, used, self.domain, feature_dim(self.features))
 
     def level_inputs(self, P, ops, chunk_size=None):
         """The network's input at one level, chunk by chunk: midpoints, descriptor, frames.
@@ -544,126 +451,115 @@ class NMR(RefinementNetwork):
                 X = torch.cat([X, flag[:, :, None]], dim=2)
             yield g, X, R, s, spatial, used
 
-    def initial_state(self, V, F, chunk_size=None):
-        """The coarse positions, and rule 4's cells and flat faces found on them if the network has a domain."""
-        if self.domain is None:
-            return Refined(V)
-        P = V.detach().cpu().numpy()
-        return Refined(V, facet_cells(P, F), flat_labels(P, F))
-
-    def positions(self, state):
-        """The positions of a :class:`Refined` state, or the state itself if it is bare positions."""
-        return state.positions if isinstance(state, Refined) else state
-
-    def refine_level(self, P, coarse_faces, level, chunk_size=None):
-        """One level: subdivide ``P`` with ``level``'s topology and move the new vertices.
-
-        Positions may be float64 while the network is float32: the geometry
-        (descriptor, frames, eq. 10) is then computed in float64, which keeps
-        the longest-edge choice stable under rigid motions, and only the MLPs
-        run in float32 (:func:`nmr_lite.refine` does this).
+    def operators(self, level, P):
+        """A level's sparse operators for positions ``P``; refuses an open mesh without ``boundary``.
 
         Parameters
         ----------
-        P : (nV, 3) float tensor or Refined
-            Coarse positions; or a :class:`Refined` state, whose cells rule 4
-            follows (:meth:`iter_levels` passes one: a cell of the input stays
-            a cell at every level, its rulings straight).
-        coarse_faces : (nF, 3) int array or None
-            The coarse faces, for the domain's rule 4 (:func:`nmr_lite.rules.cad.keep_to_pieces`;
-            with bare positions, it finds the cells on them); unused without a domain or if None.
         level : nmr_lite.nmr.topology.Level or nmr_lite.nmr.operators.LevelOperators
-            A bare ``Level`` is turned into its sparse operators here;
-            training passes them built once per pair.
-        chunk_size : int, optional
-            Run the descriptor and filter on this many new vertices at a time
-            (bounds memory when no gradient is needed).
+            A bare ``Level`` is turned into its operators here (transposes only
+            where gradients flow); training passes them built once per pair.
+        P : (nV, 3) float tensor
 
         Returns
         -------
-        (nV + nE, 3) float tensor, or Refined
-            Old vertices unchanged, new vertex ``nV + e`` moved by eq. 10; a
-            ``Refined`` state with the level's cells' children for a ``Refined``.
+        nmr_lite.nmr.operators.LevelOperators
 
         Raises
         ------
         ValueError
             For a mesh with boundary, unless the network was built with ``boundary=True``.
+
+        Examples
+        --------
+        >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+        >>> level = next(iter_subdivision_levels(F, 1))
+        >>> len(NMR().operators(level, torch.zeros(4, 3)).ring)  # one ring per new vertex
+        6
         """
-        state, cells, flats = (P, P.cells, P.flats) if isinstance(P, Refined) else (None, None, None)
-        P = P if state is None else state.positions
         ops = level
-        if not isinstance(level, LevelOperators):  # a bare Level: its maps, with transposes only if needed
+        if not isinstance(level, LevelOperators):
             ops = level_operators(level, P.dtype, P.device, gradients=torch.is_grad_enabled())
         if ops.used is not None and not self.boundary:
             raise ValueError("the mesh has a boundary: this network refines closed meshes only (build NMR(boundary=True))")
-        midpoints, offsets = [], []
+        return ops
+
+    def new_vertices(self, P, ops, chunk_size=None, residual=None):
+        """Every new vertex's midpoint and its offset by eq. 10, ``s R^T r``.
+
+        Parameters
+        ----------
+        P : (nV, 3) float tensor
+            Coarse positions.
+        ops : nmr_lite.nmr.operators.LevelOperators
+        chunk_size : int, optional
+            New vertices per network call (bounds memory when no gradient is needed).
+        residual : callable, optional
+            ``residual(X, spatial, used) -> (n, 3)`` in place of :meth:`filter`:
+            the hook through which a layer above the network changes the residual.
+
+        Returns
+        -------
+        midpoints, offsets : (nE, 3) float tensors
+            Empty for a level that splits no edge.
+
+        Examples
+        --------
+        >>> V = torch.tensor([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+        >>> level = next(iter_subdivision_levels(np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]]), 1))
+        >>> model = NMR()
+        >>> with torch.no_grad():
+        ...     midpoints, offsets = model.new_vertices(V, model.operators(level, V))
+        >>> tuple(midpoints.shape), tuple(offsets.shape)
+        ((6, 3), (6, 3))
+        """
+        residual = self.filter if residual is None else residual
+        midpoints, offsets = [P.new_zeros(0, 3)], [P.new_zeros(0, 3)]
         for g, X, R, s, spatial, used in self.level_inputs(P, ops, chunk_size):
-            r = self.residual(X, spatial, used)
+            r = residual(X, spatial, used)
             # eq. 10: back to world coordinates, p + s R^T r
             midpoints.append(g[:, 0, :3])
             offsets.append(s[:, None] * torch.einsum("nab,na->nb", R, r))
-        if not offsets:  # a level that splits no edge
-            refined = P.clone()
-        else:
-            offsets = torch.cat(offsets)
-            if self.domain is not None and coarse_faces is not None:  # rule 4: keep to the planar pieces
-                if flats is None:
-                    offsets = keep_to_pieces(P, coarse_faces, ops.level.edges, offsets, cells)
-                else:
-                    offsets, flats = keep_to_pieces(P, coarse_faces, ops.level.edges, offsets, cells, flats)
-            refined = torch.cat([P, torch.cat(midpoints) + offsets])
-        if state is None:
-            return refined
-        if cells is None:
-            return Refined(refined)
-        faces = ops.level.faces  # each face's parent: an adaptive level says; a uniform one splits face f into f + k nF
-        parent = getattr(ops.level, "parent", np.arange(len(faces)) % (len(faces) // 4))
-        return Refined(refined, child_cells(cells, ops.level.edges, len(P)), None if flats is None else flats[parent])
+        return torch.cat(midpoints), torch.cat(offsets)
 
+    def refine_level(self, P, coarse_faces, level, chunk_size=None):
+        """One level: subdivide ``P`` with ``level``'s topology and move the new vertices (eq. 10).
 
-def filter_domain(model, meshes, levels=3):
-    """The domain of an NMR network's filter: what its input takes when it refines ``meshes``.
+        Positions may be float64 while the network is float32: the geometry
+        (descriptor, frames, eq. 10) is then computed in float64, and only the
+        MLPs run in float32 (:func:`nmr_lite.refine` does this).
 
-    Each mesh is refined ``levels`` times by the filter as it is (a domain the
-    network has is switched off), as in training: each level from the
-    previous level's output. :func:`nmr_lite.api.record_domain` gives the
-    shipped models theirs.
+        Parameters
+        ----------
+        P : (nV, 3) float tensor
+            Coarse positions.
+        coarse_faces : (nF, 3) int array
+            Unused: NMR reads the coarse mesh through ``level``.
+        level : nmr_lite.nmr.topology.Level or nmr_lite.nmr.operators.LevelOperators
+        chunk_size : int, optional
+            New vertices per network call.
 
-    Parameters
-    ----------
-    model : NMR
-    meshes : iterable of (V, F)
-        The coarse inputs of the training pairs, as training reads them.
-    levels : int
+        Returns
+        -------
+        (nV + nE, 3) float tensor
+            Old vertices unchanged, new vertex ``nV + e`` at its midpoint plus its offset.
 
-    Returns
-    -------
-    nmr_lite.rules.domain.FilterDomain
+        Raises
+        ------
+        ValueError
+            For a mesh with boundary, unless the network was built with ``boundary=True``.
 
-    Examples
-    --------
-    >>> import trimesh
-    >>> ico = trimesh.creation.icosphere(1)
-    >>> domain = filter_domain(NMR(), [(ico.vertices, ico.faces)], levels=2)
-    >>> len(domain.bound), 0 < domain.flattest < domain.thinnest <= 1
-    (33, True)
-    """
-    if not isinstance(model, NMR) or model.features == "meshcnn":
-        raise ValueError("filter_domain needs an NMR network with vertex features")
-    plain = copy.deepcopy(model)
-    plain.domain = None
-
-    def inputs():
-        for V, F in meshes:
-            P = torch.as_tensor(np.asarray(V), dtype=torch.float64)
-            for level in iter_subdivision_levels(np.asarray(F), levels):
-                ops = level_operators(level, P.dtype, P.device, gradients=False)
-                yield from ((X, used) for _, X, _, _, _, used in plain.level_inputs(P, ops))
-                P = plain.refine_level(P, None, ops)
-
-    with torch.no_grad():
-        return domain_of(inputs(), feature_dim(model.features))
+        Examples
+        --------
+        >>> V = torch.tensor([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+        >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+        >>> with torch.no_grad():
+        ...     P = NMR().refine_level(V, F, next(iter_subdivision_levels(F, 1)))
+        >>> tuple(P.shape), bool(torch.equal(P[:4], V))
+        ((10, 3), True)
+        """
+        midpoints, offsets = self.new_vertices(P, self.operators(level, P), chunk_size)
+        return torch.cat([P, midpoints + offsets]) if len(offsets) else P.clone()
 
 
 def count_parameters(model):

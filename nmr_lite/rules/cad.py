@@ -1,4 +1,4 @@
-"""Rule 4 of the filter domain: a CAD part's flat faces, and its faceted cylinders' ruled strips.
+"""The CAD rules: a CAD part's flat faces, its faceted cylinders' ruled strips and its curved rims.
 
 A one-ring sees two faces; a CAD part's flat face is many, and its straight
 creases, the rulings of its cylinders and the rims of its holes are
@@ -15,11 +15,14 @@ invisible from one edge. The coarse mesh shows them:
   face's curved rim by the four-point scheme in its plane; inside a strip
   linear along its rulings, between its end curves.
 
-:meth:`nmr_lite.nmr.model.NMR.refine_level` applies it to the offsets of a network
-with a filter domain (:mod:`nmr_lite.rules.domain`, rules 1-3). What it fixes, with
-the measurements: ``docs/reference.md``, "Thin triangles and planar
-neighbourhoods", rule 4.
+The three rules have names (:data:`CAD_RULES`): ``"planar-faces"`` (flat
+faces and straight creases), ``"faceted-cylinders"`` (ruled strips) and
+``"curved-rims"`` (the four-point rims). :class:`nmr_lite.rules.layer.Ruled`
+applies them to a network's offsets. What they fix, with the measurements:
+``docs/reference.md``, "The rules".
 """
+
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse
@@ -442,7 +445,11 @@ def _flat_labels(kind, piece, inherited):
     return np.where(inherited >= 0, inherited, np.where(found >= 0, inherited.max(initial=-1) + 1 + found, -1))
 
 
-def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None):
+CAD_RULES = ("planar-faces", "faceted-cylinders", "curved-rims")
+"""The names of the CAD rules: flat faces and creases kept, ruled strips along their rulings, rims by the four-point scheme."""
+
+
+def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None, rules=CAD_RULES):
     """Rule 4: the offsets of new vertices on the edges between planar pieces, kept to their planes.
 
     For the new vertex on edge ``(a, b)`` with faces ``f`` and ``g``
@@ -491,11 +498,14 @@ def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None):
         flat faces, the others are read on ``(P, F)``. All are read if
         omitted.
 
+    rules : sequence of str
+        Names of :data:`CAD_RULES` to apply; all by default.
+
     Returns
     -------
-    (nS, 3) float tensor
-        With ``flats``, also the ``(nF,)`` int64 labels of :func:`flat_labels`
-        this level used, for the next level's ``flats``.
+    offsets : (nS, 3) float tensor
+    flats : (nF,) int64 array
+        The labels of :func:`flat_labels` this level used, for the next level's ``flats``.
 
     Examples
     --------
@@ -503,20 +513,56 @@ def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None):
     >>> box = trimesh.creation.box()
     >>> E = edge_topology(box.faces)[0]
     >>> offsets = torch.ones(len(E), 3, dtype=torch.float64)
-    >>> kept = keep_to_pieces(torch.as_tensor(box.vertices), box.faces, E, offsets)
+    >>> kept, _ = keep_to_pieces(torch.as_tensor(box.vertices), box.faces, E, offsets)
     >>> int((kept.abs().sum(dim=1) == 0).sum()), len(E)  # every edge of a box: its creases and its sides' diagonals
     (18, 18)
     """
     F, edges = np.asarray(F, dtype=np.int64), np.asarray(edges, dtype=np.int64)
     kind, piece, normal, E, sides = _pieces(P.detach().cpu().numpy().astype(np.float64), F, PLANAR_TOLERANCE)
+    if "faceted-cylinders" not in rules:
+        cells = np.zeros((0, 8), dtype=np.int64)
     cells = _cells(F, kind, piece, E, sides) if cells is None else np.asarray(cells, dtype=np.int64)
     used = None if flats is None else _flat_labels(kind, piece, flats)
-    kept = _kept(P, F, edges, offsets, cells, used, kind, piece, normal, E, sides)
-    return kept if flats is None else (kept, used)
+    pieces = Pieces(kind, piece, normal, E, sides)
+    kept = _kept(P, F, edges, offsets, cells=cells, flats=used, pieces=pieces, rules=rules)
+    return kept, (_flat_labels(kind, piece, None) if used is None else used)
 
 
-def _kept(P, F, edges, offsets, cells, flats, kind, piece, normal, E, sides):
+class Pieces(NamedTuple):
+    """A mesh's planar pieces as :func:`planar_pieces` reads them, with its edges.
+
+    Attributes
+    ----------
+    kind : (nF,) int array
+        :data:`FREE`, :data:`FACET` or :data:`FLAT` per face.
+    piece : (nF,) int array
+        The piece each face lies in.
+    normal : (nF, 3) float array
+        The unit normal of each face's piece.
+    E : (nE, 2) int array
+        The mesh's edges, ``a < b``.
+    sides : (nE, 2) int array
+        The faces on either side of each edge (-1 on a boundary).
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> box = trimesh.creation.box()
+    >>> len(Pieces(*_pieces(box.vertices, box.faces, PLANAR_TOLERANCE)).E)
+    18
+    """
+
+    kind: np.ndarray
+    piece: np.ndarray
+    normal: np.ndarray
+    E: np.ndarray
+    sides: np.ndarray
+
+
+def _kept(P, F, edges, offsets, *, cells, flats, pieces, rules):
     """:func:`keep_to_pieces` on the pieces read: the offsets."""
+    kind, piece, normal, E, sides = pieces
+    planar, rims = "planar-faces" in rules, "curved-rims" in rules
     n = len(P)
     q0, q1, q2, q3 = cells[:, :4].T
     diagonal = edge_rows(E, n, q0, q2)
@@ -532,21 +578,22 @@ def _kept(P, F, edges, offsets, cells, flats, kind, piece, normal, E, sides):
     kf, kg = np.where(f >= 0, kind[f], FREE), np.where(g >= 0, kind[np.maximum(g, 0)], FREE)
     uncelled = (in_cell[np.maximum(f, 0)] < 0) & (in_cell[np.maximum(g, 0)] < 0)  # a cell's sides: rulings, chords
     joint = (rows >= 0) & _between_facets(kind, piece, sides)[np.maximum(rows, 0)]
-    still = ((g >= 0) & (kf == FLAT) & (kg == FLAT)) | (joint & uncelled)
+    flat = (g >= 0) & (kf == FLAT) & (kg == FLAT) if planar else np.zeros(len(edges), dtype=bool)
+    still = flat | (joint & uncelled) if "faceted-cylinders" in rules else flat
     for x, y in ((q1, q2), (q3, q0)):  # the cells' rulings
         ruling = edge_rows(edges, n, x, y)
         still[ruling[ruling >= 0]] = True
-    in_f = (f >= 0) & ~still & (kf == FLAT)
-    in_g = (g >= 0) & ~still & ~in_f & (kg == FLAT)
-    if not (still.any() or in_f.any() or in_g.any() or len(cells)):
+    in_f = (f >= 0) & ~still & (kf == FLAT) & planar
+    in_g = (g >= 0) & ~still & ~in_f & (kg == FLAT) & planar
+    rim = _rim_neighbours(kind, piece, E, sides)[np.maximum(rows, 0)]
+    curve = np.flatnonzero((rows >= 0) & np.all(rim >= 0, axis=1)) if rims else np.zeros(0, dtype=np.int64)
+    if not (still.any() or in_f.any() or in_g.any() or len(cells) or len(curve)):
         return offsets
     plane = np.zeros((len(edges), 3))
     plane[in_f], plane[in_g] = normal[f[in_f]], normal[g[in_g]]
     plane = torch.as_tensor(plane, dtype=offsets.dtype, device=offsets.device)
     offsets = offsets - (offsets * plane).sum(dim=1, keepdim=True) * plane
     offsets = torch.where(torch.as_tensor(still, device=offsets.device)[:, None], 0, offsets)
-    rim = _rim_neighbours(kind, piece, E, sides)[np.maximum(rows, 0)]
-    curve = np.flatnonzero((rows >= 0) & np.all(rim >= 0, axis=1))
     if len(curve):  # a curved rim: the four-point scheme along it, in the flat face's plane, for eq. 10's offset
         a, b, before, after = (torch.as_tensor(x, device=P.device)
                                for x in (edges[curve, 0], edges[curve, 1], rim[curve, 0], rim[curve, 1]))

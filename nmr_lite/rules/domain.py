@@ -212,7 +212,11 @@ def domain_of(inputs, D):
     return FilterDomain(tuple(bound.tolist()), max(thinnest, DOMAIN_FLOOR), max(flattest, PLANAR_TOLERANCE))
 
 
-def extend_filter(filter, X, used, domain, D):
+FILTER_RULES = ("thin-rings", "bounded-inputs", "flat-rings")
+"""The names of rules 1-3, in the order they act."""
+
+
+def extend_filter(filter, X, used, domain, D, rules=FILTER_RULES):
     """The residual ``r`` of eq. 10: ``filter`` inside ``domain``, extended outside it by three rules.
 
     1. *Thin rings.* A one-ring of width ``w`` (:func:`ring_widths`) below
@@ -245,6 +249,8 @@ def extend_filter(filter, X, used, domain, D):
     used : (n, 6) bool tensor or None
     domain : FilterDomain
     D : int
+    rules : sequence of str
+        The rules to apply, names of :data:`FILTER_RULES`; all by default.
 
     Returns
     -------
@@ -264,17 +270,23 @@ def extend_filter(filter, X, used, domain, D):
     """
     n = len(X)
     ones = X.new_ones(n)
-    # 1. thin rings
-    across = (ring_widths(X, D, used) / domain.thinnest).clamp(max=1.0)
-    stretch = 1 / torch.where(across > 0, across, 1.0)
-    V = half_flap_vectors(X, D) * torch.stack([ones, stretch, stretch], dim=1)[:, None, None, :]
-    # 2. beyond the bound
-    bound = X.new_tensor(domain.bound)
+    V = half_flap_vectors(X, D)
+    if "thin-rings" in rules:  # 1. thin rings
+        across = (ring_widths(X, D, used) / domain.thinnest).clamp(max=1.0)
+        stretch = 1 / torch.where(across > 0, across, 1.0)
+        V = V * torch.stack([ones, stretch, stretch], dim=1)[:, None, None, :]
     V = V.reshape(n, 6, D)
-    rho = (V.abs() / bound).amax(dim=(1, 2)).clamp(min=1.0)
-    X = torch.cat([torch.maximum(torch.minimum(V, bound), -bound), X[:, :, D:]], dim=2)
+    if "bounded-inputs" in rules:  # 2. beyond the bound
+        bound = X.new_tensor(domain.bound)
+        rho = (V.abs() / bound).amax(dim=(1, 2)).clamp(min=1.0)
+        V = torch.maximum(torch.minimum(V, bound), -bound)
+    X = torch.cat([V, X[:, :, D:]], dim=2)
     r = filter(X, used)
-    # 3. flat rings: no r_z below flattest / 2, all of it from flattest on
-    fade = (2 * flatness(X, D, used) / domain.flattest - 1).clamp(min=0.0, max=1.0)
-    r = r * torch.stack([ones, ones, fade], dim=1)
-    return r * torch.stack([ones, across, across], dim=1) / rho[:, None]
+    if "flat-rings" in rules:  # 3. flat rings: no r_z below flattest / 2, all of it from flattest on
+        fade = (2 * flatness(X, D, used) / domain.flattest - 1).clamp(min=0.0, max=1.0)
+        r = r * torch.stack([ones, ones, fade], dim=1)
+    if "thin-rings" in rules:
+        r = r * torch.stack([ones, across, across], dim=1)
+    if "bounded-inputs" in rules:
+        r = r / rho[:, None]
+    return r

@@ -28,7 +28,7 @@ whose first edge is ``(0, 2)``, so new vertex 6 is the one on it.
 
 import numpy as np
 
-from nmr_lite.adaptive.red_green import check_where, iter_adaptive
+from nmr_lite.adaptive.policy import check_where, iter_adaptive
 from nmr_lite.nmr.connectivity import (
     edge_rows,
     edge_topology,
@@ -86,7 +86,7 @@ def _half_edge_arrays(V, F):
     return V, F, E, FE, src, dst, opp, twin, h, before, after
 
 
-def _wing_sum(V, src, dst, opp, twin, h, t):
+def _wing_sum(V, src, dst, opp, twin, *, h, t):
     """Sum of the four butterfly wings of the edges with half-edges ``h`` and twins ``t``. A wing missing
     across a boundary half-edge ``x -> y`` of face ``(x, y, z)`` is reflected, ``x + y - z``."""
     total = 0
@@ -95,7 +95,7 @@ def _wing_sum(V, src, dst, opp, twin, h, t):
     return total
 
 
-def _four_point(V, src, dst, before, after, g, w):
+def _four_point(V, src, dst, before, after, *, g, w):
     """The four-point rule on boundary half-edges ``g = x -> y``: ``(1/2 + w)(x + y) - w (before[x] + after[y])``."""
     x, y = src[g], dst[g]
     return (1 / 2 + w) * (V[x] + V[y]) - w * (V[before[x]] + V[after[y]])
@@ -112,7 +112,7 @@ def _boundary_explicit(opposite):
     return {j: i for i, j in after.items()}, after
 
 
-def _four_point_explicit(V, opposite, before, after, a, b, w):
+def _four_point_explicit(V, opposite, before, after, a, b, *, w):
     """Explicit twin of :func:`_four_point` for the boundary edge ``(a, b)``."""
     x, y = (a, b) if (a, b) in opposite else (b, a)  # the boundary half-edge: the mesh on its left
     return (1 / 2 + w) * (V[x] + V[y]) - w * (V[before[x]] + V[after[y]])
@@ -310,9 +310,9 @@ def butterfly_subdivide(V, F, w=1 / 16):
     """
     V, F, _, FE, src, dst, opp, twin, h, before, after = _half_edge_arrays(V, F)
     t = twin[h]  # -1 on boundary edges: what they get here is replaced below
-    wings = _wing_sum(V, src, dst, opp, twin, h, t)
+    wings = _wing_sum(V, src, dst, opp, twin, h=h, t=t)
     edge_points = 1 / 2 * (V[src[h]] + V[dst[h]]) + 2 * w * (V[opp[h]] + V[opp[t]]) - w * wings
-    edge_points[t < 0] = _four_point(V, src, dst, before, after, h[t < 0], w)
+    edge_points[t < 0] = _four_point(V, src, dst, before, after, g=h[t < 0], w=w)
     return np.concatenate([V, edge_points]), midpoint_faces(F, FE, len(V))
 
 
@@ -353,7 +353,7 @@ def butterfly_subdivide_explicit(V, F, w=1 / 16):
     before, after = _boundary_explicit(opposite)
     for e, (a, b) in enumerate(_edges_explicit(opposite)):
         if (a, b) not in opposite or (b, a) not in opposite:  # a boundary edge
-            V1[len(V) + e] = _four_point_explicit(V, opposite, before, after, a, b, w)
+            V1[len(V) + e] = _four_point_explicit(V, opposite, before, after, a, b, w=w)
             continue
         wings = sum(_wings(V, opposite, a, b))
         V1[len(V) + e] = 1 / 2 * (V[a] + V[b]) + 2 * w * (V[opposite[(a, b)]] + V[opposite[(b, a)]]) - w * wings
@@ -466,7 +466,7 @@ def modified_butterfly_subdivide(V, F, w=0.0):
         return dst[rotate(rotate(rotate(g)))]
 
     t = twin[h]  # -1 on boundary edges; where a stencil leaves the mesh, it is replaced below
-    wings = _wing_sum(V, src, dst, opp, twin, h, t)
+    wings = _wing_sum(V, src, dst, opp, twin, h=h, t=t)
     edge_points = ((1 / 2 - w) * (V[src[h]] + V[dst[h]]) + (1 / 8 + 2 * w) * (V[opp[h]] + V[opp[t]])
                    - (1 / 16 + w) * wings + w * (V[far(h)] + V[far(t)]))
     inside = after < 0  # interior vertices
@@ -492,7 +492,7 @@ def modified_butterfly_subdivide(V, F, w=0.0):
     np.add.at(count, edge, 1)
     irregular = count > 0
     edge_points[irregular] = total[irregular] / count[irregular, None]
-    edge_points[t < 0] = _four_point(V, src, dst, before, after, h[t < 0], 1 / 16)
+    edge_points[t < 0] = _four_point(V, src, dst, before, after, g=h[t < 0], w=1 / 16)
     return np.concatenate([V, edge_points]), midpoint_faces(F, FE, len(V))
 
 
@@ -525,7 +525,7 @@ def modified_butterfly_subdivide_explicit(V, F, w=0.0):
     before, after = _boundary_explicit(opposite)
     for e, (a, b) in enumerate(_edges_explicit(opposite)):
         if (a, b) not in opposite or (b, a) not in opposite:  # a boundary edge
-            V1[len(V) + e] = _four_point_explicit(V, opposite, before, after, a, b, 1 / 16)
+            V1[len(V) + e] = _four_point_explicit(V, opposite, before, after, a, b, w=1 / 16)
             continue
         rings = {v: one_ring_explicit(opposite, v, u) for v, u in ((a, b), (b, a)) if v not in after}  # interior ends
         o0, o1 = opposite[(a, b)], opposite[(b, a)]
@@ -602,7 +602,7 @@ def iter_subdivide(V, F, levels, method="midpoint", where=None):
         A key of :data:`SCHEMES`.
     where : optional
         Refine adaptively (:mod:`nmr_lite.adaptive.red_green`): a bool mask of ``F``'s faces, a callable
-        ``(V_l, F_l) -> mask`` (or ``(V_l, F_l, offsets) -> mask``, :func:`nmr_lite.adaptive.red_green.level_marks`)
+        ``(V_l, F_l) -> mask`` (or ``(V_l, F_l, offsets) -> mask``, :func:`nmr_lite.adaptive.policy.level_marks`)
         called at every level, or a face budget (int) for the last level;
         positions by :func:`adaptive_positions`. None (the default) refines every face.
 

@@ -449,7 +449,7 @@ CAD_RULES = ("planar-faces", "faceted-cylinders", "curved-rims")
 """The names of the CAD rules: flat faces and creases kept, ruled strips along their rulings, rims by the four-point scheme."""
 
 
-def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None, rules=CAD_RULES):
+def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None, *, rules=CAD_RULES):
     """Rule 4: the offsets of new vertices on the edges between planar pieces, kept to their planes.
 
     For the new vertex on edge ``(a, b)`` with faces ``f`` and ``g``

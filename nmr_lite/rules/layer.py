@@ -258,7 +258,7 @@ class Ruled(RefinementNetwork):
             refined = P.clone()
         else:
             if cells is not None and coarse_faces is not None:
-                offsets, flats = keep_to_pieces(P, coarse_faces, ops.level.edges, offsets, cells, flats, self.cad_rules)
+                offsets, flats = keep_to_pieces(P, coarse_faces, ops.level.edges, offsets, cells, flats, rules=self.cad_rules)
             refined = torch.cat([P, midpoints + offsets])
         if cells is None:
             return RuleState(refined)

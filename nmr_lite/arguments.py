@@ -1,15 +1,6 @@
 """The one check of arguments at the package's boundary: type, range and choice, named in the message.
 
-:func:`nmr_lite.refine` and :func:`nmr_lite.api.iter_refine`,
-:func:`nmr_lite.evaluation.metrics.evaluate`, :func:`nmr_lite.evaluation.benchmark.run_benchmark`,
-:class:`nmr_lite.training.config.TrainConfig` and :func:`nmr_lite.training.train.train`,
-:func:`nmr_lite.data.pairs.make_pair` and :func:`nmr_lite.mesh.io.save_mesh` check
-every argument with these functions before any work, so that no argument
-reaches numpy or torch unchecked; ``nmr-lite`` checks its flags with the same
-functions, naming the flag (``--levels``) instead of the argument. Each
-returns the value in the type the package works with (``int``, ``float``,
-``Path``) or raises :class:`ArgumentError` naming the argument and what it
-got.
+Each check returns the value in the type the package works with, or raises :class:`ArgumentError`.
 """
 
 import math
@@ -22,10 +13,7 @@ import torch
 
 
 class ArgumentError(ValueError):
-    """An argument of the wrong type or out of range; the message names the argument and what it got.
-
-    A ``ValueError``, so ``except ValueError`` catches it, and ``nmr-lite``
-    prints it as one ``nmr-lite: error:`` line.
+    """An argument of the wrong type or out of range (a ``ValueError``): the message names it and what it got.
 
     Examples
     --------
@@ -43,37 +31,12 @@ def _got(value):
 
 
 def check_int(name, value, minimum=None):
-    """An integer argument (a Python or numpy integer, not a bool, a float or a string) of at least ``minimum``.
-
-    The functions of the module docstring call it.
-
-    Parameters
-    ----------
-    name : str
-        The argument's name (or the command-line flag) for the message.
-    value : object
-    minimum : int, optional
-
-    Returns
-    -------
-    int
-
-    Raises
-    ------
-    ArgumentError
+    """An integer (a Python or numpy integer; not a bool, a float or a string) of at least ``minimum``, as ``int``.
 
     Examples
     --------
     >>> check_int("levels", np.int64(2), minimum=1)
     2
-    >>> check_int("chunk_size", -5, minimum=1)
-    Traceback (most recent call last):
-    ...
-    nmr_lite.arguments.ArgumentError: chunk_size must be at least 1, got -5
-    >>> check_int("levels", 2.5)
-    Traceback (most recent call last):
-    ...
-    nmr_lite.arguments.ArgumentError: levels must be an integer, got 2.5 (float)
     """
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise ArgumentError(f"{name} must be an integer, got {_got(value)}")
@@ -83,39 +46,12 @@ def check_int(name, value, minimum=None):
 
 
 def check_real(name, value, positive=False, minimum=None, maximum=None):
-    """A finite real number (an integer or a float, not a bool, a complex number or a string).
-
-    The functions of the module docstring call it.
-
-    Parameters
-    ----------
-    name : str
-    value : object
-    positive : bool
-        Refuse 0 and below.
-    minimum, maximum : float, optional
-        Inclusive bounds.
-
-    Returns
-    -------
-    float
-
-    Raises
-    ------
-    ArgumentError
+    """A finite real number (not a bool or complex), above 0 if ``positive``, within the inclusive bounds, as ``float``.
 
     Examples
     --------
-    >>> check_real("lr", 0.002, positive=True)
+    >>> check_real("lr", 0.002, positive=True, maximum=1)
     0.002
-    >>> check_real("lr", float("nan"), positive=True)
-    Traceback (most recent call last):
-    ...
-    nmr_lite.arguments.ArgumentError: lr must be a finite number, got nan (float)
-    >>> check_real("gamma", 1j)
-    Traceback (most recent call last):
-    ...
-    nmr_lite.arguments.ArgumentError: gamma must be a real number, got 1j (complex)
     """
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ArgumentError(f"{name} must be a real number, got {_got(value)}")
@@ -131,26 +67,12 @@ def check_real(name, value, positive=False, minimum=None, maximum=None):
 
 
 def check_bool(name, value):
-    """A ``True`` / ``False`` argument (a Python or numpy bool; not 0, 1 or a string).
-
-    The functions of the module docstring call it.
-
-    Returns
-    -------
-    bool
-
-    Raises
-    ------
-    ArgumentError
+    """A Python or numpy bool (not 0, 1 or a string), as ``bool``.
 
     Examples
     --------
     >>> check_bool("force", np.True_)
     True
-    >>> check_bool("force", "no")
-    Traceback (most recent call last):
-    ...
-    nmr_lite.arguments.ArgumentError: force must be True or False, got 'no' (str)
     """
     if not isinstance(value, (bool, np.bool_)):
         raise ArgumentError(f"{name} must be True or False, got {_got(value)}")
@@ -158,32 +80,12 @@ def check_bool(name, value):
 
 
 def check_str(name, value, choices=None):
-    """A string argument, one of ``choices`` if given.
-
-    The functions of the module docstring call it.
-
-    Parameters
-    ----------
-    name : str
-    value : object
-    choices : sequence of str, optional
-
-    Returns
-    -------
-    str
-
-    Raises
-    ------
-    ArgumentError
+    """A string, one of ``choices`` (a sequence of str) if given.
 
     Examples
     --------
     >>> check_str("normalization", "authors", ("float64", "authors"))
     'authors'
-    >>> check_str("normalization", "float32", ("float64", "authors"))
-    Traceback (most recent call last):
-    ...
-    nmr_lite.arguments.ArgumentError: unknown normalization 'float32'; choose one of 'float64', 'authors'
     """
     if not isinstance(value, str):
         raise ArgumentError(f"{name} must be a string, got {_got(value)}")
@@ -193,26 +95,12 @@ def check_str(name, value, choices=None):
 
 
 def check_path(name, value):
-    """A file or folder argument: a string or a path (``os.PathLike``), not empty.
-
-    The functions of the module docstring call it.
-
-    Returns
-    -------
-    Path
-
-    Raises
-    ------
-    ArgumentError
+    """A file or folder name: a non-empty ``str`` or ``os.PathLike`` (not bytes), as ``Path``.
 
     Examples
     --------
     >>> check_path("out_dir", "runs/a")
     PosixPath('runs/a')
-    >>> check_path("path", 3)
-    Traceback (most recent call last):
-    ...
-    nmr_lite.arguments.ArgumentError: path must be a file name (str or Path), got 3 (int)
     """
     if not isinstance(value, (str, os.PathLike)) or isinstance(value, bytes):
         raise ArgumentError(f"{name} must be a file name (str or Path), got {_got(value)}")
@@ -222,71 +110,29 @@ def check_path(name, value):
 
 
 def check_paths(name, value):
-    """One path or a non-empty list or tuple of them (folders and files a function reads).
-
-    :func:`nmr_lite.training.train.train` checks its data
-    folders with it.
-
-    Returns
-    -------
-    Path or list of Path
-        As given: one, or a list.
-
-    Raises
-    ------
-    ArgumentError
+    """One path or a non-empty list or tuple of them, as a list of ``Path`` (one path gives a list of one).
 
     Examples
     --------
-    >>> check_paths("train_dir", ["a", Path("b.npz")])
-    [PosixPath('a'), PosixPath('b.npz')]
-    >>> check_paths("train_dir", [])
-    Traceback (most recent call last):
-    ...
-    nmr_lite.arguments.ArgumentError: train_dir must be a folder, a file or a non-empty list of them, got [] (list)
+    >>> check_paths("train_dir", "a"), check_paths("train_dir", ["a", Path("b.npz")])
+    ([PosixPath('a')], [PosixPath('a'), PosixPath('b.npz')])
     """
     if isinstance(value, (list, tuple)):
         if not value:
             raise ArgumentError(f"{name} must be a folder, a file or a non-empty list of them, got {_got(value)}")
         return [check_path(f"{name}[{i}]", v) for i, v in enumerate(value)]
-    return check_path(name, value)
+    return [check_path(name, value)]
 
 
 def check_device(name, value, used=True):
-    """A torch device argument: ``"cpu"``, ``"cuda"``, ``"cuda:N"`` or a ``torch.device`` of those.
+    """``"cpu"``, ``"cuda"``, ``"cuda:N"`` or a ``torch.device`` of those, returned as given.
 
-    With ``used`` (a network will run there), a GPU device is refused where
-    torch sees no GPU, or not that many, before any work; without it only the
-    spelling is checked (the classic schemes run on the CPU whatever the
-    device). The functions of the module docstring
-    and ``nmr-lite`` (``--device``) call it.
-
-    Parameters
-    ----------
-    name : str
-        ``"device"``, or the flag ``"--device"``.
-    value : object
-    used : bool
-
-    Returns
-    -------
-    str or torch.device
-        ``value``.
-
-    Raises
-    ------
-    ArgumentError
+    With ``used`` (a network runs there), a GPU device torch does not see is refused too.
 
     Examples
     --------
     >>> check_device("device", "cpu")
     'cpu'
-    >>> check_device("device", "gpu")
-    Traceback (most recent call last):
-    ...
-    nmr_lite.arguments.ArgumentError: device must be 'cpu', 'cuda' or 'cuda:N', got 'gpu' (str)
-    >>> torch.cuda.is_available() or check_device("--device", "cuda", used=False) == "cuda"
-    True
     """
     try:
         device = torch.device(value) if isinstance(value, (str, torch.device)) else None

@@ -30,7 +30,7 @@ def test_sample_surface_is_uniform_by_area_and_deterministic():
     # two triangles of area 1/2 and 3/2 in the plane z = 0
     V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [4, 0, 0], [0, 1, 0]], dtype=float)
     F = np.array([[0, 1, 2], [1, 3, 4]])
-    P = sample_surface(V, F, 20_000, seed=3)
+    P, faces = sample_surface(V, F, 20_000, seed=3)
     assert P.shape == (20_000, 3) and np.all(P[:, 2] == 0)
     in_first = P[:, 0] + P[:, 1] <= 1 + 1e-12
     in_second = (P[:, 0] + 4 * P[:, 1] <= 4 + 1e-12) & ~in_first
@@ -39,11 +39,10 @@ def test_sample_surface_is_uniform_by_area_and_deterministic():
     assert abs(in_first.mean() - 0.25) < 0.012
     # uniform inside a triangle: the mean is its centroid (standard error ~0.002)
     assert np.allclose(P[in_first, :2].mean(axis=0), [1 / 3, 1 / 3], atol=0.01)
-    assert np.array_equal(P, sample_surface(V, F, 20_000, seed=3))
-    assert not np.array_equal(P, sample_surface(V, F, 20_000, seed=4))
-    # the faces come with the same points, and each point lies in its face
-    P2, faces = sample_surface(V, F, 20_000, seed=3, return_faces=True)
-    assert np.array_equal(P, P2) and faces.dtype == np.int64
+    assert np.array_equal(P, sample_surface(V, F, 20_000, seed=3)[0])
+    assert not np.array_equal(P, sample_surface(V, F, 20_000, seed=4)[0])
+    # each point lies in its face
+    assert faces.dtype == np.int64
     assert np.array_equal(faces == 0, in_first)
 
 

@@ -1,20 +1,9 @@
-"""The six figures of the paper's Tables 2 and 3 (Sec. 5.1.2; ``docs/reference.md``, "Metrics"), a sharpness measure and a rim measure.
+"""The six figures of the paper's Tables 2 and 3 (Sec. 5.1.2), two sharpness and two rim figures.
 
-Both meshes are put in the ground truth's unit cube, 100,000 points are sampled
-uniformly by area on each surface, and squared distances are measured from each
-sample set to the other surface (point-to-surface, libigl's AABB tree) and to
-the other sample set (nearest sample, scipy's KD-tree).
-
-Distances alone do not say whether an edge stayed sharp. The two figures of
-:data:`SHARPNESS` measure, at the same samples of the scored mesh, the angle
-between its face normal and the ground truth's face normal at the closest
-point, averaged separately near the ground truth's feature edges
-(:func:`feature_edges`) and away from them.
-
-Nor do they say whether the rim of an open mesh stayed in place: a rim that
-shrinks inward by a little leaves only a thin strip of surface uncovered, which
-barely moves P2F. The two figures of :data:`RIM` measure the distance between
-the boundary curves of the two meshes (:func:`boundary_errors`).
+Both meshes are put in the ground truth's unit cube and sampled uniformly by area; the
+figures are distances between each sample set and the other surface or sample set, normal
+errors near and away from the ground truth's feature edges, and distances between the two
+boundary curves. ``docs/reference.md`` ("Metrics") defines every figure.
 """
 
 import igl
@@ -35,42 +24,17 @@ RIM = ("RIM_mean", "RIM_max")
 """Keys of :func:`evaluate` after :data:`SHARPNESS`: distances between boundary curves (None on a closed ground truth)."""
 
 
-def sample_surface(V, F, n, seed=0, return_faces=False):
-    """Points uniformly distributed by area on a triangle mesh.
+def sample_surface(V, F, n, seed=0):
+    """``n`` points uniform by area on a triangle mesh, and the face each lies in.
 
-    A face is drawn with probability proportional to its area, then a point
-    uniformly inside it (``sqrt`` trick for uniform barycentric coordinates).
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    n : int
-        Number of samples.
-    seed : int
-        Seed of the numpy generator: the same seed gives the same points.
-    return_faces : bool
-        Also return the face of every point (the points are the same either way).
-
-    Returns
-    -------
-    P : (n, 3) float64 array
-    faces : (n,) int64 array
-        Only with ``return_faces``: the face each point lies in.
-
-    :func:`evaluate` samples with it.
+    Returns ``P`` (n, 3) float64 and ``faces`` (n,) int64; the same ``seed`` gives the same points.
 
     Examples
     --------
     >>> square = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]), np.array([[0, 1, 2], [0, 2, 3]])
-    >>> P = sample_surface(*square, 1000, seed=0)
-    >>> P.shape, bool(np.all(P[:, 2] == 0) and np.all((0 <= P[:, :2]) & (P[:, :2] <= 1)))
+    >>> P, faces = sample_surface(*square, 1000, seed=0)
+    >>> P.shape, bool(np.all((P[:, 0] >= P[:, 1]) == (faces == 0)))  # face 0 is below the diagonal
     ((1000, 3), True)
-    >>> bool(np.array_equal(P, sample_surface(*square, 1000, seed=0)))  # same seed, same points
-    True
-    >>> P2, faces = sample_surface(*square, 1000, seed=0, return_faces=True)
-    >>> bool(np.array_equal(P, P2)), bool(np.all((P2[:, 0] >= P2[:, 1]) == (faces == 0)))  # face 0 is below the diagonal
-    (True, True)
     """
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
@@ -79,24 +43,15 @@ def sample_surface(V, F, n, seed=0, return_faces=False):
     rng = np.random.default_rng(seed)
     face = rng.choice(len(F), size=n, p=area / area.sum())
     r1, r2 = rng.random((2, n, 1))
-    s = np.sqrt(r1)
+    s = np.sqrt(r1)  # uniform barycentric coordinates (1 - s, s (1 - r2), s r2)
     P = (1 - s) * a[face] + s * (1 - r2) * b[face] + s * r2 * c[face]
-    return (P, face.astype(np.int64)) if return_faces else P
+    return P, face.astype(np.int64)
 
 
 def unit_cube(V_gt):
-    """The ground truth's unit-cube transform: ``(V - offset) / scale``.
+    """The ground truth's unit-cube transform ``(V - offset) / scale``: the per-axis minimum and the largest extent.
 
-    Parameters
-    ----------
-    V_gt : (nV, 3) float array
-
-    Returns
-    -------
-    offset : (3,) float64 array
-        Per-axis minimum of the ground truth.
-    scale : float
-        Its largest bounding-box extent.
+    Refuses (``ValueError``) a ground truth whose vertices all coincide.
 
     Examples
     --------
@@ -113,19 +68,7 @@ def unit_cube(V_gt):
 
 
 def psnr(mse):
-    """``10 log10(3 / MSE)`` (peak 1 in the unit cube, 3 coordinates); ``inf`` for MSE 0.
-
-    It makes the P2P-PSNR and P2F-PSNR of :func:`evaluate`.
-
-    Parameters
-    ----------
-    mse : float
-        A mean squared distance in the unit cube (P2P or P2F).
-
-    Returns
-    -------
-    float
-        In dB.
+    """``10 log10(3 / mse)`` in dB (peak 1 in the unit cube, 3 coordinates); ``inf`` for 0.
 
     Examples
     --------
@@ -137,22 +80,9 @@ def psnr(mse):
 
 
 def vertex_distances(V, V_gt, F_gt):
-    """Distance of every vertex to the ground-truth surface, in the ground truth's unit cube.
+    """Unsquared distance of every vertex of ``V`` (nV, 3) to the surface ``(V_gt, F_gt)``, in its unit cube.
 
-    What a per-vertex error heat map shows; its maximum is the one-sided
-    (vertices to surface) Hausdorff distance of the vertex set.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-        Vertices of a mesh to score (for example a refined one).
-    V_gt, F_gt : (mV, 3) float array, (mF, 3) int array
-        The ground-truth surface.
-
-    Returns
-    -------
-    (nV,) float64 array
-        Unsquared distances, in units of the ground truth's largest extent.
+    Returns an (nV,) float64 array; refuses (``ValueError``) non-finite or misshapen ``V``.
 
     Examples
     --------
@@ -182,30 +112,11 @@ def _angles(a, b):
 
 
 def feature_edges(V, F, angle=30.0):
-    """The feature edges of a mesh: edges whose two faces' normals differ by more than ``angle``.
+    """The edges of exactly two faces whose unit normals differ by more than ``angle`` degrees.
 
-    The angle between the normals of the two faces of an edge is 0 on a flat
-    region and 90 degrees on a cube's edge (it is 180 degrees minus the
-    dihedral angle inside the solid, for consistently oriented faces). Only
-    edges with exactly two faces count: boundary and non-manifold edges are
-    never feature edges, nor is an edge next to a face of zero area (which has
-    no normal).
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    angle : float
-        Threshold in degrees.
-
-    Returns
-    -------
-    (k, 2) int64 array
-        Vertex pairs ``(a, b)``, ``a < b``, in the lexicographic order of
-        :func:`nmr_lite.nmr.connectivity.edge_topology`.
-
-    :func:`evaluate` finds the ground truth's features with it.
-    :func:`feature_edges_explicit` is the same with loops.
+    Boundary and non-manifold edges, and edges next to a zero-area face, are never feature
+    edges. Returns a (k, 2) int64 array of ``(a, b)``, ``a < b``, in the lexicographic order of
+    :func:`nmr_lite.nmr.connectivity.edge_topology`.
 
     Examples
     --------
@@ -227,24 +138,12 @@ def feature_edges(V, F, angle=30.0):
 
 
 def feature_edges_explicit(V, F, angle=30.0):
-    """:func:`feature_edges` with a loop over faces and one over edges; the tests check they agree.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    angle : float
-        Threshold in degrees.
-
-    Returns
-    -------
-    (k, 2) int64 array
+    """:func:`feature_edges` with a loop over faces and one over edges, for the tests.
 
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1]])
-    >>> F = np.array([[0, 1, 2], [0, 2, 3], [0, 4, 1]])
-    >>> feature_edges_explicit(V, F).tolist()
+    >>> feature_edges_explicit(V, np.array([[0, 1, 2], [0, 2, 3], [0, 4, 1]])).tolist()
     [[0, 1]]
     """
     V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
@@ -259,21 +158,9 @@ def feature_edges_explicit(V, F, angle=30.0):
 
 
 def feature_distances(P, V, E):
-    """Distance of every point to the nearest of a set of edges (exact, libigl's AABB tree).
+    """Unsquared distance of every point of ``P`` (n, 3) to the nearest edge of ``E`` (k, 2) on ``V``.
 
-    Parameters
-    ----------
-    P : (n, 3) float array
-    V : (nV, 3) float array
-    E : (k, 2) int array
-        Edges as vertex pairs, for example :func:`feature_edges`.
-
-    Returns
-    -------
-    (n,) float64 array
-        Unsquared distances; ``inf`` everywhere when ``E`` is empty.
-
-    :func:`evaluate` splits its samples with it.
+    Exact (libigl's AABB tree); ``inf`` everywhere when ``E`` is empty.
 
     Examples
     --------
@@ -289,30 +176,10 @@ def feature_distances(P, V, E):
 
 
 def normal_angles(V, F, faces, V_gt, F_gt, faces_gt):
-    """Angle in degrees between face normals of two meshes, pair by pair.
+    """Angle in degrees, in [0, 180], between the normals of ``F[faces]`` and ``F_gt[faces_gt]``, pair by pair.
 
-    For samples of one mesh lying in ``faces`` whose closest points on the
-    other lie in ``faces_gt`` (``igl.point_mesh_squared_distance`` gives
-    those), this is the normal error of each sample; :func:`evaluate` samples
-    the ground truth. The angle is symmetric in the two meshes. Orientation
-    counts: a flipped face is 180 degrees off. A face of zero area has no
-    normal and gives 0.
-
-    Parameters
-    ----------
-    V, F : (nV, 3) float array, (nF, 3) int array
-    faces : (n,) int array
-        Faces of ``F``.
-    V_gt, F_gt : (mV, 3) float array, (mF, 3) int array
-    faces_gt : (n,) int array
-        Faces of ``F_gt``, one per entry of ``faces``.
-
-    Returns
-    -------
-    (n,) float64 array
-        In ``[0, 180]``.
-
-    :func:`evaluate` averages it.
+    ``faces`` and ``faces_gt`` are (n,) int arrays. Orientation counts (a flipped face is 180
+    degrees off); a face of zero area gives 0.
 
     Examples
     --------
@@ -339,48 +206,13 @@ def _rim_figures(d_ab, d_ba):
 
 
 def boundary_errors(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
-    """How far the boundary curve of a mesh lies from the ground truth's: the figures of :data:`RIM`.
+    """How far the boundary curve of ``(V, F)`` lies from the ground truth's: the figures of :data:`RIM`.
 
-    Both meshes are moved into the ground truth's unit cube (:func:`unit_cube`).
-    The boundary curve of a mesh is the union of its boundary edges (edges
-    with exactly one face) as straight segments. ``n_samples`` points are
-    drawn on each curve uniformly by length (a segment with probability
-    proportional to its length, then a uniform position on it; numpy
-    generators seeded ``seed`` for the mesh, A, and ``seed + 1`` for the
-    ground truth, B), and each point's exact distance to the nearest segment
-    of the other curve is taken (:func:`feature_distances`). With d(A->B)
-    and d(B->A) those unsquared distances:
-
-    - ``RIM_mean``: the larger of mean d(A->B) and mean d(B->A);
-    - ``RIM_max``: the largest of all of them, the Hausdorff distance of the
-      two curves as far as the samples see it.
-
-    A rim that shrinks or grows shows in both; a mesh whose rim has one
-    boundary loop fewer than the ground truth's shows in d(B->A).
-
-    Parameters
-    ----------
-    V, F : (nV, 3) float array, (nF, 3) int array
-        The mesh to score (for example a refined one).
-    V_gt, F_gt : (mV, 3) float array, (mF, 3) int array
-        The ground truth.
-    n_samples : int
-        Points per boundary curve.
-    seed : int
-
-    Returns
-    -------
-    dict
-        ``{"RIM_mean", "RIM_max"}`` as floats, in units of the ground truth's
-        largest extent. Both are None when the ground truth is closed (no rim
-        to compare with: never NaN), both ``inf`` when it is open and the
-        mesh to score is closed (its rim is gone).
-
-    Notes
-    -----
-    :func:`evaluate` returns these after its other figures (seed ``seed + 2``);
-    the definition is in ``docs/reference.md``, "Metrics".
-    :func:`boundary_errors_explicit` is the same with loops.
+    ``n_samples`` points per curve, uniform by length (seeds ``seed`` and ``seed + 1``), each
+    measured to the nearest segment of the other curve, in the ground truth's unit cube.
+    Returns ``{"RIM_mean", "RIM_max"}`` as floats; None for both when the ground truth is
+    closed, ``inf`` when only the mesh to score is. Refuses (``MeshError``) arrays that are not
+    a triangle mesh.
 
     Examples
     --------
@@ -390,11 +222,6 @@ def boundary_errors(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
     >>> m = boundary_errors(shrunk, F, V, F, n_samples=10_000)
     >>> round(m["RIM_mean"], 3), round(m["RIM_max"], 2)  # 0.05 plus the corners; the corners' 0.05 sqrt(2)
     (0.051, 0.07)
-    >>> boundary_errors(V, F, V, F, n_samples=1000)["RIM_max"] < 1e-12
-    True
-    >>> tet = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])  # closed: no rim
-    >>> boundary_errors(np.eye(4, 3), tet, np.eye(4, 3), tet)
-    {'RIM_mean': None, 'RIM_max': None}
     """
     V, F = check_arrays(V, F, "mesh to evaluate")
     V_gt, F_gt = check_arrays(V_gt, F_gt, "ground-truth mesh")
@@ -415,32 +242,13 @@ def boundary_errors(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
 
 
 def boundary_errors_explicit(V, F, V_gt, F_gt, n_samples=100_000, seed=0):
-    """:func:`boundary_errors` with loops over faces, segments and samples; the tests check they agree.
-
-    The boundary edges are counted in a dictionary, and every distance is the
-    closest point on every segment worked out in turn: ``a + t (b - a)``
-    with ``t`` the projection clamped to ``[0, 1]``. The random draws are the
-    same as there. Slow (samples times segments): for checking only.
-
-    Parameters
-    ----------
-    V, F : (nV, 3) float array, (nF, 3) int array
-    V_gt, F_gt : (mV, 3) float array, (mF, 3) int array
-    n_samples : int
-    seed : int
-
-    Returns
-    -------
-    dict
-        As :func:`boundary_errors`.
+    """:func:`boundary_errors` with loops over faces, segments and samples (the same draws), for the tests.
 
     Examples
     --------
-    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
-    >>> F = np.array([[0, 1, 2], [0, 2, 3]])
+    >>> V, F = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]), np.array([[0, 1, 2], [0, 2, 3]])
     >>> shrunk = [0.5, 0.5, 0] + 0.9 * (V - [0.5, 0.5, 0])
-    >>> mine = boundary_errors_explicit(shrunk, F, V, F, n_samples=200)
-    >>> ref = boundary_errors(shrunk, F, V, F, n_samples=200)
+    >>> mine, ref = boundary_errors_explicit(shrunk, F, V, F, 200), boundary_errors(shrunk, F, V, F, 200)
     >>> all(abs(mine[k] - ref[k]) < 1e-12 for k in RIM)
     True
     """
@@ -483,90 +291,41 @@ def _mean_or_none(x):
     return float(x.mean()) if len(x) else None
 
 
-def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, feature_radius=0.01):
-    """Compare a mesh with its ground truth by the paper's six figures, two sharpness and two rim figures.
-
-    Both meshes are moved into the ground truth's unit cube (:func:`unit_cube`).
-    ``n_samples`` points are sampled on each surface (:func:`sample_surface`,
-    seeds ``seed`` for the mesh and ``seed + 1`` for the ground truth). With
-    A the mesh, B the ground truth:
-
-    - ``HD``: sqrt of the largest point-to-surface squared distance, A->B and B->A;
-    - ``CD``: mean nearest-sample squared distance A->B plus B->A;
-    - ``P2P``: the larger of those two means;
-    - ``P2F``: the larger of the two mean point-to-surface squared distances;
-    - ``P2P_PSNR``, ``P2F_PSNR``: ``10 log10(3 / MSE)`` with MSE = P2P or P2F;
-    - ``NE_feat``, ``NE_smooth``: at B's samples, the angle in degrees between
-      B's face normal and A's face normal at the closest point of A
-      (:func:`normal_angles`), averaged over the samples within
-      ``feature_radius`` of a feature edge of B (:func:`feature_edges`,
-      :func:`feature_distances`), and over the others. The split is made on
-      the ground truth, so every mesh scored against it is averaged over the
-      same regions, however far its surface has moved (a rounded edge that
-      has shrunk inward is still scored). No extra samples are drawn: the six
-      figures are the same as without these two.
-    - ``RIM_mean``, ``RIM_max``: the distances between the two boundary
-      curves, :func:`boundary_errors` with seed ``seed + 2``: its own
-      generators and samples, so the figures above are the same as without it.
+def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, *, feature_angle=30.0, feature_radius=0.01):
+    """Score a mesh against its ground truth: :data:`METRICS`, then :data:`SHARPNESS` and :data:`RIM`.
 
     Parameters
     ----------
     V, F : (nV, 3) float array, (nF, 3) int array
-        The mesh to score (for example a refined one).
+        The mesh to score; neither mesh needs to be closed.
     V_gt, F_gt : (mV, 3) float array, (mF, 3) int array
-        The ground truth. Neither mesh needs to be closed.
-    n_samples : int
-        Points per surface, at least 1.
-    seed : int
-        At least 0.
+    n_samples, seed : int
+        Points per surface (at least 1); the mesh's samples use ``seed``, the ground truth's
+        ``seed + 1``, the rims ``seed + 2`` (:func:`boundary_errors`).
     feature_angle : float
-        Threshold of :func:`feature_edges` on the ground truth, in degrees (0 to 180).
+        :func:`feature_edges` threshold on the ground truth, in degrees (0 to 180).
     feature_radius : float
-        At least 0: how near a feature edge a closest point must be, in the
-        unit cube (0.01: 1% of the ground truth's largest extent).
+        How near a feature edge a sample counts as near, in the unit cube (0 or more).
 
     Returns
     -------
     dict
-        ``{"HD", "CD", "P2P", "P2F", "P2P_PSNR", "P2F_PSNR"}`` (:data:`METRICS`)
-        as floats, unscaled (tables print HD x1e-2 and CD, P2P, P2F x1e-6), then
-        ``{"NE_feat", "NE_smooth"}`` (:data:`SHARPNESS`) in degrees. PSNRs are
-        ``inf`` when the MSE is exactly 0. ``NE_feat`` is None when no sample
-        is near a feature edge (a ground truth without feature edges, such as
-        a sphere), ``NE_smooth`` when every sample is: never NaN; tables print
-        ``-`` and CSVs leave the cell empty. Then ``{"RIM_mean", "RIM_max"}``
-        (:data:`RIM`), unsquared like ``HD``: None when the ground truth is
-        closed, ``inf`` when it is open and the mesh closed.
+        Floats, unscaled, in the order of the keys; a PSNR is ``inf`` for an MSE of 0.
+        ``NE_feat`` (``NE_smooth``) is None when no sample is near (away from) a feature edge;
+        the :data:`RIM` figures as :func:`boundary_errors`. Never NaN.
 
     Raises
     ------
-    MeshError
-        For arrays that are not a triangle mesh (:func:`nmr_lite.mesh.checks.check_arrays`).
-    nmr_lite.arguments.ArgumentError
-        For another argument of the wrong type or out of range.
-
-    Notes
-    -----
-    The exact definitions are in ``docs/reference.md``, "Metrics".
-    :func:`nmr_lite.evaluation.benchmark.run_benchmark` calls it for every mesh, method
-    and level.
+    MeshError, nmr_lite.arguments.ArgumentError
+        For arrays that are not a triangle mesh; for another argument of the wrong type or out of range.
 
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])  # a tetrahedron, outward
-    >>> m = evaluate(V, F, V, F, n_samples=2000)  # a mesh against itself
-    >>> list(m) == [*METRICS, *SHARPNESS, *RIM]
-    True
-    >>> m["HD"] < 1e-12, m["P2F"] < 1e-24, m["P2P"] > 0  # samples on the surface; sample spacing remains
-    (True, True, True)
-    >>> m["NE_feat"], m["NE_smooth"]  # no normal error near the six (feature) edges or away from them
-    (0.0, 0.0)
-    >>> m["RIM_mean"], m["RIM_max"]  # closed: no rim to compare
-    (None, None)
     >>> m = evaluate(V + [0, 0, 0.01], F, V, F, n_samples=2000)  # shifted by 1% of the extent
-    >>> round(m["HD"], 6), 45 < m["P2F_PSNR"] < 55  # HD: the shift; P2F-PSNR about 50 dB
-    (0.01, True)
+    >>> list(m) == [*METRICS, *SHARPNESS, *RIM], round(m["HD"], 6), 45 < m["P2F_PSNR"] < 55, m["RIM_max"]
+    (True, 0.01, True, None)
     """
     V, F = check_arrays(V, F, "mesh to evaluate")
     V_gt, F_gt = check_arrays(V_gt, F_gt, "ground-truth mesh")
@@ -575,8 +334,8 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, feature_angle=30.0, fe
     feature_radius = check_real("feature_radius", feature_radius, minimum=0)
     offset, scale = unit_cube(V_gt)
     A, B = (V - offset) / scale, (V_gt - offset) / scale
-    samples_a = sample_surface(A, F, n_samples, seed)
-    samples_b, faces_b = sample_surface(B, F_gt, n_samples, seed + 1, return_faces=True)
+    samples_a = sample_surface(A, F, n_samples, seed)[0]
+    samples_b, faces_b = sample_surface(B, F_gt, n_samples, seed + 1)
     to_surface_ab = igl.point_mesh_squared_distance(samples_a, B, F_gt)[0]
     to_surface_ba, faces_ba, _ = igl.point_mesh_squared_distance(samples_b, A, F)
     to_sample_ab = cKDTree(samples_b).query(samples_a, workers=-1)[0] ** 2

@@ -1,11 +1,8 @@
 """Mesh arrays: validation, the queries validation needs, and the float64 unit cube.
 
-NMR (paper Sec. 4.1) refines edge-manifold, consistently oriented triangle
-meshes; a network built for boundaries (and every classic scheme) also takes
-open ones. :func:`check_arrays` and :func:`validate_mesh` refuse anything else
-with one :class:`MeshError` naming the problem and the source, before any
-geometry code sees the arrays. Reading and writing files is
-:mod:`nmr_lite.mesh.io`.
+:func:`check_arrays` and :func:`validate_mesh` refuse what NMR cannot refine (paper Sec. 4.1)
+with one :class:`MeshError` naming the problem and the source, before any geometry code sees
+the arrays.
 """
 
 import numpy as np
@@ -22,43 +19,26 @@ REPAIR_HINT = (
 
 
 COORDINATE_LIMIT = 1e150
-"""The largest coordinate (in absolute value) the package refines: squared lengths of edges and
-differences stay far below float64's largest number (1.8e308), so no arithmetic of validation,
-refinement or placement can overflow; :func:`check_arrays` refuses larger ones as "coordinates too large"."""
+"""The largest coordinate (in absolute value) the package refines: squared differences stay far below 1.8e308."""
 
 
 class MeshError(ValueError):
-    """A mesh that NMR cannot refine; the message names the problem and the source.
-
-    :func:`nmr_lite.mesh.io.load_mesh`, :func:`validate_mesh` and
-    :func:`nmr_lite.refine` raise it.
+    """A mesh that NMR cannot refine (a ``ValueError``); the message names the problem and the source.
 
     Examples
     --------
-    >>> try:
-    ...     check_arrays(np.zeros((4, 2)), [[0, 1, 2]], "flat.obj")
-    ... except ValueError as error:  # a MeshError is a ValueError
-    ...     print(type(error).__name__, error)
-    MeshError flat.obj: vertices must be an (nV, 3) array, got shape (4, 2)
+    >>> check_arrays(np.zeros((4, 2)), [[0, 1, 2]], "flat.obj")
+    Traceback (most recent call last):
+    ...
+    nmr_lite.mesh.checks.MeshError: flat.obj: vertices must be an (nV, 3) array, got shape (4, 2)
     """
 
 
 def edge_face_incidence(F):
-    """Undirected edges of a triangle soup and how many faces use each.
+    """The undirected edges of ``F`` (nF, 3) and how many faces use each.
 
-    :func:`validate_mesh` calls it to find boundary and non-manifold edges.
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-
-    Returns
-    -------
-    E : (nE, 2) int64 array
-        Unique edges ``(a, b)`` with ``a < b``, sorted lexicographically
-        (:func:`nmr_lite.nmr.connectivity.edge_topology`).
-    counts : (nE,) int64 array
-        Number of faces containing each edge.
+    Returns ``E`` (nE, 2) int64, ``a < b``, sorted lexicographically
+    (:func:`nmr_lite.nmr.connectivity.edge_topology`), and ``counts`` (nE,) int64.
 
     Examples
     --------
@@ -71,30 +51,12 @@ def edge_face_incidence(F):
 
 
 def check_arrays(V, F, name="<array>"):
-    """Check the shapes, types and ranges of a triangle mesh's arrays (nothing about its surface).
+    """Check the shapes, types and ranges of a triangle mesh's arrays; ``V`` float64 and ``F`` int64.
 
-    The one array check of the package: :func:`validate_mesh`, the metrics and
-    the viewers all start with it.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    name : str
-        Where the arrays came from, used in error messages.
-
-    Returns
-    -------
-    V : (nV, 3) float64 array
-    F : (nF, 3) int64 array
-
-    Raises
-    ------
-    MeshError
-        Naming ``name`` and the first problem: wrong shape, no faces, non-integer
-        indices, coordinates that are not real numbers (complex ones
-        included), NaN/inf coordinates, coordinates too large
-        (:data:`COORDINATE_LIMIT`), out-of-range or negative indices.
+    Nothing about the surface is checked. ``name`` (where the arrays came from) leads the
+    message of the :class:`MeshError` that refuses the first problem: a wrong shape, no faces,
+    non-integer indices, coordinates that are not real, finite and at most
+    :data:`COORDINATE_LIMIT`, and indices out of range.
 
     Examples
     --------
@@ -129,39 +91,20 @@ def check_arrays(V, F, name="<array>"):
 
 
 def validate_mesh(V, F, name="<array>", allow_boundary=False):
-    """Check that ``(V, F)`` is a closed (or, if allowed, open), manifold, oriented triangle mesh.
+    """Check that ``(V, F)`` is a closed (or, with ``allow_boundary``, open), manifold, oriented triangle mesh.
 
-    :func:`nmr_lite.mesh.io.load_mesh`, :func:`nmr_lite.refine` and the
-    training data call it.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    name : str
-        Where the mesh came from (a file name), used in error messages.
-    allow_boundary : bool
-        Accept boundary edges (edges of one face), as the classic schemes do;
-        the networks need closed meshes (the default). Non-manifold edges and
-        vertices are refused either way, bowtie vertices on a boundary included.
-
-    Raises
-    ------
-    MeshError
-        Naming the first problem found: the array problems of
-        :func:`check_arrays`, unreferenced vertices, zero-area faces,
-        non-manifold edges, boundary edges (unless allowed), inconsistent
-        orientation, non-manifold vertices.
+    Raises :class:`MeshError`, led by ``name``, for the first problem: those of
+    :func:`check_arrays`, unreferenced vertices, zero-area faces, non-manifold edges, boundary
+    edges (unless allowed), inconsistent orientation, non-manifold vertices (bowties on a
+    boundary included).
 
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
-    >>> validate_mesh(V, [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])  # a tetrahedron: no error
     >>> validate_mesh(V, [[0, 2, 1], [0, 1, 3], [0, 3, 2]], "open.obj")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     nmr_lite.mesh.checks.MeshError: open.obj: 3 boundary edges (first: [1, 2]); the mesh is not closed. ...
-    >>> validate_mesh(V, [[0, 2, 1], [0, 1, 3], [0, 3, 2]], "open.obj", allow_boundary=True)  # no error
     """
     V, F = check_arrays(V, F, name)
     used = np.zeros(len(V), dtype=bool)
@@ -193,37 +136,22 @@ def validate_mesh(V, F, name="<array>", allow_boundary=False):
 
 
 def non_manifold_vertices(F):
-    """Vertices whose incident faces form more than one fan.
+    """The sorted vertices (an int64 array) whose faces form more than one fan.
 
-    Assumes every edge is shared by at most two consistently oriented faces
-    (boundaries allowed). Corner ``(f, k)`` at vertex ``F[f, k]`` is joined to
-    the corner at the same vertex across the edge ``F[f, k] -> F[f, k+1]``,
-    where a face lies across; a manifold vertex has all its corners in one
-    connected component (a bowtie of two fans meeting at a boundary vertex has
-    two). :func:`validate_mesh` calls it.
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-
-    Returns
-    -------
-    (m,) int64 array
-        Indices of non-manifold vertices, sorted.
+    ``F`` (nF, 3) must have every edge in at most two consistently oriented faces (boundaries allowed).
 
     Examples
     --------
     >>> tet = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
-    >>> other = [[0, 5, 4], [0, 4, 6], [0, 6, 5], [4, 5, 6]]  # a second tetrahedron, also at vertex 0
-    >>> non_manifold_vertices(tet).tolist(), non_manifold_vertices(tet + other).tolist()
+    >>> non_manifold_vertices(tet).tolist(), non_manifold_vertices([[0, 1, 2], [0, 3, 4]]).tolist()  # touching at 0
     ([], [0])
-    >>> non_manifold_vertices([[0, 1, 2], [0, 3, 4]]).tolist()  # two triangles touching at vertex 0
-    [0]
     """
     F = np.asarray(F, dtype=np.int64)
     n_faces = len(F)
     n = int(F.max()) + 1
     src = F.ravel()
+    # corner (f, k) at F[f, k] joins the corner at the same vertex across edge F[f, k] -> F[f, k+1];
+    # a manifold vertex has all its corners in one connected component
     corner = np.arange(3 * n_faces)
     # the corner at dst of the half-edge (src, dst): the next corner in the same face
     next_corner = next_half_edge(corner)
@@ -239,22 +167,9 @@ def non_manifold_vertices(F):
 
 
 def boundary_loops(F):
-    """Every boundary loop of a manifold mesh as its vertices in order.
+    """Every boundary loop of a manifold mesh: int64 vertex arrays, the mesh on their left.
 
-    Each boundary vertex starts one boundary half-edge (no twin,
-    :func:`nmr_lite.nmr.connectivity.half_edge_twins`), so "the boundary vertex after
-    ``v``" is the end of that half-edge. A loop is walked from its smallest
-    vertex along these successors until it closes, with the mesh on its left.
-    The tests of meshes with boundary call it.
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-
-    Returns
-    -------
-    list of int64 arrays
-        One per loop (none if closed), sorted by their smallest vertex, where each starts.
+    Sorted by their smallest vertex, where each starts; none for a closed mesh.
 
     Examples
     --------
@@ -265,7 +180,7 @@ def boundary_loops(F):
     boundary = half_edge_twins(F) < 0
     after = dict(zip(src[boundary].tolist(), dst[boundary].tolist()))  # boundary vertex -> the next one
     loops, seen = [], set()
-    for start in sorted(after):  # the first unseen vertex is the smallest of its loop
+    for start in sorted(after):  # the first unseen vertex is the smallest of its loop; walk its successors
         if start in seen:
             continue
         loop = [start]
@@ -277,20 +192,9 @@ def boundary_loops(F):
 
 
 def triangle_quality(P, faces):
-    """Shape quality ``4 sqrt(3) area / (l0^2 + l1^2 + l2^2)``: 1 equilateral, 0 degenerate.
+    """Shape quality ``4 sqrt(3) area / (l0^2 + l1^2 + l2^2)`` of ``faces`` (m, 3) on ``P`` (n, 2) or (n, 3).
 
-    :mod:`nmr_lite.data.ssp` refuses collapses that make bad triangles with it, and the tests check
-    remeshed shapes with it.
-
-    Parameters
-    ----------
-    P : (n, 2) or (n, 3) float array
-        Positions (plane or space).
-    faces : (m, 3) int array
-
-    Returns
-    -------
-    (m,) float64 array
+    An (m,) float64 array: 1 equilateral, 0 degenerate.
 
     Examples
     --------
@@ -312,29 +216,14 @@ def triangle_quality(P, faces):
 def normalize_unit_cube(V, authors=False):
     """Move a mesh into the unit cube: subtract the per-axis minimum, divide by the largest extent.
 
-    In float64 by default, so the result does not depend on where the mesh
-    sits or how big it is: a mesh at 1e6 or of size 1e-9 normalises to the
-    same unit-cube coordinates as at the origin. ``authors=True`` does what the
-    authors' code does instead (cast to float32 first, then subtract and
-    divide in float32; ``docs/reference.md``): needed only to reproduce their
-    released outputs bit for bit, and inaccurate far from the origin.
-
-    :func:`nmr_lite.refine` and :func:`nmr_lite.data.batches.load_samples` call it.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    authors : bool
+    In float64, so the result does not depend on where the mesh sits or how big it is;
+    ``authors=True`` computes in float32, as the authors' code does (``docs/reference.md``).
 
     Returns
     -------
-    Vn : (nV, 3) float64 array (float32 with ``authors=True``)
-        Normalised positions: the largest bounding-box extent becomes 1.
-    offset : (3,) float64 array (float32 with ``authors=True``)
-        The per-axis minimum that was subtracted.
+    Vn : (nV, 3) float64 array (float32 with ``authors``)
+    offset : (3,) float64 array (float32 with ``authors``)
     scale : float
-        The divisor (a float32 value with ``authors=True``).
-        The divisor.
 
     Raises
     ------
@@ -347,7 +236,7 @@ def normalize_unit_cube(V, authors=False):
     >>> Vn.tolist(), offset.tolist(), scale
     ([[0.0, 0.0, 0.0], [1.0, 0.5, 0.0], [0.0, 0.0, 0.5]], [1000000.0, 0.0, 0.0], 2.0)
     """
-    V = np.asarray(V).astype(np.float32 if authors else np.float64)
+    V = np.asarray(V).astype(np.float32 if authors else np.float64)  # authors: float32, inaccurate far away
     offset = V.min(axis=0)
     Vn = V - offset
     scale = Vn.max()
@@ -357,20 +246,7 @@ def normalize_unit_cube(V, authors=False):
 
 
 def denormalize(Vn, offset, scale):
-    """Undo :func:`normalize_unit_cube`: map normalised positions back, in float64.
-
-    :func:`nmr_lite.api.iter_refine` maps every level back with it.
-
-    Parameters
-    ----------
-    Vn : (n, 3) float array
-    offset : (3,) float array
-    scale : float
-
-    Returns
-    -------
-    (n, 3) float64 array
-        ``Vn * scale + offset``.
+    """Undo :func:`normalize_unit_cube`: ``Vn * scale + offset`` in float64.
 
     Examples
     --------

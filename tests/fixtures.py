@@ -5,10 +5,14 @@ conftest.py makes pytest fixtures of them (``closed_mesh``, ``open_mesh``,
 never from another test file.
 """
 
+from functools import lru_cache
+from pathlib import Path
+
 import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from nmr_lite.mesh.io import load_mesh
 from nmr_lite.nmr.connectivity import half_edge_twins, half_edges
 from nmr_lite.data.pairs import save_pair, TrainingPair
 from nmr_lite.nmr.topology import subdivision_levels
@@ -204,3 +208,23 @@ def write_set(folder, n, seed=0):
     for i in range(n):
         save_pair(folder / f"e{i}.npz", ellipsoid_pair(f"e{i}", seed + i))
     return folder
+
+
+# ---------------------------------------------------------------- adaptive refinement
+
+DATA_SMALL = Path(__file__).resolve().parents[1] / "data_small"
+
+
+@lru_cache(maxsize=None)
+def adaptive_shapes():
+    """The closed and open test shapes of data_small (``"test/gear_coarse"``, ...) and four bipyramids, by name."""
+    out = {f"bipyramid{n}": bipyramid(n) for n in (3, 5, 8, 13)}
+    for folder in ("test", "test_open"):
+        for path in sorted((DATA_SMALL / folder).glob("*_coarse.*")):
+            out[f"{folder}/{path.stem}"] = load_mesh(path, validate=False)
+    return out
+
+
+def midpoint_place(P, F, level):
+    """The positions of an adaptive level (``iter_adaptive``'s ``place``): every new vertex at its edge's midpoint."""
+    return np.concatenate([P, (P[level.edges[:, 0]] + P[level.edges[:, 1]]) / 2])

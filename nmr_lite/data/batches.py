@@ -13,7 +13,8 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from nmr_lite.adaptive.red_green import dihedral_indicator, red_green
+from nmr_lite.adaptive.policy import dihedral_indicator
+from nmr_lite.adaptive.red_green import red_green
 from nmr_lite.nmr.connectivity import edge_rows
 from nmr_lite.data.pairs import load_pair, pair_files
 from nmr_lite.mesh.checks import MeshError, normalize_unit_cube
@@ -59,7 +60,7 @@ class Sample(NamedTuple):
 
 ADAPTIVE_MARKS = ("random", "curvature")
 """How :func:`adaptive_sample` marks a level's faces: at random, or those of highest
-:func:`nmr_lite.adaptive.red_green.dihedral_indicator` (on the ground truth), a fraction drawn per level."""
+:func:`nmr_lite.adaptive.policy.dihedral_indicator` (on the ground truth), a fraction drawn per level."""
 
 
 def adaptive_sample(sample, marks, seed):

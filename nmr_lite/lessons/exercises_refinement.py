@@ -20,7 +20,8 @@ import tempfile
 import numpy as np
 import torch
 
-from nmr_lite.adaptive.red_green import budget_marks, dihedral_indicator, output_faces, red_green
+from nmr_lite.adaptive.policy import budget_marks, dihedral_indicator
+from nmr_lite.adaptive.red_green import output_faces, red_green
 from nmr_lite.api import refine
 from nmr_lite.data.cad_parts import plane_distances
 from nmr_lite.nmr.connectivity import edge_topology

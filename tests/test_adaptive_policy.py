@@ -1,174 +1,36 @@
-"""Adaptive refinement: red-green topology, its twin, its invariants, and where= on every path."""
+"""nmr_lite.adaptive.policy: where to refine (indicator, budgets, marks, ``where=``) on every path that takes it."""
 
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-from nmr_lite.adaptive.red_green import (
+from nmr_lite.adaptive.policy import (
     budget_marks,
     check_where,
     dihedral_indicator,
     iter_adaptive,
-    output_faces,
+    level_marks,
+    level_target,
     predicted_offsets,
-    red_green,
-    red_green_explicit,
     takes_offsets,
 )
+from nmr_lite.adaptive.red_green import output_faces
 from nmr_lite.api import refine
 from nmr_lite.arguments import ArgumentError
+from nmr_lite.baselines.subdivision import SCHEMES, subdivide
 from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint
-from nmr_lite.nmr.connectivity import edge_topology
 from nmr_lite.mesh.checks import boundary_loops, denormalize, edge_face_incidence, normalize_unit_cube, validate_mesh
 from nmr_lite.mesh.io import load_mesh
-from nmr_lite.baselines.subdivision import SCHEMES, subdivide
-from nmr_lite.nmr.topology import subdivision_levels
-from tests.fixtures import LOOPS, OPEN, bipyramid
+from nmr_lite.nmr.connectivity import edge_topology
+from tests.fixtures import DATA_SMALL, LOOPS, OPEN, adaptive_shapes, bipyramid, midpoint_place
 
-DATA = Path(__file__).resolve().parents[1] / "data_small"
-LEVELS = 3
-
-
-@lru_cache(maxsize=None)
-def shapes():
-    """The closed and open test shapes of data_small and the bipyramids of the property battery."""
-    out = {f"bipyramid{n}": bipyramid(n) for n in (3, 5, 8, 13)}
-    for folder in ("test", "test_open"):
-        for path in sorted((DATA / folder).glob("*_coarse.*")):
-            out[f"{folder}/{path.stem}"] = load_mesh(path, validate=False)
-    return out
-
-
-NAMES = sorted(shapes())
-
-
-def midpoint_place(P, F, level):
-    return np.concatenate([P, (P[level.edges[:, 0]] + P[level.edges[:, 1]]) / 2])
-
-
-def random_levels(name, seed=0, fraction=0.15, levels=LEVELS):
-    """``levels`` levels of red-green refinement by random marks, midpoint positions: [(F, level, P), ...]."""
-    V, F = shapes()[name]
-    rng = np.random.default_rng(seed)
-    out, green = [], None
-    for _ in range(levels):
-        level = red_green(F, rng.random(len(F)) < fraction, green)
-        V = midpoint_place(V, F, level)
-        out.append((F, green, level, V))
-        F, green = level.faces, level.green
-    return out
-
-
-def is_closed(F):
-    return not (edge_face_incidence(F)[1] == 1).any()
-
-
-@pytest.mark.parametrize("name", NAMES)
-def test_explicit_twin_agrees(name):
-    rng = np.random.default_rng(1)
-    for F, green, level, _ in random_levels(name, seed=1):
-        marked = rng.random(len(F)) < 0.15
-        a, b = red_green(F, marked, green), red_green_explicit(F, marked, green)
-        for field, x, y in zip(a._fields, a, b):
-            assert np.array_equal(np.asarray(x), np.asarray(y)), (name, field)
-
-
-@pytest.mark.parametrize("name", NAMES)
-def test_every_face_marked_is_midpoint_subdivision(name):
-    _, F = shapes()[name]
-    uniform = subdivision_levels(F, 2)
-    green = None
-    for expected in uniform:
-        level = red_green(F, np.ones(len(F), dtype=bool), green)
-        assert np.array_equal(level.edges, expected.edges)
-        assert np.array_equal(level.faces, expected.faces)
-        assert np.array_equal(level.flaps, expected.flaps)
-        assert level.n_coarse == expected.n_coarse and len(level.green) == 0
-        F, green = level.faces, level.green
-
-
-@pytest.mark.parametrize("name", NAMES)
-def test_conforming_manifold_and_closed(name):
-    V0, F0 = shapes()[name]
-    closed, loops = is_closed(F0), len(boundary_loops(F0))
-    euler = len(V0) - len(edge_topology(F0)[0]) + len(F0)
-    for _, _, level, V in random_levels(name, seed=2):
-        F = level.faces
-        validate_mesh(V, F, name, allow_boundary=not closed)  # edge-manifold, oriented, no repeated face
-        counts = edge_face_incidence(F)[1]
-        assert closed == (counts == 2).all()  # crack-free: every edge has two faces on a closed input
-        assert len(boundary_loops(F)) == loops
-        assert len(V) - len(edge_topology(F)[0]) + len(F) == euler  # no crack, no fold-over changes the topology
-        assert len(np.unique(F)) == len(V)  # every vertex in a face: no hanging vertex
-        assert np.isfinite(V).all()
-
-
-@pytest.mark.parametrize("name", NAMES)
-def test_new_vertices_sit_on_their_edges_and_old_ones_stay(name):
-    for F, _, level, V in random_levels(name, seed=3):
-        n = level.n_coarse
-        assert len(V) == n + len(level.edges)
-        a, b = level.edges.T
-        assert np.allclose(V[n:], (V[a] + V[b]) / 2)
-        assert np.isin(level.edges, F).all()
-
-
-@pytest.mark.parametrize("name", NAMES)
-def test_rings_are_neighbours_in_ring_order(name):
-    for _, _, level, _ in random_levels(name, seed=4):
-        E = edge_topology(level.faces)[0]
-        edges = set(map(tuple, E.tolist()))
-        ring = level.flaps[:, :, 1]
-        centre = level.n_coarse + np.arange(len(ring))
-        for m, r in zip(centre.tolist(), ring.tolist()):
-            assert all((min(m, v), max(m, v)) in edges for v in r if v >= 0)
-        valence = np.bincount(E.ravel(), minlength=centre[-1] + 1)[centre] if len(centre) else centre
-        used = (ring >= 0).sum(axis=1)
-        # every neighbour has a slot, but beside a corner child closed green in the same level (one left out,
-        # on each side of the edge at most)
-        assert np.isin(valence - used, [0, 1, 2]).all()
-        flaps = level.flaps
-        ordered = (flaps[:, :, 2] == np.roll(ring, -1, axis=1)) | (ring < 0)
-        assert ordered.all()
-
-
-@pytest.mark.parametrize("name", ["test/gear_coarse", "test_open/mask_coarse", "bipyramid8"])
-def test_green_faces_are_never_split_further(name):
-    levels = random_levels(name, seed=5, fraction=0.3, levels=4)
-    for (_, _, before, _), (_, _, after, _) in zip(levels, levels[1:]):
-        first, second = before.green.T
-        assert not np.isin(after.parent, second).any()  # an undone pair: its faces map to its first child
-        counts = np.bincount(after.parent, minlength=len(before.faces))[first]
-        assert np.isin(counts, [2, 4, 5, 6]).all()  # green again, or the parent split red (corners closed green)
-
-
-@pytest.mark.parametrize("name", ["test/rock_coarse", "test_open/cloth_coarse"])
-def test_triangle_quality_stays_bounded(name):
-    def smallest_angle(V, F):
-        e = [V[F[:, (k + 1) % 3]] - V[F[:, k]] for k in range(3)]
-        cos = [(-(e[k] * e[k - 1]).sum(1)) / np.linalg.norm(e[k], axis=1) / np.linalg.norm(e[k - 1], axis=1)
-               for k in range(3)]
-        return np.degrees(np.arccos(np.clip(np.max(cos, axis=0), -1, 1))).min()
-
-    V, F = shapes()[name]
-    start = smallest_angle(V, F)
-    for _, _, level, V in random_levels(name, seed=6, fraction=0.3, levels=5):
-        assert smallest_angle(V, level.faces) >= start / 4  # a green of a green would halve it at every level
-
-
-@pytest.mark.parametrize("name", ["test/blob_coarse", "test_open/terrain_coarse", "bipyramid5"])
-def test_output_faces_counts_without_building(name):
-    for F, green, level, _ in random_levels(name, seed=7):
-        rng = np.random.default_rng(len(F))
-        marked = rng.random(len(F)) < 0.2
-        assert output_faces(F, marked, green) == len(red_green(F, marked, green).faces)
+NAMES = sorted(adaptive_shapes())
 
 
 def test_budget_marks_fill_the_budget():
-    V, F = shapes()["test/gear_coarse"]
+    V, F = adaptive_shapes()["test/gear_coarse"]
     eta = dihedral_indicator(V, F)
     for target in (len(F), 2 * len(F), 3 * len(F) + 7):
         marks = budget_marks(F, eta, target)
@@ -179,12 +41,30 @@ def test_budget_marks_fill_the_budget():
 
 
 def test_indicator_is_rigid_invariant_and_flat_faces_score_zero():
-    V, F = shapes()["test/gear_coarse"]
+    V, F = adaptive_shapes()["test/gear_coarse"]
     rng = np.random.default_rng(0)
     Q = np.linalg.qr(rng.standard_normal((3, 3)))[0]
     assert np.allclose(dihedral_indicator(V @ Q.T * 3 + 5, F), 81 * dihedral_indicator(V, F))
     square = OPEN["square"][0] * [1, 1, 0], OPEN["square"][1]
     assert not dihedral_indicator(*square).any()
+
+
+def test_level_targets_grow_by_one_factor_to_the_budget():
+    assert [level_target(10, 10_000, 1, 3), level_target(40, 10_000, 1, 3)] == [40, 160]  # the first: every face
+    assert level_target(100, 50, 1, 3) == 50  # a budget below 4 nF: the budget
+    assert level_target(160, 10_000, 2, 3) == 1265  # 160 (10,000 / 160)^(1 / 2)
+    assert level_target(1_234, 10_000, 3, 3) == 10_000  # the last: the budget
+
+
+def test_level_marks_read_a_mask_through_the_origins_and_a_budget_by_the_indicator():
+    V, F = adaptive_shapes()["bipyramid8"]
+    mask, origin = np.arange(len(F)) % 3 == 0, np.repeat(np.arange(len(F)), 2)[::-1]
+    common = {"origin": origin, "green": None, "level": 2, "levels": 3}
+    assert np.array_equal(level_marks(mask, V, F, **common), mask[origin])
+    expected = budget_marks(F, dihedral_indicator(V, F), level_target(len(F), 100, 2, 3))
+    assert np.array_equal(level_marks(100, V, F, **common), expected)
+    with pytest.raises(TypeError):  # origin, green, level, levels and offsets by name only
+        level_marks(mask, V, F, origin, None, 2, 3)
 
 
 def test_where_is_checked():
@@ -195,7 +75,7 @@ def test_where_is_checked():
         check_where(0, 3)
     with pytest.raises(ArgumentError, match="where"):
         check_where("all", 3)
-    V, F = shapes()["bipyramid5"]
+    V, F = adaptive_shapes()["bipyramid5"]
     with pytest.raises(ArgumentError, match="callable must return a bool array of shape \\(10,\\) for level 1"):
         list(iter_adaptive(V, F, 1, lambda V, F: np.ones(len(F)), midpoint_place))
 
@@ -211,7 +91,7 @@ def test_small_open_meshes_keep_their_loops(name):
 
 @pytest.mark.parametrize("name", ["test/gear_coarse", "test_open/mask_coarse", "bipyramid8"])
 def test_schemes_every_face_marked(name):
-    V, F = shapes()[name]
+    V, F = adaptive_shapes()[name]
     everything = lambda V, F: np.ones(len(F), dtype=bool)  # noqa: E731
     for (Vu, Fu), (Va, Fa) in zip(subdivide(V, F, 2, "midpoint"), subdivide(V, F, 2, "midpoint", where=everything)):
         assert np.array_equal(Vu, Va) and np.array_equal(Fu, Fa)
@@ -224,7 +104,7 @@ def test_schemes_every_face_marked(name):
 @pytest.mark.parametrize("method", sorted(SCHEMES))
 @pytest.mark.parametrize("name", ["test/rock_coarse", "test_open/cloth_coarse"])
 def test_schemes_adaptive_old_vertices_fixed(method, name):
-    V, F = shapes()[name]
+    V, F = adaptive_shapes()[name]
     rng = np.random.default_rng(9)
     levels = subdivide(V, F, 3, method, where=lambda V, F: rng.random(len(F)) < 0.2)
     previous = np.asarray(V, dtype=np.float64)
@@ -247,8 +127,8 @@ def fixed_marks(F, seed=10, fraction=0.2):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_nmr_adaptive_is_manifold_finite_equivariant(name):
-    V, F = shapes()[name]
-    closed = is_closed(F)
+    V, F = adaptive_shapes()[name]
+    closed = not (edge_face_incidence(F)[1] == 1).any()
     where = lambda V, F: fixed_marks(F)  # noqa: E731
     levels = refine(V, F, 2, model=network("nmr-open"), where=where)
     previous, extent = V, float(np.ptp(V, axis=0).max())
@@ -272,7 +152,7 @@ def test_nmr_adaptive_is_manifold_finite_equivariant(name):
 @pytest.mark.parametrize("name", ["test/gear_coarse", "test_open/mask_coarse", "bipyramid13", "test_cad/plate_coarse"])
 def test_nmr_every_face_marked_is_uniform_bit_for_bit(name):
     # the CAD plate: rule 4's cells of its holes' walls are followed through the adaptive levels as through the uniform
-    V, F = shapes()[name] if not name.startswith("test_cad") else load_mesh(DATA / f"{name}.ply")
+    V, F = adaptive_shapes()[name] if not name.startswith("test_cad") else load_mesh(DATA_SMALL / f"{name}.ply")
     uniform = refine(V, F, 2, model=network("nmr-open"))
     everything = refine(V, F, 2, model=network("nmr-open"), where=np.ones(len(F), dtype=bool))
     for (Vu, Fu), (Va, Fa) in zip(uniform, everything):
@@ -281,7 +161,7 @@ def test_nmr_every_face_marked_is_uniform_bit_for_bit(name):
 
 @pytest.mark.parametrize("model", sorted(PRETRAINED))
 def test_uniform_path_is_the_networks_own(model):
-    V, F = shapes()["test/blob_coarse"]
+    V, F = adaptive_shapes()["test/blob_coarse"]
     net = network(model)
     Vn, offset, scale = normalize_unit_cube(V)
     with torch.no_grad():
@@ -294,7 +174,7 @@ def test_uniform_path_is_the_networks_own(model):
 
 
 def test_an_adaptive_cad_part_keeps_its_flat_faces_flat():
-    V, F = load_mesh(DATA / "test_cad" / "plate_coarse.ply")
+    V, F = load_mesh(DATA_SMALL / "test_cad" / "plate_coarse.ply")
     marked = np.random.default_rng(3).random(len(F)) < 0.5  # a fixed mask: the same red-green levels for every method
     refined = refine(V, F, 3, model=network("nmr-open"), where=marked)
     homes = refine(V, F, 3, method="midpoint", where=marked)  # where each vertex sits on the coarse plate
@@ -307,7 +187,7 @@ def test_an_adaptive_cad_part_keeps_its_flat_faces_flat():
 
 
 def test_budget_is_kept_and_spent():
-    V, F = shapes()["test/gear_coarse"]
+    V, F = adaptive_shapes()["test/gear_coarse"]
     for budget in (2 * len(F), 6 * len(F)):
         Vl, Fl = refine(V, F, 2, model=network("nmr-open"), where=budget)[-1]
         assert 0.9 * budget <= len(Fl) <= budget
@@ -315,7 +195,7 @@ def test_budget_is_kept_and_spent():
 
 
 def test_a_callable_of_three_arguments_gets_the_networks_predicted_offsets():
-    V, F = shapes()["test/blob_coarse"]
+    V, F = adaptive_shapes()["test/blob_coarse"]
     model, seen = network("nmr-open"), []
 
     def where(V, F, offsets):
@@ -335,8 +215,7 @@ def test_a_callable_of_three_arguments_gets_the_networks_predicted_offsets():
 
 def test_predicted_offsets_of_midpoint_subdivision_are_zero_and_twoargument_callables_get_none():
     V, F = bipyramid(5)
-    place = lambda P, F, level: np.concatenate([P, P[level.edges].mean(axis=1)])  # noqa: E731
-    assert np.array_equal(predicted_offsets(V, F, place, np.asarray), np.zeros(len(F)))
+    assert np.array_equal(predicted_offsets(V, F, midpoint_place, np.asarray), np.zeros(len(F)))
     assert not takes_offsets(lambda V, F: None) and takes_offsets(lambda V, F, offsets: None)
     assert takes_offsets(lambda *args: None) and not takes_offsets(lambda V, F, *, offsets=None: None)
     assert not takes_offsets(lambda V, F, state=None: None)  # a default: state the caller keeps, not offsets

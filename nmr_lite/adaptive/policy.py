@@ -1,0 +1,286 @@
+"""Where to refine: ``where=`` checked, the marks of every adaptive level, and the levels driven from them.
+
+``where`` is a bool mask of the input's faces, a callable ``(V_l, F_l) -> mask`` (or
+``(V_l, F_l, offsets) -> mask``, :func:`takes_offsets`), or a face budget (an int) spent where
+:func:`dihedral_indicator` is highest. :func:`iter_adaptive` refines level by level: the marks, then
+:func:`nmr_lite.adaptive.red_green.red_green`, then the positions. Why the budget is spent as it is:
+``docs/reference.md``, "Adaptive refinement".
+"""
+
+import inspect
+
+import numpy as np
+
+from nmr_lite.adaptive.red_green import output_faces, red_green
+from nmr_lite.arguments import ArgumentError, check_int
+from nmr_lite.nmr.connectivity import edge_topology, half_edge_twins
+
+
+def dihedral_indicator(V, F):
+    """The budget's error indicator of every face: ``A_f (sum_e theta_e |e|)^2``.
+
+    ``A_f`` is the face's area and ``theta_e`` the angle between the normals of the two faces at its
+    edge ``e`` (0 on a boundary). Invariant to rigid motions; a scale ``s`` multiplies it by ``s^4``.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+        Edge-manifold, consistently oriented faces (not checked).
+
+    Returns
+    -------
+    (nF,) float64 array
+
+    Examples
+    --------
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 1]])
+    >>> dihedral_indicator(V, [[0, 1, 2], [1, 3, 2]]).round(3).tolist()  # folded along (1, 2)
+    [0.913, 1.581]
+    >>> dihedral_indicator(V[:3], [[0, 1, 2]]).tolist()  # one flat triangle
+    [0.0]
+    """
+    V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+    normal = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    twin = half_edge_twins(F)
+    n, m = np.repeat(normal, 3, axis=0), normal[np.maximum(twin, 0) // 3]
+    theta = np.where(twin >= 0, np.arctan2(np.linalg.norm(np.cross(n, m), axis=1), (n * m).sum(axis=1)), 0.0)
+    length = np.linalg.norm(V[F[:, [1, 2, 0]]] - V[F], axis=2).ravel()
+    area = np.linalg.norm(normal, axis=1) / 2
+    return area * (theta * length).reshape(-1, 3).sum(axis=1) ** 2
+
+
+def budget_marks(F, indicator, target, green=None):
+    """Mark the faces of highest indicator, as many as keep :func:`red_green`'s output within ``target`` faces.
+
+    The largest ``k`` whose ``k`` highest faces (ties: the lower index first) give at most ``target``
+    faces, found by bisection on :func:`output_faces` (the closure only grows with the marks).
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+    indicator : (nF,) float array
+    target : int
+    green : (nG, 2) int array, optional
+        ``F``'s green pairs, as :func:`red_green` takes them.
+
+    Returns
+    -------
+    (nF,) bool array
+        No face where one mark gives more than ``target`` faces.
+
+    Examples
+    --------
+    >>> tet = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
+    >>> budget_marks(tet, np.array([0.0, 3, 1, 2]), 12).tolist()  # one red face gives 10 faces, two 16
+    [False, True, False, False]
+    """
+    order = np.argsort(-np.asarray(indicator, dtype=np.float64), kind="stable")
+    lo, hi = 0, len(order)
+
+    def marks(k):
+        out = np.zeros(len(order), dtype=bool)
+        out[order[:k]] = True
+        return out
+
+    while lo < hi:  # output_faces(marks(lo)) <= target, or lo = 0
+        mid = (lo + hi + 1) // 2
+        if output_faces(F, marks(mid), green) <= target:
+            lo = mid
+        else:
+            hi = mid - 1
+    return marks(lo)
+
+
+def check_where(where, n_faces):
+    """``where`` checked: None, a boolean mask of the ``n_faces`` input faces, a callable or a face budget.
+
+    :func:`nmr_lite.refine` and :func:`nmr_lite.baselines.subdivision.iter_subdivide` call it before any work.
+
+    Returns
+    -------
+    None, (n_faces,) bool array, callable or int
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        For anything else, a mask of another length, or a budget below 1.
+
+    Examples
+    --------
+    >>> check_where(500, 20), check_where([True, False], 2).tolist()
+    (500, [True, False])
+    >>> check_where([1, 0], 2)
+    Traceback (most recent call last):
+    ...
+    nmr_lite.arguments.ArgumentError: where must be a face mask of bool, a callable or a face budget (int), got int64 array
+    """
+    if where is None or callable(where):
+        return where
+    if isinstance(where, (int, np.integer)) and not isinstance(where, (bool, np.bool_)):
+        return check_int("where", where, minimum=1)
+    mask = np.asarray(where)
+    if mask.dtype != bool:
+        raise ArgumentError("where must be a face mask of bool, a callable or a face budget (int), "
+                            f"got {mask.dtype} array")
+    if mask.shape != (n_faces,):
+        raise ArgumentError(f"where: a face mask needs one entry per input face, {n_faces}; got shape {mask.shape}")
+    return mask
+
+
+def level_target(n_faces, budget, level, levels):
+    """The face count a budget aims at after ``level`` of ``levels``, from ``n_faces`` before it (an int).
+
+    The first level: ``min(4 nF, B)``, every face the budget allows. A later level: ``nF (B / nF)^(1 / levels
+    left)``, the same growth factor at every level left, the last to ``B``.
+
+    Examples
+    --------
+    >>> level_target(100, 1600, 1, 3), level_target(400, 1600, 2, 3), level_target(800, 1600, 3, 3)
+    (400, 800, 1600)
+    """
+    if level == 1:
+        return min(4 * n_faces, budget)
+    return int(round(n_faces * (budget / n_faces) ** (1 / (levels - level + 1))))
+
+
+def takes_offsets(where):
+    """Whether a ``where`` callable gets a third argument, the predicted offsets (:func:`level_marks`).
+
+    It does if it has three positional parameters without a default, or takes ``*args``; a third
+    parameter with a default (``def marks(V, F, state=state)``) gets nothing, nor does a callable
+    without a signature to read.
+
+    Examples
+    --------
+    >>> takes_offsets(lambda V, F: None), takes_offsets(lambda V, F, offsets: None), takes_offsets(print)
+    (False, True, True)
+    >>> takes_offsets(lambda V, F, counts=None: None)
+    False
+    """
+    try:  # the signature is the documented way to ask for offsets: `lambda V, F, offsets: ...` works as it is
+        parameters = list(inspect.signature(where).parameters.values())
+    except (TypeError, ValueError):  # no signature to read: called with the two arguments
+        return False
+    positional = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    required = sum(p.kind in positional and p.default is inspect.Parameter.empty for p in parameters)
+    return required >= 3 or any(p.kind is inspect.Parameter.VAR_POSITIONAL for p in parameters)
+
+
+def predicted_offsets(P, F, place, view):
+    """How far one uniform step of ``place`` would move the new vertices of each face of ``F``.
+
+    Parameters
+    ----------
+    P, F, place, view
+        As :func:`iter_adaptive` takes them; ``F`` is refined as it is, green faces included (no pair undone).
+
+    Returns
+    -------
+    (nF,) float64 array
+        For each face, the largest distance of the new vertex on one of its edges from that edge's
+        midpoint, in the coordinates of ``view``, when every face is marked (:func:`red_green`).
+
+    Examples
+    --------
+    >>> V, F = np.eye(4)[:, :3], np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> lift = lambda P, F, level: np.concatenate([P, P[level.edges].mean(axis=1) + [0, 0, 0.1]])
+    >>> predicted_offsets(V, F, lift, np.asarray).round(6).tolist()  # every new vertex lifted by 0.1
+    [0.1, 0.1, 0.1, 0.1]
+    """
+    uniform = red_green(F, np.ones(len(F), dtype=bool))
+    V, Vu = view(P), view(place(P, F, uniform))
+    moved = np.linalg.norm(Vu[len(V):] - V[uniform.edges].mean(axis=1), axis=1)
+    return moved[edge_topology(F)[1]].max(axis=1)  # uniform.edges are edge_topology's edges, in its order
+
+
+def level_marks(where, V, F, *, origin, green, level, levels, offsets=None):
+    """The marks of one level, (nF,) bool, from a ``where`` that :func:`check_where` let through (not None).
+
+    Parameters
+    ----------
+    where : (nF0,) bool array, callable or int
+        A mask of the input's ``nF0`` faces marks the faces lying in marked ones. A callable gets
+        ``(V, F)``, or ``(V, F, offsets)`` if ``offsets`` is given, and returns the mask of ``F``'s faces.
+        A budget ``B`` marks by :func:`dihedral_indicator` (:func:`budget_marks`) to :func:`level_target`.
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+    origin : (nF,) int array
+        The input face each face of ``F`` lies in.
+    green : (nG, 2) int array or None
+        ``F``'s green pairs.
+    level, levels : int
+        This level (from 1) and the number of levels.
+    offsets : (nF,) float array, optional
+        :func:`predicted_offsets`, for a callable that takes them (:func:`takes_offsets`).
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        If a callable returns anything but a bool array of shape (nF,).
+
+    Examples
+    --------
+    >>> tet = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> mask = np.array([True, False, False, False])
+    >>> level_marks(mask, None, tet, origin=np.arange(4), green=None, level=1, levels=1).tolist()
+    [True, False, False, False]
+    >>> pick = lambda V, F, offsets: offsets > 0.5
+    >>> level_marks(pick, None, tet, origin=None, green=None, level=1, levels=1, offsets=np.arange(4.0)).tolist()
+    [False, True, True, True]
+    """
+    if callable(where):
+        mask = where(V, F) if offsets is None else where(V, F, offsets)
+        if not (isinstance(mask, np.ndarray) and mask.dtype == bool and mask.shape == (len(F),)):
+            raise ArgumentError(f"where: the callable must return a bool array of shape ({len(F)},) for level {level}, "
+                                f"got {type(mask).__name__} {getattr(mask, 'dtype', '')} {getattr(mask, 'shape', '')}")
+        return mask
+    if isinstance(where, int):
+        return budget_marks(F, dihedral_indicator(V, F), level_target(len(F), where, level, levels), green)
+    return where[origin]
+
+
+def iter_adaptive(P, F, levels, where, place, view=np.asarray):
+    """Adaptive refinement, level by level: marks (:func:`level_marks`), then :func:`red_green`, then positions.
+
+    Parameters
+    ----------
+    P : (nV, 3) array or tensor, or a state
+        Coarse positions, or whatever ``place`` takes (a network's state,
+        :meth:`nmr_lite.nmr.model.NMR.initial_state`).
+    F : (nF, 3) int array
+    levels : int
+    where : checked by :func:`check_where` (not None)
+    place : callable
+        ``place(P, F, level) -> P1``: the positions (or state) of the refined mesh (old vertices first).
+    view : callable
+        ``view(P)``: the positions the marks are computed from (``where``'s coordinates).
+
+    Yields
+    ------
+    (P_l, AdaptiveLevel)
+        For levels 1..levels; ``P_l`` as ``place`` returned it.
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        As :func:`level_marks` does, at the level where a callable returns no mask.
+
+    Examples
+    --------
+    >>> V, F = np.eye(4)[:, :3], np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    >>> mid = lambda P, F, level: np.concatenate([P, P[level.edges].mean(axis=1)])
+    >>> [(len(P), len(level.faces)) for P, level in iter_adaptive(V, F, 2, np.eye(4, dtype=bool)[0], mid)]
+    [(7, 10), (19, 34)]
+    """
+    F = np.asarray(F, dtype=np.int64)
+    origin, green = np.arange(len(F)), None
+    wants_offsets = callable(where) and takes_offsets(where)
+    for level in range(1, levels + 1):
+        predicted = predicted_offsets(P, F, place, view) if wants_offsets else None
+        marked = level_marks(where, view(P), F, origin=origin, green=green, level=level, levels=levels,
+                             offsets=predicted)
+        topology = red_green(F, marked, green)
+        P = place(P, F, topology)
+        F, green, origin = topology.faces, topology.green, origin[topology.parent]
+        yield P, topology

@@ -37,7 +37,8 @@ from nmr_lite.cli import main
 from nmr_lite.data.pairs import load_pair, make_training_set
 from nmr_lite.nmr.descriptor import local_frames, local_frames_explicit
 from nmr_lite.mesh.checks import boundary_loops, MeshError, validate_mesh
-from nmr_lite.mesh.io import WriteError, load_mesh, save_mesh, stale_temporaries
+from nmr_lite.mesh.files import WriteError, stale_temporaries
+from nmr_lite.mesh.io import load_mesh, save_mesh
 from nmr_lite.nmr.model import NMR
 from nmr_lite.baselines.subdivision import subdivide
 from tests.fixtures import write_set  # the small ellipsoid pairs of the training tests

@@ -18,7 +18,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "nmr_lite"
 
 LAYERS = {
     "nmr.connectivity": 0, "nmr.loss": 0, "arguments": 0, "lessons.exercises": 0,
-    "nmr.topology": 1, "mesh.checks": 1, "nmr.descriptor": 1, "rules.domain": 1,
+    "nmr.topology": 1, "mesh.checks": 1, "mesh.files": 1, "nmr.descriptor": 1, "rules.domain": 1,
     "nmr.operators": 2, "adaptive.red_green": 2, "rules.cad": 2, "mesh.io": 2, "evaluation.metrics": 2, "data.ssp": 2, "data.shapes": 2, "lessons.figures": 2, "data.cad_parts": 2,
     "adaptive.policy": 3, "nmr.model": 3, "data.pairs": 3, "data.families": 3, "data.open_surfaces": 3, "lessons.viewers": 3, "data.real_meshes": 3,
     "baselines.subdivision": 4, "baselines.neural_subdivision": 4, "data.batches": 4, "data.datasets": 4, "lessons.explorer": 4,

@@ -38,7 +38,8 @@ from nmr_lite.data.pairs import (
 )
 from nmr_lite.data.families import FAMILIES
 from nmr_lite.mesh.checks import MeshError, denormalize, normalize_unit_cube
-from nmr_lite.mesh.io import atomic_write, claim_output_folder, save_mesh
+from nmr_lite.mesh.files import atomic_write, claim_output_folder
+from nmr_lite.mesh.io import save_mesh
 from nmr_lite.data.open_surfaces import OPEN_FAMILIES, OPEN_TEST_SHAPES
 from nmr_lite.data.real_meshes import read_corpus, read_split
 from nmr_lite.data.shapes import POSES, SHAPES, TEST_SHAPES, fish

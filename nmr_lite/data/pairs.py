@@ -32,7 +32,8 @@ import numpy as np
 
 from nmr_lite.arguments import ArgumentError, check_bool, check_int, check_path, check_real, check_str
 from nmr_lite.mesh.checks import MeshError, check_arrays, edge_face_incidence, normalize_unit_cube, validate_mesh
-from nmr_lite.mesh.io import atomic_write, claim_output_folder, load_mesh
+from nmr_lite.mesh.files import atomic_write, claim_output_folder
+from nmr_lite.mesh.io import load_mesh
 from nmr_lite.data.ssp import decimate, map_to_fine
 from nmr_lite.nmr.topology import subdivision_barycentric
 
@@ -125,7 +126,7 @@ def save_pair(path, pair, overwrite=True):
     pair : TrainingPair
     overwrite : bool
         Replace a file already at ``path`` (default); with False the name is
-        claimed by exclusive creation (:func:`nmr_lite.mesh.io.atomic_write`).
+        claimed by exclusive creation (:func:`nmr_lite.mesh.files.atomic_write`).
 
     Examples
     --------
@@ -557,7 +558,7 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
         For an argument of the wrong type or out of range (an unknown ``placement``).
     ValueError
         If ``out_dir`` already holds pairs and ``overwrite`` is False.
-    nmr_lite.mesh.io.WriteError
+    nmr_lite.mesh.files.WriteError
         If a pair cannot be written, or another run wrote one of its names meanwhile.
 
     Examples

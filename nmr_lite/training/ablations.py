@@ -18,7 +18,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from nmr_lite.evaluation.benchmark import markdown_table, run_benchmark
-from nmr_lite.mesh.io import atomic_write
+from nmr_lite.mesh.files import atomic_write
 from nmr_lite.training.train import train
 from nmr_lite.training.config import TrainConfig
 

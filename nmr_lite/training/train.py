@@ -48,7 +48,7 @@ from nmr_lite.data.batches import collate, load_samples
 from nmr_lite.checkpoints.format import load_resume, read_checkpoint, read_resume, save_checkpoint, save_torch
 from nmr_lite.data.pairs import pair_files
 from nmr_lite.nmr.loss import LOSSES, deep_supervision
-from nmr_lite.mesh.io import atomic_write
+from nmr_lite.mesh.files import atomic_write
 from nmr_lite.training.config import TrainConfig, build_model
 
 # ---------------------------------------------------------------- data
@@ -267,7 +267,7 @@ def write_history(run_dir, history, overwrite=True):
     """Write the loss history as ``history.json`` and ``history.csv`` in ``run_dir`` (each atomically).
 
     ``overwrite=False`` claims both names by exclusive creation
-    (:func:`nmr_lite.mesh.io.atomic_write`), as a new run's first epoch does.
+    (:func:`nmr_lite.mesh.files.atomic_write`), as a new run's first epoch does.
     :func:`train` calls it every epoch.
 
     Examples

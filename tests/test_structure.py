@@ -17,17 +17,17 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "nmr_lite"
 
 LAYERS = {
-    "nmr.connectivity": 0, "nmr.loss": 0, "arguments": 0, "lessons.exercises": 0,
-    "nmr.topology": 1, "mesh.checks": 1, "mesh.files": 1, "nmr.descriptor": 1, "rules.domain": 1,
-    "nmr.operators": 2, "adaptive.red_green": 2, "rules.cad": 2, "mesh.io": 2, "evaluation.metrics": 2, "data.ssp": 2, "data.shapes": 2, "lessons.figures": 2, "data.cad_parts": 2,
-    "adaptive.policy": 3, "nmr.model": 3, "data.pairs": 3, "data.families": 3, "data.open_surfaces": 3, "lessons.viewers": 3, "data.real_meshes": 3,
-    "baselines.subdivision": 4, "baselines.neural_subdivision": 4, "data.batches": 4, "data.datasets": 4, "lessons.explorer": 4,
-    "checkpoints.format": 5, "lessons.viz": 5,
-    "api": 6, "training.config": 6,
-    "evaluation.benchmark": 7, "training.train": 7,
-    "training.ablations": 8, "lessons.exercises_mesh": 8, "lessons.exercises_network": 8, "lessons.exercises_refinement": 8,
-    "cli": 9,
-    "__init__": 10,
+    "lessons.exercises": 0, "nmr.connectivity": 0, "nmr.loss": 0, "rules.domain": 0, "arguments": 0,
+    "mesh.checks": 1, "mesh.files": 1, "nmr.descriptor": 1, "nmr.topology": 1, "rules.cad": 1,
+    "adaptive.red_green": 2, "data.cad_parts": 2, "data.shapes": 2, "data.ssp": 2, "evaluation.metrics": 2, "lessons.exercises_mesh": 2, "lessons.figures": 2, "mesh.io": 2, "nmr.operators": 2, "rules.flat_half_flaps": 2,
+    "adaptive.policy": 3, "data.families": 3, "data.open_surfaces": 3, "data.pairs": 3, "data.real_meshes": 3, "lessons.viewers": 3, "nmr.model": 3,
+    "baselines.neural_subdivision": 4, "baselines.subdivision": 4, "data.batches": 4, "data.datasets": 4, "lessons.explorer": 4,
+    "lessons.exercises_network": 5, "lessons.viz": 5, "rules.layer": 5,
+    "checkpoints.format": 6,
+    "rules.record": 7, "training.config": 7, "api": 7,
+    "evaluation.benchmark": 8, "lessons.exercises_refinement": 8, "training.train": 8, "__init__": 8,
+    "training.ablations": 9,
+    "cli": 10,
 }
 """Every module and its floor: a module may import only modules on lower floors."""
 
@@ -199,6 +199,45 @@ def test_module_is_short_and_plain(name):
             assert all(a.name != "*" for a in node.names), f"{path.name}:{node.lineno}: import *"
         if isinstance(node, ast.Attribute) and node.attr == "path" and getattr(node.value, "id", None) == "sys":
             raise AssertionError(f"{path.name}:{node.lineno}: sys.path is edited or read")
+
+
+MAX_POSITIONAL = 6
+"""Positional parameters a function may take (``self`` and ``cls`` not counted): more go keyword-only or in a named structure."""
+
+MAX_DOCSTRING_RATIO = 1.2
+"""Docstring lines the library may hold per line of code: a docstring says what a function takes, returns and
+refuses; measurements and narratives live in docs/."""
+
+
+def docstring_lines(text):
+    """How many lines of ``text`` (Python source) lie in string statements: module, class, function and attribute docstrings."""
+    lines = set()
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str):
+            lines.update(range(node.lineno, node.end_lineno + 1))
+    return len(lines)
+
+
+def test_docstring_lines_counts_string_statements():
+    assert docstring_lines('"""Two\nlines."""\nx = 1\n"""One."""\n') == 3
+
+
+def test_no_function_takes_more_than_six_positional_parameters():
+    problems = []
+    for name, path in _modules().items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                names = [a.arg for a in node.args.posonlyargs + node.args.args if a.arg not in ("self", "cls")]
+                if len(names) > MAX_POSITIONAL:
+                    problems.append(f"nmr_lite.{name}:{node.lineno}: {getattr(node, 'name', 'lambda')} takes "
+                                    f"{len(names)} positional parameters")
+    assert not problems, "\n".join(problems)
+
+
+def test_docstrings_do_not_outweigh_the_code():
+    texts = [path.read_text() for path in _modules().values()]
+    docs, code = sum(map(docstring_lines, texts)), sum(map(code_lines, texts))
+    assert docs <= MAX_DOCSTRING_RATIO * code, f"{docs} docstring lines against {code} lines of code ({docs / code:.2f}:1)"
 
 
 ENVIRONMENT_READ = {

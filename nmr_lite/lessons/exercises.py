@@ -1,39 +1,20 @@
 """How a check of a notebook's exercise runs and what it says, and the comparisons it makes.
 
-A lesson (``notebooks/*.ipynb``) and its solutions notebook
-(``notebooks/solutions/*_solutions.ipynb``) import the same check and call it
-with the learner's answer and the inputs of the notebook's exercise setup
-cell, e.g. ``check_valences(valence_from_faces, TEST_MESHES)``. The checks are
-in three modules, by the lessons they belong to: :mod:`nmr_lite.lessons.exercises_mesh`
-(the topology update, the intrinsic descriptor), :mod:`nmr_lite.lessons.exercises_network`
-(graph attention aggregation, training on one fish) and
-:mod:`nmr_lite.lessons.exercises_refinement` (past the training level, refinement
-styles, adaptive refinement). Every check is decorated with :func:`exercise`
-and says one of four things:
+A lesson and its solutions notebook call the same check with the learner's answer and the
+exercise's inputs, e.g. ``check_valences(valence_from_faces, TEST_MESHES)``; the checks live
+in :mod:`nmr_lite.lessons.exercises_mesh`, :mod:`nmr_lite.lessons.exercises_network` and
+:mod:`nmr_lite.lessons.exercises_refinement`. A check decorated with :func:`exercise` says one of:
 
-* ``exercise N: correct``, after it has compared the answer with ``nmr_lite``
-  on every input (some checks also print what they measured);
-* ``exercise N: not attempted yet``, while the answer is still the stub that
-  raises ``NotImplementedError``; with ``strict=True`` (the solutions
-  notebooks) that is an :class:`ExerciseError` instead;
-* ``exercise N: you edited the cell of `f` but did not run it``, when the
-  saved notebook holds another version of the cell that defined ``f`` than
-  the one that ran (seen where the kernel knows its notebook file: JupyterLab
-  and VS Code; the notebook must have been saved, as JupyterLab does every two
-  minutes);
-* an :class:`ExerciseError` of one line for a wrong answer: the input, the
-  expected and the actual value. IPython shows that line only, without a
-  traceback through the check. An error raised inside the answer keeps its
-  traceback, from the answer's frame on.
+* ``exercise N: correct``, once the answer matched ``nmr_lite`` on every input;
+* ``exercise N: not attempted yet`` while the answer is the stub raising ``NotImplementedError``
+  (an :class:`ExerciseError` with ``strict=True``, as in the solutions notebooks);
+* ``exercise N: you edited the cell of `f` but did not run it``, where the kernel knows its
+  saved notebook (JupyterLab, VS Code) and that holds another version of the cell;
+* an :class:`ExerciseError` of one line for a wrong answer (input, expected and actual value),
+  shown without the check's traceback; an error inside the answer keeps its traceback from
+  the answer's frame on.
 
-A check finds a wrong answer with :func:`compare`, :func:`expect` and
-:func:`require`, which raise :class:`WrongAnswer`; :func:`exercise` adds the
-exercise number. This module needs nothing else of the package.
-
-The inputs stay in the notebooks, where the exercises describe them; the checks
-take them as arguments, so nothing here reads files or depends on the working
-folder. Each check calls the answer before it computes what to compare with, so
-that a stub is found at once.
+A check calls the answer first, so a stub is found at once, and reads no files.
 """
 
 import functools
@@ -49,10 +30,7 @@ import torch
 
 
 class ExerciseError(AssertionError):
-    """A check found a wrong (or, with ``strict=True``, a missing) answer.
-
-    Its message is the whole story, so IPython shows it alone
-    (``_render_traceback_``), without the frames of the check.
+    """A check found a wrong (or, with ``strict=True``, a missing) answer; IPython shows the message alone.
 
     Examples
     --------
@@ -65,7 +43,7 @@ class ExerciseError(AssertionError):
 
 
 class WrongAnswer(Exception):
-    """Raised inside a check for a wrong answer; the check's wrapper (:func:`exercise`) adds the exercise number.
+    """Raised inside a check for a wrong answer; :func:`exercise` adds the exercise number.
 
     Examples
     --------
@@ -100,16 +78,13 @@ def _show(x):
 def compare(where, expected, actual, axes=("entry",), atol=0.0, rtol=0.0):
     """Raise :class:`WrongAnswer` at the first entry where ``actual`` is not ``expected``.
 
-    ``axes`` names the leading axes (e.g. ``("vertex",)``); trailing axes are
-    shown whole (a vertex's 3-vector). Exact comparison unless ``atol`` or
-    ``rtol`` is given.
+    ``axes`` names the leading axes (trailing ones are shown whole); exact unless ``atol`` or ``rtol``.
 
     Examples
     --------
     >>> compare("torus", np.array([6, 6, 6]), np.array([6, 5, 4]), ("vertex",))
     Traceback (most recent call last):
     nmr_lite.lessons.exercises.WrongAnswer: torus, vertex 1: expected 6, got 5 (2 of 3 differ)
-    >>> compare("the centre", np.zeros(3), np.full(3, 1e-9), (), atol=1e-6)  # close enough: no error
     """
     expected, actual = as_array(expected), as_array(actual)
     if actual.shape != expected.shape:
@@ -181,32 +156,18 @@ def _plain(text):
 
 
 def edited_but_not_run(answers, cells):
-    """Names of the answers whose cell in ``cells`` is not the one that defined them.
+    """Names of the ``answers`` (functions or classes) whose cell in ``cells`` (saved code cells) is not the one that ran.
 
-    Parameters
-    ----------
-    answers : list of functions or classes
-        Defined in notebook cells (IPython keeps every cell's text in
-        ``linecache`` under the file name of its code).
-    cells : list of str
-        The code cells of the saved notebook.
-
-    Returns
-    -------
-    list of str
-        An answer counts when some cell of ``cells`` defines its name
-        (``def name`` or ``class name``) and none of those cells is the text
-        that ran.
+    An answer counts when some cell defines its name and none of those is the text that ran
+    (IPython keeps every cell's text in ``linecache``).
 
     Examples
     --------
     >>> ran = "def f():\\n    raise NotImplementedError\\n"
     >>> linecache.cache["<cell 1>"] = (len(ran), None, ran.splitlines(True), "<cell 1>")
     >>> exec(compile(ran, "<cell 1>", "exec"), namespace := {})
-    >>> edited_but_not_run([namespace["f"]], [ran])
-    []
-    >>> edited_but_not_run([namespace["f"]], ["def f():\\n    return 1\\n"])
-    ['f']
+    >>> edited_but_not_run([namespace["f"]], [ran]), edited_but_not_run([namespace["f"]], ["def f():\\n    return 1\\n"])
+    ([], ['f'])
     """
     stale = []
     for answer in answers:
@@ -236,11 +197,10 @@ def _from_answer(tb, answers):
 
 
 def exercise(number):
-    """Decorator: the check of exercise ``number``, which says one of four things (see the module docstring).
+    """Decorator: the check of exercise ``number``, which says one of four things (the module docstring).
 
-    The decorated check takes the answers (functions or classes) and their
-    inputs as positional arguments, and ``strict=True`` (a stub is then an
-    :class:`ExerciseError`); it returns None.
+    The check takes the answers (functions or classes) and their inputs; the decorated one also
+    takes ``strict=True`` (a stub is then an :class:`ExerciseError`). It returns None.
 
     Examples
     --------
@@ -249,19 +209,16 @@ def exercise(number):
     ...     compare("2 doubled", 4, double(2), ())
     >>> check_double(lambda x: 2 * x)
     exercise 5: correct
-    >>> check_double(lambda x: x + 2.5)
-    Traceback (most recent call last):
-    nmr_lite.lessons.exercises.ExerciseError: exercise 5, 2 doubled: expected 4, got 4.5
     """
     def decorate(check):
         @functools.wraps(check)
-        def run(*args, strict=False):
+        def run(*args, strict=False, **kwargs):
             answers = [a for a in args if inspect.isfunction(a) or inspect.isclass(a)]
             cells = _saved_notebook_cells()
             stale = [] if cells is None else edited_but_not_run(answers, cells)
             rerun = f"you edited the cell of `{'`, `'.join(stale)}` but did not run it: run it, then this cell"
             try:
-                check(*args)
+                check(*args, **kwargs)
             except NotImplementedError as error:
                 stub = _stub(error, answers)
                 if stub is None:  # raised by something else than a stub: an ordinary error

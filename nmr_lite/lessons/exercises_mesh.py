@@ -1,14 +1,7 @@
 """The checks of the exercises of the mesh lessons: the topology update and the intrinsic descriptor.
 
-The topology lesson's four (the valences, Euler's formula and the counts
-after midpoint steps, the one-ring walk, the boundary edges and the valences
-of the new vertices) are compared with :mod:`nmr_lite.nmr.connectivity`,
-:mod:`nmr_lite.nmr.topology` and :func:`nmr_lite.mesh.checks.boundary_loops`; the descriptor lesson's three (a
-vertex's uniform Laplacian, the descriptor without its scale, the frame of a
-half-edge) with :mod:`nmr_lite.nmr.descriptor`.
-
-Every check is an :func:`nmr_lite.lessons.exercises.exercise`: what it says for a right, a wrong, a missing
-and a stale answer, and how a lesson and its solutions notebook call it, is in :mod:`nmr_lite.lessons.exercises`.
+Each is an :func:`nmr_lite.lessons.exercises.exercise`, compared with :mod:`nmr_lite.nmr.connectivity`,
+:mod:`nmr_lite.nmr.topology` and :mod:`nmr_lite.nmr.descriptor`.
 """
 
 import numpy as np

@@ -1,15 +1,7 @@
 """The checks of the exercises of the network lessons: graph attention aggregation and training on one fish.
 
-The attention lesson's three (eq. 6's normalization over the six edges,
-average and max pooling as the weights of eq. 9, a median aggregation and an
-NMR trained a few steps with it) are compared with :mod:`nmr_lite.nmr.model`; the
-fish lesson's four (the PSNR of distances, eq. 11 for midpoint subdivision, a
-training pair and the distances of its ground truth, the signed offsets of
-coarse vertices) with :func:`nmr_lite.evaluation.metrics.psnr`, :mod:`nmr_lite.nmr.loss`,
-:mod:`nmr_lite.data.pairs` and ``igl.signed_distance``.
-
-Every check is an :func:`nmr_lite.lessons.exercises.exercise`: what it says for a right, a wrong, a missing
-and a stale answer, and how a lesson and its solutions notebook call it, is in :mod:`nmr_lite.lessons.exercises`.
+Each is an :func:`nmr_lite.lessons.exercises.exercise`, compared with :mod:`nmr_lite.nmr.model`,
+:mod:`nmr_lite.nmr.loss`, :mod:`nmr_lite.evaluation.metrics` and :mod:`nmr_lite.data.pairs`.
 """
 
 import igl
@@ -161,10 +153,8 @@ def check_training_pair(make_and_measure_pair, fine):
 def check_signed_offsets(signed_offsets, inputs):
     """The fish lesson's exercise 4: every coarse vertex's signed distance to its fine surface, outside positive.
 
-    ``inputs`` maps a name to ``(V_coarse, V_fine, F_fine)`` (closed fine meshes).
-    Compared with ``igl.signed_distance`` (winding-number sign), to 1e-9 of
-    the unit cube; prints each input's median offset and share of vertices
-    outside.
+    ``inputs`` maps a name to ``(V_coarse, V_fine, F_fine)`` (closed fine meshes); compared with
+    ``igl.signed_distance`` to 1e-9 of the unit cube.
 
     Examples
     --------

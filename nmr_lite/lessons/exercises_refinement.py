@@ -1,17 +1,7 @@
 """The checks of the exercises of the refinement lessons: past the training level, styles, adaptive refinement.
 
-The levels lesson's four (Loop's beta, the butterfly point, the scale gap of
-a network, the four-point rule on a boundary) are compared with
-:mod:`nmr_lite.baselines.subdivision` and the networks themselves; the styles lesson's
-four (feature edges, the sharpness figures, a box style trained and loaded
-from its checkpoint, the distances from a coarse face's plane) with
-:mod:`nmr_lite.evaluation.metrics`, :func:`nmr_lite.api.refine` and
-:func:`nmr_lite.data.cad_parts.plane_distances`; the adaptive lesson's three (the
-new vertices beside a green face, the face count of a red-green level, the
-longest-edge indicator at a budget) with :mod:`nmr_lite.adaptive.red_green`.
-
-Every check is an :func:`nmr_lite.lessons.exercises.exercise`: what it says for a right, a wrong, a missing
-and a stale answer, and how a lesson and its solutions notebook call it, is in :mod:`nmr_lite.lessons.exercises`.
+Each is an :func:`nmr_lite.lessons.exercises.exercise`, compared with :mod:`nmr_lite.baselines.subdivision`,
+:mod:`nmr_lite.evaluation.metrics`, :func:`nmr_lite.api.refine` and :mod:`nmr_lite.adaptive.red_green`.
 """
 
 import copy
@@ -265,13 +255,13 @@ def check_closure_faces(closure_faces, meshes):
 
 
 @exercise(3)
-def check_longest_edge(longest_edge, V, F, V_gt, F_gt, budget, model):
+def check_longest_edge(longest_edge, V, F, V_gt, F_gt, budget, *, model):
     """The adaptive lesson's exercise 3: the longest edge of every face, then P2F-PSNR at one budget by it.
 
     Examples
     --------
     >>> V, F = np.eye(4, 3), np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
-    >>> check_longest_edge(lambda V, F: np.ones(len(F)), V, F, V, F, 10, None)
+    >>> check_longest_edge(lambda V, F: np.ones(len(F)), V, F, V, F, 10, model=None)
     Traceback (most recent call last):
     nmr_lite.lessons.exercises.ExerciseError: exercise 3, longest edges, face 0: expected 1.41421, got 1 (4 of 4 differ)
     """

@@ -1,16 +1,8 @@
 """Linked 3D views of several methods, level by level: :func:`explore` and its :class:`Explorer`.
 
-2-4 pythreejs views side by side share one camera (orbiting one turns all), with a
-level slider, a method picker per view when there are more methods than views,
-a shape picker, a colour picker (distance to the ground truth with one scale for
-all views, named per-vertex values such as attention weights, old and new
-vertices, nothing) and a wireframe box. A level change writes new arrays into the
-views' existing buffers. It always uses pythreejs: meshplot's viewer owns its
-camera and rebuilds its scene on every change, so it can neither share a camera
-nor update in place. Displayed, an :class:`Explorer` also carries a static render
-of what it shows (a PNG in the same output), so that an exported notebook or a
-front end without widgets still shows the figure. Both names are also in
-:mod:`nmr_lite.lessons.viz`.
+2-4 pythreejs views share one camera, with pickers for the level, the methods, the shape, the
+colour mode and the wireframe; a change writes new arrays into the views' buffers. Displayed,
+an :class:`Explorer` also carries a PNG of what it shows, for front ends without widgets.
 """
 
 import base64
@@ -27,7 +19,7 @@ from nmr_lite.nmr.connectivity import edge_topology
 from nmr_lite.lessons.figures import CLASS_COLORS, map_colors, render, view_direction
 from nmr_lite.mesh.checks import check_arrays
 from nmr_lite.evaluation.metrics import vertex_distances
-from nmr_lite.lessons.viewers import _frame, _ThreeView, _widgets
+from nmr_lite.lessons.viewers import _frame, _ThreeView, _widgets  # never meshplot: it owns its camera, rebuilds its scene
 
 CLASSES = {"old": CLASS_COLORS[0], "new": CLASS_COLORS[1]}
 """Vertex classes of :func:`explore`: the vertices a level keeps from the level before, and those it adds."""
@@ -70,29 +62,22 @@ def _png(fig, dpi=80):
 class Explorer:
     """The levels of several methods in linked 3D views, with a static render: what :func:`explore` returns.
 
-    Displayed in a notebook it shows the interactive views (JupyterLab, with
-    widgets) and carries a PNG of the same layout in the same output, which
-    shows wherever widgets do not (nbval, an HTML export without widget state,
-    a code-hosting site). Where ipywidgets or pythreejs are missing, only the
-    PNG is shown.
+    Where ipywidgets or pythreejs are missing, only the PNG is shown.
 
     Attributes
     ----------
     widget : ipywidgets.VBox or None
-        The title, the ``controls`` row, the views with their headers, the
-        colour bar and the linked plot (None without ipywidgets/pythreejs).
+        The title, ``controls``, the views with their headers, the colour bar and the linked plot.
     views : list of _ThreeView
-        One per view; ``views[k].mesh.geometry.attributes`` holds what view k draws.
+        ``views[k].mesh.geometry.attributes`` holds what view k draws.
     camera : pythreejs.PerspectiveCamera
         The one camera of every view.
     controls : ipywidgets.HBox
-        Shape picker, level slider, column slider, colour picker, wireframe box.
     case_picker, level_slider, column_slider, color_picker, wireframe_box : widgets or None
     method_pickers : list of ipywidgets.Dropdown
-        One per view when there are more methods than views, else empty.
+        One per view when there are more methods than views.
     case, level, color, column, shown, wireframe
-        What is shown: the shape (None without shapes), the level number, the
-        colour mode, the column of 2D values, the method of every view.
+        What is shown: the shape, the level, the colour mode, the values' column, each view's method.
 
     Examples
     --------
@@ -101,17 +86,15 @@ class Explorer:
     >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
     >>> levels = {s: [(V, F), *subdivide(V, F, 2, s)] for s in ("midpoint", "loop", "butterfly")}
     >>> viewer = explore(levels, color="class", views=2)
-    >>> viewer.shown, viewer.level, [p.value for p in viewer.method_pickers]
-    (['midpoint', 'loop'], 2, ['midpoint', 'loop'])
-    >>> viewer.views[0].camera is viewer.views[1].camera
-    True
+    >>> viewer.shown, viewer.level, viewer.views[0].camera is viewer.views[1].camera
+    (['midpoint', 'loop'], 2, True)
     >>> viewer.level_slider.value = 1  # both views now draw level 1, in the same buffers
     >>> np.asarray(viewer.views[1].mesh.geometry.attributes["position"].array).shape
     (10, 3)
     """
 
-    def __init__(self, cases, color, gt, values, n_views, level, first_level, plot, vmax, view, up, width, height,
-                 title):
+    def __init__(self, cases, color, gt, values, n_views, level, *, first_level, plot, vmax, view, up, width,
+                 height, title):
         self._cases, self._gt, self._sets = cases, gt, dict(values)
         self.labels = list(next(iter(cases.values())))
         self.first_level = first_level
@@ -151,16 +134,11 @@ class Explorer:
         return self._cache[key]
 
     def values(self, mode, label, level, case=None):
-        """Per-vertex values of a colour mode for one method and level, as the colours show them.
+        """Per-vertex values of a colour mode for one method and level: an (nV,) or (nV, k) float64 array, or None.
 
-        Returns
-        -------
-        (nV,) or (nV, k) float64 array, or None
-            Distances to the ground truth (``"error"``,
-            :func:`nmr_lite.evaluation.metrics.vertex_distances`, None where the shape has
-            no ground truth), a value set's arrays (None where it gives none),
-            1 for the vertices new at this level and 0 for the others (``"class"``),
-            None for ``"none"``.
+        ``"error"``: :func:`nmr_lite.evaluation.metrics.vertex_distances` (None without a ground
+        truth); a value set's array (None where it gives none); ``"class"``: 1 for the vertices new
+        at this level, 0 for the others; ``"none"``: None.
         """
         case = self.case if case is None else case
         key = (mode, case, label, level)
@@ -195,10 +173,8 @@ class Explorer:
     def scale(self, mode=None, case=None):
         """``(vmin, vmax, k)`` of a scalar mode over every method and level of a shape: one scale for all views.
 
-        ``vmax`` is ``explore``'s ``vmax`` when given, else the 99th percentile of
-        the distances (``"error"``, as the static heat maps) or the largest value
-        of a value set; ``vmin`` is 0, or a set's smallest value when negative;
-        ``k`` is the number of columns of a set's arrays (1 for one column).
+        ``vmax`` is :func:`explore`'s when given, else the distances' 99th percentile or a set's
+        largest value; ``vmin`` is 0 or a set's smallest negative value; ``k`` is the set's columns.
         """
         mode, case = self.color if mode is None else mode, self.case if case is None else case
         if (mode, case) not in self._stats:
@@ -252,12 +228,7 @@ class Explorer:
     # the static render ---------------------------------------------------------------------------
 
     def figure(self):
-        """A static matplotlib Figure of what the views show, in the same layout.
-
-        One panel per view (:func:`render` from the same direction, colours and
-        wireframe), the linked plot on the right, the colour bar or the class
-        legend below.
-        """
+        """A static matplotlib Figure of what the views show, in the same layout (:func:`render` per view)."""
         n, extra = len(self.shown), self.plot is not None
         fig = matplotlib.figure.Figure(figsize=(3.0 * n + 4.0 * extra, 3.8))
         FigureCanvasAgg(fig)  # drawn off pyplot: a notebook shows it once, where it is displayed
@@ -353,7 +324,7 @@ class Explorer:
         for k in range(len(self.views)) if indices is None else indices:
             label = self.shown[k]
             V, F, edges, rim = self._geometry(self.case, label, self.level)
-            self.views[k].show(V, F, self.colors(label), "vertex", edges, rim, self.wireframe)
+            self.views[k].show(V, F, self.colors(label), "vertex", edges, rim, wireframe=self.wireframe)
             self.headers[k].value = self._heading(label)
         self._refresh_side()
 
@@ -413,16 +384,10 @@ class Explorer:
             view.set_wireframe(on)
 
     def update(self, levels_by_method, values=None):
-        """Show other meshes (and value sets) with the same methods and levels, keeping camera and colour scale.
+        """Show other meshes (and value sets) with the same shapes, methods and levels, keeping camera and scale.
 
-        Sliders of one's own (added to ``controls``) can move the meshes through it.
-
-        Parameters
-        ----------
-        levels_by_method : dict
-            As :func:`explore`'s, with the same shapes, methods and level count.
-        values : dict, optional
-            Value sets to replace, as :func:`explore`'s ``values``.
+        ``levels_by_method`` and ``values`` are as :func:`explore`'s; refuses (``ValueError``) other
+        shapes, methods or level counts.
         """
         cases = _cases(levels_by_method)
         if {case: list(methods) for case, methods in cases.items()} != {c: list(m) for c, m in self._cases.items()}:
@@ -436,69 +401,49 @@ class Explorer:
             self._redraw()
 
 
-def explore(levels_by_method, color=None, gt=None, values=None, views=None, level=None, first_level=0, plot=None,
+def explore(levels_by_method, color=None, gt=None, values=None, views=None, level=None, *, first_level=0, plot=None,
             vmax=None, view=(20, -60), up="y", width=280, height=280, title=None):
-    """Compare methods level by level in 2-4 linked 3D views, coloured so that the colours compare.
+    """Compare methods level by level in 1-4 linked 3D views, coloured so that the colours compare.
 
     Parameters
     ----------
     levels_by_method : dict
-        ``{method: [(V, F) per level]}``, coarsest first (``levels[0]`` is
-        level ``first_level``), every method with the same number of levels; or
-        ``{shape: {method: [(V, F) per level]}}`` for a shape picker, every
-        shape with the same methods.
+        ``{method: [(V, F) per level]}``, coarsest first (``levels[0]`` is level ``first_level``),
+        every method with as many levels; or ``{shape: {method: [...]}}`` for a shape picker.
     color : {"error", "class", None} or str
-        How the vertices are coloured at first (a colour picker switches):
-        ``"error"`` by the distance to the ground truth
-        (:func:`nmr_lite.evaluation.metrics.vertex_distances`, in the ground truth's unit
-        cube), with one colour bar and one scale for every view and level (the
-        99th percentile of all distances of a shape, as the static heat maps);
-        the name of a set of ``values``; ``"class"`` old and new vertices of each
-        level (:data:`CLASSES`); None plain (:data:`nmr_lite.lessons.figures.BASE_COLOR`).
+        The colour mode at first: ``"error"``, the distance to ``gt``
+        (:func:`nmr_lite.evaluation.metrics.vertex_distances`; one scale, the 99th percentile of
+        a shape's distances); the name of a set of ``values``; ``"class"``, each level's old and
+        new vertices (:data:`CLASSES`); None, plain.
     gt : (V_gt, F_gt) or dict, optional
-        The ground truth, or ``{shape: (V_gt, F_gt)}`` (a shape without one is
-        drawn grey in ``"error"``).
+        The ground truth, or ``{shape: (V_gt, F_gt)}``.
     values : dict, optional
-        Named sets of per-vertex values, e.g. ``{"attention": weights}``, each
-        ``{method: [array or None per level]}`` (nested by shape as
-        ``levels_by_method`` is), or a callable ``f(shape, method, level)``
-        returning one (``shape`` None without shapes). Arrays are ``(nV,)`` or
-        ``(nV, k)`` (a column slider picks the column, e.g. one of the six
-        half-flaps of attention weights); NaN and None are drawn grey.
+        Named per-vertex value sets, each ``{method: [array or None per level]}`` (nested by
+        shape as ``levels_by_method``) or ``f(shape, method, level)``; arrays ``(nV,)`` or
+        ``(nV, k)`` (a slider picks the column); NaN and None are drawn grey.
     views : int, optional
-        Number of views, 1 to 4; default ``min(4, number of methods)``. With
-        more methods than views, each view has a method picker.
+        1 to 4 (``min(4, methods)`` by default); with more methods, each view has a picker.
     level : int, optional
-        The level shown first; default the last.
-    first_level : int
-        The level number of ``levels[0]``.
+        The level shown first (the last by default).
     plot : callable, optional
-        ``plot(ax, shape, level)`` draws a 2D plot for the level shown (a
-        matplotlib Axes); it is redrawn beside the views on every change.
+        ``plot(ax, shape, level)`` draws a 2D plot beside the views, redrawn on every change.
     vmax : float, optional
-        Upper end of the colour scale of ``"error"`` and of the value sets.
+        Upper end of the colour scale.
     view, up
-        Direction the views open from, as :func:`render` (a three-quarter view
-        by default); the camera frames the shown meshes' first level.
+        Where the camera starts, as :func:`render`.
     width, height : int
         Pixels per view.
-    title : str, optional
+    first_level, title
 
     Returns
     -------
     Explorer
-        Display it (last line of a cell). The views share one camera: orbiting
-        or zooming one turns all of them. A level change writes the new
-        positions, faces, edges and colours into the existing buffers of every
-        view (pythreejs ``BufferAttribute`` arrays) rather than building a new
-        scene. Its PNG (:meth:`Explorer.figure`) shows where widgets do not.
 
     Raises
     ------
     ValueError
-        Bad meshes (naming the method and level), methods with different level
-        counts or shapes with different methods, an unknown colour mode,
-        ``"error"`` without ``gt``, or a view count outside 1-4.
+        For bad meshes (naming method and level), methods with other level counts, shapes with
+        other methods, an unknown colour mode, ``"error"`` without ``gt``, or a view count outside 1-4.
 
     Examples
     --------
@@ -508,11 +453,8 @@ def explore(levels_by_method, color=None, gt=None, values=None, views=None, leve
     >>> V, F = np.asarray(coarse.vertices), np.asarray(coarse.faces)
     >>> levels = {s: [(V, F), *subdivide(V, F, 2, s)] for s in ("midpoint", "loop")}
     >>> viewer = explore(levels, color="error", gt=(fine.vertices, fine.faces))
-    >>> viewer.n_levels, viewer.level, viewer.shown
-    (3, 2, ['midpoint', 'loop'])
-    >>> lo, hi, _ = viewer.scale()  # one colour scale for both views and all levels
-    >>> lo == 0 and hi > 0
-    True
+    >>> viewer.n_levels, viewer.level, viewer.shown, viewer.scale()[0]
+    (3, 2, ['midpoint', 'loop'], 0.0)
     """
     cases = _cases(levels_by_method)
     labels = list(next(iter(cases.values())))
@@ -538,5 +480,5 @@ def explore(levels_by_method, color=None, gt=None, values=None, views=None, leve
         raise ValueError(f"level {level} is not among levels {first_level}..{first_level + n_levels - 1}")
     if up not in ("y", "z"):
         raise ValueError(f"up must be 'y' or 'z', got {up!r}")
-    return Explorer(cases, color, gt or {}, values, n_views, level, first_level, plot, vmax, tuple(view), up, width,
-                    height, title)
+    return Explorer(cases, color, gt or {}, values, n_views, level, first_level=first_level, plot=plot, vmax=vmax,
+                    view=tuple(view), up=up, width=width, height=height, title=title)

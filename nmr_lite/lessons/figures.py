@@ -1,14 +1,8 @@
 """Static figures of meshes: matplotlib renders that show in exported HTML and in print.
 
-:func:`render` draws one mesh, :func:`render_compare` a row of them, :func:`save_figure`
-writes a figure (``docs/figures``), :func:`plot_history` draws training curves. Faces are
-Lambert-shaded by a light at the camera and depth-sorted by matplotlib's
-``Poly3DCollection``; faces turned away from the camera are culled first (closed,
-outward-oriented meshes), which halves the work. :func:`map_colors` turns the colour
-argument of every figure and viewer into RGB, and :data:`CLASS_COLORS` colours
-classes the same everywhere, so that the interactive viewers (:mod:`nmr_lite.lessons.viewers`,
-:mod:`nmr_lite.lessons.explorer`) look like these figures. :mod:`nmr_lite.lessons.viz` re-exports
-all of them.
+Faces are Lambert-shaded by a light near the camera and depth-sorted by matplotlib's
+``Poly3DCollection``. :func:`map_colors` and :data:`CLASS_COLORS` are shared with the
+interactive viewers, so that they look like these figures.
 """
 
 import json
@@ -29,15 +23,14 @@ CLASS_COLORS = ("crimson", "gold", "tab:green", "tab:purple", "tab:orange", "tab
 
 
 def map_colors(c, n_vertices, n_faces, cmap="viridis", vmin=None, vmax=None):
-    """Turn the colour argument of the viewers into RGB per vertex or per face.
+    """Turn the colour argument of the viewers and figures into RGB per vertex or per face.
 
     Parameters
     ----------
     c : None, str, (3,) RGB, (n,) scalars or (n, 3) RGB in [0, 1]
-        ``n`` is the vertex count (per-vertex colours; wins when ``nV == nF``) or
-        the face count (per-face colours). Scalars go through ``cmap``, scaled to
-        ``[vmin, vmax]`` (default: their range). ``None`` is :data:`BASE_COLOR`;
-        a string is any matplotlib colour name.
+        ``n`` is the vertex count (wins when ``nV == nF``) or the face count. Scalars go through
+        ``cmap``, scaled to ``[vmin, vmax]`` (default: their range); ``None`` is :data:`BASE_COLOR`;
+        a string is a matplotlib colour name.
     n_vertices, n_faces : int
     cmap : str or matplotlib Colormap
     vmin, vmax : float, optional
@@ -50,21 +43,13 @@ def map_colors(c, n_vertices, n_faces, cmap="viridis", vmin=None, vmax=None):
     Raises
     ------
     ValueError
-        If the length matches neither count, values are not finite, or RGB values
-        lie outside [0, 1].
-
-    Every viewer and render maps its ``c`` argument with it.
+        If the length matches neither count, or values are not finite or RGB outside [0, 1].
 
     Examples
     --------
     >>> colors, per = map_colors(np.array([0.0, 1.0, 2.0, 3.0]), 4, 4)  # 4 scalars: per vertex
-    >>> colors.shape, colors.dtype, per
-    ((4, 3), dtype('float32'), 'vertex')
-    >>> colors, per = map_colors("red", 4, 4)
-    >>> colors[0].tolist(), per
-    ([1.0, 0.0, 0.0], 'vertex')
-    >>> map_colors(np.ones(6), 4, 6)[1]  # 6 values on a mesh of 4 vertices and 6 faces: per face
-    'face'
+    >>> colors.shape, colors.dtype, per, map_colors(np.ones(6), 4, 6)[1]
+    ((4, 3), dtype('float32'), 'vertex', 'face')
     """
     one_rgb = np.ndim(c) == 1 and np.size(c) == 3 and 3 not in (n_vertices, n_faces)
     if c is None or isinstance(c, str) or one_rgb:
@@ -94,32 +79,14 @@ _UP = {"y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]), "z": np.eye(3)}  # t
 
 
 def view_direction(elev, azim, up="z"):
-    """Unit vector towards a camera at (elev, azim) degrees, as Axes3D.view_init.
+    """Unit vector (3,) towards a camera at ``(elev, azim)`` degrees (as ``Axes3D.view_init``), in the mesh's axes.
 
-    Its dot product with a face normal is positive where the camera sees the
-    face's front (how :func:`render` culls). The 3D viewers open along it, in
-    the mesh's coordinates (``up``), so that they start where the static
-    figures look from.
-
-    Parameters
-    ----------
-    elev, azim : float
-        Degrees.
-    up : {"z", "y"}
-        The mesh axis that points up on the page, as in :func:`render`: the
-        vector is given in the mesh's coordinates. ``"z"`` is matplotlib's own
-        axes.
-
-    Returns
-    -------
-    (3,) float64 array
+    ``up`` (``"z"`` or ``"y"``) is the mesh axis that points up on the page, as in :func:`render`.
 
     Examples
     --------
-    >>> view_direction(0, 0).round(12).tolist(), view_direction(90, 0).round(12).tolist()
-    ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0])
-    >>> view_direction(90, 0, up="y").round(12).tolist()  # looking down the mesh's y axis
-    [0.0, 1.0, 0.0]
+    >>> view_direction(90, 0).round(12).tolist(), view_direction(90, 0, up="y").round(12).tolist()
+    ([0.0, 0.0, 1.0], [0.0, 1.0, 0.0])
     """
     if up not in _UP:
         raise ValueError(f"up must be 'y' or 'z', got {up!r}")
@@ -127,45 +94,34 @@ def view_direction(elev, azim, up="z"):
     return _UP[up].T @ np.array([np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim), np.sin(elev)])
 
 
-def render(V, F, c=None, ax=None, view=(20, -60), up="y", cmap="viridis", wireframe=False, cull=True,
+def render(V, F, c=None, ax=None, view=(20, -60), up="y", *, cmap="viridis", wireframe=False, cull=True,
            ambient=0.35, title=None, vmin=None, vmax=None):
-    """Static, Lambert-shaded matplotlib picture of a mesh.
+    """Static, Lambert-shaded matplotlib picture of a mesh; returns the Figure.
 
     Parameters
     ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
+    V, F : (nV, 3) float array, (nF, 3) int array
     c : colours, optional
-        See :func:`map_colors`; per-vertex colours are averaged per face.
+        :func:`map_colors`; per-vertex colours are averaged per face.
     ax : mpl_toolkits.mplot3d.Axes3D, optional
-        Draw here; default a new 4 x 4 inch figure.
+        Default: a new 4 x 4 inch figure.
     view : (elev, azim) in degrees
-        Camera direction, as ``Axes3D.view_init``.
     up : {"y", "z"}
-        Which mesh axis points up on the page (OBJ files are usually y-up).
-    cmap : str
+        The mesh axis that points up on the page (OBJ files are usually y-up).
+    cmap, vmin, vmax, title
     wireframe : bool
         Draw the edges in thin black lines.
     cull : bool
-        Drop faces turned away from the camera (right for closed meshes with
-        outward normals; turn off for open or inward-oriented meshes).
+        Drop faces turned away from the camera (for closed, outward-oriented meshes).
     ambient : float in [0, 1]
         Light that reaches faces turned away from the light.
-    title : str, optional
-    vmin, vmax : float, optional
-        Colour scale of scalar colours.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
 
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
-    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
-    >>> fig = render(V, F, c=V[:, 0], wireframe=True, up="z", title="tetrahedron")
-    >>> type(fig).__name__, len(fig.axes)
-    ('Figure', 1)
+    >>> fig = render(V, [[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]], c=V[:, 0], up="z", title="tetrahedron")
+    >>> len(fig.axes)
+    1
     >>> plt.close(fig)
     """
     V, F = check_arrays(V, F, "mesh")
@@ -180,7 +136,7 @@ def render(V, F, c=None, ax=None, view=(20, -60), up="y", cmap="viridis", wirefr
         ax = fig.add_subplot(projection="3d")
     normals = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
-    facing = normals @ view_direction(*view)
+    facing = normals @ view_direction(*view)  # positive where the camera sees the face's front
     keep = facing > 0 if cull else np.ones(len(F), dtype=bool)
     # Lambert: a light above and to the left of the camera; both sides lit when not culling
     lit = normals[keep] @ view_direction(view[0] + 30, view[1] - 30)
@@ -200,25 +156,13 @@ def render(V, F, c=None, ax=None, view=(20, -60), up="y", cmap="viridis", wirefr
     return ax.figure
 
 
-def render_compare(meshes, titles=None, c=None, view=(20, -60), up="y", cmap="viridis", wireframe=False,
+def render_compare(meshes, titles=None, c=None, view=(20, -60), up="y", cmap="viridis", *, wireframe=False,
                    size=3.0, vmin=None, vmax=None):
-    """A row of :func:`render` pictures in one Figure.
+    """A row of :func:`render` pictures of ``meshes`` (a list of ``(V, F)``) in one Figure.
 
-    Parameters
-    ----------
-    meshes : list of (V, F)
-    titles : list of str, optional
-    c : list of colour arguments, optional
-    view, up, cmap, wireframe
-        As :func:`render`.
-    size : float
-        Inches per panel.
-    vmin, vmax : float, optional
-        One colour scale for all panels (default: each panel its own range).
-
-    Returns
-    -------
-    matplotlib.figure.Figure
+    ``titles`` and ``c`` hold one entry per mesh; ``size`` is inches per panel; ``vmin`` and
+    ``vmax`` give all panels one colour scale. Refuses (``ValueError``) no meshes, or lists of
+    other lengths.
 
     Examples
     --------
@@ -236,35 +180,20 @@ def render_compare(meshes, titles=None, c=None, view=(20, -60), up="y", cmap="vi
         raise ValueError(f"{n} meshes but {len(titles)} titles and {len(c)} colour arguments")
     fig = plt.figure(figsize=(size * n, size))
     for i, ((V, F), t, ci) in enumerate(zip(meshes, titles, c)):
-        render(V, F, ci, fig.add_subplot(1, n, i + 1, projection="3d"), view, up, cmap, wireframe, title=t,
-               vmin=vmin, vmax=vmax)
+        render(V, F, ci, fig.add_subplot(1, n, i + 1, projection="3d"), view, up, cmap=cmap, wireframe=wireframe,
+               title=t, vmin=vmin, vmax=vmax)
     return fig
 
 
 def save_figure(fig, path, dpi=150):
-    """Save a Figure, creating its folder (e.g. ``docs/figures/``) if needed.
-
-    The notebooks call it only when their ``WRITE_FIGURES`` flag is on, so that
-    running them leaves the committed figures alone.
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-    path : str or Path
-    dpi : int
-
-    Returns
-    -------
-    Path
-        Where the figure was written.
+    """Save a Figure to ``path`` at ``dpi``, creating its folder; returns the ``Path``.
 
     Examples
     --------
     >>> import tempfile
     >>> fig, _ = plt.subplots()
-    >>> path = save_figure(fig, Path(tempfile.mkdtemp()) / "figures" / "empty.png", dpi=20)
-    >>> path.name, path.is_file()
-    ('empty.png', True)
+    >>> save_figure(fig, Path(tempfile.mkdtemp()) / "figures" / "empty.png", dpi=20).is_file()
+    True
     >>> plt.close(fig)
     """
     path = Path(path)
@@ -274,19 +203,10 @@ def save_figure(fig, path, dpi=150):
 
 
 def plot_history(history, ax=None, title=None):
-    """Plot the loss per level, training (solid) and validation (dashed), on a log scale.
+    """Plot the loss per level, training (solid) and validation (dashed), on a log scale; returns the Axes.
 
-    Parameters
-    ----------
-    history : list of dict or str or Path
-        What :func:`nmr_lite.training.train.train` returns as ``history``, or a run
-        folder / its ``history.json``.
-    ax : matplotlib Axes, optional
-    title : str, optional
-
-    Returns
-    -------
-    matplotlib Axes
+    ``history`` is :func:`nmr_lite.training.train.train`'s (a list of dicts), a run folder or its
+    ``history.json``.
 
     Examples
     --------

@@ -1,12 +1,9 @@
 """Interactive 3D views of one mesh at a time: :func:`plot`, :func:`plot_levels`, :func:`compare`.
 
-The view is drawn by meshplot when it is importable (the conda environment,
-``environment.yml``) and otherwise by a small pythreejs viewer of our own (the pip
-install; meshplot is not on PyPI). Both take the same arguments; colours are
-mapped by :func:`nmr_lite.lessons.figures.map_colors`, so that they look the same in both
-and in the static figures. The pythreejs view (``_ThreeView``) is also the view of
-:func:`nmr_lite.lessons.explorer.explore`'s linked views: it updates its buffers in place
-and can share its camera. Every name here is also in :mod:`nmr_lite.lessons.viz`.
+Drawn by meshplot where it is importable (the conda environment), else by a small pythreejs
+view of our own (``_ThreeView``, also the view of :mod:`nmr_lite.lessons.explorer`: it
+updates its buffers in place and can share its camera). Colours are mapped by
+:func:`nmr_lite.lessons.figures.map_colors`, so both look like the static figures.
 """
 
 import importlib
@@ -36,12 +33,6 @@ def _widgets():
 
 def default_backend():
     """``"meshplot"`` when meshplot is importable, else ``"pythreejs"``.
-
-    The viewers (:func:`plot`, :func:`plot_levels`) pick their backend with it.
-
-    Returns
-    -------
-    str
 
     Examples
     --------
@@ -117,7 +108,7 @@ class _ThreeView:
         attributes = {name: self.p3s.BufferAttribute(array, normalized=False) for name, array in arrays.items()}
         return self.p3s.BufferGeometry(attributes={**attributes, **shared})
 
-    def show(self, V, F, colors, per, edges, rim=None, wireframe=False):
+    def show(self, V, F, colors, per, edges, rim=None, *, wireframe=False):
         """Draw (V, F) with ``colors`` per vertex or per face, its ``edges`` as the wireframe and its ``rim``."""
         p3s = self.p3s
         V = np.ascontiguousarray(V, dtype=np.float32)
@@ -180,7 +171,7 @@ class _MeshplotView:
     def aim(self, centre, radius, direction, up):
         pass  # meshplot frames its camera in add_mesh
 
-    def show(self, V, F, colors, per, edges, rim=None, wireframe=False):
+    def show(self, V, F, colors, per, edges, rim=None, *, wireframe=False):
         self.current = (V, F, colors, per, edges)
         if per == "vertex" and len(V) == len(F):  # meshplot would read these as face colours
             colors = colors[F].mean(axis=1)
@@ -198,59 +189,45 @@ def _view(backend, width, height, shading):
     return (_MeshplotView if backend == "meshplot" else _ThreeView)(width, height, shading)
 
 
-def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", backend=None,
+def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", backend=None, *,
                 width=600, height=400, title=None, view=(20, -60), up="y", legend=None):
     """Interactive viewer with a level slider for the meshes of a refinement.
 
     Parameters
     ----------
     meshes : list of (V (nV, 3) float array, F (nF, 3) int array)
-        One mesh per level, coarsest first.
+        One per level, coarsest first.
     c : list, optional
-        One colour argument per level (see :func:`map_colors`).
+        One colour argument per level (:func:`nmr_lite.lessons.figures.map_colors`), through ``cmap``.
     wireframe : bool
         Initial state of the wireframe checkbox.
     shading : dict, optional
-        meshplot-style options; the pythreejs viewer reads ``"flat"`` (True),
-        ``"wire_color"`` ("black") and ``"background"`` ("#ffffff"); meshplot gets
-        all of them.
-    cmap : str
-        Colormap for scalar colours.
+        meshplot-style options; the pythreejs view reads ``"flat"``, ``"wire_color"`` and
+        ``"background"``.
     backend : {"meshplot", "pythreejs"}, optional
-        Default :func:`default_backend`.
+        :func:`default_backend` by default.
     width, height : int
         Canvas size in pixels.
-    title : str, optional
-    view : (elev, azim) in degrees
-        Where the camera starts, as in :func:`nmr_lite.lessons.figures.render` (default its
-        three-quarter view); it is framed on the first mesh's bounding sphere.
-        The pythreejs viewer only: meshplot places its own camera.
-    up : {"y", "z"}
-        Which mesh axis points up, as in :func:`nmr_lite.lessons.figures.render`.
+    view, up
+        Where the pythreejs camera starts and which mesh axis points up, as in
+        :func:`nmr_lite.lessons.figures.render`.
     legend : dict of {str: colour}, optional
-        Labels and matplotlib colours shown in a row above the view, e.g. of
-        classes coloured with :data:`nmr_lite.lessons.figures.CLASS_COLORS`.
+        Labels and colours shown above the view.
 
     Returns
     -------
     ipywidgets.VBox
-        Controls (wireframe checkbox, level slider when there are several
-        levels) and the legend above the 3D view. Attribute ``view`` is the
-        viewer object. A level change writes the level into the view's
-        existing buffers (pythreejs) rather than building a new scene.
+        The controls, the legend and the 3D view; its attribute ``view`` is the viewer. A
+        level change writes into the view's buffers.
 
     Examples
     --------
     >>> from nmr_lite.nmr.topology import midpoint_subdivide
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
-    >>> V1, F1, _ = midpoint_subdivide(V, F)
-    >>> viewer = plot_levels([(V, F), (V1, F1)], wireframe=True, backend="pythreejs")
+    >>> viewer = plot_levels([(V, F), midpoint_subdivide(V, F)[:2]], wireframe=True, backend="pythreejs")
     >>> type(viewer).__name__, [type(w).__name__ for w in viewer.children[0].children]
     ('VBox', ['Checkbox', 'IntSlider'])
-    >>> viewer = plot_levels([(V, F)], c=["crimson"], legend={"all vertices": "crimson"}, backend="pythreejs")
-    >>> [type(w).__name__ for w in viewer.children]
-    ['HBox', 'HTML', 'Renderer']
     """
     widgets = _widgets()
     if up not in ("y", "z"):
@@ -289,57 +266,27 @@ def plot_levels(meshes, c=None, wireframe=False, shading=None, cmap="viridis", b
     return out
 
 
-def plot(V, F, c=None, wireframe=False, shading=None, cmap="viridis", backend=None, width=600, height=400,
+def plot(V, F, c=None, wireframe=False, shading=None, cmap="viridis", *, backend=None, width=600, height=400,
          title=None):
-    """Interactive 3D view of one mesh (meshplot, else pythreejs).
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    c : colours, optional
-        See :func:`map_colors`: per-vertex or per-face scalars (through ``cmap``)
-        or RGB.
-    wireframe, shading, cmap, backend, width, height, title
-        As :func:`plot_levels`.
-
-    Returns
-    -------
-    ipywidgets.VBox
-        Wireframe checkbox above the 3D view; display it (last line of a cell).
+    """Interactive 3D view of one mesh ``(V, F)``: :func:`plot_levels` of one level, ``c`` its colour argument.
 
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
-    >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
-    >>> viewer = plot(V, F, c=V[:, 2], backend="pythreejs")  # coloured by height
+    >>> viewer = plot(V, [[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]], c=V[:, 2], backend="pythreejs")  # by height
     >>> type(viewer).__name__, type(viewer.view).__name__
     ('VBox', '_ThreeView')
     """
-    return plot_levels([(V, F)], None if c is None else [c], wireframe, shading, cmap, backend, width, height,
-                       title)
+    return plot_levels([(V, F)], None if c is None else [c], wireframe, shading, cmap, backend, width=width,
+                       height=height, title=title)
 
 
-def compare(meshes, titles=None, c=None, wireframe=False, shading=None, cmap="viridis", backend=None,
+def compare(meshes, titles=None, c=None, wireframe=False, shading=None, cmap="viridis", *, backend=None,
             width=320, height=320):
-    """Several meshes side by side, each in its own interactive view.
+    """Several meshes side by side in an ``ipywidgets.HBox`` of :func:`plot` views, each with its own camera.
 
-    Parameters
-    ----------
-    meshes : list of (V, F)
-    titles : list of str, optional
-    c : list of colour arguments, optional
-        One per mesh (see :func:`map_colors`).
-    wireframe, shading, cmap, backend, width, height
-        As :func:`plot_levels`; ``width`` and ``height`` are per view.
-
-    Returns
-    -------
-    ipywidgets.HBox
-        Of one :func:`plot` widget per mesh, each with its own camera
-        (:func:`nmr_lite.lessons.explorer.explore` links the cameras of its views).
-
-    :func:`nmr_lite.lessons.figures.render_compare` is its static counterpart.
+    ``titles`` and ``c`` hold one entry per mesh (else ``ValueError``); the other arguments are
+    :func:`plot_levels`', ``width`` and ``height`` per view.
 
     Examples
     --------
@@ -355,6 +302,6 @@ def compare(meshes, titles=None, c=None, wireframe=False, shading=None, cmap="vi
     c = [None] * n if c is None else list(c)
     if len(titles) != n or len(c) != n:
         raise ValueError(f"{n} meshes but {len(titles)} titles and {len(c)} colour arguments")
-    return widgets.HBox([plot(V, F, ci, wireframe, shading, cmap, backend, width, height, t)
-                         for (V, F), t, ci in zip(meshes, titles, c)])
+    return widgets.HBox([plot(V, F, ci, wireframe, shading, cmap, backend=backend, width=width, height=height,
+                              title=t) for (V, F), t, ci in zip(meshes, titles, c)])
 

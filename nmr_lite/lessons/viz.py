@@ -1,15 +1,8 @@
-"""Looking at meshes: every viewer and figure, in one namespace.
+"""Looking at meshes: every viewer and figure in one namespace.
 
-* Static matplotlib figures, which show in exported HTML and in print
-  (:mod:`nmr_lite.lessons.figures`): :func:`render`, :func:`render_compare`,
-  :func:`save_figure`, :func:`plot_history`, :func:`view_direction`;
-  :func:`map_colors`, which maps the colour argument of every viewer and
-  figure, and :data:`CLASS_COLORS`, the palette of discrete classes.
-* One mesh at a time, interactive (:mod:`nmr_lite.lessons.viewers`): :func:`plot`,
-  :func:`plot_levels` with a level slider, :func:`compare`; drawn by meshplot
-  where it is installed, else by pythreejs.
-* Several methods level by level in linked views (:mod:`nmr_lite.lessons.explorer`):
-  :func:`explore`, which returns an :class:`Explorer`.
+Static matplotlib figures (:mod:`nmr_lite.lessons.figures`), interactive viewers of one mesh
+(:mod:`nmr_lite.lessons.viewers`), and linked views of several methods level by level
+(:mod:`nmr_lite.lessons.explorer`).
 """
 
 from nmr_lite.lessons.explorer import Explorer, explore

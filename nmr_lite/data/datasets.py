@@ -1,14 +1,8 @@
 """The recipes of the datasets: the repository's small one, ``data_small/``, and the real-mesh one.
 
-:func:`make_data_small` (``nmr-lite make-data data_small``): procedural
-shapes (:mod:`nmr_lite.data.shapes`, :mod:`nmr_lite.data.families`) made into SSP
-training pairs (:mod:`nmr_lite.data.pairs`) and test meshes. :func:`make_real_data`
-(``nmr-lite make-data OUT --source PATH``): the same from the real meshes of
-:mod:`nmr_lite.data.real_meshes`, in both coarse-vertex placements, with test
-inputs in every decimation style. Both run in a process pool and are
-deterministic: the same command writes the same arrays. Every file is
-claimed by exclusive creation once the folder was checked: of two runs
-writing into one folder, one fails where the other wrote.
+Both run in a process pool and are deterministic: the same command writes the same arrays.
+Every file is claimed by exclusive creation once the folder was checked: of two runs writing
+into one folder, one fails where the other wrote.
 """
 
 import contextlib
@@ -51,21 +45,14 @@ STYLE_SETS = {
                   ("worm", 1, 2)],
     "mix_val": [("part", 4, 1), ("worm", 2, 1)],
 }
-"""The training shapes of the style models: folder -> ``(family, seed, pairs)``.
-
-``part_*``: one mechanical part (:func:`nmr_lite.data.families.part` 0), the
-training shape of ``nmr-part``; ``mix_*``: other parts and organic shapes
-that ``nmr-mix`` trains on beside the fish and part 0 (``docs/results.md``,
-"Refinement styles").
-"""
+"""The style models' training shapes: folder -> ``(family, seed, pairs)`` (``part_*``: ``nmr-part``'s; ``mix_*``: ``nmr-mix``'s)."""
 
 OPEN_SETS = {
     "open_train": [("open_fish", 0, 2), ("open_fish", 1, 1), ("shell", 0, 2), ("shell", 1, 1), ("tube", 0, 2),
                    ("tube", 1, 1), ("heightfield", 0, 2), ("heightfield", 1, 1)],
     "open_val": [("open_fish", 2, 1), ("tube", 2, 1), ("heightfield", 2, 1)],
 }
-"""Training shapes with boundary: folder -> ``(family, seed, pairs)`` of
-:data:`nmr_lite.data.open_surfaces.OPEN_FAMILIES`; the validation seeds are held out."""
+"""Training shapes with boundary: folder -> ``(family, seed, pairs)`` of :data:`nmr_lite.data.open_surfaces.OPEN_FAMILIES`."""
 
 SETS = {
     "fish": ("fish_fine.ply", "fish_train/*.npz", "fish_val/*.npz"),
@@ -115,10 +102,7 @@ def _cad_part_job(job):
 
 
 def _cad_training_pair_job(job):
-    """Worker: a CAD training pair of seed ``seed``: the part at its coarse segments, the truth projected on it at 256.
-
-    The coarse segments are drawn from ``seed`` in :data:`nmr_lite.data.cad_parts.TRAINING_SEGMENTS`.
-    """
+    """Worker: the CAD training pair of ``seed``: the part at its coarse segments, the truth projected on it at 256."""
     seed, levels, path = job
     build = training_part(seed)
     segments = int(np.random.default_rng(seed).integers(TRAINING_SEGMENTS[0], TRAINING_SEGMENTS[1] + 1))
@@ -134,12 +118,11 @@ def _fine_shape_job(job):
     return make(seed, **kwargs)
 
 
-def _family_pair_jobs(out, folders, families, rng, faces, levels, seed, workers, **fine):
+def _family_pair_jobs(out, folders, families, rng, faces, levels, *, seed, workers, **fine):
     """Make the fine shapes of ``folders`` (folder -> ``(family, seed, pairs)``); the jobs of their pairs, their counts.
 
-    Pairs ``out/FOLDER/FAMILYSEED_NNN.npz`` of ``faces * (1 +- 0.2)`` coarse
-    faces (drawn from ``rng``), decimation seeds ``seed + k`` (``seed + 100 + k``
-    in ``*_val`` folders); ``fine``: the keyword arguments of ``families[family]``.
+    Pairs ``out/FOLDER/FAMILYSEED_NNN.npz`` of ``faces * (1 +- 0.2)`` coarse faces (drawn from ``rng``),
+    decimation seeds ``seed + k`` (``seed + 100 + k`` in ``*_val``); ``fine``: ``families[family]``'s keywords.
     """
     shapes = sorted({(family, number) for entries in folders.values() for family, number, _ in entries})
     made = dict(zip(shapes, _run_jobs([(_fine_shape_job, (families[family], number, fine)) for family, number in shapes],
@@ -171,107 +154,50 @@ def _pose_job(job):
     return "poses"
 
 
-def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, fish_faces=140000,
+def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_faces=20000, *, fish_faces=140000,
                     fish_spacing=0.0045, style_faces=320, style_fine_faces=50000, style_spacing=0.01,
                     open_fine_faces=40000, sets=DATA_SMALL_SETS, workers=2, seed=0, overwrite=False):
-    """Build the repository's small dataset (``nmr-lite make-data data_small``).
+    """Build the repository's small dataset (``nmr-lite make-data data_small``) in ``out_dir``.
 
-    Layout under ``out_dir``:
-
-    * ``fish_fine.ply``: the procedural training fish
-      (:func:`nmr_lite.data.shapes.fish` of ``fish_faces``, grid step ``fish_spacing``:
-      131,196 faces by default, four times level 3 of a 500-face input, so
-      that the level-3 ground truth samples it below its own resolution), in
-      the fish's own frame (not normalised), binary PLY with float64
-      coordinates (:func:`nmr_lite.mesh.io.save_mesh`; it reads back bit for bit).
-    * ``fish_train/fish_NNN.npz``: ``n_train`` SSP pairs, random decimations
-      (seeds ``seed + k``) to ``n_faces * (1 +- 0.2)`` faces (400-600 by
-      default), ground truth of levels 1..``levels``.
-    * ``fish_val/fish_NNN.npz``: ``n_val`` more with seeds from ``seed + 100``.
-    * ``test/NAME_coarse.ply``, ``test/NAME_gt.ply``: every unseen shape of
-      :data:`nmr_lite.data.shapes.TEST_SHAPES`, coarse input (``n_faces``) and fine
-      truth, binary PLY.
-    * ``poses/NAME_coarse.ply``, ``poses/NAME_gt.ply``: one held-out coarse fish
-      (seed ``seed + 1000``) at rest and under :data:`nmr_lite.data.shapes.POSES`,
-      the same map applied to the coarse and the fine fish; this fish is
-      ``fish(fine_faces)`` at the default grid step, not the training fish.
-    * ``part_train/``, ``part_val/``, ``mix_train/``, ``mix_val/``: the
-      style sets of :data:`STYLE_SETS`, pairs
-      ``FAMILYSEED_NNN.npz`` of coarse meshes of ``style_faces * (1 +- 0.2)``
-      faces (256-384 by default) decimated from fine shapes of about
-      ``style_fine_faces`` faces (:data:`nmr_lite.data.families.FAMILIES` at grid
-      step ``style_spacing``); decimation seeds ``seed + k`` in the training
-      folders, ``seed + 100 + k`` in the validation ones.
-    * ``open_train/``, ``open_val/``: the open sets of :data:`OPEN_SETS`
-      (meshes with boundary), pairs made as the style sets' but
-      from fine shapes of about ``open_fine_faces`` faces
-      (:data:`nmr_lite.data.open_surfaces.OPEN_FAMILIES`).
-    * ``test_open/NAME_coarse.ply``, ``test_open/NAME_gt.ply``: every unseen open
-      shape of :data:`nmr_lite.data.open_surfaces.OPEN_TEST_SHAPES`, made as ``test/``.
-    * ``test_cad/NAME_coarse.ply``, ``test_cad/NAME_gt.ply``: every CAD part of
-      :data:`nmr_lite.data.cad_parts.CAD_PARTS`, tessellated as CAD exporters do, with
-      14 segments to a circle (the input) and 256 (the ground truth): no SSP,
-      no decimation (:func:`nmr_lite.data.cad_parts.cad_pair`; needs manifold3d).
-    * ``cad_train/cad_NNN.npz``, ``cad_val/cad_NNN.npz`` (``cad_pairs``, not in
-      ``data_small`` and not made unless asked for): training pairs of the
-      random parts of :func:`nmr_lite.data.cad_parts.training_part` (seeds of
-      :data:`CAD_PAIRS`), the coarse mesh the part at 10-24 segments, the
-      ground truth of levels 1..``levels`` the closest point on the part at
-      256 (:func:`nmr_lite.data.pairs.projected_ground_truth`), in the fine part's
-      unit cube.
-
-    Every file but ``fish_fine.ply`` is in its fine mesh's unit cube, computed
-    as the authors' code does (float32, ``normalize_unit_cube(..., authors=True)``).
-    The run is deterministic.
+    ``sets`` picks the parts (:data:`SETS`; :data:`DATA_SMALL_SETS` by default): ``fish``
+    (``fish_fine.ply``, the training fish ``fish(fish_faces, spacing=fish_spacing)`` in its own
+    frame; ``fish_train/``, ``fish_val/``: ``n_train`` and ``n_val`` SSP pairs of
+    ``n_faces * (1 +- 0.2)`` faces), ``test`` (:data:`nmr_lite.data.shapes.TEST_SHAPES` of
+    ``fine_faces``, coarse input and truth as PLY), ``poses`` (a held-out fish under
+    :data:`nmr_lite.data.shapes.POSES`), ``styles`` (:data:`STYLE_SETS` from ``style_fine_faces``
+    shapes to ``style_faces``, grid step ``style_spacing``), ``open`` (:data:`OPEN_SETS` from
+    ``open_fine_faces`` shapes, and ``test_open/``), ``cad`` (``test_cad/``,
+    :func:`nmr_lite.data.cad_parts.cad_pair`) and ``cad_pairs`` (:data:`CAD_PAIRS`, truth by
+    :func:`nmr_lite.data.pairs.projected_ground_truth`). Training pairs use decimation seeds
+    ``seed + k``, validation ones ``seed + 100 + k``; every file but ``fish_fine.ply`` is in its
+    fine mesh's unit cube. ``data_small/README.md`` describes every file.
 
     Parameters
     ----------
     out_dir : str or Path
-    n_train, n_val : int
-    n_faces : int
-        Coarse face count (training pairs spread it by +-20%).
-    levels : int
-    fine_faces : int
-        Face count of the fine test shapes and of the posed fish.
-    fish_faces : int
-        Face count asked of the fine training fish.
-    fish_spacing : float
-        Its marching-cubes grid step (see :func:`nmr_lite.data.shapes.fish`).
-    style_faces, style_fine_faces : int
-        Coarse and fine face counts of the style sets.
-    style_spacing : float
-        Marching-cubes grid step of their fine shapes.
-    open_fine_faces : int
-        Face count of the fine shapes of the open sets (their coarse meshes have ``style_faces``).
+    n_train, n_val, n_faces, levels, fine_faces, fish_faces, style_faces, style_fine_faces, open_fine_faces : int
+    fish_spacing, style_spacing : float
+        Marching-cubes grid steps (:func:`nmr_lite.data.shapes.fish`, the families).
     sets : sequence of str
-        Which parts of the dataset to make (keys of :data:`SETS`: ``fish``,
-        ``test``, ``poses``, ``styles``, ``open``, ``cad``, ``cad_pairs``; by default
-        :data:`DATA_SMALL_SETS`, all but ``cad_pairs``). Only their files
-        are checked against ``overwrite``.
     workers : int
-        Processes to run the jobs on (results do not depend on it).
+        Processes (the results do not depend on it).
     seed : int
     overwrite : bool
-        Replace an earlier dataset in ``out_dir`` (its meshes and pairs; other
-        files such as a README stay); without it an earlier one is an error.
+        Replace the meshes and pairs of the sets asked for (other files stay).
 
     Returns
     -------
     dict
-        Counts of what was written, e.g. ``{"train": ..., "val": ..., "test": ...,
-        "poses": ..., "part_train": ..., ...}`` (the sets made).
+        Files written per part: ``{"train": ..., "val": ..., "test": ..., "part_train": ..., ...}``.
 
     Raises
     ------
     ValueError
-        For an unknown set, or if ``out_dir`` already holds files of the sets
-        asked for (:data:`SETS`) and ``overwrite`` is False; checked before any work.
+        For an unknown set, or ``out_dir`` holding files of the sets asked for without
+        ``overwrite``; checked before any work.
 
     Examples
     --------
-    Building it takes 15-20 minutes on two cores (and about 10 GB of memory for
-    the fine fish's marching cubes); refusing to mix with an earlier one does not:
-
     >>> import tempfile
     >>> folder = Path(tempfile.mkdtemp())
     >>> _ = (folder / "fish_fine.ply").write_bytes(b"")
@@ -309,11 +235,12 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         counts["test"] = len(TEST_SHAPES)
     if "styles" in sets:
         more, made = _family_pair_jobs(out, STYLE_SETS, FAMILIES, np.random.default_rng(seed + 2000), style_faces,
-                                       levels, seed, workers, n_faces=style_fine_faces, spacing=style_spacing)
+                                       levels, seed=seed, workers=workers, n_faces=style_fine_faces,
+                                       spacing=style_spacing)
         jobs, counts = jobs + more, {**counts, **made}
     if "open" in sets:
         more, made = _family_pair_jobs(out, OPEN_SETS, OPEN_FAMILIES, np.random.default_rng(seed + 3000), style_faces,
-                                       levels, seed, workers, n_faces=open_fine_faces)
+                                       levels, seed=seed, workers=workers, n_faces=open_fine_faces)
         jobs, counts = jobs + more, {**counts, **made}
         (out / "test_open").mkdir(parents=True, exist_ok=True)
         jobs += [(_test_shape_job, (make, name, out / "test_open", fine_faces, n_faces, seed))
@@ -345,7 +272,7 @@ MAX_MISS = 0.02
 """How far (a fraction of the face count asked for) a real mesh's decimation may stop from it; farther, it is skipped."""
 
 
-def _decimated_pairs(V, F, n_faces, levels, seed, placements, name):
+def _decimated_pairs(V, F, n_faces, levels, seed, placements, *, name):
     """:func:`nmr_lite.data.pairs.make_placed_pairs` within :data:`MAX_MISS`, its early-stop warning left to the MeshError."""
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="decimation stopped")
@@ -354,13 +281,13 @@ def _decimated_pairs(V, F, n_faces, levels, seed, placements, name):
 
 
 def _placed_pairs_job(job):
-    """Worker: the pairs of one decimation of a real mesh, one per placement, as ``NAME_PLACEMENT_SEED.npz``.
+    """Worker: one decimation's pairs of a real mesh, one per placement, as ``NAME_PLACEMENT_SEED.npz``.
 
-    Returns ``(mesh, why)`` if the decimation stopped short (nothing written), else nothing.
+    Returns ``[(mesh, why)]`` if the decimation stopped short (nothing written), else ``[]``.
     """
     V, F, folder, name, n_faces, levels, seed, placements = job
     try:
-        pairs = _decimated_pairs(V, F, n_faces, levels, seed, placements, f"{name} (seed {seed})")
+        pairs = _decimated_pairs(V, F, n_faces, levels, seed, placements, name=f"{name} (seed {seed})")
     except MeshError as exc:
         return [(f"{name} (seed {seed})", str(exc).split(": ", 1)[1] + "; no pair of this decimation is written")]
     for placement, pair in pairs.items():
@@ -372,16 +299,15 @@ def _placed_pairs_job(job):
 def _real_test_job(job):
     """Worker: a real test mesh's coarse inputs, one per style in ``folders`` (style -> folder).
 
-    Written for every style or, if one decimator fails or misses the face
-    count by more than :data:`MAX_MISS`, for none (the styles' means stay
-    comparable); returns ``(mesh, why)`` for each failure.
+    Written for every style or, where one decimator fails or misses by more than :data:`MAX_MISS`,
+    for none (so the styles' means stay comparable); returns ``(mesh, why)`` for each failure.
     """
     V, F, name, folders, n_faces, seed = job
     coarse, failed = {}, []
     placed = [style for style in folders if style in PLACEMENTS]  # the SSP styles share one decimation
     if placed:
         try:
-            pairs = _decimated_pairs(V, F, n_faces, 0, seed, placed, name)
+            pairs = _decimated_pairs(V, F, n_faces, 0, seed, placed, name=name)
             coarse.update({style: (pair.V.astype(np.float64), pair.F) for style, pair in pairs.items()})
         except MeshError as exc:
             failed += [(f"{name} ({style})", str(exc).split(": ", 1)[1]) for style in placed]
@@ -399,83 +325,48 @@ def _real_test_job(job):
     return []
 
 
-def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, levels=3, placements=PLACEMENTS,
+def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, levels=3, *, placements=PLACEMENTS,
                    styles=COARSE_STYLES, sets=tuple(REAL_SETS), split=None, workers=2, seed=0, overwrite=False):
-    """Build the real-mesh dataset from installed meshes (``nmr-lite make-data OUT --source PATH``).
+    """Build the real-mesh dataset (``nmr-lite make-data OUT --source PATH``) in ``out_dir``.
 
-    The meshes of ``sources`` are read, checked and split by
-    :func:`nmr_lite.data.real_meshes.read_corpus` (the split:
-    ``nmr_lite/data/real_split.csv``); a training or validation mesh needs twice
-    ``n_faces`` faces, a test mesh twice ``test_faces``. Layout under ``out_dir``:
-
-    * ``real_train/``, ``real_val/`` (closed meshes), ``real_open_train/``,
-      ``real_open_val/`` (meshes with boundary): ``pairs`` SSP decimations
-      of every mesh of the set to ``n_faces * (1 +- 0.2)`` faces (seeds
-      ``seed + k``, ``seed + 100 + k`` for validation), each written once per
-      placement as ``NAME_PLACEMENT_SEED.npz`` (:data:`nmr_lite.data.pairs.PLACEMENTS`:
-      the same ground truth, the coarse vertices on the surface or at SSP's
-      quadric optimum). A decimation that stops short of its face count by
-      more than :data:`MAX_MISS` (SSP finds no collapse that passes its
-      checks) is skipped, and said so, before its ground truth is mapped.
-    * ``real_test_STYLE/`` and ``real_test_open_STYLE/``, for every style of
-      ``styles`` (:data:`nmr_lite.data.pairs.COARSE_STYLES`): ``NAME_coarse.ply``,
-      a ``test_faces``-face input decimated in that style (SSP seed
-      ``seed + 1000``; the SSP styles share one decimation), and
-      ``NAME_gt.ply``, the whole real mesh: a benchmark folder for
-      ``nmr-lite eval`` (P2F needs no correspondence).
-    * ``real_pairs.csv``, ``real_test.csv``: every mesh file read, where it
-      was read, and its set (the part's sets) or why it was skipped.
-
-    Everything is in its real mesh's unit cube (``normalize_unit_cube(...,
-    authors=True)``, as ``data_small``).
+    :func:`nmr_lite.data.real_meshes.read_corpus` reads, checks and splits the meshes of
+    ``sources`` (a mesh needs twice the faces asked of it). ``real_pairs`` writes ``real_train/``, ``real_val/``, ``real_open_train/`` and
+    ``real_open_val/``: ``pairs`` SSP decimations per mesh to ``n_faces * (1 +- 0.2)`` faces, once
+    per placement as ``NAME_PLACEMENT_SEED.npz``; a decimation missing its count by more than
+    :data:`MAX_MISS` is skipped. ``real_test`` writes ``real_test_STYLE/`` and
+    ``real_test_open_STYLE/``: a ``test_faces``-face input per style (``NAME_coarse.ply``) and the
+    whole mesh (``NAME_gt.ply``). Each part writes a CSV of every mesh file read and its set, or
+    why it was skipped. Everything is in its mesh's unit cube.
 
     Parameters
     ----------
     out_dir : str or Path
-    sources : list of str or Path
-        Folders and ``.tar.gz`` archives of meshes
-        (:func:`nmr_lite.data.real_meshes.default_sources`: those installed).
-    n_faces, test_faces : int
-        Coarse face counts of the pairs (spread by +-20%) and of the test inputs.
-    pairs : int
-        Decimations per training and validation mesh.
-    levels : int
-    placements : sequence of str
-        Of the pairs.
-    styles : sequence of str
-        Of the test inputs.
-    sets : sequence of str
-        Keys of :data:`REAL_SETS`: ``real_pairs``, ``real_test``.
+    sources : str or Path, or a list of them
+        Folders and ``.tar.gz`` archives (:func:`nmr_lite.data.real_meshes.default_sources`).
+    n_faces, test_faces, pairs, levels, workers, seed : int
+    placements, styles, sets : sequence of str
+        Of :data:`nmr_lite.data.pairs.PLACEMENTS`, :data:`nmr_lite.data.pairs.COARSE_STYLES`, :data:`REAL_SETS`.
     split : str or Path, optional
-        A split table of your own, laid out as ``nmr_lite/data/real_split.csv``
-        (the default), read with :func:`nmr_lite.data.real_meshes.read_split`.
-    workers : int
-    seed : int
+        A split table laid out as ``nmr_lite/data/real_split.csv`` (the default).
     overwrite : bool
-        Replace an earlier dataset of the same parts in ``out_dir``.
 
     Returns
     -------
     counts : dict
-        Files written per folder (pairs, or test meshes).
+        Files written per folder.
     skipped : list of (str, str)
         ``(mesh, why)`` for every mesh file or test input not made.
 
     Raises
     ------
-    nmr_lite.arguments.ArgumentError
-        For an argument of the wrong type or out of range (an unknown set,
-        placement or style); checked before any work.
-    ValueError
-        For a bad split table, or an earlier dataset in ``out_dir`` without
-        ``overwrite``; checked before any work.
+    nmr_lite.arguments.ArgumentError, ValueError
+        For a bad argument; for a bad split table or an earlier dataset without ``overwrite``.
+        Both before any work.
     FileNotFoundError
         For a source that is neither a folder nor a tar archive.
 
     Examples
     --------
-    A source without a mesh it can use makes nothing, and says why:
-
     >>> import tempfile, trimesh
     >>> source, out = Path(tempfile.mkdtemp()), Path(tempfile.mkdtemp())
     >>> _ = trimesh.creation.icosphere(2).export(source / "ball.off")
@@ -484,7 +375,6 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
     ({}, ['320 faces, fewer than any set of the corpus needs (1000)'])
     """
     sources = check_paths("sources", sources)
-    sources = sources if isinstance(sources, list) else [sources]
     n_faces, test_faces = check_int("n_faces", n_faces, minimum=4), check_int("test_faces", test_faces, minimum=4)
     pairs, levels = check_int("pairs", pairs, minimum=1), check_int("levels", levels, minimum=0)
     workers, seed, overwrite = check_int("workers", workers, minimum=1), check_int("seed", seed, minimum=0), \
@@ -531,8 +421,7 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
 def _run_jobs(jobs, workers, desc):
     """Run ``(function, arguments)`` jobs on ``workers`` processes, in order, with a progress bar; their results.
 
-    The workers ignore Ctrl-C (no traceback from each of them); the parent
-    takes it, and leaving the pool's block on an exception terminates them.
+    The workers ignore Ctrl-C; the parent takes it, and leaving the pool's block terminates them.
     """
     with multiprocessing.Pool(workers, signal.signal, (signal.SIGINT, signal.SIG_IGN)) if workers > 1 \
             else contextlib.nullcontext() as pool:

@@ -1,24 +1,10 @@
 """Training pairs on disk: a coarse mesh and the ground truth of its subdivided vertices.
 
-One pair is one ``.npz`` file holding
-
-* ``V`` (nV0, 3) float32: the coarse mesh's positions (on the fine surface,
-  or where the decimation's quadrics placed them: :data:`PLACEMENTS`),
-* ``F`` (nF0, 3) int64: its faces,
-* ``gt`` (nV_L, 3) float32: ground-truth positions of every vertex of the
-  L-times midpoint-subdivided mesh on the fine surface. Old vertices keep their
-  indices, so the ground truth of level ``l`` is ``gt[:nV_l]``.
-* ``levels`` (int): L.
-
-All positions are in the fine mesh's unit cube (the paper scales every mesh to
-a unit cube before making data), computed as the authors' code does (float32,
-:func:`nmr_lite.mesh.checks.normalize_unit_cube` with ``authors=True``), as
-``data_small`` was made. A training set is a folder of such files.
-
-:func:`make_pair` and :func:`make_training_set` make pairs from a fine mesh
-with successive self-parameterization (:mod:`nmr_lite.data.ssp`);
-:func:`coarse_mesh` makes the coarse test inputs of every decimation style
-(:data:`COARSE_STYLES`).
+A pair is one ``.npz`` file (:data:`PAIR_FIELDS`): ``V`` (nV0, 3) float32, the coarse
+positions (:data:`PLACEMENTS`); ``F`` (nF0, 3) int64; ``gt`` (nV_L, 3) float32, the
+fine-surface positions of every vertex of L midpoint subdivisions (old vertices keep their
+indices: level ``l`` is ``gt[:nV_l]``); ``levels``, L. Positions are in the fine mesh's unit
+cube, computed as the authors' code does (``normalize_unit_cube(V, authors=True)``, float32).
 """
 
 import io
@@ -38,36 +24,20 @@ from nmr_lite.data.ssp import decimate, map_to_fine
 from nmr_lite.nmr.topology import subdivision_barycentric
 
 PLACEMENTS = ("surface", "quadric")
-"""Where a training pair's coarse vertices sit (:func:`make_pair`).
-
-``"surface"``: at their correspondents on the fine surface (``V == gt[:nV0]``);
-``"quadric"``: where SSP's quadric decimation put them
-(:attr:`nmr_lite.data.ssp.Decimation.V`), off the surface, as quadric decimators
-(qslim, MeshLab's) leave them. The ground truth is the same either way.
-"""
+"""Where a pair's coarse vertices sit: on the fine surface (``V == gt[:nV0]``), or where SSP's quadrics put them."""
 
 COARSE_STYLES = (*PLACEMENTS, "qslim", "meshlab")
-"""The decimation styles of a coarse test input (:func:`coarse_mesh`).
-
-The two SSP :data:`PLACEMENTS`, and two outside decimators: libigl's
-``igl.qslim`` and PyMeshLab's quadric edge collapse
-(``meshing_decimation_quadric_edge_collapse``, the ``data`` extra).
-"""
+"""Decimation styles of a coarse test input: the SSP :data:`PLACEMENTS`, ``igl.qslim``, PyMeshLab's quadric collapse."""
 
 
 class TrainingPair(NamedTuple):
-    """A coarse mesh ``(V, F)`` and the ground truth ``gt`` of its ``levels`` subdivisions.
-
-    The arrays as in a pair file (module docstring): ``V`` (nV0, 3) and ``gt``
-    (nV_L, 3) float32, ``F`` (nF0, 3) int64. :func:`load_training_set` returns
-    them.
+    """A coarse mesh ``(V, F)`` and the ground truth ``gt`` of its ``levels`` subdivisions, as in a pair file.
 
     Examples
     --------
     >>> F = np.array([[3, 1, 0], [3, 0, 2], [3, 2, 1], [0, 1, 2]])  # a tetrahedron
-    >>> pair = TrainingPair("tet", np.eye(4, 3), F, np.zeros((34, 3)), levels=2)
-    >>> pair.gt_level(1).shape, pair.gt_level(2).shape  # 4 + 6 vertices, then + 24
-    ((10, 3), (34, 3))
+    >>> TrainingPair("tet", np.eye(4, 3), F, np.zeros((34, 3)), levels=2).gt_level(1).shape  # 4 + 6 vertices
+    (10, 3)
     """
 
     name: str
@@ -77,34 +47,17 @@ class TrainingPair(NamedTuple):
     levels: int
 
     def gt_level(self, level):
-        """Ground-truth positions of level ``level`` (1-based; 0 gives the coarse vertices): the first ``nV_level`` rows."""
+        """Ground-truth positions of level ``level`` (0: the coarse vertices): the first ``nV_level`` rows."""
         n_boundary = int((edge_face_incidence(self.F)[1] == 1).sum())
         return self.gt[: level_vertex_counts(len(self.V), len(self.F), level, n_boundary)[-1]]
 
 
 def level_vertex_counts(n_vertices, n_faces, levels, n_boundary_edges=0):
-    """Vertex counts of levels 0..levels of midpoint subdivision of a mesh.
-
-    A triangle mesh with ``nB`` boundary edges has ``(3 nF + nB) / 2`` edges; each level adds one
-    vertex per edge, quadruples the faces and halves every boundary edge. :meth:`TrainingPair.gt_level`
-    and :func:`load_pair` call it.
-
-    Parameters
-    ----------
-    n_vertices, n_faces : int
-        Of the coarse mesh.
-    levels : int
-    n_boundary_edges : int
-        Of the coarse mesh (0: closed).
-
-    Returns
-    -------
-    list of int
-        ``levels + 1`` counts, the coarse mesh's first.
+    """Vertex counts of levels 0..``levels`` of midpoint subdivision (``levels + 1`` ints, the coarse mesh's first).
 
     Examples
     --------
-    >>> level_vertex_counts(4, 4, 3), level_vertex_counts(3, 1, 2, 3)  # a tetrahedron; a triangle
+    >>> level_vertex_counts(4, 4, 3), level_vertex_counts(3, 1, 2, 3)  # a tetrahedron; a triangle (3 boundary edges)
     ([4, 10, 34, 130], [3, 6, 15])
     """
     counts = [n_vertices]
@@ -115,30 +68,18 @@ def level_vertex_counts(n_vertices, n_faces, levels, n_boundary_edges=0):
 
 
 def save_pair(path, pair, overwrite=True):
-    """Write a :class:`TrainingPair` to ``path`` (``.npz``), atomically.
+    """Write a :class:`TrainingPair` to ``path`` (``.npz``: float32 positions, int64 faces), atomically.
 
-    Positions are stored as float32, faces as int64 (module docstring). :func:`make_training_set` and
-    ``nmr-lite make-data`` write pairs with it.
-
-    Parameters
-    ----------
-    path : str or Path
-    pair : TrainingPair
-    overwrite : bool
-        Replace a file already at ``path`` (default); with False the name is
-        claimed by exclusive creation (:func:`nmr_lite.mesh.files.atomic_write`).
+    With ``overwrite=False`` the name is claimed by exclusive creation (:func:`nmr_lite.mesh.files.atomic_write`).
 
     Examples
     --------
     >>> import tempfile
-    >>> from nmr_lite.nmr.topology import midpoint_subdivide
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
-    >>> path = Path(tempfile.mkdtemp()) / "tet.npz"
-    >>> save_pair(path, TrainingPair("tet", V, F, midpoint_subdivide(V, F)[0], 1))  # gt: the midpoints
-    >>> pair = load_pair(path)
-    >>> pair.name, pair.V.dtype, pair.gt.shape, pair.levels
-    ('tet', dtype('float32'), (10, 3), 1)
+    >>> save_pair(path := Path(tempfile.mkdtemp()) / "tet.npz", TrainingPair("tet", V, F, np.zeros((10, 3)), 1))
+    >>> load_pair(path).V.dtype, load_pair(path).gt.shape
+    (dtype('float32'), (10, 3))
     """
     buffer = io.BytesIO()
     np.savez_compressed(buffer, V=pair.V.astype(np.float32), F=pair.F.astype(np.int64),
@@ -147,34 +88,16 @@ def save_pair(path, pair, overwrite=True):
 
 
 def load_pair(path):
-    """Read and check one training pair.
+    """Read and check one pair file: a :class:`TrainingPair` named after the file's stem.
 
-    :func:`load_training_set` calls it.
-
-    Parameters
-    ----------
-    path : str or Path
-        A ``.npz`` file written by :func:`save_pair`.
-
-    Returns
-    -------
-    TrainingPair
-        Named after the file's stem, with the arrays as stored.
-
-    Raises
-    ------
-    MeshError
-        If the file is missing, truncated or not a pair, a field is missing or
-        of the wrong dtype or shape (:data:`PAIR_FIELDS`; an array of Python
-        objects is refused, never unpickled), the coarse mesh is invalid
-        (non-manifold; a boundary is allowed), or ``gt`` has the wrong size or
-        non-finite values.
+    Refuses (``MeshError``) a missing, truncated or foreign file, a field missing or of the wrong
+    dtype or shape (:data:`PAIR_FIELDS`; Python objects are never unpickled), an invalid coarse
+    mesh (a boundary is allowed), and a ``gt`` of the wrong size or with non-finite values.
 
     Examples
     --------
     >>> import tempfile
-    >>> path = Path(tempfile.mkdtemp()) / "pair.npz"
-    >>> np.savez(path, V=np.zeros((3, 3)))
+    >>> np.savez(path := Path(tempfile.mkdtemp()) / "pair.npz", V=np.zeros((3, 3)))
     >>> load_pair(path)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
@@ -203,7 +126,7 @@ def load_pair(path):
 PAIR_FIELDS = {
     "V": ("f", 2, "a float array of shape (nV, 3)"), "F": ("iu", 2, "an integer array of shape (nF, 3)"),
     "gt": ("f", 2, "a float array of shape (nV_L, 3)"), "levels": ("iu", 0, "an integer (a 0-d array)")}
-"""The fields of a pair file (module docstring): dtype kinds, dimensions and what :func:`load_pair` says they must be."""
+"""The fields of a pair file: dtype kinds, dimensions and what :func:`load_pair` says they must be."""
 
 _UNREADABLE = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error, NotImplementedError,
                RuntimeError)
@@ -238,25 +161,10 @@ def _read_fields(path):
 
 
 def pair_files(sources):
-    """The ``.npz`` training pairs named by ``sources``, in order.
+    """The ``.npz`` pairs named by ``sources`` (a folder or ``.npz`` file, or a list of them), in order.
 
-    :func:`load_training_set` and :func:`nmr_lite.training.train.data_fingerprint` call it.
-
-    Parameters
-    ----------
-    sources : str, Path, or list of them
-        Folders (each gives its ``*.npz``, sorted by name) and single ``.npz``
-        files, in the order given.
-
-    Returns
-    -------
-    list of Path
-
-    Raises
-    ------
-    MeshError
-        For a folder without pairs, a path that is neither a folder nor an
-        ``.npz`` file, or a pair named twice.
+    A folder gives its ``*.npz`` sorted by name. Refuses (``MeshError``) a folder without pairs,
+    a path that is neither a folder nor an ``.npz`` file, and a pair named twice.
 
     Examples
     --------
@@ -285,83 +193,46 @@ def pair_files(sources):
 
 
 def load_training_set(folder):
-    """All pairs in a folder (or in several folders and files), sorted by file name within a folder.
-
-    Parameters
-    ----------
-    folder : str, Path, or list of them
-        See :func:`pair_files`.
-
-    Returns
-    -------
-    list of TrainingPair
-
-    Raises
-    ------
-    MeshError
-        If a folder holds no ``*.npz``, or for the first pair :func:`load_pair` refuses.
+    """Every pair of :func:`pair_files` ``(folder)``, read by :func:`load_pair`: a list of :class:`TrainingPair`.
 
     Examples
     --------
     >>> import tempfile, trimesh
-    >>> ico = trimesh.creation.icosphere(1)  # 80 faces
-    >>> folder = Path(tempfile.mkdtemp())
+    >>> ico, folder = trimesh.creation.icosphere(1), Path(tempfile.mkdtemp())  # 80 faces
     >>> _ = make_training_set((ico.vertices, ico.faces), folder, n_pairs=2, n_faces=40, levels=1, progress=False)
-    >>> pairs = load_training_set(folder)
-    >>> [pair.name for pair in pairs]
+    >>> [pair.name for pair in load_training_set(folder)]
     ['mesh_000', 'mesh_001']
-    >>> all(len(p.gt) == level_vertex_counts(len(p.V), len(p.F), 1)[-1] for p in pairs)  # ground truth of level 1
-    True
     """
     return [load_pair(f) for f in pair_files(folder)]
 
 
-def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True,
+def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", *, name="pair", progress=True,
               placement="surface"):
-    """One training pair: a coarse mesh and the fine-surface ground truth of its subdivisions.
-
-    The fine mesh is first moved into its unit cube as the authors' code does
-    (float32, then used in float64), as ``data_small`` was made.
-    :func:`make_training_set` and ``nmr-lite make-data`` call it.
+    """One training pair: an SSP decimation of a fine mesh and the fine-surface ground truth of its subdivisions.
 
     Parameters
     ----------
-    V_fine : (nV, 3) float array
-    F_fine : (nF, 3) int array
-        Edge-manifold fine mesh, closed or with boundary (:func:`nmr_lite.data.ssp.decimate` keeps the rim).
-    n_faces : int
-        Face count of the coarse mesh.
-    levels : int
-        Subdivision levels ``L`` of the ground truth.
+    V_fine, F_fine : (nV, 3) float array, (nF, 3) int array
+        Edge-manifold, closed or with boundary; moved into its unit cube as the authors' code does.
+    n_faces, levels : int
+        The coarse mesh's face count (at most nF) and the ground truth's levels L (0 or more).
     seed : int or None
-        Collapse order (see :func:`nmr_lite.data.ssp.decimate`).
+        Collapse order (:func:`nmr_lite.data.ssp.decimate`).
     method : {"ssp", "project"}
-        ``"ssp"``: ground truth through the successive map (coarse vertices too);
-        ``"project"``: the closest point on the fine surface of the coarse
-        vertices and then of the midpoints of those.
-    name : str
-    progress : bool
-        Show the decimation's progress bar.
+        Ground truth through SSP's successive map, or by closest points (:func:`projected_ground_truth`).
+    name, progress : str, bool
     placement : {"surface", "quadric"}
-        Where the coarse vertices sit (:data:`PLACEMENTS`): ``"surface"``, the
-        ground truth of the coarse vertices; ``"quadric"``, where the
-        decimation placed them. ``F`` and ``gt`` do not depend on it.
+        :data:`PLACEMENTS`; ``F`` and ``gt`` do not depend on it.
 
     Returns
     -------
     TrainingPair
-        ``V`` (float32): the coarse vertices as ``placement`` says
-        (``V == gt[:nV0]`` for ``"surface"``), ``F`` int64, ``gt`` float32,
-        everything in the fine mesh's unit cube.
+        In the fine mesh's unit cube: ``V`` and ``gt`` float32, ``F`` int64.
 
     Raises
     ------
-    MeshError
-        For arrays that are not a triangle mesh.
-    nmr_lite.arguments.ArgumentError
-        For another argument of the wrong type or out of range (``n_faces``
-        above the fine mesh's faces, ``levels`` below 0, an unknown ``method``
-        or ``placement``).
+    MeshError, nmr_lite.arguments.ArgumentError
+        For arrays that are not a triangle mesh; for another argument of the wrong type or out of range.
 
     Examples
     --------
@@ -370,12 +241,10 @@ def make_pair(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pai
     >>> pair = make_pair(ico.vertices, ico.faces, 40, levels=1, progress=False)
     >>> pair.V.shape, pair.F.shape, pair.gt.shape, bool((pair.gt[:len(pair.V)] == pair.V).all())
     ((22, 3), (40, 3), (82, 3), True)
-    >>> off = make_pair(ico.vertices, ico.faces, 40, levels=1, progress=False, placement="quadric")
-    >>> bool((off.gt == pair.gt).all()), bool((off.V == pair.V).all())  # same truth, coarse vertices moved
-    (True, False)
     """
     placement = check_str("placement", placement, PLACEMENTS)
-    return make_placed_pairs(V_fine, F_fine, n_faces, levels, seed, method, name, progress, (placement,))[placement]
+    return make_placed_pairs(V_fine, F_fine, n_faces, levels, seed, method, name=name, progress=progress,
+                             placements=(placement,))[placement]
 
 
 def _check_placements(placements):
@@ -386,44 +255,22 @@ def _check_placements(placements):
     return placements
 
 
-def make_placed_pairs(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", name="pair", progress=True,
+def make_placed_pairs(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", *, name="pair", progress=True,
                       placements=PLACEMENTS, max_miss=None):
-    """The training pairs of one decimation, one per placement of its coarse vertices.
+    """The pairs of one decimation, one per placement: a dict placement -> :class:`TrainingPair`.
 
-    What :func:`make_pair` makes, for every placement of ``placements`` at the
-    cost of one decimation: the pairs share ``F`` and ``gt`` and differ in
-    ``V``. :func:`make_pair` and :func:`nmr_lite.data.datasets.make_real_data` call it.
-
-    Parameters
-    ----------
-    V_fine, F_fine, n_faces, levels, seed, method, name, progress
-        As for :func:`make_pair`.
-    placements : sequence of str
-        Some of :data:`PLACEMENTS`.
-    max_miss : float, optional
-        Refuse, before any ground truth is mapped, a decimation that stops
-        more than this fraction of ``n_faces`` (and more than one face) away
-        from it (SSP stops early where no collapse passes its checks; a
-        warning says so).
-
-    Returns
-    -------
-    dict
-        placement -> :class:`TrainingPair`.
-
-    Raises
-    ------
-    MeshError, nmr_lite.arguments.ArgumentError
-        As :func:`make_pair` (and for no placement); ``MeshError`` also for a
-        decimation that misses ``n_faces`` by more than ``max_miss``.
+    The arguments are :func:`make_pair`'s; the pairs share ``F`` and ``gt``. ``max_miss``
+    (a fraction of ``n_faces``) refuses with ``MeshError``, before any ground truth is
+    mapped, a decimation that stops farther than that (and more than one face) from
+    ``n_faces``; an empty ``placements`` is an ``ArgumentError``.
 
     Examples
     --------
     >>> import trimesh
     >>> ico = trimesh.creation.icosphere(1)  # 80 faces
     >>> pairs = make_placed_pairs(ico.vertices, ico.faces, 40, levels=1, progress=False)
-    >>> [(p, pair.V.shape, pair.gt.shape) for p, pair in pairs.items()]
-    [('surface', (22, 3), (82, 3)), ('quadric', (22, 3), (82, 3))]
+    >>> [(p, pair.V.shape) for p, pair in pairs.items()], bool((pairs["quadric"].gt == pairs["surface"].gt).all())
+    ([('surface', (22, 3)), ('quadric', (22, 3))], True)
     """
     name = check_str("name", name)
     V_fine, F_fine = check_arrays(V_fine, F_fine, name)
@@ -452,27 +299,10 @@ def make_placed_pairs(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", n
 
 
 def projected_ground_truth(V, F, V_fine, F_fine, levels):
-    """The closest point on the fine surface of every vertex of ``levels`` midpoint subdivisions of ``(V, F)``.
+    """The closest point on ``(V_fine, F_fine)`` of every vertex of ``levels`` midpoint subdivisions of ``(V, F)``.
 
-    The ground truth of a pair whose coarse mesh is not a decimation of the
-    fine one (a CAD part tessellated with fewer segments,
-    :func:`nmr_lite.data.datasets.make_data_small`'s ``cad_pairs``), and of
-    ``method="project"`` of :func:`make_pair`.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-        The coarse mesh.
-    V_fine : (nVf, 3) float array
-    F_fine : (nFf, 3) int array
-        The fine surface, in the same frame.
-    levels : int
-
-    Returns
-    -------
-    (nV_levels, 3) float64 array
-        In the vertex order of :func:`nmr_lite.nmr.topology.subdivision_levels`.
+    Both meshes in one frame; returns an (nV_levels, 3) float64 array in the vertex order of
+    :func:`nmr_lite.nmr.topology.subdivision_levels`.
 
     Examples
     --------
@@ -488,78 +318,48 @@ def projected_ground_truth(V, F, V_fine, F_fine, levels):
 
 
 def face_counts(n_faces, spread, count, rng):
-    """``count`` even coarse face counts drawn uniformly in ``n_faces * (1 +- spread)``.
-
-    Even, because a closed triangle mesh has an even face count.
-    :func:`make_training_set` and :func:`nmr_lite.data.datasets.make_data_small`
-    call it.
-
-    Parameters
-    ----------
-    n_faces : int
-    spread : float
-    count : int
-    rng : numpy.random.Generator
-
-    Returns
-    -------
-    (count,) int array
+    """``count`` even face counts (an (count,) int array) drawn uniformly in ``n_faces * (1 +- spread)`` from ``rng``.
 
     Examples
     --------
     >>> counts = face_counts(500, 0.1, 4, np.random.default_rng(0))
-    >>> len(counts), bool(((counts >= 450) & (counts <= 550)).all()), bool((counts % 2 == 0).all())
-    (4, True, True)
+    >>> bool(((counts >= 450) & (counts <= 550)).all()), bool((counts % 2 == 0).all())
+    (True, True)
     """
     return 2 * np.round(n_faces * (1 + spread * rng.uniform(-1, 1, count)) / 2).astype(int)
 
 
-def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, seed=0, method="ssp",
+def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, seed=0, *, method="ssp",
                       face_spread=0.1, prefix=None, progress=True, overwrite=False, placement="surface"):
-    """Write ``n_pairs`` random decimations of one fine mesh as training pairs.
-
-    ``nmr-lite make-data --from-mesh`` calls it.
+    """Write ``n_pairs`` random decimations of one fine mesh as ``PREFIX_000.npz``, ... in ``out_dir``.
 
     Parameters
     ----------
-    fine_mesh : str or Path or tuple
-        A mesh file (read with :func:`nmr_lite.mesh.io.load_mesh`) or ``(V, F)``.
+    fine_mesh : str or Path or (V, F)
+        A mesh file (:func:`nmr_lite.mesh.io.load_mesh`) or arrays.
     out_dir : str or Path
-        Folder for ``PREFIX_000.npz`` ... (created).
-    n_pairs : int
-    n_faces : int
-        Mean coarse face count; pair ``k`` draws it uniformly within
-        ``n_faces * (1 +- face_spread)`` (even).
-    levels : int
-    seed : int
-        Pair ``k`` uses collapse seed ``seed + k``.
-    method : {"ssp", "project"}
-    face_spread : float
-    prefix : str or None
-        File name prefix; the mesh file's stem by default.
-    progress : bool
+    n_pairs, n_faces, levels, seed : int
+        Pair ``k`` draws its face count from ``n_faces * (1 +- face_spread)`` (:func:`face_counts`)
+        and uses collapse seed ``seed + k``.
+    method, face_spread, progress
+        As for :func:`make_pair`.
+    prefix : str, optional
+        The mesh file's stem (or ``"mesh"``) by default.
     overwrite : bool
-        Replace the pairs (``*.npz``) already in ``out_dir``; without it they
-        are an error, so new and stale pairs never mix.
+        Replace the ``*.npz`` in ``out_dir``; without it they are a ``ValueError``.
     placement : str or sequence of str
-        :data:`PLACEMENTS` of the coarse vertices (:func:`make_pair`); with
-        several, pair ``k`` takes ``placement[k % len(placement)]``.
+        Pair ``k`` takes ``placement[k % len(placement)]``.
 
     Returns
     -------
     list of Path
-        The files written, in order.
 
     Raises
     ------
-    MeshError
-        For an invalid fine mesh, or ``n_faces`` not below its face count.
-    nmr_lite.arguments.ArgumentError
-        For an argument of the wrong type or out of range (an unknown ``placement``).
-    ValueError
-        If ``out_dir`` already holds pairs and ``overwrite`` is False.
+    MeshError, nmr_lite.arguments.ArgumentError
+        For an invalid fine mesh or ``n_faces`` not below its face count; for another bad argument.
     nmr_lite.mesh.files.WriteError
-        If a pair cannot be written, or another run wrote one of its names meanwhile.
+        If a pair cannot be written, or another run wrote one of its names.
 
     Examples
     --------
@@ -602,55 +402,33 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
 
 
 def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False, style="surface"):
-    """A coarse test input in one decimation style, in the fine mesh's unit cube.
+    """A coarse test input in one of :data:`COARSE_STYLES`, in the fine mesh's unit cube.
 
-    :func:`nmr_lite.data.datasets.make_data_small` makes the test shapes and poses
-    with it, :func:`nmr_lite.data.datasets.make_real_data` the real test inputs of
-    every style.
-
-    Parameters
-    ----------
-    V_fine : (nV, 3) float array
-    F_fine : (nF, 3) int array
-    n_faces : int
-    seed : int or None
-        SSP's collapse order (the outside decimators are deterministic).
-    progress : bool
-    style : str
-        One of :data:`COARSE_STYLES`: ``"surface"`` (SSP decimation, its
-        vertices mapped onto the fine surface), ``"quadric"`` (SSP, vertices
-        where its quadrics put them), ``"qslim"`` (``igl.qslim``) or
-        ``"meshlab"`` (PyMeshLab's quadric edge collapse, keeping the topology
-        and the face orientations, quality threshold 0.3, optimal placement).
+    ``"surface"``, ``"quadric"``: :func:`make_pair`'s decimation (``seed`` orders it) and placement;
+    ``"qslim"``: ``igl.qslim``; ``"meshlab"``: PyMeshLab's quadric edge collapse (topology and
+    orientations kept, optimal placement; the ``data`` extra, else ``ImportError``).
 
     Returns
     -------
-    V : (nVc, 3) float64 array
-        In the fine mesh's unit cube (through float32 for the SSP styles, as :func:`make_pair`).
-    F : (nFc, 3) int64 array
+    V, F : (nVc, 3) float64 array, (nFc, 3) int64 array
     V_fine : (nV, 3) float64 array
-        The fine mesh in its unit cube, computed in float32 as the authors'
-        code does (``normalize_unit_cube(V_fine, authors=True)``), then cast.
+        The fine mesh in its unit cube (``normalize_unit_cube(V_fine, authors=True)``).
 
     Raises
     ------
     nmr_lite.arguments.ArgumentError
         For an unknown style, and as :func:`make_pair`.
     MeshError
-        For arrays that are not a triangle mesh, or if an outside decimator returns a mesh that is not manifold or
-        oriented, or misses ``n_faces`` by more than 2%.
-    ImportError
-        For ``"meshlab"`` without PyMeshLab (``pip install -e '.[data]'``).
+        For arrays that are not a triangle mesh, or an outside decimator's result that is not
+        manifold and oriented or misses ``n_faces`` by more than 2%.
 
     Examples
     --------
     >>> import trimesh
     >>> ico = trimesh.creation.icosphere(1)
     >>> V, F, V_fine = coarse_mesh(ico.vertices, ico.faces, 40)
-    >>> V.shape, F.shape, V_fine.shape, float(V_fine.min()), float(V_fine.max())
-    ((22, 3), (40, 3), (42, 3), 0.0, 1.0)
-    >>> coarse_mesh(ico.vertices, ico.faces, 40, style="qslim")[1].shape
-    (40, 3)
+    >>> V.shape, F.shape, V_fine.shape, coarse_mesh(ico.vertices, ico.faces, 40, style="qslim")[1].shape
+    ((22, 3), (40, 3), (42, 3), (40, 3))
     """
     style = check_str("style", style, COARSE_STYLES)
     if style in PLACEMENTS:

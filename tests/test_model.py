@@ -122,10 +122,10 @@ def test_released_attention_input_needs_l2():
 
 
 def test_shipped_models_load_and_refine():
-    nmr, ns = load_checkpoint("nmr-fish"), load_checkpoint("ns-fish")
+    nmr, ns = load_checkpoint("nmr-fish"), load_checkpoint("ns-fish")  # the networks with their rules on top
     assert set(PRETRAINED) == {"nmr-fish", "ns-fish", "nmr-part", "nmr-mix", "nmr-open", "nmr-real"}
-    assert isinstance(nmr, NMR) and count_parameters(nmr) == 25_827 and nmr.attention_input == "v_j"
-    assert isinstance(ns, NeuralSubdivision)
+    assert isinstance(nmr.network, NMR) and count_parameters(nmr) == 25_827 and nmr.network.attention_input == "v_j"
+    assert isinstance(ns.network, NeuralSubdivision)
     assert nmr.metadata["train_config"]["epochs"] == 500 and nmr.metadata["seed"] == 0
     for name in ("nmr-part", "nmr-mix"):  # the style models: the paper's network and recipe on other data
         style = load_checkpoint(name)
@@ -143,6 +143,32 @@ def test_shipped_models_load_and_refine():
         assert len(F2) == 16 * len(mesh.faces) and np.isfinite(V2).all()
         # a refined sphere stays close to the sphere
         assert np.abs(np.linalg.norm(V2, axis=1) - 1).max() < 0.1
+
+
+def test_new_vertices_are_midpoints_and_offsets_of_the_filter_or_the_residual_hook(closed_mesh):
+    _, V, F = closed_mesh
+    torch.manual_seed(0)
+    model = NMR().double()
+    P = torch.tensor(V)
+    level = subdivision_levels(F, 1)[0]
+    with torch.no_grad():
+        ops = model.operators(level, P)
+        assert model.operators(ops, P) is ops  # operators built once (training's) are taken as they are
+        midpoints, offsets = model.new_vertices(P, ops)
+        assert torch.allclose(midpoints, 0.5 * (P[level.edges[:, 0]] + P[level.edges[:, 1]]), atol=1e-15)
+        assert torch.equal(model.refine_level(P, F, level), torch.cat([P, midpoints + offsets]))
+        seen = []
+
+        def residual(X, spatial, used):  # the hook a layer above the network changes the residual through
+            seen.append(len(X))
+            assert used is None and torch.equal(spatial, model.spatial_vectors(X))
+            return model.filter(X, spatial, used)
+
+        assert torch.equal(model.new_vertices(P, ops, chunk_size=7, residual=residual)[1],
+                           model.new_vertices(P, ops, chunk_size=7)[1])  # the same chunks: the same sums
+        assert seen == [7] * (len(offsets) // 7) + [len(offsets) % 7] * (len(offsets) % 7 > 0)  # once per chunk
+        still = model.new_vertices(P, ops, residual=lambda X, spatial, used: torch.zeros(len(X), 3, dtype=X.dtype))
+        assert torch.equal(still[0], midpoints) and not still[1].any()  # no residual: midpoint subdivision
 
 
 # ---------------------------------------------------------------- meshes with boundary
@@ -216,6 +242,8 @@ def test_a_boundary_model_refines_an_open_mesh(aggregation):
     assert all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None)
     with pytest.raises(ValueError, match="the mesh has a boundary"):
         NMR()(torch.tensor(V), F, 1)
+    with pytest.raises(ValueError, match=r"refines closed meshes only \(build NMR\(boundary=True\)\)"):
+        NMR().operators(subdivision_levels(F, 1)[0], torch.tensor(V))
 
 
 @pytest.mark.parametrize("name", ["icosphere", "hemisphere"])

@@ -113,6 +113,32 @@ def test_output_is_not_scale_equivariant():
     assert gap > 0.1
 
 
+def test_the_hook_reads_every_mlp_and_may_change_what_it_gives():
+    """The hook of a layer above the network: called on every chunk of every MLP, its output used in place of y."""
+    V, F = bumpy_icosphere()
+    torch.manual_seed(0)
+    model = NeuralSubdivision(hidden=16, latent=8).double()
+    P = torch.tensor(V)
+    level = subdivision_levels(F, 1)[0]
+    calls = []
+
+    def hook(mlp, X, y, D, rotate_features):
+        calls.append((mlp, len(X), D, rotate_features))
+        return y
+
+    with torch.no_grad():
+        plain = model.refine_level(model.initial_state(P, F), F, level)
+        hooked = model.refine_level(model.initial_state(P, F, chunk_size=100, hook=hook), F, level, chunk_size=100, hook=hook)
+        assert torch.equal(plain, hooked)
+        n = 3 * len(F)  # half-flaps: 240, in chunks of 100
+        assert calls == [(mlp, m, D, rotate) for mlp, D, rotate in ((model.initialization, 6, True), (model.vertex_step, 8, False),
+                                                                    (model.edge_step, 8, False)) for m in (100, 100, n - 200)]
+        still = lambda mlp, X, y, D, rotate_features: torch.zeros_like(y)  # noqa: E731  nothing moves
+        h = model.refine_level(model.initial_state(P, F, hook=still), F, level, hook=still)
+    assert torch.equal(h[:len(V), :3], P) and not h[:, 3:].any()
+    assert torch.equal(h[len(V):, :3], 0.5 * (P[level.edges[:, 0]] + P[level.edges[:, 1]]))
+
+
 def test_checkpoint_roundtrip(tmp_path):
     torch.manual_seed(0)
     model = NeuralSubdivision(hidden=16, latent=8)

@@ -1,23 +1,8 @@
-"""Mechanical parts made by CSG and tessellated as CAD exporters do: the CAD test set.
+"""Mechanical parts made by CSG (manifold3d, the ``[data]`` extra) and tessellated as CAD exporters do.
 
-An STL or OBJ exported from CAD has no vertex inside a planar face: every
-flat face is triangulated from the vertices of its outline alone, into long
-thin triangles, and every cylinder, hole or cone is a prism of a fixed number
-of segments. The parts here are built with manifold3d (the ``[data]`` extra),
-whose booleans keep exactly that: the output of a union or difference has
-only the vertices of its operands' outlines and of their intersection curves,
-and its planar faces are triangulated without inner vertices.
-
-:data:`CAD_PARTS` holds eight parts, none of which any model trains on:
-``plate`` (four holes and a bore), ``flange`` (disc, hub, bore, four bolt
-holes), ``pipe_tee`` (two tubes), ``nut`` (hexagon, chamfered both sides),
-``knob`` (five lobes, a stem and a bore), ``l_bracket`` (two legs, an inner
-fillet and a hole in each), ``pulley`` (a V-groove, a bore and a keyway) and
-``shaft`` (three steps, chamfered ends and a keyway). Each builder takes the
-number of segments of a full circle: :data:`COARSE_SEGMENTS` for the input to
-refine, :data:`FINE_SEGMENTS` for its ground truth (:func:`cad_pair`); arcs
-of less than a turn get their share of them (:func:`arc_segments`).
-:func:`nmr_lite.data.datasets.make_data_small` writes them to ``data_small/test_cad``.
+No vertex lies inside a flat face (each is triangulated from its outline), and every cylinder,
+hole or cone is a prism of a fixed number of segments to a full circle: :data:`COARSE_SEGMENTS`
+for the input to refine, :data:`FINE_SEGMENTS` for its ground truth (:func:`cad_pair`).
 """
 
 import importlib
@@ -76,16 +61,9 @@ def _revolve(profile, segments):
 
 
 def plate(segments):
-    """A 4 x 2.5 x 0.4 plate with four holes of radius 0.25 and a bore of radius 0.6.
+    """A 4 x 2.5 x 0.4 plate with four holes of radius 0.25 and a bore of radius 0.6, as a ``manifold3d.Manifold``.
 
-    Parameters
-    ----------
-    segments : int
-        Segments of a full circle.
-
-    Returns
-    -------
-    manifold3d.Manifold
+    Every builder of :data:`CAD_PARTS` takes the segments of a full circle and returns a solid.
 
     Examples
     --------
@@ -130,15 +108,12 @@ def pipe_tee(segments):
 def nut(segments):
     """A hexagon nut: across corners 2, height 0.8, chamfered at 30 degrees on both sides, bore of radius 0.5.
 
-    The hexagon's six faces are flat at any ``segments``; the chamfer cones
-    cut them along curves of ``segments``.
-
     Examples
     --------
     >>> nut(14).genus()
     1
     """
-    hexagon = _cylinder(1.0, 0.8, 6)
+    hexagon = _cylinder(1.0, 0.8, 6)  # six flat faces at any segments; the chamfer cones cut them along curves
     taper = 0.25 / np.tan(np.radians(30.0))  # the cone's radius grows by this over a height of 0.25
     chamfer = (_cylinder(0.92, 0.25, segments, top=0.92 + taper)
                + _cylinder(0.92 + taper, 0.3, segments, (0.0, 0.0, 0.25))
@@ -212,25 +187,9 @@ CAD_PARTS = {"plate": plate, "flange": flange, "pipe_tee": pipe_tee, "nut": nut,
 
 
 def part_mesh(name, segments):
-    """The triangle mesh of CAD part ``name`` with ``segments`` to a full circle, checked.
+    """The mesh of CAD part ``name`` (a key of :data:`CAD_PARTS`) with ``segments`` to a circle, as :func:`solid_mesh`.
 
-    Parameters
-    ----------
-    name : str
-        A key of :data:`CAD_PARTS`.
-    segments : int
-
-    Returns
-    -------
-    V : (nV, 3) float64 array
-    F : (nF, 3) int64 array
-        Closed, manifold, one piece, outward oriented
-        (:func:`nmr_lite.mesh.checks.validate_mesh`).
-
-    Raises
-    ------
-    ValueError
-        For an unknown name.
+    Refuses (``ValueError``) an unknown name.
 
     Examples
     --------
@@ -246,8 +205,8 @@ def part_mesh(name, segments):
 def solid_mesh(solid, label):
     """The triangle mesh of a manifold3d solid, checked: closed, manifold, one piece, outward oriented.
 
-    Returns ``V`` (nV, 3) float64 and ``F`` (nF, 3) int64; a ``ValueError``
-    that names ``label`` for a solid that is not one valid piece.
+    Returns ``V`` (nV, 3) float64 and ``F`` (nF, 3) int64; a ``ValueError`` (or
+    :class:`nmr_lite.mesh.checks.MeshError`) naming ``label`` for a solid that is not one valid piece.
 
     Examples
     --------
@@ -300,21 +259,10 @@ def _apply(solid, features, height, width, depth, segments):
 
 
 def training_part(seed):
-    """A random CAD training part: a block, a disc or a turned base with 2-4 holes, bosses, pockets, grooves or cones.
+    """A random CAD training part's builder ``(segments) -> manifold3d.Manifold``, drawn from ``seed`` once.
 
-    None of :data:`CAD_PARTS`; the design is drawn from ``seed`` once and
-    built at any number of segments, so that the coarse input and the ground
-    truth of a training pair are the same part. Designs that do not make one
-    valid piece are drawn again.
-
-    Parameters
-    ----------
-    seed : int
-
-    Returns
-    -------
-    callable
-        ``(segments) -> manifold3d.Manifold``.
+    A block, a disc or a turned base with 2-4 holes, bosses, pockets, grooves or cones; none of
+    :data:`CAD_PARTS`. Designs that make no valid piece are drawn again (``ValueError`` after 50).
 
     Examples
     --------
@@ -331,8 +279,8 @@ def training_part(seed):
         steps = np.sort(rng.uniform(0.3, 1.0, 3))[::-1] * depth / 2
         lengths = rng.uniform(0.2, 0.8, 3) * height
 
-        def build(segments, kind=kind, width=width, depth=depth, height=height, features=features, steps=steps,
-                  lengths=lengths):
+        def build(segments, *, kind=kind, width=width, depth=depth, height=height, features=features, steps=steps,
+                  lengths=lengths):  # the defaults keep this draw's design
             if kind == "block":
                 base = _box((0.0, 0.0, 0.0), (width, depth, height))
             elif kind == "disc":
@@ -354,22 +302,7 @@ def training_part(seed):
 
 
 def cad_pair(name, coarse=COARSE_SEGMENTS, fine=FINE_SEGMENTS):
-    """A CAD test pair: part ``name`` of ``coarse`` segments and of ``fine``, both in the fine mesh's unit cube.
-
-    Parameters
-    ----------
-    name : str
-    coarse, fine : int
-
-    Returns
-    -------
-    Vc : (nVc, 3) float64 array
-    Fc : (nFc, 3) int64 array
-        The input to refine.
-    Vg : (nVg, 3) float64 array
-    Fg : (nFg, 3) int64 array
-        Its ground truth, moved by :func:`nmr_lite.mesh.checks.normalize_unit_cube`
-        (float64); the input moved by the same map.
+    """A CAD test pair ``(Vc, Fc, Vg, Fg)``: part ``name`` at ``coarse`` and at ``fine`` segments (:func:`solid_pair`).
 
     Examples
     --------
@@ -383,10 +316,9 @@ def cad_pair(name, coarse=COARSE_SEGMENTS, fine=FINE_SEGMENTS):
 
 
 def solid_pair(build, label, coarse, fine=FINE_SEGMENTS):
-    """A part ``build(segments)`` at ``coarse`` and at ``fine`` segments, both in the fine mesh's unit cube.
+    """``build(segments)`` at ``coarse`` and ``fine`` segments, float64, in the fine mesh's unit cube.
 
-    What :func:`cad_pair` returns for a test part and the CAD training pairs
-    (:func:`training_part`) are made of; ``label`` names the part in errors.
+    Returns ``(Vc, Fc, Vg, Fg)``: the input to refine and its ground truth; ``label`` names the part in errors.
 
     Examples
     --------
@@ -431,31 +363,16 @@ def face_planes(V, F):
 
 
 def flat_faces(Vc, Fc, Vg, Fg, tolerance=1e-9):
-    """Which faces of a CAD input lie on a flat face of the part: in the plane of some ground-truth face.
+    """Which faces of a CAD input (an (nFc,) bool array) lie in the plane of some ground-truth face.
 
-    A facet of a coarse cylinder or cone is planar too, but its plane is
-    none of the fine mesh's (the segments differ), so it is not flat.
-
-    Parameters
-    ----------
-    Vc : (nVc, 3) float array
-    Fc : (nFc, 3) int array
-        The coarse input.
-    Vg : (nVg, 3) float array
-    Fg : (nFg, 3) int array
-        Its ground truth, in the same frame.
-    tolerance : float
-        Largest difference of unit normals and of offsets (units of the frame) between matching planes.
-
-    Returns
-    -------
-    (nFc,) bool array
+    ``(Vc, Fc)`` and ``(Vg, Fg)`` in one frame; planes match when their unit normals and offsets
+    differ by at most ``tolerance``. A facet of a coarse cylinder is planar, but in none of the
+    fine mesh's planes.
 
     Examples
     --------
     >>> Vc, Fc, Vg, Fg = cad_pair("shaft")
-    >>> flat = flat_faces(Vc, Fc, Vg, Fg)
-    >>> int(flat.sum()), len(Fc)  # the shaft's ends, steps and keyway; not its 14 facets a step
+    >>> int(flat_faces(Vc, Fc, Vg, Fg).sum()), len(Fc)  # the shaft's ends, steps and keyway; not its facets
     (92, 240)
     """
     coarse, fine = (np.column_stack(face_planes(V, F)) for V, F in ((Vc, Fc), (Vg, Fg)))
@@ -464,29 +381,11 @@ def flat_faces(Vc, Fc, Vg, Fg, tolerance=1e-9):
 
 
 def plane_distances(Vc, Fc, V, F):
-    """How far each face of a refinement of ``(Vc, Fc)`` is from the plane of the coarse face it descends from.
+    """The largest distance of each face of ``(V, F)`` from the plane of the face of ``(Vc, Fc)`` it refines.
 
-    The faces of level ``l`` of a refinement come in the order of
-    :func:`nmr_lite.nmr.topology.midpoint_faces`: face ``i`` lies in coarse face
-    ``i % nFc``.
-
-    Parameters
-    ----------
-    Vc : (nVc, 3) float array
-    Fc : (nFc, 3) int array
-    V : (nV, 3) float array
-    F : (4^l nFc, 3) int array
-        A refinement of ``(Vc, Fc)`` by ``l`` levels.
-
-    Returns
-    -------
-    (4^l nFc,) float64 array
-        The largest distance of each face's corners from its coarse face's plane.
-
-    Raises
-    ------
-    ValueError
-        If ``len(F)`` is not ``4^l nFc``.
+    ``F`` holds ``4^l nFc`` faces of ``l`` levels, in the order of
+    :func:`nmr_lite.nmr.topology.midpoint_faces` (face ``i`` lies in coarse face ``i % nFc``);
+    other counts are a ``ValueError``. Returns a float64 array, one per face.
 
     Examples
     --------

@@ -17,136 +17,24 @@ network as published.
 import os
 
 import numpy as np
-import psutil
 import torch
 
 from nmr_lite.adaptive.policy import check_where, iter_adaptive
 from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_str
 from nmr_lite.checkpoints.format import DEFAULT_MODEL, load_checkpoint
 from nmr_lite.mesh.checks import (
+    REPAIR_HINT,
     MeshError,
+    RefinementError,
     check_arrays,
+    check_refinement_size,
     denormalize,
-    edge_face_incidence,
     normalize_unit_cube,
     validate_mesh,
 )
 from nmr_lite.baselines.subdivision import SCHEMES, iter_subdivide
 from nmr_lite.nmr.model import NMR
 from nmr_lite.rules.layer import with_rules
-
-BYTES_PER_FACE = {"network": 4000, "scheme": 400}
-"""Peak memory per face of the finest level, rounded up from a measurement (an icosphere of 5,120 faces
-refined to level 3, 327,680 faces: 3.5 kB per face for NMR, 0.17 kB for the classic schemes, which keep
-every level)."""
-
-
-class RefinementError(RuntimeError):
-    """A refinement that could not give a correct result; the message names the level and the input.
-
-    :func:`iter_refine`, :func:`refine` and :func:`check_refinement_size`
-    raise it.
-
-    Examples
-    --------
-    >>> try:
-    ...     check_refinement_size(20, 30, name="ico.obj")
-    ... except RuntimeError as error:  # a RuntimeError, not a MeshError: the mesh itself was fine
-    ...     print(type(error).__name__, str(error).split(":")[0])
-    RefinementError ico.obj
-    """
-
-
-def available_memory():
-    """Bytes of memory this machine can give a new allocation (psutil's ``available``, on any OS).
-
-    :func:`check_refinement_size` calls it.
-
-    Returns
-    -------
-    int
-
-    Examples
-    --------
-    >>> available_memory() > 0
-    True
-    """
-    return psutil.virtual_memory().available
-
-
-def refinement_size(n_faces, levels, kind="network"):
-    """Faces and estimated peak memory of every level of a refinement, before doing it.
-
-    :func:`check_refinement_size` calls it.
-
-    Parameters
-    ----------
-    n_faces : int
-        Faces of the coarse mesh.
-    levels : int
-    kind : {"network", "scheme"}
-        A network (:func:`iter_refine`) or a classic scheme
-        (:func:`nmr_lite.baselines.subdivision.iter_subdivide`); see :data:`BYTES_PER_FACE`.
-
-    Returns
-    -------
-    list of (int, int)
-        ``(faces, bytes)`` for levels 1..levels, in order.
-
-    Examples
-    --------
-    >>> refinement_size(20, 3)
-    [(80, 320000), (320, 1280000), (1280, 5120000)]
-    >>> refinement_size(20, 1, kind="scheme")
-    [(80, 32000)]
-    """
-    return [(n_faces * 4**l, BYTES_PER_FACE[kind] * n_faces * 4**l) for l in range(1, levels + 1)]
-
-
-def check_refinement_size(n_faces, levels, kind="network", force=False, name="<array>"):
-    """Refuse, before any work, a refinement whose finest level needs more memory than the machine has.
-
-    :func:`iter_refine` and ``nmr-lite refine`` call it.
-
-    Parameters
-    ----------
-    n_faces : int
-        Faces of the coarse mesh.
-    levels : int
-    kind : {"network", "scheme"}
-        As :func:`refinement_size`.
-    force : bool
-        Skip the memory check (``levels`` is still checked).
-    name : str
-        Where the mesh came from, for the error message.
-
-    Raises
-    ------
-    nmr_lite.arguments.ArgumentError
-        If ``levels`` is not an integer of at least 1 (``force`` skips only the memory check).
-    RefinementError
-        Giving the faces and the memory needed, the memory available, and the
-        largest level that fits; ``force=True`` skips the check.
-
-    Examples
-    --------
-    >>> check_refinement_size(20, 2)  # 320 faces: fits, nothing happens
-    >>> check_refinement_size(20, 30, name="ico.obj")  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    nmr_lite.api.RefinementError: ico.obj: level 30 has 23,058,430,092,136,939,520 faces and needs about ...
-    """
-    levels = check_int("levels", levels, minimum=1)
-    if check_bool("force", force):
-        return
-    sizes, free = refinement_size(n_faces, levels, kind), available_memory()
-    faces, need = sizes[-1]
-    if need > free:
-        fits = max([l for l, (_, b) in enumerate(sizes, 1) if b <= free], default=0)
-        raise RefinementError(f"{name}: level {levels} has {faces:,} faces and needs about {need / 2**30:.1f} GiB, "
-                              f"but {free / 2**30:.1f} GiB is available; the largest level that fits is {fits} "
-                              "(--force to try anyway)")
-
 
 def _integral_faces(F, name):
     """``F`` as int64 if it is a float array of whole numbers; refuses fractions instead of truncating them."""
@@ -167,18 +55,6 @@ def _finite(P, level, label, name):
         raise RefinementError(f"{name}: level {level}: {int((~finite).sum())} of {len(P)} vertices are not finite "
                               f"({label}); nothing is returned")
     return P
-
-
-def _refuse_boundary(V, F, name, model):
-    """A :class:`MeshError` for an open mesh given to a network without boundary support, naming the ways out."""
-    if getattr(model, "boundary", False) or not (edge_face_incidence(F)[1] == 1).any():
-        return
-    try:
-        validate_mesh(V, F, name)  # the rest was checked: this names the boundary edges
-    except MeshError as exc:
-        raise MeshError(f"{exc}. To refine it as it is, use a classic scheme (method='loop', 'butterfly', ...) or a "
-                        f"network built with boundary support (the shipped nmr-open, the default, or NMR(boundary=True)); "
-                        f"{getattr(model, 'name', type(model).__name__)} has none") from None
 
 
 def iter_refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000, name="<array>",
@@ -311,34 +187,27 @@ def iter_refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000,
     check_device("device", device, used=scheme == "nmr")
     chunk_size = check_int("chunk_size", chunk_size, minimum=1)
     name = check_str("name", name)
-    V, F = check_arrays(V, _integral_faces(F, name), name)
+    if scheme == "nmr":  # the network first: whether it takes open meshes decides what the mesh must be
+        model = DEFAULT_MODEL if model is None else model
+        model = with_rules(model, rules) if isinstance(model, torch.nn.Module) else load_checkpoint(model, device, rules)
+        label = getattr(model, "name", type(model).__name__)
+        if where is not None and not (isinstance(getattr(model, "network", model), NMR) and model.boundary):
+            raise ArgumentError(f"where= needs an NMR network with boundary support (the shipped nmr-open, the "
+                                f"default, or NMR(boundary=True)): the new vertices next to green faces have masked "
+                                f"ring slots; {label} has none")
+    open_ok = scheme != "nmr" or getattr(model, "boundary", False)
+    F = _integral_faces(F, name)
+    V, F = check_arrays(V, F, name)
     where = check_where(where, len(F))
     check_refinement_size(len(F), levels, "network" if scheme == "nmr" else "scheme", force, name)
-    validate_mesh(V, F, name, allow_boundary=True)  # non-manifold meshes are refused by every method
+    validate_mesh(V, F, name, allow_boundary=open_ok, boundary_hint=REPAIR_HINT if open_ok else (
+        f"{REPAIR_HINT}. To refine it as it is, use a classic scheme (method='loop', 'butterfly', ...) or a network "
+        f"built with boundary support (the shipped nmr-open, the default, or NMR(boundary=True)); {label} has none"))
     if scheme != "nmr":
         return ((_finite(Vl, l, scheme, name), Fl)
                 for l, (Vl, Fl) in enumerate(iter_subdivide(V, F, levels, scheme, where), 1))
-    if model is None:
-        model = DEFAULT_MODEL
-    model = with_rules(model, rules) if isinstance(model, torch.nn.Module) else load_checkpoint(model, device, rules)
-    _refuse_boundary(V, F, name, model)
-    if where is not None and not (isinstance(getattr(model, "network", model), NMR) and model.boundary):
-        raise ArgumentError(f"where= needs an NMR network with boundary support (the shipped nmr-open, the default, "
-                            f"or NMR(boundary=True)): the new vertices next to green faces have masked ring slots; "
-                            f"{getattr(model, 'name', type(model).__name__)} has none")
     return _network_levels(V, F, levels, model.to(device), device=device, chunk_size=chunk_size, name=name,
                            normalization=normalization, where=where)
-
-
-def _adaptive_steps(model, P, F, *, levels, chunk_size, where, offset, scale):
-    """:meth:`NMR.iter_levels`'s steps on the adaptive levels of ``where`` (marks in the input's coordinates).
-
-    The network's state (its positions, and what its rules follow) goes from level to level as in ``iter_levels``.
-    """
-    place = lambda state, F, level: model.refine_level(state, F, level, chunk_size)  # noqa: E731
-    view = lambda state: denormalize(model.positions(state).cpu().numpy(), offset, scale)  # noqa: E731
-    steps = iter_adaptive(model.initial_state(P, F, chunk_size), F, levels, where, place, view)
-    return ((model.positions(state), level.faces) for state, level in steps)
 
 
 def _network_levels(V, F, levels, model, *, device, chunk_size, name, normalization, where):
@@ -346,9 +215,13 @@ def _network_levels(V, F, levels, model, *, device, chunk_size, name, normalizat
     Vn, offset, scale = normalize_unit_cube(V, authors=normalization == "authors")
     dtype = torch.float32 if normalization == "authors" else torch.float64
     P = torch.as_tensor(Vn, dtype=dtype, device=device)
-    steps = (model.iter_levels(P, F, levels, chunk_size=chunk_size) if where is None
-             else _adaptive_steps(model, P, F, levels=levels, chunk_size=chunk_size, where=where, offset=offset,
-                                  scale=scale))
+    if where is not None:  # the marks read the mesh in the input's own coordinates (view)
+        steps = ((model.positions(state), level.faces) for state, level in iter_adaptive(
+            model.initial_state(P, F, chunk_size), F, levels, where,
+            lambda state, F, level: model.refine_level(state, F, level, chunk_size),
+            lambda state: denormalize(model.positions(state).cpu().numpy(), offset, scale)))
+    else:
+        steps = model.iter_levels(P, F, levels, chunk_size=chunk_size)
     for l in range(1, levels + 1):
         try:
             with torch.no_grad():  # per step: the caller's grad mode is untouched between levels

@@ -16,7 +16,7 @@ from dataclasses import MISSING, fields
 import numpy as np
 
 from nmr_lite.training.ablations import SHORT_SCHEDULE, TABLES, run_ablations
-from nmr_lite.api import RefinementError, iter_refine
+from nmr_lite.api import iter_refine
 from nmr_lite.arguments import ArgumentError, check_device, check_int, check_path
 from nmr_lite.evaluation.benchmark import run_benchmark
 from nmr_lite.checkpoints.format import (
@@ -27,7 +27,7 @@ from nmr_lite.checkpoints.format import (
 )
 from nmr_lite.data.pairs import COARSE_STYLES, PLACEMENTS, make_training_set
 from nmr_lite.data.datasets import DATA_SMALL_SETS, REAL_SETS, SETS, make_data_small, make_real_data
-from nmr_lite.mesh.checks import MeshError
+from nmr_lite.mesh.checks import MeshError, RefinementError
 from nmr_lite.mesh.io import STL_NOTE, check_output_path, load_mesh, save_mesh
 from nmr_lite.baselines.subdivision import SCHEMES
 from nmr_lite.rules.layer import RULES

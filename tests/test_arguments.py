@@ -16,7 +16,8 @@ import torch
 import trimesh
 
 from nmr_lite import refine
-from nmr_lite.api import check_refinement_size, iter_refine
+from nmr_lite.api import iter_refine
+from nmr_lite.mesh.checks import check_refinement_size
 from nmr_lite.arguments import ArgumentError, check_device, check_int, check_path, check_real
 from nmr_lite.evaluation.benchmark import run_benchmark
 from nmr_lite.cli import main

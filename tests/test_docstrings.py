@@ -53,7 +53,8 @@ def docstrings(path):
                   and isinstance(node.value.value, str))
 
 
-SOURCES = sorted(Path(nmr_lite.__file__).parent.rglob("*.py"))
+PACKAGE = Path(nmr_lite.__file__).parent
+SOURCES = sorted(PACKAGE.rglob("*.py"))
 
 
 def test_every_module_is_found():
@@ -148,7 +149,8 @@ def cross_references(path, module):
 
 @pytest.mark.parametrize("path", SOURCES, ids=[p.name for p in SOURCES])
 def test_every_cross_reference_in_a_docstring_resolves(path):
-    module = "nmr_lite" if path.stem == "__init__" else f"nmr_lite.{path.stem}"
+    parts = path.relative_to(PACKAGE).with_suffix("").parts
+    module = ".".join(("nmr_lite",) + (parts[:-1] if parts[-1] == "__init__" else parts))
     stale = [f"{path.name}:{line}: `{target}`" for line, target, scopes in cross_references(path, module)
              if not resolves(target, scopes)]
     assert not stale, "docstrings refer to names that do not exist (moved or renamed?):\n" + "\n".join(stale)

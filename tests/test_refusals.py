@@ -26,17 +26,20 @@ import trimesh
 
 from nmr_lite import cli, refine
 from nmr_lite.evaluation import benchmark
-from nmr_lite.api import (
-    RefinementError,
-    check_refinement_size,
-    iter_refine,
-    refinement_size,
-)
+from nmr_lite.api import iter_refine
 from nmr_lite.checkpoints.format import CheckpointError, load_checkpoint, save_checkpoint
 from nmr_lite.cli import main
 from nmr_lite.data.pairs import load_pair, make_training_set
+from nmr_lite.data.real_meshes import SPLIT_COLUMNS
 from nmr_lite.nmr.descriptor import local_frames, local_frames_explicit
-from nmr_lite.mesh.checks import boundary_loops, MeshError, validate_mesh
+from nmr_lite.mesh.checks import (
+    boundary_loops,
+    check_refinement_size,
+    MeshError,
+    RefinementError,
+    refinement_size,
+    validate_mesh,
+)
 from nmr_lite.mesh.files import WriteError, stale_temporaries
 from nmr_lite.mesh.io import load_mesh, save_mesh
 from nmr_lite.nmr.model import NMR
@@ -112,7 +115,7 @@ def test_frames_of_folded_flat_and_empty_flaps_are_defined_in_both_twins():
 
 
 def test_a_non_finite_level_is_an_error_never_a_result(monkeypatch):
-    model = load_checkpoint("nmr-fish")
+    model = load_checkpoint("nmr-fish", rules="none")  # the network's own level step, patched
     monkeypatch.setattr(model, "refine_level", lambda P, F, level, chunk=None: torch.full(
         (level.n_coarse + len(level.edges), 3), float("nan")))
     with pytest.raises(RefinementError, match=r"mine\.obj: level 1: 642 of 642 vertices are not finite"):
@@ -390,11 +393,11 @@ def test_train_refuses_an_existing_run_and_names_a_corrupt_resume(tmp_path, caps
 def test_the_cli_names_the_model_it_ran(tmp_path, capsys):
     path = write(tmp_path / "in.obj")
     assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "1", "--checkpoint", "ns-fish"]) == 0
-    assert "(ns-fish)" in capsys.readouterr().out
+    assert "(ns-fish, rules: flat-rings)" in capsys.readouterr().out
     save_checkpoint(tmp_path / "mine.pt", NMR())
     assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "1", "--checkpoint",
                  str(tmp_path / "mine.pt"), "--overwrite"]) == 0
-    assert f"({tmp_path / 'mine.pt'})" in capsys.readouterr().out
+    assert f"({tmp_path / 'mine.pt'}, rules: none (as published))" in capsys.readouterr().out
 
 
 def test_classic_schemes_stay_in_float64_far_away():
@@ -544,22 +547,24 @@ def _ignores_sigint(pid):
     return bool(ignored & 1 << (signal.SIGINT - 1))
 
 
-def test_ctrl_c_stops_the_worker_processes_without_their_tracebacks():
-    script = textwrap.dedent("""
-        import sys, time
-        from nmr_lite.data.datasets import _run_jobs
-        try:
-            _run_jobs([(time.sleep, 60)] * 4, 2, "sleep")
-        except KeyboardInterrupt:
-            sys.exit(130)
-    """)
-    process = _start([sys.executable, "-c", script], stderr=subprocess.PIPE, start_new_session=True)
+def test_ctrl_c_stops_the_worker_processes_without_their_tracebacks(tmp_path):
+    """``nmr-lite make-data --workers 2`` interrupted while both workers decimate: one line, status 130, at once."""
+    folder = tmp_path / "meshes"
+    folder.mkdir()
+    big = trimesh.creation.icosphere(5)  # 20,480 faces: each decimation to 100 takes longer than the test waits
+    write(folder / "ball.off", big.vertices, big.faces)
+    (tmp_path / "split.csv").write_text(",".join(SPLIT_COLUMNS) + f"\nball.off,ball,train,{len(big.faces)},0,\n")
+    process = _start([sys.executable, "-m", "nmr_lite_cli", "make-data", str(tmp_path / "out"), "--source", str(folder),
+                      "--split", str(tmp_path / "split.csv"), "--only", "real_pairs", "--faces", "100", "--pairs", "4",
+                      "--levels", "1", "--workers", "2"], stderr=subprocess.PIPE, start_new_session=True)
     _wait_for(lambda: len(_children(process.pid)) == 2 and all(map(_ignores_sigint, _children(process.pid))))
     os.killpg(process.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
     start = time.monotonic()
     _, err = process.communicate(timeout=60)
-    assert process.returncode == 130 and time.monotonic() - start < 30  # not after the 60 s jobs
+    assert process.returncode == 130 and time.monotonic() - start < 30, err  # not after the decimations
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert err.rstrip().splitlines()[-1].startswith("nmr-lite: interrupted"), err
+    assert not list((tmp_path / "out" / "real_train").glob("*.npz"))
 
 
 # ---------------------------------------------------------------- writes as users expect

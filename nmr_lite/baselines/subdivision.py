@@ -26,6 +26,8 @@ The examples below use the octahedron (every vertex of valence 4)::
 whose first edge is ``(0, 2)``, so new vertex 6 is the one on it.
 """
 
+import functools
+
 import numpy as np
 
 from nmr_lite.adaptive.policy import check_where, iter_adaptive
@@ -633,7 +635,7 @@ def iter_subdivide(V, F, levels, method="midpoint", where=None):
         raise ValueError(f"unknown subdivision method {method!r}; choose one of {sorted(SCHEMES)}")
     V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
     if where is not None:
-        place = lambda P, F, level: adaptive_positions(P, F, level, method)  # noqa: E731
+        place = functools.partial(adaptive_positions, method=method)
         for P, level in iter_adaptive(V, F, levels, check_where(where, len(F)), place):
             yield P, level.faces
         return

@@ -6,9 +6,11 @@ the arrays.
 """
 
 import numpy as np
+import psutil
 import scipy.sparse
 import scipy.sparse.csgraph
 
+from nmr_lite.arguments import check_bool, check_int
 from nmr_lite.nmr.connectivity import edge_topology, half_edge_twins, half_edges, next_half_edge
 
 
@@ -90,13 +92,13 @@ def check_arrays(V, F, name="<array>"):
     return V.astype(np.float64), F.astype(np.int64)
 
 
-def validate_mesh(V, F, name="<array>", allow_boundary=False):
+def validate_mesh(V, F, name="<array>", allow_boundary=False, *, boundary_hint=REPAIR_HINT):
     """Check that ``(V, F)`` is a closed (or, with ``allow_boundary``, open), manifold, oriented triangle mesh.
 
     Raises :class:`MeshError`, led by ``name``, for the first problem: those of
-    :func:`check_arrays`, unreferenced vertices, zero-area faces, non-manifold edges, boundary
-    edges (unless allowed), inconsistent orientation, non-manifold vertices (bowties on a
-    boundary included).
+    :func:`check_arrays`, unreferenced vertices, zero-area faces, non-manifold edges, inconsistent
+    orientation, non-manifold vertices (bowties on a boundary included), and last boundary edges
+    (unless allowed; the message ends in ``boundary_hint``).
 
     Examples
     --------
@@ -119,20 +121,22 @@ def validate_mesh(V, F, name="<array>", allow_boundary=False):
     if degenerate.any():
         bad = int(np.flatnonzero(degenerate)[0])
         raise MeshError(f"{name}: {int(degenerate.sum())} zero-area faces (first: face {bad}, vertices {F[bad].tolist()})")
-    E, counts = edge_face_incidence(F)
+    bad_vertices = non_manifold_vertices(F)  # read now, refused after the edges and the orientation
+    E, FE = edge_topology(F)
+    counts = np.bincount(FE.ravel(), minlength=len(E))  # as edge_face_incidence
     if np.any(counts > 2):
         bad = E[np.flatnonzero(counts > 2)[0]].tolist()
         raise MeshError(f"{name}: {int((counts > 2).sum())} non-manifold edges shared by more than two faces (first: {bad}). {REPAIR_HINT}")
-    if np.any(counts == 1) and not allow_boundary:
-        bad = E[np.flatnonzero(counts == 1)[0]].tolist()
-        raise MeshError(f"{name}: {int((counts == 1).sum())} boundary edges (first: {bad}); the mesh is not closed. {REPAIR_HINT}")
     directed = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     _, directed_counts = np.unique(directed, axis=0, return_counts=True)
     if np.any(directed_counts > 1):
         raise MeshError(f"{name}: inconsistent face orientation (an edge is traversed twice in the same direction); orient the faces consistently, e.g. with igl.bfs_orient")
-    bad_vertices = non_manifold_vertices(F)
     if len(bad_vertices):
         raise MeshError(f"{name}: {len(bad_vertices)} non-manifold vertices whose faces form more than one fan (first: {int(bad_vertices[0])}). {REPAIR_HINT}")
+    if np.any(counts == 1) and not allow_boundary:  # last: a mesh that is only open is named as such
+        bad = E[np.flatnonzero(counts == 1)[0]].tolist()
+        raise MeshError(f"{name}: {int((counts == 1).sum())} boundary edges (first: {bad}); the mesh is not closed. "
+                        f"{boundary_hint}")
 
 
 def non_manifold_vertices(F):
@@ -255,3 +259,116 @@ def denormalize(Vn, offset, scale):
     True
     """
     return np.asarray(Vn, dtype=np.float64) * float(scale) + np.asarray(offset, dtype=np.float64)
+
+
+BYTES_PER_FACE = {"network": 4000, "scheme": 400}
+"""Peak memory per face of the finest level, rounded up from a measurement (an icosphere of 5,120 faces
+refined to level 3, 327,680 faces: 3.5 kB per face for NMR, 0.17 kB for the classic schemes, which keep
+every level)."""
+
+
+class RefinementError(RuntimeError):
+    """A refinement that could not give a correct result; the message names the level and the input.
+
+    :func:`check_refinement_size`, :func:`nmr_lite.api.iter_refine` and
+    :func:`nmr_lite.api.refine` raise it.
+
+    Examples
+    --------
+    >>> try:
+    ...     check_refinement_size(20, 30, name="ico.obj")
+    ... except RuntimeError as error:  # a RuntimeError, not a MeshError: the mesh itself was fine
+    ...     print(type(error).__name__, str(error).split(":")[0])
+    RefinementError ico.obj
+    """
+
+
+def available_memory():
+    """Bytes of memory this machine can give a new allocation (psutil's ``available``, on any OS).
+
+    :func:`check_refinement_size` calls it.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> available_memory() > 0
+    True
+    """
+    return psutil.virtual_memory().available
+
+
+def refinement_size(n_faces, levels, kind="network"):
+    """Faces and estimated peak memory of every level of a refinement, before doing it.
+
+    :func:`check_refinement_size` calls it.
+
+    Parameters
+    ----------
+    n_faces : int
+        Faces of the coarse mesh.
+    levels : int
+    kind : {"network", "scheme"}
+        A network (:func:`nmr_lite.api.iter_refine`) or a classic scheme
+        (:func:`nmr_lite.baselines.subdivision.iter_subdivide`); see :data:`BYTES_PER_FACE`.
+
+    Returns
+    -------
+    list of (int, int)
+        ``(faces, bytes)`` for levels 1..levels, in order.
+
+    Examples
+    --------
+    >>> refinement_size(20, 3)
+    [(80, 320000), (320, 1280000), (1280, 5120000)]
+    >>> refinement_size(20, 1, kind="scheme")
+    [(80, 32000)]
+    """
+    return [(n_faces * 4**l, BYTES_PER_FACE[kind] * n_faces * 4**l) for l in range(1, levels + 1)]
+
+
+def check_refinement_size(n_faces, levels, kind="network", force=False, name="<array>"):
+    """Refuse, before any work, a refinement whose finest level needs more memory than the machine has.
+
+    :func:`nmr_lite.api.iter_refine` and ``nmr-lite refine`` call it.
+
+    Parameters
+    ----------
+    n_faces : int
+        Faces of the coarse mesh.
+    levels : int
+    kind : {"network", "scheme"}
+        As :func:`refinement_size`.
+    force : bool
+        Skip the memory check (``levels`` is still checked).
+    name : str
+        Where the mesh came from, for the error message.
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        If ``levels`` is not an integer of at least 1 (``force`` skips only the memory check).
+    RefinementError
+        Giving the faces and the memory needed, the memory available, and the
+        largest level that fits; ``force=True`` skips the check.
+
+    Examples
+    --------
+    >>> check_refinement_size(20, 2)  # 320 faces: fits, nothing happens
+    >>> check_refinement_size(20, 30, name="ico.obj")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    nmr_lite.mesh.checks.RefinementError: ico.obj: level 30 has 23,058,430,092,136,939,520 faces and needs about ...
+    """
+    levels = check_int("levels", levels, minimum=1)
+    if check_bool("force", force):
+        return
+    sizes, free = refinement_size(n_faces, levels, kind), available_memory()
+    faces, need = sizes[-1]
+    if need > free:
+        fits = max([l for l, (_, b) in enumerate(sizes, 1) if b <= free], default=0)
+        raise RefinementError(f"{name}: level {levels} has {faces:,} faces and needs about {need / 2**30:.1f} GiB, "
+                              f"but {free / 2**30:.1f} GiB is available; the largest level that fits is {fits} "
+                              "(--force to try anyway)")

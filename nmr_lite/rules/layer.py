@@ -143,13 +143,16 @@ def with_rules(network, rules="all", settings=None):
     >>> type(with_rules(NMR(), "planar-faces")).__name__, type(with_rules(NMR(), "none")).__name__
     ('Ruled', 'NMR')
     """
-    if isinstance(network, Ruled):
-        settings = network.settings if settings is None else settings
-        network = network.network
+    given = network if isinstance(network, Ruled) else None
+    if given is not None:
+        settings = given.settings if settings is None else settings
+        network = given.network
     settings = dict(settings or {})
     names = select_rules(rules, network, settings, getattr(network, "name", type(network).__name__))
     if not names:
         return network
+    if given is not None and names == given.rules and settings == given.settings:
+        return given  # the same rules: the same wrapper, not a copy
     return Ruled(network, settings, names).train(network.training)
 
 

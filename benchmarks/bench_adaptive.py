@@ -33,7 +33,7 @@ import numpy as np
 import trimesh
 
 from nmr_lite import load_checkpoint, load_mesh, refine
-from nmr_lite.checkpoints.format import DEFAULT_MODEL
+from nmr_lite.checkpoints.shipped import DEFAULT_MODEL
 from nmr_lite.evaluation.benchmark import find_pairs
 from nmr_lite.evaluation.metrics import evaluate
 

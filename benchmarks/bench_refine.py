@@ -14,7 +14,7 @@
   (``benchmarks/bench_adaptive.py --part cost``, which it runs).
 
 Uses the authors' Thingi10K checkpoint when their files are found
-(``nmr_lite.checkpoints.format.authors_release``), otherwise a randomly initialised
+(``nmr_lite.checkpoints.shipped.authors_release``), otherwise a randomly initialised
 network of the same size (the cost is the same).
 """
 
@@ -32,7 +32,7 @@ import torch
 import trimesh
 
 from nmr_lite import load_checkpoint, load_mesh, refine, save_mesh
-from nmr_lite.checkpoints.format import authors_release
+from nmr_lite.checkpoints.shipped import authors_release
 from nmr_lite.nmr.descriptor import ring_input
 from nmr_lite.mesh.checks import normalize_unit_cube
 from nmr_lite.nmr.model import NMR

@@ -6,7 +6,7 @@
     python benchmarks/bench_ssp.py --mesh bull.off   # a mesh file, e.g. one of CGAL's (docs/training.md, "Real meshes")
 
 Builds the procedural fish (or, with ``--shape``, seed 0 of an open training
-family of ``nmr_lite.data.open_surfaces.OPEN_FAMILIES``) at ``--faces`` faces, or
+family of ``nmr_lite.data.open_families.OPEN_FAMILIES``) at ``--faces`` faces, or
 reads ``--mesh``, then times, separately:
 
 * decimation with the local LSCM flattenings (tqdm bar), greedy (QEM) and
@@ -30,23 +30,14 @@ import igl
 import numpy as np
 
 from nmr_lite.data import ssp
+from nmr_lite.data.ssp import flipped_fractions
 from nmr_lite.data.pairs import make_placed_pairs
 from nmr_lite.mesh.io import load_mesh
-from nmr_lite.data.open_surfaces import OPEN_FAMILIES
+from nmr_lite.data.open_families import OPEN_FAMILIES
 from nmr_lite.mesh.checks import edge_face_incidence, normalize_unit_cube
 from nmr_lite.evaluation.metrics import feature_distances
 from nmr_lite.data.shapes import fish
 from nmr_lite.nmr.topology import subdivision_barycentric, subdivision_levels
-
-
-def flipped_fractions(pair):
-    """Per level, the fraction of gt subfaces whose normal opposes their coarse face's."""
-    def normals(P, F):
-        n = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
-        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
-    _, _, faces, parents = subdivision_barycentric(pair.F, pair.levels)
-    coarse = normals(pair.V.astype(np.float64), pair.F)
-    return [float(((normals(pair.gt.astype(np.float64), Fl) * coarse[p]).sum(1) <= 0).mean()) for Fl, p in zip(faces, parents)]
 
 
 def main():

@@ -2,15 +2,16 @@
 
     python benchmarks/bench_thin.py                          # every part but candidates, every shipped model
     python benchmarks/bench_thin.py --part shapes --models nmr-open nmr-mix
-    python benchmarks/bench_thin.py --part cad               # the CAD test parts, plain and with the domain
+    python benchmarks/bench_thin.py --part cad               # the CAD test parts, as published and with the rules
     python benchmarks/bench_thin.py --part facets            # the CAD parts' facet edges at level 1
     python benchmarks/bench_thin.py --part cad_training --samples 20000 --models nmr-open
     python benchmarks/bench_thin.py --part candidates --models nmr-open
 
-Every model is run twice: ``plain``, its network with the filter domain
-switched off (what every model computed before it had one), and ``domain``,
-the shipped model (:meth:`nmr_lite.nmr.model.NMR.residual`,
-:mod:`nmr_lite.rules.domain`). Parts:
+Every model is run twice: ``published``, its network as published
+(``rules="none"``: what every model computed before it had rules), and
+``rules``, the shipped model with its rules (``rules="all"``, the default:
+:class:`nmr_lite.rules.layer.Ruled`, :mod:`nmr_lite.rules.domain`,
+:mod:`nmr_lite.rules.cad`). Parts:
 
 * ``shapes``: boxes ``L x 1 x 1`` of 12 faces (``L = 1 ... 10,000``) and of
   192 (``L = 100``), a flat fan of slivers (aspect up to 1:1,000) and a flat
@@ -29,16 +30,16 @@ the shipped model (:meth:`nmr_lite.nmr.model.NMR.residual`,
   training bound, the filter symmetrised under the mirror through the tangent
   plane (and the one through x and z): their figures on the shapes.
 * ``procedural``: the test shapes (``data_small/test``, ``test_open``) at
-  level 3: the largest vertex difference between plain and domain, and mean
+  level 3: the largest vertex difference between published and rules, and mean
   P2F-PSNR of both where they differ (100,000 samples, as ``nmr-lite eval``).
 * ``cad``: the CAD test parts (``data_small/test_cad``,
   :mod:`nmr_lite.data.cad_parts`) at level 3: P2F-PSNR per part and the mean
   (100,000 samples, as ``nmr-lite eval``), the largest vertex difference
-  between plain and domain, and how far the faces on the parts' flat faces
+  between published and rules, and how far the faces on the parts' flat faces
   end up from their plane (the largest and the median distance, units of the
-  ground truth's extent; the share within 1e-9), plain and with the domain,
-  midpoint as the reference.
-* ``facets``: the CAD test parts at level 1, plain and with the domain, the new vertices on the edges
+  ground truth's extent; the share within 1e-9), both runs, midpoint as the
+  reference.
+* ``facets``: the CAD test parts at level 1, both runs, the new vertices on the edges
   between two facets of a cylinder, cone or hole (neither face on a flat
   face of the part, the faces not coplanar), convex and concave apart: the
   share a model moves to the outside of the bend (along the sum of the two
@@ -51,23 +52,21 @@ the shipped model (:meth:`nmr_lite.nmr.model.NMR.residual`,
   (what rule 4 does on parts no test measured).
 * ``candidates``: mean P2F-PSNR at level 3 on the same shapes of the
   experiments' candidate fixes that change every vertex (the symmetrised
-  filters, eq. 10 with the shortest half-edge), against the plain network
-  (slow: about 1-5 minutes a row).
+  filters, eq. 10 with the shortest half-edge), against the network as
+  published (slow: about 1-5 minutes a row).
 
-Neural subdivision (``ns-fish``) has no eq. 10 and no domain of this kind:
-``shapes`` and ``procedural`` run it as shipped (its flat-half-flap rule,
-``NeuralSubdivision.flattest``) and without that rule.
+Neural subdivision (``ns-fish``) has no eq. 10 and no filter domain:
+``shapes`` and ``procedural`` run it with its one rule (``flat-rings``, its
+flattest half-flap) and as published.
 """
 
 import argparse
-import copy
 import time
 from pathlib import Path
 
 import igl
 import numpy as np
 import torch
-import trimesh
 
 from nmr_lite import refine
 from nmr_lite.evaluation.benchmark import find_pairs
@@ -78,98 +77,26 @@ from nmr_lite.data.cad_parts import (
     solid_pair,
     training_part,
 )
-from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint
+from nmr_lite.checkpoints.format import load_checkpoint
+from nmr_lite.checkpoints.shipped import PRETRAINED
 from nmr_lite.nmr.connectivity import edge_topology
 from nmr_lite.data.pairs import load_pair, pair_files
 from nmr_lite.nmr.descriptor import feature_dim
 from nmr_lite.rules.domain import flatness, half_flap_vectors, ring_widths
-from nmr_lite.mesh.checks import boundary_loops
 from nmr_lite.mesh.io import load_mesh
 from nmr_lite.evaluation.metrics import evaluate
-from nmr_lite.nmr.model import NMR
+from nmr_lite.nmr.model import NMR, RefinementNetwork
 from nmr_lite.rules.cad import edge_faces
+from nmr_lite.rules.layer import with_rules
+from nmr_lite.data.flat_shapes import box, cylinder, flat_shapes, segment_distance
 from nmr_lite.data.shapes import sd_cylinder
-from nmr_lite.nmr.topology import midpoint_subdivide
 
 LEVELS = 3
 ROOT = Path(__file__).resolve().parents[1]
 ASPECTS = (1, 10, 100, 1000, 10000)
 
 # ---------------------------------------------------------------------------
-# shapes
-
-
-def box(length, subdivisions=0):
-    """A box ``length x 1 x 1`` about the origin (trimesh's 12 faces), midpoint-subdivided ``subdivisions`` times."""
-    mesh = trimesh.creation.box(extents=(length, 1.0, 1.0))
-    V, F = np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces)
-    for _ in range(subdivisions):
-        V, F, _ = midpoint_subdivide(V, F)
-    return V, np.asarray(F)
-
-
-FAN_WIDTHS = tuple(np.geomspace(1e-3, 0.3, 12))
-"""The fan's triangles: from 1,000 times longer than wide to about 3 times."""
-
-
-def fan(widths=FAN_WIDTHS):
-    """Triangles from the apex (0, 0, 0) to the line x = 1, of widths ``widths`` (aspect up to 1 / min width)."""
-    y = np.concatenate([[0.0], np.cumsum(widths)])
-    V = np.concatenate([[[0.0, 0, 0]], np.stack([np.ones_like(y), y, np.zeros_like(y)], axis=1)])
-    k = np.arange(1, len(y))
-    return V, np.stack([np.zeros_like(k), k, k + 1], axis=1)
-
-
-def grid(n=6):
-    """A flat unit square of ``n x n`` cells, two triangles each."""
-    x = np.linspace(0, 1, n + 1)
-    X, Y = np.meshgrid(x, x, indexing="ij")
-    V = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
-    i = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
-    a, b, c, d = i[:-1, :-1].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel(), i[:-1, 1:].ravel()
-    return V, np.concatenate([np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)])
-
-
-def pillow(V, F):
-    """A flat open mesh with one convex rim, closed by a fan from the rim's centroid beneath it (zero volume)."""
-    (loop,) = boundary_loops(F)
-    under = np.stack([np.full(len(loop), len(V)), np.roll(loop, -1), loop], axis=1)  # the rim run backwards
-    return np.concatenate([V, V[loop].mean(axis=0, keepdims=True)]), np.concatenate([F, under])
-
-
-def cylinder(segments, radius=1.0, height=2.0):
-    """A capped prism about the z axis; each side quad two triangles, each cap a fan from its rim vertex 0."""
-    t = 2 * np.pi * np.arange(segments) / segments
-    rim = np.stack([radius * np.cos(t), radius * np.sin(t)], axis=1)
-    V = np.concatenate([np.c_[rim, np.full(segments, -height / 2)], np.c_[rim, np.full(segments, height / 2)]])
-    i = np.arange(segments)
-    j = (i + 1) % segments
-    k = np.arange(1, segments - 1)
-    F = np.concatenate([np.stack([i, j, j + segments], 1), np.stack([i, j + segments, i + segments], 1),
-                        np.stack([np.zeros_like(k), k + 1, k], 1),
-                        np.stack([np.full_like(k, segments), k + segments, k + 1 + segments], 1)])
-    return V, F
-
-
-def flat_shapes():
-    """Name -> (V, F, rim loop of the flat mesh, open?)."""
-    out = {}
-    for name, (V, F) in (("fan", fan()), ("grid", grid())):
-        (loop,) = boundary_loops(F)
-        out[f"{name}, open"] = (V, F, loop, True)
-        out[f"{name}, closed"] = (*pillow(V, F), loop, False)
-    return out
-
-
-# ---------------------------------------------------------------------------
 # figures
-
-
-def _segment_distance(P, A, B):
-    """Distance of every point (n, 3) to the nearest of the segments ``A[k] B[k]``."""
-    AB = B - A
-    t = np.clip(np.einsum("nkd,kd->nk", P[:, None] - A[None], AB) / (AB * AB).sum(axis=1), 0, 1)
-    return np.linalg.norm(P[:, None] - (A[None] + t[..., None] * AB[None]), axis=2).min(axis=1)
 
 
 def levels_of(V, F, refined):
@@ -212,7 +139,7 @@ def flat_figures(model, V, F, loop):
     """Per level: largest |z| (the plane is z = 0) and largest in-plane distance of a rim vertex from the coarse rim."""
     steps = levels_of(V, F, run(model, V, F))
     A, B = V[loop] * [1, 1, 0], V[np.roll(loop, -1)] * [1, 1, 0]
-    return [(np.abs(P[:, 2]).max(), _segment_distance(P[rim] * [1, 1, 0], A, B).max())
+    return [(np.abs(P[:, 2]).max(), segment_distance(P[rim] * [1, 1, 0], A, B).max())
             for (P, _, _, _), rim in zip(steps, rim_vertices(loop, steps))]
 
 
@@ -229,7 +156,7 @@ def cylinder_figures(model, segments):
     rows = []
     for (P, n, mid, _), (H, _) in zip(steps, homes):
         new, on_cap = P[n:], np.abs(np.abs(H[n:, 2]) - 1) < 1e-12
-        rim = _segment_distance(H[n:] * [1, 1, 0], V[:segments] * [1, 1, 0], np.roll(V[:segments], -1, 0) * [1, 1, 0])
+        rim = segment_distance(H[n:] * [1, 1, 0], V[:segments] * [1, 1, 0], np.roll(V[:segments], -1, 0) * [1, 1, 0])
         cap, side = on_cap & (rim > 1e-12), ~on_cap
         before, after = np.abs(sd_cylinder(mid, 1.0, 1.0)), np.abs(sd_cylinder(new, 1.0, 1.0))
         rows.append({"cap": np.abs(np.abs(new[cap, 2]) - 1).max(),
@@ -238,14 +165,23 @@ def cylinder_figures(model, segments):
     return rows
 
 
-def without_domain(model):
-    """The same network with its filter domain (or neural subdivision's flat rule) switched off."""
-    plain = copy.deepcopy(model)
-    if isinstance(plain, NMR):
-        plain.domain = None
-    else:
-        plain.flattest = None
-    return plain
+PUBLISHED, RULED = "published", "rules"
+"""The two runs of every model: its network as published (``rules="none"``), and with its rules (``"all"``)."""
+
+
+def as_published(model):
+    """The shipped model's network as published: no rule on top (``rules="none"``)."""
+    return with_rules(model, "none")
+
+
+def is_nmr(model):
+    """Whether ``model`` is an NMR network, bare or with its rules."""
+    return isinstance(getattr(model, "network", model), NMR)
+
+
+def both_runs(model):
+    """``[(label, network)]``: the model as published and with its rules."""
+    return [(PUBLISHED, as_published(model)), (RULED, model)]
 
 
 def part_shapes(models):
@@ -254,7 +190,7 @@ def part_shapes(models):
     print("| model | run | " + " | ".join(f"L = {L:,}" for L in ASPECTS) + " | L = 100, 192 faces |")
     print("|---|---|" + "---:|" * (len(ASPECTS) + 1))
     for name, model in models:
-        for label, net in (("plain", without_domain(model)), ("domain", model)):
+        for label, net in both_runs(model):
             cells = [" / ".join(f"{w:.3g}" for w in box_half_width(net, *box(float(L)))) for L in ASPECTS]
             cells.append(" / ".join(f"{w:.3g}" for w in box_half_width(net, *box(100.0, 2))))
             print(f"| {name} | {label} | " + " | ".join(cells) + " |", flush=True)
@@ -263,7 +199,7 @@ def part_shapes(models):
     print("| model | run | " + " | ".join(shapes) + " |")
     print("|---|---|" + "---|" * len(shapes))
     for name, model in models:
-        for label, net in (("plain", without_domain(model)), ("domain", model)):
+        for label, net in both_runs(model):
             cells = []
             for V, F, loop, is_open in shapes.values():
                 if is_open and not getattr(net, "boundary", False):
@@ -277,7 +213,7 @@ def part_shapes(models):
     print("| model | run | 12 segments | 24 segments |")
     print("|---|---|---|---|")
     for name, model in [("midpoint", "midpoint"), ("loop", "loop"), ("butterfly", "butterfly"), *models]:
-        runs = [("-", model)] if isinstance(model, str) else [("plain", without_domain(model)), ("domain", model)]
+        runs = [("-", model)] if isinstance(model, str) else both_runs(model)
         for label, net in runs:
             cells = []
             for segments in (12, 24):
@@ -292,29 +228,40 @@ def part_shapes(models):
 # inputs and controlled experiments (NMR networks)
 
 
-class Probe:
-    """Replace an NMR copy's residual by ``transform(filter, X, used)``, recording inputs and residuals."""
+class Probe(RefinementNetwork):
+    """An NMR network as published, its residual ``transform(filter, X, used)``, recording inputs and residuals.
+
+    The residual goes in through :meth:`nmr_lite.nmr.model.NMR.new_vertices`'s hook, as the rules layer's does.
+    """
 
     def __init__(self, model, transform=None):
-        self.net = without_domain(model)
+        super().__init__()
+        self.net = as_published(model)
+        self.name = f"probe of {getattr(self.net, 'name', 'NMR')}"
         self.D = feature_dim(self.net.features)
         self.records = []
-        base = transform or (lambda f, X, used: f(X, used))
+        self.transform = transform or (lambda f, X, used: f(X, used))
 
-        def residual(X, spatial=None, used=None):
-            r = base(lambda Xd, u: self.net.filter(Xd, None, u), X, used)
-            self.records.append((X, r, used))
-            return r
+    @property
+    def boundary(self):
+        return self.net.boundary
 
-        self.net.residual = residual
+    def residual(self, X, spatial=None, used=None):
+        r = self.transform(lambda Xd, u: self.net.filter(Xd, None, u), X, used)
+        self.records.append((X, r, used))
+        return r
+
+    def refine_level(self, P, coarse_faces, level, chunk_size=None):
+        midpoints, offsets = self.net.new_vertices(P, self.net.operators(level, P), chunk_size, self.residual)
+        return torch.cat([P, midpoints + offsets]) if len(offsets) else P.clone()
 
     def refine(self, V, F):
         self.records = []
-        return refine(V, F, LEVELS, model=self.net)
+        return refine(V, F, LEVELS, model=self)
 
 
 def training_residuals(model):
-    """Largest |r| of the plain network on the coarse meshes of its training pairs (levels 1-3)."""
+    """Largest |r| of the network as published on the coarse meshes of its training pairs (levels 1-3)."""
     probe = Probe(model)
     largest = 0.0
     for path in pair_files([ROOT / p for p in np.atleast_1d(model.metadata["data"]["train"]["path"])]):
@@ -334,12 +281,12 @@ def part_inputs(models):
               **{k: v[:2] for k, v in flat_shapes().items() if not v[3]},
               "cylinder 12": cylinder(12), "cylinder 24": cylinder(24)}
     for name, model in models:
-        if not isinstance(model, NMR):
+        if not is_nmr(model):
             continue
-        domain, r_train = model.domain, training_residuals(model)
-        bound = torch.tensor(domain.bound, dtype=torch.float64)
-        print(f"\n{name}: training |r| at most {r_train:.3g}, thinnest ring {domain.thinnest:.3g}, "
-              f"flattest {domain.flattest:.2g}\n")
+        domain, r_train = model.settings["domain"], training_residuals(model)  # what the filter rules read
+        bound = torch.tensor(domain["bound"], dtype=torch.float64)
+        print(f"\n{name}: training |r| at most {r_train:.3g}, thinnest ring {domain['thinnest']:.3g}, "
+              f"flattest {domain['flattest']:.2g}\n")
         print("| shape | out | x bound | \\|r\\| | of big r, out | width |")
         print("|---|---|---|---|---|---|")
         probe = Probe(model)
@@ -364,8 +311,8 @@ def part_inputs(models):
                 flat = flatness(X, probe.D) < 1e-12
                 planar.append(r[flat, 2].abs())
         planar = torch.cat(planar)
-        print(f"\nOn {len(planar)} exactly planar inputs (flat shapes, levels 1-3) the plain filter's |r_z| is up to "
-              f"{planar.max().item():.3g} (median {planar.median().item():.2g}); with the domain it is 0.")
+        print(f"\nOn {len(planar)} exactly planar inputs (flat shapes, levels 1-3) the published filter's |r_z| is up "
+              f"to {planar.max().item():.3g} (median {planar.median().item():.2g}); with the rules it is 0.")
 
 
 def _lengths(X, D, used):
@@ -439,19 +386,19 @@ def symmetrised(both):
     return transform
 
 
-def experiment_figures(probe):
-    """Level-3 (worst over levels) figures of one probe on the shapes."""
+def experiment_figures(net):
+    """Level-3 (worst over levels) figures of one network (a probe, or a model with its rules) on the shapes."""
     cells = []
     for L in (100, 10000):
         V, F = box(float(L))
-        cells.append(f"{max(np.abs(P[:, 1:]).max() for P, _ in probe.refine(V, F)):.3g}")
+        cells.append(f"{max(np.abs(P[:, 1:]).max() for P, _ in run(net, V, F)):.3g}")
     for V, F, loop, is_open in flat_shapes().values():
         if is_open:
             continue
-        steps = levels_of(V, F, probe.refine(V, F))
+        steps = levels_of(V, F, run(net, V, F))
         cells.append(f"{max(np.abs(P[:, 2]).max() for P, _, _, _ in steps):.2g}")
     for segments in (12, 24):
-        rows = cylinder_figures(probe.net, segments)
+        rows = cylinder_figures(net, segments)
         cells.append(f"{max(r['cap'] for r in rows):.2g} / {max(r['over'] for r in rows):.2g}")
     return cells
 
@@ -462,23 +409,21 @@ def part_experiments(models):
     print("| model | variant | box 100 | box 10,000 | fan | grid | cylinder 12 | cylinder 24 |")
     print("|---|---|---:|---:|---:|---:|---|---|")
     for name, model in models:
-        if not isinstance(model, NMR):
+        if not is_nmr(model):
             continue
         variants = {
             "eq. 10 as is": None,
             "eq. 10 with the shortest half-edge": scaled(lambda L: L.nan_to_num(np.inf).amin(dim=1)),
             "eq. 10 with the median half-edge": scaled(lambda L: L.nanmedian(dim=1).values),
             "frame and s from the shortest half-edge": reframed,
-            "descriptor clipped to the training bound": clipped(torch.tensor(model.domain.bound, dtype=torch.float64)),
+            "descriptor clipped to the training bound": clipped(torch.tensor(model.settings["domain"]["bound"],
+                                                                             dtype=torch.float64)),
             "symmetrised, tangent-plane mirror": symmetrised(False),
             "symmetrised, both mirrors": symmetrised(True),
         }
         for label, transform in variants.items():
-            probe = Probe(model, transform)
-            print(f"| {name} | {label} | " + " | ".join(experiment_figures(probe)) + " |", flush=True)
-        shipped = Probe(model)
-        shipped.net = model
-        print(f"| {name} | the filter domain (shipped) | " + " | ".join(experiment_figures(shipped)) + " |", flush=True)
+            print(f"| {name} | {label} | " + " | ".join(experiment_figures(Probe(model, transform))) + " |", flush=True)
+        print(f"| {name} | the rules (shipped) | " + " | ".join(experiment_figures(model)) + " |", flush=True)
 
 
 # ---------------------------------------------------------------------------
@@ -487,34 +432,35 @@ def part_experiments(models):
 
 def part_procedural(models, samples):
     print("\n## Procedural test shapes, level 3\n")
-    print("| model | set | meshes that differ | largest vertex difference | mean P2F-PSNR plain | mean P2F-PSNR domain |")
+    print("| model | set | meshes that differ | largest vertex difference | mean P2F-PSNR published | "
+          "mean P2F-PSNR rules |")
     print("|---|---|---:|---:|---:|---:|")
     for name, model in models:
-        plain = without_domain(model)
+        plain = as_published(model)
         for folder in ("test", "test_open"):
             if folder == "test_open" and not getattr(model, "boundary", False):
                 continue
-            differ, largest, scores = 0, 0.0, {"plain": [], "domain": []}
+            differ, largest, scores = 0, 0.0, {PUBLISHED: [], RULED: []}
             for mesh, coarse, gt in find_pairs(ROOT / "data_small" / folder):
                 (V, F), (Vg, Fg) = load_mesh(coarse, validate=False), load_mesh(gt, validate=False)
                 a, b = refine(V, F, LEVELS, model=plain)[-1], refine(V, F, LEVELS, model=model)[-1]
                 d = np.abs(a[0] - b[0]).max() / np.ptp(V, axis=0).max()
                 differ, largest = differ + (d > 0), max(largest, d)
                 psnr_a = evaluate(*a, Vg, Fg, n_samples=samples)["P2F_PSNR"]
-                scores["plain"].append(psnr_a)
-                scores["domain"].append(psnr_a if d == 0 else evaluate(*b, Vg, Fg, n_samples=samples)["P2F_PSNR"])
-            print(f"| {name} | {folder} | {differ} | {largest:.2g} of the extent | {np.mean(scores['plain']):.3f} | "
-                  f"{np.mean(scores['domain']):.3f} |", flush=True)
+                scores[PUBLISHED].append(psnr_a)
+                scores[RULED].append(psnr_a if d == 0 else evaluate(*b, Vg, Fg, n_samples=samples)["P2F_PSNR"])
+            print(f"| {name} | {folder} | {differ} | {largest:.2g} of the extent | {np.mean(scores[PUBLISHED]):.3f} | "
+                  f"{np.mean(scores[RULED]):.3f} |", flush=True)
 
 
 def part_cad(models, samples):
     pairs = [(name, load_mesh(coarse), load_mesh(gt)) for name, coarse, gt in find_pairs(ROOT / "data_small" / "test_cad")]
     print("\n## CAD parts (data_small/test_cad), level 3: P2F-PSNR, and the flat faces' distance from their planes\n")
     print("| model | run | " + " | ".join(name for name, _, _ in pairs) + " | mean | largest vertex difference "
-          "plain - domain | flat faces off their plane: largest, median, share within 1e-9 |")
+          "published - rules | flat faces off their plane: largest, median, share within 1e-9 |")
     print("|---|---|" + "---:|" * (len(pairs) + 2) + "---|")
     for name, model in [("midpoint", "midpoint"), *models]:
-        runs = [("-", model)] if isinstance(model, str) else [("plain", without_domain(model)), ("domain", model)]
+        runs = [("-", model)] if isinstance(model, str) else both_runs(model)
         results, plain_psnr = {}, []
         for label, net in runs:
             kwargs = {"method": net} if isinstance(net, str) else {"model": net}
@@ -522,10 +468,10 @@ def part_cad(models, samples):
         for label, meshes in results.items():
             psnr, off, differ = [], [], 0.0
             for k, ((_, (V, F), (Vg, Fg)), mesh) in enumerate(zip(pairs, meshes)):
-                other = results.get("domain" if label == "plain" else "plain", meshes)[k]
+                other = results.get(RULED if label == PUBLISHED else PUBLISHED, meshes)[k]
                 d = np.abs(mesh[0] - other[0]).max()
                 differ = max(differ, d)
-                same = label == "domain" and d == 0  # the plain run's figure, not sampled again
+                same = label == RULED and d == 0  # the published run's figure, not sampled again
                 psnr.append(plain_psnr[k] if same else evaluate(*mesh, Vg, Fg, n_samples=samples)["P2F_PSNR"])
                 off.append(plane_distances(V, F, *mesh)[np.tile(flat_faces(V, F, Vg, Fg), 4 ** LEVELS)])
             plain_psnr = psnr
@@ -561,7 +507,7 @@ def part_facets(models):
     print("|---|---|---|---|")
     runs = [("midpoint", "-", "midpoint")]
     for name, model in models:
-        runs += [(name, "plain", without_domain(model)), (name, "domain", model)]
+        runs += [(name, label, net) for label, net in both_runs(model)]
     for name, label, model in runs:
         kwargs = {"method": model} if isinstance(model, str) else {"model": model}
         moved, distance = {True: [], False: []}, {True: [], False: []}
@@ -587,7 +533,7 @@ def part_cad_training(models, samples):
     print("| model | " + " | ".join(str(k) for k in range(len(pairs))) + " | mean |")
     print("|---|" + "---:|" * (len(pairs) + 1))
     for name, model in [("midpoint", "midpoint"), *models]:
-        if not isinstance(model, (str, NMR)):
+        if not (isinstance(model, str) or is_nmr(model)):
             continue
         kwargs = {"method": model} if isinstance(model, str) else {"model": model}
         psnr = [evaluate(*refine(Vc, Fc, LEVELS, **kwargs)[-1], Vg, Fg, n_samples=samples)["P2F_PSNR"]
@@ -608,14 +554,14 @@ def part_candidates(models, samples):
     print("\n## Candidates that change every vertex: mean P2F-PSNR at level 3 (per mesh in brackets)\n")
     print("| model | variant | closed (data_small/test) | open (data_small/test_open) |")
     print("|---|---|---|---|")
-    variants = {"plain": None, "symmetrised, tangent-plane mirror": symmetrised(False),
+    variants = {"as published": None, "symmetrised, tangent-plane mirror": symmetrised(False),
                 "symmetrised, both mirrors": symmetrised(True),
                 "eq. 10 with the shortest half-edge": scaled(lambda L: L.nan_to_num(np.inf).amin(dim=1))}
     for name, model in models:
-        if not isinstance(model, NMR):
+        if not is_nmr(model):
             continue
         for label, transform in variants.items():
-            net = Probe(model, transform).net
+            net = Probe(model, transform)
             cells = []
             for folder in ("test", "test_open") if getattr(model, "boundary", False) else ("test",):
                 mean, scores = mean_psnr(net, folder, samples)

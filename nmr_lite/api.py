@@ -20,8 +20,9 @@ import numpy as np
 import torch
 
 from nmr_lite.adaptive.policy import check_where, iter_adaptive
-from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_str
-from nmr_lite.checkpoints.format import DEFAULT_MODEL, load_checkpoint
+from nmr_lite.arguments import ArgumentError, check_device, check_int, check_str
+from nmr_lite.checkpoints.format import load_checkpoint
+from nmr_lite.checkpoints.shipped import DEFAULT_MODEL
 from nmr_lite.mesh.checks import (
     REPAIR_HINT,
     MeshError,

@@ -19,12 +19,9 @@ from nmr_lite.training.ablations import SHORT_SCHEDULE, TABLES, run_ablations
 from nmr_lite.api import iter_refine
 from nmr_lite.arguments import ArgumentError, check_device, check_int, check_path
 from nmr_lite.evaluation.benchmark import run_benchmark
-from nmr_lite.checkpoints.format import (
-    DEFAULT_MODEL,
-    PRETRAINED,
-    CheckpointError,
-    load_checkpoint,
-)
+from nmr_lite.checkpoints.files import CheckpointError
+from nmr_lite.checkpoints.format import load_checkpoint
+from nmr_lite.checkpoints.shipped import DEFAULT_MODEL, PRETRAINED
 from nmr_lite.data.pairs import COARSE_STYLES, PLACEMENTS, make_training_set
 from nmr_lite.data.datasets import DATA_SMALL_SETS, REAL_SETS, SETS, make_data_small, make_real_data
 from nmr_lite.mesh.checks import MeshError, RefinementError

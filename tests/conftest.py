@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from nmr_lite.checkpoints.format import AUTHORS_RELEASE_ENV, authors_release
+from nmr_lite.checkpoints.shipped import AUTHORS_RELEASE_ENV, authors_release
 from nmr_lite.data.pairs import make_pair, save_pair
 from tests.fixtures import MESHES, OPEN, OPEN_PATCHES, write_set
 
@@ -33,7 +33,7 @@ def pytest_collection_modifyitems(items):
 
 @pytest.fixture
 def official():
-    """The folder of the authors' released files (:func:`nmr_lite.checkpoints.format.authors_release`), or skip."""
+    """The folder of the authors' released files (:func:`nmr_lite.checkpoints.shipped.authors_release`), or skip."""
     folder = authors_release()
     if folder is None:
         pytest.skip(f"the authors' released files were not found: set {AUTHORS_RELEASE_ENV} to a folder laid out "

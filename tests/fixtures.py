@@ -180,7 +180,7 @@ def rim_half_edges(F):
     return src[b], dst[b]
 
 
-# ---------------------------------------------------------------- open families and test shapes (nmr_lite.data.open_surfaces)
+# ---------------------------------------------------------------- open families and test shapes (nmr_lite.data.open_families, nmr_lite.data.open_shapes)
 
 OPEN_SHAPE_LOOPS = {"open_fish": 1, "shell": 1, "tube": 2, "heightfield": 1,
                     "bumpy_hemisphere": 1, "terrain": 1, "pinched_cylinder": 2, "cloth": 1, "mask": 3}

@@ -20,7 +20,8 @@ from nmr_lite.adaptive.red_green import output_faces
 from nmr_lite.api import refine
 from nmr_lite.arguments import ArgumentError
 from nmr_lite.baselines.subdivision import SCHEMES, subdivide
-from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint
+from nmr_lite.checkpoints.format import load_checkpoint
+from nmr_lite.checkpoints.shipped import PRETRAINED
 from nmr_lite.mesh.checks import boundary_loops, denormalize, edge_face_incidence, normalize_unit_cube, validate_mesh
 from nmr_lite.mesh.io import load_mesh
 from nmr_lite.nmr.connectivity import edge_topology

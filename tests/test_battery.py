@@ -24,7 +24,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from nmr_lite.api import refine
-from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint
+from nmr_lite.checkpoints.format import load_checkpoint
+from nmr_lite.checkpoints.shipped import PRETRAINED
 from nmr_lite.mesh.io import load_mesh
 from nmr_lite.data.ssp import decimate
 from nmr_lite.baselines.subdivision import SCHEMES, subdivide

@@ -18,7 +18,7 @@ from nmr_lite.evaluation.benchmark import (
     run_benchmark,
     summarize,
 )
-from nmr_lite.checkpoints.format import CheckpointError
+from nmr_lite.checkpoints.files import CheckpointError
 from nmr_lite.cli import main
 from nmr_lite.mesh.io import save_mesh
 from nmr_lite.evaluation.metrics import METRICS, RIM, SHARPNESS

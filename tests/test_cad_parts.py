@@ -31,7 +31,8 @@ from nmr_lite.data.cad_parts import (
     training_part,
 )
 from nmr_lite.data.pairs import load_pair
-from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint
+from nmr_lite.checkpoints.format import load_checkpoint
+from nmr_lite.checkpoints.shipped import PRETRAINED
 from nmr_lite.mesh.checks import validate_mesh
 from nmr_lite.mesh.io import load_mesh
 from nmr_lite.nmr.topology import midpoint_subdivide

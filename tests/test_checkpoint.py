@@ -1,11 +1,23 @@
-"""The authors' released checkpoints, against the outputs of their released script."""
+"""nmr_lite's checkpoint format (``nmr_lite.checkpoints.format``), and the authors' released checkpoints against the
+outputs of their released script."""
 
 import numpy as np
 import pytest
 import torch
 
 from nmr_lite import load_checkpoint, load_mesh, refine
+from nmr_lite.checkpoints.files import CheckpointError, read_checkpoint, save_torch
+from nmr_lite.checkpoints.format import (
+    check_fields,
+    first_line,
+    model_from_checkpoint_dict,
+    rule_settings,
+    save_checkpoint,
+    training_epochs,
+    warm_start,
+)
 from nmr_lite.mesh.checks import normalize_unit_cube
+from nmr_lite.nmr.model import NMR
 from nmr_lite.nmr.topology import subdivision_levels
 
 
@@ -72,3 +84,55 @@ def test_without_the_switch_nothing_matches(official):
     Vr, _ = load_mesh(official / "outputs" / "elephant_thingi10k" / "elephant_subd1.obj", validate=False)
     _, _, scale = normalize_unit_cube(V)
     assert (np.linalg.norm(Vl - Vr, axis=1)[len(V):] / scale < 1e-5).mean() < 0.25
+
+
+def test_a_network_with_rules_is_saved_with_them(tmp_path):
+    shipped = load_checkpoint("nmr-fish")
+    save_checkpoint(tmp_path / "m.pt", shipped, note="copy")
+    saved = read_checkpoint(tmp_path / "m.pt")
+    assert saved["architecture"] == "NMR" and set(saved["rules"]) == set(shipped.settings) == {"domain"}
+    again = load_checkpoint(tmp_path / "m.pt")
+    assert again.metadata == {"note": "copy"} and again.settings == shipped.settings
+    for k, v in shipped.network.state_dict().items():
+        assert torch.equal(again.network.state_dict()[k], v)
+
+
+def test_the_rules_field_wins_over_the_config_and_must_be_a_dict(tmp_path):
+    assert rule_settings({"format": "nmr_lite", "config": {"flattest": 1.0}, "rules": {"flattest": 2.0}}) == {"flattest": 2.0}
+    assert rule_settings({"edge_feature_embedding.x": torch.zeros(1)}) == {}  # the authors' format: no rules
+    ckpt = {"format": "nmr_lite", "architecture": "NMR", "config": NMR().config, "state_dict": NMR().state_dict(),
+            "rules": ["domain"]}
+    save_torch(tmp_path / "m.pt", ckpt)
+    with pytest.raises(CheckpointError, match=r"m.pt: field 'rules' must be a dict, holds list"):
+        load_checkpoint(tmp_path / "m.pt")
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"architecture": "ResNet"}, r"unknown architecture 'ResNet'; nmr_lite knows \['NMR', 'NeuralSubdivision'\]"),
+    ({"config": {"hidden": 7}}, "the weights do not fit the NMR network the checkpoint describes"),
+    ({"config": {1: 2}}, "field 'config' must map setting names"),
+    ({"metadata": [1]}, "field 'metadata' must be a dict, holds list"),
+])
+def test_a_checkpoint_that_describes_no_network_of_its_weights_is_refused(change, message):
+    ckpt = {"format": "nmr_lite", "architecture": "NMR", "config": NMR().config, "state_dict": NMR().state_dict()}
+    with pytest.raises(CheckpointError, match=message):
+        model_from_checkpoint_dict({**ckpt, **change}, "m.pt")
+
+
+def test_a_closed_network_warm_starts_only_its_own_settings():
+    with pytest.raises(ValueError, match="nmr-fish: holds NMR with aggregation='attention', not the aggregation='max'"):
+        warm_start(NMR(aggregation="max"), "nmr-fish")
+
+
+def test_the_epochs_a_trained_checkpoint_records():
+    full = {"epoch": 62, "best_epoch": 62, "epochs_run": 162, "epochs_configured": 500}
+    assert training_epochs(full) == full
+    assert training_epochs({}) == {"epoch": None, "best_epoch": None, "epochs_run": None, "epochs_configured": None}
+
+
+def test_field_checks_take_no_bool_for_an_integer():
+    with pytest.raises(CheckpointError, match="r.pt: field 'n' must be an integer, holds bool"):
+        check_fields("r.pt", {"n": True}, {"n": (int, "an integer")}, "a file")
+    with pytest.raises(CheckpointError, match=r"r.pt: not a file \(missing \['n'\]\)"):
+        check_fields("r.pt", {}, {"n": (int, "an integer")}, "a file")
+    assert first_line(ValueError("a\nb")) == "a" and first_line(ValueError()) == "ValueError"

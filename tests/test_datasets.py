@@ -11,7 +11,7 @@ from nmr_lite.data.pairs import load_pair
 from nmr_lite.data.datasets import OPEN_SETS, STYLE_SETS
 from nmr_lite.mesh.checks import boundary_loops, validate_mesh
 from nmr_lite.mesh.io import load_mesh
-from nmr_lite.data.open_surfaces import OPEN_TEST_SHAPES
+from nmr_lite.data.open_shapes import OPEN_TEST_SHAPES
 from nmr_lite.data.shapes import TEST_SHAPES
 from tests.fixtures import OPEN_SHAPE_LOOPS
 

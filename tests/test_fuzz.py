@@ -22,7 +22,9 @@ import trimesh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from nmr_lite.checkpoints.format import CheckpointError, load_checkpoint, read_checkpoint, read_resume, save_checkpoint
+from nmr_lite.checkpoints.files import CheckpointError, read_checkpoint
+from nmr_lite.checkpoints.format import load_checkpoint, save_checkpoint
+from nmr_lite.checkpoints.resume import read_resume
 from nmr_lite.data.pairs import PAIR_FIELDS, TrainingPair, load_pair, save_pair
 from nmr_lite.mesh.checks import MeshError, validate_mesh
 from nmr_lite.mesh.io import load_mesh, save_mesh

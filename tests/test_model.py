@@ -5,15 +5,11 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from nmr_lite import load_checkpoint, refine
-from nmr_lite.checkpoints.format import (
-    DEFAULT_MODEL,
-    PRETRAINED,
-    CheckpointError,
-    checkpoint_path,
-    model_from_checkpoint_dict,
-    save_checkpoint,
-)
-from nmr_lite.nmr.descriptor import local_frames, meshcnn_features
+from nmr_lite.checkpoints.files import CheckpointError
+from nmr_lite.checkpoints.format import model_from_checkpoint_dict, save_checkpoint
+from nmr_lite.checkpoints.shipped import DEFAULT_MODEL, PRETRAINED, checkpoint_path
+from nmr_lite.nmr.descriptor import local_frames
+from nmr_lite.nmr.meshcnn_features import meshcnn_features
 from nmr_lite.nmr.model import (
     AGGREGATIONS,
     NMR,

@@ -5,7 +5,7 @@
 left out) and collects what its code takes from nmr_lite:
 
 * names imported with ``from nmr_lite.X import a, b`` (or ``from nmr_lite import refine``);
-* attributes of an imported module: ``from nmr_lite import viz`` then ``viz.plot_levels``,
+* attributes of an imported module: ``from nmr_lite.lessons import viz`` then ``viz.plot_levels``,
   ``import nmr_lite`` then ``nmr_lite.refine`` or ``nmr_lite.evaluation.metrics.psnr``.
 
 Each name is resolved, through the package's own re-exports, to the module that defines it
@@ -27,10 +27,13 @@ REGENERATE = "python tests/test_notebook_index.py"
 
 
 def module_file(module, package=PACKAGE):
-    """The source file of ``nmr_lite`` or ``nmr_lite.X``, or None if there is no such module."""
+    """The source file of ``nmr_lite`` or ``nmr_lite.X.Y`` (a subpackage's ``__init__.py``), or None if there is none."""
     parts = module.split(".")
-    path = package.joinpath(*parts[1:]).with_suffix(".py") if len(parts) > 1 else package / "__init__.py"
-    return path if parts[0] == "nmr_lite" and path.is_file() else None
+    if parts[0] != "nmr_lite":
+        return None
+    base = package.joinpath(*parts[1:])
+    candidates = [base.with_suffix(".py"), base / "__init__.py"] if len(parts) > 1 else [package / "__init__.py"]
+    return next((path for path in candidates if path.is_file()), None)
 
 
 def _top_level(tree):
@@ -204,8 +207,9 @@ def _notebook(tmp_path, *sources):
 def test_imports_module_attributes_and_dotted_uses_resolve_to_the_defining_module(tmp_path):
     path = _notebook(tmp_path,
                      "%matplotlib inline\nfrom nmr_lite.mesh.checks import validate_mesh, MeshError\n!ls",
-                     "from nmr_lite import viz, subdivision as schemes\nviz.plot_levels(x).view\nschemes.loop_beta(3)",
-                     "import nmr_lite\nV = nmr_lite.refine(V, F)\nnmr_lite.metrics.psnr(0.1)\nnmr_lite.__version__",
+                     "from nmr_lite.lessons import viz\nfrom nmr_lite.baselines import subdivision as schemes\n"
+                     "viz.plot_levels(x).view\nschemes.loop_beta(3)",
+                     "import nmr_lite\nV = nmr_lite.refine(V, F)\nnmr_lite.evaluation.metrics.psnr(0.1)\nnmr_lite.__version__",
                      "import nmr_lite.nmr.topology as topo\ntopo.Level._fields\nimport numpy as np\nnp.mean(V)")
     assert notebook_uses(path) == {
         "nmr_lite.mesh.checks.validate_mesh", "nmr_lite.mesh.checks.MeshError", "nmr_lite.lessons.viewers.plot_levels",
@@ -214,8 +218,8 @@ def test_imports_module_attributes_and_dotted_uses_resolve_to_the_defining_modul
 
 
 def test_a_name_the_package_lacks_is_an_error_naming_the_notebook(tmp_path):
-    with pytest.raises(LookupError, match=r"nb\.ipynb, cell 1: nmr_lite\.viz has no 'plot_everything'"):
-        notebook_uses(_notebook(tmp_path, "x = 1", "from nmr_lite import viz\nviz.plot_everything()"))
+    with pytest.raises(LookupError, match=r"nb\.ipynb, cell 1: nmr_lite\.lessons\.viz has no 'plot_everything'"):
+        notebook_uses(_notebook(tmp_path, "x = 1", "from nmr_lite.lessons import viz\nviz.plot_everything()"))
     with pytest.raises(SyntaxError, match=r"nb\.ipynb, cell 0 does not parse"):
         notebook_uses(_notebook(tmp_path, "def f(:"))
 

@@ -1,4 +1,4 @@
-"""Open training families and open test shapes (nmr_lite.data.open_surfaces).
+"""Open training families and open test shapes (nmr_lite.data.open_families, nmr_lite.data.open_shapes).
 
 Every member is edge-manifold, consistently oriented and one piece, with its
 designed number of boundary loops, near-equilateral triangles and a rim
@@ -15,7 +15,8 @@ import trimesh
 from nmr_lite.nmr.connectivity import half_edge_twins, half_edges
 from nmr_lite.data.pairs import coarse_mesh, make_pair
 from nmr_lite.data.datasets import OPEN_SETS
-from nmr_lite.data.open_surfaces import OPEN_FAMILIES, OPEN_TEST_SHAPES, open_test_shape
+from nmr_lite.data.open_families import OPEN_FAMILIES
+from nmr_lite.data.open_shapes import OPEN_TEST_SHAPES, open_test_shape
 from nmr_lite.mesh.checks import boundary_loops, triangle_quality, validate_mesh
 from tests.fixtures import OPEN_SHAPE_LOOPS
 

@@ -9,7 +9,7 @@ import trimesh
 from nmr_lite.evaluation.benchmark import find_pairs
 from nmr_lite.cli import main
 from nmr_lite.data.pairs import COARSE_STYLES, load_training_set, make_placed_pairs
-from nmr_lite.data.datasets import _placed_pairs_job, make_real_data
+from nmr_lite.data.datasets import make_real_data
 from nmr_lite.mesh.io import load_mesh, save_mesh
 from nmr_lite.mesh.checks import MeshError
 from nmr_lite.data.real_meshes import (
@@ -174,9 +174,15 @@ def test_a_decimation_that_stops_short_is_refused_before_its_ground_truth_is_map
         with pytest.warns(UserWarning, match="decimation stopped"):
             make_placed_pairs(V, F, 4, levels=1, name="tube", progress=False, max_miss=0.02)
     assert len(make_placed_pairs(V, F, 12, levels=1, progress=False, max_miss=0.02)["surface"].F) == 11  # one below
-    why = _placed_pairs_job((V, F, tmp_path, "tube", 4, 1, 3, ("surface", "quadric")))
-    assert len(why) == 1 and why[0][0] == "tube (seed 3)" and "no pair of this decimation is written" in why[0][1]
-    assert not list(tmp_path.iterdir())
+    folder = tmp_path / "meshes"
+    folder.mkdir()
+    save_mesh(folder / "tube.off", V, F)
+    table = write_table(tmp_path / "split.csv", [("tube.off", "tube", "train", len(F), _boundary_edges(F), "")])
+    counts, skipped = make_real_data(tmp_path / "real", [folder], n_faces=4, pairs=1, levels=1, sets=["real_pairs"],
+                                     split=table, workers=1, seed=3)
+    assert counts == {"real_open_train": 0}
+    assert len(skipped) == 1 and skipped[0][0] == "tube (seed 3)", skipped
+    assert "SSP decimation stopped at 6 faces" in skipped[0][1] and "no pair of this decimation is written" in skipped[0][1]
 
 
 def test_the_installed_corpus_matches_the_split_table():

@@ -27,7 +27,8 @@ import trimesh
 from nmr_lite import cli, refine
 from nmr_lite.evaluation import benchmark
 from nmr_lite.api import iter_refine
-from nmr_lite.checkpoints.format import CheckpointError, load_checkpoint, save_checkpoint
+from nmr_lite.checkpoints.files import CheckpointError
+from nmr_lite.checkpoints.format import load_checkpoint, save_checkpoint
 from nmr_lite.cli import main
 from nmr_lite.data.pairs import load_pair, make_training_set
 from nmr_lite.data.real_meshes import SPLIT_COLUMNS

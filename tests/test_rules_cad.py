@@ -26,6 +26,7 @@ from nmr_lite.rules.cad import (
     FACET,
     FLAT,
     FREE,
+    Cells,
     child_cells,
     edge_faces,
     facet_cells,
@@ -37,6 +38,11 @@ from nmr_lite.rules.cad import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _same_cells(a, b):
+    """Whether two :class:`Cells` hold the same cells in the same order, field by field."""
+    return a._fields == b._fields and all(np.array_equal(x, y) and x.dtype == y.dtype for x, y in zip(a, b))
 
 
 def _partition(piece):
@@ -77,37 +83,44 @@ def test_planar_pieces_and_their_loop_twin_agree_in_any_pose(piece_meshes, name)
 def test_facet_cells_and_their_loop_twin_agree_in_any_pose(piece_meshes, name):
     V, F = piece_meshes[name]
     cells = facet_cells(V, F)
-    assert np.array_equal(cells, facet_cells_explicit(V, F))
+    assert isinstance(cells, Cells) and all(x.dtype == np.int64 and x.shape == cells.q0.shape for x in cells)
+    assert _same_cells(cells, facet_cells_explicit(V, F))
     R = Rotation.random(random_state=2).as_matrix()
-    assert np.array_equal(facet_cells(1e3 * V @ R.T - 1e5, F), cells)  # a thousand times the size, turned, far away
+    assert _same_cells(facet_cells(1e3 * V @ R.T - 1e5, F), cells)  # a thousand times the size, turned, far away
     # the shaft: 66 quads between two rulings, 56 of them sharing a third side with another facet
     expected = {"box": 0, "prism": 12, "plate": 5 * 14, "shaft": 66, "sphere": 0, "blob": 0}[name]
-    assert len(cells) == expected
+    n = len(cells.q0)
+    assert n == expected
     E = edge_topology(F)[0]
-    assert np.array_equal(cells[:, 4:], np.c_[np.arange(len(cells)), np.zeros((len(cells), 2), dtype=int),
-                                              np.ones(len(cells), dtype=int)])
-    for q in cells[:, :4]:  # chords q0 q1, q2 q3 and rulings q1 q2, q3 q0 are edges, and one diagonal is
-        assert np.all(edge_rows(E, len(V), q, np.roll(q, -1)) >= 0)
-        assert (edge_rows(E, len(V), q[[0, 1]], q[[2, 3]]) >= 0).tolist() == [True, False]  # the diagonal: q0 q2
+    assert np.array_equal(cells.strip, np.arange(n)) and np.all(cells.column == 0) and np.all(cells.row == 0)
+    assert np.all(cells.strip_rows == 1)
+    for x, y in ((cells.q0, cells.q1), (cells.q2, cells.q3)):  # the chords
+        assert np.all(edge_rows(E, len(V), x, y) >= 0)
+    for x, y in ((cells.q1, cells.q2), (cells.q3, cells.q0)):  # the rulings
+        assert np.all(edge_rows(E, len(V), x, y) >= 0)
+    assert np.all(edge_rows(E, len(V), cells.q0, cells.q2) >= 0)  # the diagonal is q0 q2, not q1 q3
+    assert not np.any(edge_rows(E, len(V), cells.q1, cells.q3) >= 0)
 
 
 def test_child_cells_split_a_cell_in_four_that_tile_it():
-    cells = np.array([[0, 1, 2, 3, 0, 0, 0, 1]])
+    cells = Cells(*np.array([[0], [1], [2], [3], [0], [0], [0], [1]]))
     F = np.array([[0, 1, 2], [0, 2, 3]])
     level = subdivision_levels(F, 1)[0]
     children = child_cells(cells, level.edges, 4)
-    assert children.shape == (4, 8)
-    assert sorted(map(tuple, children[:, 5:7].tolist())) == [(0, 0), (0, 1), (1, 0), (1, 1)]  # columns, rows
-    assert np.all(children[:, 7] == 2)  # of a strip of two rows
+    assert isinstance(children, Cells) and all(x.shape == (4,) and x.dtype == np.int64 for x in children)
+    assert sorted(zip(children.column.tolist(), children.row.tolist())) == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert np.all(children.strip == 0) and np.all(children.strip_rows == 2)  # of a strip of two rows
     # each child is two of the level's faces, and the four children are all of them
     faces = {tuple(sorted(f)) for f in level.faces.tolist()}
     covered = set()
-    for q in children[:, :4].tolist():
+    for q in zip(*(x.tolist() for x in (children.q0, children.q1, children.q2, children.q3))):
         halves = [tuple(sorted(t)) for t in ((q[0], q[1], q[2]), (q[0], q[2], q[3]), (q[1], q[2], q[3]), (q[0], q[1], q[3]))]
         inside = [t for t in halves if t in faces]
         assert len(inside) == 2
         covered |= set(inside)
     assert covered == faces
+    assert all(len(x) == 0 for x in child_cells(cells, level.edges[[0, 1, 3, 4]], 4))  # side 0-3 not split: none
+    assert _same_cells(child_cells(Cells.empty(), level.edges, 4), Cells.empty())
 
 
 def test_flat_labels_are_the_flat_pieces_and_keep_what_they_inherit(piece_meshes):

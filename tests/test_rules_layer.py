@@ -42,13 +42,15 @@ from scipy.spatial.transform import Rotation
 from nmr_lite.api import refine
 from nmr_lite.arguments import ArgumentError
 from nmr_lite.baselines.neural_subdivision import NeuralSubdivision
-from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint, save_checkpoint, warm_start
+from nmr_lite.checkpoints.format import load_checkpoint, save_checkpoint, warm_start
+from nmr_lite.checkpoints.shipped import PRETRAINED
+from nmr_lite.data.flat_shapes import box, cylinder, fan, flat_shapes, grid, pillow, segment_distance
 from nmr_lite.data.shapes import sd_cylinder
-from nmr_lite.mesh.checks import boundary_loops, denormalize, normalize_unit_cube
+from nmr_lite.mesh.checks import denormalize, normalize_unit_cube
 from nmr_lite.mesh.io import load_mesh
 from nmr_lite.nmr.connectivity import edge_rows, edge_topology
 from nmr_lite.nmr.model import NMR
-from nmr_lite.nmr.topology import midpoint_subdivide, subdivision_levels
+from nmr_lite.nmr.topology import subdivision_levels
 from nmr_lite.rules.cad import CAD_RULES
 from nmr_lite.rules.domain import FILTER_RULES
 from nmr_lite.rules.layer import RULES, RuleState, Ruled, available_rules, select_rules, with_rules
@@ -166,71 +168,6 @@ def test_rules_none_is_the_network_as_published_and_all_the_default(name):
 
 # ---------------------------------------------------------------------------
 # shapes where midpoint subdivision is exact or nearly so (benchmarks/bench_thin.py prints their figures)
-
-
-def box(length, subdivisions=0):
-    """A box ``length x 1 x 1`` about the origin (trimesh's 12 faces), midpoint-subdivided ``subdivisions`` times."""
-    mesh = trimesh.creation.box(extents=(length, 1.0, 1.0))
-    V, F = np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces)
-    for _ in range(subdivisions):
-        V, F, _ = midpoint_subdivide(V, F)
-    return V, np.asarray(F)
-
-
-def fan(widths=tuple(np.geomspace(1e-3, 0.3, 12))):
-    """Triangles from the apex (0, 0, 0) to the line x = 1, of widths ``widths``: from 1,000 times longer than wide."""
-    y = np.concatenate([[0.0], np.cumsum(widths)])
-    V = np.concatenate([[[0.0, 0, 0]], np.stack([np.ones_like(y), y, np.zeros_like(y)], axis=1)])
-    k = np.arange(1, len(y))
-    return V, np.stack([np.zeros_like(k), k, k + 1], axis=1)
-
-
-def grid(n=6):
-    """A flat unit square of ``n x n`` cells, two triangles each."""
-    x = np.linspace(0, 1, n + 1)
-    X, Y = np.meshgrid(x, x, indexing="ij")
-    V = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
-    i = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
-    a, b, c, d = i[:-1, :-1].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel(), i[:-1, 1:].ravel()
-    return V, np.concatenate([np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)])
-
-
-def pillow(V, F):
-    """A flat open mesh with one convex rim, closed by a fan from the rim's centroid beneath it (zero volume)."""
-    (loop,) = boundary_loops(F)
-    under = np.stack([np.full(len(loop), len(V)), np.roll(loop, -1), loop], axis=1)  # the rim run backwards
-    return np.concatenate([V, V[loop].mean(axis=0, keepdims=True)]), np.concatenate([F, under])
-
-
-def cylinder(segments, radius=1.0, height=2.0):
-    """A capped prism about the z axis; each side quad two triangles, each cap a fan from its rim vertex 0."""
-    t = 2 * np.pi * np.arange(segments) / segments
-    rim = np.stack([radius * np.cos(t), radius * np.sin(t)], axis=1)
-    V = np.concatenate([np.c_[rim, np.full(segments, -height / 2)], np.c_[rim, np.full(segments, height / 2)]])
-    i = np.arange(segments)
-    j = (i + 1) % segments
-    k = np.arange(1, segments - 1)
-    F = np.concatenate([np.stack([i, j, j + segments], 1), np.stack([i, j + segments, i + segments], 1),
-                        np.stack([np.zeros_like(k), k + 1, k], 1),
-                        np.stack([np.full_like(k, segments), k + segments, k + 1 + segments], 1)])
-    return V, F
-
-
-def flat_shapes():
-    """Name -> (V, F, rim loop of the flat mesh, open?): the fan and the 6 x 6 grid, open and closed."""
-    out = {}
-    for name, (V, F) in (("fan", fan()), ("grid", grid())):
-        (loop,) = boundary_loops(F)
-        out[f"{name}, open"] = (V, F, loop, True)
-        out[f"{name}, closed"] = (*pillow(V, F), loop, False)
-    return out
-
-
-def segment_distance(P, A, B):
-    """Distance of every point (n, 3) to the nearest of the segments ``A[k] B[k]``."""
-    AB = B - A
-    t = np.clip(np.einsum("nkd,kd->nk", P[:, None] - A[None], AB) / (AB * AB).sum(axis=1), 0, 1)
-    return np.linalg.norm(P[:, None] - (A[None] + t[..., None] * AB[None]), axis=2).min(axis=1)
 
 
 def flat_figures(net, V, F, loop):
@@ -366,24 +303,25 @@ def test_a_cylinders_cells_stay_cells_and_its_rulings_straight_at_every_level(na
     V, F = cylinder(12)
     net = model(name)
     state, faces = net.initial_state(torch.as_tensor(V), F), F
-    assert isinstance(state, RuleState) and len(state.cells) == 12
+    assert isinstance(state, RuleState) and len(state.cells.q0) == 12
     homes = refine(V, F, 3, method="midpoint")
     for l, level in enumerate(subdivision_levels(F, 3), 1):
         q, n = state.cells, len(state.positions)
         with torch.no_grad():
             state = net.refine_level(state, faces, level)
         faces, P = level.faces, state.positions.numpy()
-        chord_a, chord_b, first, second = (n + edge_rows(level.edges, n, q[:, i], q[:, j])
-                                           for i, j in ((0, 1), (2, 3), (0, 2), (1, 3)))
+        chord_a, chord_b, first, second = (n + edge_rows(level.edges, n, x, y)
+                                           for x, y in ((q.q0, q.q1), (q.q2, q.q3), (q.q0, q.q2), (q.q1, q.q3)))
         across = np.maximum(first, second)  # the diagonal's new vertex (the other is n - 1)
         assert np.abs(P[across] - 0.5 * (P[chord_a] + P[chord_b])).max() < 1e-12
         H = homes[l - 1][0]  # where midpoint subdivision puts each vertex: a coarse ruling's stay on it
         on_ruling = np.abs(np.hypot(H[:, 0], H[:, 1]) - 1.0) < 1e-12
         assert np.abs(P[on_ruling] - H[on_ruling]).max() < 1e-12
-        assert len(state.cells) == 12 * 4**l and len(state.flats) == len(faces)
+        assert len(state.cells.q0) == 12 * 4**l and len(state.flats) == len(faces)
         E = edge_topology(faces)[0]
-        for i, j in ((0, 1), (1, 2), (2, 3), (3, 0)):  # every side of every cell is an edge of the level
-            assert np.all(edge_rows(E, len(P), state.cells[:, i], state.cells[:, j]) >= 0)
+        c = state.cells
+        for x, y in ((c.q0, c.q1), (c.q1, c.q2), (c.q2, c.q3), (c.q3, c.q0)):  # every side of every cell: an edge
+            assert np.all(edge_rows(E, len(P), x, y) >= 0)
     assert with_rules(net, FILTER_RULES).initial_state(torch.as_tensor(V), F).cells is None  # no CAD rule, no cells
 
 

@@ -6,13 +6,13 @@ so on those meshes the rules it enables change nothing, bit for bit;
 weights and metadata, and refuses what it cannot record.
 """
 
-import numpy as np
 import pytest
 import torch
 import trimesh
 
 from nmr_lite.baselines.neural_subdivision import NeuralSubdivision
-from nmr_lite.checkpoints.format import CheckpointError, load_checkpoint, read_checkpoint, save_checkpoint
+from nmr_lite.checkpoints.files import CheckpointError, read_checkpoint
+from nmr_lite.checkpoints.format import load_checkpoint, save_checkpoint
 from nmr_lite.data.pairs import TrainingPair, load_pair, save_pair
 from nmr_lite.nmr.model import NMR
 from nmr_lite.rules.domain import FILTER_RULES, PLANAR_TOLERANCE, FilterDomain

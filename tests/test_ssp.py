@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from benchmarks.bench_ssp import (
-    flipped_fractions,  # what the benchmark prints, the fraction per level
-)
 from nmr_lite.data import datasets, ssp
+from nmr_lite.data.shapes import POSES
+from nmr_lite.data.ssp import flipped_fractions  # what benchmarks/bench_ssp.py prints, the share per level
 from nmr_lite.nmr.connectivity import half_edge_twins
 from nmr_lite.data.pairs import (
     coarse_mesh,
@@ -206,11 +205,14 @@ def test_coarse_mesh_and_pose_files(tmp_path):
     Vc, Fc, Vn = coarse_mesh(V, F, 150, seed=2)
     assert len(Fc) == 150 and Vn.min() == 0 and Vn.max() == 1
     assert np.sqrt(igl.point_mesh_squared_distance(Vc, Vn, F)[0].max()) < 1e-6
-    datasets._pose_job((V, F, tmp_path, 150, 2))
-    for name in ("fish_rest", "fish_bend_left", "fish_stretch", "fish_bulge"):
-        Wc, Gc = load_mesh(tmp_path / f"{name}_coarse.ply")
-        Wg, Gg = load_mesh(tmp_path / f"{name}_gt.ply")
-        assert np.array_equal(Gc, Fc) and np.array_equal(Gg, F)
+    counts = datasets.make_data_small(tmp_path, n_faces=150, fine_faces=3000, sets=["poses"], workers=1, seed=2)
+    assert counts == {"poses": 1 + len(POSES)}
+    (_, Fc), (_, Fg) = (load_mesh(tmp_path / "poses" / f"fish_rest_{kind}.ply") for kind in ("coarse", "gt"))
+    assert len(Fc) == 150
+    for name in ("fish_rest", *POSES):
+        Wc, Gc = load_mesh(tmp_path / "poses" / f"{name}_coarse.ply")
+        Wg, Gg = load_mesh(tmp_path / "poses" / f"{name}_gt.ply")
+        assert np.array_equal(Gc, Fc) and np.array_equal(Gg, Fg)  # one coarse fish and one fine fish, posed
         # the coarse mesh was posed with the same map as the fine one: it still lies on it
         assert np.sqrt(igl.point_mesh_squared_distance(Wc, Wg, Gg)[0].max()) < 0.02, name
 

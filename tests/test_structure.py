@@ -17,21 +17,21 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "nmr_lite"
 
 LAYERS = {
-    "lessons.exercises": 0, "nmr.connectivity": 0, "nmr.loss": 0, "rules.domain": 0, "arguments": 0,
+    "lessons.exercises": 0, "nmr.connectivity": 0, "nmr.loss": 0, "nmr.meshcnn_features": 0, "rules.domain": 0, "arguments": 0,
     "mesh.checks": 1, "mesh.files": 1, "nmr.descriptor": 1, "nmr.topology": 1, "rules.cad": 1,
-    "adaptive.red_green": 2, "data.cad_parts": 2, "data.shapes": 2, "data.ssp": 2, "evaluation.metrics": 2, "lessons.exercises_mesh": 2, "lessons.figures": 2, "mesh.io": 2, "nmr.operators": 2, "rules.flat_half_flaps": 2,
-    "adaptive.policy": 3, "data.families": 3, "data.open_surfaces": 3, "data.pairs": 3, "data.real_meshes": 3, "lessons.viewers": 3, "nmr.model": 3,
-    "baselines.neural_subdivision": 4, "baselines.subdivision": 4, "data.batches": 4, "data.datasets": 4, "lessons.explorer": 4,
-    "lessons.exercises_network": 5, "lessons.viz": 5, "rules.layer": 5,
+    "adaptive.red_green": 2, "checkpoints.files": 2, "data.cad_parts": 2, "data.shapes": 2, "data.flat_shapes": 2, "data.ssp": 2, "evaluation.metrics": 2, "lessons.exercises_mesh": 2, "lessons.figures": 2, "mesh.io": 2, "nmr.operators": 2, "rules.flat_half_flaps": 2,
+    "adaptive.policy": 3, "checkpoints.shipped": 3, "data.families": 3, "data.open_surfaces": 3, "data.pairs": 3, "data.real_meshes": 3, "lessons.viewers": 3, "nmr.model": 3,
+    "baselines.neural_subdivision": 4, "baselines.subdivision": 4, "data.batches": 4, "data.open_families": 4, "data.open_shapes": 4, "lessons.explorer": 4,
+    "data.datasets": 5, "lessons.exercises_network": 5, "lessons.viz": 5, "rules.layer": 5,
     "checkpoints.format": 6,
-    "rules.record": 7, "training.config": 7, "api": 7,
+    "checkpoints.resume": 7, "rules.record": 7, "training.config": 7, "api": 7,
     "evaluation.benchmark": 8, "lessons.exercises_refinement": 8, "training.train": 8, "__init__": 8,
     "training.ablations": 9,
     "cli": 10,
 }
 """Every module and its floor: a module may import only modules on lower floors."""
 
-GROUND_FLOOR = ("nmr.connectivity", "nmr.loss", "arguments", "lessons.exercises")
+GROUND_FLOOR = ("nmr.connectivity", "nmr.loss", "nmr.meshcnn_features", "arguments", "lessons.exercises")
 
 MAX_CODE_LINES = 400
 """Lines of code a module may hold (docstrings, comments and blank lines not counted): one job per module."""
@@ -241,7 +241,7 @@ def test_docstrings_do_not_outweigh_the_code():
 
 
 ENVIRONMENT_READ = {
-    "checkpoints.format": {"NMR_LITE_AUTHORS_RELEASE"},  # where the authors' release lies (AUTHORS_RELEASE_ENV)
+    "checkpoints.shipped": {"NMR_LITE_AUTHORS_RELEASE"},  # where the authors' release lies (AUTHORS_RELEASE_ENV)
     "training.train": {"WORLD_SIZE", "LOCAL_RANK"},  # torchrun's
     "cli": {"RANK"},  # torchrun's: only rank 0 prints
 }

@@ -14,7 +14,8 @@ import trimesh
 from nmr_lite import load_checkpoint, save_mesh
 from nmr_lite.training.ablations import run_ablations, variant_config
 from nmr_lite.arguments import ArgumentError
-from nmr_lite.checkpoints.format import CheckpointError, training_epochs
+from nmr_lite.checkpoints.files import CheckpointError
+from nmr_lite.checkpoints.format import training_epochs
 from nmr_lite.cli import main
 from nmr_lite.data.pairs import load_pair, save_pair
 from nmr_lite.mesh.checks import MeshError
@@ -324,7 +325,7 @@ def test_adaptive_copies_train_beside_the_pairs_and_need_a_boundary_network(data
 
 
 def test_warm_start_from_a_closed_model_keeps_its_closed_outputs_and_learns_the_rim(open_pairs, tmp_path, capsys):
-    closed = load_checkpoint("nmr-fish")
+    closed = load_checkpoint("nmr-fish", rules="none")  # the network warm_start copies, without its rules
     model = build_model(TrainConfig(model_kwargs={"boundary": True}, init="nmr-fish"))
     first = model.edge_feature_embedding.mlp.layer_in.weight
     assert first.shape[1] == closed.edge_feature_embedding.mlp.layer_in.weight.shape[1] + 1

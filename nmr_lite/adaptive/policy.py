@@ -1,10 +1,7 @@
 """Where to refine: ``where=`` checked, the marks of every adaptive level, and the levels driven from them.
 
-``where`` is a bool mask of the input's faces, a callable ``(V_l, F_l) -> mask`` (or
-``(V_l, F_l, offsets) -> mask``, :func:`takes_offsets`), or a face budget (an int) spent where
-:func:`dihedral_indicator` is highest. :func:`iter_adaptive` refines level by level: the marks, then
-:func:`nmr_lite.adaptive.red_green.red_green`, then the positions. Why the budget is spent as it is:
-``docs/reference.md``, "Adaptive refinement".
+``where``: a face mask, a callable or a face budget (:func:`~nmr_lite.adaptive.policy.check_where`). Why the
+budget is spent as it is: ``docs/reference.md``, "Adaptive refinement".
 """
 
 import inspect
@@ -17,28 +14,16 @@ from nmr_lite.nmr.connectivity import edge_topology, half_edge_twins
 
 
 def dihedral_indicator(V, F):
-    """The budget's error indicator of every face: ``A_f (sum_e theta_e |e|)^2``.
+    """The budget's error indicator of every face, (nF,) float64: ``A_f (sum_e theta_e |e|)^2``.
 
-    ``A_f`` is the face's area and ``theta_e`` the angle between the normals of the two faces at its
-    edge ``e`` (0 on a boundary). Invariant to rigid motions; a scale ``s`` multiplies it by ``s^4``.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-        Edge-manifold, consistently oriented faces (not checked).
-
-    Returns
-    -------
-    (nF,) float64 array
+    ``A_f`` is the face's area, ``theta_e`` the angle between the normals at its edge ``e`` (0 on a boundary).
+    ``V`` (nV, 3) float, ``F`` (nF, 3) int, edge-manifold and consistently oriented (not checked).
 
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 1]])
     >>> dihedral_indicator(V, [[0, 1, 2], [1, 3, 2]]).round(3).tolist()  # folded along (1, 2)
     [0.913, 1.581]
-    >>> dihedral_indicator(V[:3], [[0, 1, 2]]).tolist()  # one flat triangle
-    [0.0]
     """
     V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
     normal = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
@@ -51,23 +36,10 @@ def dihedral_indicator(V, F):
 
 
 def budget_marks(F, indicator, target, green=None):
-    """Mark the faces of highest indicator, as many as keep :func:`red_green`'s output within ``target`` faces.
+    """The marks (nF,) bool of the faces of highest ``indicator`` (nF,) that keep the output within ``target`` faces.
 
-    The largest ``k`` whose ``k`` highest faces (ties: the lower index first) give at most ``target``
-    faces, found by bisection on :func:`output_faces` (the closure only grows with the marks).
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-    indicator : (nF,) float array
-    target : int
-    green : (nG, 2) int array, optional
-        ``F``'s green pairs, as :func:`red_green` takes them.
-
-    Returns
-    -------
-    (nF,) bool array
-        No face where one mark gives more than ``target`` faces.
+    The largest ``k`` (ties: lower index first) whose :func:`~nmr_lite.adaptive.red_green.output_faces` of ``F``
+    (nF, 3) and its ``green`` pairs is at most ``target``, by bisection; no face if one mark gives more.
 
     Examples
     --------
@@ -83,7 +55,7 @@ def budget_marks(F, indicator, target, green=None):
         out[order[:k]] = True
         return out
 
-    while lo < hi:  # output_faces(marks(lo)) <= target, or lo = 0
+    while lo < hi:  # output_faces(marks(lo)) <= target, or lo = 0; monotone: the closure grows with the marks
         mid = (lo + hi + 1) // 2
         if output_faces(F, marks(mid), green) <= target:
             lo = mid
@@ -93,13 +65,7 @@ def budget_marks(F, indicator, target, green=None):
 
 
 def check_where(where, n_faces):
-    """``where`` checked: None, a boolean mask of the ``n_faces`` input faces, a callable or a face budget.
-
-    :func:`nmr_lite.refine` and :func:`nmr_lite.baselines.subdivision.iter_subdivide` call it before any work.
-
-    Returns
-    -------
-    None, (n_faces,) bool array, callable or int
+    """``where`` checked: None, a callable, a face budget (int) or a (``n_faces``,) bool mask of the input's faces.
 
     Raises
     ------
@@ -110,10 +76,6 @@ def check_where(where, n_faces):
     --------
     >>> check_where(500, 20), check_where([True, False], 2).tolist()
     (500, [True, False])
-    >>> check_where([1, 0], 2)
-    Traceback (most recent call last):
-    ...
-    nmr_lite.arguments.ArgumentError: where must be a face mask of bool, a callable or a face budget (int), got int64 array
     """
     if where is None or callable(where):
         return where
@@ -129,10 +91,9 @@ def check_where(where, n_faces):
 
 
 def level_target(n_faces, budget, level, levels):
-    """The face count a budget aims at after ``level`` of ``levels``, from ``n_faces`` before it (an int).
+    """The face count (int) a ``budget`` aims at after ``level`` of ``levels``, from ``n_faces`` before it.
 
-    The first level: ``min(4 nF, B)``, every face the budget allows. A later level: ``nF (B / nF)^(1 / levels
-    left)``, the same growth factor at every level left, the last to ``B``.
+    Level 1: ``min(4 nF, B)``; later: ``nF (B / nF)^(1 / levels left)``, the same growth at every level left.
 
     Examples
     --------
@@ -145,18 +106,12 @@ def level_target(n_faces, budget, level, levels):
 
 
 def takes_offsets(where):
-    """Whether a ``where`` callable gets a third argument, the predicted offsets (:func:`level_marks`).
-
-    It does if it has three positional parameters without a default, or takes ``*args``; a third
-    parameter with a default (``def marks(V, F, state=state)``) gets nothing, nor does a callable
-    without a signature to read.
+    """Whether a ``where`` callable gets offsets: three positional parameters without a default, or ``*args``.
 
     Examples
     --------
-    >>> takes_offsets(lambda V, F: None), takes_offsets(lambda V, F, offsets: None), takes_offsets(print)
-    (False, True, True)
-    >>> takes_offsets(lambda V, F, counts=None: None)
-    False
+    >>> takes_offsets(lambda V, F: None), takes_offsets(lambda V, F, offsets: None), takes_offsets(lambda V, F, k=0: 0)
+    (False, True, False)
     """
     try:  # the signature is the documented way to ask for offsets: `lambda V, F, offsets: ...` works as it is
         parameters = list(inspect.signature(where).parameters.values())
@@ -168,18 +123,10 @@ def takes_offsets(where):
 
 
 def predicted_offsets(P, F, place, view):
-    """How far one uniform step of ``place`` would move the new vertices of each face of ``F``.
+    """Per face of ``F``, (nF,) float64: the farthest one uniform step of ``place`` moves a new vertex on its edges.
 
-    Parameters
-    ----------
-    P, F, place, view
-        As :func:`iter_adaptive` takes them; ``F`` is refined as it is, green faces included (no pair undone).
-
-    Returns
-    -------
-    (nF,) float64 array
-        For each face, the largest distance of the new vertex on one of its edges from that edge's
-        midpoint, in the coordinates of ``view``, when every face is marked (:func:`red_green`).
+    Distances from the edges' midpoints in ``view``'s coordinates, ``F`` refined as it is (green faces included);
+    ``P``, ``place`` and ``view`` as :func:`~nmr_lite.adaptive.policy.iter_adaptive` takes them.
 
     Examples
     --------
@@ -195,37 +142,15 @@ def predicted_offsets(P, F, place, view):
 
 
 def level_marks(where, V, F, *, origin, green, level, levels, offsets=None):
-    """The marks of one level, (nF,) bool, from a ``where`` that :func:`check_where` let through (not None).
+    """One level's marks, (nF,) bool, from a checked ``where`` (not None) on ``V`` (nV, 3), ``F`` (nF, 3).
 
-    Parameters
-    ----------
-    where : (nF0,) bool array, callable or int
-        A mask of the input's ``nF0`` faces marks the faces lying in marked ones. A callable gets
-        ``(V, F)``, or ``(V, F, offsets)`` if ``offsets`` is given, and returns the mask of ``F``'s faces.
-        A budget ``B`` marks by :func:`dihedral_indicator` (:func:`budget_marks`) to :func:`level_target`.
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    origin : (nF,) int array
-        The input face each face of ``F`` lies in.
-    green : (nG, 2) int array or None
-        ``F``'s green pairs.
-    level, levels : int
-        This level (from 1) and the number of levels.
-    offsets : (nF,) float array, optional
-        :func:`predicted_offsets`, for a callable that takes them (:func:`takes_offsets`).
-
-    Raises
-    ------
-    nmr_lite.arguments.ArgumentError
-        If a callable returns anything but a bool array of shape (nF,).
+    An input mask marks the faces in marked ones (``origin`` (nF,): each face's input face); a callable gets
+    ``(V, F)``, or ``(V, F, offsets)`` if ``offsets`` (nF,) is given; a budget marks by ``budget_marks`` (``green``:
+    ``F``'s pairs). Raises ArgumentError if a callable returns no (nF,) bool mask.
 
     Examples
     --------
-    >>> tet = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
-    >>> mask = np.array([True, False, False, False])
-    >>> level_marks(mask, None, tet, origin=np.arange(4), green=None, level=1, levels=1).tolist()
-    [True, False, False, False]
-    >>> pick = lambda V, F, offsets: offsets > 0.5
+    >>> tet, pick = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]), lambda V, F, offsets: offsets > 0.5
     >>> level_marks(pick, None, tet, origin=None, green=None, level=1, levels=1, offsets=np.arange(4.0)).tolist()
     [False, True, True, True]
     """
@@ -241,30 +166,11 @@ def level_marks(where, V, F, *, origin, green, level, levels, offsets=None):
 
 
 def iter_adaptive(P, F, levels, where, place, view=np.asarray):
-    """Adaptive refinement, level by level: marks (:func:`level_marks`), then :func:`red_green`, then positions.
+    """Adaptive refinement, level by level: yields ``(P_l, AdaptiveLevel)`` for levels 1..``levels``.
 
-    Parameters
-    ----------
-    P : (nV, 3) array or tensor, or a state
-        Coarse positions, or whatever ``place`` takes (a network's state,
-        :meth:`nmr_lite.nmr.model.NMR.initial_state`).
-    F : (nF, 3) int array
-    levels : int
-    where : checked by :func:`check_where` (not None)
-    place : callable
-        ``place(P, F, level) -> P1``: the positions (or state) of the refined mesh (old vertices first).
-    view : callable
-        ``view(P)``: the positions the marks are computed from (``where``'s coordinates).
-
-    Yields
-    ------
-    (P_l, AdaptiveLevel)
-        For levels 1..levels; ``P_l`` as ``place`` returned it.
-
-    Raises
-    ------
-    nmr_lite.arguments.ArgumentError
-        As :func:`level_marks` does, at the level where a callable returns no mask.
+    Each level: marks (:func:`~nmr_lite.adaptive.policy.level_marks`, raising as it does), then
+    :func:`~nmr_lite.adaptive.red_green.red_green`, then ``place(P, F, level) -> P_l``, old vertices first. ``P``:
+    (nV, 3) positions or what ``place`` takes; ``F``: (nF, 3) int; ``view(P)``: the positions to mark by.
 
     Examples
     --------

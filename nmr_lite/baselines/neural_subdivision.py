@@ -1,45 +1,9 @@
 """Neural subdivision (Liu, Kim, Chaudhuri, Aigerman, Jacobson, SIGGRAPH 2020), the baseline NMR compares with.
 
-Every vertex carries a feature vector ``h = (position, latent)`` of width D.
-One refinement level is two half-flap MLPs on the coarse mesh (Liu et al. Sec. 5):
-
-* **vertex step**: every half-flap ``(i, j, k, l)`` of the coarse mesh is put
-  in its own local frame (x along ``i -> j``, z the normalised sum of the two
-  faces' unit normals), an MLP maps it to ``(displacement, latent)``, the displacement is
-  rotated back to world coordinates, and the outputs of a vertex's outgoing
-  half-flaps are averaged onto it: old vertices move and get new latents;
-* **edge step**: the same on the moved mesh with a second MLP, averaged over
-  the two half-flaps of each edge and added to the edge's midpoint: the new
-  vertex ``nV + e`` of :func:`nmr_lite.nmr.topology.midpoint_faces`' topology.
-
-Before the first level an **initialization step** (a third MLP, same scheme)
-turns the input features ``(p, l1)`` into the first ``h`` and moves the input
-vertices. Positions are translated to ``v_i`` and rotated into the frame but
-*not* divided by any length: the network is rigid-motion equivariant and not
-scale equivariant, which is NMR's point against it (paper Sec. 3).
-
-What this module implements, exactly (NMR paper Sec. 5.1.3; ``docs/reference.md``, "Neural subdivision as
-implemented here"):
-
-* input features ``(p, l1)``: ``l1 = p_i - mean_{j in N(i)} p_j``, the uniform
-  Laplacian of :func:`nmr_lite.nmr.descriptor.uniform_laplacian`. This *is* Liu et
-  al.'s "differential coordinate" input (their code averages ``v_i - v_j``
-  over the outgoing half-edges), computed on the input mesh and, as theirs,
-  rotated into each half-flap's frame in the initialization step only;
-* MLPs ``21 - H - H - D`` (initialization) and ``(4D - 3) - H - H - D``
-  (vertex, edge), ReLU, with NMR's ``H = 64`` (Liu et al. used 32) and Liu et
-  al.'s latent width ``D = 32``, of which the first three are the displacement;
-* average pooling onto vertices and edges, as Liu et al.; trained with L2.
-
-This is the method as Liu et al. publish it; the project's flat-half-flap
-rule sits in the rules layer (:mod:`nmr_lite.rules.flat_half_flaps`).
-
-Departures from Liu et al.: this package's vertex and face numbering (the
-same 1-to-4 split as their Loop topology, numbered differently); the level-0 output of the initialization step is not returned, so a
-loss over :meth:`NeuralSubdivision.forward`'s levels 1..L (NMR's eq. 11
-pipeline) supervises it only through later levels. Its per-level state (the
-base class :class:`nmr_lite.nmr.model.RefinementNetwork`) is ``h``, not positions
-alone: a level needs the latent features of the previous one.
+Per-vertex features ``h = (position, latent)``; an initialization step, then per level a vertex step and an edge
+step, each a half-flap MLP averaged onto vertices or edges, with half-flaps rotated into their own frame but not
+scaled (``docs/reference.md``, "Neural subdivision as implemented here"). Its rule lives in
+:mod:`nmr_lite.rules.flat_half_flaps`.
 """
 
 import torch
@@ -51,39 +15,25 @@ from nmr_lite.nmr.model import MLP, RefinementNetwork
 
 
 def rigid_half_flap_input(h, flaps, rotate_features=False):
-    """Half-flap features in the half-flap's own frame, translated and rotated, not scaled.
+    """Half-flaps ``flaps`` ((m, 4) long, ``(i, j, k, l)``) of features ``h`` ((nV, D) float) in their own frames.
 
-    :meth:`NeuralSubdivision.half_flap_step` calls it. Unlike NMR's
-    (:func:`nmr_lite.nmr.descriptor.half_flap_input`), these features keep the
-    mesh's scale.
-
-    Parameters
-    ----------
-    h : (nV, D) float tensor
-        Per vertex: position (columns 0-2), then features.
-    flaps : (m, 4) long tensor
-        Half-flaps ``(i, j, k, l)``.
-    rotate_features : bool
-        Also rotate columns 3-5 into the frame (for vector features such as
-        ``l1``; D must be 6). Latent features are left as they are.
+    Translated to ``v_i`` and rotated, not scaled (unlike :func:`nmr_lite.nmr.descriptor.half_flap_input`);
+    ``rotate_features`` rotates columns 3-5 too (a vector feature such as ``l1``: D = 6), never latents.
 
     Returns
     -------
     X : (m, 4 D - 3) float tensor
         The four vertices' features concatenated, without ``v_i``'s position (always 0).
     R : (m, 3, 3) float tensor
-        Rows are the frame's x, y, z axes: x along ``i -> j``.
+        Rows: the frame's x (along ``i -> j``), y and z axes.
 
     Examples
     --------
-    >>> from nmr_lite.nmr.connectivity import half_flaps
     >>> h = torch.tensor([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> flaps = torch.as_tensor(half_flaps([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]))  # (12, 4)
-    >>> X, R = rigid_half_flap_input(h, flaps)
-    >>> tuple(X.shape), X[0, :3].tolist()  # v_j of half-edge 0 -> 2, one unit along x
-    ((12, 9), [1.0, 0.0, 0.0])
-    >>> bool(torch.allclose(rigid_half_flap_input(2 * h, flaps)[0], 2 * X))  # twice the mesh, twice the input
-    True
+    >>> X, R = rigid_half_flap_input(h, flaps)  # below: v_j of 0 -> 2 one unit along x; twice the mesh, twice X
+    >>> tuple(X.shape), X[0, :3].tolist(), bool(torch.allclose(rigid_half_flap_input(2 * h, flaps)[0], 2 * X))
+    ((12, 9), [1.0, 0.0, 0.0], True)
     """
     R, _ = local_frames(h[:, :3], flaps[:, None])  # one half-flap: its own edge is the "longest"; length unused
     g = h[flaps]  # (m, 4, D)
@@ -93,14 +43,7 @@ def rigid_half_flap_input(h, flaps, rotate_features=False):
 
 
 def mean_pool(values, index, n):
-    """Average the rows of ``values`` (m, D) that share ``index`` (m,) into ``n`` rows.
-
-    Every row of the result needs at least one row of ``values`` (an empty one
-    is 0 / 0, NaN). :class:`NeuralSubdivision`'s steps call it.
-
-    Returns
-    -------
-    (n, D) float tensor
+    """The (n, D) means of the rows of ``values`` ((m, D) float) that share ``index`` ((m,) long); NaN for none.
 
     Examples
     --------
@@ -115,15 +58,12 @@ def mean_pool(values, index, n):
 class NeuralSubdivision(RefinementNetwork):
     """Liu et al.'s subdivision network with the interface of :class:`nmr_lite.nmr.model.NMR`.
 
-    The shipped ``ns-fish`` is one, trained on the fish's pairs as the
-    baseline beside NMR.
-
     Parameters
     ----------
     hidden : int
-        Hidden width H of the three MLPs (64, as NMR trains it; Liu et al. 32).
+        Hidden width H of the three MLPs (Liu et al.: 32).
     latent : int
-        Width D of the per-vertex feature: 3 position + D - 3 latent (32).
+        Width D of ``h``: 3 position + D - 3 latent.
 
     Examples
     --------
@@ -144,25 +84,10 @@ class NeuralSubdivision(RefinementNetwork):
                 nn.init.xavier_normal_(layer.weight)  # as Liu et al. initialise; biases keep PyTorch's default
 
     def half_flap_step(self, mlp, h, flaps, rotate_features=False, chunk_size=None, hook=None):
-        """Run ``mlp`` on every half-flap; return ``(displacement in world coordinates, latent)``.
+        """``mlp`` on every half-flap ``flaps`` of ``h``: (m, D_out), the displacement rotated to world coordinates.
 
-        Parameters
-        ----------
-        mlp : MLP
-        h : (nV, D) float tensor
-        flaps : (m, 4) long tensor
-        rotate_features : bool
-            See :func:`rigid_half_flap_input`.
-        chunk_size : int, optional
-            Half-flaps per MLP call (bounds memory when no gradient is needed).
-        hook : callable, optional
-            ``hook(mlp, X, y, D, rotate_features) -> y``, called on every chunk's
-            inputs ``X`` and outputs ``y``: the way a layer above the network
-            reads or changes what the MLP gives.
-
-        Returns
-        -------
-        (m, D_out) float tensor
+        ``rotate_features`` as :func:`rigid_half_flap_input`; ``chunk_size``: half-flaps per MLP call (bounds
+        memory); ``hook(mlp, X, y, D, rotate_features) -> y`` on every chunk: how a layer above reads or changes it.
         """
         step = chunk_size or len(flaps)
         D = h.shape[1]
@@ -176,48 +101,17 @@ class NeuralSubdivision(RefinementNetwork):
         return torch.cat(out)
 
     def initial_state(self, V, F, chunk_size=None, hook=None):
-        """Initialization step: input features ``(p, l1)`` to the first ``h``, input vertices moved.
-
-        Parameters
-        ----------
-        V : (nV, 3) float tensor
-        F : (nF, 3) int array
-        chunk_size : int, optional
-            Half-flaps per MLP call.
-        hook : callable, optional
-            As :meth:`half_flap_step`.
-
-        Returns
-        -------
-        (nV, D) float tensor
-            Moved positions, then latent features.
-        """
+        """The initialization step: the first ``h`` ((nV, D): moved positions, latent) from ``(p, l1)`` of the input."""
         flaps = torch.as_tensor(half_flaps(F), device=V.device)
         f = vertex_features(V, F, "p+l1")
         y = mean_pool(self.half_flap_step(self.initialization, f, flaps, True, chunk_size, hook), flaps[:, 0], len(V))
         return torch.cat([V + y[:, :3], y[:, 3:]], dim=1)
 
     def refine_level(self, h, F, level=None, chunk_size=None, hook=None):
-        """One level: vertex step on the coarse mesh, then edge step for the new vertices.
+        """One level: ``h`` ((nV, D)) of coarse faces ``F`` to (nV + nE, D), new vertex ``nV + e`` on edge ``e``.
 
-        Parameters
-        ----------
-        h : (nV, D) float tensor
-            Features of the coarse mesh (from :meth:`initial_state` or the previous level).
-        F : (nF, 3) int array
-            Coarse faces.
-        level : nmr_lite.nmr.topology.Level, optional
-            Unused: the edges are recomputed from ``F`` (the same as ``level.edges``).
-        chunk_size : int, optional
-            Half-flaps per MLP call.
-        hook : callable, optional
-            As :meth:`half_flap_step`.
-
-        Returns
-        -------
-        (nV + nE, D) float tensor
-            Features of the midpoint-subdivided mesh: old vertices first, then
-            new vertex ``nV + e`` of edge ``e`` of :func:`nmr_lite.nmr.connectivity.edge_topology`.
+        The vertex step on the coarse mesh, then the edge step on the moved one; ``level`` is unused (the edges of
+        :func:`nmr_lite.nmr.connectivity.edge_topology` of ``F``); ``chunk_size``, ``hook`` as :meth:`half_flap_step`.
         """
         E, FE = edge_topology(F)
         flaps = torch.as_tensor(half_flaps(F), device=h.device)  # half-edge 3 f + c lies on edge FE[f, c]
@@ -233,5 +127,5 @@ class NeuralSubdivision(RefinementNetwork):
         return torch.cat([h, torch.cat([midpoints + y[:, :3], y[:, 3:]], dim=1)])
 
     def positions(self, state):
-        """Columns 0-2 of the per-vertex features ``h``."""
+        """Columns 0-2 of ``h``, the per-level state (not positions alone: a level needs the last one's latents)."""
         return state[:, :3]

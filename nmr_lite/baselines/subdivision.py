@@ -1,29 +1,11 @@
-"""Classic subdivision schemes on the midpoint topology (the baselines of Sec. 5).
+"""Classic subdivision schemes on the midpoint topology, the baselines of Sec. 5: midpoint, Loop, (modified) butterfly.
 
-Every scheme returns the same connectivity as :func:`nmr_lite.nmr.topology.midpoint_subdivide`
-(old vertices first, new vertex ``nV + e`` on edge ``e`` of
-:func:`nmr_lite.nmr.connectivity.edge_topology`, faces from
-:func:`nmr_lite.nmr.topology.midpoint_faces`) and differs only in where it puts the
-vertices. All of them take edge-manifold, consistently oriented meshes, closed or with boundaries
-(``validate_mesh(..., allow_boundary=True)`` checks that before any of this runs), and have boundary
-rules: a boundary edge or vertex is computed from boundary vertices only (Loop's crease rules, the
-four-point rule); ``docs/reference.md``, "Meshes with boundary". On a closed mesh they never fire.
-
-Each scheme beyond midpoint (whose twins live in :mod:`nmr_lite.nmr.topology`)
-exists twice, like the topology update: ``*_subdivide_explicit`` walks
-the mesh with Python loops and dictionaries and reads like the papers;
-``*_subdivide`` does the same with numpy on half-edge arrays, with no Python
-loop over mesh elements. The tests assert that each pair agrees.
-
-Half-edges, twins and one-rings come from the building blocks of :mod:`nmr_lite.nmr.connectivity`.
-What each scheme computes, and how it relates to libigl's and PyMeshLab's
-versions: ``docs/reference.md``, "Baselines".
-
-The examples below use the octahedron (every vertex of valence 4)::
-
-    V = [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
-
-whose first edge is ``(0, 2)``, so new vertex 6 is the one on it.
+Every scheme returns the connectivity of :func:`nmr_lite.nmr.topology.midpoint_subdivide` (old vertices first,
+new vertex ``nV + e`` on edge ``e`` of :func:`nmr_lite.nmr.connectivity.edge_topology`) and differs only in where
+the vertices go. Each takes an edge-manifold, consistently oriented mesh, closed or open, and has boundary rules;
+each beyond midpoint has an ``*_explicit`` twin in Python loops that reads like its paper (``docs/reference.md``,
+"Baselines" and "Meshes with boundary"). The examples use the octahedron, whose first edge ``(0, 2)`` carries new
+vertex 6.
 """
 
 import functools
@@ -45,26 +27,18 @@ from nmr_lite.nmr.topology import midpoint_faces, midpoint_subdivide, midpoint_s
 
 
 def midpoint(V, F):
-    """One level of midpoint subdivision: the topology update alone.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
+    """One level of midpoint subdivision, the topology update alone: the ``"midpoint"`` baseline.
 
     Returns
     -------
     V1 : (nV + nE, 3) array, dtype of ``V``
     F1 : (4 nF, 3) int64 array
 
-    The topology update alone: the ``"midpoint"`` baseline of :data:`SCHEMES`.
-
     Examples
     --------
     >>> V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
     >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
-    >>> V1, F1 = midpoint(V, F)
-    >>> V1.shape, F1.shape, V1[6].tolist()
+    >>> V1, F1 = midpoint(V, F); V1.shape, F1.shape, V1[6].tolist()
     ((18, 3), (32, 3), [0.5, 0.5, 0.0])
     """
     V1, F1, _ = midpoint_subdivide(V, F)
@@ -72,10 +46,9 @@ def midpoint(V, F):
 
 
 def _half_edge_arrays(V, F):
-    """What the vectorized schemes share: float64 ``V``, int64 ``F``, ``edge_topology(F)``; per half-edge
-    its start, end, opposite vertex and twin (-1 on a boundary); per edge ``(a, b)`` its half-edge
-    ``a -> b`` (``b -> a`` on a boundary edge that has only that one); per vertex the boundary vertices
-    before and after it (the twinless half-edges ``before -> v -> after``), -1 for interior vertices."""
+    """What the vectorized schemes share: float64 ``V``, int64 ``F``, ``edge_topology(F)``; per half-edge its start,
+    end, opposite vertex and twin (-1: none); per edge ``(a, b)`` its half-edge ``a -> b`` (else ``b -> a``); per
+    vertex the boundary vertices before and after it (twinless ``before -> v -> after``), -1 inside."""
     V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
     E, FE = edge_topology(F)
     src, dst, opp = half_edges(F)
@@ -125,50 +98,26 @@ def _four_point_explicit(V, opposite, before, after, a, b, *, w):
 
 
 def loop_beta(n, rule="loop"):
-    """Weight of each of the ``n`` neighbours of an old vertex in Loop subdivision.
+    """Loop's weight ``beta`` (float64) of each of the ``n`` (int or int array) neighbours of an old vertex.
 
-    The old vertex moves to ``(1 - n beta) v + beta * sum(neighbours)``.
-
-    Parameters
-    ----------
-    n : int or int array
-        Valence(s).
-    rule : {"loop", "warren"}
-        ``"loop"``: Loop's original (1987) ``beta = (5/8 - (3/8 + cos(2 pi/n)/4)^2) / n``.
-        ``"warren"``: Warren's simplification ``beta = 3/16`` for ``n = 3`` and
-        ``3 / (8 n)`` otherwise; this is what ``igl.loop`` (libigl 2.6) uses. The
-        two agree for ``n = 3`` and ``n = 6`` and differ for every other valence.
-
-    Returns
-    -------
-    float or float64 array
-
-    The weight of the ``"loop"`` baseline (:func:`loop_subdivide`).
+    ``rule="loop"``: Loop's (1987); ``"warren"``: Warren's simplification, as ``igl.loop`` (libigl 2.6). The two
+    agree at ``n = 3`` and ``n = 6``. Raises ValueError for another ``rule``.
 
     Examples
     --------
-    >>> loop_beta(np.array([3, 4, 6])).tolist()
-    [0.1875, 0.12109375, 0.0625]
-    >>> loop_beta(np.array([3, 4, 6]), rule="warren").tolist()  # igl.loop's weights
-    [0.1875, 0.09375, 0.0625]
+    >>> loop_beta(np.array([3, 4, 6])).tolist(), loop_beta(np.array([3, 4, 6]), rule="warren").tolist()
+    ([0.1875, 0.12109375, 0.0625], [0.1875, 0.09375, 0.0625])
     """
     n = np.asarray(n, dtype=np.float64)
     if rule == "loop":
-        return (5 / 8 - (3 / 8 + np.cos(2 * np.pi / n) / 4) ** 2) / n
+        return (5 / 8 - (3 / 8 + np.cos(2 * np.pi / n) / 4) ** 2) / n  # Loop (1987); v -> (1 - n beta) v + beta sum
     if rule == "warren":
-        return np.where(n == 3, 3 / 16, 3 / (8 * n))
+        return np.where(n == 3, 3 / 16, 3 / (8 * n))  # Warren's simplification, igl.loop's
     raise ValueError(f"unknown Loop weight rule {rule!r}; choose 'loop' or 'warren'")
 
 
 def loop_subdivide(V, F, rule="loop"):
-    """One level of Loop subdivision (Loop 1987), vectorized.
-
-    New vertex on edge ``(a, b)`` with opposite vertices ``o0, o1``:
-    ``3/8 (a + b) + 1/8 (o0 + o1)``. Old vertex of valence ``n``:
-    ``(1 - n beta) v + beta sum(neighbours)``, ``beta`` from :func:`loop_beta`.
-    Boundary (crease) rules, the cubic B-spline of the boundary curve: a
-    boundary edge's new vertex is ``1/2 (a + b)``, a boundary vertex moves to
-    ``3/4 v + 1/8 (before + after)``, its two boundary neighbours.
+    """One level of Loop subdivision (Loop 1987), vectorized, with the crease rules on boundaries.
 
     Parameters
     ----------
@@ -182,21 +131,13 @@ def loop_subdivide(V, F, rule="loop"):
     -------
     V1 : (nV + nE, 3) float64 array
     F1 : (4 nF, 3) int64 array
-        Same order as :func:`nmr_lite.nmr.topology.midpoint_subdivide`.
-
-    The ``"loop"`` baseline of :data:`SCHEMES`.
 
     Examples
     --------
     >>> V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
     >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
-    >>> V1, F1 = loop_subdivide(V, F)
-    >>> V1.shape, F1.shape
-    ((18, 3), (32, 3))
-    >>> V1[0].tolist(), V1[6].tolist()  # old vertex (1 - 4 beta) v + beta * 0; edge point 3/8 (a + b)
+    >>> V1, F1 = loop_subdivide(V, F); V1[0].tolist(), V1[6].tolist()  # (1 - 4 beta) v; 3/8 (a + b)
     ([0.515625, 0.0, 0.0], [0.375, 0.375, 0.0])
-    >>> loop_subdivide(V, F, rule="warren")[0][0].tolist()  # Warren's beta = 3/32 at valence 4
-    [0.625, 0.0, 0.0]
     >>> loop_subdivide(V[[0, 2, 4]], [[0, 1, 2]])[0].tolist()[:4]  # one triangle: all boundary
     [[0.75, 0.125, 0.125], [0.125, 0.75, 0.125], [0.125, 0.125, 0.75], [0.5, 0.5, 0.0]]
     """
@@ -216,20 +157,7 @@ def loop_subdivide(V, F, rule="loop"):
 
 
 def loop_subdivide_explicit(V, F, rule="loop"):
-    """Explicit-loop twin of :func:`loop_subdivide` (for teaching).
-
-    It reads like Loop's paper.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    rule : {"loop", "warren"}
-
-    Returns
-    -------
-    V1 : (nV + nE, 3) float64 array
-    F1 : (4 nF, 3) int64 array
+    """Explicit-loop twin of :func:`loop_subdivide`, reading like Loop's paper: the same arguments and result.
 
     Examples
     --------
@@ -264,49 +192,29 @@ def loop_subdivide_explicit(V, F, rule="loop"):
 
 
 def butterfly_subdivide(V, F, w=1 / 16):
-    """One level of butterfly subdivision (Dyn, Levin, Gregory 1990), vectorized.
+    """One level of butterfly subdivision (Dyn, Levin, Gregory 1990), vectorized: old vertices stay.
 
-    Interpolating: old vertices stay. The new vertex on edge ``(a, b)`` uses the
-    8-point "butterfly" stencil on the edge's two faces ``(a, b, o0)`` and
-    ``(b, a, o1)`` and the four "wing" vertices across their other edges::
-
-        1/2 (a + b) + 2w (o0 + o1) - w (wings)
-
-    This is Dyn, Levin and Gregory's parametrisation; their ``w = 1/16`` gives
-    the classic weights ``1/2, 1/8, -1/16``. Zorin et al. write the same family
-    as ``1/2, 1/8 + 2t, -1/16 - t`` with ``t = w - 1/16``, in which the classic
-    stencil is ``t = 0`` (``docs/reference.md``, "Baselines"). The same rule is used at every
-    valence, which is what PyMeshLab's ``meshing_surface_subdivision_butterfly``
-    computes (vcglib ``MidPointButterfly``). Boundary rules: a boundary edge
-    ``x -> y`` uses DLG's four-point rule with the same ``w``,
-    ``(1/2 + w)(x + y) - w (before x + after y)`` (``9/16, -1/16`` at ``w = 1/16``);
-    a wing missing across a boundary edge ``(x, y)`` of face ``(x, y, z)`` is
-    reflected, ``x + y - z``.
+    The 8-point stencil ``1/2 (a + b) + 2w (o0 + o1) - w (wings)`` at every valence, as PyMeshLab's; a boundary
+    edge by DLG's four-point rule with the same ``w``; a wing missing across a boundary edge reflected.
 
     Parameters
     ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-        Edge-manifold, consistently oriented; boundaries allowed.
+    V, F
+        As :func:`loop_subdivide`.
     w : float
-        Tension; ``0`` is midpoint subdivision.
+        Tension: ``1/16`` gives the classic ``1/2, 1/8, -1/16``; ``0`` is midpoint subdivision.
 
     Returns
     -------
-    V1 : (nV + nE, 3) float64 array
-    F1 : (4 nF, 3) int64 array
-
-    The ``"butterfly"`` baseline of :data:`SCHEMES`.
+    V1, F1
+        As :func:`loop_subdivide`.
 
     Examples
     --------
     >>> V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
     >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
-    >>> V1, F1 = butterfly_subdivide(V, F)
-    >>> V1[0].tolist(), V1[6].tolist()  # old vertices stay; 1/2 (a + b) - 1/16 (wings)
+    >>> V1, F1 = butterfly_subdivide(V, F); V1[0].tolist(), V1[6].tolist()  # old vertices stay
     ([1.0, 0.0, 0.0], [0.625, 0.625, 0.0])
-    >>> butterfly_subdivide(V, F, w=0)[0][6].tolist()  # no tension: the midpoint
-    [0.5, 0.5, 0.0]
     >>> butterfly_subdivide(V[[0, 2, 4]], [[0, 1, 2]])[0][3].tolist()  # a triangle: 9/16 (a + b) - 1/8 c
     [0.5625, 0.5625, -0.125]
     """
@@ -319,28 +227,15 @@ def butterfly_subdivide(V, F, w=1 / 16):
 
 
 def _wings(V, opposite, a, b):
-    """The four wing points of interior edge ``(a, b)``, across the other edges of its two faces; one
-    missing across a boundary edge ``(x, y)`` of face ``(x, y, z)`` is reflected, ``x + y - z``."""
+    """The four wing points of interior edge ``(a, b)``, across the other edges of its faces; one missing across a
+    boundary edge ``(x, y)`` of face ``(x, y, z)`` reflected, ``x + y - z``."""
     o0, o1 = opposite[(a, b)], opposite[(b, a)]
     sides = ((b, o0, a), (o0, a, b), (a, o1, b), (o1, b, a))
     return [V[opposite[(y, x)]] if (y, x) in opposite else V[x] + V[y] - V[z] for x, y, z in sides]
 
 
 def butterfly_subdivide_explicit(V, F, w=1 / 16):
-    """Explicit-loop twin of :func:`butterfly_subdivide` (for teaching).
-
-    It reads like Dyn, Levin and Gregory's paper.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    w : float
-
-    Returns
-    -------
-    V1 : (nV + nE, 3) float64 array
-    F1 : (4 nF, 3) int64 array
+    """Explicit-loop twin of :func:`butterfly_subdivide`, reading like DLG's paper: the same arguments and result.
 
     Examples
     --------
@@ -367,29 +262,10 @@ def butterfly_subdivide_explicit(V, F, w=1 / 16):
 
 
 def modified_butterfly_weights(K, j):
-    """Weight of neighbour ``j`` of an extraordinary vertex of valence ``K``.
+    """ZSS96's weight (float64) of neighbour ``j`` of an end of valence ``K != 6`` (int or int arrays, broadcast).
 
-    Zorin, Schroeder and Sweldens (1996): the new vertex on an edge from an
-    end ``v`` of valence ``K != 6`` is ``3/4 v + sum_j s_j v_j``, with ``v_0`` the
-    edge's other end and ``v_1 .. v_{K-1}`` the following neighbours of ``v``
-    around it. ``K = 3``: ``5/12, -1/12, -1/12``; ``K = 4``: ``3/8, 0, -1/8, 0``;
-    ``K >= 5``: ``s_j = (1/4 + cos(2 pi j/K) + 1/2 cos(4 pi j/K)) / K``. The
-    weights are symmetric in ``j <-> K - j``, so the sense of rotation does not
-    matter, and they sum to ``1/4``.
-
-    Parameters
-    ----------
-    K : int or int array
-        Valence(s), at least 3.
-    j : int or int array
-        Neighbour position(s) ``0 .. K-1``, broadcast against ``K``.
-
-    Returns
-    -------
-    float64 array
-
-    The rule of the ``"modified-butterfly"`` baseline
-    (:func:`modified_butterfly_subdivide`) at extraordinary vertices.
+    ``K`` at least 3, ``j`` in ``0 .. K-1``: ``v_0`` the edge's other end, then the following neighbours. The new
+    vertex is ``3/4 v + sum_j s_j v_j``; the weights are symmetric in ``j <-> K - j`` and sum to ``1/4``.
 
     Examples
     --------
@@ -397,65 +273,39 @@ def modified_butterfly_weights(K, j):
     [0.4167, -0.0833, -0.0833]
     >>> modified_butterfly_weights(4, np.arange(4)).tolist()
     [0.375, 0.0, -0.125, 0.0]
-    >>> round(float(modified_butterfly_weights(5, np.arange(5)).sum()), 12)
-    0.25
     """
     K, j = np.broadcast_arrays(np.asarray(K, dtype=np.int64), np.asarray(j, dtype=np.int64))
     angle = 2 * np.pi * j / K
-    general = (1 / 4 + np.cos(angle) + 1 / 2 * np.cos(2 * angle)) / K
-    k3 = np.where(j == 0, 5 / 12, -1 / 12)
-    k4 = np.select([j == 0, j == 2], [3 / 8, -1 / 8], 0.0)
+    general = (1 / 4 + np.cos(angle) + 1 / 2 * np.cos(2 * angle)) / K  # ZSS96, K >= 5
+    k3 = np.where(j == 0, 5 / 12, -1 / 12)  # ZSS96, K = 3: 5/12, -1/12, -1/12
+    k4 = np.select([j == 0, j == 2], [3 / 8, -1 / 8], 0.0)  # ZSS96, K = 4: 3/8, 0, -1/8, 0
     return np.select([K == 3, K == 4], [k3, k4], general)
 
 
 def modified_butterfly_subdivide(V, F, w=0.0):
-    """One level of modified butterfly subdivision (Zorin et al. 1996), vectorized.
+    """One level of modified butterfly subdivision (Zorin, Schroeder, Sweldens 1996), vectorized: old vertices stay.
 
-    Interpolating: old vertices stay. A new vertex on an edge whose ends both
-    have valence 6 uses the regular 10-point stencil ``1/2 - w`` for the ends,
-    ``1/8 + 2w`` for the two opposite vertices, ``-1/16 - w`` for the four wings
-    and ``w`` for the two vertices beyond the ends (the neighbour of each end
-    straight across from the other end); with ``w = 0`` this is the classic
-    8-point butterfly. An edge with one end of valence ``K != 6`` uses that
-    end's ``K``-point rule (:func:`modified_butterfly_weights`); with two such
-    ends, the average of both rules.
-
-    Boundary rules, as OpenMesh's ``ModifiedButterFlyT`` (``docs/reference.md``,
-    "Meshes with boundary"): a boundary edge uses the four-point rule
-    ``9/16, -1/16``; an interior edge with an end on the boundary uses the
-    ``K``-point rule of its other end if that end is interior with ``K != 6``,
-    else the 8-point stencil (``w`` is not applied) with every wing missing
-    across a boundary edge ``(x, y)`` of face ``(x, y, z)`` reflected, ``x + y - z``.
-
-    PyMeshLab's "butterfly" filter is not this scheme: it uses the 8-point
-    stencil at every valence (see :func:`butterfly_subdivide`). The two agree
-    on edges whose ends both have valence 6 (with ``w = 0``).
+    An edge with both ends of valence 6 takes the regular 10-point stencil, an end of valence ``K != 6`` its
+    ``K``-point rule (:func:`modified_butterfly_weights`; two such ends, the average); boundaries as OpenMesh's
+    ``ModifiedButterFlyT``.
 
     Parameters
     ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-        Edge-manifold, consistently oriented; boundaries allowed.
+    V, F
+        As :func:`loop_subdivide`.
     w : float
-        Tension of the regular 10-point stencil.
+        Tension of the 10-point stencil; ``0`` is the classic 8-point butterfly.
 
     Returns
     -------
-    V1 : (nV + nE, 3) float64 array
-    F1 : (4 nF, 3) int64 array
-
-    The ``"modified-butterfly"`` baseline of :data:`SCHEMES`.
+    V1, F1
+        As :func:`loop_subdivide`.
 
     Examples
     --------
-    On a tetrahedron every end has valence 3, so the ``K = 3`` rule replaces
-    the 8-point stencil:
-
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
-    >>> butterfly_subdivide(V, F)[0][4].tolist()  # new vertex on edge (0, 1)
-    [0.5, 0.0, 0.0]
-    >>> modified_butterfly_subdivide(V, F)[0][4].round(4).tolist()
+    >>> modified_butterfly_subdivide(V, F)[0][4].round(4).tolist()  # edge (0, 1) of a tetrahedron: K = 3
     [0.5833, -0.0833, -0.0833]
     """
     V, F, E, FE, src, dst, opp, twin, h, before, after = _half_edge_arrays(V, F)
@@ -499,20 +349,7 @@ def modified_butterfly_subdivide(V, F, w=0.0):
 
 
 def modified_butterfly_subdivide_explicit(V, F, w=0.0):
-    """Explicit-loop twin of :func:`modified_butterfly_subdivide` (for teaching).
-
-    It reads like Zorin, Schroeder and Sweldens' paper.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    w : float
-
-    Returns
-    -------
-    V1 : (nV + nE, 3) float64 array
-    F1 : (4 nF, 3) int64 array
+    """Explicit-loop twin of :func:`modified_butterfly_subdivide`, reading like ZSS96: the same arguments and result.
 
     Examples
     --------
@@ -558,26 +395,11 @@ SCHEMES = {
 
 
 def adaptive_positions(V, F, level, method="midpoint"):
-    """The positions of one adaptive level by a classic scheme: old vertices fixed, new ones by its edge rule.
+    """The positions ((nV + nS, 3) float64) of one adaptive ``level`` of ``(V, F)`` by the scheme ``method``.
 
-    The new vertex on each split edge of ``level`` (:func:`nmr_lite.adaptive.red_green.red_green` of ``F``) is
-    where the scheme puts the new vertex of that edge when it refines ``(V, F)`` uniformly: every split
-    edge is an edge of ``F``, and the rule reads ``F``'s faces around it (the green faces of ``F``
-    included). Old vertices keep their positions, also for Loop, whose uniform rule moves them: next to
-    an unrefined face a moved vertex would move that face too. With every face marked, midpoint gives
-    :func:`midpoint` bit for bit and Loop the edge points of :func:`loop_subdivide`.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    level : nmr_lite.adaptive.red_green.AdaptiveLevel
-    method : str
-        A key of :data:`SCHEMES`.
-
-    Returns
-    -------
-    (nV + nS, 3) float64 array
+    ``level``: :func:`nmr_lite.adaptive.red_green.red_green` of ``F``; ``method``: a key of :data:`SCHEMES`. Old
+    vertices stay; a split edge's new vertex goes where the uniform scheme puts it (``docs/reference.md``,
+    "Adaptive refinement").
 
     Examples
     --------
@@ -603,31 +425,24 @@ def iter_subdivide(V, F, levels, method="midpoint", where=None):
     method : str
         A key of :data:`SCHEMES`.
     where : optional
-        Refine adaptively (:mod:`nmr_lite.adaptive.red_green`): a bool mask of ``F``'s faces, a callable
+        Refine adaptively (positions by :func:`adaptive_positions`): a bool mask of ``F``'s faces, a callable
         ``(V_l, F_l) -> mask`` (or ``(V_l, F_l, offsets) -> mask``, :func:`nmr_lite.adaptive.policy.level_marks`)
-        called at every level, or a face budget (int) for the last level;
-        positions by :func:`adaptive_positions`. None (the default) refines every face.
+        called at every level, or a face budget (int) for the last level. None refines every face.
 
     Yields
     ------
     (V_l, F_l)
         Levels 1..levels, float64 positions and int64 faces.
 
-    :func:`subdivide`, the benchmark's refinement
-    (:func:`nmr_lite.evaluation.benchmark.refine_timed`) and ``nmr-lite refine --method``
-    run it.
-
     Raises
     ------
     ValueError
-        For an unknown ``method`` (when the first level is asked for).
+        For an unknown ``method``, when the first level is asked for.
 
     Examples
     --------
     >>> V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
     >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
-    >>> [Fl.shape for _, Fl in iter_subdivide(V, F, 2, "loop")]
-    [(32, 3), (128, 3)]
     >>> [Fl.shape for _, Fl in iter_subdivide(V, F, 2, "loop", where=60)]  # a budget of 60 faces
     [(32, 3), (56, 3)]
     """
@@ -645,31 +460,13 @@ def iter_subdivide(V, F, levels, method="midpoint", where=None):
 
 
 def subdivide(V, F, levels, method="midpoint", where=None):
-    """Apply a classic scheme ``levels`` times; the list of :func:`iter_subdivide`.
-
-    Midpoint subdivision is the reference every refinement must beat.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    levels : int
-    method : str
-        A key of :data:`SCHEMES`.
-    where : optional
-        As :func:`iter_subdivide`.
-
-    Returns
-    -------
-    list of (V_l, F_l)
-        Levels 1..levels, float64 positions and int64 faces.
+    """The list of :func:`iter_subdivide`'s levels ``(V_l, F_l)``: the same arguments and refusals.
 
     Examples
     --------
     >>> V = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
     >>> F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
-    >>> levels = subdivide(V, F, 2, "modified-butterfly")
-    >>> [(Vl.shape, Fl.shape) for Vl, Fl in levels]
+    >>> [(Vl.shape, Fl.shape) for Vl, Fl in subdivide(V, F, 2, "modified-butterfly")]
     [((18, 3), (32, 3)), ((66, 3), (128, 3))]
     """
     return list(iter_subdivide(V, F, levels, method, where))

@@ -1,11 +1,8 @@
 """Training pairs ready for the network: samples in their unit cube, and batches of several.
 
-:func:`load_samples` reads a folder of pair files (:mod:`nmr_lite.data.pairs`) and
-precomputes what each pair's connectivity decides (its levels' topology and
-sparse maps, :mod:`nmr_lite.nmr.operators`); :func:`adaptive_sample` gives a
-sample an adaptive topology (:mod:`nmr_lite.adaptive.red_green`) with the ground truth of
-the uniform levels; :func:`collate` joins several samples into one disjoint
-union with per-mesh weights, the network's batch.
+:func:`~nmr_lite.data.batches.load_samples` reads pairs and builds their levels' operators once;
+:func:`~nmr_lite.data.batches.adaptive_sample` gives a sample red-green levels; :func:`~nmr_lite.data.batches.collate`
+joins samples into one disjoint union, the network's batch.
 """
 
 from typing import NamedTuple
@@ -22,25 +19,18 @@ from nmr_lite.nmr.operators import join_levels, level_operators
 from nmr_lite.nmr.topology import subdivision_levels
 
 class Sample(NamedTuple):
-    """One training pair ready for the network, in its coarse mesh's unit cube.
-
-    What :func:`load_samples` returns.
+    """One training pair ready for the network, in its coarse mesh's unit cube (``load_samples``).
 
     Attributes
     ----------
     name : str
-    V : (nV0, 3) float32 tensor
-    F : (nF0, 3) int64 array
+    V, F : (nV0, 3) float32 tensor, (nF0, 3) int64 array
     gt : (nV_L, 3) float32 tensor
         Ground truth of level L (earlier levels are its first rows).
     topology : list of LevelOperators
-        ``subdivision_levels(F, L)`` and their sparse maps
-        (:func:`nmr_lite.nmr.operators.level_operators`), built once; an
-        :func:`adaptive_sample` holds red-green levels.
+        Its L levels and their sparse maps (:func:`~nmr_lite.nmr.operators.level_operators`), uniform or red-green.
     known : (nV_L,) bool tensor or None
-        The vertices that have a ground truth (None: all). A vertex of an
-        adaptive sample finer than level L of the uniform hierarchy has none
-        and gets no weight in the loss.
+        The vertices with a ground truth (None: all); the others get no weight in the loss.
 
     Examples
     --------
@@ -59,49 +49,28 @@ class Sample(NamedTuple):
 
 
 ADAPTIVE_MARKS = ("random", "curvature")
-"""How :func:`adaptive_sample` marks a level's faces: at random, or those of highest
-:func:`nmr_lite.adaptive.policy.dihedral_indicator` (on the ground truth), a fraction drawn per level."""
+"""How :func:`~nmr_lite.data.batches.adaptive_sample` marks a level's faces: at random, or those of highest
+:func:`~nmr_lite.adaptive.policy.dihedral_indicator` (on the ground truth), a fraction drawn per level."""
 
 
 def adaptive_sample(sample, marks, seed):
-    """A sample refined adaptively: red-green levels, with the ground truth of the uniform ones.
+    """A :class:`~nmr_lite.data.batches.Sample` refined adaptively: red-green levels, the uniform ones' ground truth.
 
-    Level ``l`` marks a fraction ``U(0.2, 0.8)`` of its faces (``marks``:
-    :data:`ADAPTIVE_MARKS`) and refines them by :func:`nmr_lite.adaptive.red_green.red_green`.
-    Every vertex red-green refinement makes is the midpoint of an edge of the
-    uniform hierarchy (SSP's successive map sends it where the uniform vertex
-    on that edge goes), so its ground truth is that uniform vertex's; a vertex
-    on an edge the L uniform levels never split (a corner child split twice in
-    one level, and what lies on it later) is marked unknown (:attr:`Sample.known`).
-
-    Parameters
-    ----------
-    sample : Sample
-        A uniform sample (:func:`load_samples`).
-    marks : str
-        One of :data:`ADAPTIVE_MARKS`.
-    seed : int
-        Seeds the fractions and random marks.
-
-    Returns
-    -------
-    Sample
-        Named ``"<name>~<marks><seed>"``, on ``sample``'s device.
+    Level ``l`` marks a fraction ``U(0.2, 0.8)`` of its faces (``marks``: of ``ADAPTIVE_MARKS``; ``seed``: int) for
+    :func:`~nmr_lite.adaptive.red_green.red_green`. A new vertex, an edge's midpoint in the uniform hierarchy, gets
+    the uniform vertex's ground truth there; one on an edge no uniform level splits is unknown (``known``).
+    Returns a Sample named ``"<name>~<marks><seed>"``; raises ValueError for unknown ``marks``.
 
     Examples
     --------
-    >>> import trimesh
-    >>> from nmr_lite.nmr.topology import subdivision_levels
-    >>> ico = trimesh.creation.icosphere(1)
+    >>> import trimesh; ico = trimesh.creation.icosphere(1)
     >>> V, F = torch.as_tensor(ico.vertices, dtype=torch.float32), ico.faces
     >>> levels = subdivision_levels(F, 2)
     >>> uniform = Sample("ico", V, F, torch.zeros(levels[1].n_coarse + len(levels[1].edges), 3),
     ...                  [level_operators(lv) for lv in levels])
     >>> a = adaptive_sample(uniform, "random", 0)
-    >>> a.name, len(a.topology), len(a.gt) == len(a.known) == a.topology[-1].subdivide.shape[0]
+    >>> a.name, len(a.topology), len(a.gt) == len(a.known) == a.topology[-1].subdivide.shape[0] < len(uniform.gt)
     ('ico~random0', 2, True)
-    >>> len(a.gt) < len(uniform.gt)  # fewer vertices than uniform level 2
-    True
     """
     if marks not in ADAPTIVE_MARKS:
         raise ValueError(f"marks must be one of {ADAPTIVE_MARKS}, got {marks!r}")
@@ -137,30 +106,21 @@ def adaptive_sample(sample, marks, seed):
 
 
 def load_samples(folder, levels, device="cpu", adaptive=0):
-    """Read a folder of training pairs and precompute everything their connectivity decides.
+    """Read training pairs into their coarse meshes' unit cubes, with their levels' operators built on ``device``.
 
-    Each pair is moved into its coarse mesh's unit cube, as
-    :func:`nmr_lite.refine` moves its input (in float64, then stored as
-    float32), so training sees what inference sees; its levels' topology and
-    sparse maps are built once, on ``device``.
+    Each pair is normalized as :func:`~nmr_lite.api.refine` normalizes its input (float64, stored float32). Returns a
+    list of Sample in ``pair_files`` order, then the adaptive copies, pair by pair.
 
     Parameters
     ----------
     folder : str, Path, or list of them
-        Folders and pair files (:func:`pair_files`).
+        Folders and pair files (:func:`~nmr_lite.data.pairs.pair_files`).
     levels : int
         L; every pair must hold ground truth for at least that many levels.
     device : str or torch.device
     adaptive : int
-        Adaptive copies of every pair (:func:`adaptive_sample`), marks
-        alternating through :data:`ADAPTIVE_MARKS`; copy ``k`` of pair ``i``
-        is seeded ``i * adaptive + k``.
-
-    Returns
-    -------
-    list of Sample
-        In :func:`pair_files` order (sorted by file name within a folder),
-        then the adaptive copies, pair by pair.
+        Adaptive copies of every pair (``adaptive_sample``), marks alternating through ``ADAPTIVE_MARKS``; copy
+        ``k`` of pair ``i`` is seeded ``i * adaptive + k``.
 
     Raises
     ------
@@ -169,15 +129,12 @@ def load_samples(folder, levels, device="cpu", adaptive=0):
 
     Examples
     --------
-    >>> import tempfile, trimesh
-    >>> from nmr_lite.data.pairs import make_training_set
+    >>> import tempfile, trimesh; from nmr_lite.data.pairs import make_training_set
     >>> ico, folder = trimesh.creation.icosphere(1), tempfile.mkdtemp()  # 80 faces, decimated to about 40
     >>> _ = make_training_set((ico.vertices, ico.faces), folder, n_pairs=1, n_faces=40, levels=1, progress=False)
     >>> [s] = load_samples(folder, 1)
-    >>> s.name, s.V.dtype, len(s.topology)
-    ('mesh_000', torch.float32, 1)
-    >>> len(s.gt) == len(s.V) + len(s.topology[0].level.edges)  # level 1: a new vertex per coarse edge
-    True
+    >>> s.name, s.V.dtype, len(s.topology), len(s.gt) == len(s.V) + len(s.topology[0].level.edges)
+    ('mesh_000', torch.float32, 1, True)
     """
     samples = []
     for path in pair_files(folder):
@@ -195,18 +152,15 @@ def load_samples(folder, levels, device="cpu", adaptive=0):
 
 
 class Batch(NamedTuple):
-    """K meshes as one disjoint union, with the weights that make every mesh count once.
-
-    :func:`collate` makes it for :func:`nmr_lite.training.train.train`.
+    """K meshes as one disjoint union, weighted so that every mesh counts once (``collate`` makes it).
 
     Attributes
     ----------
-    V : (sum nV0, 3) float tensor
-    F : (sum nF0, 3) int64 array
+    V, F : (sum nV0, 3) float tensor, (sum nF0, 3) int64 array
     gt : (sum nV_L, 3) float tensor
         Ground truth in the union's vertex order.
     topology : list of LevelOperators
-        The union's refinement topology and sparse maps, level by level.
+        The union's levels and sparse maps.
     weights : list of (sum nV_l,) float tensors
         ``1 / (K nV_l(k))`` for the vertices of mesh k: eq. 11's mean over the batch.
     size : int
@@ -239,23 +193,9 @@ def _mesh_weights(sample, n, K):
 
 
 def collate(samples):
-    """Join samples into one disjoint union (on their device).
+    """The :class:`~nmr_lite.data.batches.Batch` of ``samples`` (a list of Sample, one level count, one device).
 
-    One sample is a batch as it is: its operators were built once. Several
-    are joined by :func:`nmr_lite.nmr.operators.join_levels` (index offsetting)
-    and the union's sparse maps are built for the step (a few milliseconds
-    per mesh). This adds the ground truth in the union's vertex order and
-    eq. 11's per-mesh weights. :func:`nmr_lite.training.train.train` calls it every
-    step.
-
-    Parameters
-    ----------
-    samples : list of Sample
-        All with the same number of levels, on one device.
-
-    Returns
-    -------
-    Batch
+    One sample is a batch as it is; several are joined by :func:`~nmr_lite.nmr.operators.join_levels`, maps anew.
 
     Examples
     --------

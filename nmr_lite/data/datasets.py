@@ -34,7 +34,8 @@ from nmr_lite.data.families import FAMILIES
 from nmr_lite.mesh.checks import MeshError, denormalize, normalize_unit_cube
 from nmr_lite.mesh.files import atomic_write, claim_output_folder
 from nmr_lite.mesh.io import save_mesh
-from nmr_lite.data.open_surfaces import OPEN_FAMILIES, OPEN_TEST_SHAPES
+from nmr_lite.data.open_families import OPEN_FAMILIES
+from nmr_lite.data.open_shapes import OPEN_TEST_SHAPES
 from nmr_lite.data.real_meshes import read_corpus, read_split
 from nmr_lite.data.shapes import POSES, SHAPES, TEST_SHAPES, fish
 
@@ -52,7 +53,7 @@ OPEN_SETS = {
                    ("tube", 1, 1), ("heightfield", 0, 2), ("heightfield", 1, 1)],
     "open_val": [("open_fish", 2, 1), ("tube", 2, 1), ("heightfield", 2, 1)],
 }
-"""Training shapes with boundary: folder -> ``(family, seed, pairs)`` of :data:`nmr_lite.data.open_surfaces.OPEN_FAMILIES`."""
+"""Training shapes with boundary: folder -> ``(family, seed, pairs)`` of :data:`nmr_lite.data.open_families.OPEN_FAMILIES`."""
 
 SETS = {
     "fish": ("fish_fine.ply", "fish_train/*.npz", "fish_val/*.npz"),

@@ -19,7 +19,7 @@ hollow cup or handle (mug), no two plates at a right angle (bracket), no
 tori or knots (pretzel, torus knot), no noise-displaced sphere (rock), no
 ellipsoid creature with ears (blob).
 
-Meshes with boundary are :mod:`nmr_lite.data.open_surfaces`.
+Meshes with boundary are :mod:`nmr_lite.data.open_families`.
 """
 
 

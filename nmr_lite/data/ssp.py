@@ -43,6 +43,7 @@ from tqdm.auto import tqdm
 
 from nmr_lite.nmr.connectivity import edge_topology, half_edge_twins, half_edges
 from nmr_lite.mesh.checks import boundary_loops, triangle_quality, validate_mesh
+from nmr_lite.nmr.topology import subdivision_barycentric
 
 
 class Collapse(NamedTuple):
@@ -329,7 +330,7 @@ class _Mesh:
         return out
 
 
-def _try_collapse(mesh, a, b, position, kind, chain, min_quality, min_normal_dot, min_uv_quality):
+def _try_collapse(mesh, a, b, position, kind, chain, *, min_quality, min_normal_dot, min_uv_quality):
     """Check collapsing ``b`` into ``a`` at ``position`` without changing the mesh.
 
     ``kind`` 0: interior vertices; 1: interior ``b`` onto boundary ``a``; 2: the boundary edge ``a -> b``
@@ -413,7 +414,7 @@ def _apply_collapse(mesh, a, b, position, kept_faces, shared):
     mesh.n_faces -= len(shared)
 
 
-def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0.2,
+def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, *, min_normal_dot=0.2,
              min_uv_quality=0.1, boundary_weight=10.0, progress=True):
     """Decimate a manifold mesh (closed or with boundary) by edge collapses, keeping the SSP map.
 
@@ -536,7 +537,8 @@ def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, min_normal_dot=0
         chain = (pred[a], succ[b]) if kind == 2 else None
         result = None
         if kind < 2 or loop_size[loop_of[a]] > 3:
-            result = _try_collapse(mesh, a, b, position, kind, chain, min_quality, min_normal_dot, min_uv_quality)
+            result = _try_collapse(mesh, a, b, position, kind, chain, min_quality=min_quality,
+                                   min_normal_dot=min_normal_dot, min_uv_quality=min_uv_quality)
         if result is None:
             rejected.add((min(a, b), max(a, b)))
             refused += 1
@@ -656,3 +658,39 @@ def map_to_fine(decimation, face_ids, barycentric):
     """
     T, W = map_to_fine_faces(decimation, face_ids, barycentric)
     return np.einsum("kc,kcd->kd", W, decimation.V_fine[T])
+
+
+def flipped_fractions(pair):
+    """Per level, the share of a pair's ground-truth subfaces whose normal opposes their coarse face's.
+
+    SSP's map is a bijection in the plane of every collapse, so its ground truth should flip no
+    subface against the coarse faces as placed; ``benchmarks/bench_ssp.py`` prints these shares.
+
+    Parameters
+    ----------
+    pair : nmr_lite.data.pairs.TrainingPair
+        Its coarse mesh ``V``, ``F`` and the ground truth ``gt`` of its ``levels`` subdivisions.
+
+    Returns
+    -------
+    list of float
+        For levels 1..``pair.levels``: the share of the level's faces, at their ground-truth
+        positions, whose unit normal has a non-positive dot product with their coarse face's.
+
+    Examples
+    --------
+    >>> from trimesh.creation import icosphere
+    >>> from nmr_lite.data.pairs import make_pair
+    >>> pair = make_pair(icosphere(1).vertices, icosphere(1).faces, 40, levels=2, progress=False)
+    >>> flipped_fractions(pair)
+    [0.0, 0.0]
+    >>> [share > 0.5 for share in flipped_fractions(pair._replace(gt=pair.gt * [1, 1, -1]))]  # mirrored in z
+    [True, True]
+    """
+    def normals(P, F):
+        n = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+    _, _, faces, parents = subdivision_barycentric(pair.F, pair.levels)
+    coarse = normals(pair.V.astype(np.float64), pair.F)
+    return [float(((normals(pair.gt.astype(np.float64), Fl) * coarse[p]).sum(1) <= 0).mean())
+            for Fl, p in zip(faces, parents)]

@@ -1,19 +1,11 @@
 """A Table-2-style benchmark: refine coarse meshes with many methods, score them.
 
-A data folder holds pairs ``NAME_coarse.*`` / ``NAME_gt.*`` (any suffix that
-:func:`nmr_lite.mesh.io.load_mesh` reads). Every coarse mesh is refined once, to the
-highest level asked for, with every method (a classic scheme of
-:data:`nmr_lite.baselines.subdivision.SCHEMES` or an NMR checkpoint), every requested level
-is scored against the ground truth with :func:`nmr_lite.evaluation.metrics.evaluate`, and
-the means over meshes are written as the paper's tables (``HD x1e-2``,
-``CD/P2P/P2F x1e-6``, PSNRs in dB; best in bold), followed by the two
-sharpness figures of :data:`nmr_lite.evaluation.metrics.SHARPNESS` (normal errors in
-degrees near and away from feature edges) and, when some ground truth is open,
-the rim figures of :data:`nmr_lite.evaluation.metrics.RIM` (boundary curve to boundary
-curve), with CSVs and plots. The metrics are defined in ``docs/reference.md``,
+A folder of pairs ``NAME_coarse.*`` / ``NAME_gt.*`` is refined by every method (a classic scheme of
+:data:`~nmr_lite.baselines.subdivision.SCHEMES` or a checkpoint), every level asked for is scored by
+:func:`~nmr_lite.evaluation.metrics.evaluate`, and the means are written as the paper's tables (best in bold),
+with the sharpness figures and, when some ground truth is open, the rim figures; CSVs and plots beside them.
+``nmr-lite eval`` runs :func:`~nmr_lite.evaluation.benchmark.run_benchmark`. The metrics: ``docs/reference.md``,
 "Metrics".
-
-``nmr-lite eval`` runs :func:`run_benchmark`.
 """
 
 import csv
@@ -28,7 +20,8 @@ from tqdm.auto import tqdm
 
 from nmr_lite.api import iter_refine
 from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_path
-from nmr_lite.checkpoints.format import PRETRAINED, load_checkpoint
+from nmr_lite.checkpoints.format import load_checkpoint
+from nmr_lite.checkpoints.shipped import PRETRAINED
 from nmr_lite.rules.layer import with_rules
 from nmr_lite.mesh.checks import validate_mesh
 from nmr_lite.mesh.files import atomic_write, claim_output_folder
@@ -50,33 +43,29 @@ COLUMNS = (  # (metric key, table header, scale, higher is better)
 )
 """The columns of the paper's Table 2, the sharpness and the rim figures, with the scale each is printed at.
 
-A table shows the rim columns only when some of its methods has a rim figure
-(some ground truth is open): a table of closed meshes is the paper's and the
-sharpness columns alone."""
+A table shows the rim columns only when one of its methods has a rim figure (some ground truth is open)."""
 
 clock = time.perf_counter
-"""The clock of :func:`refine_timed`, in seconds (a module attribute a test can replace)."""
+"""The clock of :func:`~nmr_lite.evaluation.benchmark.refine_timed`, in seconds (a test can replace it)."""
 
 FIGURES = (*METRICS, *SHARPNESS, *RIM)
-"""Every key of :func:`nmr_lite.evaluation.metrics.evaluate`: the figures of a row, in column order."""
+"""Every key of :func:`~nmr_lite.evaluation.metrics.evaluate`: the figures of a row, in column order."""
 
 REPORT_FILES = ("per_mesh.csv", "table_L*.md", "table_L*.csv", "p2f_psnr_L*.png", "p2f_psnr_vs_level.png")
-"""What :func:`write_report` writes into its folder (glob patterns): an earlier evaluation, if one is there."""
+"""What :func:`~nmr_lite.evaluation.benchmark.write_report` writes into its folder (glob patterns)."""
 
 
 class Method(NamedTuple):
-    """A refinement method: a classic scheme by name, or a loaded NMR network.
+    """A refinement method: a classic scheme by name, or a loaded network (made by ``resolve_methods``).
 
     Attributes
     ----------
     label : str
         The name in the tables.
     scheme : str or None
-        A key of :data:`nmr_lite.baselines.subdivision.SCHEMES`, or None for a network.
+        A key of :data:`~nmr_lite.baselines.subdivision.SCHEMES`, or None for a network.
     model : torch.nn.Module or None
         A loaded network (NMR or neural subdivision), or None for a scheme.
-
-    Made by :func:`resolve_methods`.
 
     Examples
     --------
@@ -90,34 +79,32 @@ class Method(NamedTuple):
 
 
 class Benchmark(NamedTuple):
-    """What :func:`run_benchmark` returns.
+    """What :func:`~nmr_lite.evaluation.benchmark.run_benchmark` returns.
 
     Attributes
     ----------
     rows : list of dict
-        One per (mesh, method, level): ``mesh, method, level``, the figures of
-        :data:`FIGURES` (unscaled; a sharpness or rim figure may be None) and
-        ``seconds`` (refinement from the coarse mesh to that level).
+        One per (mesh, method, level): ``mesh, method, level``, the ``FIGURES`` (unscaled; a sharpness or rim
+        figure may be None) and ``seconds`` (refinement from the coarse mesh to that level).
     summary : list of dict
         One per (level, method): the means over meshes, ``meshes`` their count.
     tables : dict
-        ``level -> Markdown table`` as printed in the paper.
+        ``level -> Markdown table``.
     files : list of Path
         Everything written.
 
     Examples
     --------
-    >>> import tempfile, trimesh
-    >>> from nmr_lite.mesh.io import save_mesh
+    >>> import tempfile, trimesh; from nmr_lite.mesh.io import save_mesh
     >>> folder = Path(tempfile.mkdtemp())
     >>> for name, detail in (("ball_coarse.obj", 0), ("ball_gt.obj", 2)):  # an icosahedron and a finer sphere
     ...     ico = trimesh.creation.icosphere(detail)
     ...     save_mesh(folder / name, ico.vertices, ico.faces)
     >>> result = run_benchmark(folder, ["midpoint"], [1, 2], folder / "out", n_samples=500, progress=False)
-    >>> [(row["mesh"], row["method"], row["level"]) for row in result.rows]
-    [('ball', 'midpoint', 1), ('ball', 'midpoint', 2)]
-    >>> sorted(result.tables), all(path.is_file() for path in result.files)
-    ([1, 2], True)
+    >>> [(row["mesh"], row["level"]) for row in result.rows], sorted(result.tables)
+    ([('ball', 1), ('ball', 2)], [1, 2])
+    >>> all(path.is_file() for path in result.files)
+    True
     """
 
     rows: list
@@ -127,34 +114,21 @@ class Benchmark(NamedTuple):
 
 
 def find_pairs(data_dir):
-    """The ``(name, coarse_path, gt_path)`` triples of a benchmark folder, by name.
-
-    Parameters
-    ----------
-    data_dir : str or Path
-        A folder with files ``NAME_coarse.EXT`` and ``NAME_gt.EXT``.
-
-    Returns
-    -------
-    list of (str, Path, Path)
+    """The ``(name, coarse, gt)`` triples (str, Path, Path) of a folder's ``NAME_coarse.EXT`` / ``NAME_gt.EXT`` pairs.
 
     Raises
     ------
     FileNotFoundError
-        If the folder is missing or holds no pair, or a coarse mesh has no ground truth.
-
-    :func:`run_benchmark` and ``nmr-lite eval`` read their folder with it.
+        If the folder is missing or holds no pair, a coarse mesh has no ground truth, or a name has two.
 
     Examples
     --------
-    >>> import tempfile, trimesh
-    >>> from nmr_lite.mesh.io import save_mesh
-    >>> folder = Path(tempfile.mkdtemp())
-    >>> for name, detail in (("ball_coarse.obj", 0), ("ball_gt.obj", 3)):  # an icosahedron and a fine sphere
-    ...     ico = trimesh.creation.icosphere(detail)
-    ...     save_mesh(folder / name, ico.vertices, ico.faces)
+    >>> import tempfile, trimesh; from nmr_lite.mesh.io import save_mesh
+    >>> folder, ico = Path(tempfile.mkdtemp()), trimesh.creation.icosphere(0)
+    >>> save_mesh(folder / "ball_coarse.obj", ico.vertices, ico.faces)
+    >>> save_mesh(folder / "ball_gt.ply", ico.vertices, ico.faces)
     >>> [(name, coarse.name, gt.name) for name, coarse, gt in find_pairs(folder)]
-    [('ball', 'ball_coarse.obj', 'ball_gt.obj')]
+    [('ball', 'ball_coarse.obj', 'ball_gt.ply')]
     """
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
@@ -177,28 +151,23 @@ def find_pairs(data_dir):
 
 
 def resolve_methods(methods, device="cpu", rules="all"):
-    """Turn method names and checkpoints into :class:`Method` s, loading networks once.
+    """The :class:`~nmr_lite.evaluation.benchmark.Method` (list) of each name or checkpoint, networks loaded once.
 
     Parameters
     ----------
     methods : list of str or Path
-        Names of :data:`~nmr_lite.baselines.subdivision.SCHEMES`, checkpoint files (labelled
-        by their stem) or names of :data:`~nmr_lite.checkpoints.format.PRETRAINED` models.
+        Names of :data:`~nmr_lite.baselines.subdivision.SCHEMES`, checkpoint files (labelled by their stem) or
+        names of :data:`~nmr_lite.checkpoints.shipped.PRETRAINED` models.
     device : str
     rules : "all", "none", str or list of str
-        The rules on top of every network (:func:`nmr_lite.rules.layer.select_rules`).
-        A network run otherwise than as shipped is labelled so: ``"nmr-open (as
-        published)"`` without its rules, ``"nmr-open (+planar-faces)"`` with some.
-
-    Returns
-    -------
-    list of Method
+        The rules on every network (:func:`~nmr_lite.rules.layer.select_rules`); one run otherwise than as shipped
+        is labelled ``"nmr-open (as published)"`` (none) or ``"nmr-open (+planar-faces)"`` (some).
 
     Raises
     ------
     ValueError
         If no method is given or two share a label.
-    nmr_lite.checkpoints.format.CheckpointError
+    nmr_lite.checkpoints.files.CheckpointError
         For a name that is neither a scheme nor a loadable checkpoint.
 
     Examples
@@ -230,30 +199,16 @@ def resolve_methods(methods, device="cpu", rules="all"):
 
 
 def refine_timed(V, F, method, levels, device="cpu", name="<array>"):
-    """Refine with one method to ``levels``, timing each level from the coarse mesh.
+    """Levels 1..``levels`` of ``V`` (nV, 3) float, ``F`` (nF, 3) int by ``method``, timed: ``(V_l, F_l, seconds)``.
 
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    method : Method
-    levels : int
-    device : str
-        Where a network runs.
-    name : str
-        Where the mesh came from, for error messages.
-
-    Returns
-    -------
-    list of (V_l, F_l, seconds)
-        Levels 1..levels; ``seconds`` is the time from the coarse mesh to that level.
+    ``seconds`` runs from the coarse mesh to that level; ``device`` is where a network runs, ``name`` where the
+    mesh came from (for error messages).
 
     Examples
     --------
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
-    >>> levels = refine_timed(V, F, Method("loop", scheme="loop"), 2)
-    >>> [(Vl.shape, Fl.shape) for Vl, Fl, _ in levels]
+    >>> [(Vl.shape, Fl.shape) for Vl, Fl, _ in refine_timed(V, F, Method("loop", scheme="loop"), 2)]
     [((10, 3), (16, 3)), ((34, 3), (64, 3))]
     """
     if method.scheme is not None:
@@ -267,24 +222,10 @@ def refine_timed(V, F, method, levels, device="cpu", name="<array>"):
 
 
 def summarize(rows):
-    """Means over meshes of every figure, per (level, method), in first-seen order.
+    """The means over meshes of ``rows`` (as ``Benchmark.rows``) per (level, method): a list of dict.
 
-    A figure that is None for some meshes (``NE_feat`` of a ground truth without
-    feature edges, a rim figure of a closed one) is the mean over the others,
-    and None if it is None for all.
-
-    Parameters
-    ----------
-    rows : list of dict
-        As in :attr:`Benchmark.rows`.
-
-    Returns
-    -------
-    list of dict
-        ``level, method, meshes``, the figures of :data:`FIGURES` and ``seconds``.
-
-    :func:`write_report` (through :func:`run_benchmark`) makes the summary
-    with it.
+    In first-seen order: ``level, method, meshes``, the ``FIGURES`` and ``seconds`` of each. A figure
+    None for some meshes (no feature edges, a closed mesh's rim) is the others' mean, None if None for all.
 
     Examples
     --------
@@ -311,24 +252,9 @@ def summarize(rows):
 
 
 def markdown_table(summary, level):
-    """The paper's Table 2 for one level: rows = methods, best of each column in bold.
+    """The paper's Table 2 (str, Markdown) of ``summary`` (``summarize``'s) at ``level``: best of each column in bold.
 
-    A figure that is None (no feature edges in any ground truth) prints ``-``,
-    the same for the rim figures of a method, but the rim columns are left out
-    when no method has one (every ground truth closed).
-
-    Parameters
-    ----------
-    summary : list of dict
-        From :func:`summarize`.
-    level : int
-
-    Returns
-    -------
-    str
-
-    :func:`run_benchmark` and :mod:`nmr_lite.training.ablations` print their tables
-    with it.
+    A None figure prints ``-``; the rim columns are left out when no method has one (every ground truth closed).
 
     Examples
     --------
@@ -345,9 +271,8 @@ def markdown_table(summary, level):
     Level 1, mean over 2 meshes; best in bold.
     <BLANKLINE>
     >>> rows[2] |= {"RIM_mean": 0.002, "RIM_max": 0.01}  # nmr's blob open: the rim columns are shown
-    >>> table = markdown_table(summarize(rows), 1).splitlines()
-    >>> [cell.strip() for cell in table[0].split("|")[-4:-1]], [cell.strip() for cell in table[2].split("|")[-4:-1]]
-    (['RIM mean (x1e-2) ↓', 'RIM max (x1e-2) ↓', 'refine (s)'], ['-', '-', '0.500'])
+    >>> [cell.strip() for cell in markdown_table(summarize(rows), 1).splitlines()[2].split("|")[-4:-1]]
+    ['-', '-', '0.500']
     """
     entries = [s for s in summary if s["level"] == level]
     columns = _shown_columns(entries)
@@ -371,7 +296,7 @@ def markdown_table(summary, level):
 
 
 def _shown_columns(entries):
-    """:data:`COLUMNS` less the rim columns when no entry has a rim figure."""
+    """``COLUMNS`` less the rim columns when no entry has a rim figure."""
     return [c for c in COLUMNS if c[0] not in RIM or any(s[c[0]] is not None for s in entries)]
 
 
@@ -422,33 +347,12 @@ def _level_plot(summary):
 
 
 def write_report(rows, out_dir, overwrite=True):
-    """Write the tables, CSVs and plots of a benchmark.
+    """Write a benchmark's tables, CSVs and plots into ``out_dir`` (created if needed): ``(summary, tables, files)``.
 
-    Files: ``per_mesh.csv`` (every row, unscaled; a None figure is an empty
-    cell), and per level ``L``:
-    ``table_L{L}.md``, ``table_L{L}.csv`` (the table's scaled columns, the
-    rim columns only when some method has a rim figure),
-    ``p2f_psnr_L{L}.png``; with several levels also ``p2f_psnr_vs_level.png``.
-
-    Parameters
-    ----------
-    rows : list of dict
-        As in :attr:`Benchmark.rows`.
-    out_dir : str or Path
-        Created if needed.
-    overwrite : bool
-        Replace files already there (default); with False each name is
-        claimed by exclusive creation (:func:`nmr_lite.mesh.files.atomic_write`),
-        as :func:`run_benchmark` does after it checked the folder.
-
-    Returns
-    -------
-    summary : list of dict
-    tables : dict
-        ``level -> Markdown``.
-    files : list of Path
-
-    :func:`run_benchmark` writes its report with it.
+    ``per_mesh.csv`` (``rows``, as :attr:`~nmr_lite.evaluation.benchmark.Benchmark.rows`, unscaled; None an
+    empty cell), per level ``table_L{L}.md``, ``table_L{L}.csv`` (scaled) and ``p2f_psnr_L{L}.png``, with
+    several levels ``p2f_psnr_vs_level.png``. ``overwrite=False`` claims each name by exclusive creation
+    (:func:`~nmr_lite.mesh.files.atomic_write`): an existing file is an error. ``tables``: ``level -> Markdown``.
 
     Examples
     --------
@@ -456,8 +360,7 @@ def write_report(rows, out_dir, overwrite=True):
     >>> def row(mesh, method, p2f_psnr):  # a row as run_benchmark makes them (other metrics 0; closed: no rim)
     ...     return {"mesh": mesh, "method": method, "level": 1, **dict.fromkeys(FIGURES, 0.0),
     ...             **dict.fromkeys(RIM), "P2F_PSNR": p2f_psnr, "seconds": 0.5}
-    >>> rows = [row("blob", "loop", 46.0), row("gear", "loop", 44.0), row("blob", "nmr", 56.0), row("gear", "nmr", 50.0)]
-    >>> summary, tables, files = write_report(rows, Path(tempfile.mkdtemp()))
+    >>> summary, tables, files = write_report([row("blob", "loop", 46.0), row("blob", "nmr", 56.0)], tempfile.mkdtemp())
     >>> [f.name for f in files]
     ['per_mesh.csv', 'table_L1.md', 'table_L1.csv', 'p2f_psnr_L1.png']
     """
@@ -486,72 +389,52 @@ def write_report(rows, out_dir, overwrite=True):
 
 def run_benchmark(data_dir, methods, levels, out_dir, *, n_samples=100_000, device="cpu", seed=0, progress=True,
                   overwrite=False, rules="all"):
-    """Refine every coarse mesh of a folder with every method and score every level.
+    """Refine every coarse mesh of a folder with every method and score every level: a ``Benchmark``.
 
-    Each mesh is refined once per method, to ``max(levels)``; every level in
-    ``levels`` is scored against the mesh's ground truth with
-    :func:`nmr_lite.evaluation.metrics.evaluate`. Results go to ``out_dir`` (:func:`write_report`),
-    which must not hold an earlier report unless ``overwrite`` is given.
-    Coarse meshes may be open (boundaries allowed): the classic schemes refine
-    them with their boundary rules, a network without boundary support
-    refuses them, and the tables gain the rim figures.
+    Each mesh is refined once per method, to ``max(levels)``, and every level in ``levels`` scored against its
+    ground truth by :func:`~nmr_lite.evaluation.metrics.evaluate`; the report goes to ``out_dir``
+    (:func:`~nmr_lite.evaluation.benchmark.write_report`). Coarse meshes may be open: the classic schemes refine
+    them with their boundary rules, a network without boundary support refuses them.
 
     Parameters
     ----------
     data_dir : str or Path
-        Folder of ``NAME_coarse.*`` / ``NAME_gt.*`` pairs (:func:`find_pairs`).
+        A folder of ``NAME_coarse.*`` / ``NAME_gt.*`` pairs (:func:`~nmr_lite.evaluation.benchmark.find_pairs`).
     methods : str or Path, or list of them
-        Scheme names, checkpoint files, or shipped model names (:func:`resolve_methods`).
+        Scheme names, checkpoint files or shipped model names (``resolve_methods``).
     levels : int or list of int
-        Levels to score, each an integer of at least 1.
+        The levels to score, each at least 1.
     out_dir : str or Path
-        The report's folder (:func:`write_report`).
-    n_samples : int
-        Surface samples per mesh for the metrics.
-    device : str
-        Where NMR networks run (the metrics run on the CPU).
-    seed : int
-        Sampling seed of :func:`~nmr_lite.evaluation.metrics.evaluate`.
-    progress : bool
-        Show a tqdm bar over meshes.
-    overwrite : bool
-        Replace an earlier report in ``out_dir`` (:data:`REPORT_FILES`);
-        without it an earlier report is an error, raised before any work.
-    rules : "all", "none", str or list of str
-        The rules on top of every network, as :func:`resolve_methods`.
-
-    Returns
-    -------
-    Benchmark
+    n_samples, seed : int, keyword-only
+        Surface samples per mesh for the metrics, and their seed.
+    device : str, keyword-only
+        Where networks run (the metrics run on the CPU).
+    progress, overwrite : bool, keyword-only
+        A tqdm bar over meshes; replace an earlier report in ``out_dir`` (``REPORT_FILES``).
+    rules : "all", "none", str or list of str, keyword-only
+        The rules on every network, as ``resolve_methods`` takes them.
 
     Raises
     ------
     nmr_lite.arguments.ArgumentError
-        For an argument of the wrong type or out of range (a level of 2.5,
-        ``device="cuda"`` without a GPU for a network).
+        For an argument of the wrong type or out of range (a level of 2.5, ``device="cuda"`` without a GPU).
     ValueError
         If ``out_dir`` holds an earlier report and ``overwrite`` is False.
     FileNotFoundError, MeshError, CheckpointError
-        For a folder without pairs, or a mesh or a checkpoint that cannot be
-        used. Every file is read and every argument checked before any mesh is
-        refined.
-
-    ``nmr-lite eval`` is this function.
+        For a folder without pairs, or a mesh or checkpoint that cannot be used. All are raised before any mesh
+        is refined: every file is read and every argument checked first.
 
     Examples
     --------
-    >>> import tempfile, trimesh
-    >>> from nmr_lite.mesh.io import save_mesh
+    >>> import tempfile, trimesh; from nmr_lite.mesh.io import save_mesh
     >>> folder = Path(tempfile.mkdtemp())
     >>> for name, detail in (("ball_coarse.obj", 0), ("ball_gt.obj", 3)):  # an icosahedron and a fine sphere
     ...     ico = trimesh.creation.icosphere(detail)
     ...     save_mesh(folder / name, ico.vertices, ico.faces)
     >>> result = run_benchmark(folder, ["midpoint", "loop"], [1], folder / "out", n_samples=2000, progress=False)
-    >>> [(s["method"], s["level"], s["meshes"]) for s in result.summary]
-    [('midpoint', 1, 1), ('loop', 1, 1)]
     >>> psnr = {s["method"]: s["P2F_PSNR"] for s in result.summary}
-    >>> psnr["midpoint"] > psnr["loop"]  # Loop shrinks the coarse icosahedron
-    True
+    >>> sorted(psnr), psnr["midpoint"] > psnr["loop"]  # Loop shrinks the coarse icosahedron
+    (['loop', 'midpoint'], True)
     """
     given = list(levels) if isinstance(levels, (list, tuple, np.ndarray)) else [levels]
     levels = sorted({check_int("levels", level, minimum=1) for level in given})

@@ -4,7 +4,6 @@ Each is an :func:`nmr_lite.lessons.exercises.exercise`, compared with :mod:`nmr_
 :mod:`nmr_lite.evaluation.metrics`, :func:`nmr_lite.api.refine` and :mod:`nmr_lite.adaptive.red_green`.
 """
 
-import copy
 import tempfile
 
 import numpy as np
@@ -155,8 +154,8 @@ def check_sharpness(sharpness, refined, gt):
 def check_box_style(train_box_style, cube, fish, bulge):
     """The styles lesson's exercise 3: a model trained on a box keeps ``cube`` flatter (``bulge``) than ``fish``.
 
-    Both networks as trained: ``fish``'s filter domain (:mod:`nmr_lite.rules.domain`) is switched off, since a
-    model fresh from ``nmr-lite train`` has none.
+    Both networks as published (``rules="none"``): ``fish``'s rules (:mod:`nmr_lite.rules.layer`) are left off,
+    since a model fresh from ``nmr-lite train`` records none, and the CAD rules would keep the cube a cube.
 
     Examples
     --------
@@ -171,10 +170,8 @@ def check_box_style(train_box_style, cube, fish, bulge):
     expect("the model", "NMR", type(model).__name__)
     require(model.metadata.get("data", {}).get("train", {}).get("files", 0) >= 1,
              "expected a model loaded from a checkpoint of nmr_lite.training.train (its metadata names the training pairs)")
-    plain = copy.deepcopy(fish)
-    plain.domain = None  # the fish's network as trained: a model fresh from training has no filter domain either
-    mine = bulge(refine(*cube, 2, model=model)[-1][0])
-    theirs = bulge(refine(*cube, 2, model=plain)[-1][0])
+    mine = bulge(refine(*cube, 2, model=model, rules="none")[-1][0])
+    theirs = bulge(refine(*cube, 2, model=fish, rules="none")[-1][0])  # the fish's network as published
     print(f"cube bulge at level 2: your box style {mine:.4f}, nmr-fish's network {theirs:.4f}")
     require(mine < 0.5 * theirs, f"the cube refined by your model: expected a bulge below half of nmr-fish's "
                                   f"network's ({0.5 * theirs:.4f}), got {mine:.4f}")

@@ -1,38 +1,13 @@
-"""The half-edge building blocks of a triangle mesh: twins, opposite vertices, edges, half-flaps, one-rings.
+"""Half-edges, twins, edges, half-flaps and one-rings of a triangle mesh ``F`` (nF, 3) int.
 
-This is the one place where the package finds twins, next/previous half-edges,
-opposite vertices, edge lists, half-flaps and one-rings (:mod:`nmr_lite.nmr.topology`,
-:mod:`nmr_lite.mesh.checks`, :mod:`nmr_lite.baselines.subdivision`, :mod:`nmr_lite.data.ssp` import
-them), and the neighbours of eq. 1's Laplacian (:func:`laplacian_neighbours`).
-Where a query has an ``*_explicit`` twin with Python loops, the tests check
-that they agree.
-
-Conventions (they match the authors' released code; ``docs/reference.md``):
-
-* Half-edge ``h = 3 f + c`` runs from ``F[f, c]`` to ``F[f, (c+1) % 3]``; its face's next and
-  previous half-edges are ``3 f + (c+1) % 3`` and ``3 f + (c+2) % 3``; ``twin[h]`` runs the other
-  way, ``-1`` on a boundary. Rotating an outgoing half-edge ``a -> x`` counter-clockwise about ``a`` gives
-  ``twin[prev[h]]``.
-* Edges are the unique sorted vertex pairs of ``F[:, [0,1]]``, ``F[:, [1,2]]``, ``F[:, [2,0]]`` in
-  lexicographic order; midpoint subdivision puts new vertex ``nV + e`` on edge ``e``.
-* A half-flap of the half-edge ``i -> j`` is ``(i, j, k, l)``: ``k`` is opposite ``i -> j`` in its
-  face, ``l`` is opposite ``j -> i`` in the twin face; a corner that a boundary leaves out is ``-1``.
+Half-edge ``h = 3 f + c`` runs ``F[f, c] -> F[f, (c+1) % 3]``; ``-1`` marks what a boundary leaves out.
 """
 
 import numpy as np
 
 
 def half_edges(F):
-    """Start, end and opposite vertex of every half-edge (a building block of the half-flaps).
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-
-    Returns
-    -------
-    src, dst, opp : (3 nF,) int64 arrays
-        Half-edge ``3 f + c`` runs ``src -> dst`` = ``F[f, c] -> F[f, (c+1) % 3]``; ``opp`` is its third corner.
+    """Start, end and opposite vertex of every half-edge: ``src, dst, opp``, (3 nF,) int64 arrays.
 
     Examples
     --------
@@ -45,7 +20,7 @@ def half_edges(F):
 
 
 def next_half_edge(h):
-    """The next half-edge in the same face (counter-clockwise): ``3 f + (c+1) % 3``.
+    """The next half-edge of ``h`` (int array) in its face, counter-clockwise: ``3 f + (c+1) % 3``.
 
     Examples
     --------
@@ -56,7 +31,7 @@ def next_half_edge(h):
 
 
 def prev_half_edge(h):
-    """The previous half-edge in the same face: ``3 f + (c+2) % 3``.
+    """The previous half-edge of ``h`` (int array) in its face: ``3 f + (c+2) % 3``.
 
     Examples
     --------
@@ -67,24 +42,12 @@ def prev_half_edge(h):
 
 
 def half_edge_twins(F):
-    """The opposite half-edge of every half-edge, ``-1`` on a boundary (a building block of the half-flaps).
+    """The twin (3 nF,) int64 of every half-edge, ``-1`` where no face lies across it (a boundary).
 
-    Parameters
-    ----------
-    F : (nF, 3) int array
-        Edge-manifold, consistently oriented; boundaries allowed.
-
-    Returns
-    -------
-    (3 nF,) int64 array
-        ``twin[h]`` runs from the end of ``h`` to its start; ``-1`` if no face lies across ``h``. These
-        boundary half-edges are the mesh's boundary edges, their ends its boundary vertices.
+    ``F`` must be edge-manifold and consistently oriented; boundaries are allowed.
 
     Examples
     --------
-    >>> twin = half_edge_twins([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
-    >>> int(twin[0]), bool((twin[twin] == np.arange(12)).all())  # 0 -> 1 is half-edge 0, 1 -> 0 is 8
-    (8, True)
     >>> half_edge_twins([[0, 1, 2], [0, 2, 3]]).tolist()  # a square: only 2 -> 0 and 0 -> 2 are paired
     [-1, -1, 3, 2, -1, -1]
     """
@@ -97,7 +60,7 @@ def half_edge_twins(F):
 
 
 def opposite_vertex_dict(F):
-    """``{(i, j): k}``: the vertex opposite each half-edge ``i -> j``, for the explicit-loop twins.
+    """``{(i, j): k}``: the vertex opposite each half-edge ``i -> j``.
 
     Examples
     --------
@@ -112,18 +75,9 @@ def opposite_vertex_dict(F):
 
 
 def one_ring_explicit(opposite, a, start):
-    """Neighbours of ``a`` counter-clockwise from ``start``: after ``x`` comes ``opposite[(a, x)]``.
+    """The neighbours (list of int) of vertex ``a``, counter-clockwise from its neighbour ``start``.
 
-    Parameters
-    ----------
-    opposite : dict
-        From :func:`opposite_vertex_dict` of a closed mesh.
-    a, start : int
-        The centre and one of its neighbours.
-
-    Returns
-    -------
-    list of int
+    ``opposite``: :func:`opposite_vertex_dict` of a closed mesh; after ``x`` comes ``opposite[(a, x)]``.
 
     Examples
     --------
@@ -137,18 +91,9 @@ def one_ring_explicit(opposite, a, start):
 
 
 def edge_topology(F):
-    """Unique edges of a triangle mesh and the edges of every face.
+    """Unique edges ``E`` (nE, 2) int64, ``(a, b)`` with ``a < b`` in lexicographic order, and face edges ``FE``.
 
-    Parameters
-    ----------
-    F : (nF, 3) int array
-
-    Returns
-    -------
-    E : (nE, 2) int64 array
-        Unique undirected edges ``(a, b)``, ``a < b``, in lexicographic order.
-    FE : (nF, 3) int64 array
-        ``FE[f] = (edge of (a, b), edge of (b, c), edge of (c, a))`` for face ``F[f] = (a, b, c)``.
+    ``FE`` (nF, 3) int64: the rows of ``E`` holding ``(a, b), (b, c), (c, a)`` of face ``(a, b, c)``.
 
     Examples
     --------
@@ -168,9 +113,9 @@ def edge_topology(F):
 
 
 def edge_rows(E, n, a, b):
-    """Rows of ``E`` (lexicographic, from ``edge_topology``) holding the edges ``(a, b)``; -1 where none.
+    """Rows of ``E`` (as from :func:`edge_topology`) holding the edges ``(a, b)``, either order; -1 where none.
 
-    ``n`` is more than every vertex index; ``a`` and ``b`` may come in either order.
+    ``n`` is more than every vertex index.
 
     Examples
     --------
@@ -187,23 +132,12 @@ def edge_rows(E, n, a, b):
 
 
 def half_flaps(F):
-    """Half-flap ``(i, j, k, l)`` of every half-edge ``3 f + c``.
+    """Half-flap ``(i, j, k, l)`` (3 nF, 4) int64 of every half-edge ``i -> j``, as :func:`half_edge_twins` takes ``F``.
 
-    Parameters
-    ----------
-    F : (nF, 3) int array
-        An edge-manifold, consistently oriented mesh; boundaries allowed.
-
-    Returns
-    -------
-    (3 nF, 4) int64 array
-        Row ``3 f + c`` is half-edge ``F[f, c] -> F[f, (c+1) % 3]``: ``i, j`` its ends, ``k`` the
-        vertex opposite it in its face, ``l`` the vertex opposite its twin ``j -> i``, ``-1`` on a boundary.
+    ``k`` is opposite ``i -> j``, ``l`` opposite its twin ``j -> i`` (``-1`` on a boundary).
 
     Examples
     --------
-    >>> half_flaps([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])[0].tolist()  # 0 -> 1: opposite 2 here, 3 across
-    [0, 1, 2, 3]
     >>> half_flaps([[0, 1, 2]])[0].tolist()  # one triangle: no face across 0 -> 1
     [0, 1, 2, -1]
     """
@@ -213,7 +147,7 @@ def half_flaps(F):
 
 
 def half_flaps_explicit(F):
-    """Explicit-loop twin of :func:`half_flaps` (for teaching).
+    """Explicit-loop twin of :func:`half_flaps`.
 
     Examples
     --------
@@ -230,24 +164,10 @@ def half_flaps_explicit(F):
 
 
 def vertex_valence(F):
-    """Number of neighbours of every vertex: the edges at it.
-
-    On a closed mesh that is also the number of faces around the vertex; a
-    boundary vertex has one neighbour more than faces.
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-
-    Returns
-    -------
-    (nV,) int64 array
+    """Number of neighbours (edges) of every vertex, (nV,) int64.
 
     Examples
     --------
-    >>> from nmr_lite.nmr.topology import midpoint_subdivide
-    >>> vertex_valence(midpoint_subdivide(np.zeros((4, 3)), [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])[1]).tolist()
-    [3, 3, 3, 3, 6, 6, 6, 6, 6, 6]
     >>> vertex_valence([[0, 1, 2], [0, 2, 3]]).tolist()  # a square of two triangles: 0 and 2 have three neighbours
     [3, 2, 3, 2]
     """
@@ -255,40 +175,11 @@ def vertex_valence(F):
 
 
 def laplacian_neighbours(F, n_vertices):
-    """The neighbour pairs of eq. 1's uniform Laplacian: rows ``i``, columns ``j``, ``N(i)`` once each.
+    """The neighbours ``N(i)`` of eq. 1's Laplacian: ``src, dst`` (m,) int64 pairs and ``degree`` (nV,) int64.
 
-    An interior vertex's neighbours are the targets of its outgoing
-    half-edges (its one-ring). A boundary vertex's are its two neighbours
-    along the boundary only: the *boundary-curve* Laplacian
-    ``l_i = p_i - (p_prev + p_next) / 2``, not the one-sided umbrella over
-    all its neighbours. The classic boundary rules (Loop's and butterfly's,
-    :mod:`nmr_lite.baselines.subdivision`) treat the rim as a curve in the same way;
-    the umbrella's mean lies inside the surface, so at a rim vertex ``l1``
-    would point outward across the rim by about half an edge length even on
-    a flat patch: a signal of "boundary", not of shape, at every rim vertex.
-    The curve Laplacian is 0 on a straight rim and measures the rim's
-    curvature, as ``l1`` measures the surface's inside. On a closed mesh the
-    pairs are the directed edges of ``F`` in face order, as before.
-    :func:`nmr_lite.nmr.descriptor.uniform_laplacian_explicit` is the
-    explicit-loop twin (the tests check that it agrees with
-    :func:`nmr_lite.nmr.descriptor.uniform_laplacian` and
-    :func:`nmr_lite.nmr.operators.laplacian_operator`, which build on this).
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-        Edge-manifold, consistently oriented, no bowtie vertex; boundaries allowed.
-    n_vertices : int
-
-    Returns
-    -------
-    src, dst : (m,) int64 arrays
-        ``dst`` is a neighbour of ``src``.
-    degree : (n_vertices,) int64 array
-        ``|N(i)|``: the valence inside, 2 on the boundary.
-
-    :func:`nmr_lite.nmr.operators.laplacian_operator` and :func:`nmr_lite.nmr.descriptor.uniform_laplacian`
-    call it.
+    Inside, the one-ring (the directed edges of ``F`` in face order); on a boundary, the two neighbours
+    along it (the boundary-curve Laplacian, ``docs/reference.md``, "Meshes with boundary"), degree 2.
+    ``F`` must be edge-manifold, consistently oriented, without bowtie vertices; boundaries are allowed.
 
     Examples
     --------

@@ -1,50 +1,22 @@
-"""Intrinsic structure descriptor (paper Sec. 4.2, eqs. 1-4).
+"""Intrinsic structure descriptor (paper Sec. 4.2, eqs. 1-4): the normalised half-flap input of the new vertices.
 
-For every new vertex ``i`` of a midpoint-subdivided mesh: the features
-``f = (p, l1, l2)`` of the four vertices of each of its six half-flaps, expressed
-in a local frame built from its longest outgoing half-edge and divided by that
-edge's length ``s``. The result is invariant to rotation, translation and
-uniform scale of the mesh.
-
-The vectorized functions work on ``torch`` tensors (so gradients flow through
-the geometry during training, on any device); their ``*_explicit`` twins work on
-numpy arrays one vertex at a time and read like the paper.
+The vectorized functions take ``torch`` tensors (gradients flow, any device); their ``*_explicit`` twins take
+numpy arrays and loop over vertices. Ties and degenerate frames: ``docs/reference.md``, "Tie-breaking".
 """
 
 import numpy as np
 import torch
 
 from nmr_lite.nmr.connectivity import laplacian_neighbours
+from nmr_lite.nmr.meshcnn_features import MESHCNN_DIM, meshcnn_features, meshcnn_features_explicit
 
 FEATURES = {"p": 1, "p+l1": 2, "p+l1+l2": 3, "meshcnn": 1}
-"""Input features (Table 5 ablation) and how many 3-vectors of vertex features each reads.
-
-``"meshcnn"`` reads positions only and describes each half-flap by MeshCNN's
-five edge features (:func:`meshcnn_features`) instead of the vertex features.
-"""
-
-MESHCNN_DIM = 5
-"""Dihedral angle, two inner angles, two height / base ratios (Hanocka et al. 2019)."""
-
+"""Input features (Table 5 ablation) -> how many 3-vectors of vertex features each reads."""
 
 def feature_dim(features):
-    """Length of one half-flap input: four vertex features minus the centre position.
+    """Length of one half-flap input for ``features`` (a key of :data:`FEATURES`), without the centre's position.
 
-    :class:`nmr_lite.nmr.model.NMR` sizes its first MLP with it.
-
-    Parameters
-    ----------
-    features : {"p", "p+l1", "p+l1+l2", "meshcnn"}
-
-    Returns
-    -------
-    int
-        9, 21 or 33; 5 for ``"meshcnn"``.
-
-    Raises
-    ------
-    ValueError
-        For unknown ``features``.
+    Raises ValueError for unknown ``features``.
 
     Examples
     --------
@@ -59,30 +31,17 @@ def feature_dim(features):
 
 
 def uniform_laplacian(P, F, order=1):
-    """Uniform Laplacian coordinates of order ``order`` (eq. 1).
+    """Eq. 1's uniform Laplacian of order ``order``: ``l_i <- l_i - mean_{j in N(i)} l_j``, from ``l = P``.
 
-    ``l^(n+1)_i = l^(n)_i - mean_{j in N(i)} l^(n)_j`` with ``l^(0) = p``;
-    on a boundary, ``N(i)`` is the two neighbours along it (the
-    boundary-curve Laplacian; :func:`nmr_lite.nmr.connectivity.laplacian_neighbours`
-    says why).
-
-    Parameters
-    ----------
-    P : (nV, 3) float tensor
-    F : (nF, 3) int array
-        Edge-manifold, consistently oriented; boundaries allowed.
-    order : int
-
-    Returns
-    -------
-    (nV, 3) float tensor, dtype and device of ``P``
+    Takes ``P`` (nV, 3) float tensor and ``F`` (nF, 3) int (``N(i)``:
+    :func:`nmr_lite.nmr.connectivity.laplacian_neighbours`); returns (nV, 3), dtype and device of ``P``.
 
     Examples
     --------
     >>> P = torch.tensor([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=torch.float64)
     >>> F = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]  # a regular tetrahedron about 0
-    >>> uniform_laplacian(P, F)[0].tolist(), uniform_laplacian(P, F, order=2)[0].tolist()  # 4/3 p, (4/3)^2 p
-    ([1.3333333333333333, 1.3333333333333333, 1.3333333333333333], [1.7777777777777777, 1.7777777777777777, 1.7777777777777777])
+    >>> uniform_laplacian(P, F)[0].tolist()  # p + p / 3
+    [1.3333333333333333, 1.3333333333333333, 1.3333333333333333]
     """
     src, dst, degree = (torch.as_tensor(x, device=P.device) for x in laplacian_neighbours(F, len(P)))
     degree = degree.to(P.dtype)[:, None]
@@ -93,11 +52,7 @@ def uniform_laplacian(P, F, order=1):
 
 
 def uniform_laplacian_explicit(P, F, order=1):
-    """Explicit-loop twin of :func:`uniform_laplacian` on numpy arrays.
-
-    Returns
-    -------
-    (nV, 3) float64 array
+    """Explicit-loop twin of :func:`uniform_laplacian` on numpy arrays, (nV, 3) float64.
 
     Examples
     --------
@@ -122,13 +77,7 @@ def uniform_laplacian_explicit(P, F, order=1):
 
 
 TIE_TOLERANCE = 1e-3
-"""Half-edges within this fraction of the longest count as equally long; the first in ring order wins.
-
-Midpoint subdivision makes exact ties (the two halves of a split edge), which
-float rounding would otherwise break one way or the other depending on where
-the mesh sits. The authors' code breaks them by rounding (tolerance 0), which
-:func:`nmr_lite.checkpoints.format.load_checkpoint` keeps for their checkpoints
-(``docs/reference.md``, "Tie-breaking")."""
+"""Half-edges within this fraction of the longest tie, the first in ring order wins (0: float rounding decides)."""
 
 FOLD_TOLERANCE = 1e-3
 """Below this length the sum of the two unit face normals counts as vanished (a flap folded onto itself)."""
@@ -147,46 +96,26 @@ def _perpendicular(x):
 
 
 def local_frames(P, flaps, tie_tolerance=TIE_TOLERANCE):
-    """Local frame and scale of every new vertex, from its longest half-edge.
+    """The frame ``R^i`` and scale ``s^i`` of every new vertex, from its longest complete half-flap (eqs. 2-4).
 
-    x runs along the longest outgoing half-edge ``i -> j`` (lengths within
-    ``tie_tolerance`` of the longest tie, and the first of them in ring order
-    wins), z is the normalised sum of the unit normals of the two faces beside
-    it, ``y = z x x``.
-
-    The frame stays defined where the paper's is not, by a fixed fallback:
-
-    * a flap folded onto itself (the two normals cancel, ``|n_ijk + n_jil| <``
-      :data:`FOLD_TOLERANCE`) or with one zero-area face: z is the unit normal
-      of face ``(i, j, k)``, else of ``(j, i, l)``;
-    * both faces of zero area: z is the coordinate axis least aligned with x,
-      made perpendicular to it;
-    * all neighbours on the centre (``s = 0``): x is the first coordinate axis.
-
-    Only complete half-flaps compete for the longest: on a boundary edge,
-    the two half-flaps along the boundary (a corner ``-1``) never give the
-    frame, so no corner is invented (a new vertex there has two complete ones).
-
-    Every fallback but the last two keeps the frame rotation-equivariant; those
-    two apply only to flaps with no area, where no direction is defined.
+    x runs along the longest half-edge ``i -> j`` (ties: :data:`TIE_TOLERANCE`), z is the normalised sum of the
+    unit normals of its two faces, ``y = z x x``; where the paper's frame is undefined, the fallbacks of
+    ``docs/reference.md``, "Tie-breaking". A half-flap with a ``-1`` corner never gives the frame.
 
     Parameters
     ----------
     P : (nV, 3) float tensor
         Positions of the subdivided mesh.
     flaps : (n, 6, 4) int array
-        Outgoing half-flaps, from :func:`nmr_lite.nmr.topology.new_vertex_half_flaps`,
-        ``-1`` for a missing corner (``(n, 1, 4)`` gives the frame of each single half-flap, as neural
-        subdivision uses).
+        :func:`nmr_lite.nmr.topology.new_vertex_half_flaps`; ``(n, 1, 4)`` gives each half-flap's own frame.
     tie_tolerance : float
-        See :data:`TIE_TOLERANCE`; 0 breaks ties by float rounding, as the authors' code.
 
     Returns
     -------
     R : (n, 3, 3) float tensor
-        Rows are the unit x, y, z axes (the paper's ``R^i``); always finite.
+        Rows: the unit x, y, z axes; always finite.
     s : (n,) float tensor
-        Length of the chosen half-edge (the paper's ``s^i``).
+        Length of the chosen half-edge.
 
     Examples
     --------
@@ -217,7 +146,7 @@ def _frame(j, k, l, s):
     n_ijk = _unit(torch.linalg.cross(j, k))
     n_jil = _unit(torch.linalg.cross(-j, l - j))
     both = n_ijk + n_jil
-    # the paper's z, then the fallbacks in order (see local_frames)
+    # the paper's z (eqs. 2-4), then the fallbacks: one face's normal (a folded flap), an axis (no area)
     z = torch.where((torch.linalg.vector_norm(both, dim=-1) >= FOLD_TOLERANCE)[:, None], _unit(both),
                     torch.where((n_ijk != 0).any(dim=-1, keepdim=True), n_ijk,
                                 torch.where((n_jil != 0).any(dim=-1, keepdim=True), n_jil, _perpendicular(x))))
@@ -226,10 +155,9 @@ def _frame(j, k, l, s):
 
 
 def complete_half_flaps(used):
-    """Which half-flaps have both faces: ring slots ``t - 1, t, t + 1`` used, (n, 6) bool -> (n, 6) bool.
+    """Which half-flaps have both faces (ring slots ``t - 1, t, t + 1`` used), (n, 6) bool -> (n, 6) bool.
 
-    ``used`` as :func:`nmr_lite.nmr.topology.new_vertex_rings` gives it. :func:`ring_input` picks frames
-    among them, NMR flags the others.
+    ``used`` as :func:`nmr_lite.nmr.topology.new_vertex_rings` gives it.
 
     Examples
     --------
@@ -240,24 +168,10 @@ def complete_half_flaps(used):
 
 
 def ring_frames(ring, tie_tolerance=TIE_TOLERANCE, complete=None):
-    """:func:`local_frames` of new vertices from their one-rings, relative to the centre.
+    """:func:`local_frames` from the six neighbours ``ring`` (n, 6, 3) float tensor, in ring order, minus the centre.
 
-    The same frames, from the six neighbours ``v_t - v_i`` in ring order
-    (half-flap ``t`` is ``(v_i, v_t, v_{t+1}, v_{t-1})``); the chosen half-flap
-    is picked by a one-hot product, whose backward pass is as cheap as its
-    forward. :func:`ring_input` calls it.
-
-    Parameters
-    ----------
-    ring : (n, 6, 3) float tensor
-    tie_tolerance : float
-    complete : (n, 6) bool tensor, optional
-        :func:`complete_half_flaps`; only these may give the frame (all if omitted).
-
-    Returns
-    -------
-    R : (n, 3, 3) float tensor
-    s : (n,) float tensor
+    ``complete`` (n, 6) bool tensor (:func:`complete_half_flaps`): the half-flaps that may give the frame (all if
+    None). Returns ``R, s`` as :func:`local_frames`.
 
     Examples
     --------
@@ -268,23 +182,18 @@ def ring_frames(ring, tie_tolerance=TIE_TOLERANCE, complete=None):
     """
     lengths = torch.linalg.vector_norm(ring, dim=-1)
     candidates = lengths if complete is None else torch.where(complete, lengths, -1.0)
+    # the chosen half-flap by a one-hot product, whose backward pass is as cheap as its forward
     pick = torch.nn.functional.one_hot(_first_longest(candidates, tie_tolerance), 6).to(ring.dtype)[:, :, None]
     j, k, l = ((ring * pick.roll(shift, 1)).sum(dim=1) for shift in (0, 1, -1))
     return _frame(j, k, l, (lengths * pick[:, :, 0]).sum(dim=1))
 
 
 def local_frames_explicit(P, flaps, tie_tolerance=TIE_TOLERANCE):
-    """Explicit-loop twin of :func:`local_frames` on numpy arrays, fallbacks written out.
-
-    Returns
-    -------
-    R : (n, 3, 3) float64 array
-    s : (n,) float64 array
+    """Explicit-loop twin of :func:`local_frames` on numpy arrays: ``R`` (n, 3, 3), ``s`` (n,) float64.
 
     Examples
     --------
-    >>> P = np.array([[0.0, 0, 0], [2, 0, 0], [0, 1, 0], [0, -1, 0]])
-    >>> R, s = local_frames_explicit(P, [[[0, 1, 2, 3]]])
+    >>> R, s = local_frames_explicit(np.array([[0.0, 0, 0], [2, 0, 0], [0, 1, 0], [0, -1, 0]]), [[[0, 1, 2, 3]]])
     >>> R[0].tolist(), s.tolist()
     ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [2.0])
     """
@@ -318,21 +227,10 @@ def local_frames_explicit(P, flaps, tie_tolerance=TIE_TOLERANCE):
 
 
 def vertex_features(P, F, features="p+l1+l2"):
-    """Per-vertex features ``f = (p, l1, l2)`` (or a prefix of them).
+    """Per-vertex features of the mesh ``P`` (nV, 3) float tensor, ``F`` (nF, 3) int: (nV, 3 k) float tensor.
 
-    :func:`intrinsic_descriptor`, NMR and neural subdivision call it.
-
-    Parameters
-    ----------
-    P : (nV, 3) float tensor
-    F : (nF, 3) int array
-    features : {"p", "p+l1", "p+l1+l2", "meshcnn"}
-
-    Returns
-    -------
-    (nV, 3 * k) float tensor
-        ``k = 1, 2, 3`` blocks of three: position, then Laplacians of order 1, 2
-        (``"meshcnn"``: the position alone).
+    Blocks of three, ``p``, then ``l1`` and ``l2`` (:func:`uniform_laplacian`), the first
+    ``k = FEATURES[features]`` of them. Raises ValueError for unknown ``features``.
 
     Examples
     --------
@@ -352,45 +250,35 @@ def vertex_features(P, F, features="p+l1+l2"):
 
 
 def half_flap_input(f, flaps, tie_tolerance=TIE_TOLERANCE):
-    """Normalise the features of the half-flaps of some new vertices (eqs. 2-5).
-
-    :func:`intrinsic_descriptor` calls it; NMR computes the same through
-    :func:`ring_input`.
+    """Eqs. 2-5: the normalised half-flap input of some new vertices, through :func:`ring_input`.
 
     Parameters
     ----------
     f : (nV, 3 k) float tensor
-        Vertex features of the subdivided mesh from :func:`vertex_features`
-        (positions first).
+        :func:`vertex_features` of the subdivided mesh.
     flaps : (n, 6, 4) int array or tensor
-        Outgoing half-flaps of the new vertices to describe (any subset), in
-        one-ring order as :func:`nmr_lite.nmr.topology.new_vertex_half_flaps` gives them
-        (boundaries allowed: see :func:`ring_input`).
+        Half-flaps of any new vertices, in ring order (:func:`nmr_lite.nmr.topology.new_vertex_half_flaps`).
     tie_tolerance : float
-        Passed to :func:`local_frames`.
 
     Returns
     -------
     X : (n, 6, 12 k - 3) float tensor
-        Per half-flap ``(v_i, v_j, v_k, v_l)``: the normalised features of the
-        four vertices concatenated, without the centre's position (always 0).
-        For ``k = 3``: columns 0-2 are the centre's ``l1``, 3-5 its ``l2``, then
-        ``(p, l1, l2)`` of ``v_j`` (6-14), ``v_k`` (15-23) and ``v_l`` (24-32).
-    R : (n, 3, 3) float tensor
-        As :func:`local_frames`.
-    s : (n,) float tensor
+        Per half-flap ``(v_i, v_j, v_k, v_l)``, the normalised features of the four without ``v_i``'s position
+        (always 0); for ``k = 3``: ``l1, l2`` of ``v_i`` (columns 0-5), ``(p, l1, l2)`` of ``v_j`` (6-14),
+        ``v_k`` (15-23), ``v_l`` (24-32).
+    R, s : (n, 3, 3), (n,) float tensors
+        :func:`local_frames`.
 
     Raises
     ------
     ValueError
-        If ``flaps`` are not in one-ring order.
+        If ``flaps`` are not in ring order.
 
     Examples
     --------
     >>> from nmr_lite.nmr.topology import midpoint_subdivide, subdivision_levels
-    >>> V = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
     >>> F = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]
-    >>> V1, F1, _ = midpoint_subdivide(V, F)
+    >>> V1, F1, _ = midpoint_subdivide(np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]), F)
     >>> X, R, s = half_flap_input(vertex_features(torch.as_tensor(V1), F1), subdivision_levels(F, 1)[0].flaps)
     >>> tuple(X.shape), tuple(R.shape), tuple(s.shape)  # the tetrahedron's 6 new vertices
     ((6, 6, 33), (6, 3, 3), (6,))
@@ -406,30 +294,11 @@ def half_flap_input(f, flaps, tie_tolerance=TIE_TOLERANCE):
 
 
 def ring_input(g, tie_tolerance=TIE_TOLERANCE, used=None):
-    """Eqs. 2-5 from the features of each new vertex and of its one-ring, (n, 7, 3 k) -> X, R, s.
+    """Eqs. 2-5 from the features ``g`` (n, 7, 3 k) float tensor of each new vertex (row 0) and its ring.
 
-    Half-flap ``t`` of a ring-ordered vertex is ``(v_i, ring[t], ring[t+1],
-    ring[t-1])``, so the centre and its six neighbours are normalised once and
-    each half-flap's input is the centre's features beside the ring's, rolled.
-    :func:`half_flap_input` and :meth:`nmr_lite.nmr.model.NMR.refine_level` call it.
-
-    Parameters
-    ----------
-    g : (n, 7, 3 k) float tensor
-        Vertex features (positions first) of each new vertex (row 0) and its
-        six neighbours in ring order.
-    tie_tolerance : float
-        Passed to :func:`ring_frames`.
-    used : (n, 6) bool tensor, optional
-        Ring slots holding a neighbour (None: all, a closed mesh). The frame
-        comes from a :func:`complete_half_flaps` one; an empty slot's features
-        read as 0 in the half-flaps that name it (a boundary half-flap's missing
-        corner), and an empty slot's own half-flap input is all 0.
-
-    Returns
-    -------
-    X, R, s
-        As :func:`half_flap_input`.
+    Returns ``X, R, s`` as :func:`half_flap_input`. ``used`` (n, 6) bool tensor: the ring slots holding a
+    neighbour (None: all, a closed mesh); the frame comes from a :func:`complete_half_flaps` one, an empty
+    slot reads as 0, and its own half-flap's input is 0.
 
     Examples
     --------
@@ -452,119 +321,22 @@ def ring_input(g, tie_tolerance=TIE_TOLERANCE, used=None):
     return (X if used is None else torch.where(used[:, :, None], X, 0)), R, s
 
 
-def _angle(a, b):
-    """Angle between vectors (..., 3) -> (...), as atan2: accurate and differentiable at 0 and pi."""
-    return torch.atan2(torch.linalg.vector_norm(torch.linalg.cross(a, b), dim=-1), (a * b).sum(dim=-1))
-
-
-def meshcnn_features(P, flaps):
-    """MeshCNN's five features of the edge ``(i, j)`` of every half-flap (Table 5 ablation).
-
-    Hanocka et al. 2019 describe an edge by the dihedral angle between its two
-    faces (pi where flat), the two inner angles opposite it, and the two ratios
-    height / base of its faces (their code divides the height over the edge by
-    the edge length); each pair is sorted, as MeshCNN does, so an edge and its
-    twin give the same features. All five are invariant to rotation,
-    translation and uniform scale.
-
-    :func:`intrinsic_descriptor` with ``features="meshcnn"`` calls it, for
-    :mod:`nmr_lite.training.ablations`' Table 5.
-
-    Parameters
-    ----------
-    P : (nV, 3) float tensor
-    flaps : (..., 4) int array or tensor
-        Half-flaps ``(i, j, k, l)``: ``k`` opposite ``i -> j`` in face ``(i, j, k)``,
-        ``l`` opposite ``j -> i`` in face ``(j, i, l)``.
-
-    Returns
-    -------
-    (..., 5) float tensor, dtype and device of ``P``
-        Dihedral angle, smaller and larger inner angle, smaller and larger ratio.
-
-    Examples
-    --------
-    >>> P = torch.tensor([[0.0, 0, 0], [2, 0, 0], [0, 1, 0], [0, -1, 0]])
-    >>> [round(x, 4) for x in meshcnn_features(P, [[0, 1, 2, 3]])[0].tolist()]  # a flat flap: dihedral pi
-    [3.1416, 1.1071, 1.1071, 0.5, 0.5]
-    """
-    flaps = torch.as_tensor(flaps, dtype=torch.long, device=P.device)
-    p_i, p_j, p_k, p_l = (P[flaps[..., c]] for c in range(4))
-    e = p_j - p_i
-    n_ijk = torch.linalg.cross(e, p_k - p_i)  # normal of face (i, j, k), length 2 area
-    n_jil = torch.linalg.cross(p_l - p_i, e)  # normal of face (j, i, l)
-    dihedral = torch.pi - _angle(n_ijk, n_jil)
-    inner = torch.stack([_angle(p_i - p_k, p_j - p_k), _angle(p_i - p_l, p_j - p_l)], dim=-1)
-    base2 = (e * e).sum(dim=-1, keepdim=True)
-    ratios = torch.stack([n_ijk, n_jil], dim=-2).norm(dim=-1) / base2  # height / base = 2 area / base^2
-    return torch.cat([dihedral[..., None], inner.sort(dim=-1).values, ratios.sort(dim=-1).values], dim=-1)
-
-
-def meshcnn_features_explicit(P, flaps):
-    """Explicit-loop twin of :func:`meshcnn_features` on numpy arrays, written as MeshCNN defines them.
-
-    Examples
-    --------
-    >>> P = np.array([[0.0, 0, 0], [2, 0, 0], [0, 1, 0], [0, -1, 0]])
-    >>> np.round(meshcnn_features_explicit(P, [[0, 1, 2, 3]]), 4).tolist()
-    [[3.1416, 1.1071, 1.1071, 0.5, 0.5]]
-    """
-    P = np.asarray(P)
-    flaps = np.asarray(flaps)
-
-    def unit(v):
-        return v / np.linalg.norm(v)
-
-    def angle(a, b):
-        return np.arccos(np.clip(unit(a) @ unit(b), -1.0, 1.0))
-
-    out = []
-    for i, j, k, l in flaps.reshape(-1, 4).tolist():
-        dihedral = np.pi - angle(np.cross(P[j] - P[i], P[k] - P[i]), np.cross(P[i] - P[j], P[l] - P[j]))
-        inner = sorted([angle(P[i] - P[k], P[j] - P[k]), angle(P[i] - P[l], P[j] - P[l])])
-        base = np.linalg.norm(P[j] - P[i])
-        ratios = []
-        for o in (k, l):  # height: distance from the opposite vertex to its foot on the edge
-            foot = P[i] + (P[o] - P[i]) @ unit(P[j] - P[i]) * unit(P[j] - P[i])
-            ratios.append(np.linalg.norm(P[o] - foot) / base)
-        out.append([dihedral, *inner, *sorted(ratios)])
-    return np.asarray(out).reshape(*flaps.shape[:-1], MESHCNN_DIM)
-
-
 def intrinsic_descriptor(P, F, flaps, features="p+l1+l2", tie_tolerance=TIE_TOLERANCE):
-    """The normalised half-flap input of every new vertex of a subdivided mesh.
+    """The normalised half-flap input of the new vertices ``flaps`` (n, 6, 4) int of the subdivided mesh.
 
-    ``tie_tolerance`` as in :func:`local_frames` (an NMR network passes its
-    own, 0 for the authors' checkpoints).
-
-    Parameters
-    ----------
-    P : (nV, 3) float tensor
-        Positions of the subdivided mesh (new vertices at their current place).
-    F : (nF, 3) int array
-        Faces of the subdivided mesh.
-    flaps : (n, 6, 4) int array
-        Outgoing half-flaps of the new vertices.
-    features : {"p", "p+l1", "p+l1+l2", "meshcnn"}
-    tie_tolerance : float
-        See :data:`TIE_TOLERANCE`.
-
-    Returns
-    -------
-    X, R, s
-        As :func:`half_flap_input`; for ``"meshcnn"``, ``X`` is
-        :func:`meshcnn_features` (n, 6, 5) and ``R, s`` still come from
-        :func:`local_frames` (eq. 10 needs them).
+    Takes its positions ``P`` (nV, 3) float tensor and faces ``F`` (nF, 3) int, ``features`` (a key of
+    :data:`FEATURES`) and ``tie_tolerance`` (:data:`TIE_TOLERANCE`). Returns ``X, R, s`` as
+    :func:`half_flap_input`; for ``"meshcnn"``, ``X`` is :func:`meshcnn_features` (n, 6, 5) and ``R, s`` are
+    :func:`local_frames`' (eq. 10 needs them). Raises ValueError for unknown ``features``.
 
     Examples
     --------
     >>> from nmr_lite.nmr.topology import midpoint_subdivide, subdivision_levels
-    >>> V = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
     >>> F = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]
-    >>> V1, F1, _ = midpoint_subdivide(V, F)
+    >>> V1, F1, _ = midpoint_subdivide(np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]), F)
     >>> flaps = subdivision_levels(F, 1)[0].flaps  # (6, 6, 4)
-    >>> [tuple(intrinsic_descriptor(torch.as_tensor(V1), F1, flaps, f)[0].shape) for f in ("p+l1+l2", "p", "meshcnn")]
-    [(6, 6, 33), (6, 6, 9), (6, 6, 5)]
+    >>> [tuple(intrinsic_descriptor(torch.as_tensor(V1), F1, flaps, f)[0].shape) for f in ("p+l1+l2", "meshcnn")]
+    [(6, 6, 33), (6, 6, 5)]
     """
     feature_dim(features)
     if features == "meshcnn":
@@ -573,20 +345,13 @@ def intrinsic_descriptor(P, F, flaps, features="p+l1+l2", tie_tolerance=TIE_TOLE
 
 
 def intrinsic_descriptor_explicit(P, F, flaps, features="p+l1+l2", tie_tolerance=TIE_TOLERANCE):
-    """Explicit-loop twin of :func:`intrinsic_descriptor` on numpy arrays.
-
-    Returns
-    -------
-    X : (n, 6, 12 k - 3) float64 array (``"meshcnn"``: (n, 6, 5))
-    R : (n, 3, 3) float64 array
-    s : (n,) float64 array
+    """Explicit-loop twin of :func:`intrinsic_descriptor` on numpy arrays (float64).
 
     Examples
     --------
     >>> from nmr_lite.nmr.topology import midpoint_subdivide, subdivision_levels
-    >>> V = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
     >>> F = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]
-    >>> V1, F1, _ = midpoint_subdivide(V, F)
+    >>> V1, F1, _ = midpoint_subdivide(np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]), F)
     >>> flaps = subdivision_levels(F, 1)[0].flaps
     >>> X, R, s = intrinsic_descriptor_explicit(V1, F1, flaps)
     >>> X.shape, bool(np.allclose(X, intrinsic_descriptor(torch.as_tensor(V1), F1, flaps)[0]))

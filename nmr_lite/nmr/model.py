@@ -1,11 +1,7 @@
-"""The neural filter (paper Sec. 4.3, Fig. 6) and the NMR network.
+"""The neural filter (paper Sec. 4.3, Fig. 6, Table 1) and the NMR network, as published.
 
-``E`` (edge feature embedding, eq. 5) maps each half-flap to a C-dimensional
-edge feature, ``G`` (graph attention aggregation, eqs. 6-9) pools the six edge
-features of a new vertex, ``V`` (vertex repositioning, eq. 10) predicts a
-residual in the local frame. Sizes follow Table 1: 25,827 parameters.
-This is the network as published; the project's rules sit in a layer above it
-(:mod:`nmr_lite.rules.layer`).
+``E`` (eq. 5) embeds each half-flap, ``G`` (eqs. 6-9) pools a new vertex's six edge features, ``V`` (eq. 10)
+predicts its residual in the local frame. The project's rules sit a layer above (:mod:`nmr_lite.rules.layer`).
 """
 
 import itertools
@@ -19,9 +15,9 @@ from nmr_lite.nmr.descriptor import (
     TIE_TOLERANCE,
     complete_half_flaps,
     feature_dim,
-    meshcnn_features,
     ring_input,
 )
+from nmr_lite.nmr.meshcnn_features import meshcnn_features
 from nmr_lite.nmr.operators import LevelOperators, level_operators
 from nmr_lite.nmr.topology import iter_subdivision_levels
 
@@ -29,28 +25,11 @@ AGGREGATIONS = ("attention", "average", "max", "concat")
 """Feature aggregations of the Table 6 ablation."""
 
 ATTENTION_INPUTS = ("v_j", "centre_l2")
-"""What the attention MLP sees beside the edge features (eq. 7).
-
-``"v_j"``: the normalised position of each edge's far vertex, as the paper
-writes it (the default for models trained here). ``"centre_l2"``: columns 3-5
-of the half-flap input, the centre's second-order Laplacian, the same for all
-six edges; this is what the authors' released code feeds, so their
-checkpoints need it (``docs/reference.md``).
-"""
+"""Eq. 7's spatial input: ``"v_j"`` as the paper, ``"centre_l2"`` as the authors' code (``docs/reference.md``)."""
 
 
 class MLP(nn.Module):
-    """A plain MLP: ``layer_in``, ``hidden`` layers, ``layer_out``, no activation at the end.
-
-    Parameters
-    ----------
-    sizes : sequence of int
-        Widths, input first: ``(33, 64, 64, 64)`` is three linear layers.
-    activation : nn.Module
-        Applied after every layer but the last.
-
-    ``E``, ``G`` and ``V`` each hold one of these as ``mlp`` (``G.mlp`` is
-    eq. 7's).
+    """Linear layers of widths ``sizes`` (input first), ``activation`` after every one but the last.
 
     Examples
     --------
@@ -74,22 +53,13 @@ class MLP(nn.Module):
 
 
 class EdgeFeatureEmbedding(nn.Module):
-    """``E``: half-flap input to latent edge feature, eq. 5 (MLP 33-64-64-64, ReLU).
+    """``E`` (eq. 5): half-flap input (n, 6, ``in_dim``) -> edge features (n, 6, ``channels``), MLP, ReLU.
 
-    An :class:`NMR` holds it as ``edge_feature_embedding``.
-
-    Parameters
-    ----------
-    in_dim : int
-        Length of one half-flap input (33 for ``p+l1+l2``;
-        :func:`nmr_lite.nmr.descriptor.feature_dim`).
-    channels : int
-        C, the edge feature width.
+    ``in_dim``: :func:`nmr_lite.nmr.descriptor.feature_dim`.
 
     Examples
     --------
-    >>> E = EdgeFeatureEmbedding()
-    >>> E(torch.zeros(2, 6, 33)).shape  # (new vertices, six half-flaps, C)
+    >>> EdgeFeatureEmbedding()(torch.zeros(2, 6, 33)).shape  # (new vertices, six half-flaps, C)
     torch.Size([2, 6, 64])
     """
 
@@ -103,28 +73,10 @@ class EdgeFeatureEmbedding(nn.Module):
 
 
 def channel_normalize(f, eps=1e-10, used=None):
-    """Eq. 6: normalise each channel over the six edges of a vertex.
+    """Eq. 6: normalise ``f`` (n, 6, C) per channel over the six edges of each vertex, -> (n, 6, C).
 
-    Uses the unbiased variance plus ``eps`` inside the square root, as the
-    authors' code does.
-
-    Parameters
-    ----------
-    f : (n, 6, C) tensor
-    eps : float
-        Added to the variance under the square root.
-    used : (n, 6) bool tensor, optional
-        Normalise over these edges only (a new vertex on a boundary edge has
-        four); unused ones come out 0. None (all six) keeps the unmasked
-        arithmetic of a closed mesh, bit for bit.
-
-    Returns
-    -------
-    (n, 6, C) tensor
-
-    Why the unbiased variance:
-    ``docs/reference.md``, "The authors' released code and where it departs
-    from the paper".
+    ``used`` (n, 6) bool tensor: normalise over these edges only, the others come out 0 (None: all six, the
+    unmasked arithmetic of a closed mesh, bit for bit).
 
     Examples
     --------
@@ -139,7 +91,7 @@ def channel_normalize(f, eps=1e-10, used=None):
         keep = used[:, :, None]
         count = keep.sum(dim=1, keepdim=True).to(f.dtype)
         centred = torch.where(keep, f - torch.where(keep, f, 0).sum(dim=1, keepdim=True) / count, 0)
-    # unbiased variance over the six edges, written out: torch.var over a middle
+    # Eq. (6) with the authors' unbiased variance (docs/reference.md), written out: torch.var over a middle
     # dimension of size 6 is several times slower; one small reciprocal, then a
     # product (cheaper to differentiate than a division of the large tensor)
     var = (centred * centred).sum(dim=1, keepdim=True) / (count - 1)
@@ -147,38 +99,19 @@ def channel_normalize(f, eps=1e-10, used=None):
 
 
 class GraphAttentionAggregation(nn.Module):
-    """``G``: pool six edge features into one vertex feature.
+    """``G``: pool six edge features (n, 6, C) into one vertex feature (n, C).
 
-    Parameters
-    ----------
-    channels : int
-        C, the edge feature width.
-    aggregation : {"attention", "average", "max", "concat"}
-        ``"attention"`` is eqs. 6-9 (MLP 67-64-64-64, LeakyReLU 0.2, softmax over
-        the six edges per channel); the others are the Table 6 ablation:
-        mean, channel-wise max, and the six features concatenated through an
-        MLP (6C-C-C, ReLU).
-
-    Each takes an optional ``used`` (n, 6) bool mask of the edges that exist
-    (four of six on a boundary edge): a masked softmax (-inf on unused edges
-    before it, so their weights are exactly 0), mean and max over the used
-    edges, zeros for the unused ones in ``"concat"``. Without it (a closed
-    mesh) the arithmetic is the unmasked one, bit for bit.
-
-    An :class:`NMR` holds it as ``graph_attention_aggregation``.
+    ``aggregation`` (:data:`AGGREGATIONS`): ``"attention"`` is eqs. 6-9; ``"average"``, ``"max"`` and
+    ``"concat"`` (an MLP on the six, concatenated) are Table 6's ablation. An optional ``used`` (n, 6) bool mask
+    of the edges that exist restricts each to them (``docs/reference.md``, "Meshes with boundary"). Raises
+    ValueError for an unknown ``aggregation``.
 
     Examples
     --------
     >>> _ = torch.manual_seed(0)
-    >>> G = GraphAttentionAggregation()
     >>> f, spatial = torch.randn(2, 6, 64), torch.randn(2, 6, 3)
-    >>> G(f, spatial).shape
-    torch.Size([2, 64])
-    >>> w = G.attention_weights(f, spatial)  # (2, 6, 64), a softmax over the six edges
-    >>> bool(torch.allclose(w.sum(dim=1), torch.ones(2, 64)))
-    True
-    >>> GraphAttentionAggregation(aggregation="max")(f, spatial).shape
-    torch.Size([2, 64])
+    >>> GraphAttentionAggregation()(f, spatial).shape, GraphAttentionAggregation(aggregation="max")(f, spatial).shape
+    (torch.Size([2, 64]), torch.Size([2, 64]))
     """
 
     def __init__(self, channels=64, aggregation="attention"):
@@ -192,21 +125,7 @@ class GraphAttentionAggregation(nn.Module):
             self.mlp = MLP((6 * channels, channels, channels), nn.ReLU())
 
     def attention_weights(self, f, spatial, used=None):
-        """Eqs. 6-8: the softmax weights ``a~`` of every edge and channel.
-
-        Parameters
-        ----------
-        f : (n, 6, C) tensor
-            Edge features from ``E``.
-        spatial : (n, 6, 3) tensor
-            The spatial vectors of eq. 7.
-        used : (n, 6) bool tensor, optional
-            The edges that exist; all six if omitted.
-
-        Returns
-        -------
-        (n, 6, C) tensor, summing to 1 over the used edges, exactly 0 on the others.
-        """
+        """Eqs. 6-8: the weights (n, 6, C) of ``f`` (n, 6, C) given ``spatial`` (n, 6, 3), 0 where not ``used``."""
         a = self.mlp(torch.cat([spatial, channel_normalize(f, used=used)], dim=2))  # eq. 7
         if used is not None:  # eq. 8 over the used edges only
             a = a.masked_fill(~used[:, :, None], float("-inf"))
@@ -225,14 +144,7 @@ class GraphAttentionAggregation(nn.Module):
 
 
 class VertexRepositioning(nn.Module):
-    """``V``: vertex feature to residual in the local frame (MLP 64-32-16-3, ReLU).
-
-    An :class:`NMR` holds it as ``vertex_reposition``.
-
-    Parameters
-    ----------
-    channels : int
-        C, the vertex feature width.
+    """``V``: vertex feature (n, ``channels``) -> residual (n, 3) in the local frame, MLP, ReLU.
 
     Examples
     --------
@@ -250,27 +162,16 @@ class VertexRepositioning(nn.Module):
 
 
 class RefinementNetwork(nn.Module):
-    """What the two refining networks share: refine level by level, yielding each level.
+    """Base of the refining networks: :meth:`iter_levels` and ``forward`` on a subclass's :meth:`refine_level`.
 
-    A subclass says how a level is made, :meth:`refine_level`, and what it
-    carries from one level to the next (NMR: positions; neural subdivision:
-    positions and latent features; the rules layer: positions and what its
-    rules follow),
-    through :meth:`initial_state` and :meth:`positions`. ``iter_levels`` and
-    ``forward`` are written once, here.
-
-    The base class of :class:`NMR` and of
-    :class:`nmr_lite.baselines.neural_subdivision.NeuralSubdivision`.
+    A subclass also says, by :meth:`initial_state` and :meth:`positions`, what it carries from level to level.
 
     Examples
     --------
     >>> V = torch.tensor([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
-    >>> model = NMR()
-    >>> isinstance(model, RefinementNetwork)
-    True
     >>> with torch.no_grad():
-    ...     print([(tuple(P.shape), len(faces)) for P, faces in model.iter_levels(V, F, levels=2)])
+    ...     print([(tuple(P.shape), len(faces)) for P, faces in NMR().iter_levels(V, F, levels=2)])
     [((10, 3), 16), ((34, 3), 64)]
     """
 
@@ -287,24 +188,10 @@ class RefinementNetwork(nn.Module):
         raise NotImplementedError
 
     def iter_levels(self, V, F, levels=3, topology=None, chunk_size=None):
-        """Refine ``levels`` times, yielding the positions and faces of every level as it is made.
+        """Refine ``V`` (nV, 3) float tensor, ``F`` (nF, 3) int ``levels`` times; yield each level's positions, faces.
 
-        Parameters
-        ----------
-        V : (nV, 3) float tensor
-        F : (nF, 3) int array
-        levels : int
-        topology : iterable of Level, optional
-            ``subdivision_levels(F, levels)``, to reuse across calls (a list),
-            or any iterable of levels; computed level by level if omitted.
-        chunk_size : int, optional
-            New vertices (or half-flaps) per network call; bounds memory when
-            no gradient is needed.
-
-        Yields
-        ------
-        (tensor, (nF_l, 3) int64 array)
-            Positions and faces of levels 1..levels.
+        ``topology``: an iterable of :class:`nmr_lite.nmr.topology.Level` to reuse (computed if None);
+        ``chunk_size``: new vertices per network call, bounding memory when no gradient is needed.
         """
         faces = np.asarray(F)
         topology = iter_subdivision_levels(faces, levels) if topology is None else topology
@@ -320,42 +207,36 @@ class RefinementNetwork(nn.Module):
 
 
 class NMR(RefinementNetwork):
-    """The neural mesh refinement network: midpoint subdivision + neural filter, per level.
+    """The neural mesh refinement network: midpoint subdivision and the neural filter, level by level.
 
     Parameters
     ----------
     features : {"p", "p+l1", "p+l1+l2", "meshcnn"}
-        Input features of ``E`` (Table 5 ablation): vertex features of the
-        descriptor, or MeshCNN's five edge features of each half-flap's edge
-        (then eq. 7's spatial vector is still ``v_j``'s position in the local
-        frame, divided by ``s``, though ``E`` never sees it).
+        ``E``'s input (Table 5 ablation): :func:`nmr_lite.nmr.descriptor.vertex_features`, or
+        :func:`nmr_lite.nmr.meshcnn_features.meshcnn_features` (eq. 7 still reads ``v_j``).
     aggregation : {"attention", "average", "max", "concat"}
-        How ``G`` pools edge features (Table 6 ablation).
+        :class:`GraphAttentionAggregation`'s (Table 6 ablation).
     attention_input : {"v_j", "centre_l2"}
-        See :data:`ATTENTION_INPUTS`; ``"centre_l2"`` needs ``features="p+l1+l2"``.
+        :data:`ATTENTION_INPUTS`; ``"centre_l2"`` needs ``features="p+l1+l2"``.
     channels : int
-        Edge / vertex feature width C (64 in Table 1).
+        C (64 in Table 1).
     boundary : bool
-        Accept meshes with boundary: ``E`` reads one more input per half-flap,
-        a flag that is 1 on a half-flap with a missing face (the two along the
-        boundary of a new vertex on a boundary edge) and 0 elsewhere (C more
-        parameters, 25,891 in all), and ``G`` pools the used edges only. Without
-        it (the default, and every checkpoint without the setting) an open mesh is
-        refused and nothing changes on a closed one. Not with ``"meshcnn"``.
+        Accept meshes with boundary: ``E`` reads a flag per half-flap, 1 where a face is missing (C more
+        parameters), and ``G`` pools the used edges only. Not with ``"meshcnn"``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``features``, ``aggregation`` or ``attention_input``, or a combination refused above.
 
     Examples
     --------
     >>> V = torch.tensor([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
-    >>> model = NMR()
-    >>> count_parameters(model), model.attention_input
-    (25827, 'v_j')
     >>> with torch.no_grad():
-    ...     levels = model(V, F, levels=2)  # positions of levels 1 and 2
-    >>> [tuple(P.shape) for P in levels]
-    [(10, 3), (34, 3)]
-    >>> bool(torch.equal(levels[0][:4], V))  # old vertices do not move
-    True
+    ...     levels = NMR()(V, F, levels=2)  # positions of levels 1 and 2
+    >>> count_parameters(NMR()), [tuple(P.shape) for P in levels], bool(torch.equal(levels[0][:4], V))
+    (25827, [(10, 3), (34, 3)], True)
     >>> with torch.no_grad():  # an open mesh: the tetrahedron less a face
     ...     (P,) = NMR(boundary=True)(V, F[:3], levels=1)
     >>> count_parameters(NMR(boundary=True)), tuple(P.shape), bool(torch.isfinite(P).all())
@@ -383,18 +264,17 @@ class NMR(RefinementNetwork):
         self.tie_tolerance = TIE_TOLERANCE  # 0 for the authors' checkpoints, as their code (docs/reference.md)
 
     def spatial_vectors(self, X):
-        """The spatial input of eq. 7, taken from :func:`nmr_lite.nmr.descriptor.ring_input`'s ``X`` (n, 6, D)."""
+        """Eq. 7's spatial input (n, 6, 3), read from :func:`nmr_lite.nmr.descriptor.ring_input`'s ``X`` (n, 6, D)."""
         if self.attention_input == "centre_l2":
             return X[:, :, 3:6]
         start = 3 * FEATURES[self.features] - 3  # v_j's position follows the centre's features
         return X[:, :, start:start + 3]
 
     def filter(self, X, spatial=None, used=None):
-        """``V(G(E(X)))``: the residual of every new vertex in its local frame, (n, 6, D) -> (n, 3).
+        """``V(G(E(X)))``: the residual (n, 3) of every new vertex in its local frame, from ``X`` (n, 6, D).
 
-        ``spatial`` (n, 6, 3) is eq. 7's input; by default read from ``X``,
-        which ``features="meshcnn"`` cannot do (its ``X`` holds no position).
-        ``used`` (n, 6) bool: the half-flaps that exist, for ``G`` (all if omitted).
+        ``spatial`` (n, 6, 3): eq. 7's input, read from ``X`` if None (which ``"meshcnn"`` refuses with ValueError);
+        ``used`` (n, 6) bool: the half-flaps that exist (all if None).
         """
         if spatial is None:
             if self.features == "meshcnn":
@@ -406,29 +286,11 @@ class NMR(RefinementNetwork):
         return self.vertex_reposition(self.graph_attention_aggregation(f, spatial.to(dtype), *masked)).to(X.dtype)
 
     def level_inputs(self, P, ops, chunk_size=None):
-        """The network's input at one level, chunk by chunk: midpoints, descriptor, frames.
+        """The network's input at one level, chunk by chunk, from coarse positions ``P`` and ``ops``.
 
-        Parameters
-        ----------
-        P : (nV, 3) float tensor
-            Coarse positions.
-        ops : nmr_lite.nmr.operators.LevelOperators
-        chunk_size : int, optional
-            New vertices per chunk (all at once when gradients are needed).
-
-        Yields
-        ------
-        g : (m, 7, 3 k) float tensor
-            Features of each new vertex (row 0, at its midpoint) and of its ring.
-        X : (m, 6, D + e) float tensor
-            The filter's input (eq. 5's; MeshCNN's features for ``"meshcnn"``;
-            with the boundary flag last if the network has one).
-        R, s : (m, 3, 3), (m,) float tensors
-            Frames and scales (eqs. 2-4).
-        spatial : (m, 6, 3) float tensor
-            Eq. 7's input.
-        used : (m, 6) bool tensor or None
-            The half-flaps that exist (None: a closed mesh).
+        ``ops``: :class:`nmr_lite.nmr.operators.LevelOperators`. Yields ``g`` (m, 7, 3 k): the features of each new
+        vertex (row 0, at its midpoint) and its ring; ``X`` (m, 6, D + boundary): ``E``'s input; ``R, s``: frames and
+        scales; ``spatial`` (m, 6, 3): eq. 7's input; ``used`` (m, 6) bool or None (a closed mesh).
         """
         P1 = ops.subdivide @ P  # midpoint subdivision
         f = [P1]
@@ -452,18 +314,7 @@ class NMR(RefinementNetwork):
             yield g, X, R, s, spatial, used
 
     def operators(self, level, P):
-        """A level's sparse operators for positions ``P``; refuses an open mesh without ``boundary``.
-
-        Parameters
-        ----------
-        level : nmr_lite.nmr.topology.Level or nmr_lite.nmr.operators.LevelOperators
-            A bare ``Level`` is turned into its operators here (transposes only
-            where gradients flow); training passes them built once per pair.
-        P : (nV, 3) float tensor
-
-        Returns
-        -------
-        nmr_lite.nmr.operators.LevelOperators
+        """``level``'s :class:`nmr_lite.nmr.operators.LevelOperators` for positions ``P`` (built if a bare ``Level``).
 
         Raises
         ------
@@ -472,8 +323,7 @@ class NMR(RefinementNetwork):
 
         Examples
         --------
-        >>> F = np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
-        >>> level = next(iter_subdivision_levels(F, 1))
+        >>> level = next(iter_subdivision_levels(np.array([[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]]), 1))
         >>> len(NMR().operators(level, torch.zeros(4, 3)).ring)  # one ring per new vertex
         6
         """
@@ -485,23 +335,10 @@ class NMR(RefinementNetwork):
         return ops
 
     def new_vertices(self, P, ops, chunk_size=None, residual=None):
-        """Every new vertex's midpoint and its offset by eq. 10, ``s R^T r``.
+        """Every new vertex's midpoint and its offset ``s R^T r`` (eq. 10), two (nE, 3) tensors.
 
-        Parameters
-        ----------
-        P : (nV, 3) float tensor
-            Coarse positions.
-        ops : nmr_lite.nmr.operators.LevelOperators
-        chunk_size : int, optional
-            New vertices per network call (bounds memory when no gradient is needed).
-        residual : callable, optional
-            ``residual(X, spatial, used) -> (n, 3)`` in place of :meth:`filter`:
-            the hook through which a layer above the network changes the residual.
-
-        Returns
-        -------
-        midpoints, offsets : (nE, 3) float tensors
-            Empty for a level that splits no edge.
+        ``P``, ``ops`` and ``chunk_size`` as :meth:`level_inputs`; ``residual(X, spatial, used) -> (n, 3)`` replaces
+        :meth:`filter`: the hook through which a layer above the network changes the residual.
 
         Examples
         --------
@@ -523,31 +360,10 @@ class NMR(RefinementNetwork):
         return torch.cat(midpoints), torch.cat(offsets)
 
     def refine_level(self, P, coarse_faces, level, chunk_size=None):
-        """One level: subdivide ``P`` with ``level``'s topology and move the new vertices (eq. 10).
+        """One level: the (nV + nE, 3) positions of ``level``'s subdivided mesh, old vertices unchanged.
 
-        Positions may be float64 while the network is float32: the geometry
-        (descriptor, frames, eq. 10) is then computed in float64, and only the
-        MLPs run in float32 (:func:`nmr_lite.refine` does this).
-
-        Parameters
-        ----------
-        P : (nV, 3) float tensor
-            Coarse positions.
-        coarse_faces : (nF, 3) int array
-            Unused: NMR reads the coarse mesh through ``level``.
-        level : nmr_lite.nmr.topology.Level or nmr_lite.nmr.operators.LevelOperators
-        chunk_size : int, optional
-            New vertices per network call.
-
-        Returns
-        -------
-        (nV + nE, 3) float tensor
-            Old vertices unchanged, new vertex ``nV + e`` at its midpoint plus its offset.
-
-        Raises
-        ------
-        ValueError
-            For a mesh with boundary, unless the network was built with ``boundary=True``.
+        ``P`` (nV, 3): coarse positions, float64 or the network's dtype (the geometry runs in ``P``'s, the MLPs in the
+        network's); ``coarse_faces`` is unused; ``level`` as :meth:`operators`, whose ValueError it raises.
 
         Examples
         --------
@@ -563,21 +379,11 @@ class NMR(RefinementNetwork):
 
 
 def count_parameters(model):
-    """Number of trainable parameters of a module.
-
-    25,827 for the paper's NMR (Table 1).
-
-    Parameters
-    ----------
-    model : torch.nn.Module
-
-    Returns
-    -------
-    int
+    """Number of trainable parameters of a ``torch.nn.Module``.
 
     Examples
     --------
-    >>> count_parameters(nn.Linear(3, 2)), count_parameters(NMR(aggregation="average"))
-    (8, 13155)
+    >>> count_parameters(nn.Linear(3, 2)), count_parameters(NMR()), count_parameters(NMR(aggregation="average"))
+    (8, 25827, 13155)
     """
     return sum(p.numel() for p in model.parameters() if p.requires_grad)

@@ -1,16 +1,6 @@
-"""A refinement level's connectivity as sparse matrices, built once per mesh and kept as tensors.
+"""A refinement level's linear maps (midpoint subdivision, eq. 1's Laplacian, the one-ring gather) as sparse tensors.
 
-Everything NMR computes from connectivity alone is linear in the positions:
-midpoint subdivision (``P1 = S P``), the uniform Laplacian of eq. 1
-(``l1 = L P1``, ``l2 = L l1``), and picking each new vertex's centre and
-one-ring out of the subdivided mesh (a 0/1 matrix).
-Built as sparse matrices once per mesh, a training step applies them as
-products, and their backward pass is the product with the transposed matrix:
-no scatter, no atomic addition, deterministic on every device.
-
-:class:`nmr_lite.nmr.model.NMR` refines through :class:`LevelOperators` (it builds
-them from a :class:`nmr_lite.nmr.topology.Level` when given one); the trainer
-(:mod:`nmr_lite.data.batches`' samples) builds them once per pair.
+Why products with stored transposes: ``docs/reference.md``, "What a training step costs".
 """
 
 import warnings
@@ -49,12 +39,10 @@ class _Product(torch.autograd.Function):
 
 
 class SparseMatrix(NamedTuple):
-    """A sparse matrix and its transpose (CSR tensors), applied with ``@`` to a dense ``(n, k)`` tensor.
+    """A sparse matrix ``A`` and its transpose ``AT`` (CSR tensors); ``A @ x`` for a dense (n, k) tensor ``x``.
 
-    Without the transpose (``AT`` None, for inference) the product has no gradient.
-    Under ``torch.autocast`` (training in bfloat16) the product stays in the
-    dtype of ``x``: the geometry's linear maps are never rounded. The
-    matrices of :class:`LevelOperators` are these.
+    The product keeps ``x``'s dtype, also under ``torch.autocast``. Raises RuntimeError if ``x`` needs a
+    gradient and ``AT`` is None (built with ``gradients=False``).
 
     Examples
     --------
@@ -84,21 +72,9 @@ class SparseMatrix(NamedTuple):
 
 
 def sparse_matrix(M, dtype=torch.float32, device="cpu", gradients=True):
-    """A :class:`SparseMatrix` from anything ``scipy.sparse.csr_matrix`` takes.
+    """A :class:`SparseMatrix` of ``dtype`` on ``device`` from anything ``scipy.sparse.csr_matrix`` takes.
 
-    :func:`level_operators` calls it.
-
-    Parameters
-    ----------
-    M : scipy sparse matrix or (m, n) array
-    dtype : torch.dtype
-    device : str or torch.device
-    gradients : bool
-        Also store the transpose, for the backward pass.
-
-    Returns
-    -------
-    SparseMatrix
+    ``gradients``: also store the transpose, for the backward pass.
 
     Examples
     --------
@@ -110,21 +86,9 @@ def sparse_matrix(M, dtype=torch.float32, device="cpu", gradients=True):
 
 
 def laplacian_operator(F, n_vertices):
-    """The uniform Laplacian of eq. 1 as a matrix: ``L = I - D^-1 A``, so ``l1 = L @ p``.
+    """Eq. 1's uniform Laplacian ``L = I - D^-1 A`` over :func:`nmr_lite.nmr.connectivity.laplacian_neighbours`.
 
-    Parameters
-    ----------
-    F : (nF, 3) int array
-        Edge-manifold and oriented; on a boundary, the boundary-curve
-        Laplacian (:func:`nmr_lite.nmr.connectivity.laplacian_neighbours` says why).
-    n_vertices : int
-
-    Returns
-    -------
-    (nV, nV) scipy.sparse.csr_matrix, float64
-
-    The matrix of eq. 1: its product with the positions is
-    :func:`nmr_lite.nmr.descriptor.uniform_laplacian`.
+    Takes ``F`` (nF, 3) int and ``n_vertices``; returns an (nV, nV) float64 ``scipy.sparse.csr_matrix``.
 
     Examples
     --------
@@ -142,22 +106,16 @@ class LevelOperators(NamedTuple):
     Attributes
     ----------
     level : Level
-        The topology it was built from (``faces`` is also an attribute here).
     subdivide : SparseMatrix
-        ``S``, (nV + nE, nV): midpoint subdivision, ``P1 = S @ P``.
+        ``S``, (nV + nE, nV): ``P1 = S @ P``.
     laplacian : SparseMatrix
         ``L``, (nV + nE, nV + nE): eq. 1 on the subdivided mesh.
     ring : (nE, 7) int64 tensor
-        Rows of the subdivided mesh: new vertex ``nV + e``, then its one-ring
-        in ring order (:func:`nmr_lite.nmr.topology.new_vertex_half_flaps`); a
-        slot that a boundary leaves empty repeats the centre.
+        New vertex ``nV + e``, then its one-ring in ring order; an empty slot repeats the centre.
     gather : SparseMatrix or None
-        ``ring`` as a 0/1 matrix, (7 nE, nV + nE): ``(gather @ f)[7 e + t] = f[ring[e, t]]``,
-        whose transpose is the gather's backward pass; None when built without
-        gradients (then ``f[ring]`` gathers).
+        ``ring`` as a 0/1 (7 nE, nV + nE) matrix, ``(gather @ f)[7 e + t] = f[ring[e, t]]``; None without gradients.
     used : (nE, 6) bool tensor or None
-        Which ring slots hold a neighbour (:func:`nmr_lite.nmr.topology.new_vertex_rings`);
-        None on a closed mesh, where all do.
+        Which ring slots hold a neighbour; None on a closed mesh.
 
     Examples
     --------
@@ -180,23 +138,9 @@ class LevelOperators(NamedTuple):
 
 
 def level_operators(level, dtype=torch.float32, device="cpu", gradients=True):
-    """Build a level's :class:`LevelOperators` (positions of ``dtype`` on ``device`` will meet them).
+    """The :class:`LevelOperators` of a :class:`nmr_lite.nmr.topology.Level`, for positions of ``dtype`` on ``device``.
 
-    :meth:`nmr_lite.nmr.model.NMR.refine_level` calls it for a bare ``Level``, and
-    training builds them once per pair.
-
-    Parameters
-    ----------
-    level : nmr_lite.nmr.topology.Level
-    dtype : torch.dtype
-    device : str or torch.device
-    gradients : bool
-        Build what the backward pass needs (the transposes and the gather
-        matrix); without it inference keeps half the memory.
-
-    Returns
-    -------
-    LevelOperators
+    ``gradients``: build what the backward pass needs (the transposes and ``gather``).
 
     Examples
     --------
@@ -222,12 +166,7 @@ def level_operators(level, dtype=torch.float32, device="cpu", gradients=True):
 
 
 def join_levels(meshes):
-    """Join several meshes and their precomputed levels into one disjoint union.
-
-    The union's levels are what :func:`nmr_lite.nmr.topology.subdivision_levels` gives for the union's faces (the same edges
-    in the same lexicographic order, so the same new-vertex numbering; faces may be listed in another
-    order), but they are built by index offsetting alone; a boundary's missing corners (-1) stay -1.
-    Training batches meshes with it (:func:`nmr_lite.data.batches.collate`).
+    """Join several meshes and their levels into one disjoint union, by index offsetting alone.
 
     Parameters
     ----------
@@ -239,10 +178,9 @@ def join_levels(meshes):
     F : (sum nF, 3) int64 array
         The union's coarse faces.
     levels : list of Level
-        The union's topology, level by level.
+        :func:`nmr_lite.nmr.topology.subdivision_levels` of ``F`` (faces possibly in another order).
     maps : list of int64 arrays
-        ``maps[k]`` sends mesh ``k``'s vertex indices at the finest level to
-        union indices (its first ``n_l`` entries serve level ``l``).
+        ``maps[k]``: mesh ``k``'s vertex indices at the finest level -> union indices (first ``n_l`` for level ``l``).
 
     Examples
     --------

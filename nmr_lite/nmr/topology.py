@@ -1,19 +1,7 @@
 """Topology update (paper Sec. 4.1): midpoint subdivision and the half-flaps of the new vertices, level by level.
 
-It builds on the half-edges, edges and twins of :mod:`nmr_lite.nmr.connectivity` and
-keeps their conventions. Every topology update exists twice: an ``*_explicit``
-version with Python loops that reads like the paper, and a vectorized one (no
-loop over mesh elements) that the package uses; the tests check they agree.
-
-Conventions (they match the authors' released code; ``docs/reference.md``):
-
-* Old vertices keep their indices; new vertex ``nV + e`` sits on edge ``e`` of
-  :func:`nmr_lite.nmr.connectivity.edge_topology`.
-* The faces of the subdivided mesh are, for every input face ``(a, b, c)`` with edge vertices
-  ``ab, bc, ca``: first all ``(a, ab, ca)``, then all ``(b, bc, ab)``, then all ``(c, ca, bc)``, then
-  all ``(bc, ca, ab)``.
-* The six half-flaps of a new vertex come from its one-ring in six fixed slots
-  (:func:`new_vertex_rings`); a slot that a boundary empties is ``-1``.
+New vertex ``nV + e`` sits on edge ``e`` of :func:`nmr_lite.nmr.connectivity.edge_topology`; vertex, face
+and ring orders are the authors' (``docs/reference.md``, "Vertex and face order of the subdivision").
 """
 
 from typing import NamedTuple
@@ -25,19 +13,10 @@ from nmr_lite.nmr.connectivity import edge_topology, opposite_vertex_dict
 
 
 def subdivision_operator(E, n_vertices):
-    """The sparse midpoint-subdivision operator ``S``, new positions from old.
+    """The midpoint-subdivision operator ``S`` of edges ``E`` (nE, 2) over ``n_vertices`` coarse vertices.
 
-    Parameters
-    ----------
-    E : (nE, 2) int array
-        Edges, as from :func:`edge_topology`.
-    n_vertices : int
-        Number of vertices ``nV`` of the coarse mesh.
-
-    Returns
-    -------
-    S : (nV + nE, nV) scipy.sparse.csr_matrix, float64
-        Identity on the old vertices; row ``nV + e`` averages the ends of edge ``e``.
+    Returns an (nV + nE, nV) float64 ``scipy.sparse.csr_matrix``: the identity on the old vertices, row
+    ``nV + e`` averaging the ends of edge ``e``.
 
     Examples
     --------
@@ -52,18 +31,9 @@ def subdivision_operator(E, n_vertices):
 
 
 def midpoint_faces(F, FE, n_vertices):
-    """Faces of the midpoint-subdivided mesh, in the authors' order.
+    """Faces (4 nF, 3) int64 of the midpoint-subdivided mesh, in the authors' order.
 
-    Parameters
-    ----------
-    F, FE : (nF, 3) int arrays
-        Coarse faces and the edges of every face (:func:`edge_topology`).
-    n_vertices : int
-        Number of coarse vertices.
-
-    Returns
-    -------
-    (4 nF, 3) int64 array
+    Takes the coarse faces ``F`` and their edges ``FE`` (nF, 3) (:func:`edge_topology`) and ``n_vertices``.
 
     Examples
     --------
@@ -77,20 +47,14 @@ def midpoint_faces(F, FE, n_vertices):
 
 
 def midpoint_subdivide(V, F):
-    """Midpoint subdivision: one new vertex per edge, every face split in four.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
+    """Midpoint subdivision of ``V`` (nV, 3) float, ``F`` (nF, 3) int: one new vertex per edge.
 
     Returns
     -------
     V1 : (nV + nE, 3) array, dtype of ``V``
-        Old vertices first, then the midpoint of edge ``e`` at row ``nV + e``.
     F1 : (4 nF, 3) int64 array
     S : (nV + nE, nV) scipy.sparse.csr_matrix
-        The subdivision operator: ``V1 == S @ V``.
+        :func:`subdivision_operator`: ``V1 == S @ V``.
 
     Examples
     --------
@@ -107,10 +71,7 @@ def midpoint_subdivide(V, F):
 
 
 def midpoint_subdivide_explicit(V, F):
-    """Explicit-loop twin of :func:`midpoint_subdivide` (for teaching).
-
-    Walks the faces, gives every edge seen for the first time a key, then numbers the edges in sorted
-    order and emits the four children of each face.
+    """Explicit-loop twin of :func:`midpoint_subdivide`.
 
     Examples
     --------
@@ -148,26 +109,16 @@ def midpoint_subdivide_explicit(V, F):
 def new_vertex_rings(F, E, FE):
     """The one-ring of every new vertex in six fixed slots, ``-1`` where a boundary empties one.
 
-    New vertex ``m = nV + e`` on edge ``e = (a, b)``, ``a < b``: its ring, counter-clockwise from ``a``, is
-    ``R = (a, m(a, o1), m(o1, b), b, m(b, o0), m(o0, a))``, where ``o0`` is opposite the half-edge ``a -> b``
-    and ``o1`` opposite ``b -> a`` in the coarse mesh and ``m(x, y)`` is the new vertex on edge ``(x, y)``.
-    An interior edge uses all six slots. A boundary edge has one face: without ``b -> a`` slots 1, 2 are
-    ``-1``, without ``a -> b`` slots 4, 5; slots 0 and 3 always hold ``a`` and ``b``. The explicit-loop
-    twin is :func:`new_vertex_half_flaps_explicit`, whose column 1 is this ring.
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-        Coarse faces (edge-manifold, consistently oriented, boundaries allowed).
-    E, FE : int arrays
-        ``edge_topology(F)``.
+    New vertex ``m`` on edge ``(a, b)``, ``a < b``: ``R = (a, m(a, o1), m(o1, b), b, m(b, o0), m(o0, a))``,
+    counter-clockwise, ``o0`` opposite ``a -> b``, ``o1`` opposite ``b -> a``; on a boundary edge slots 1, 2
+    (no ``b -> a``) or 4, 5 (no ``a -> b``) are empty. Takes the coarse faces ``F`` (nF, 3) int
+    (edge-manifold, consistently oriented, boundaries allowed) and ``E, FE = edge_topology(F)``.
 
     Returns
     -------
     ring : (nE, 6) int64 array
-        Row ``e``: the neighbours of new vertex ``nV + e`` in the subdivided mesh, ``-1`` in unused slots.
     used : (nE, 6) bool array
-        ``ring >= 0``: six slots on an interior edge, four on a boundary edge.
+        ``ring >= 0``.
 
     Examples
     --------
@@ -190,31 +141,12 @@ def new_vertex_rings(F, E, FE):
 
 
 def new_vertex_half_flaps(F, E, FE):
-    """The six outgoing half-flaps of every new vertex, from the coarse mesh.
+    """The six outgoing half-flaps of every new vertex, (nE, 6, 4) int64 into the subdivided mesh.
 
-    Half-flap ``t`` of new vertex ``m`` is ``(m, R[t], R[t+1], R[t-1])`` (indices mod 6), with the ring
-    ``R`` of :func:`new_vertex_rings`: the next neighbour is opposite ``m -> R[t]``, the previous one
-    opposite ``R[t] -> m``. On a boundary edge, an unused slot is ``(m, -1, -1, -1)``, and the two
-    half-flaps along the boundary keep ``-1`` for the corner of their missing face.
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-        Coarse faces (edge-manifold, consistently oriented, boundaries allowed).
-    E, FE : int arrays
-        ``edge_topology(F)``.
-
-    Returns
-    -------
-    (nE, 6, 4) int64 array
-        Row ``e``: the half-flaps of new vertex ``nV + e`` (column 0), indices into the subdivided mesh.
+    Takes what :func:`new_vertex_rings` takes; returns :func:`ring_half_flaps` of its ring.
 
     Examples
     --------
-    >>> F = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
-    >>> flaps = new_vertex_half_flaps(F, *edge_topology(F))
-    >>> flaps.shape, flaps[0, :2].tolist()  # vertex 4 on edge (0, 1): ring 0, m(0, 3) = 6, m(3, 1) = 8, 1, ...
-    ((6, 6, 4), [[4, 0, 6, 5], [4, 6, 8, 0]])
     >>> new_vertex_half_flaps([[0, 1, 2]], *edge_topology([[0, 1, 2]]))[0].tolist()  # a triangle's edge (0, 1)
     [[3, 0, -1, 4], [3, -1, -1, -1], [3, -1, -1, -1], [3, 1, 5, -1], [3, 5, 4, 1], [3, 4, 0, 5]]
     """
@@ -222,21 +154,10 @@ def new_vertex_half_flaps(F, E, FE):
 
 
 def ring_half_flaps(ring, first):
-    """The six half-flaps ``(m, R[t], R[t+1], R[t-1])`` of new vertices ``m = first + e`` from their rings.
+    """The half-flaps ``(m, R[t], R[t+1], R[t-1])`` (n, 6, 4) int64 of new vertices ``m = first + e``.
 
-    An empty slot (``-1``) gives the row ``(m, -1, -1, -1)``; a half-flap that names an empty slot keeps
-    ``-1`` for that corner. :func:`new_vertex_half_flaps` and :func:`nmr_lite.adaptive.red_green.red_green` call it.
-
-    Parameters
-    ----------
-    ring : (n, 6) int array
-        Rings as :func:`new_vertex_rings` gives them, ``-1`` in empty slots.
-    first : int
-        Index of the first new vertex.
-
-    Returns
-    -------
-    (n, 6, 4) int64 array
+    ``ring`` (n, 6) int as :func:`new_vertex_rings` gives it. An empty slot gives ``(m, -1, -1, -1)``; a
+    half-flap naming an empty slot keeps ``-1`` for that corner.
 
     Examples
     --------
@@ -251,15 +172,13 @@ def ring_half_flaps(ring, first):
 
 
 def new_vertex_half_flaps_explicit(F, E):
-    """Explicit-loop twin of :func:`new_vertex_half_flaps` and :func:`new_vertex_rings` (for teaching).
-
-    Subdivides, then walks counter-clockwise about each new vertex ``m`` in the fine mesh, from ``a`` and
-    from ``b`` while a face is there: the neighbour after ``x`` is the vertex opposite ``m -> x``.
+    """Explicit-loop twin of :func:`new_vertex_half_flaps` (column 1: :func:`new_vertex_rings`).
 
     Examples
     --------
     >>> F = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
-    >>> np.array_equal(new_vertex_half_flaps_explicit(F, edge_topology(F)[0]), new_vertex_half_flaps(F, *edge_topology(F)))
+    >>> E, FE = edge_topology(F)
+    >>> np.array_equal(new_vertex_half_flaps_explicit(F, E), new_vertex_half_flaps(F, E, FE))
     True
     """
     n = int(np.asarray(F).max()) + 1
@@ -285,13 +204,12 @@ class Level(NamedTuple):
     Attributes
     ----------
     edges : (nE, 2) int64 array
-        Edges of the coarse mesh; new vertex ``n_coarse + e`` is the midpoint of ``edges[e]``.
+        Coarse edges; new vertex ``n_coarse + e`` is the midpoint of ``edges[e]``.
     faces : (4 nF, 3) int64 array
         Faces of the subdivided mesh.
     flaps : (nE, 6, 4) int64 array
-        Outgoing half-flaps of every new vertex.
+        :func:`new_vertex_half_flaps`.
     n_coarse : int
-        Vertex count of the coarse mesh.
 
     Examples
     --------
@@ -307,22 +225,7 @@ class Level(NamedTuple):
 
 
 def iter_subdivision_levels(F, levels):
-    """The topology of ``levels`` successive midpoint subdivisions, one level at a time.
-
-    Each level is computed when it is asked for, so a caller that times or
-    stops between levels pays only for the levels it takes; :func:`nmr_lite.refine`
-    uses it.
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-        Coarse faces.
-    levels : int
-
-    Yields
-    ------
-    Level
-        Coarsest first.
+    """Lazily, the :class:`Level` of each of ``levels`` successive midpoint subdivisions of ``F`` (nF, 3) int.
 
     Examples
     --------
@@ -340,18 +243,7 @@ def iter_subdivision_levels(F, levels):
 
 
 def subdivision_levels(F, levels):
-    """Precompute the topology of ``levels`` successive midpoint subdivisions.
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-        Coarse faces.
-    levels : int
-
-    Returns
-    -------
-    list of Level
-        One per level, coarsest first (:func:`iter_subdivision_levels` in a list).
+    """:func:`iter_subdivision_levels` in a list, coarsest first.
 
     Examples
     --------
@@ -362,16 +254,7 @@ def subdivision_levels(F, levels):
 
 
 def subdivision_barycentric(F, levels):
-    """Where every vertex of the ``levels``-times midpoint-subdivided mesh sits on the coarse mesh.
-
-    Midpoint subdivision of a coarse face stays inside it, so each subdivided vertex is a coarse face
-    and barycentric coordinates, read off the product of the subdivision operators.
-    :func:`nmr_lite.data.pairs.make_pair` uses it for the training pairs.
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-    levels : int
+    """Where every vertex of the ``levels``-times midpoint-subdivided mesh sits on the coarse mesh ``F`` (nF, 3) int.
 
     Returns
     -------
@@ -386,8 +269,7 @@ def subdivision_barycentric(F, levels):
     Raises
     ------
     ValueError
-        If a vertex ``0..max(F)`` is in no face, or a face repeats a vertex: either would leave a vertex
-        without barycentric coordinates in one coarse face.
+        If a vertex ``0..max(F)`` is in no face, or a face repeats a vertex.
 
     Examples
     --------
@@ -410,7 +292,7 @@ def subdivision_barycentric(F, levels):
         E, FE = edge_topology(Fl)
         Sl = subdivision_operator(E, int(Fl.max()) + 1)
         Fl = midpoint_faces(Fl, FE, int(Fl.max()) + 1)
-        S = (Sl @ S).tocsr()
+        S = (Sl @ S).tocsr()  # a subdivided vertex stays in its coarse face: its row of S holds its weights there
         parent = np.tile(parent, 4)  # children c * nF + f of face f (midpoint_faces)
         faces.append(Fl)
         parents.append(parent)

@@ -1,25 +1,11 @@
 """The CAD rules: a CAD part's flat faces, its faceted cylinders' ruled strips and its curved rims.
 
-A one-ring sees two faces; a CAD part's flat face is many, and its straight
-creases, the rulings of its cylinders and the rims of its holes are
-invisible from one edge. The coarse mesh shows them:
-
-* :func:`planar_pieces` finds its *planar pieces*, connected sets of
-  coplanar faces: *facets* of curved surfaces (an exporter's quads, meeting
-  their neighbours at small angles) and *flat* faces (everything else);
-* :func:`facet_cells` finds the facets between two opposite rulings, the
-  *cells* of ruled strips (a cylinder's or cone's side), and
-  :func:`child_cells` follows them through the levels;
-* :func:`keep_to_pieces` keeps each level's new vertices to them: at their
-  midpoints inside flat faces, on straight creases and on rulings; on a flat
-  face's curved rim by the four-point scheme in its plane; inside a strip
-  linear along its rulings, between its end curves.
-
-The three rules have names (:data:`CAD_RULES`): ``"planar-faces"`` (flat
-faces and straight creases), ``"faceted-cylinders"`` (ruled strips) and
-``"curved-rims"`` (the four-point rims). :class:`nmr_lite.rules.layer.Ruled`
-applies them to a network's offsets. What they fix, with the measurements:
-``docs/reference.md``, "The rules".
+A one-ring sees two faces; the coarse mesh shows a CAD part's flat faces, straight creases, rulings and rims.
+:func:`~nmr_lite.rules.cad.planar_pieces` finds its planar pieces (facets of curved surfaces and flat faces),
+:func:`~nmr_lite.rules.cad.facet_cells` the cells of its ruled strips (:func:`~nmr_lite.rules.cad.child_cells`
+follows them through the levels), and :func:`~nmr_lite.rules.cad.keep_to_pieces` keeps each level's new
+vertices to them by the rules named in :data:`~nmr_lite.rules.cad.CAD_RULES`, which
+:class:`~nmr_lite.rules.layer.Ruled` applies. What they fix, measured: ``docs/reference.md``, "The rules".
 """
 
 from typing import NamedTuple
@@ -33,26 +19,24 @@ from nmr_lite.nmr.connectivity import edge_rows, edge_topology
 from nmr_lite.rules.domain import PLANAR_TOLERANCE
 
 FACET_ANGLE = np.pi / 4
-"""A planar piece of two faces (an exporter's quad) that meets another piece at less than this
-(45 degrees) is a facet of a curved surface: a cylinder or cone exported with more than 8
-segments a circle (rule 4). Every other piece is a flat face of the part, as a box's sides or a
-plate's face, which meets a fillet's first facet at a small angle."""
+"""A piece of two faces (an exporter's quad) meeting another piece at less than this (45 degrees) is a facet of
+a curved surface: a cylinder or cone of more than 8 segments a circle. Every other piece is a flat face."""
 
 FREE = 0
-"""A face in no planar piece (:func:`planar_pieces`): on a smooth surface, every face."""
+"""A face in no planar piece (:func:`~nmr_lite.rules.cad.planar_pieces`): on a smooth surface, every face."""
 
 FACET = 1
-"""A face in a facet of a curved surface (:func:`planar_pieces`)."""
+"""A face in a facet of a curved surface (:func:`~nmr_lite.rules.cad.planar_pieces`)."""
 
 FLAT = 2
-"""A face in a flat face of the part (:func:`planar_pieces`)."""
+"""A face in a flat face of the part (:func:`~nmr_lite.rules.cad.planar_pieces`)."""
 
 
 def edge_faces(F):
     """Every edge of a mesh and the faces on its two sides: ``E`` (nE, 2) and ``(nE, 2)`` int64, ``-1`` for none.
 
-    ``E`` is :func:`nmr_lite.nmr.connectivity.edge_topology`'s (lexicographic); the faces of an edge are listed
-    in face order.
+    ``F`` is an (nF, 3) int array. ``E`` is :func:`~nmr_lite.nmr.connectivity.edge_topology`'s (lexicographic);
+    an edge's faces are in face order.
 
     Examples
     --------
@@ -69,7 +53,7 @@ def edge_faces(F):
 
 
 def _piece_graph(P, F, tolerance):
-    """The edges, the faces of each, unit normals, and which edges join two coplanar faces (:func:`planar_pieces`)."""
+    """The edges, the faces of each, unit normals, and which edges join two coplanar faces (``planar_pieces``)."""
     E, sides = edge_faces(F)
     normal = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
     area = np.linalg.norm(normal, axis=1)
@@ -83,7 +67,7 @@ def _piece_graph(P, F, tolerance):
 
 
 def _pieces(P, F, tolerance):
-    """:func:`planar_pieces`' kind, piece and normal, with the edges and their faces it read them from."""
+    """``planar_pieces``' kind, piece and normal, with the edges and their faces it read them from."""
     E, sides, normal, coplanar = _piece_graph(P, F, tolerance)
     a, b = sides[coplanar, 0], sides[coplanar, 1]
     graph = scipy.sparse.coo_matrix((np.ones(len(a)), (a, b)), shape=(len(F), len(F)))
@@ -103,16 +87,11 @@ def _pieces(P, F, tolerance):
 def planar_pieces(P, F, tolerance=PLANAR_TOLERANCE):
     """The planar pieces of a mesh: what each face is (free, facet or flat) and which piece it is in.
 
-    A planar piece is a connected set of at least two faces, each pair of
-    neighbours coplanar: parallel unit normals (cross product below
-    ``tolerance``; a face folded over in its plane, its normal reversed,
-    stays in the piece) and the corners of one within ``tolerance`` of the
-    mesh's extent from the other's plane. A piece of two faces (a quad, as
-    exporters write a cylinder's facets) that meets another piece across an
-    edge at less than :data:`FACET_ANGLE` is a facet of a curved surface;
-    every other piece is a flat face of the part. A face in no piece is
-    free: on a smooth surface, every face. The loop twin is
-    :func:`planar_pieces_explicit`.
+    A planar piece is a connected set of two or more faces, neighbours coplanar: unit normals parallel (cross
+    product below ``tolerance``; a face folded over in its plane stays in) and each one's corners within
+    ``tolerance`` of the mesh's extent of the other's plane. A piece of two faces meeting another across an edge
+    at less than ``FACET_ANGLE`` is a facet of a curved surface, every other piece a flat face of the part; a face
+    in no piece is free. The loop twin is :func:`~nmr_lite.rules.cad.planar_pieces_explicit`.
 
     Parameters
     ----------
@@ -123,16 +102,15 @@ def planar_pieces(P, F, tolerance=PLANAR_TOLERANCE):
     Returns
     -------
     kind : (nF,) int64 array
-        :data:`FREE`, :data:`FACET` or :data:`FLAT`.
+        ``FREE``, ``FACET`` or ``FLAT``.
     piece : (nF,) int64 array
-        A label per face: faces of one piece share it (a free face has its own).
+        A label per face, shared by the faces of a piece (a free face has its own).
     normal : (nF, 3) float64 array
         Unit face normals (0 for a face of zero area).
 
     Examples
     --------
-    >>> import trimesh
-    >>> box = trimesh.creation.box()  # six sides of two triangles, meeting at 90 degrees
+    >>> import trimesh; box = trimesh.creation.box()  # six sides of two triangles, meeting at 90 degrees
     >>> kind, piece, _ = planar_pieces(box.vertices, box.faces)
     >>> sorted(set(kind.tolist())), len(set(piece.tolist()))
     ([2], 6)
@@ -140,24 +118,19 @@ def planar_pieces(P, F, tolerance=PLANAR_TOLERANCE):
     >>> kind, _, _ = planar_pieces(prism.vertices, prism.faces)
     >>> int((kind == FACET).sum()), int((kind == FLAT).sum())  # 12 side quads of 2 triangles; the caps
     (24, 24)
-    >>> sphere = trimesh.creation.icosphere(2)  # a smooth surface: no two faces coplanar
-    >>> bool((planar_pieces(sphere.vertices, sphere.faces)[0] == FREE).all())
-    True
     """
     P, F = np.asarray(P, dtype=np.float64), np.asarray(F, dtype=np.int64)
     return _pieces(P, F, tolerance)[:3]
 
 
 def planar_pieces_explicit(P, F, tolerance=PLANAR_TOLERANCE):
-    """:func:`planar_pieces` with explicit loops: a flood fill from face to face across coplanar edges.
+    """:func:`~nmr_lite.rules.cad.planar_pieces` with explicit loops: a flood fill across coplanar edges.
 
-    Pieces are labelled in the order of their first face; :func:`planar_pieces`'
-    labels may differ, the partition and the kinds may not.
+    Pieces are labelled in the order of their first face: the labels may differ, the partition and kinds may not.
 
     Examples
     --------
-    >>> import trimesh
-    >>> prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)
+    >>> import trimesh; prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)
     >>> kind, piece, _ = planar_pieces_explicit(prism.vertices, prism.faces)
     >>> bool(np.array_equal(kind, planar_pieces(prism.vertices, prism.faces)[0])), len(set(piece.tolist()))
     (True, 14)
@@ -193,13 +166,13 @@ def planar_pieces_explicit(P, F, tolerance=PLANAR_TOLERANCE):
 
 
 def _between_facets(kind, piece, sides):
-    """Which edges join two facets of two pieces (the rulings of :func:`facet_cells`): (nE,) bool."""
+    """Which edges join two facets of two pieces (the rulings of ``facet_cells``): (nE,) bool."""
     f, g = sides[:, 0], np.maximum(sides[:, 1], 0)
     return (sides[:, 1] >= 0) & (kind[f] == FACET) & (kind[g] == FACET) & (piece[f] != piece[g])
 
 
 def _cells(F, kind, piece, E, sides):
-    """:func:`facet_cells` from :func:`_pieces`' kinds, pieces, edges and their faces."""
+    """``facet_cells`` from ``_pieces``' kinds, pieces, edges and their faces."""
     n = int(F.max()) + 1 if len(F) else 0
     f, g = sides[:, 0], sides[:, 1]
     inner = (g >= 0) & (kind[f] == FACET) & (kind[np.maximum(g, 0)] == FACET) & (piece[f] == piece[np.maximum(g, 0)])
@@ -215,32 +188,58 @@ def _cells(F, kind, piece, E, sides):
     return _in_strips(corners)
 
 
+class Cells(NamedTuple):
+    """Cells of ruled strips (:func:`~nmr_lite.rules.cad.facet_cells`): each field holds one entry per cell.
+
+    Attributes
+    ----------
+    q0, q1, q2, q3 : (nC,) int64 array
+        The corners round the quad: chords ``q0 q1`` and ``q2 q3``, rulings ``q1 q2`` and ``q3 q0``, diagonal
+        ``q0 q2`` (the edge its two faces share).
+    strip : (nC,) int64 array
+        The input's cell it lies in.
+    column, row : (nC,) int64 array
+        Where in its strip: across the rulings, along them.
+    strip_rows : (nC,) int64 array
+        How many rows its strip has.
+
+    Examples
+    --------
+    >>> Cells.empty().q0.shape, Cells(*np.arange(8)[:, None]).strip_rows.tolist()
+    ((0,), [7])
+    """
+
+    q0: np.ndarray
+    q1: np.ndarray
+    q2: np.ndarray
+    q3: np.ndarray
+    strip: np.ndarray
+    column: np.ndarray
+    row: np.ndarray
+    strip_rows: np.ndarray
+
+    @classmethod
+    def empty(cls):
+        """No cells: every field a (0,) int64 array."""
+        return _in_strips(np.zeros((0, 4), dtype=np.int64))
+
+
 def _in_strips(corners):
-    """Cells of the input: the corners, then each its own strip, in its column 0 and row 0 of 1 row."""
+    """Cells of the input from their (nC, 4) corners: each its own strip, in its column 0 and row 0 of 1 row."""
     corners = np.asarray(corners, dtype=np.int64).reshape(-1, 4)
-    at = np.zeros((len(corners), 4), dtype=np.int64)
-    at[:, 0], at[:, 3] = np.arange(len(corners)), 1
-    return np.concatenate([corners, at], axis=1)
+    n = len(corners)
+    return Cells(q0=corners[:, 0], q1=corners[:, 1], q2=corners[:, 2], q3=corners[:, 3],
+                 strip=np.arange(n, dtype=np.int64), column=np.zeros(n, dtype=np.int64),
+                 row=np.zeros(n, dtype=np.int64), strip_rows=np.ones(n, dtype=np.int64))
 
 
 def facet_cells(P, F, tolerance=PLANAR_TOLERANCE):
     """The cells of a mesh's faceted surfaces: facets of two faces between two opposite rulings.
 
-    A facet (:func:`planar_pieces`) is a quad of two coplanar faces. The
-    edges it shares with the facets of its own strip (a cylinder's or cone's
-    side) are rulings, on opposite sides of it; a third side shared with a
-    facet is where two strips meet (a cylinder and its chamfer), a chord of
-    both. So a facet that shares two opposite sides with other facets, and
-    not all four, is a cell: a piece of a ruled strip, refined linearly along
-    its rulings (:func:`keep_to_pieces`); one that shares all four (a quad of
-    a surface of revolution's grid) is not. Each cell is its four
-    corners ``q0, q1, q2, q3`` round the quad, ``q0 q1`` and ``q2 q3`` its
-    chords, ``q1 q2`` and ``q3 q0`` its rulings, ``q0 q2`` its diagonal (the
-    edge its two faces share). :func:`child_cells` follows
-    them through the levels, each in the strip of the input's cell it came
-    from: a grid of ``2**l`` columns across the rulings and ``2**l`` rows along
-    them after ``l`` uniform levels (an adaptive level drops the cells it
-    does not split whole). The loop twin is :func:`facet_cells_explicit`.
+    A facet's sides shared with facets of its own strip (a cylinder's or cone's side) are rulings; a third side
+    shared with a facet is where two strips meet, a chord of both. A facet sharing two opposite sides with other
+    facets, and not all four (a quad of a surface of revolution's grid), is a cell. The loop twin is
+    :func:`~nmr_lite.rules.cad.facet_cells_explicit`.
 
     Parameters
     ----------
@@ -250,25 +249,19 @@ def facet_cells(P, F, tolerance=PLANAR_TOLERANCE):
 
     Returns
     -------
-    (nC, 8) int64 array
-        Per cell its corners ``q0 .. q3``, then its strip (the input's cell it
-        lies in), its column and row in it and the strip's rows: here
-        ``i, 0, 0, 1`` for cell ``i``. In the order of the cells' diagonals in
-        :func:`nmr_lite.nmr.connectivity.edge_topology`.
+    Cells
+        Each cell its own strip (``strip`` its index, ``column = row = 0``, ``strip_rows = 1``), in the order
+        of the cells' diagonals in :func:`~nmr_lite.nmr.connectivity.edge_topology`.
 
     Examples
     --------
-    >>> import trimesh
-    >>> prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)  # 12 side quads between 12 rulings
-    >>> cells = facet_cells(prism.vertices, prism.faces)
-    >>> cells.shape
-    (12, 8)
-    >>> z = prism.vertices[cells[:, :4], 2]  # a ruling joins the two caps; a chord lies in one of them
-    >>> bool(np.all(z[:, 0] == z[:, 1]) and np.all(z[:, 1] != z[:, 2]))
-    True
+    >>> import trimesh; prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)  # 12 side quads, 12 rulings
+    >>> cells = facet_cells(prism.vertices, prism.faces); z = prism.vertices[:, 2]
+    >>> len(cells.q0), bool(np.all(z[cells.q0] == z[cells.q1]) and np.all(z[cells.q1] != z[cells.q2]))  # chord, ruling
+    (12, True)
     >>> box = trimesh.creation.box()  # flat faces only
-    >>> facet_cells(box.vertices, box.faces).shape
-    (0, 8)
+    >>> len(facet_cells(box.vertices, box.faces).q0)
+    0
     """
     P, F = np.asarray(P, dtype=np.float64), np.asarray(F, dtype=np.int64)
     kind, piece, _, E, sides = _pieces(P, F, tolerance)
@@ -276,13 +269,13 @@ def facet_cells(P, F, tolerance=PLANAR_TOLERANCE):
 
 
 def facet_cells_explicit(P, F, tolerance=PLANAR_TOLERANCE):
-    """:func:`facet_cells` with explicit loops over the facets' diagonals and their quads' sides.
+    """:func:`~nmr_lite.rules.cad.facet_cells` with explicit loops over the facets' diagonals and their quads' sides.
 
     Examples
     --------
-    >>> import trimesh
-    >>> prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)
-    >>> bool(np.array_equal(facet_cells_explicit(prism.vertices, prism.faces), facet_cells(prism.vertices, prism.faces)))
+    >>> import trimesh; prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)
+    >>> loops, vectorized = facet_cells_explicit(prism.vertices, prism.faces), facet_cells(prism.vertices, prism.faces)
+    >>> all(np.array_equal(a, b) for a, b in zip(loops, vectorized))
     True
     """
     P, F = np.asarray(P, dtype=np.float64), np.asarray(F, dtype=np.int64)
@@ -311,62 +304,59 @@ def facet_cells_explicit(P, F, tolerance=PLANAR_TOLERANCE):
 
 
 def child_cells(cells, edges, n_coarse):
-    """The four cells each cell of a level splits into at the next (midpoint subdivision).
+    """The four cells each cell splits into at the next level (midpoint subdivision).
 
-    With ``m_ij`` the new vertex on side ``q_i q_j`` and ``m`` the one on the
-    diagonal, cell ``(q0, q1, q2, q3)`` gives ``(q0, m01, m, m30)``,
-    ``(m01, q1, m12, m)``, ``(m, m12, q2, m23)`` and ``(m30, m, m23, q3)``:
-    their first and third sides lie on the chords' halves or on the line
-    ``m30 m m12`` across the cell, their second and fourth on the rulings'
-    halves or on the line ``m01 m m23`` along them, and their first and
-    third corners are joined by their diagonals (midpoint subdivision splits
-    the two faces so). Column ``c`` and row
-    ``r`` of a strip of ``R`` rows become columns ``2c, 2c + 1`` and rows
-    ``2r, 2r + 1`` of ``2R``. A cell whose sides and diagonal are not all
-    split (an adaptive level's) has no children.
+    With ``m_ij`` the new vertex on side ``q_i q_j`` and ``m`` the diagonal's, cell ``(q0, q1, q2, q3)`` gives
+    ``(q0, m01, m, m30)``, ``(m01, q1, m12, m)``, ``(m, m12, q2, m23)`` and ``(m30, m, m23, q3)``, each child a
+    block over all cells, in this order: chords, rulings and diagonals stay such. Column ``c`` and row ``r`` of a
+    strip of ``R`` rows become columns ``2c, 2c + 1`` and rows ``2r, 2r + 1`` of ``2R``. A cell whose sides and
+    diagonal are not all split (an adaptive level's) has no children.
 
     Parameters
     ----------
-    cells : (nC, 8) int array
-        As :func:`facet_cells` gives them.
+    cells : Cells
+        As :func:`~nmr_lite.rules.cad.facet_cells` gives them.
     edges : (nE, 2) int array
-        The level's split edges (lexicographic, as :attr:`nmr_lite.nmr.topology.Level.edges`):
-        new vertex ``n_coarse + e`` on edge ``e``.
+        The level's split edges (lexicographic, as :attr:`~nmr_lite.nmr.topology.Level.edges`): new vertex
+        ``n_coarse + e`` on edge ``e``.
     n_coarse : int
 
     Returns
     -------
-    (4 nC', 8) int64 array
-        The children of the ``nC'`` cells split whole.
+    Cells
+        The children of the ``nC'`` cells split whole: ``4 nC'``.
 
     Examples
     --------
-    >>> cells = np.array([[0, 1, 2, 3, 0, 0, 0, 1]])  # a quad with diagonal 0-2, a strip of one row
+    >>> cells = Cells(*np.array([[0], [1], [2], [3], [0], [0], [0], [1]]))  # a quad with diagonal 0-2, one row
     >>> edges = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]])
-    >>> child_cells(cells, edges, 4)[:, :7].tolist()
-    [[0, 4, 5, 6, 0, 0, 0], [4, 1, 7, 5, 0, 1, 0], [5, 7, 2, 8, 0, 1, 1], [6, 5, 8, 3, 0, 0, 1]]
-    >>> child_cells(cells, edges[[0, 1, 3, 4]], 4).shape  # side 0-3 not split: no children
-    (0, 8)
+    >>> children = child_cells(cells, edges, 4)
+    >>> children.q1.tolist(), children.column.tolist(), children.row.tolist(), children.strip_rows.tolist()
+    ([4, 1, 7, 5], [0, 1, 1, 0], [0, 0, 1, 1], [2, 2, 2, 2])
+    >>> len(child_cells(cells, edges[[0, 1, 3, 4]], 4).q0)  # side 0-3 not split: no children
+    0
     """
-    cells, edges = np.asarray(cells, dtype=np.int64), np.asarray(edges, dtype=np.int64)
-    q0, q1, q2, q3 = cells[:, :4].T
+    edges = np.asarray(edges, dtype=np.int64)
+    q0, q1, q2, q3 = cells.q0, cells.q1, cells.q2, cells.q3
     sides = np.stack([edge_rows(edges, n_coarse, x, y) for x, y in ((q0, q1), (q1, q2), (q2, q3), (q3, q0))])
     across = edge_rows(edges, n_coarse, q0, q2)
     whole = np.all(sides >= 0, axis=0) & (across >= 0)
-    (q0, q1, q2, q3, strip, column, row, rows), (m01, m12, m23, m30), m = (
-        cells[whole].T, n_coarse + sides[:, whole], n_coarse + across[whole])
-    children = ((q0, m01, m, m30, 0, 0), (m01, q1, m12, m, 1, 0), (m, m12, q2, m23, 1, 1), (m30, m, m23, q3, 0, 1))
-    return np.concatenate([np.stack([a, b, c, d, strip, 2 * column + u, 2 * row + t, 2 * rows], axis=1)
-                           for a, b, c, d, u, t in children]).reshape(-1, 8)
+    split = Cells(*(x[whole] for x in cells))  # the cells split whole
+    (m01, m12, m23, m30), m = n_coarse + sides[:, whole], n_coarse + across[whole]
+    q0, q1, q2, q3 = split.q0, split.q1, split.q2, split.q3
+    children = [Cells(q0=a, q1=b, q2=c, q3=d, strip=split.strip, column=2 * split.column + u, row=2 * split.row + t,
+                      strip_rows=2 * split.strip_rows)  # (u, t): the child's column and row in its parent
+                for a, b, c, d, u, t in ((q0, m01, m, m30, 0, 0), (m01, q1, m12, m, 1, 0), (m, m12, q2, m23, 1, 1),
+                                         (m30, m, m23, q3, 0, 1))]
+    return Cells(*map(np.concatenate, zip(*children)))  # field by field: each child's block over all cells
 
 
 def _rim_neighbours(kind, piece, E, sides):
     """The vertices before and after each edge of a flat face's curved rim, along it: (nE, 2) int64, -1 elsewhere.
 
-    A curved rim edge has a flat face on one side and a facet on the other.
-    The vertex before it is the far end of the flat face's other boundary edge
-    at its first vertex, after it the same at its second, if both of those
-    are curved rim edges too (:func:`keep_to_pieces`).
+    A curved rim edge has a flat face on one side and a facet on the other. The vertex before it is the far end
+    of the flat face's other boundary edge at its first vertex, after it the same at its second, if both of
+    those are curved rim edges too (``keep_to_pieces``).
     """
     f, g = sides[:, 0], np.maximum(sides[:, 1], 0)
     across = np.where(sides[:, 1] >= 0, piece[g], -1)
@@ -397,38 +387,18 @@ def _rim_neighbours(kind, piece, E, sides):
 
 
 def flat_labels(P, F, inherited=None, tolerance=PLANAR_TOLERANCE):
-    """The flat face of the part each face lies in: its label, -1 for none.
+    """The flat face of the part each face lies in, (nF,) int64: its label, -1 for none.
 
-    The flat pieces of :func:`planar_pieces`, and where ``inherited`` gives a
-    label (the flat face a face's parent lay in, a level before), that one:
-    rule 4 keeps a flat face in its plane, so its subfaces stay a flat face
-    at every level, however thin. Read again, a sliver's normal is only as
-    good as its width allows (far from the origin, 1e-9 of the extent in
-    position turns a 1:1,000 sliver's normal by 1e-6, the tolerance), and a
-    flat face could fall apart into pieces.
-
-    Parameters
-    ----------
-    P : (nV, 3) float array
-    F : (nF, 3) int array
-    inherited : (nF,) int array, optional
-        A flat face's label per face, -1 for none.
-    tolerance : float
-
-    Returns
-    -------
-    (nF,) int64 array
-        The inherited labels, then the flat pieces found on faces without
-        one, labelled after them.
+    The flat pieces of :func:`~nmr_lite.rules.cad.planar_pieces` on ``P`` (nV, 3) and ``F`` (nF, 3), except where
+    ``inherited`` ((nF,) int, -1 for none: the flat face a face's parent lay in) gives one: a flat face stays one
+    at every level, however thin its subfaces. Labels found come after the inherited ones.
 
     Examples
     --------
-    >>> import trimesh
-    >>> box = trimesh.creation.box()  # six sides of two triangles
+    >>> import trimesh; box = trimesh.creation.box()  # six sides of two triangles
     >>> flat_labels(box.vertices, box.faces).tolist() == planar_pieces(box.vertices, box.faces)[1].tolist()
     True
-    >>> labels = flat_labels(box.vertices, box.faces, inherited=np.full(12, 7))  # told: one flat face
-    >>> sorted(set(labels.tolist()))
+    >>> sorted(set(flat_labels(box.vertices, box.faces, inherited=np.full(12, 7)).tolist()))  # told: one flat face
     [7]
     """
     P, F = np.asarray(P, dtype=np.float64), np.asarray(F, dtype=np.int64)
@@ -437,7 +407,7 @@ def flat_labels(P, F, inherited=None, tolerance=PLANAR_TOLERANCE):
 
 
 def _flat_labels(kind, piece, inherited):
-    """:func:`flat_labels` from :func:`_pieces`' kinds and pieces."""
+    """``flat_labels`` from ``_pieces``' kinds and pieces."""
     found = np.where(kind == FLAT, piece, -1).astype(np.int64)
     if inherited is None:
         return found
@@ -446,36 +416,25 @@ def _flat_labels(kind, piece, inherited):
 
 
 CAD_RULES = ("planar-faces", "faceted-cylinders", "curved-rims")
-"""The names of the CAD rules: flat faces and creases kept, ruled strips along their rulings, rims by the four-point scheme."""
+"""The CAD rules' names: flat faces and creases kept, ruled strips along rulings, rims by the four-point scheme."""
 
 
 def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None, *, rules=CAD_RULES):
     """Rule 4: the offsets of new vertices on the edges between planar pieces, kept to their planes.
 
-    For the new vertex on edge ``(a, b)`` with faces ``f`` and ``g``
-    (:func:`planar_pieces`):
+    For the new vertex on edge ``(a, b)``, by :func:`~nmr_lite.rules.cad.planar_pieces`:
 
-    * offset 0 if both are flat (inside a flat face, where midpoint
-      subdivision is exact, or on a crease between two), or on a ruling
-      (a side ``q1 q2`` or ``q3 q0`` of a cell, :func:`facet_cells`, or an
-      edge between two facets that are no cells); a chord two cells of two
-      strips share (a cylinder's edge to its chamfer) is the network's;
-    * on a flat face's curved rim (a flat face on one side, a facet on the
-      other, and so on the rim's edges before and after it): the four-point
-      scheme along the rim, ``(9 (a + b) - (p + q)) / 16`` with ``p`` and
-      ``q`` the rim's vertices before ``a`` and after ``b``. The rim is a
-      plane curve the one-ring does not show: the flat face's triangulation
-      dominates the network's input there;
-    * on any other edge of a flat face (a crease to a free face, the end of a
-      rim, a boundary): the offset without its part along the face's normal;
-    * in a strip of cells: a chord inside it at ``(1 - t) a + t b`` between
-      the new vertices ``a, b`` on its end chords (``t = row / rows``), a
-      diagonal at the mean of its cell's two chords'. The strip stays the
-      ruled surface between its two end curves: a cylinder's or cone's side
-      between its caps' rims.
+    * ``"planar-faces"``: offset 0 inside a flat face or on a crease between two; on a flat face's other edges
+      (to a free face, a rim's end, a boundary), the offset less its part along the face's normal;
+    * ``"faceted-cylinders"``: offset 0 on a ruling (a cell's ``q1 q2`` or ``q3 q0``, or between two facets that
+      are no cells); in a strip, a chord inside it at ``(1 - t) a + t b`` between the new vertices on its end
+      chords (``t = row / strip_rows``), a cell's diagonal at the mean of its two chords'; a chord two strips
+      share is the network's;
+    * ``"curved-rims"``: on a flat face's curved rim (a facet across it, and so on the rim's edges before and
+      after), the four-point scheme ``(9 (a + b) - (p + q)) / 16``, ``p`` and ``q`` the rim's vertices before
+      ``a`` and after ``b``.
 
-    Everything else keeps its offset: a mesh without planar pieces (a smooth
-    surface) gets ``offsets`` back unchanged.
+    Everything else keeps its offset: a mesh without planar pieces gets ``offsets`` back, the same tensor.
 
     Parameters
     ----------
@@ -484,35 +443,27 @@ def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None, *, rules=CAD_RU
     F : (nF, 3) int array
         The coarse faces.
     edges : (nS, 2) int array
-        The edges that get a new vertex, ``a < b`` (every edge of ``F``, or
-        the split edges of an adaptive level).
+        The edges that get a new vertex, ``a < b``: all of ``F``'s, or an adaptive level's split edges.
     offsets : (nS, 3) float tensor
         Each new vertex's position minus its edge's midpoint.
-    cells : (nC, 8) int array, optional
-        The cells of this level, followed from the input by :func:`child_cells`
-        (a refined cell is a facet that is not planar); found on ``(P, F)`` if
-        omitted. Their faces are facets, each cell a piece of its own.
+    cells : Cells, optional
+        This level's, followed from the input by :func:`~nmr_lite.rules.cad.child_cells` (a refined facet is not
+        planar); found on ``(P, F)`` if omitted.
     flats : (nF,) int array, optional
-        The flat face each face's parent lay in, a level before (-1 for
-        none; :func:`flat_labels`' ``inherited``): faces with a label stay
-        flat faces, the others are read on ``(P, F)``. All are read if
-        omitted.
-
-    rules : sequence of str
-        Names of :data:`CAD_RULES` to apply; all by default.
+        :func:`~nmr_lite.rules.cad.flat_labels`' ``inherited``; every face read on ``(P, F)`` if omitted.
+    rules : sequence of str, keyword-only
+        Names of :data:`~nmr_lite.rules.cad.CAD_RULES`; all by default.
 
     Returns
     -------
     offsets : (nS, 3) float tensor
     flats : (nF,) int64 array
-        The labels of :func:`flat_labels` this level used, for the next level's ``flats``.
+        The flat labels used, for the next level's ``flats``.
 
     Examples
     --------
-    >>> import trimesh
-    >>> box = trimesh.creation.box()
-    >>> E = edge_topology(box.faces)[0]
-    >>> offsets = torch.ones(len(E), 3, dtype=torch.float64)
+    >>> import trimesh; box = trimesh.creation.box()
+    >>> E = edge_topology(box.faces)[0]; offsets = torch.ones(len(E), 3, dtype=torch.float64)
     >>> kept, _ = keep_to_pieces(torch.as_tensor(box.vertices), box.faces, E, offsets)
     >>> int((kept.abs().sum(dim=1) == 0).sum()), len(E)  # every edge of a box: its creases and its sides' diagonals
     (18, 18)
@@ -520,8 +471,8 @@ def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None, *, rules=CAD_RU
     F, edges = np.asarray(F, dtype=np.int64), np.asarray(edges, dtype=np.int64)
     kind, piece, normal, E, sides = _pieces(P.detach().cpu().numpy().astype(np.float64), F, PLANAR_TOLERANCE)
     if "faceted-cylinders" not in rules:
-        cells = np.zeros((0, 8), dtype=np.int64)
-    cells = _cells(F, kind, piece, E, sides) if cells is None else np.asarray(cells, dtype=np.int64)
+        cells = Cells.empty()
+    cells = _cells(F, kind, piece, E, sides) if cells is None else cells
     used = None if flats is None else _flat_labels(kind, piece, flats)
     pieces = Pieces(kind, piece, normal, E, sides)
     kept = _kept(P, F, edges, offsets, cells=cells, flats=used, pieces=pieces, rules=rules)
@@ -529,25 +480,20 @@ def keep_to_pieces(P, F, edges, offsets, cells=None, flats=None, *, rules=CAD_RU
 
 
 class Pieces(NamedTuple):
-    """A mesh's planar pieces as :func:`planar_pieces` reads them, with its edges.
+    """A mesh's planar pieces as :func:`~nmr_lite.rules.cad.planar_pieces` reads them, with its edges.
 
     Attributes
     ----------
-    kind : (nF,) int array
-        :data:`FREE`, :data:`FACET` or :data:`FLAT` per face.
-    piece : (nF,) int array
-        The piece each face lies in.
-    normal : (nF, 3) float array
-        The unit normal of each face's piece.
-    E : (nE, 2) int array
-        The mesh's edges, ``a < b``.
-    sides : (nE, 2) int array
-        The faces on either side of each edge (-1 on a boundary).
+    kind, piece : (nF,) int64 array
+        ``FREE``, ``FACET`` or ``FLAT``; the piece each face lies in.
+    normal : (nF, 3) float64 array
+        Unit face normals.
+    E, sides : (nE, 2) int64 array
+        The edges, ``a < b``; the faces on either side of each (-1 on a boundary).
 
     Examples
     --------
-    >>> import trimesh
-    >>> box = trimesh.creation.box()
+    >>> import trimesh; box = trimesh.creation.box()
     >>> len(Pieces(*_pieces(box.vertices, box.faces, PLANAR_TOLERANCE)).E)
     18
     """
@@ -560,17 +506,17 @@ class Pieces(NamedTuple):
 
 
 def _kept(P, F, edges, offsets, *, cells, flats, pieces, rules):
-    """:func:`keep_to_pieces` on the pieces read: the offsets."""
+    """``keep_to_pieces`` on the pieces read: the offsets."""
     kind, piece, normal, E, sides = pieces
     planar, rims = "planar-faces" in rules, "curved-rims" in rules
-    n = len(P)
-    q0, q1, q2, q3 = cells[:, :4].T
+    n, n_cells = len(P), len(cells.q0)  # len(cells) is the number of fields
+    q0, q1, q2, q3 = cells.q0, cells.q1, cells.q2, cells.q3
     diagonal = edge_rows(E, n, q0, q2)
     in_cell = np.full(len(F), -1)
     in_cell[sides[diagonal[diagonal >= 0]].ravel()] = np.repeat(np.flatnonzero(diagonal >= 0), 2)
     if flats is not None:  # the flat faces followed from the input: labels apart from every other
         kind = np.where(flats >= 0, FLAT, np.where(kind == FLAT, FREE, kind))
-        piece = np.where(flats >= 0, len(F) + len(cells) + flats, piece)
+        piece = np.where(flats >= 0, len(F) + n_cells + flats, piece)
     kind = np.where(in_cell >= 0, FACET, kind)
     piece = np.where(in_cell >= 0, len(F) + in_cell, piece)  # each cell a piece, apart from every other label
     rows = edge_rows(E, n, edges[:, 0], edges[:, 1])  # the split edges of an adaptive level are a subset
@@ -587,7 +533,7 @@ def _kept(P, F, edges, offsets, *, cells, flats, pieces, rules):
     in_g = (g >= 0) & ~still & ~in_f & (kg == FLAT) & planar
     rim = _rim_neighbours(kind, piece, E, sides)[np.maximum(rows, 0)]
     curve = np.flatnonzero((rows >= 0) & np.all(rim >= 0, axis=1)) if rims else np.zeros(0, dtype=np.int64)
-    if not (still.any() or in_f.any() or in_g.any() or len(cells) or len(curve)):
+    if not (still.any() or in_f.any() or in_g.any() or n_cells or len(curve)):
         return offsets
     plane = np.zeros((len(edges), 3))
     plane[in_f], plane[in_g] = normal[f[in_f]], normal[g[in_g]]
@@ -603,14 +549,14 @@ def _kept(P, F, edges, offsets, *, cells, flats, pieces, rules):
 
 
 def _ruled(P, edges, offsets, cells):
-    """:func:`keep_to_pieces`' last step: each strip's inner chords and its cells' diagonals, linear along the rulings.
+    """``keep_to_pieces``' last step: each strip's inner chords and its cells' diagonals, linear along the rulings.
 
-    The new vertex on a chord inside a strip (row ``r > 0`` of ``R``, at
-    ``t = r / R``) goes to ``(1 - t) a + t b``, ``a`` and ``b`` the new
-    vertices on the strip's end chords in its column; then each cell's
-    diagonal vertex to the mean of its two chords'.
+    The new vertex on a chord inside a strip (row ``r > 0`` of ``R``, at ``t = r / R``) goes to
+    ``(1 - t) a + t b``, ``a`` and ``b`` the new vertices on the strip's end chords in its column; then each
+    cell's diagonal vertex to the mean of its two chords'.
     """
-    q0, q1, q2, q3, strip, column, row, rows = cells.T
+    q0, q1, q2, q3, strip, column, row, rows = (cells.q0, cells.q1, cells.q2, cells.q3, cells.strip, cells.column,
+                                                 cells.row, cells.strip_rows)
     n = len(P)
     chord_a, chord_b, across = edge_rows(edges, n, q0, q1), edge_rows(edges, n, q2, q3), edge_rows(edges, n, q0, q2)
     whole = (chord_a >= 0) & (chord_b >= 0) & (across >= 0)  # an adaptive level may split some of a cell only

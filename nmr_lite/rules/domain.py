@@ -1,39 +1,7 @@
-"""The domain a trained filter has seen, and what it does outside it (thin triangles, planes, extrapolation).
+"""Rules 1-3: a trained filter's domain (:class:`~nmr_lite.rules.domain.FilterDomain`) and the filter outside it.
 
-An NMR filter is trained on one-rings of smooth, isotropically meshed
-surfaces. CAD meshes hand it inputs of another kind: slivers 1,000 times
-longer than wide, and planar faces whose neighbourhoods are exactly flat.
-:class:`FilterDomain` records the inputs a network was trained on (the
-largest value of each input column, the thinnest and the flattest one-ring);
-:func:`extend_filter` evaluates the filter inside that domain, bit for bit,
-and extends it outside by three rules; a fourth, in :mod:`nmr_lite.rules.cad`,
-keeps to the flat faces and ruled strips of a CAD part, which the coarse
-mesh shows and no one-ring does:
-
-1. a one-ring thinner than any in training is stretched across its long edge
-   to the thinnest width, and its residual squeezed back: offsets across a
-   sliver scale with its width, not with ``s`` of eq. 10 (its length);
-2. input values beyond the largest seen are clipped, and the residual is
-   divided by how far outside they were: the filter does not extrapolate;
-3. where the new vertex's one-ring is flatter than any seen (the positions
-   of its half-flaps, not their Laplacians, which reach past the two faces
-   the vertex was inserted in; on a boundary edge, its one face, the
-   Laplacians too), the normal residual is faded out, to exactly 0 below
-   half that flatness (so that rounding-level departures from a plane are
-   not amplified from level to level): a new vertex inside a planar face
-   gets no normal offset;
-4. a new vertex on a flat face of a CAD part keeps to it, and one on a
-   faceted cylinder or cone to its rulings
-   (:func:`nmr_lite.rules.cad.keep_to_pieces`).
-   Rules 1-3 act on the filter's input and residual in the local frame;
-   rule 4 on the offset in world coordinates, with the coarse mesh's faces.
-
-What each rule fixes, with the measurements: ``docs/reference.md``, "Thin
-triangles and planar neighbourhoods"; ``benchmarks/bench_thin.py`` prints
-them. The functions take the half-flap input of
-:func:`nmr_lite.nmr.descriptor.ring_input` and its width ``D`` (33 for
-``p+l1+l2``): every 3-vector of it is a position or Laplacian in the frame of
-eqs. 2-4, divided by ``s``.
+Inputs are :func:`~nmr_lite.nmr.descriptor.ring_input`'s ``X`` (n, 6, D + e) and its width ``D`` (33 for
+``p+l1+l2``): 3-vectors in the frame of eqs. 2-4, over ``s``. Measured: ``docs/reference.md``, "The rules".
 """
 
 from typing import NamedTuple
@@ -41,43 +9,23 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-DOMAIN_FLOOR = 1e-9
-"""The smallest ``thinnest`` a domain holds (a training one-ring collinear to rounding still
-leaves rule 1 a threshold), and the smallest ``flattest`` of neural subdivision's half-flap rule."""
+DOMAIN_FLOOR = 1e-9  # a training one-ring collinear to rounding still leaves rule 1 a threshold
+"""The smallest ``thinnest`` of a domain and ``flattest`` of neural subdivision's half-flap rule."""
 
-PLANAR_TOLERANCE = 1e-6
-"""The smallest ``flattest`` a domain holds: a one-ring whose positions leave its plane by less
-than this (units of ``s``) is planar, whatever the training meshes held. A CAD part read from a
-float32 file keeps its planes (the CAD test set rounded to float32 refines as in float64); a
-smooth surface is this flat only where it is locally planar, where the normal offset is about 0
-(the flattest one-rings of the closed test shapes at level 3: 5.8e-7 on the pretzel, 1.6e-6 to
-3.3e-6 on the six others)."""
+PLANAR_TOLERANCE = 1e-6  # float32 CAD files stay planar; smooth test shapes reach it only where locally flat
+"""The smallest ``flattest`` of a domain: a one-ring off its plane by less (units of ``s``) is planar."""
 
 
 class FilterDomain(NamedTuple):
-    """What a trained filter's input took on its training meshes.
+    """What a trained filter's input took on its training meshes; a checkpoint stores ``_asdict()``.
 
-    Recorded by :func:`domain_of` (:func:`nmr_lite.nmr.model.filter_domain` runs
-    a network on its training meshes for it); stored in a checkpoint's config
-    as a dict of plain floats (``_asdict()``).
-
-    Attributes
-    ----------
-    bound : tuple of float
-        Per input column (the first ``D``; a boundary flag after them is not
-        bounded): the largest ``|value|``.
-    thinnest : float
-        The smallest width of a one-ring: the largest distance of a neighbour
-        from the frame's x axis, in units of ``s`` (eqs. 2-4).
-    flattest : float
-        The smallest, over the inputs, of the :func:`flatness` of an input:
-        the largest ``|z|`` of the positions of its one-ring (eqs. 2-4).
+    ``bound`` (tuple of float): the largest ``|value|`` of each of the first ``D`` input columns; ``thinnest``,
+    ``flattest`` (float): the smallest :func:`~nmr_lite.rules.domain.ring_widths` and ``flatness``.
 
     Examples
     --------
-    >>> domain = FilterDomain((1.0,) * 9, thinnest=0.03, flattest=1e-3)
-    >>> checked_domain(domain._asdict(), 9) == domain
-    True
+    >>> FilterDomain((1.0,) * 9, thinnest=0.03, flattest=1e-3).thinnest
+    0.03
     """
 
     bound: tuple
@@ -86,21 +34,17 @@ class FilterDomain(NamedTuple):
 
 
 def checked_domain(domain, D):
-    """A :class:`FilterDomain` from a FilterDomain or a dict, checked for an input of width ``D``.
-
-    :class:`nmr_lite.nmr.model.NMR` checks its ``domain`` with it.
+    """``domain`` (a :class:`~nmr_lite.rules.domain.FilterDomain` or its dict) of floats, checked for width ``D``.
 
     Raises
     ------
     TypeError, ValueError
-        Naming the field that is missing or out of range.
+        Neither a FilterDomain nor a dict; a field missing or out of range (named).
 
     Examples
     --------
-    >>> checked_domain({"bound": [1.0] * 9, "thinnest": 0.03, "flattest": 0.0}, 9)
-    Traceback (most recent call last):
-    ...
-    ValueError: domain.flattest must be a positive finite number, got 0.0
+    >>> checked_domain({"bound": [1] * 9, "thinnest": 0.03, "flattest": 1e-3}, 9).bound[0]
+    1.0
     """
     if isinstance(domain, dict):
         if set(domain) != set(FilterDomain._fields):
@@ -119,10 +63,7 @@ def checked_domain(domain, D):
 
 
 def half_flap_vectors(X, D):
-    """The 3-vectors of half-flap inputs: ``(n, 6, D + e) -> (n, 6, D / 3, 3)``, a view.
-
-    For ``k`` feature blocks (``D = 12 k - 3``) vector ``k - 1`` is ``v_j``'s
-    position (eq. 2); columns after ``D`` (a boundary flag) are left out.
+    """The 3-vectors of half-flap inputs, a view: ``(n, 6, D + e) -> (n, 6, D / 3, 3)`` (``e`` columns dropped).
 
     Examples
     --------
@@ -133,8 +74,7 @@ def half_flap_vectors(X, D):
 
 
 def ring_widths(X, D, used=None):
-    """The width of each one-ring across the frame's x axis: ``max_t sqrt(y_t^2 + z_t^2)`` of ``v_j``, (n,).
-
+    """Each one-ring's width, (n,): the largest ``sqrt(y^2 + z^2)`` of ``v_j`` over its ``used`` (n, 6) slots.
 
     Examples
     --------
@@ -147,24 +87,14 @@ def ring_widths(X, D, used=None):
 
 
 def flatness(X, D, used=None):
-    """How far each input's one-ring leaves its plane, (n,): 0 for a planar one-ring.
+    """How far each one-ring leaves its plane, (n,): the largest ``|z|`` of ``v_j, v_k, v_l`` of its half-flaps.
 
-    For a full one-ring, the largest ``|z|`` of the positions of ``v_j``,
-    ``v_k`` and ``v_l`` of its six half-flaps (eqs. 2-4): they lie in the two
-    faces the new vertex was inserted in. The Laplacians are left out, since
-    they reach the neighbours of those faces (on a CAD part, the walls around
-    a flat face). A one-ring with a slot missing (``used``; a new vertex on a
-    boundary edge) lies in one face, planar whatever the surface, so its
-    Laplacians count too: the largest ``|z|`` of all its 3-vectors.
+    A ring with a slot not ``used`` (n, 6) lies in one face, a boundary edge's: then all its 3-vectors count.
 
     Examples
     --------
-    >>> X = torch.zeros(2, 6, 9); X[1, 3, 8] = -0.5  # features="p": v_j, v_k, v_l
-    >>> flatness(X, 9).tolist()
-    [0.0, 0.5]
     >>> X = torch.zeros(2, 6, 33); X[:, :, 2] = 0.25  # p+l1+l2: a Laplacian of the centre off the plane
-    >>> used = torch.tensor([[True] * 6, [True] * 5 + [False]])  # the second on a boundary
-    >>> flatness(X, 33, used).tolist()
+    >>> flatness(X, 33, torch.tensor([[True] * 6, [True] * 5 + [False]])).tolist()  # the second on a boundary
     [0.0, 0.25]
     """
     k = (D + 3) // 12
@@ -174,28 +104,15 @@ def flatness(X, D, used=None):
 
 
 def domain_of(inputs, D):
-    """The :class:`FilterDomain` of half-flap inputs: their bound, thinnest and flattest.
+    """The :class:`~nmr_lite.rules.domain.FilterDomain` of ``inputs``, ``(X, used)`` pairs, each of width ``D``.
 
-    :func:`nmr_lite.nmr.model.filter_domain` calls it.
-
-    Parameters
-    ----------
-    inputs : iterable of (X, used)
-        ``X`` (n, 6, D + e) float tensors and their (n, 6) bool masks (or None).
-    D : int
-
-    Returns
-    -------
-    FilterDomain
-        A column never nonzero gets the smallest bound of the others;
-        ``thinnest`` is at least :data:`DOMAIN_FLOOR`, ``flattest`` at least
-        :data:`PLANAR_TOLERANCE`.
+    A column never nonzero gets the others' smallest bound; ``thinnest`` is at least ``DOMAIN_FLOOR``,
+    ``flattest`` at least ``PLANAR_TOLERANCE``. Raises ValueError for no input.
 
     Examples
     --------
-    >>> X = torch.zeros(1, 6, 9, dtype=torch.float64); X[0, :, :3] = torch.tensor([1.0, 0.5, 0.1], dtype=torch.float64)
-    >>> domain = domain_of([(X, None)], 9)
-    >>> domain.bound[:3], round(domain.thinnest, 4), round(domain.flattest, 4)
+    >>> X = torch.zeros(1, 6, 9, dtype=torch.float64); X[0, :, :3] = X.new_tensor([1.0, 0.5, 0.1])
+    >>> domain = domain_of([(X, None)], 9); domain.bound[:3], round(domain.thinnest, 4), round(domain.flattest, 4)
     ((1.0, 0.5, 0.1), 0.5099, 0.1)
     """
     bound, thinnest, flattest = torch.zeros(D, dtype=torch.float64), np.inf, np.inf
@@ -217,56 +134,23 @@ FILTER_RULES = ("thin-rings", "bounded-inputs", "flat-rings")
 
 
 def extend_filter(filter, X, used, domain, D, rules=FILTER_RULES):
-    """The residual ``r`` of eq. 10: ``filter`` inside ``domain``, extended outside it by three rules.
+    """The residual ``r`` (n, 3) of eq. 10: ``filter(X, used)`` inside ``domain``, bit for bit; outside, ``rules``:
 
-    1. *Thin rings.* A one-ring of width ``w`` (:func:`ring_widths`) below
-       ``domain.thinnest`` is stretched across x: y and z of every 3-vector
-       times ``a = thinnest / w``; the residual's y and z are divided by ``a``
-       (``w = 0``, every neighbour on a line: they are 0).
-    2. *Beyond the bound.* The input is clipped to ``[-bound, bound]`` and the
-       residual divided by ``rho >= 1``, the largest ratio of a value to its
-       bound (1 inside).
-    3. *Flat rings.* ``r_z`` is scaled by ``clip(2 z / flattest - 1, 0, 1)``,
-       with ``z`` the one-ring's :func:`flatness` (its positions; with its
-       Laplacians where a slot is missing): 0 on a one-ring flatter than
-       ``flattest / 2``, the filter's from ``flattest`` on, linear between.
-       A plane that rounding has bent (``z`` about 1e-12 of ``s``) gets no
-       normal offset at all, so it stays a plane level after level; a fade
-       that only reaches 0 at ``z = 0`` amplifies that bend (a quadratic one
-       took a turned 1:1,000 fan 2.7e-4 of its extent off its plane by level
-       3 at ``flattest`` = 1e-6).
+    1. ``"thin-rings"``: a ring of width ``w < thinnest`` (:func:`~nmr_lite.rules.domain.ring_widths`) gets
+       y, z of every 3-vector times ``a = thinnest / w`` and those of ``r`` divided by ``a`` (0 if ``w = 0``);
+    2. ``"bounded-inputs"``: ``X`` clipped to ``[-bound, bound]``, ``r`` divided by ``rho >= 1``, the largest
+       ratio of a value to its bound;
+    3. ``"flat-rings"``: ``r_z`` times ``clip(2 z / flattest - 1, 0, 1)``, ``z`` the ruled input's
+       :func:`~nmr_lite.rules.domain.flatness`: 0 below ``flattest / 2``, so a plane stays a plane.
 
-    Rules 1 and 2 act on the input before rule 3 measures it. Inside the
-    domain (``w >= thinnest``, ``rho = 1``, ``z >= flattest``) the result is
-    ``filter(X, used)`` bit for bit; :meth:`nmr_lite.nmr.model.NMR.residual`
-    calls it.
-
-    Parameters
-    ----------
-    filter : callable
-        ``filter(X, used) -> (n, 3)``: the network's residual in each frame.
-    X : (n, 6, D + e) float tensor
-    used : (n, 6) bool tensor or None
-    domain : FilterDomain
-    D : int
-    rules : sequence of str
-        The rules to apply, names of :data:`FILTER_RULES`; all by default.
-
-    Returns
-    -------
-    (n, 3) float tensor
+    ``filter(X, used) -> (n, 3)``; ``X`` (n, 6, D + e), ``used`` (n, 6) bool or None; ``rules``: ``FILTER_RULES``
 
     Examples
     --------
     >>> net = lambda X, used: X[:, :, :3].sum(dim=1) + 0.1  # a "filter" that moves every vertex up by 0.1
-    >>> domain = FilterDomain((1.0,) * 9, thinnest=0.05, flattest=1e-3)
-    >>> X = torch.zeros(1, 6, 9, dtype=torch.float64)
-    >>> X[0, :, :3] = torch.tensor([0.5, 0.3, 0.0], dtype=torch.float64)  # a flat ring
-    >>> [round(x, 6) for x in extend_filter(net, X, None, domain, 9)[0].tolist()]  # no side to move to: r_z = 0
-    [3.1, 1.9, 0.0]
-    >>> X[0, :, 1] = 0.01  # and five times thinner than the thinnest
-    >>> round(extend_filter(net, X, None, domain, 9)[0, 1].item(), 6)  # 6 x 0.05 + 0.1, squeezed back by 0.2
-    0.08
+    >>> X = torch.zeros(1, 6, 9, dtype=torch.float64); X[0, :, :3] = X.new_tensor([0.5, 0.01, 0.0])  # flat, thin
+    >>> [round(r, 6) for r in extend_filter(net, X, None, FilterDomain((1.0,) * 9, 0.05, 1e-3), 9)[0].tolist()]
+    [3.1, 0.08, 0.0]
     """
     n = len(X)
     ones = X.new_ones(n)

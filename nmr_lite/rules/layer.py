@@ -1,25 +1,12 @@
 """The project's rules as one layer on top of a refinement network, with one switch.
 
-A network as published (:class:`nmr_lite.nmr.model.NMR`,
-:class:`nmr_lite.baselines.neural_subdivision.NeuralSubdivision`) moves every
-new vertex as it was trained. A shipped checkpoint also records what its rules
-need (NMR: the filter domain of its training inputs; neural subdivision: its
-flattest half-flap), and :class:`Ruled` applies them:
-
-==================== ============================================================
-``"thin-rings"``     a one-ring thinner than any in training is stretched to the thinnest
-``"bounded-inputs"`` inputs beyond the training bound are clipped, the residual faded
-``"flat-rings"``     a planar one-ring (half-flap) gets no normal offset
-``"planar-faces"``   a CAD part's flat faces and straight creases stay exact
-``"faceted-cylinders"`` a faceted cylinder's or cone's side stays ruled
-``"curved-rims"``    a flat face's curved rim is refined by the four-point scheme
-==================== ============================================================
-
-The first three act on the filter (:mod:`nmr_lite.rules.domain`,
-:mod:`nmr_lite.rules.flat_half_flaps`), the last three on a CAD part's new
-vertices (:mod:`nmr_lite.rules.cad`). The switch, ``rules=``: ``"all"`` (the
-default everywhere) applies every rule the checkpoint records, ``"none"``
-gives the network as published, a list of names just those.
+A network as published (:class:`~nmr_lite.nmr.model.NMR`,
+:class:`~nmr_lite.baselines.neural_subdivision.NeuralSubdivision`) moves every new vertex as it was trained;
+:class:`~nmr_lite.rules.layer.Ruled` adds the rules its checkpoint records: ``"thin-rings"``,
+``"bounded-inputs"``, ``"flat-rings"`` on the filter (:mod:`nmr_lite.rules.domain`,
+:mod:`nmr_lite.rules.flat_half_flaps`), ``"planar-faces"``, ``"faceted-cylinders"``, ``"curved-rims"`` on a
+CAD part's new vertices (:mod:`nmr_lite.rules.cad`). The switch ``rules=``: ``"all"`` (the default), ``"none"``
+(the network as published) or names. What each does: ``docs/reference.md``, "The rules".
 """
 
 from typing import NamedTuple
@@ -31,7 +18,7 @@ from nmr_lite.arguments import ArgumentError
 from nmr_lite.baselines.neural_subdivision import NeuralSubdivision
 from nmr_lite.nmr.descriptor import feature_dim
 from nmr_lite.nmr.model import NMR, RefinementNetwork
-from nmr_lite.rules.cad import CAD_RULES, child_cells, facet_cells, flat_labels, keep_to_pieces
+from nmr_lite.rules.cad import CAD_RULES, Cells, child_cells, facet_cells, flat_labels, keep_to_pieces
 from nmr_lite.rules.domain import FILTER_RULES, checked_domain, extend_filter
 from nmr_lite.rules.flat_half_flaps import planar_displacements
 
@@ -40,21 +27,11 @@ RULES = FILTER_RULES + CAD_RULES
 
 
 def available_rules(network, settings):
-    """The rules ``network`` can apply with the recorded ``settings``, and those ``"all"`` names.
+    """``(possible, recorded)``, tuples of rule names: what ``network`` can apply, and what ``"all"`` means.
 
-    Parameters
-    ----------
-    network : torch.nn.Module
-    settings : dict
-        What a checkpoint records for its rules: ``{"domain": ...}`` (NMR),
-        ``{"flattest": ...}`` (neural subdivision), or empty.
-
-    Returns
-    -------
-    possible, recorded : tuple of str
-        The CAD rules need nothing recorded, so every NMR network can apply
-        them; ``recorded`` (what ``"all"`` means) is empty for a network whose
-        checkpoint records no rules, such as the authors'.
+    ``settings`` (dict) is what a checkpoint records: ``{"domain": ...}`` (NMR), ``{"flattest": ...}`` (neural
+    subdivision) or nothing. The CAD rules need nothing recorded, so ``recorded`` may be empty while
+    ``possible`` is not (the authors' checkpoints).
 
     Examples
     --------
@@ -74,22 +51,17 @@ def available_rules(network, settings):
 
 
 def select_rules(rules, network, settings, name="the network"):
-    """The names of the rules ``rules`` turns on for ``network``, in :data:`RULES`' order.
+    """The names (tuple of str, in :data:`~nmr_lite.rules.layer.RULES`' order) ``rules`` turns on for ``network``.
 
     Parameters
     ----------
     rules : "all", "none", str or sequence of str
-        ``"all"``: every rule recorded; ``"none"``: no rule; a name, names
-        joined by commas, or a list of names.
+        Every rule recorded, none, or names (a str may join them with commas).
     network : torch.nn.Module
     settings : dict
-        As :func:`available_rules`.
+        As :func:`~nmr_lite.rules.layer.available_rules` takes it.
     name : str
         The network's name, for error messages.
-
-    Returns
-    -------
-    tuple of str
 
     Raises
     ------
@@ -123,20 +95,11 @@ def select_rules(rules, network, settings, name="the network"):
 
 
 def with_rules(network, rules="all", settings=None):
-    """``network`` with the rules ``rules`` names on top: a :class:`Ruled`, or the network itself for none.
+    """``network`` with the ``rules`` on top: a :class:`~nmr_lite.rules.layer.Ruled`, or the network itself for none.
 
-    Parameters
-    ----------
-    network : torch.nn.Module
-        A network as published, or a :class:`Ruled` (its rules are chosen anew).
-    rules : "all", "none", str or sequence of str
-        As :func:`select_rules`.
-    settings : dict, optional
-        What the rules need (:func:`available_rules`); a :class:`Ruled`'s own by default.
-
-    Returns
-    -------
-    torch.nn.Module
+    ``network`` may be a Ruled: its rules are chosen anew (the same Ruled back if they and the settings are
+    unchanged). ``rules`` as :func:`~nmr_lite.rules.layer.select_rules` takes them; ``settings`` (dict) what the
+    rules need, by default a Ruled's own. Raises as select_rules does.
 
     Examples
     --------
@@ -157,17 +120,15 @@ def with_rules(network, rules="all", settings=None):
 
 
 class RuleState(NamedTuple):
-    """What :class:`Ruled` carries from one level to the next for an NMR network.
+    """What a :class:`~nmr_lite.rules.layer.Ruled` NMR network carries from one level to the next.
 
     Attributes
     ----------
     positions : (nV, 3) float tensor
-    cells : (nC, 8) int64 array or None
-        The input's faceted cells (:func:`nmr_lite.rules.cad.facet_cells`),
-        followed through the levels; None without the CAD rules.
+    cells : nmr_lite.rules.cad.Cells or None
+        The input's :func:`~nmr_lite.rules.cad.facet_cells`, followed through the levels; None without CAD rules.
     flats : (nF,) int64 array or None
-        The flat face each face lies in (:func:`nmr_lite.rules.cad.flat_labels`),
-        followed through the levels; None without the CAD rules.
+        Each face's flat face (:func:`~nmr_lite.rules.cad.flat_labels`), followed likewise.
 
     Examples
     --------
@@ -176,28 +137,26 @@ class RuleState(NamedTuple):
     """
 
     positions: torch.Tensor
-    cells: np.ndarray = None
+    cells: Cells = None
     flats: np.ndarray = None
 
 
 class Ruled(RefinementNetwork):
-    """A refinement network with the project's rules on top (:data:`RULES`).
+    """A refinement network with the project's rules on top (:data:`~nmr_lite.rules.layer.RULES`).
 
     Parameters
     ----------
     network : NMR or NeuralSubdivision
         The network as published; held as ``network``, unchanged.
     settings : dict
-        What the rules need: ``{"domain": FilterDomain or dict}`` for rules
-        1-3 of an NMR network, ``{"flattest": float}`` for neural
-        subdivision's flat rule; the CAD rules need nothing.
+        ``{"domain": FilterDomain or dict}`` for rules 1-3 of NMR, ``{"flattest": float}`` for neural
+        subdivision's; the CAD rules need nothing.
     rules : sequence of str
-        The rules to apply, checked by :func:`select_rules`.
+        Checked by :func:`~nmr_lite.rules.layer.select_rules` (raises its ArgumentError).
 
     Examples
     --------
-    >>> import trimesh
-    >>> prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)
+    >>> import trimesh; prism = trimesh.creation.cylinder(1.0, 2.0, sections=12)
     >>> ruled = Ruled(NMR(), {}, ["planar-faces", "faceted-cylinders"])
     >>> with torch.no_grad():
     ...     (P,) = ruled(torch.as_tensor(prism.vertices), prism.faces, levels=1)
@@ -243,7 +202,7 @@ class Ruled(RefinementNetwork):
         if not self.cad_rules:
             return RuleState(V)
         P = V.detach().cpu().numpy()
-        cells = facet_cells(P, F) if "faceted-cylinders" in self.cad_rules else np.zeros((0, 8), dtype=np.int64)
+        cells = facet_cells(P, F) if "faceted-cylinders" in self.cad_rules else Cells.empty()
         return RuleState(V, cells, flat_labels(P, F))
 
     def positions(self, state):

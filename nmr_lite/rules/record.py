@@ -1,17 +1,13 @@
-"""Recording what a trained network's rules need: the domain of its training inputs.
+"""Recording what a trained network's rules need: NMR's filter domain, neural subdivision's flattest half-flap.
 
-A network fresh from training carries no rules. :func:`record_domain` refines
-its training pairs' coarse meshes with it and saves a copy of the checkpoint
-with what the rules of :mod:`nmr_lite.rules.layer` read: NMR's filter domain
-(:func:`filter_domain`), neural subdivision's flattest half-flap
-(:func:`nmr_lite.rules.flat_half_flaps.flattest_half_flap`). The shipped
-models were given theirs this way.
+:func:`~nmr_lite.rules.record.record_domain` saves it with a checkpoint; the shipped models got theirs so.
 """
 
 import numpy as np
 import torch
 
-from nmr_lite.checkpoints.format import CheckpointError, load_checkpoint, save_checkpoint
+from nmr_lite.checkpoints.files import CheckpointError
+from nmr_lite.checkpoints.format import load_checkpoint, save_checkpoint
 from nmr_lite.data.pairs import load_pair, pair_files
 from nmr_lite.nmr.descriptor import feature_dim
 from nmr_lite.nmr.model import NMR
@@ -23,28 +19,14 @@ from nmr_lite.rules.layer import Ruled, RULES
 
 
 def filter_domain(model, meshes, levels=3):
-    """The domain of an NMR network's filter: what its input takes when it refines ``meshes``.
+    """The :class:`~nmr_lite.rules.domain.FilterDomain` of an NMR ``model``'s filter inputs as it refines ``meshes``.
 
-    Each mesh is refined ``levels`` times by the network as published, as in
-    training: each level from the previous level's output.
-
-    Parameters
-    ----------
-    model : nmr_lite.nmr.model.NMR
-        The network as published.
-    meshes : iterable of (V, F)
-        The coarse inputs of the training pairs, as training reads them.
-    levels : int
-
-    Returns
-    -------
-    nmr_lite.domain.FilterDomain
+    ``meshes``: ``(V, F)`` pairs, each refined ``levels`` times by the network as published, each level from the
+    last one's output, as in training. Raises ValueError for a network without vertex features.
 
     Examples
     --------
-    >>> import trimesh
-    >>> ico = trimesh.creation.icosphere(1)
-    >>> from nmr_lite.nmr.model import NMR
+    >>> import trimesh; ico = trimesh.creation.icosphere(1)
     >>> domain = filter_domain(NMR(), [(ico.vertices, ico.faces)], levels=2)
     >>> len(domain.bound), 0 < domain.flattest < domain.thinnest <= 1
     (33, True)
@@ -64,56 +46,32 @@ def filter_domain(model, meshes, levels=3):
 
 
 def record_domain(path_or_name, out, sources=None, levels=3, thresholds_from=None):
-    """Save a copy of a checkpoint with the domain of its training inputs.
+    """Save a copy of a checkpoint with what its rules need, read on its training pairs; return it ruled.
 
-    For NMR, the filter domain (:func:`nmr_lite.model.filter_domain`): what
-    the filter's input took when the network refined its training pairs'
-    coarse meshes, ``levels`` levels each; a network with one extends its
-    filter outside it (:meth:`nmr_lite.model.NMR.residual`). For neural
-    subdivision, its flattest half-flap
-    (:func:`nmr_lite.neural_subdivision.flattest_half_flap`). Weights and
-    metadata are kept. The shipped models were given theirs this way, from
-    the repository root:
-    ``record_domain("nmr_lite/weights/nmr-fish.pt", "nmr_lite/weights/nmr-fish.pt")``
-    (``docs/reference.md``, "Thin triangles and planar neighbourhoods").
+    NMR gets :func:`~nmr_lite.rules.record.filter_domain`, neural subdivision
+    :func:`~nmr_lite.rules.flat_half_flaps.flattest_half_flap`, over ``levels`` levels; weights and metadata are
+    kept. Returns the saved network, a :class:`~nmr_lite.rules.layer.Ruled`.
 
     Parameters
     ----------
-    path_or_name : str or Path
-        A checkpoint of nmr_lite's format (:func:`nmr_lite.checkpoint.load_checkpoint`).
-    out : str or Path
-        Where to write the copy (may be the checkpoint itself).
+    path_or_name, out : str or Path
+        The checkpoint (:func:`~nmr_lite.checkpoints.format.load_checkpoint`); the copy (may be the same file).
     sources : str, Path or list of them, optional
-        Training pairs (folders or ``.npz`` files, :func:`nmr_lite.data.pair_files`);
-        by default those the checkpoint's metadata names (``data.train.path``,
-        as training recorded them, relative to the folder it ran in).
+        Training pairs (:func:`~nmr_lite.data.pairs.pair_files`); by default the metadata's ``data.train.path``.
     levels : int
     thresholds_from : str or Path, optional
-        An NMR checkpoint with a domain whose thinnest and flattest one-rings
-        (the thresholds of rules 1 and 3 of :mod:`nmr_lite.domain`) replace
-        those of the training pairs; the bounds (rule 2) stay the pairs'.
-        For a network trained on meshes with exactly planar or sliver
-        one-rings (CAD-like real meshes), whose own thresholds would leave
-        those rules nothing to act on: ``nmr-real`` takes ``nmr-open``'s.
-
-    Returns
-    -------
-    nmr_lite.rules.layer.Ruled
-        The network with its rules, as saved.
+        An NMR checkpoint whose domain's ``thinnest`` and ``flattest`` replace the pairs' (``nmr-real`` takes
+        ``nmr-open``'s: its CAD-like pairs would leave rules 1 and 3 nothing to act on).
 
     Raises
     ------
     CheckpointError
-        For an NMR network without vertex features (``"meshcnn"``), or a
-        checkpoint that names no training data when ``sources`` is not given.
+        For ``features="meshcnn"``, no training data named, or a ``thresholds_from`` without a domain.
 
     Examples
     --------
-    >>> import tempfile, trimesh
-    >>> from pathlib import Path
-    >>> from nmr_lite.data import TrainingPair, save_pair
-    >>> folder = Path(tempfile.mkdtemp())
-    >>> save_checkpoint(folder / "m.pt", NMR())
+    >>> import tempfile, trimesh; from pathlib import Path; from nmr_lite.data.pairs import TrainingPair, save_pair
+    >>> folder = Path(tempfile.mkdtemp()); save_checkpoint(folder / "m.pt", NMR())
     >>> ico = trimesh.creation.icosphere(1)  # a pair whose ground truth is its midpoint subdivision
     >>> save_pair(folder / "p.npz", TrainingPair("ico", ico.vertices, ico.faces, ico.subdivide().vertices, levels=1))
     >>> model = record_domain(folder / "m.pt", folder / "m.pt", sources=folder / "p.npz", levels=1)

@@ -45,7 +45,9 @@ from tqdm.auto import tqdm
 
 from nmr_lite.arguments import ArgumentError, check_bool, check_path, check_paths
 from nmr_lite.data.batches import collate, load_samples
-from nmr_lite.checkpoints.format import load_resume, read_checkpoint, read_resume, save_checkpoint, save_torch
+from nmr_lite.checkpoints.files import read_checkpoint, save_torch
+from nmr_lite.checkpoints.format import save_checkpoint
+from nmr_lite.checkpoints.resume import load_resume, read_resume
 from nmr_lite.data.pairs import pair_files
 from nmr_lite.nmr.loss import LOSSES, deep_supervision
 from nmr_lite.mesh.files import atomic_write
@@ -344,7 +346,7 @@ def _claim_run_folder(run_dir, resume, overwrite):
         (Path(run_dir) / name).unlink()
 
 
-def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress=True, overwrite=False,
+def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress=True, *, overwrite=False,
           on_epoch=None):
     """Train a network on a folder of training pairs.
 
@@ -389,7 +391,7 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
         For bad pairs (a pair file missing a field, or holding one of the
         wrong type, dtype or shape), or ``resume=True`` without a usable
         ``resume.pt`` (every field of it is checked:
-        :data:`nmr_lite.checkpoints.format.RESUME_FIELDS`).
+        :data:`nmr_lite.checkpoints.resume.RESUME_FIELDS`).
 
     Examples
     --------

@@ -60,7 +60,7 @@ def _finite(P, level, label, name):
 
 def iter_refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000, name="<array>",
                 normalization="float64", force=False, method="nmr", where=None, rules="all"):
-    """Refine a closed triangle mesh with a trained network (NMR or neural subdivision), level by level.
+    """Refine a triangle mesh with a trained network (NMR or neural subdivision), level by level.
 
     With ``method`` one of the classic schemes, the mesh is refined by that
     scheme instead (:func:`nmr_lite.baselines.subdivision.iter_subdivide`), after the
@@ -238,9 +238,10 @@ def _network_levels(V, F, levels, model, *, device, chunk_size, name, normalizat
 
 def refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000, name="<array>", normalization="float64",
            force=False, method="nmr", where=None, rules="all"):
-    """Refine a closed triangle mesh with a trained network, or any mesh with a classic scheme (``method``).
+    """Refine a triangle mesh with a trained network, or with a classic scheme (``method``): the list of levels.
 
-    A network built with ``NMR(boundary=True)`` refines open meshes too.
+    Closed meshes with every network; open ones with a network built with ``NMR(boundary=True)`` (the shipped
+    ``nmr-open``, the default, and ``nmr-real``) and with every classic scheme.
 
     Parameters, errors and results as :func:`iter_refine`, all levels in a list
     ``[(V_1, F_1), ..., (V_levels, F_levels)]``.

@@ -297,7 +297,7 @@ def build_parser():
     parser = argparse.ArgumentParser(prog="nmr-lite", description="Neural mesh refinement, small and readable.")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("refine", help="refine a closed triangle mesh")
+    p = sub.add_parser("refine", help="refine a triangle mesh, closed or open (with nmr-open, the default, or a classic scheme)")
     p.add_argument("input", help="OBJ/PLY/STL/OFF mesh")
     p.add_argument("-o", "--output", required=True, help="where to write the finest level")
     p.add_argument("--levels", type=int, default=3)

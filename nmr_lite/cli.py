@@ -8,6 +8,7 @@ internal: :func:`main` and :func:`build_parser` are the public entry points.
 """
 
 import argparse
+import functools
 import os
 import sys
 import time
@@ -133,6 +134,28 @@ def _refine_command(args):
     print(f"wrote {output}" + (f" and {outputs[0].name} .. {outputs[-1].name}" if args.all_levels else ""))
 
 
+class DefaultsHelpFormatter(argparse.HelpFormatter):
+    """Every flag's help line ends in its default (``off`` for an unset switch, ``none`` for no value).
+
+    A help text that states its default itself is left as it is.
+
+    Examples
+    --------
+    >>> parser = argparse.ArgumentParser(formatter_class=DefaultsHelpFormatter)
+    >>> _ = parser.add_argument("--levels", type=int, default=3, help="levels to refine")
+    >>> "levels to refine (default: 3)" in parser.format_help()
+    True
+    """
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if not action.option_strings or action.required or "default" in text or action.default is argparse.SUPPRESS:
+            return text
+        shown = {None: "none", False: "off", "": "none"}.get(action.default, "%(default)s") \
+            if isinstance(action.default, (type(None), bool, str)) else "%(default)s"
+        return f"{text} (default: {shown})"
+
+
 def add_config_arguments(parser, config_class):
     """One ``--flag`` per field of a settings dataclass, from the field's type, default and metadata.
 
@@ -172,7 +195,7 @@ def add_config_arguments(parser, config_class):
             continue
         default = f.default if f.default is not MISSING else f.default_factory()
         parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(default), default=default,
-                            choices=f.metadata.get("choices"), help=f"{f.metadata.get('help', '')} (default %(default)s)")
+                            choices=f.metadata.get("choices"), help=f.metadata.get("help", ""))
 
 
 def config_from_arguments(args, config_class):
@@ -296,23 +319,25 @@ def build_parser():
     """
     parser = argparse.ArgumentParser(prog="nmr-lite", description="Neural mesh refinement, small and readable.")
     sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser = functools.partial(sub.add_parser, formatter_class=DefaultsHelpFormatter)  # every sub-command's
 
     p = sub.add_parser("refine", help="refine a triangle mesh, closed or open (with nmr-open, the default, or a classic scheme)")
     p.add_argument("input", help="OBJ/PLY/STL/OFF mesh")
     p.add_argument("-o", "--output", required=True, help="where to write the finest level")
-    p.add_argument("--levels", type=int, default=3)
-    p.add_argument("--method", default="nmr", choices=["nmr", *SCHEMES])
+    p.add_argument("--levels", type=int, default=3, help="subdivision levels: each splits every face in four")
+    p.add_argument("--method", default="nmr", choices=["nmr", *SCHEMES],
+                   help="nmr (the network of --checkpoint) or a classic scheme")
     p.add_argument("--checkpoint", default=DEFAULT_MODEL,
                    help=f"checkpoint file or shipped name ({', '.join(PRETRAINED)}; default {DEFAULT_MODEL})")
-    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="where the network runs")
     p.add_argument("--rules", default="all", metavar="RULES",
                    help="the project's rules on top of the network: all (every rule the checkpoint records), none (the "
                         f"network as published), or names joined by commas ({', '.join(RULES)}); default all")
     adaptive = p.add_mutually_exclusive_group()
     adaptive.add_argument("--budget", type=int, metavar="FACES",
-                          help="refine adaptively to at most FACES faces, where the surface bends most")
+                          help="refine adaptively to at most FACES faces, where the surface bends most (default: every face)")
     adaptive.add_argument("--select", metavar="FACES_FILE",
-                          help="refine adaptively inside the faces FACES_FILE names, one face index a line")
+                          help="refine adaptively inside the faces FACES_FILE names, one 0-based face index a line (default: every face)")
     p.add_argument("--all-levels", action="store_true", help="also write OUTPUT_L1 .. OUTPUT_LN")
     p.add_argument("--force", action="store_true", help="refine even if the levels need more memory than is available")
     p.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
@@ -336,7 +361,7 @@ def build_parser():
     p.add_argument("-o", "--output", required=True, help="folder for the tables, CSVs and plots")
     p.add_argument("--samples", type=int, default=100_000, help="surface samples per mesh for the metrics")
     p.add_argument("--seed", type=int, default=0, help="sampling seed")
-    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="where the networks run")
     p.add_argument("--rules", default="all", metavar="RULES",
                    help="the project's rules on top of the network: all (every rule the checkpoint records), none (the "
                         f"network as published), or names joined by commas ({', '.join(RULES)}); default all")
@@ -357,7 +382,7 @@ def build_parser():
                                                           "the real pairs by +-20%%)")
     p.add_argument("--test-faces", type=int, help="coarse face count of the real test inputs (default 800)")
     p.add_argument("--levels", type=int, default=3, help="subdivision levels of the ground truth")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the decimations")
     p.add_argument("--method", default="ssp", choices=["ssp", "project"], help="ground truth by the SSP map or by closest points")
     p.add_argument("--placement", nargs="+", choices=PLACEMENTS,
                    help="where the pairs' coarse vertices sit: on the fine surface, or at the decimation's quadric "
@@ -375,10 +400,10 @@ def build_parser():
     p.add_argument("data_dir", help="folder of .npz training pairs")
     p.add_argument("--val", help="validation pairs (best.pt of each variant keeps the lowest validation loss)")
     p.add_argument("--test", required=True, help="benchmark folder of NAME_coarse.* / NAME_gt.* meshes")
-    p.add_argument("-o", "--output", required=True)
-    p.add_argument("--tables", nargs="+", default=list(TABLES), choices=list(TABLES))
-    p.add_argument("--eval-level", type=int, default=3)
-    p.add_argument("--samples", type=int, default=100_000)
+    p.add_argument("-o", "--output", required=True, help="run folder: a subfolder per variant, the tables")
+    p.add_argument("--tables", nargs="+", default=list(TABLES), choices=list(TABLES), help="the tables to make")
+    p.add_argument("--eval-level", type=int, default=3, help="the level the variants are scored at")
+    p.add_argument("--samples", type=int, default=100_000, help="surface samples per mesh for the metrics")
     add_config_arguments(p, TrainConfig)
     p.set_defaults(func=_ablations_command, **SHORT_SCHEDULE)
     return parser

@@ -1,3 +1,4 @@
+import argparse
 import subprocess
 import sys
 
@@ -5,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from nmr_lite.cli import main
+from nmr_lite.cli import build_parser, main
 from nmr_lite.mesh.checks import boundary_loops, validate_mesh
 from nmr_lite.mesh.io import load_mesh, save_mesh
 from nmr_lite.baselines.subdivision import SCHEMES, subdivide
@@ -74,3 +75,18 @@ def test_cli_refines_an_open_mesh(tmp_path, capsys, method):
     V2, F2 = load_mesh(out, validate=False)
     validate_mesh(V2, F2, "cap_out.obj", allow_boundary=True)
     assert np.array_equal(V2, subdivide(V, F, 2, method)[-1][0]) and len(boundary_loops(F2)) == 1
+
+
+def test_every_flag_of_every_sub_command_has_a_help_line_that_shows_its_default():
+    parser = build_parser()
+    (commands,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    assert set(commands.choices) == {"refine", "train", "eval", "make-data", "ablations"}
+    for name, sub in commands.choices.items():
+        formatter = sub._get_formatter()
+        for action in sub._actions:
+            if not action.option_strings or action.dest == "help":
+                continue
+            text = formatter._get_help_string(action)
+            assert action.help, f"{name} {action.option_strings[-1]}: no help line"
+            assert action.required or "default" in text, f"{name} {action.option_strings[-1]}: no default in {text!r}"
+        assert "(default )" not in sub.format_help() and "(default: )" not in sub.format_help()

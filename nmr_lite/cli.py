@@ -102,8 +102,10 @@ def _refine_command(args):
     if args.select is not None and not check_path("--select", args.select).is_file():
         raise ArgumentError(f"{args.select}: no such file (--select takes a file of face indices, one a line)")
     output = check_output_path(args.output, inputs=[args.input])  # as typed: "out/" is named a folder
-    outputs = [output.with_name(f"{output.stem}_L{l}{output.suffix}") for l in range(1, args.levels + 1)]
-    written = [output, *outputs] if args.all_levels else [output]
+    # no name past level 32: a level of more than 2^62 faces is refused before any work (check_refinement_size)
+    outputs = [output.with_name(f"{output.stem}_L{l}{output.suffix}") for l in range(1, min(args.levels, 32) + 1)
+               if args.all_levels]
+    written = [output, *outputs]
     for path in written[1:]:
         check_output_path(path, inputs=[args.input])
     existing = [path for path in written if path.exists()]

@@ -190,6 +190,20 @@ def test_too_many_levels_are_refused_with_the_numbers(tmp_path, capsys):
     with pytest.raises(RefinementError, match="--force"):
         check_refinement_size(1280, 9, "scheme")
     check_refinement_size(1280, 9, "scheme", force=True)  # the user's call
+
+
+@pytest.mark.parametrize("levels", [32, 100_000, 10**20])
+def test_levels_past_any_index_are_refused_at_once_even_with_force(levels, tmp_path, capsys):
+    start = time.process_time()
+    for force in (False, True):
+        with pytest.raises(RefinementError, match=rf"level {levels} would have more than 2\^62 faces.*is 25$"):
+            check_refinement_size(1280, levels, force=force, name="ico.obj")
+    path = tmp_path / "ico.obj"
+    trimesh.creation.icosphere(3).export(path)
+    assert main(["refine", str(path), "-o", str(tmp_path / "out.obj"), "--levels", str(levels), "--force"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "more than 2^62 faces" in err[0] and not (tmp_path / "out.obj").exists()
+    assert time.process_time() - start < 2
     assert [f for f, _ in refinement_size(1280, 2)] == [5120, 20480]
 
 

@@ -77,7 +77,7 @@ def check_scale_gap(scale_gap, networks, V, F, a=0.25):
             expected = float((net(a * V, F, 2)[-1] / a - net(V, F, 2)[-1]).abs().max())
         compare(name, expected, mine, (), rtol=1e-3, atol=1e-9)
         print(f"{name}: refining the blob scaled by {a} and scaling back moves a vertex by up to {mine:.2e}")
-        if isinstance(net, NMR):  # what the notebook argues: NMR divides the scale out, neural subdivision does not
+        if isinstance(getattr(net, "network", net), NMR):  # what the notebook argues: NMR divides the scale out, neural subdivision does not
             require(mine < 1e-6, f"{name}: NMR divides the scale out, expected a gap below 1e-6, got {mine:.2e}")
         else:
             require(mine > 1e-3, f"{name}: neural subdivision reads the scale, expected a gap above 1e-3, "

@@ -261,6 +261,9 @@ def denormalize(Vn, offset, scale):
     return np.asarray(Vn, dtype=np.float64) * float(scale) + np.asarray(offset, dtype=np.float64)
 
 
+FACE_LIMIT = 2**62
+"""The most faces a level may have: its face indices must fit in int64."""
+
 BYTES_PER_FACE = {"network": 4000, "scheme": 400}
 """Peak memory per face of the finest level, rounded up from a measurement (an icosphere of 5,120 faces
 refined to level 3, 327,680 faces: 3.5 kB per face for NMR, 0.17 kB for the classic schemes, which keep
@@ -352,23 +355,34 @@ def check_refinement_size(n_faces, levels, kind="network", force=False, name="<a
         If ``levels`` is not an integer of at least 1 (``force`` skips only the memory check).
     RefinementError
         Giving the faces and the memory needed, the memory available, and the
-        largest level that fits; ``force=True`` skips the check.
+        largest level that fits; ``force=True`` skips the check. Also, ``force``
+        or not, for a level of more than ``FACE_LIMIT`` faces (any ``levels``, in
+        closed form: nothing is listed per level).
 
     Examples
     --------
     >>> check_refinement_size(20, 2)  # 320 faces: fits, nothing happens
-    >>> check_refinement_size(20, 30, name="ico.obj")  # doctest: +ELLIPSIS
+    >>> check_refinement_size(20, 20, name="ico.obj")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    nmr_lite.mesh.checks.RefinementError: ico.obj: level 30 has 23,058,430,092,136,939,520 faces and needs about ...
+    nmr_lite.mesh.checks.RefinementError: ico.obj: level 20 has 21,990,232,555,520 faces and needs about ...
+    >>> check_refinement_size(20, 10**20, force=True)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    nmr_lite.mesh.checks.RefinementError: <array>: level 100000000000000000000 would have more than 2^62 faces, ...
     """
     levels = check_int("levels", levels, minimum=1)
-    if check_bool("force", force):
+    force = check_bool("force", force)
+    if n_faces * 4 ** min(levels, 64) > FACE_LIMIT:  # 4 ** 64 bounds the work: levels may be astronomically large
+        countable = max(l for l in range(65) if n_faces * 4**l <= FACE_LIMIT)
+        raise RefinementError(f"{name}: level {levels} would have more than 2^62 faces, more than an index can "
+                              f"count; the largest level that can be refined is {countable}")
+    if force:
         return
-    sizes, free = refinement_size(n_faces, levels, kind), available_memory()
-    faces, need = sizes[-1]
+    free, per_level = available_memory(), BYTES_PER_FACE[kind] * n_faces
+    need = per_level * 4**levels
     if need > free:
-        fits = max([l for l, (_, b) in enumerate(sizes, 1) if b <= free], default=0)
-        raise RefinementError(f"{name}: level {levels} has {faces:,} faces and needs about {need / 2**30:.1f} GiB, "
-                              f"but {free / 2**30:.1f} GiB is available; the largest level that fits is {fits} "
-                              "(--force to try anyway)")
+        fits = max(l for l in range(levels) if per_level * 4**l <= free or l == 0)  # levels <= 31 here
+        raise RefinementError(f"{name}: level {levels} has {n_faces * 4**levels:,} faces and needs about "
+                              f"{need / 2**30:.1f} GiB, but {free / 2**30:.1f} GiB is available; the largest level "
+                              f"that fits is {fits} (--force to try anyway)")

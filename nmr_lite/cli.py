@@ -153,8 +153,7 @@ class DefaultsHelpFormatter(argparse.HelpFormatter):
         text = action.help or ""
         if not action.option_strings or action.required or "default" in text or action.default is argparse.SUPPRESS:
             return text
-        shown = {None: "none", False: "off", "": "none"}.get(action.default, "%(default)s") \
-            if isinstance(action.default, (type(None), bool, str)) else "%(default)s"
+        shown = "off" if action.default is False else "none" if action.default in (None, "") else "%(default)s"
         return f"{text} (default: {shown})"
 
 

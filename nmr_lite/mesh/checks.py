@@ -123,7 +123,7 @@ def validate_mesh(V, F, name="<array>", allow_boundary=False, *, boundary_hint=R
         raise MeshError(f"{name}: {int(degenerate.sum())} zero-area faces (first: face {bad}, vertices {F[bad].tolist()})")
     bad_vertices = non_manifold_vertices(F)  # read now, refused after the edges and the orientation
     E, FE = edge_topology(F)
-    counts = np.bincount(FE.ravel(), minlength=len(E))  # as edge_face_incidence
+    counts = np.bincount(FE.ravel(), minlength=len(E))  # edge_face_incidence's counts, from the edges read here once
     if np.any(counts > 2):
         bad = E[np.flatnonzero(counts > 2)[0]].tolist()
         raise MeshError(f"{name}: {int((counts > 2).sum())} non-manifold edges shared by more than two faces (first: {bad}). {REPAIR_HINT}")

@@ -15,6 +15,7 @@ network as published.
 """
 
 import os
+import warnings
 
 import numpy as np
 import torch
@@ -26,6 +27,7 @@ from nmr_lite.checkpoints.shipped import DEFAULT_MODEL
 from nmr_lite.mesh.checks import (
     REPAIR_HINT,
     MeshError,
+    Note,
     RefinementError,
     check_arrays,
     check_refinement_size,
@@ -34,18 +36,21 @@ from nmr_lite.mesh.checks import (
     validate_mesh,
 )
 from nmr_lite.baselines.subdivision import SCHEMES, iter_subdivide
-from nmr_lite.nmr.model import NMR
+from nmr_lite.nmr.model import NMR, RefinementNetwork
 from nmr_lite.rules.layer import with_rules
 
 def _integral_faces(F, name):
     """``F`` as int64 if it is a float array of whole numbers; refuses fractions instead of truncating them."""
-    F = np.asarray(F)
+    try:
+        F = np.asarray(F)
+    except (ValueError, TypeError):  # ragged: check_arrays names it
+        return F
     if F.dtype.kind != "f" or F.ndim != 2:
         return F  # check_arrays names any other problem
     whole = (np.isfinite(F) & (F == np.round(F))).all(axis=1)
     if not whole.all():
         bad = int(np.flatnonzero(~whole)[0])
-        raise MeshError(f"{name}: face indices must be whole numbers; face {bad} is {F[bad].tolist()}")
+        raise MeshError(f"{name}: face indices must be whole numbers; face {bad} (0-based) is {F[bad].tolist()}")
     return F.astype(np.int64)
 
 
@@ -60,103 +65,16 @@ def _finite(P, level, label, name):
 
 def iter_refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000, name="<array>",
                 normalization="float64", force=False, method="nmr", where=None, rules="all"):
-    """Refine a triangle mesh with a trained network (NMR or neural subdivision), level by level.
+    """The levels of :func:`refine`, each made when it is asked for: the same arguments, checks and errors.
 
-    With ``method`` one of the classic schemes, the mesh is refined by that
-    scheme instead (:func:`nmr_lite.baselines.subdivision.iter_subdivide`), after the
-    same checks; these accept meshes with boundary and use their boundary
-    rules. A network refuses open meshes unless it was built with boundary
-    support (``NMR(boundary=True)``).
+    Every check runs when it is called, before it returns the iterator: the
+    arguments, the levels' memory, the model (loaded first: whether it takes
+    open meshes decides what the mesh must be), then the mesh.
 
-    The mesh is validated, moved into the unit cube in float64, refined with
-    float64 geometry and the network's float32 MLPs, and mapped back in
-    float64; each level's topology is built when that level is made. With
-    ``normalization="authors"`` the unit cube and the geometry are float32
-    instead, as in the authors' code. Every check runs when it is called,
-    before it returns the levels to iterate over: every argument's type and
-    range (:mod:`nmr_lite.arguments`), the levels' memory
-    (:func:`check_refinement_size`), the mesh
-    (:func:`nmr_lite.mesh.checks.validate_mesh`, boundaries allowed), then the model
-    is loaded and an open mesh refused if the model has no boundary support.
-
-    :func:`refine` and :func:`nmr_lite.evaluation.benchmark.run_benchmark` run it.
-
-    Parameters
-    ----------
-    V : (nV, 3) float array
-    F : (nF, 3) int array
-    levels : int
-        Number of refinement levels, at least 1.
-    model : torch.nn.Module or str or Path, optional
-        A network, or what :func:`load_checkpoint` accepts; :data:`DEFAULT_MODEL`
-        if omitted.
-    device : str or torch.device
-        ``"cpu"``, ``"cuda"`` or ``"cuda:N"``; a GPU is checked for only where
-        a network runs.
-    chunk_size : int
-        New vertices per network call, at least 1; bounds memory on big meshes.
-    name : str
-        Where the mesh came from, for error messages.
-    normalization : {"float64", "authors"}
-        ``"authors"``: the authors' float32 unit cube
-        (:func:`nmr_lite.mesh.checks.normalize_unit_cube` with ``authors=True``) and
-        float32 geometry, only to reproduce their released outputs.
-    force : bool
-        Skip the memory check of :func:`check_refinement_size`.
-    method : str
-        ``"nmr"`` (a network: ``model``) or a classic scheme, a key of
-        :data:`nmr_lite.baselines.subdivision.SCHEMES` (``"midpoint"``, ``"loop"``,
-        ``"butterfly"``, ``"modified-butterfly"``; ``_`` for ``-`` is accepted).
-    where : optional
-        Refine adaptively, with conforming red-green refinement
-        (:mod:`nmr_lite.adaptive.red_green`; ``docs/reference.md``, "Adaptive
-        refinement"): a bool mask of the input's faces (every level refines
-        the faces inside marked ones), a callable ``(V_l, F_l) -> mask`` called
-        before every level with that level's mesh in the input's coordinates
-        (``(V_l, F_l, offsets) -> mask`` if it needs three arguments: each
-        face's largest predicted offset, how far one uniform step would move
-        the new vertices on its edges from their midpoints,
-        :func:`nmr_lite.adaptive.policy.predicted_offsets`), or a face budget (int): at most that many faces at the last level,
-        spent where :func:`nmr_lite.adaptive.policy.dihedral_indicator` is highest.
-        None (the default) refines every face. A network needs boundary
-        support (``NMR(boundary=True)``, the shipped ``nmr-open``): the new
-        vertices next to green faces have masked ring slots, read as on a
-        boundary.
-    rules : "all", "none", str or list of str
-        The rules on top of the network (:data:`nmr_lite.rules.layer.RULES`):
-        ``"all"``, every rule its checkpoint records (none for the authors'
-        checkpoints and for a network built here); ``"none"``, the network as
-        published; names (a list, or joined by commas), just those. Only
-        ``"all"`` with a classic scheme, which has no rules.
-
-    Returns
-    -------
-    iterator of (V_l, F_l)
-        For levels 1..levels, in order, each made when it is asked for:
-        ``(nV_l, 3)`` float64 positions in the input's coordinates (old
-        vertices first, then one per edge, as
-        :func:`nmr_lite.nmr.topology.midpoint_faces` numbers them; with ``where``,
-        one per split edge, as :func:`nmr_lite.adaptive.red_green.red_green` numbers
-        them) and ``(nF_l, 3)`` int64 faces.
-
-    Raises
+    Yields
     ------
-    nmr_lite.arguments.ArgumentError
-        For an argument of the wrong type or out of range (``levels`` 2.5 or
-        ``"2"``, ``chunk_size`` 0), an unknown ``normalization`` or
-        ``method``, a ``model`` with a classic scheme, ``device="cuda"``
-        where torch sees no GPU, a ``where`` that is no mask of the input's
-        faces, callable or budget (or a callable that returns no mask), or
-        ``where`` with a network without boundary support.
-    MeshError
-        For arrays that are not a mesh (complex or string coordinates
-        included) or an invalid mesh (an open one, for a network without
-        boundary support).
-    CheckpointError
-        For a ``model`` that names no usable checkpoint.
-    RefinementError
-        For a refinement too big for the machine, a level that ran out of
-        memory, or a level with a non-finite vertex (never returned).
+    (V_l, F_l)
+        For levels 1..levels, in order: as :func:`refine` returns them.
 
     Examples
     --------
@@ -164,12 +82,9 @@ def iter_refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000,
     >>> F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])  # a tetrahedron
     >>> [(Vl.shape, Vl.dtype.name, Fl.shape) for Vl, Fl in iter_refine(V, F, levels=2)]
     [((10, 3), 'float64', (16, 3)), ((34, 3), 'float64', (64, 3))]
-    >>> square = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]), [[0, 1, 2], [0, 2, 3]]  # open
-    >>> [Fl.shape for _, Fl in iter_refine(*square, levels=2, method="loop")]
-    [(8, 3), (32, 3)]
     >>> from nmr_lite.nmr.model import NMR
-    >>> [Fl.shape for _, Fl in iter_refine(*square, levels=1, model=NMR(boundary=True))]  # untrained, open
-    [(8, 3)]
+    >>> [Fl.shape for _, Fl in iter_refine(V[:3], F[:1], levels=1, model=NMR(boundary=True))]  # untrained, open
+    [(4, 3)]
     >>> [Fl.shape for _, Fl in iter_refine(V, F, levels=2, where=40)]  # a budget of 40 faces
     [(16, 3), (40, 3)]
     """
@@ -182,33 +97,52 @@ def iter_refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000,
         raise ArgumentError(f"model= applies to the networks (method='nmr'), not to {method!r}")
     if scheme != "nmr" and rules != "all":
         raise ArgumentError(f"rules= applies to the networks (method='nmr'), not to {method!r}")
-    if not (model is None or isinstance(model, (str, os.PathLike, torch.nn.Module))):
-        raise ArgumentError(f"model must be a network, a checkpoint file or a shipped model's name, "
-                            f"got {type(model).__name__}")
+    if not (model is None or isinstance(model, (str, os.PathLike, RefinementNetwork))):
+        raise ArgumentError(f"model must be a refinement network (an nmr_lite.nmr.model.RefinementNetwork: NMR, "
+                            f"NeuralSubdivision), a checkpoint file or a shipped model's name, got {type(model).__name__}")
     check_device("device", device, used=scheme == "nmr")
     chunk_size = check_int("chunk_size", chunk_size, minimum=1)
     name = check_str("name", name)
     if scheme == "nmr":  # the network first: whether it takes open meshes decides what the mesh must be
         model = DEFAULT_MODEL if model is None else model
-        model = with_rules(model, rules) if isinstance(model, torch.nn.Module) else load_checkpoint(model, device, rules)
+        model = with_rules(model, rules) if isinstance(model, RefinementNetwork) else load_checkpoint(model, device, rules)
         label = getattr(model, "name", type(model).__name__)
         if where is not None and not (isinstance(getattr(model, "network", model), NMR) and model.boundary):
-            raise ArgumentError(f"where= needs an NMR network with boundary support (the shipped nmr-open, the "
-                                f"default, or NMR(boundary=True)): the new vertices next to green faces have masked "
-                                f"ring slots; {label} has none")
+            raise ArgumentError(f"where= needs an NMR network with boundary support (the shipped nmr-real, the "
+                                f"default, nmr-open, or NMR(boundary=True)): the new vertices next to green faces "
+                                f"have masked ring slots; {label} has none")
     open_ok = scheme != "nmr" or getattr(model, "boundary", False)
     F = _integral_faces(F, name)
     V, F = check_arrays(V, F, name)
     where = check_where(where, len(F))
     check_refinement_size(len(F), levels, "network" if scheme == "nmr" else "scheme", force, name)
-    validate_mesh(V, F, name, allow_boundary=open_ok, boundary_hint=REPAIR_HINT if open_ok else (
-        f"{REPAIR_HINT}. To refine it as it is, use a classic scheme (method='loop', 'butterfly', ...) or a network "
-        f"built with boundary support (the shipped nmr-open, the default, or NMR(boundary=True)); {label} has none"))
+    # midpoint subdivision splits every edge of any triangle soup; the others read each edge's two faces
+    user = (f"{label}'s half-flaps need" if scheme == "nmr" else "red-green refinement (where=) needs"
+            if scheme == "midpoint" else f"{scheme}'s stencils need")
+    validate_mesh(V, F, name, allow_boundary=open_ok, manifold=scheme != "midpoint" or where is not None,
+                  boundary_hint=REPAIR_HINT if open_ok else (
+                      f"{label} was trained on closed meshes. {REPAIR_HINT}, or refine it as it is with a classic scheme "
+                      f"(method='loop', 'butterfly', ...) or a network built with boundary support (the shipped "
+                      f"nmr-real, the default, nmr-open, or NMR(boundary=True))"),
+                  manifold_hint=f"{user} every edge in at most two consistently oriented faces. {REPAIR_HINT}, "
+                                f"or refine it as it is with method='midpoint'{' and where=None' if scheme == 'midpoint' else ''}")
     if scheme != "nmr":
-        return ((_finite(Vl, l, scheme, name), Fl)
-                for l, (Vl, Fl) in enumerate(iter_subdivide(V, F, levels, scheme, where), 1))
-    return _network_levels(V, F, levels, model.to(device), device=device, chunk_size=chunk_size, name=name,
-                           normalization=normalization, where=where)
+        steps = ((_finite(Vl, l, scheme, name), Fl)
+                 for l, (Vl, Fl) in enumerate(iter_subdivide(V, F, levels, scheme, where), 1))
+    else:
+        steps = _network_levels(V, F, levels, model.to(device), device=device, chunk_size=chunk_size, name=name,
+                                normalization=normalization, where=where)
+    budget = where if isinstance(where, int) and not isinstance(where, bool) else None
+    return steps if budget is None else _noting_budget(steps, budget, len(F), name)
+
+
+def _noting_budget(steps, budget, n_faces, name):
+    """``steps``, then a :class:`Note` if the face budget left the mesh as it was (no face fits in it)."""
+    for V_l, F_l in steps:
+        yield V_l, F_l
+    if len(F_l) == n_faces:
+        warnings.warn(Note(f"{name}: a budget of {budget} faces has no room to split any of the input's {n_faces} "
+                           f"faces: every level is the input as it is"), stacklevel=2)
 
 
 def _network_levels(V, F, levels, model, *, device, chunk_size, name, normalization, where):
@@ -238,13 +172,72 @@ def _network_levels(V, F, levels, model, *, device, chunk_size, name, normalizat
 
 def refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000, name="<array>", normalization="float64",
            force=False, method="nmr", where=None, rules="all"):
-    """Refine a triangle mesh with a trained network, or with a classic scheme (``method``): the list of levels.
+    """Refine a triangle mesh, closed or open, with a trained network or a classic scheme: the list of levels.
 
-    Closed meshes with every network; open ones with a network built with ``NMR(boundary=True)`` (the shipped
-    ``nmr-open``, the default, and ``nmr-real``) and with every classic scheme.
+    The mesh is validated, moved into the unit cube in float64, refined
+    (float64 geometry, the network's float32 MLPs) and mapped back in float64.
+    Which shipped network fits which input: :data:`nmr_lite.checkpoints.shipped.INPUT_KINDS`
+    (``nmr-real``, the default, for meshes made by a quadric decimator;
+    ``nmr-open`` for meshes whose vertices lie on the surface).
 
-    Parameters, errors and results as :func:`iter_refine`, all levels in a list
-    ``[(V_1, F_1), ..., (V_levels, F_levels)]``.
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    F : (nF, 3) int array
+        Triangles, 0-based indices into ``V``. Closed or open; any triangle soup with ``method="midpoint"``.
+    levels : int
+        Refinement levels, at least 1; each splits every face in four.
+    model : RefinementNetwork or str or Path, optional
+        A network (:class:`nmr_lite.nmr.model.NMR`, ``NeuralSubdivision``), a checkpoint file or a shipped
+        name (:data:`nmr_lite.checkpoints.shipped.PRETRAINED`); :data:`DEFAULT_MODEL` if omitted.
+    device : str or torch.device
+        ``"cpu"``, ``"cuda"`` or ``"cuda:N"``; checked only where a network runs.
+    chunk_size : int
+        New vertices per network call, at least 1; bounds memory on big meshes.
+    name : str
+        Where the mesh came from, for error messages.
+    normalization : {"float64", "authors"}
+        ``"authors"``: the authors' float32 unit cube and geometry, only to reproduce their released outputs.
+    force : bool
+        Skip the memory check (:func:`~nmr_lite.mesh.checks.check_refinement_size`).
+    method : str
+        ``"nmr"`` (the network ``model``) or a classic scheme of
+        :data:`nmr_lite.baselines.subdivision.SCHEMES`: ``"midpoint"`` (any triangle soup,
+        non-manifold and non-orientable included), ``"loop"``, ``"butterfly"``, ``"modified-butterfly"``
+        (edge-manifold and oriented, closed or open, with boundary rules).
+    where : optional
+        Refine adaptively, by conforming red-green refinement (``docs/reference.md``, "Adaptive refinement"):
+        a bool mask of the input's faces, or an int array of 0-based face indices (every level refines the
+        faces inside those); a callable ``(V_l, F_l) -> mask`` called before every level in the input's
+        coordinates (``(V_l, F_l, offsets) -> mask`` with three parameters: each face's largest predicted
+        offset, :func:`nmr_lite.adaptive.policy.predicted_offsets`); or a face budget (int): at most that many
+        faces at the last level, spent where :func:`nmr_lite.adaptive.policy.dihedral_indicator` is highest
+        (a budget with no room for one split returns the input unchanged, with a :class:`~nmr_lite.mesh.checks.Note`).
+        None (the default) refines every face. A network needs boundary support (``NMR(boundary=True)``).
+    rules : "all", "none", str or list of str
+        The project's rules on top of the network (:data:`nmr_lite.rules.layer.RULES`): ``"all"``, every rule
+        the checkpoint records; ``"none"``, the network as published; or names (a list, or joined by commas).
+
+    Returns
+    -------
+    list of (V_l, F_l)
+        Levels 1..levels: ``(nV_l, 3)`` float64 positions in the input's coordinates (old vertices first,
+        then one per edge, as :func:`nmr_lite.nmr.topology.midpoint_faces` numbers them; with ``where``, one
+        per split edge) and ``(nF_l, 3)`` int64 faces.
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        An argument of the wrong type or range, an unknown ``method``, ``model`` or ``rules`` with a classic
+        scheme, a ``model`` that is no refinement network, ``device="cuda"`` without a GPU, a ``where`` that
+        is none of the above, or ``where`` with a network without boundary support.
+    MeshError
+        Arrays that are no mesh, or a mesh the method cannot refine (non-manifold for all but midpoint, open
+        for a network trained on closed meshes), with the method's reason.
+    CheckpointError
+        A ``model`` that names no usable checkpoint.
+    RefinementError
+        A refinement too big for the machine, a level out of memory, or a level with a non-finite vertex.
 
     Examples
     --------
@@ -254,9 +247,11 @@ def refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000, name
     >>> F2.shape, bool(np.isfinite(V2).all())
     ((1280, 3), True)
     >>> used, cap = np.unique(ico.faces[ico.vertices[ico.faces].mean(axis=1)[:, 2] > 0.5], return_inverse=True)
-    >>> V_cap, F_cap = ico.vertices[used], cap.reshape(-1, 3)  # an open cap: the networks refuse it
-    >>> [len(Fl) for _, Fl in refine(V_cap, F_cap, 2, method="butterfly")]
-    [88, 352]
+    >>> V_cap, F_cap = ico.vertices[used], cap.reshape(-1, 3)  # an open cap
+    >>> [len(Fl) for _, Fl in refine(V_cap, F_cap, 2)], [len(Fl) for _, Fl in refine(V_cap, F_cap, 2, method="butterfly")]
+    ([88, 352], [88, 352])
+    >>> [len(Fl) for _, Fl in refine(V_cap, F_cap, 1, where=np.arange(len(F_cap)) < 2)]  # faces 0 and 1, red-green
+    [34]
     """
     return list(iter_refine(V, F, levels, model, device=device, chunk_size=chunk_size, name=name,
                             normalization=normalization, force=force, method=method, where=where, rules=rules))

@@ -12,6 +12,7 @@ import functools
 import os
 import sys
 import time
+import warnings
 from dataclasses import MISSING, fields
 
 import numpy as np
@@ -22,10 +23,10 @@ from nmr_lite.arguments import ArgumentError, check_device, check_int, check_pat
 from nmr_lite.evaluation.benchmark import run_benchmark
 from nmr_lite.checkpoints.files import CheckpointError
 from nmr_lite.checkpoints.format import load_checkpoint
-from nmr_lite.checkpoints.shipped import DEFAULT_MODEL, PRETRAINED
+from nmr_lite.checkpoints.shipped import DEFAULT_INPUT, INPUT_KINDS, MADE_FOR, PRETRAINED
 from nmr_lite.data.pairs import COARSE_STYLES, PLACEMENTS, make_training_set
 from nmr_lite.data.datasets import DATA_SMALL_SETS, REAL_SETS, SETS, make_data_small, make_real_data
-from nmr_lite.mesh.checks import MeshError, RefinementError
+from nmr_lite.mesh.checks import MeshError, Note, RefinementError
 from nmr_lite.mesh.io import STL_NOTE, check_output_path, load_mesh, save_mesh
 from nmr_lite.baselines.subdivision import SCHEMES
 from nmr_lite.rules.layer import RULES
@@ -115,9 +116,21 @@ def _refine_command(args):
                         f"pass --overwrite to replace it")
     if args.method == "nmr":
         check_device("--device", args.device)
-        model = load_checkpoint(args.checkpoint, args.device, args.rules)
-        label = f"{model.name}, rules: {', '.join(getattr(model, 'rules', ())) or 'none (as published)'}"
+        kind = args.input_kind or DEFAULT_INPUT
+        model = load_checkpoint(args.checkpoint or INPUT_KINDS[kind][0], args.device, args.rules)
+        made_for = MADE_FOR.get(model.name)
+        label = (f"{model.name}{f', for {made_for} inputs' if made_for else ''}, "
+                 f"rules: {', '.join(getattr(model, 'rules', ())) or 'none (as published)'}")
+        if args.checkpoint is None and args.input_kind is None:
+            other = next(k for k in INPUT_KINDS if k != kind)
+            print(f"note: {model.name} is for {kind} inputs ({INPUT_KINDS[kind][1]}); --input {other} picks "
+                  f"{INPUT_KINDS[other][0]}, for inputs with {INPUT_KINDS[other][1]}")
     else:
+        given = [flag for flag, value in (("--checkpoint", args.checkpoint), ("--input", args.input_kind),
+                                          ("--rules", None if args.rules == "all" else args.rules)) if value]
+        if given:
+            raise ArgumentError(f"{' and '.join(given)} appl{'y' if len(given) > 1 else 'ies'} to --method nmr (a "
+                                f"network), not to {args.method}")
         label = args.method
     V, F = load_mesh(args.input, validate=False)  # iter_refine validates: boundaries only for the classic schemes
     where = args.budget if args.select is None else read_face_selection(args.select, len(F))
@@ -134,6 +147,24 @@ def _refine_command(args):
     if output.suffix.lower() == ".stl":
         print(f"note: {STL_NOTE}")
     print(f"wrote {output}" + (f" and {outputs[0].name} .. {outputs[-1].name}" if args.all_levels else ""))
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line and exit status 2.
+
+    Examples
+    --------
+    >>> import contextlib, io
+    >>> parser = OneLineParser(prog="nmr-lite refine")
+    >>> _ = parser.add_argument("--levels", type=int)
+    >>> with contextlib.redirect_stderr(io.StringIO()) as err, contextlib.suppress(SystemExit):
+    ...     parser.parse_args(["--levels", "1.5"])
+    >>> print(err.getvalue(), end="")
+    nmr-lite refine: error: argument --levels: invalid int value: '1.5' (nmr-lite refine --help lists the flags)
+    """
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} ({self.prog} --help lists the flags)\n")
 
 
 class DefaultsHelpFormatter(argparse.HelpFormatter):
@@ -246,6 +277,9 @@ def _train_command(args):
 def _eval_command(args):
     """``nmr-lite eval``: run the benchmark and print the tables."""
     check_device("--device", args.device, used=any(str(m) not in SCHEMES for m in args.methods))
+    check_int("--samples", args.samples, minimum=1)
+    for level in args.levels:
+        check_int("--levels", level, minimum=1)
     result = run_benchmark(args.data_dir, args.methods, args.levels, args.output, n_samples=args.samples,
                            device=args.device, seed=args.seed, overwrite=args.overwrite, rules=args.rules)
     for table in result.tables.values():
@@ -264,8 +298,12 @@ def _make_data_command(args):
     wrong = [name for name in args.only or () if name not in parts]
     if wrong:
         raise ValueError(f"--only {' '.join(wrong)}: not a part of this dataset; choose from {', '.join(parts)}")
+    for flag, value in (("--pairs", args.pairs), ("--faces", args.faces), ("--test-faces", args.test_faces),
+                        ("--levels", args.levels), ("--workers", args.workers)):
+        if value is not None:
+            check_int(flag, value, minimum=1)
     if args.from_mesh:
-        paths = make_training_set(args.from_mesh, args.out, n_pairs=args.pairs or 10, n_faces=args.faces,
+        paths = make_training_set(args.from_mesh, args.out, n_pairs=10 if args.pairs is None else args.pairs, n_faces=args.faces,
                                   levels=args.levels, seed=args.seed, method=args.method, overwrite=args.overwrite,
                                   placement=args.placement or "surface")
         print(f"wrote {len(paths)} training pairs ({args.method}) to {args.out} in {time.perf_counter() - start:.1f} s")
@@ -274,7 +312,7 @@ def _make_data_command(args):
         raise ValueError("--method project applies to --from-mesh only; the datasets use SSP")
     if args.source:
         counts, skipped = make_real_data(args.out, args.source, n_faces=args.faces, test_faces=args.test_faces or 800,
-                                         pairs=args.pairs or 2, levels=args.levels,
+                                         pairs=2 if args.pairs is None else args.pairs, levels=args.levels,
                                          placements=args.placement or PLACEMENTS, styles=args.styles or COARSE_STYLES,
                                          sets=args.only or tuple(REAL_SETS), split=args.split, workers=args.workers,
                                          seed=args.seed, overwrite=args.overwrite)
@@ -294,6 +332,8 @@ def _ablations_command(args):
     """``nmr-lite ablations``: train and score the variants of Tables 5-7."""
     base = config_from_arguments(args, TrainConfig)
     base.check()
+    check_int("--eval-level", args.eval_level, minimum=1)
+    check_int("--samples", args.samples, minimum=1)
     markdown = run_ablations(args.data_dir, args.val, args.test, args.output, base, tables=args.tables,
                              eval_level=args.eval_level, n_samples=args.samples)
     print("\n".join(markdown.values()))
@@ -313,23 +353,29 @@ def build_parser():
     Examples
     --------
     >>> args = build_parser().parse_args(["refine", "in.obj", "-o", "out.obj"])
-    >>> args.command, args.levels, args.method, args.checkpoint
-    ('refine', 3, 'nmr', 'nmr-open')
+    >>> args.command, args.levels, args.method, args.input_kind, args.checkpoint
+    ('refine', 3, 'nmr', None, None)
     >>> build_parser().parse_args(["ablations", "pairs", "--test", "bench", "-o", "run"]).epochs
     60
     """
-    parser = argparse.ArgumentParser(prog="nmr-lite", description="Neural mesh refinement, small and readable.")
+    parser = OneLineParser(prog="nmr-lite", description="Neural mesh refinement, small and readable.")
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser = functools.partial(sub.add_parser, formatter_class=DefaultsHelpFormatter)  # every sub-command's
 
-    p = sub.add_parser("refine", help="refine a triangle mesh, closed or open (with nmr-open, the default, or a classic scheme)")
+    p = sub.add_parser("refine", help="refine a triangle mesh, closed or open, with a network or a classic scheme")
     p.add_argument("input", help="OBJ/PLY/STL/OFF mesh")
     p.add_argument("-o", "--output", required=True, help="where to write the finest level")
     p.add_argument("--levels", type=int, default=3, help="subdivision levels: each splits every face in four")
     p.add_argument("--method", default="nmr", choices=["nmr", *SCHEMES],
-                   help="nmr (the network of --checkpoint) or a classic scheme")
-    p.add_argument("--checkpoint", default=DEFAULT_MODEL,
-                   help=f"checkpoint file or shipped name ({', '.join(PRETRAINED)}; default {DEFAULT_MODEL})")
+                   help="nmr (the network of --input or --checkpoint) or a classic scheme")
+    model = p.add_mutually_exclusive_group()
+    model.add_argument("--input", dest="input_kind", choices=list(INPUT_KINDS),
+                       help="how the coarse mesh was made, which picks the shipped network: "
+                            + "; ".join(f"{kind} ({name}): {vertices} ({makers})"
+                                        for kind, (name, vertices, makers) in INPUT_KINDS.items())
+                            + f" (default: {DEFAULT_INPUT})")
+    model.add_argument("--checkpoint", help=f"a checkpoint file or shipped name ({', '.join(PRETRAINED)}) instead of "
+                                            "--input's network")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="where the network runs")
     p.add_argument("--rules", default="all", metavar="RULES",
                    help="the project's rules on top of the network: all (every rule the checkpoint records), none (the "
@@ -410,6 +456,14 @@ def build_parser():
     return parser
 
 
+def _show_note(message, category, filename, lineno, file=None, line=None):
+    """Print a :class:`~nmr_lite.mesh.checks.Note` as one ``note:`` line; any other warning as Python would."""
+    if issubclass(category, Note):
+        print(f"note: {message}")
+    else:
+        warnings._showwarnmsg_impl(warnings.WarningMessage(message, category, filename, lineno, file, line))
+
+
 def main(argv=None):
     """Entry point of the ``nmr-lite`` console script (and of ``python -m nmr_lite.cli``).
 
@@ -428,7 +482,9 @@ def main(argv=None):
         while the package loads the console script's launcher
         (``nmr_lite_cli``) answers it, and the workers of ``make-data``
         ignore it while the parent stops them. Arguments argparse rejects
-        exit with status 2 (``SystemExit``).
+        (not a number, not a choice, flags that exclude each other) exit
+        with status 2 (``SystemExit``) and one ``nmr-lite SUB-COMMAND:
+        error:`` line (:class:`OneLineParser`).
 
     Examples
     --------
@@ -448,7 +504,10 @@ def main(argv=None):
     """
     try:
         args = build_parser().parse_args(argv)
-        args.func(args)
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", Note)
+            warnings.showwarning = _show_note
+            args.func(args)
     except (MeshError, CheckpointError, RefinementError, OSError, ValueError) as exc:
         print(f"nmr-lite: error: {exc}", file=sys.stderr)
         return 1

@@ -2,9 +2,11 @@
 
 import numpy as np
 import pytest
+import torch
 
 from nmr_lite import refine
-from nmr_lite.mesh.checks import boundary_loops, validate_mesh
+from nmr_lite.arguments import ArgumentError
+from nmr_lite.mesh.checks import MeshError, Note, boundary_loops, validate_mesh
 from nmr_lite.baselines.subdivision import subdivide
 from tests.fixtures import grid, half_sphere, SQUARE
 
@@ -38,3 +40,27 @@ def test_refine_refuses_an_unknown_method_and_a_model_with_a_scheme():
         refine(V, F, 1, method="cubic")
     with pytest.raises(ValueError, match="model= applies to the networks"):
         refine(V, F, 1, model="nmr-fish", method="loop")
+
+
+def test_a_model_that_is_no_refinement_network_is_refused_by_type():
+    V, F = SQUARE
+    with pytest.raises(ArgumentError, match="model must be a refinement network .* got Linear"):
+        refine(V, F, 1, model=torch.nn.Linear(3, 3))
+
+
+def test_midpoint_refines_a_non_manifold_non_orientable_soup_and_the_others_refuse_it():
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [0.5, 1, 0], [0.5, -1, 0.2], [0.5, 0, 1]])
+    F = np.array([[0, 1, 2], [0, 1, 3], [0, 1, 4]])  # three faces on (0, 1), two of them traversing it alike
+    (V1, F1), = refine(V, F, 1, method="midpoint")
+    assert len(F1) == 12 and np.allclose(V1[5:], [(V[a] + V[b]) / 2 for a, b in [(0, 1), (0, 2), (0, 3), (0, 4),
+                                                                               (1, 2), (1, 3), (1, 4)]])
+    for kwargs in ({"method": "butterfly"}, {}, {"method": "midpoint", "where": 20}):
+        with pytest.raises(MeshError, match="non-manifold edges .* or refine it as it is with method='midpoint'"):
+            refine(V, F, 1, **kwargs)
+
+
+def test_a_budget_with_no_room_returns_the_input_with_a_note():
+    V, F = SQUARE
+    with pytest.warns(Note, match="a budget of 2 faces has no room to split any of the input's 2 faces"):
+        levels = refine(V, F, 2, method="loop", where=2)
+    assert all(np.array_equal(Fl, F) for _, Fl in levels)

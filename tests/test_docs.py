@@ -38,7 +38,7 @@ from pathlib import Path
 
 import pytest
 
-from nmr_lite.cli import build_parser
+from nmr_lite.cli import OneLineParser, build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), ROOT / "data_small" / "README.md"]
@@ -284,6 +284,7 @@ def _name(path):
 def argparse_raises(monkeypatch):
     """argparse raises :class:`ParseError` instead of printing usage and exiting."""
     monkeypatch.setattr(argparse.ArgumentParser, "error", _raise)
+    monkeypatch.setattr(OneLineParser, "error", _raise)
 
 
 @pytest.mark.parametrize("doc", DOCS, ids=_name)

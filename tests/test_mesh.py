@@ -53,7 +53,7 @@ def test_boundaries_allowed_non_manifold_still_refused(faces, message):
     with pytest.raises(MeshError, match=message) as info:
         validate_mesh(OPEN_V[used], np.searchsorted(used, faces), "m.obj", allow_boundary=True)
     if message.startswith("non-manifold"):
-        assert "repair it first" in str(info.value) and "fTetWild" in str(info.value)
+        assert "Repair it first" in str(info.value) and "fTetWild" in str(info.value)
 
 
 def test_a_closed_fan_and_an_open_one_at_one_vertex_are_refused():
@@ -69,8 +69,19 @@ def test_open_meshes_pass_only_where_allowed():
     V, F = TETRA_V, TETRA_F[:3]
     validate_mesh(V, F, "open.obj", allow_boundary=True)
     assert len(non_manifold_vertices(F)) == 0
-    with pytest.raises(MeshError, match=r"open.obj: 3 boundary edges \(first: \[1, 2\]\); the mesh is not closed. NMR needs"):
+    with pytest.raises(MeshError, match=r"open.obj: 3 boundary edges \(first: vertices \[1, 2\], 0-based\); the mesh is not closed. Repair it"):
         validate_mesh(V, F, "open.obj")
+
+
+def test_without_manifold_only_what_every_triangle_soup_needs_is_checked():
+    """Three faces on one edge, a bowtie, a face flipped: what midpoint subdivision refines as it is."""
+    V = np.vstack([OPEN_V, [[0.5, 0.5, -1]]])
+    F = [[0, 1, 2], [1, 0, 4], [0, 1, 5], [0, 3, 7], [1, 2, 7], [0, 6, 3]]
+    validate_mesh(V, F, "soup.obj", manifold=False)
+    with pytest.raises(MeshError, match="non-manifold edges .* midpoint refines it$"):
+        validate_mesh(V, F, "soup.obj", allow_boundary=True, manifold_hint="midpoint refines it")
+    with pytest.raises(MeshError, match="unreferenced vertices"):  # still refused: 6 is used by no face
+        validate_mesh(V, F[:5], "soup.obj", manifold=False)
 
 
 def test_closed_meshes_pass(closed_mesh):

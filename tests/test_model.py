@@ -127,14 +127,15 @@ def test_shipped_models_load_and_refine():
         style = load_checkpoint(name)
         assert count_parameters(style) == 25_827 and style.metadata["train_config"] == nmr.metadata["train_config"]
         assert checkpoint_path(name).stat().st_size < 1_000_000
-    default = load_checkpoint(DEFAULT_MODEL)  # nmr-open: the boundary network, started from nmr-mix
-    assert default.name == "nmr-open" and default.boundary and count_parameters(default) == 25_891
-    assert default.metadata["train_config"]["init"] == "nmr-mix" and checkpoint_path("nmr-open").stat().st_size < 1_000_000
-    real = load_checkpoint("nmr-real")  # nmr-open trained further on quadric-placed real pairs
+    sampled = load_checkpoint("nmr-open")  # the boundary network, started from nmr-mix
+    assert sampled.boundary and count_parameters(sampled) == 25_891
+    assert sampled.metadata["train_config"]["init"] == "nmr-mix" and checkpoint_path("nmr-open").stat().st_size < 1_000_000
+    assert DEFAULT_MODEL == "nmr-real"  # the default: nmr-open trained further on quadric-placed real pairs
+    real = load_checkpoint(DEFAULT_MODEL)
     assert real.boundary and count_parameters(real) == 25_891 and real.metadata["train_config"]["init"] == "nmr-open"
     assert real.domain is not None and checkpoint_path("nmr-real").stat().st_size < 1_000_000
     mesh = trimesh.creation.icosphere(1)
-    for model in (None, nmr, ns):  # None: the default, nmr-open
+    for model in (None, nmr, ns):  # None: the default, nmr-real
         (V1, F1), (V2, F2) = refine(mesh.vertices, mesh.faces, 2, model=model)
         assert len(F2) == 16 * len(mesh.faces) and np.isfinite(V2).all()
         # a refined sphere stays close to the sphere
@@ -271,7 +272,7 @@ def test_refine_takes_an_open_mesh_only_with_a_boundary_model(tmp_path):
     for m in (model, tmp_path / "b.pt"):
         (V1, F1), (V2, F2) = refine(V, F, 2, model=m, name="cap.obj")
         assert len(F2) == 16 * len(F) and np.isfinite(V2).all() and np.allclose(V1[: len(V)], V)
-    (_, _), (V2, F2) = refine(V, F, 2, name="cap.obj")  # the default model, nmr-open, has seen boundaries
+    (_, _), (V2, F2) = refine(V, F, 2, name="cap.obj")  # the default model, nmr-real, has seen boundaries
     assert len(F2) == 16 * len(F) and np.isfinite(V2).all()
     for m in ("nmr-mix", "ns-fish", NMR()):
         with pytest.raises(MeshError, match=r"cap.obj: \d+ boundary edges .* the mesh is not closed\. .*classic scheme "

@@ -7,6 +7,7 @@ with nothing half-written and nothing earlier lost.
 
 import errno
 import os
+import pickle
 import re
 import signal
 import socket
@@ -16,6 +17,7 @@ import sys
 import textwrap
 import threading
 import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -37,6 +39,7 @@ from nmr_lite.mesh.checks import (
     boundary_loops,
     check_refinement_size,
     MeshError,
+    Note,
     RefinementError,
     refinement_size,
     validate_mesh,
@@ -298,8 +301,9 @@ OPEN_CAP = np.asarray(ICO.vertices), ICO.faces[ICO.vertices[ICO.faces].mean(axis
 def test_the_closed_networks_refuse_open_meshes_and_the_schemes_refine_them(tmp_path, capsys, model):
     used, F = np.unique(OPEN_CAP[1], return_inverse=True)
     V, F = OPEN_CAP[0][used], F.reshape(-1, 3)
-    with pytest.raises(MeshError, match=r"cap.obj: \d+ boundary edges \(first: \[\d+, \d+\]\); the mesh is not closed\. "
-                                        r"NMR needs a closed, edge-manifold mesh: repair it first, for example with fTetWild"):
+    with pytest.raises(MeshError, match=r"cap.obj: \d+ boundary edges \(first: vertices \[\d+, \d+\], 0-based\); the mesh is not closed\. "
+                                        rf"{model} was trained on closed meshes\. Repair it first, for example with "
+                                        r"fTetWild .*, or refine it as it is with a classic scheme"):
         refine(V, F, 1, model=model, name="cap.obj")
     assert len(refine(V, F, 1, method="loop")[0][1]) == 4 * len(F)
     path = write(tmp_path / "cap.obj", V, F)
@@ -308,7 +312,7 @@ def test_the_closed_networks_refuse_open_meshes_and_the_schemes_refine_them(tmp_
     err = capsys.readouterr().err
     assert err.startswith("nmr-lite: error: ") and "cap.obj" in err and "the mesh is not closed" in err and "ManifoldPlus" in err
     assert not (tmp_path / "o.obj").exists()
-    assert main(args + ["--method", "butterfly"]) == 0 and (tmp_path / "o.obj").is_file()
+    assert main(args[:-2] + ["--method", "butterfly"]) == 0 and (tmp_path / "o.obj").is_file()  # less --checkpoint
 
 
 def test_the_default_model_refines_open_meshes(tmp_path, capsys):
@@ -337,7 +341,7 @@ def test_cuda_is_checked_only_where_a_network_runs(tmp_path, capsys):
 @pytest.mark.parametrize("text, message", [
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 0 1 2\n", "face index 0; OBJ indices start at 1"),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n", "face corner 'x' is not an integer"),
-    ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n", "non-triangle face (4 corners)"),
+    ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\nf 1 2\n", "a face needs 3 corners, got 2"),
     ("v 0 0\n", "a vertex needs 3 numbers"),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999\n", "face index 99999999999999999999 is out of range"),
 ])
@@ -355,7 +359,7 @@ def test_obj_comments_and_texture_indices_are_read(tmp_path):
     assert np.array_equal(V, V_ICO) and np.array_equal(F, F_ICO)
 
 
-def test_ply_quads_are_refused(tmp_path):
+def test_ply_quads_are_fanned_with_a_note(tmp_path):
     box = trimesh.creation.box()
     quads = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]])
     header = "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\n" \
@@ -363,8 +367,11 @@ def test_ply_quads_are_refused(tmp_path):
     body = "\n".join(" ".join(map(str, v)) for v in box.vertices) + "\n"
     body += "\n".join("4 " + " ".join(map(str, q)) for q in quads) + "\n"
     (tmp_path / "q.ply").write_text(header + body)
-    with pytest.raises(MeshError, match=r"non-triangle faces \(6 faces declared, 12 triangles"):
-        load_mesh(tmp_path / "q.ply")
+    with pytest.warns(Note, match="q.ply: 6 of 6 faces had more than 3 corners: fanned into 12 triangles"):
+        V, F = load_mesh(tmp_path / "q.ply")
+    assert F.tolist() == [[q[0], q[j], q[j + 1]] for q in quads.tolist() for j in (1, 2)]
+    with pytest.raises(MeshError, match=r"q.ply:face 0: non-triangle face \(4 corners\)"):
+        load_mesh(tmp_path / "q.ply", triangulate=False)
 
 
 def test_fractional_face_indices_are_refused_not_truncated():
@@ -408,7 +415,7 @@ def test_train_refuses_an_existing_run_and_names_a_corrupt_resume(tmp_path, caps
 def test_the_cli_names_the_model_it_ran(tmp_path, capsys):
     path = write(tmp_path / "in.obj")
     assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "1", "--checkpoint", "ns-fish"]) == 0
-    assert "(ns-fish, rules: flat-rings)" in capsys.readouterr().out
+    assert "(ns-fish, for sampled inputs, rules: flat-rings)" in capsys.readouterr().out
     save_checkpoint(tmp_path / "mine.pt", NMR())
     assert main(["refine", path, "-o", str(tmp_path / "o.obj"), "--levels", "1", "--checkpoint",
                  str(tmp_path / "mine.pt"), "--overwrite"]) == 0
@@ -531,7 +538,7 @@ def test_ctrl_c_at_any_moment_gives_one_line_and_status_130(tmp_path, moment):
     big = trimesh.creation.icosphere(5)
     path = write(tmp_path / "in.obj", big.vertices, big.faces)
     process = _start([sys.executable, "-m", "nmr_lite_cli", "refine", path, "-o", str(tmp_path / "o.obj"),
-                      "--levels", "3"], stderr=subprocess.PIPE, stdout=subprocess.PIPE)
+                      "--levels", "3", "--input", "decimated"], stderr=subprocess.PIPE, stdout=subprocess.PIPE)
     if moment == "while the package loads":
         _wait_for(lambda: _loading_torch(process.pid))  # torch is imported after the launcher's handler
     else:
@@ -722,8 +729,8 @@ def test_a_truncated_off_or_ascii_ply_is_called_truncated(tmp_path, suffix):
         if suffix == ".ply" else write(tmp_path / "m.off")
     text = (tmp_path / f"m{suffix}").read_text()
     (tmp_path / f"cut{suffix}").write_text(text[: int(len(text) * 0.8)])
-    with pytest.raises(MeshError, match=r"cut\.(off|ply): truncated or corrupt: 162 vertices and 320 faces declared, "
-                                        r"162 and \d+ read"):
+    with pytest.raises(MeshError, match=r"cut\.(off|ply): truncated: the header declares (162 vertices and 320 "
+                                        r"faces|vertex 162, face 320)"):
         load_mesh(tmp_path / f"cut{suffix}")
 
 
@@ -835,3 +842,135 @@ def test_where_is_refused_unless_a_mask_callable_or_budget():
         refine(V_ICO, F_ICO, 1, where="everywhere")
     with pytest.raises(ValueError, match="the callable must return a bool array of shape \\(320,\\) for level 1"):
         refine(V_ICO, F_ICO, 1, where=lambda V, F: [True] * len(F))
+
+
+# ---------------------------------------------------------------- round three: files as declared, limits first, own words
+
+
+def test_a_legal_long_output_name_is_written_and_an_illegal_one_refused_before_any_work(tmp_path, capsys):
+    path = write(tmp_path / "ico.obj")
+    longest = tmp_path / ("a" * 251 + ".obj")  # 255 bytes: what the file system holds; its temporary name is longer
+    assert main(["refine", path, "-o", str(longest), "--method", "midpoint", "--levels", "1"]) == 0
+    assert len(load_mesh(longest)[1]) == 4 * len(F_ICO) and not [p for p in tmp_path.iterdir() if p.suffix == ".tmp"]
+    capsys.readouterr()
+    start = time.perf_counter()
+    assert main(["refine", path, "-o", str(tmp_path / ("a" * 252 + ".obj")), "--levels", "9", "--force"]) == 1
+    err = capsys.readouterr().err
+    assert time.perf_counter() - start < 2 and "the file name is 256 bytes long; file systems take 255 at most" in err
+    assert ".tmp" not in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("V, F, message", [
+    ([[0, 0, 0], [1, 0], [0, 1, 0]], [[0, 1, 2]], "vertices must be an array of rows of 3; its rows differ in length"),
+    ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2], [0, 1]], "faces must be an array of rows of 3"),
+])
+def test_ragged_arrays_are_refused_in_the_packages_words(V, F, message):
+    with pytest.raises(MeshError, match=re.escape(f"<array>: {message}")):
+        refine(V, F, 1)
+
+
+@pytest.mark.parametrize("encoding", ["binary", "ascii"])
+def test_an_stl_with_a_nan_is_named_without_foreign_warnings(tmp_path, encoding):
+    V = V_ICO.copy()
+    V[5] = [np.nan, 0, np.inf]
+    data = trimesh.Trimesh(V, F_ICO, process=False).export(file_type="stl" if encoding == "binary" else "stl_ascii")
+    (tmp_path / "m.stl").write_bytes(data if isinstance(data, bytes) else data.encode())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no RuntimeWarning of trimesh's on the way
+        with pytest.raises(MeshError, match=r"m\.stl: NaN or infinite coordinates \(vertex \d+, 0-based, is"):
+            load_mesh(tmp_path / "m.stl")
+
+
+def test_an_off_with_pentagons_among_triangles_is_fanned(tmp_path):
+    text = "OFF\n6 3 0\n0 0 0\n1 0 0\n1.5 1 0\n0.5 1.5 0\n-0.5 1 0\n0.5 -1 0\n5 0 1 2 3 4\n3 1 0 5\n3 0 4 5\n"
+    (tmp_path / "p.off").write_text(text)
+    with pytest.warns(Note, match="1 of 3 faces had more than 3 corners: fanned into 3 triangles"):
+        V, F = load_mesh(tmp_path / "p.off", validate=False)
+    assert F.tolist() == [[0, 1, 2], [0, 2, 3], [0, 3, 4], [1, 0, 5], [0, 4, 5]]
+
+
+@pytest.mark.parametrize("flag", ["--checkpoint", "--init"])
+def test_a_plain_pickle_as_a_checkpoint_is_one_line_without_torchs_warning(tmp_path, flag):
+    (tmp_path / "plain.pt").write_bytes(pickle.dumps({"a": 1}, protocol=4))
+    write_set(tmp_path / "pairs", 2)
+    args = (["refine", write(tmp_path / "ico.obj"), "-o", str(tmp_path / "o.obj"), "--checkpoint", str(tmp_path / "plain.pt")]
+            if flag == "--checkpoint" else
+            ["train", str(tmp_path / "pairs"), "-o", str(tmp_path / "run"), "--epochs", "1", "--levels", "2", "--init", str(tmp_path / "plain.pt")])
+    result = subprocess.run([sys.executable, "-m", "nmr_lite.cli", *args], capture_output=True, text=True)
+    assert result.returncode == 1 and result.stderr.count("\n") == 1, result.stderr
+    assert result.stderr.startswith("nmr-lite: error: ") and "plain.pt: cannot be read as a checkpoint" in result.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--pairs", "0"], "--pairs must be at least 1, got 0"),
+    (["--levels", "0"], "--levels must be at least 1, got 0"),
+    (["--faces", "0"], "--faces must be at least 1, got 0"),
+    (["--workers", "0"], "--workers must be at least 1, got 0"),
+])
+def test_make_data_counts_that_mean_nothing_are_refused(tmp_path, capsys, args, message):
+    assert main(["make-data", str(tmp_path / "out"), "--from-mesh", write(tmp_path / "ico.obj"), *args]) == 1
+    assert capsys.readouterr().err == f"nmr-lite: error: {message}\n" and not (tmp_path / "out").exists()
+
+
+def test_make_data_from_a_source_without_meshes_is_refused(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert main(["make-data", str(tmp_path / "out"), "--source", str(tmp_path / "empty")]) == 1
+    assert "empty: holds no mesh file (.obj, .ply, .stl, .off) at any depth" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "real_pairs.csv").exists()
+
+
+def test_a_pair_of_zero_levels_is_refused(tmp_path):
+    make_training_set((V_ICO, F_ICO), tmp_path / "good", n_pairs=1, n_faces=200, levels=1, prefix="p", progress=False)
+    with np.load(tmp_path / "good" / "p_000.npz") as z:
+        fields = {key: z[key] for key in z.files}
+    np.savez(tmp_path / "zero.npz", **{**fields, "gt": fields["V"], "levels": np.array(0)})
+    with pytest.raises(MeshError, match="zero.npz: field 'levels' is 0"):
+        load_pair(tmp_path / "zero.npz")
+
+
+@pytest.mark.parametrize("command", [
+    ["refine", "IN", "-o", "o.obj", "--levels", "1.5"],
+    ["refine", "IN", "-o", "o.obj", "--budget", "abc"],
+    ["refine", "IN", "-o", "o.obj", "--method", "sqrt3"],
+    ["refine", "IN", "-o", "o.obj", "--device", "tpu"],
+    ["refine", "IN", "-o", "o.obj", "--budget", "9", "--select", "f.txt"],
+    ["refine", "IN", "-o", "o.obj", "--input", "scanned"],
+    ["eval", "DIR", "--methods", "loop", "-o", "ev", "--samples", "abc"],
+    ["train", "DIR", "-o", "run", "--epochs", "abc"],
+    ["make-data", "OUT", "--pairs", "two"],
+    ["ablations", "DIR", "--test", "T", "-o", "run", "--eval-level", "x"],
+    ["refine"],
+])
+def test_a_usage_error_is_one_line_and_status_2(tmp_path, command):
+    result = subprocess.run([sys.executable, "-m", "nmr_lite.cli", *command], capture_output=True, text=True,
+                            cwd=tmp_path)
+    assert result.returncode == 2 and result.stdout == "", result
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(f"nmr-lite {command[0]}: error: ") and line.endswith(f"(nmr-lite {command[0]} --help lists the flags)")
+
+
+@pytest.mark.parametrize("command, message", [
+    (["eval", "DIR", "--methods", "loop", "-o", "ev", "--samples", "0"], "--samples must be at least 1, got 0"),
+    (["eval", "DIR", "--methods", "loop", "-o", "ev", "--levels", "2", "0"], "--levels must be at least 1, got 0"),
+])
+def test_eval_values_that_mean_nothing_are_refused(tmp_path, capsys, command, message):
+    assert main(command) == 1 and capsys.readouterr().err == f"nmr-lite: error: {message}\n"
+
+
+def _flags_with_a_type_or_choices():
+    parser = cli.build_parser()
+    (commands,) = [a for a in parser._actions if a.dest == "command"]
+    for name, sub in commands.choices.items():
+        for action in sub._actions:
+            if action.option_strings and (action.type in (int, float) or action.choices):
+                yield name, action.option_strings[-1]
+
+
+@pytest.mark.parametrize("command, flag", list(_flags_with_a_type_or_choices()))
+def test_every_typed_flag_of_every_sub_command_refuses_a_bad_value_in_one_line(capsys, command, flag):
+    positional = {"refine": ["IN", "-o", "o.obj"], "train": ["DIR", "-o", "run"], "eval": ["DIR", "--methods", "loop", "-o", "ev"],
+                  "make-data": ["OUT"], "ablations": ["DIR", "--test", "T", "-o", "run"]}[command]
+    with pytest.raises(SystemExit) as info:
+        main([command, *positional, flag, "not-a-value"])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and err.count("\n") == 1 and err.startswith(f"nmr-lite {command}: error: argument {flag}"), err

@@ -10,8 +10,27 @@ PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt", "nmr-part": "n
               "nmr-open": "nmr-open.pt", "nmr-real": "nmr-real.pt"}
 """Shipped model name -> file in ``nmr_lite/weights``; what each was trained on: ``docs/results.md``."""
 
-DEFAULT_MODEL = "nmr-open"
+INPUT_KINDS = {
+    "decimated": ("nmr-real", "vertices off the surface, where a quadric decimator puts them",
+                  "qslim, MeshLab's quadric edge collapse, Blender's Decimate, trimesh; the choice when unsure"),
+    "sampled": ("nmr-open", "vertices on the fine surface",
+                "a vertex-subset decimation, SSP, a remesher, a scan, a CAD export"),
+}
+"""How the coarse mesh was made -> (the shipped model for it, where its vertices are, what makes it).
+
+``nmr-lite refine --input KIND`` picks the model.
+
+Why these two: ``docs/results.md``, "Which model for which input"."""
+
+DEFAULT_INPUT = "decimated"
+"""The input kind assumed when none is given: its model never loses much to midpoint subdivision on either kind."""
+
+DEFAULT_MODEL = INPUT_KINDS[DEFAULT_INPUT][0]
 """What :func:`nmr_lite.api.refine` and ``nmr-lite refine`` use when no model is given."""
+
+MADE_FOR = {"nmr-fish": "sampled", "ns-fish": "sampled", "nmr-part": "sampled", "nmr-mix": "sampled",
+            "nmr-open": "sampled", "nmr-real": "decimated"}
+"""Shipped model name -> the input kind (a key of :data:`INPUT_KINDS`) its training pairs had."""
 
 AUTHORS_RELEASE_ENV = "NMR_LITE_AUTHORS_RELEASE"
 """The environment variable naming a copy of the authors' release (``docs/reference.md``, "The authors' files")."""

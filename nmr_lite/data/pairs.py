@@ -112,7 +112,7 @@ def load_pair(path):
         if a.dtype.kind not in kinds or a.ndim != ndim or (ndim == 2 and a.shape[1] != 3):
             raise MeshError(f"{path}: field {key!r} must be {description}, holds {a.dtype} of shape {a.shape}")
     V, F, gt, levels = arrays["V"], arrays["F"], arrays["gt"], int(arrays["levels"])
-    if levels < 0 or levels > 1 + np.log(max(len(gt), 1)) / np.log(4):  # level L has more than 4^(L-1) vertices
+    if levels < 1 or levels > 1 + np.log(max(len(gt), 1)) / np.log(4):  # level L has more than 4^(L-1) vertices
         raise MeshError(f"{path}: field 'levels' is {levels}, which gt of shape {gt.shape} cannot hold")
     validate_mesh(V, F, str(path), allow_boundary=True)
     expected = level_vertex_counts(len(V), len(F), levels, int((edge_face_incidence(F)[1] == 1).sum()))[-1]

@@ -25,6 +25,7 @@ import importlib.util
 import re
 import tarfile
 import tempfile
+import warnings
 from importlib import resources
 from pathlib import Path
 from typing import NamedTuple
@@ -33,7 +34,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.csgraph
 
-from nmr_lite.mesh.checks import MeshError, edge_face_incidence
+from nmr_lite.mesh.checks import MeshError, Note, edge_face_incidence
 from nmr_lite.mesh.io import SUPPORTED_SUFFIXES, load_mesh
 
 CGAL_DATA = Path("/usr/share/doc/libcgal-dev/data.tar.gz")
@@ -183,11 +184,15 @@ def default_sources():
 
 
 def _members(source):
-    """``(label, file name, read)`` for every mesh file of a folder or a ``.tar.gz``; ``read()`` gives ``(V, F)``."""
-    source = Path(source)
+    """``(label, file name, read)`` for every mesh file of a folder or a ``.tar.gz``; ``read()`` gives ``(V, F)``.
+
+    Raises FileNotFoundError for a source that is neither, or that holds no mesh file.
+    """
+    source, found = Path(source), 0
     if source.is_dir():
         for path in sorted(p for p in source.rglob("*") if p.suffix.lower() in SUPPORTED_SUFFIXES):
-            yield str(path), path.name, lambda path=path: load_mesh(path)
+            found += 1
+            yield str(path), path.name, lambda path=path: _positions_and_triangles(path)
     elif source.is_file() and tarfile.is_tarfile(source):
         with tarfile.open(source) as archive, tempfile.TemporaryDirectory() as scratch:
             for member in archive:
@@ -197,15 +202,25 @@ def _members(source):
                 label = f"{source}:{member.name}"
                 copy = Path(scratch) / name  # outside the repository, removed after reading
                 copy.write_bytes(archive.extractfile(member).read())
+                found += 1
                 yield label, name, lambda copy=copy, label=label: _read_copy(copy, label)
     else:
         raise FileNotFoundError(f"{source}: not a folder or a tar archive of meshes")
+    if not found:
+        raise FileNotFoundError(f"{source}: holds no mesh file ({', '.join(SUPPORTED_SUFFIXES)}) at any depth")
+
+
+def _positions_and_triangles(path):
+    """``load_mesh`` of a corpus file: triangles only, and without the notes of attributes it does not read."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Note)
+        return load_mesh(path, triangulate=False)
 
 
 def _read_copy(copy, label):
     """Read a mesh unpacked to ``copy``; errors name the archive member, not the scratch file."""
     try:
-        return load_mesh(copy)
+        return _positions_and_triangles(copy)
     except MeshError as exc:
         raise MeshError(str(exc).replace(str(copy), label)) from None
     finally:

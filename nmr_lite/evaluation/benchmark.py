@@ -21,7 +21,7 @@ from tqdm.auto import tqdm
 from nmr_lite.api import iter_refine
 from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_path
 from nmr_lite.checkpoints.format import load_checkpoint
-from nmr_lite.checkpoints.shipped import PRETRAINED
+from nmr_lite.checkpoints.shipped import MADE_FOR, PRETRAINED
 from nmr_lite.rules.layer import with_rules
 from nmr_lite.mesh.checks import validate_mesh
 from nmr_lite.mesh.files import atomic_write, claim_output_folder
@@ -224,8 +224,9 @@ def refine_timed(V, F, method, levels, device="cpu", name="<array>"):
 def summarize(rows):
     """The means over meshes of ``rows`` (as ``Benchmark.rows``) per (level, method): a list of dict.
 
-    In first-seen order: ``level, method, meshes``, the ``FIGURES`` and ``seconds`` of each. A figure
-    None for some meshes (no feature edges, a closed mesh's rim) is the others' mean, None if None for all.
+    In first-seen order: ``level, method, meshes``, the ``FIGURES`` and ``seconds`` of each, and ``counts``:
+    figure -> the meshes its mean is over. A figure None for some meshes (no feature edges, a closed mesh's
+    rim) is the others' mean, None if None for all.
 
     Examples
     --------
@@ -243,10 +244,11 @@ def summarize(rows):
         groups.setdefault((row["level"], row["method"]), []).append(row)
     summary = []
     for (level, method), group in sorted(groups.items(), key=lambda kv: kv[0][0]):
-        entry = {"level": level, "method": method, "meshes": len(group)}
+        entry = {"level": level, "method": method, "meshes": len(group), "counts": {}}
         for key in (*FIGURES, "seconds"):
             values = [r[key] for r in group if r[key] is not None]
             entry[key] = float(np.mean(values)) if values else None
+            entry["counts"][key] = len(values)
         summary.append(entry)
     return summary
 
@@ -255,6 +257,7 @@ def markdown_table(summary, level):
     """The paper's Table 2 (str, Markdown) of ``summary`` (``summarize``'s) at ``level``: best of each column in bold.
 
     A None figure prints ``-``; the rim columns are left out when no method has one (every ground truth closed).
+    The caption says what each column is averaged over, and ranks the methods by P2F-PSNR.
 
     Examples
     --------
@@ -268,11 +271,13 @@ def markdown_table(summary, level):
     | loop | **0.000** | **0.000** | **0.000** | **0.000** | **0.000** | 45.000 | **0.000** | **0.000** | 0.500 |
     | nmr | **0.000** | **0.000** | **0.000** | **0.000** | **0.000** | **53.000** | **0.000** | **0.000** | 0.500 |
     <BLANKLINE>
-    Level 1, mean over 2 meshes; best in bold.
+    Level 1, mean over 2 meshes; best in bold. The PSNR columns average each mesh's PSNR, the distance columns each mesh's distance: their best can differ.
+    Ranked by P2F-PSNR: nmr 53.000 > loop 45.000
     <BLANKLINE>
     >>> rows[2] |= {"RIM_mean": 0.002, "RIM_max": 0.01}  # nmr's blob open: the rim columns are shown
-    >>> [cell.strip() for cell in markdown_table(summarize(rows), 1).splitlines()[2].split("|")[-4:-1]]
-    ['-', '-', '0.500']
+    >>> table = markdown_table(summarize(rows), 1).splitlines()
+    >>> [cell.strip() for cell in table[2].split("|")[-4:-1]], table[-2].split(". ")[1]
+    (['-', '-', '0.500'], 'RIM mean and RIM max: over the 1 mesh with them')
     """
     entries = [s for s in summary if s["level"] == level]
     columns = _shown_columns(entries)
@@ -291,8 +296,35 @@ def markdown_table(summary, level):
             cells.append(f"**{text}**" if value is not None and value == best[key] else text)
         cells.append(f"{s['seconds']:.3f}")
         lines.append("| " + " | ".join(cells) + " |")
-    n = entries[0]["meshes"] if entries else 0
-    return "\n".join(lines) + f"\n\nLevel {level}, mean over {n} meshes; best in bold.\n"
+    n = max((s["meshes"] for s in entries), default=0)
+    fewer = {}  # columns some meshes have no figure for, by how many have one
+    for key, title, _, _ in columns:
+        count = max(s["counts"][key] for s in entries)
+        if count < n:
+            fewer.setdefault(count, []).append(title.split(" (")[0])
+    over = "".join(f" {' and '.join(titles)}: over the {count} mesh{'es' if count != 1 else ''} with them."
+                   for count, titles in fewer.items())
+    ranked = sorted((s for s in entries if s["P2F_PSNR"] is not None), key=lambda s: -s["P2F_PSNR"])
+    return ("\n".join(lines) + f"\n\nLevel {level}, mean over {n} meshes; best in bold.{over} The PSNR columns "
+            "average each mesh's PSNR, the distance columns each mesh's distance: their best can differ.\n"
+            f"{ranking_line(ranked)}\n")
+
+
+def ranking_line(ranked):
+    """The line that ranks summary entries (as :func:`summarize` makes them, best first) by P2F-PSNR.
+
+    A shipped model is followed by the input kind it is for (:data:`nmr_lite.checkpoints.shipped.MADE_FOR`).
+
+    Examples
+    --------
+    >>> ranking_line([{"method": "nmr-real", "P2F_PSNR": 60.0}, {"method": "midpoint", "P2F_PSNR": 55.25}])
+    'Ranked by P2F-PSNR: nmr-real (for decimated inputs) 60.000 > midpoint 55.250'
+    """
+    def kind(label):
+        made_for = MADE_FOR.get(label.split(" (")[0])
+        return f" (for {made_for} inputs)" if made_for else ""
+
+    return "Ranked by P2F-PSNR: " + " > ".join(f"{s['method']}{kind(s['method'])} {s['P2F_PSNR']:.3f}" for s in ranked)
 
 
 def _shown_columns(entries):

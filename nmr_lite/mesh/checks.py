@@ -15,8 +15,7 @@ from nmr_lite.nmr.connectivity import edge_topology, half_edge_twins, half_edges
 
 
 REPAIR_HINT = (
-    "NMR needs a closed, edge-manifold mesh: repair it first, for example with "
-    "fTetWild (Hu et al. 2020, the paper's Sec. 4.1) or ManifoldPlus"
+    "Repair it first, for example with fTetWild (Hu et al. 2020, the paper's Sec. 4.1) or ManifoldPlus"
 )
 
 
@@ -33,6 +32,22 @@ class MeshError(ValueError):
     Traceback (most recent call last):
     ...
     nmr_lite.mesh.checks.MeshError: flat.obj: vertices must be an (nV, 3) array, got shape (4, 2)
+    """
+
+
+class Note(UserWarning):
+    """Something to know about a result that is still correct (a polygon split, an attribute not carried).
+
+    Raised with :func:`warnings.warn`; ``nmr-lite`` prints each as one ``note:`` line.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     warnings.warn(Note("m.obj: normals not read"))
+    >>> [(w.category.__name__, str(w.message)) for w in caught]
+    [('Note', 'm.obj: normals not read')]
     """
 
 
@@ -67,8 +82,13 @@ def check_arrays(V, F, name="<array>"):
     ...
     nmr_lite.mesh.checks.MeshError: tri: face 0 has vertex index out of range 0..2: [0, 1, 3]
     """
-    V = np.asarray(V)
-    F = np.asarray(F)
+    arrays = []
+    for label, value in (("vertices", V), ("faces", F)):
+        try:
+            arrays.append(np.asarray(value))
+        except (ValueError, TypeError):  # a ragged list: numpy cannot make it an array
+            raise MeshError(f"{name}: {label} must be an array of rows of 3; its rows differ in length") from None
+    V, F = arrays
     if V.ndim != 2 or V.shape[1] != 3:
         raise MeshError(f"{name}: vertices must be an (nV, 3) array, got shape {V.shape}")
     if F.size == 0:
@@ -81,10 +101,10 @@ def check_arrays(V, F, name="<array>"):
         raise MeshError(f"{name}: vertex coordinates must be real numbers, got {V.dtype}")
     if not np.all(np.isfinite(V)):
         bad = int(np.flatnonzero(~np.isfinite(V).all(axis=1))[0])
-        raise MeshError(f"{name}: NaN or infinite coordinates (vertex {bad} is {V[bad].tolist()})")
+        raise MeshError(f"{name}: NaN or infinite coordinates (vertex {bad}, 0-based, is {V[bad].tolist()})")
     if len(V) and float(np.abs(V).max()) > COORDINATE_LIMIT:
         bad = int(np.abs(V).max(axis=1).argmax())
-        raise MeshError(f"{name}: coordinates too large (vertex {bad} is {V[bad].tolist()}); float64 refines "
+        raise MeshError(f"{name}: coordinates too large (vertex {bad}, 0-based, is {V[bad].tolist()}); float64 refines "
                         f"coordinates up to {COORDINATE_LIMIT:.0e} in absolute value: scale the mesh down first")
     if F.min() < 0 or F.max() >= len(V):
         bad = int(np.flatnonzero((F < 0).any(axis=1) | (F >= len(V)).any(axis=1))[0])
@@ -92,13 +112,15 @@ def check_arrays(V, F, name="<array>"):
     return V.astype(np.float64), F.astype(np.int64)
 
 
-def validate_mesh(V, F, name="<array>", allow_boundary=False, *, boundary_hint=REPAIR_HINT):
+def validate_mesh(V, F, name="<array>", allow_boundary=False, *, manifold=True, boundary_hint=REPAIR_HINT,
+                  manifold_hint=REPAIR_HINT):
     """Check that ``(V, F)`` is a closed (or, with ``allow_boundary``, open), manifold, oriented triangle mesh.
 
     Raises :class:`MeshError`, led by ``name``, for the first problem: those of
-    :func:`check_arrays`, unreferenced vertices, zero-area faces, non-manifold edges, inconsistent
-    orientation, non-manifold vertices (bowties on a boundary included), and last boundary edges
-    (unless allowed; the message ends in ``boundary_hint``).
+    :func:`check_arrays`, unreferenced vertices, zero-area faces, then (unless ``manifold`` is False, for a
+    method that refines any triangle soup) non-manifold edges, inconsistent orientation, non-manifold
+    vertices (bowties on a boundary included), and last boundary edges (unless allowed). The messages of the
+    manifold problems end in ``manifold_hint``, that of boundary edges in ``boundary_hint``.
 
     Examples
     --------
@@ -106,13 +128,13 @@ def validate_mesh(V, F, name="<array>", allow_boundary=False, *, boundary_hint=R
     >>> validate_mesh(V, [[0, 2, 1], [0, 1, 3], [0, 3, 2]], "open.obj")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    nmr_lite.mesh.checks.MeshError: open.obj: 3 boundary edges (first: [1, 2]); the mesh is not closed. ...
+    nmr_lite.mesh.checks.MeshError: open.obj: 3 boundary edges (first: vertices [1, 2], 0-based); the mesh is not closed. ...
     """
     V, F = check_arrays(V, F, name)
     used = np.zeros(len(V), dtype=bool)
     used[F.ravel()] = True
     if not used.all():
-        raise MeshError(f"{name}: {int((~used).sum())} unreferenced vertices (first: {int(np.flatnonzero(~used)[0])}); remove them before refining")
+        raise MeshError(f"{name}: {int((~used).sum())} unreferenced vertices (first: vertex {int(np.flatnonzero(~used)[0])}, 0-based); remove them before refining")
     extent = float(np.ptp(V, axis=0).max())
     U = (V - V.min(axis=0)) / (extent if extent > 0 else 1.0)  # the unit cube: no area over- or underflows
     a, b, c = U[F[:, 0]], U[F[:, 1]], U[F[:, 2]]
@@ -120,22 +142,24 @@ def validate_mesh(V, F, name="<array>", allow_boundary=False, *, boundary_hint=R
     degenerate = (double_area <= 1e-14) | (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
     if degenerate.any():
         bad = int(np.flatnonzero(degenerate)[0])
-        raise MeshError(f"{name}: {int(degenerate.sum())} zero-area faces (first: face {bad}, vertices {F[bad].tolist()})")
+        raise MeshError(f"{name}: {int(degenerate.sum())} zero-area faces (first: face {bad}, vertices {F[bad].tolist()}, 0-based)")
+    if not manifold:
+        return
     bad_vertices = non_manifold_vertices(F)  # read now, refused after the edges and the orientation
     E, FE = edge_topology(F)
     counts = np.bincount(FE.ravel(), minlength=len(E))  # edge_face_incidence's counts, from the edges read here once
     if np.any(counts > 2):
         bad = E[np.flatnonzero(counts > 2)[0]].tolist()
-        raise MeshError(f"{name}: {int((counts > 2).sum())} non-manifold edges shared by more than two faces (first: {bad}). {REPAIR_HINT}")
+        raise MeshError(f"{name}: {int((counts > 2).sum())} non-manifold edges shared by more than two faces (first: vertices {bad}, 0-based). {manifold_hint}")
     directed = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     _, directed_counts = np.unique(directed, axis=0, return_counts=True)
     if np.any(directed_counts > 1):
-        raise MeshError(f"{name}: inconsistent face orientation (an edge is traversed twice in the same direction); orient the faces consistently, e.g. with igl.bfs_orient")
+        raise MeshError(f"{name}: inconsistent face orientation (an edge is traversed twice in the same direction); orient the faces consistently, e.g. with igl.bfs_orient. {manifold_hint}")
     if len(bad_vertices):
-        raise MeshError(f"{name}: {len(bad_vertices)} non-manifold vertices whose faces form more than one fan (first: {int(bad_vertices[0])}). {REPAIR_HINT}")
+        raise MeshError(f"{name}: {len(bad_vertices)} non-manifold vertices whose faces form more than one fan (first: vertex {int(bad_vertices[0])}, 0-based). {manifold_hint}")
     if np.any(counts == 1) and not allow_boundary:  # last: a mesh that is only open is named as such
         bad = E[np.flatnonzero(counts == 1)[0]].tolist()
-        raise MeshError(f"{name}: {int((counts == 1).sum())} boundary edges (first: {bad}); the mesh is not closed. "
+        raise MeshError(f"{name}: {int((counts == 1).sum())} boundary edges (first: vertices {bad}, 0-based); the mesh is not closed. "
                         f"{boundary_hint}")
 
 

@@ -10,6 +10,7 @@ output names are :mod:`nmr_lite.mesh.io`'s.
 
 import errno
 import glob
+import hashlib
 import os
 import secrets
 import socket
@@ -35,9 +36,32 @@ class WriteError(OSError):
         return str(self.strerror)
 
 
-def _temporary_name(path):
-    """A hidden name beside ``path`` that says which process on which machine writes it."""
-    return path.parent / f".{path.name}.{os.getpid()}@{socket.gethostname()}.{secrets.token_hex(4)}.tmp"
+NAME_MAX = 255
+"""The longest file name, in bytes, of the common file systems (ext4, XFS, APFS, NTFS)."""
+
+
+def _temporary_prefix(path):
+    """The start of every temporary name of ``path``: its own name, or a digest of it where that is too long."""
+    name = path.name
+    if len(os.fsencode(f".{name}.{os.getpid()}@{socket.gethostname()}.01234567.tmp")) > NAME_MAX:
+        name = "nmr-" + hashlib.sha256(os.fsencode(name)).hexdigest()[:16]  # a legal long name still gets written
+    return f".{name}."
+
+
+def temporary_name(path):
+    """A hidden name (Path) beside ``path`` that says which process on which machine writes it.
+
+    Within :data:`NAME_MAX` bytes for any name that is: a long name is replaced by a digest of it.
+
+    Examples
+    --------
+    >>> temporary_name(Path("out/a.obj")).name.startswith(".a.obj."), temporary_name(Path("a.obj")).suffix
+    (True, '.tmp')
+    >>> len(temporary_name(Path("a" * 251 + ".obj")).name) <= NAME_MAX
+    True
+    """
+    path = Path(path)
+    return path.parent / f"{_temporary_prefix(path)}{os.getpid()}@{socket.gethostname()}.{secrets.token_hex(4)}.tmp"
 
 
 def _running(pid):
@@ -80,7 +104,7 @@ def stale_temporaries(path):
     [True]
     """
     path = Path(path)
-    prefix, host, stale = f".{path.name}.", socket.gethostname(), []
+    prefix, host, stale = _temporary_prefix(path), socket.gethostname(), []
     for tmp in sorted(path.parent.glob(f"{glob.escape(prefix)}*.tmp")):
         owner = tmp.name[len(prefix):-len(".tmp")].rsplit(".", 1)[0]
         pid, _, where = owner.partition("@")
@@ -155,7 +179,7 @@ def atomic_write(path, data, overwrite=True):
         path.parent.mkdir(parents=True, exist_ok=True)
         for stale in stale_temporaries(path):
             stale.unlink(missing_ok=True)
-        tmp = _temporary_name(path)
+        tmp = temporary_name(path)
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # the umask applies, as to any new file
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)

@@ -1,7 +1,8 @@
 """Mesh files: strict reading, exact writing, and output names checked before any work.
 
-:func:`load_mesh` reads OBJ (parsed here, strictly), PLY, OFF and STL (with
-trimesh, without its silent repairs) and validates what it read with
+:func:`load_mesh` reads OBJ and OFF (parsed here, strictly), PLY and STL (with
+trimesh, without its silent repairs), fans polygons into triangles with a
+:class:`~nmr_lite.mesh.checks.Note`, and validates what it read with
 :func:`nmr_lite.mesh.checks.validate_mesh`: closed and open meshes are read, anything
 non-manifold or degenerate is refused with one :class:`~nmr_lite.mesh.checks.MeshError`
 naming the problem and the file. :func:`save_mesh` writes every float64 digit
@@ -11,6 +12,7 @@ before any work, a mesh output that cannot be written.
 """
 
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -20,14 +22,38 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from nmr_lite.arguments import check_bool, check_path
-from nmr_lite.mesh.checks import MeshError, check_arrays, validate_mesh
-from nmr_lite.mesh.files import atomic_write
+from nmr_lite.mesh.checks import MeshError, Note, check_arrays, validate_mesh
+from nmr_lite.mesh.files import NAME_MAX, atomic_write
 
 SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".off")
 
 
-def _read_obj(path):
-    """Positions and triangles of an OBJ file, read strictly (``v`` and ``f`` records only).
+def _fan(polygons, path, triangulate, where=lambda i: f"face {i}"):
+    """Triangles (nT, 3) int64 of ``polygons`` (corner-index sequences, in file order), and a note or None.
+
+    Each polygon of ``k > 3`` corners becomes the fan of ``k - 2`` triangles from its first corner, in place;
+    without ``triangulate`` it is refused, and so is a face of fewer than three corners. ``where(i)`` names
+    face ``i`` in a message (an OBJ line, say).
+    """
+    sizes = np.fromiter((len(p) for p in polygons), dtype=np.int64, count=len(polygons))
+    small = np.flatnonzero(sizes < 3)
+    if len(small):
+        raise MeshError(f"{path}:{where(int(small[0]))}: a face needs 3 corners, got {int(sizes[small[0]])}")
+    split = np.flatnonzero(sizes > 3)
+    if len(split) and not triangulate:
+        raise MeshError(f"{path}:{where(int(split[0]))}: non-triangle face ({int(sizes[split[0]])} corners); "
+                        "NMR refines triangle meshes only")
+    if any(abs(c) >= 2 ** 62 for p in polygons for c in p):  # past any vertex count and what int64 holds
+        raise MeshError(f"{path}: a face index is out of range")
+    if not len(split):
+        return np.asarray(polygons, dtype=np.int64).reshape(-1, 3), None
+    F = [(p[0], p[j], p[j + 1]) for p in polygons for j in range(1, len(p) - 1)]
+    return np.asarray(F, dtype=np.int64).reshape(-1, 3), (
+        f"{len(split)} of {len(polygons)} faces had more than 3 corners: fanned into {int(sizes[split].sum() - 2 * len(split))} triangles")
+
+
+def _read_obj(path, triangulate):
+    """Positions, triangles, the polygons' note and the attributes not read of an OBJ file, read strictly.
 
     trimesh's OBJ reader repairs silently (index 0 read as vertex 1, texture
     seams split into separate vertices), so OBJ is parsed here: a UTF-8
@@ -35,7 +61,7 @@ def _read_obj(path):
     used), negative indices count back from the last vertex (OBJ's relative
     indices), and anything else wrong is an error naming the line.
     """
-    V, F = [], []
+    V, faces, lines, dropped = [], [], [], set()
     with open(path, encoding="utf-8-sig", errors="replace") as fh:  # a byte-order mark is not part of a record
         for number, line in enumerate(fh, 1):
             tokens = line.split("#", 1)[0].split()
@@ -47,6 +73,10 @@ def _read_obj(path):
                 except ValueError:
                     raise MeshError(f"{path}:{number}: a vertex needs 3 numbers: {line.strip()!r}") from None
                 V.append([x, y, z])
+                if len(tokens) > 4:
+                    dropped.add("vertex colours")
+            elif tokens[0] in OBJ_ATTRIBUTES:
+                dropped.add(OBJ_ATTRIBUTES[tokens[0]])
             elif tokens[0] == "f":
                 corners = []
                 for t in tokens[1:]:
@@ -59,30 +89,194 @@ def _read_obj(path):
                     if abs(index) >= 2 ** 62:  # past any vertex count, and past what an int64 array holds
                         raise MeshError(f"{path}:{number}: face index {index} is out of range")
                     corners.append(index - 1 if index > 0 else len(V) + index)
-                if len(corners) != 3:
-                    raise MeshError(f"{path}:{number}: non-triangle face ({len(corners)} corners); "
-                                    "NMR refines triangle meshes only")
-                F.append(corners)
-    return np.asarray(V, dtype=np.float64).reshape(-1, 3), np.asarray(F, dtype=np.int64).reshape(-1, 3)
+                faces.append(corners)
+                lines.append(number)
+    F, note = _fan(faces, path, triangulate, where=lambda i: lines[i])
+    return np.asarray(V, dtype=np.float64).reshape(-1, 3), F, note, sorted(dropped)
 
 
-def _declared_counts(path):
-    """The vertex and face counts a PLY or OFF header declares, or None; trimesh triangulates polygons without saying so."""
+OBJ_ATTRIBUTES = {"vt": "texture coordinates", "vn": "normals"}
+"""OBJ records of per-vertex attributes the package does not carry to its output, and what they hold."""
+
+
+def _read_off(path, triangulate):
+    """Positions, triangles, the polygons' note and the attributes not read of an ASCII OFF file, read strictly.
+
+    trimesh's OFF reader takes what it can (extra lines ignored, a pentagon among triangles misread), so OFF
+    is parsed here: the header (``OFF`` with the prefixes ``ST``, ``C``, ``N`` of texture coordinates,
+    colours and normals), the counts, one vertex a line, one face a line (its corner count first); ``#``
+    comments are dropped. Fewer or more lines than declared are refused, naming both counts.
+    """
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise MeshError(f"{path}: not a text OFF file (binary OFF and compressed files are not read)") from None
+    rows = [line.split("#", 1)[0].split() for line in text.splitlines()]
+    rows = [r for r in rows if r]
+    keyword = rows[0][0] if rows else ""
+    prefix = keyword[:-3] if keyword.endswith("OFF") else None
+    if prefix is None or prefix.replace("ST", "", 1).replace("C", "", 1).replace("N", "", 1):
+        raise MeshError(f"{path}: not an OFF file (the first word is {keyword[:20]!r}, not OFF)")
+    counts = rows[0][1:] or (rows[1] if len(rows) > 1 else [])
+    body = rows[1:] if len(rows[0]) > 1 else rows[2:]
+    if len(counts) < 2 or not all(c.isdigit() for c in counts[:2]):
+        raise MeshError(f"{path}: the OFF header needs the vertex and face counts, got {' '.join(counts)[:40]!r}")
+    n_vertices, n_faces = int(counts[0]), int(counts[1])
+    if len(body) < n_vertices + n_faces:
+        raise MeshError(f"{path}: truncated: the header declares {n_vertices} vertices and {n_faces} faces, the file "
+                        f"holds {len(body)} of their {n_vertices + n_faces} records")
+    if len(body) > n_vertices + n_faces:
+        raise MeshError(f"{path}: holds more than its header declares ({n_vertices} vertices and {n_faces} faces): "
+                        f"{len(body)} records")
+    try:
+        V = np.array([r[:3] for r in body[:n_vertices]], dtype=np.float64).reshape(-1, 3)
+        corners = [int(r[0]) for r in body[n_vertices:]]
+        faces = [[int(c) for c in r[1:1 + k]] for r, k in zip(body[n_vertices:], corners)]
+    except (ValueError, OverflowError):
+        raise MeshError(f"{path}: a vertex needs 3 numbers, a face its corner count and as many indices") from None
+    short = [i for i, k in enumerate(corners) if len(faces[i]) != k]
+    if short:
+        raise MeshError(f"{path}: face {short[0]} declares {corners[short[0]]} corners and has "
+                        f"{len(faces[short[0]])} indices")
+    dropped = [name for letter, name in (("ST", "texture coordinates"), ("C", "vertex colours"), ("N", "normals"))
+               if letter in prefix]
+    if any(len(r) > 1 + k for r, k in zip(body[n_vertices:], corners)):
+        dropped.append("face colours")
+    F, note = _fan(faces, path, triangulate)
+    return V, F, note, dropped
+
+
+def _counts(elements):
+    """``{"vertex": 8, "face": 12}`` as ``"vertex 8, face 12"``, for messages."""
+    return ", ".join(f"{name} {count:,}" for name, count in elements.items())
+
+
+PLY_POSITIONS = ("x", "y", "z")
+PLY_FACE_LISTS = ("vertex_indices", "vertex_index")
+
+
+PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2", "ushort": "u2",
+             "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4", "float": "f4",
+             "float32": "f4", "double": "f8", "float64": "f8"}
+"""PLY's scalar types as numpy type codes (without the byte order)."""
+
+
+def _ply_header(path, header):
+    """The elements of a PLY header: ``[(name, count, [(property, type code or (count code, index code))])]``.
+
+    Type codes carry the byte order of a binary file. Raises :class:`MeshError` for a line it cannot read.
+    """
+    order = "<" if "binary_little_endian" in header else ">"
+    elements = []
+    for line in header.splitlines()[1:]:
+        words = line.split()
+        try:
+            if words[:1] == ["element"]:
+                elements.append((words[1], int(words[2]), []))
+            elif words[:2] == ["property", "list"]:
+                elements[-1][2].append((words[4], (order + PLY_TYPES[words[2]], order + PLY_TYPES[words[3]])))
+            elif words[:1] == ["property"]:
+                elements[-1][2].append((words[2], order + PLY_TYPES[words[1]]))
+        except (IndexError, KeyError, ValueError):
+            raise MeshError(f"{path}: PLY header line {line.strip()[:60]!r} cannot be read") from None
+    return elements
+
+
+def _binary_ply_polygons(path, elements, start):
+    """Positions and face lists of a binary PLY whose faces have different corner counts, in file order.
+
+    ``elements`` as :func:`_ply_header` gives them; the data begin at byte ``start``. Every element but
+    ``face`` must have fixed-size records; the file's size must be exactly what the header and the face
+    lists make. Raises :class:`MeshError` otherwise.
+    """
+    data, offset, V, faces = np.memmap(path, dtype=np.uint8, mode="r"), start, None, None
+    wrong = MeshError(f"{path}: {len(data):,} bytes, not what its header declares "
+                      f"({_counts({name: count for name, count, _ in elements})}): truncated or extended")
+    for name, count, properties in elements:
+        if name == "face":
+            faces, column = [], next(i for i, (p, _) in enumerate(properties) if p in PLY_FACE_LISTS)
+            for _ in range(count):
+                for i, (_, code) in enumerate(properties):
+                    size = np.dtype(code if isinstance(code, str) else code[0]).itemsize
+                    if offset + size > len(data):
+                        raise wrong
+                    if isinstance(code, str):
+                        offset += size
+                        continue
+                    n = int(np.frombuffer(data[offset:offset + size], dtype=code[0])[0])
+                    end = offset + size + n * np.dtype(code[1]).itemsize
+                    if n < 0 or end > len(data):
+                        raise wrong
+                    if i == column:
+                        faces.append(np.frombuffer(data[offset + size:end], dtype=code[1]).tolist())
+                    offset = end
+            continue
+        if any(not isinstance(code, str) for _, code in properties):
+            raise MeshError(f"{path}: element {name!r} has lists of different lengths; only faces may")
+        record = np.dtype(properties)
+        if offset + count * record.itemsize > len(data):
+            raise wrong
+        if name == "vertex":
+            rows = np.frombuffer(data[offset:offset + count * record.itemsize], dtype=record)
+            V = np.stack([rows[c] for c in PLY_POSITIONS], axis=1).astype(np.float64) if len(rows) == count else None
+        offset += count * record.itemsize
+    if offset != len(data) or V is None or faces is None:
+        raise wrong
+    return V, faces
+
+
+def _read_ply(path, triangulate):
+    """Positions, triangles, the polygons' note and the attributes not read of a PLY file (ASCII or binary).
+
+    trimesh parses the format; the counts the header declares are checked against the data in both
+    directions (trimesh reads what is declared and ignores what follows), and polygons are fanned in file
+    order (trimesh would regroup them by size).
+    """
     with open(path, "rb") as fh:
-        head = fh.read(65536).decode("latin-1")
-    if path.suffix.lower() == ".ply":
-        counts = {}
-        for line in head.splitlines():
-            parts = line.split()
-            if len(parts) == 3 and parts[0] == "element" and parts[1] in ("vertex", "face") and parts[2].isdigit():
-                counts[parts[1]] = int(parts[2])
-            if line.strip() == "end_header":
-                break
-        return (counts["vertex"], counts["face"]) if len(counts) == 2 else None
-    tokens = [t for line in head.splitlines() for t in line.split("#", 1)[0].split()]
-    if len(tokens) >= 3 and tokens[0].upper().endswith("OFF") and tokens[1].isdigit() and tokens[2].isdigit():
-        return int(tokens[1]), int(tokens[2])
-    return None
+        head = fh.read(65536)
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        raise MeshError(f"{path}: not a PLY file (no 'ply' first line or no end_header in its first 64 KiB)")
+    elements = _ply_header(path, head[:end].decode("latin-1"))
+    declared = {name: count for name, count, _ in elements}
+    unread = {name: [p for p, _ in properties if p not in PLY_POSITIONS + PLY_FACE_LISTS]
+              for name, _, properties in elements if name in ("vertex", "face")}
+    dropped = [f"{name} properties {', '.join(names)}" for name, names in unread.items() if names]
+    size = path.stat().st_size
+    if sum(declared.values()) > size:  # every record takes a byte at least: refused before any allocation
+        raise MeshError(f"{path}: truncated: the header declares {sum(declared.values()):,} records in "
+                        f"{size:,} bytes")
+    try:
+        with warnings.catch_warnings():  # trimesh warns of a NaN it casts; check_arrays names it in refine
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mesh = trimesh.load(path, process=False, maintain_order=True, force="mesh")
+    except Exception as exc:  # trimesh raises many types; report them as one
+        if "unexpected length" not in str(exc):
+            raise MeshError(f"{path}: could not be read as a mesh ({exc})") from exc
+        # trimesh sizes a binary file from its first face: faces of mixed lengths read here, or the size is wrong
+        V, faces = _binary_ply_polygons(path, elements, end + len("end_header\n"))
+        F, note = _fan(faces, path, triangulate)
+        return V, F, note, dropped
+    raw = mesh.metadata.get("_ply_raw", {})
+    read = {name: len(next(iter(e["data"].values())) if isinstance(e["data"], dict) else e["data"])
+            for name, e in raw.items()}
+    if read != declared:
+        raise MeshError(f"{path}: truncated: the header declares {_counts(declared)}; read {_counts(read)}")
+    if b"ascii" in head[:end]:  # trimesh checks a binary file's length, and reads an ASCII one only as declared
+        records = sum(1 for line in path.read_bytes()[end:].splitlines()[1:] if line.strip())
+        if records > sum(declared.values()):
+            raise MeshError(f"{path}: holds {records:,} records, more than the header declares ({_counts(declared)})")
+    V = np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3)
+    face = raw.get("face", {}).get("data", {})
+    column = next((face[c] for c in PLY_FACE_LISTS if c in (face if isinstance(face, dict) else face.dtype.names or ())),
+                  None)
+    if column is None:
+        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3).tolist()
+    else:
+        column = column[column.dtype.names[1]] if column.dtype.names else column  # binary: (count, indices) records
+        faces = [list(p) for p in column] if column.dtype == object else column.reshape(len(column), -1).tolist()
+    F, note = _fan(faces, path, triangulate)
+    return V, F, note, dropped
 
 
 STL_MERGE_TOLERANCE = 1e-8
@@ -131,15 +325,18 @@ def merge_stl_vertices(V, F):
     return V[np.sort(first)], rank[inverse][F]
 
 
-def load_mesh(path, validate=True):
-    """Read a triangle mesh without silent repairs.
+def load_mesh(path, validate=True, triangulate=True):
+    """Read a triangle mesh without silent repairs; polygons are triangulated, with a note.
 
-    OBJ is parsed strictly here (``#`` comments and ``/vt/vn`` corners are
-    read, index 0 and polygons refused); PLY, OFF and STL are read with
-    trimesh, without its processing, and refused if trimesh had to
-    triangulate polygons or read fewer vertices or faces than the header
-    declares (a truncated file). STL's corners are joined into vertices
-    relative to the mesh's size (:func:`merge_stl_vertices`).
+    OBJ and OFF are parsed strictly here, PLY and STL read with trimesh
+    without its processing. Every count a PLY or OFF header declares is
+    checked against the data, in both directions. A polygon of ``k`` corners
+    becomes ``k - 2`` triangles fanned from its first corner, in its place in
+    the face order; one :class:`~nmr_lite.mesh.checks.Note` (a warning) says
+    how many were split, another which per-vertex or per-face attributes the
+    file holds that are not read (normals, colours, texture coordinates).
+    STL's corners are joined into vertices relative to the mesh's size
+    (:func:`merge_stl_vertices`).
 
     Parameters
     ----------
@@ -148,34 +345,37 @@ def load_mesh(path, validate=True):
     validate : bool
         Run :func:`~nmr_lite.mesh.checks.validate_mesh` with boundaries allowed
         (default): closed and open meshes are read, non-manifold and degenerate
-        ones refused. Whether a mesh with boundary can be refined is decided by
-        the method that refines it (:func:`nmr_lite.refine`). Turn off only for
-        meshes you will repair yourself.
+        ones refused. What a mesh must be to be refined is decided by the
+        method that refines it (:func:`nmr_lite.refine`), which is why
+        ``nmr-lite refine`` reads without it.
+    triangulate : bool
+        Fan polygons into triangles (default); False refuses them.
 
     Returns
     -------
     V : (nV, 3) float64 array
         Vertex positions, in file order.
     F : (nF, 3) int64 array
-        Triangle indices into ``V``, in file order.
+        Triangle indices into ``V``, in file order (a polygon's triangles where the polygon was).
 
     Raises
     ------
     MeshError
-        If the file is missing or a folder, unreadable or truncated, holds
-        polygons or bad indices, or fails validation.
+        If the file is missing or a folder, unreadable, truncated or longer
+        than declared, holds bad indices, or fails validation.
 
     Examples
     --------
-    >>> import tempfile
+    >>> import tempfile, warnings
     >>> path = Path(tempfile.mkdtemp()) / "quad.obj"
-    >>> _ = path.write_text("v 0 0 0\\nv 1 0 0\\nv 1 1 0\\nv 0 1 0\\nf 1 2 3 4\\n")
-    >>> load_mesh(path)  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    nmr_lite.mesh.checks.MeshError: ...quad.obj:5: non-triangle face (4 corners); NMR refines triangle meshes only
+    >>> _ = path.write_text("v 0 0 0\\nv 1 0 0\\nv 1 1 0\\nv 0 1 0\\nvn 0 0 1\\nf 1//1 2//1 3//1 4//1\\n")
+    >>> with warnings.catch_warnings(record=True) as notes:
+    ...     V, F = load_mesh(path)
+    >>> F.tolist(), [str(n.message).split(": ", 1)[1] for n in notes]
+    ([[0, 1, 2], [0, 2, 3]], ['1 of 1 faces had more than 3 corners: fanned into 2 triangles', 'normals not read'])
     """
     path = check_path("path", path)
+    triangulate = check_bool("triangulate", triangulate)
     if path.is_dir():
         raise MeshError(f"{path}: is a folder, not a mesh file")
     if not path.is_file():
@@ -183,24 +383,23 @@ def load_mesh(path, validate=True):
     suffix = path.suffix.lower()
     if suffix not in SUPPORTED_SUFFIXES:
         raise MeshError(f"{path}: unsupported format {path.suffix!r}; use one of {', '.join(SUPPORTED_SUFFIXES)}")
-    if suffix == ".obj":
-        V, F = _read_obj(path)
-    else:
+    if suffix == ".stl":
         try:
-            mesh = trimesh.load(path, process=False, maintain_order=True, force="mesh")
+            with warnings.catch_warnings():  # trimesh warns of a NaN it reads; check_arrays names it below
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mesh = trimesh.load(path, process=False, maintain_order=True, force="mesh")
         except Exception as exc:  # trimesh raises many types; report them as one
             raise MeshError(f"{path}: could not be read as a mesh ({exc})") from exc
-        V = np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3)
-        F = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
-        if suffix == ".stl":  # every triangle has its own corners: joining them is the one step the format needs
-            V, F = merge_stl_vertices(V, F)
-        declared = _declared_counts(path) if suffix in (".ply", ".off") else None
-        if declared is not None and (declared[0] > len(V) or declared[1] > len(F)):
-            raise MeshError(f"{path}: truncated or corrupt: {declared[0]} vertices and {declared[1]} faces declared, "
-                            f"{len(V)} and {len(F)} read")
-        if declared is not None and declared[1] != len(F):  # more triangles than faces: polygons were split
-            raise MeshError(f"{path}: non-triangle faces ({declared[1]} faces declared, {len(F)} triangles after "
-                            "triangulation); NMR refines triangle meshes only")
+        V, F = check_arrays(mesh.vertices, mesh.faces, str(path))  # a NaN corner is named before joining
+        # every triangle has its own corners: joining them is the one step the format needs
+        V, F = merge_stl_vertices(V, F)
+        note, dropped = None, []
+    else:
+        V, F, note, dropped = {".obj": _read_obj, ".off": _read_off, ".ply": _read_ply}[suffix](path, triangulate)
+    if note:
+        warnings.warn(Note(f"{path}: {note}"), stacklevel=2)
+    if dropped:
+        warnings.warn(Note(f"{path}: {', '.join(dropped)} not read"), stacklevel=2)
     if validate:
         validate_mesh(V, F, name=str(path), allow_boundary=True)
     return V, F
@@ -241,6 +440,9 @@ def check_output_path(path, inputs=()):
     nmr_lite.mesh.checks.MeshError: out.xyz: unsupported output format '.xyz'; use one of .obj, .ply, .stl, .off
     """
     path, given = check_path("path", path), os.fspath(path)  # given: as typed, a trailing "/" kept
+    if len(os.fsencode(path.name)) > NAME_MAX:
+        raise MeshError(f"{path}: the file name is {len(os.fsencode(path.name))} bytes long; file systems take "
+                        f"{NAME_MAX} at most")
     if path.is_dir() or given.endswith(("/", os.sep)):
         raise MeshError(f"{given}: is a folder; give a file name, e.g. {path / 'mesh.obj'}")
     if path.suffix.lower() not in SUPPORTED_SUFFIXES:

@@ -14,7 +14,7 @@
   at most 40% of uniform level 3's faces at its mean P2F-PSNR, or at level 2's
   face count at least 1 dB above it), and draws the curves. ``--model`` and
   ``--adaptive-model`` name the networks of the uniform and the adaptive runs
-  (``nmr-open``, the default, unless given).
+  (``nmr-open``, the model for sampled inputs as data_small's are, unless given).
 * cost: a bumpy torus of 1,600 faces refined by uniform NMR to levels 2 and 3
   and adaptively to the same face counts, each in a fresh process: wall and
   CPU seconds, and peak resident memory.
@@ -33,7 +33,7 @@ import numpy as np
 import trimesh
 
 from nmr_lite import load_checkpoint, load_mesh, refine
-from nmr_lite.checkpoints.shipped import DEFAULT_MODEL
+from nmr_lite.checkpoints.shipped import INPUT_KINDS
 from nmr_lite.evaluation.benchmark import find_pairs
 from nmr_lite.evaluation.metrics import evaluate
 
@@ -42,6 +42,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SETS = {"closed": ROOT / "data_small" / "test", "open": ROOT / "data_small" / "test_open"}
+SAMPLED_MODEL = INPUT_KINDS["sampled"][0]  # data_small's coarse vertices lie on the surface: nmr-open
 FRACTIONS = (0.1, 0.15, 0.25, 0.4, 0.6)
 """Budgets as fractions of uniform level 3's face count (0.25: level 2's)."""
 
@@ -55,7 +56,7 @@ def settings():
             ("adaptive nmr, 4 levels", "nmr", 4, (0.25, 0.4))]
 
 
-def quality(samples, uniform_model=DEFAULT_MODEL, adaptive_model=DEFAULT_MODEL):
+def quality(samples, uniform_model=SAMPLED_MODEL, adaptive_model=SAMPLED_MODEL):
     model, adaptive = load_checkpoint(uniform_model), load_checkpoint(adaptive_model)
     rows = []
     for kind, folder in SETS.items():
@@ -172,8 +173,8 @@ def main():
     parser.add_argument("--part", choices=["quality", "cost", "all"], default="all")
     parser.add_argument("--samples", type=int, default=20_000, help="surface samples per mesh for P2F")
     parser.add_argument("--figure", default=str(ROOT / "docs" / "rate_distortion.png"))
-    parser.add_argument("--model", default=DEFAULT_MODEL, help="the network of the uniform runs")
-    parser.add_argument("--adaptive-model", default=DEFAULT_MODEL, help="the network of the adaptive runs")
+    parser.add_argument("--model", default=SAMPLED_MODEL, help="the network of the uniform runs")
+    parser.add_argument("--adaptive-model", default=SAMPLED_MODEL, help="the network of the adaptive runs")
     parser.add_argument("--cost-child", nargs=2, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.cost_child:

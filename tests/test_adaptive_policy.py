@@ -16,7 +16,8 @@ from nmr_lite.adaptive.policy import (
     predicted_offsets,
     takes_offsets,
 )
-from nmr_lite.adaptive.red_green import output_faces
+import nmr_lite.adaptive.red_green as red_green_module
+from nmr_lite.adaptive.red_green import coarse_level, output_faces
 from nmr_lite.api import refine
 from nmr_lite.arguments import ArgumentError
 from nmr_lite.baselines.subdivision import SCHEMES, subdivide
@@ -60,12 +61,12 @@ def test_level_targets_grow_by_one_factor_to_the_budget():
 def test_level_marks_read_a_mask_through_the_origins_and_a_budget_by_the_indicator():
     V, F = adaptive_shapes()["bipyramid8"]
     mask, origin = np.arange(len(F)) % 3 == 0, np.repeat(np.arange(len(F)), 2)[::-1]
-    common = {"origin": origin, "green": None, "level": 2, "levels": 3}
-    assert np.array_equal(level_marks(mask, V, F, **common), mask[origin])
+    mesh, common = coarse_level(F, twins=True), {"origin": origin, "level": 2, "levels": 3}
+    assert np.array_equal(level_marks(mask, V, mesh, **common), mask[origin])
     expected = budget_marks(F, dihedral_indicator(V, F), level_target(len(F), 100, 2, 3))
-    assert np.array_equal(level_marks(100, V, F, **common), expected)
-    with pytest.raises(TypeError):  # origin, green, level, levels and offsets by name only
-        level_marks(mask, V, F, origin, None, 2, 3)
+    assert np.array_equal(level_marks(100, V, mesh, **common), expected)
+    with pytest.raises(TypeError):  # origin, level, levels and offsets by name only
+        level_marks(mask, V, mesh, origin, 2, 3)
 
 
 def test_where_is_checked():
@@ -79,6 +80,26 @@ def test_where_is_checked():
     V, F = adaptive_shapes()["bipyramid5"]
     with pytest.raises(ArgumentError, match="callable must return a bool array of shape \\(10,\\) for level 1"):
         list(iter_adaptive(V, F, 1, lambda V, F: np.ones(len(F)), midpoint_place))
+
+
+def test_each_level_builds_its_topology_once(monkeypatch):
+    calls = []
+
+    def counted(name):
+        original = getattr(red_green_module, name)
+        return lambda F: calls.append(name) or original(F)
+
+    for name in ("edge_topology", "half_edge_twins"):
+        monkeypatch.setattr(red_green_module, name, counted(name))
+    V, F = adaptive_shapes()["test/gear_coarse"]
+    levels = list(iter_adaptive(V, F, 3, 2 * len(F), midpoint_place))
+    assert calls.count("half_edge_twins") == 3  # the budget's indicator: once a level
+    assert calls.count("edge_topology") == 3  # the coarse mesh's edges: once a level, however long the bisection
+    assert len(levels[-1][1].faces) <= 2 * len(F)
+    calls.clear()
+    list(iter_adaptive(V, F, 3, lambda V, F, offsets: np.arange(len(F)) % 3 == 0, midpoint_place))  # gets offsets
+    # the uniform step's edges too where the level has green pairs (levels 2 and 3); level 1's are the coarse ones
+    assert calls == ["edge_topology"] * 5
 
 
 @pytest.mark.parametrize("name", sorted(OPEN))

@@ -3,10 +3,18 @@
 import numpy as np
 import pytest
 
-from nmr_lite.adaptive.red_green import output_faces, red_green, red_green_explicit
+from nmr_lite.adaptive.red_green import (
+    coarse_level,
+    level_output_faces,
+    level_red_green,
+    output_faces,
+    red_green,
+    red_green_explicit,
+    uniform_level,
+)
 from nmr_lite.arguments import ArgumentError
 from nmr_lite.mesh.checks import boundary_loops, edge_face_incidence, validate_mesh
-from nmr_lite.nmr.connectivity import edge_topology
+from nmr_lite.nmr.connectivity import edge_topology, half_edge_twins
 from nmr_lite.nmr.topology import subdivision_levels
 from tests.fixtures import TETRA_F, adaptive_shapes, midpoint_place
 
@@ -132,6 +140,27 @@ def test_output_faces_counts_without_building(name):
         assert output_faces(F, marked, green) == len(red_green(F, marked, green).faces)
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_one_coarse_level_serves_every_step_of_its_level(name):
+    rng = np.random.default_rng(8)
+    for F, green, _, _ in random_levels(name, seed=8):
+        marked = rng.random(len(F)) < 0.2
+        mesh = coarse_level(F, green)
+        assert mesh.twins is None and mesh.edges is None and mesh.face_edges is None  # only what was asked for
+        explicit = red_green_explicit(F, marked, green)
+        for field, x, y in zip(explicit._fields, level_red_green(mesh, marked), explicit):
+            assert np.array_equal(np.asarray(x), np.asarray(y)), (name, field)
+        assert level_output_faces(mesh, marked) == len(explicit.faces)
+        asked = coarse_level(F, green, twins=True, edges=True)
+        assert np.array_equal(asked.twins, half_edge_twins(F))
+        assert all(np.array_equal(x, y) for x, y in zip((asked.edges, asked.face_edges), edge_topology(F)))
+        # the uniform step splits the faces as they are, green ones too: every face marked, no pair undone
+        uniform = red_green(F, np.ones(len(F), dtype=bool))
+        assert len(uniform.faces) == 4 * len(F)
+        for field, x, y in zip(uniform._fields, uniform_level(asked), uniform):
+            assert np.asarray(x).dtype == np.asarray(y).dtype and np.array_equal(x, y), (name, field)
+
+
 @pytest.mark.parametrize("refine", [red_green, red_green_explicit, output_faces])
 def test_bad_faces_marks_and_pairs_are_refused_by_name(refine):
     marks = [True, False, False, False]
@@ -143,3 +172,13 @@ def test_bad_faces_marks_and_pairs_are_refused_by_name(refine):
         refine(np.zeros((4, 4), dtype=int), marks)
     with pytest.raises(ArgumentError, match="green: pairs of rows of F's 4 faces, got rows 2 to 4"):
         refine(TETRA_F, marks, [[2, 4]])
+
+
+@pytest.mark.parametrize("refine", [level_red_green, level_output_faces])
+def test_a_coarse_level_refuses_what_red_green_refuses(refine):
+    with pytest.raises(ArgumentError, match="marked: a face mask needs one entry per face, 4; got shape \\(3,\\)"):
+        refine(coarse_level(TETRA_F), [True, False, False])
+    with pytest.raises(ArgumentError, match="F must be a non-empty \\(nF, 3\\) face array, got shape \\(0,\\)"):
+        coarse_level([])
+    with pytest.raises(ArgumentError, match="green: pairs of rows of F's 4 faces, got rows 2 to 4"):
+        coarse_level(TETRA_F, [[2, 4]])

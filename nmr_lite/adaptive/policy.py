@@ -8,9 +8,9 @@ import inspect
 
 import numpy as np
 
-from nmr_lite.adaptive.red_green import output_faces, red_green
+from nmr_lite.adaptive.red_green import coarse_level, level_output_faces, level_red_green, uniform_level
 from nmr_lite.arguments import ArgumentError, check_int
-from nmr_lite.nmr.connectivity import edge_topology, half_edge_twins
+from nmr_lite.nmr.connectivity import half_edge_twins
 
 
 def dihedral_indicator(V, F):
@@ -25,9 +25,14 @@ def dihedral_indicator(V, F):
     >>> dihedral_indicator(V, [[0, 1, 2], [1, 3, 2]]).round(3).tolist()  # folded along (1, 2)
     [0.913, 1.581]
     """
-    V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+    F = np.asarray(F, dtype=np.int64)
+    return _dihedral(V, F, half_edge_twins(F))
+
+
+def _dihedral(V, F, twin):
+    """:func:`dihedral_indicator` of ``V``, ``F`` (nF, 3) int64, with ``F``'s half-edge twins ``twin`` (3 nF,)."""
+    V = np.asarray(V, dtype=np.float64)
     normal = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    twin = half_edge_twins(F)
     n, m = np.repeat(normal, 3, axis=0), normal[np.maximum(twin, 0) // 3]
     theta = np.where(twin >= 0, np.arctan2(np.linalg.norm(np.cross(n, m), axis=1), (n * m).sum(axis=1)), 0.0)
     length = np.linalg.norm(V[F[:, [1, 2, 0]]] - V[F], axis=2).ravel()
@@ -47,6 +52,11 @@ def budget_marks(F, indicator, target, green=None):
     >>> budget_marks(tet, np.array([0.0, 3, 1, 2]), 12).tolist()  # one red face gives 10 faces, two 16
     [False, True, False, False]
     """
+    return _budget_marks(coarse_level(F, green), indicator, target)
+
+
+def _budget_marks(mesh, indicator, target):
+    """:func:`budget_marks` of a :class:`~nmr_lite.adaptive.red_green.CoarseLevel` ``mesh``: one topology, every try."""
     order = np.argsort(-np.asarray(indicator, dtype=np.float64), kind="stable")
     lo, hi = 0, len(order)
 
@@ -57,7 +67,7 @@ def budget_marks(F, indicator, target, green=None):
 
     while lo < hi:  # output_faces(marks(lo)) <= target, or lo = 0; monotone: the closure grows with the marks
         mid = (lo + hi + 1) // 2
-        if output_faces(F, marks(mid), green) <= target:
+        if level_output_faces(mesh, marks(mid)) <= target:
             lo = mid
         else:
             hi = mid - 1
@@ -135,25 +145,31 @@ def predicted_offsets(P, F, place, view):
     >>> predicted_offsets(V, F, lift, np.asarray).round(6).tolist()  # every new vertex lifted by 0.1
     [0.1, 0.1, 0.1, 0.1]
     """
-    uniform = red_green(F, np.ones(len(F), dtype=bool))
-    V, Vu = view(P), view(place(P, F, uniform))
+    return _predicted_offsets(P, coarse_level(F, edges=True), place, view)
+
+
+def _predicted_offsets(P, mesh, place, view):
+    """:func:`predicted_offsets` of a :class:`~nmr_lite.adaptive.red_green.CoarseLevel` ``mesh`` with ``edges``."""
+    uniform = uniform_level(mesh)
+    V, Vu = view(P), view(place(P, mesh.faces, uniform))
     moved = np.linalg.norm(Vu[len(V):] - V[uniform.edges].mean(axis=1), axis=1)
-    return moved[edge_topology(F)[1]].max(axis=1)  # uniform.edges are edge_topology's edges, in its order
+    return moved[mesh.face_edges].max(axis=1)  # uniform.edges are mesh.edges, the rows face_edges holds
 
 
-def level_marks(where, V, F, *, origin, green, level, levels, offsets=None):
-    """One level's marks, (nF,) bool, from a checked ``where`` (not None) on ``V`` (nV, 3), ``F`` (nF, 3).
+def level_marks(where, V, mesh, *, origin, level, levels, offsets=None):
+    """One level's marks, (nF,) bool, from a checked ``where`` (not None) on ``V`` (nV, 3) and ``mesh``.
 
-    An input mask marks the faces in marked ones (``origin`` (nF,): each face's input face); a callable gets
-    ``(V, F)``, or ``(V, F, offsets)`` if ``offsets`` (nF,) is given; a budget marks by ``budget_marks`` (``green``:
-    ``F``'s pairs). Raises ArgumentError if a callable returns no (nF,) bool mask.
+    ``mesh``: its :class:`~nmr_lite.adaptive.red_green.CoarseLevel` (``twins`` for a budget), faces ``F`` (nF, 3). A
+    mask marks the faces in marked ones (``origin`` (nF,): each face's input face); a callable gets ``(V, F)``, or
+    ``(V, F, offsets)`` if given (ArgumentError unless it returns an (nF,) bool mask); a budget by ``budget_marks``.
 
     Examples
     --------
-    >>> tet, pick = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]), lambda V, F, offsets: offsets > 0.5
-    >>> level_marks(pick, None, tet, origin=None, green=None, level=1, levels=1, offsets=np.arange(4.0)).tolist()
+    >>> tet, pick = coarse_level([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]), lambda V, F, offsets: offsets > 0.5
+    >>> level_marks(pick, None, tet, origin=None, level=1, levels=1, offsets=np.arange(4.0)).tolist()
     [False, True, True, True]
     """
+    F = mesh.faces
     if callable(where):
         mask = where(V, F) if offsets is None else where(V, F, offsets)
         if not (isinstance(mask, np.ndarray) and mask.dtype == bool and mask.shape == (len(F),)):
@@ -161,16 +177,16 @@ def level_marks(where, V, F, *, origin, green, level, levels, offsets=None):
                                 f"got {type(mask).__name__} {getattr(mask, 'dtype', '')} {getattr(mask, 'shape', '')}")
         return mask
     if isinstance(where, int):
-        return budget_marks(F, dihedral_indicator(V, F), level_target(len(F), where, level, levels), green)
+        return _budget_marks(mesh, _dihedral(V, F, mesh.twins), level_target(len(F), where, level, levels))
     return where[origin]
 
 
 def iter_adaptive(P, F, levels, where, place, view=np.asarray):
     """Adaptive refinement, level by level: yields ``(P_l, AdaptiveLevel)`` for levels 1..``levels``.
 
-    Each level: marks (:func:`~nmr_lite.adaptive.policy.level_marks`, raising as it does), then
-    :func:`~nmr_lite.adaptive.red_green.red_green`, then ``place(P, F, level) -> P_l``, old vertices first. ``P``:
-    (nV, 3) positions or what ``place`` takes; ``F``: (nF, 3) int; ``view(P)``: the positions to mark by.
+    Each level: its topology (:func:`~nmr_lite.adaptive.red_green.coarse_level`), marks (:func:`level_marks`, raising
+    as it does), red-green refinement, then ``place(P, F, level) -> P_l``, old vertices first. ``P``: (nV, 3)
+    positions or what ``place`` takes; ``F``: (nF, 3) int; ``view(P)``: the positions to mark by.
 
     Examples
     --------
@@ -181,12 +197,12 @@ def iter_adaptive(P, F, levels, where, place, view=np.asarray):
     """
     F = np.asarray(F, dtype=np.int64)
     origin, green = np.arange(len(F)), None
-    wants_offsets = callable(where) and takes_offsets(where)
+    budget, wants_offsets = isinstance(where, int), callable(where) and takes_offsets(where)
     for level in range(1, levels + 1):
-        predicted = predicted_offsets(P, F, place, view) if wants_offsets else None
-        marked = level_marks(where, view(P), F, origin=origin, green=green, level=level, levels=levels,
-                             offsets=predicted)
-        topology = red_green(F, marked, green)
+        mesh = coarse_level(F, green, twins=budget, edges=wants_offsets)  # read by every step below, built once
+        predicted = _predicted_offsets(P, mesh, place, view) if wants_offsets else None
+        marked = level_marks(where, view(P), mesh, origin=origin, level=level, levels=levels, offsets=predicted)
+        topology = level_red_green(mesh, marked)
         P = place(P, F, topology)
         F, green, origin = topology.faces, topology.green, origin[topology.parent]
         yield P, topology

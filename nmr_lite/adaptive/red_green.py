@@ -13,8 +13,8 @@ from typing import NamedTuple
 import numpy as np
 
 from nmr_lite.arguments import ArgumentError
-from nmr_lite.nmr.connectivity import edge_rows, edge_topology, opposite_vertex_dict
-from nmr_lite.nmr.topology import midpoint_faces, ring_half_flaps
+from nmr_lite.nmr.connectivity import edge_rows, edge_topology, half_edge_twins, opposite_vertex_dict
+from nmr_lite.nmr.topology import midpoint_faces, new_vertex_half_flaps, ring_half_flaps
 
 
 class AdaptiveLevel(NamedTuple):
@@ -51,55 +51,68 @@ class AdaptiveLevel(NamedTuple):
     parent: np.ndarray
 
 
-def _checked(F, marked, green):
-    """``F`` (nF, 3) int64, ``marked`` (nF,) bool and ``green`` (nG, 2) int64, or :func:`red_green`'s refusal."""
+def _checked(F, green):
+    """``F`` (nF, 3) int64 and ``green`` (nG, 2) int64, or :func:`red_green`'s refusal."""
     F = np.asarray(F, dtype=np.int64)
     if F.ndim != 2 or F.shape[1] != 3 or not len(F):
         raise ArgumentError(f"F must be a non-empty (nF, 3) face array, got shape {F.shape}")
-    marked = np.asarray(marked, dtype=bool)
-    if marked.shape != (len(F),):
-        raise ArgumentError(f"marked: a face mask needs one entry per face, {len(F)}; got shape {marked.shape}")
     green = np.empty((0, 2), np.int64) if green is None else np.asarray(green, dtype=np.int64).reshape(-1, 2)
     if green.size and not 0 <= green.min() <= green.max() < len(F):
         raise ArgumentError(f"green: pairs of rows of F's {len(F)} faces, got rows {green.min()} to {green.max()}")
-    return F, marked, green
+    return F, green
 
 
-def _undo_green(F, marked, green):
-    """The coarse mesh with green pairs undone: faces, marks, origins, parents' rows and hanging vertices."""
+def _checked_marks(marked, n_faces):
+    """``marked`` (n_faces,) bool, or :func:`red_green`'s refusal."""
+    marked = np.asarray(marked, dtype=bool)
+    if marked.shape != (n_faces,):
+        raise ArgumentError(f"marked: a face mask needs one entry per face, {n_faces}; got shape {marked.shape}")
+    return marked
+
+
+class _Coarse(NamedTuple):
+    """A level's input with its green pairs undone (the coarse mesh) and its topology: what the closure reads."""
+
+    n_coarse: int  # vertices of the input
+    faces: np.ndarray  # (nFc, 3): the input's faces outside green pairs, then the pairs' parents
+    edges: np.ndarray  # (nE, 2): edge_topology's edges of faces
+    face_edges: np.ndarray  # (nFc, 3): edge_topology's edges of every face
+    origin: np.ndarray  # (nFc,): the input row each coarse face comes from (a parent: its first child)
+    second: np.ndarray  # (nG,): the input row of each parent's second child
+    parents: np.ndarray  # (nG,): the rows of the green pairs' parents
+    hanging: np.ndarray  # (nG,): the vertex m on each parent's hanging edge x -> y
+    halves: np.ndarray  # (nG, 2): the edge rows of x -> m and m -> y, -1 for no edge
+
+
+def _undone(F, green):
+    """The :class:`_Coarse` of ``F`` (nF, 3) int64 with its ``green`` pairs (nG, 2) int64 undone."""
     c1, c2 = green.T
     kept = np.setdiff1d(np.arange(len(F)), green.ravel())
     parents = np.stack([F[c1, 0], F[c2, 1], F[c1, 2]], axis=1)  # (x, y, z), hanging edge x -> y
     Fc = np.concatenate([F[kept], parents])
-    return (Fc, np.concatenate([marked[kept], marked[c1] | marked[c2]]), np.concatenate([kept, c1]),
-            len(kept) + np.arange(len(green)), F[c1, 1])
+    E, FE = edge_topology(Fc)
+    n, prow, hang = int(F.max()) + 1, len(kept) + np.arange(len(green)), F[c1, 1]
+    sub = np.stack([edge_rows(E, n, Fc[prow, 0], hang), edge_rows(E, n, hang, Fc[prow, 1])], axis=1)
+    return _Coarse(n, Fc, E, FE, np.concatenate([kept, c1]), c2, prow, hang, sub)
 
 
 class _Closure(NamedTuple):
-    """The red-green closure of one level, on its coarse mesh (the input with its green pairs undone)."""
+    """The red-green closure of one level's marks, on its :class:`_Coarse` mesh."""
 
-    n_coarse: int  # vertices of the input
-    faces: np.ndarray  # (nFc, 3): the coarse mesh's faces
-    edges: np.ndarray  # (nE, 2): edge_topology's edges of faces
-    face_edges: np.ndarray  # (nFc, 3): edge_topology's edges of every face
     red: np.ndarray  # (nFc,) bool: the faces split red
     split: np.ndarray  # (nE,) bool: the split edges
     vertex: np.ndarray  # (nE,): the hanging vertex on an edge, -1 where none
-    origin: np.ndarray  # (nFc,): the input row each coarse face comes from (a parent: its first child)
-    parents: np.ndarray  # (nG,): the rows of the green pairs' parents
-    halves: np.ndarray  # (nG, 2): the edge rows of x -> m and m -> y on a parent's hanging edge, -1 for no edge
     twice: np.ndarray  # (nG, 2) bool: a split half under a red parent, whose corner child is closed green too
 
 
-def _closure(F, marked, green):
-    """The :class:`_Closure` of one level (vectorized): what :func:`red_green` and :func:`output_faces` need."""
-    F, marked, green = _checked(F, marked, green)
-    n = int(F.max()) + 1
-    Fc, red, origin, prow, hang = _undo_green(F, marked, green)
-    E, FE = edge_topology(Fc)
-    vertex = np.full(len(E), -1)
-    vertex[FE[prow, 0]] = hang
-    sub = np.stack([edge_rows(E, n, Fc[prow, 0], hang), edge_rows(E, n, hang, Fc[prow, 1])], axis=1)
+def _closure(mesh, marked):
+    """The :class:`_Closure` of ``marked`` (nF,) bool on a :class:`CoarseLevel`'s coarse mesh, or the refusal."""
+    marked, coarse = _checked_marks(marked, len(mesh.faces)), mesh.coarse
+    FE, prow, sub = coarse.face_edges, coarse.parents, coarse.halves
+    red = marked[coarse.origin]
+    red[prow] |= marked[coarse.second]  # a parent is marked where either child is
+    vertex = np.full(len(coarse.edges), -1)
+    vertex[FE[prow, 0]] = coarse.hanging
     split = vertex >= 0
     while True:  # to the fixed point: a loop over closure rounds, not over mesh elements
         split[FE[red]] = True
@@ -108,60 +121,80 @@ def _closure(F, marked, green):
         if np.array_equal(grown, red):
             break
         red = grown
-    return _Closure(n, Fc, E, FE, red, split, vertex, origin, prow, sub, split[sub] & (sub >= 0) & red[prow, None])
+    return _Closure(red, split, vertex, split[sub] & (sub >= 0) & red[prow, None])
 
 
-def output_faces(F, marked, green=None):
-    """How many faces :func:`red_green` gives, without building them.
-
-    Takes what :func:`red_green` takes and refuses what it refuses; returns an int.
+class CoarseLevel(NamedTuple):
+    """One adaptive level's input and the topology its steps read, built once, first, by :func:`coarse_level`.
 
     Examples
     --------
-    >>> output_faces([[0, 1, 2], [0, 2, 3]], [True, False])
+    >>> mesh = coarse_level([[0, 1, 2], [0, 2, 3]], twins=True); mesh.coarse.face_edges.tolist(), mesh.twins.tolist()
+    ([[0, 3, 1], [1, 4, 2]], [-1, -1, 3, 2, -1, -1])
+    """
+
+    faces: np.ndarray  # (nF, 3) int64: the input, green faces included
+    green: np.ndarray  # (nG, 2) int64: its green pairs
+    coarse: _Coarse  # the faces with the pairs undone, their edges and face_edges (edge_topology's), the pairs' parents
+    twins: np.ndarray  # (3 nF,) int64: half_edge_twins of faces, if asked for (else None)
+    edges: np.ndarray  # (nE, 2) int64: edge_topology's edges of faces, if asked for (else None)
+    face_edges: np.ndarray  # (nF, 3) int64: every face's rows of edges, built with them
+
+
+def coarse_level(F, green=None, *, twins=False, edges=False):
+    """The :class:`CoarseLevel` of what :func:`red_green` takes and refuses; ``twins``, ``edges``: build those too.
+
+    Examples
+    --------
+    >>> coarse_level([[0, 1, 2], [0, 2, 3]], edges=True).edges.tolist()
+    [[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]]
+    """
+    F, green = _checked(F, green)
+    coarse, E, FE = _undone(F, green), None, None
+    if edges:  # the faces' own edges: the coarse mesh's where there is no pair to undo
+        E, FE = edge_topology(F) if len(green) else (coarse.edges, coarse.face_edges)
+    return CoarseLevel(F, green, coarse, half_edge_twins(F) if twins else None, E, FE)
+
+
+def uniform_level(mesh):
+    """The :class:`AdaptiveLevel` of every face of ``mesh`` (``edges=True``) split red, no green pair undone.
+
+    Examples
+    --------
+    >>> len(uniform_level(coarse_level([[0, 1, 2], [0, 2, 3]], edges=True)).faces)
+    8
+    """
+    # that is midpoint subdivision of the faces as they are, whose vertex and face orders red_green keeps
+    F, E, FE, n = mesh.faces, mesh.edges, mesh.face_edges, mesh.coarse.n_coarse
+    return AdaptiveLevel(E, midpoint_faces(F, FE, n), new_vertex_half_flaps(F, E, FE), n, mesh.green[:0],
+                         np.tile(np.arange(len(F)), 4))
+
+
+def level_output_faces(mesh, marked):
+    """:func:`output_faces` of a :class:`CoarseLevel` ``mesh`` and ``marked`` (nF,) bool, from its topology.
+
+    Examples
+    --------
+    >>> level_output_faces(coarse_level([[0, 1, 2], [0, 2, 3]]), [True, False])
     6
     """
-    closure = _closure(F, marked, green)
-    green_faces = (closure.split[closure.face_edges].sum(axis=1) == 1) & ~closure.red
-    return int(len(closure.faces) + 3 * closure.red.sum() + green_faces.sum() + closure.twice.sum())
+    closure, coarse = _closure(mesh, marked), mesh.coarse
+    green_faces = (closure.split[coarse.face_edges].sum(axis=1) == 1) & ~closure.red
+    return int(len(coarse.faces) + 3 * closure.red.sum() + green_faces.sum() + closure.twice.sum())
 
 
-def red_green(F, marked, green=None):
-    """One level of conforming red-green refinement (vectorized).
-
-    Parameters
-    ----------
-    F : (nF, 3) int array
-        Edge-manifold, consistently oriented faces; boundaries allowed.
-    marked : (nF,) bool array
-        The faces to split red.
-    green : (nG, 2) int array, optional
-        The green pairs of ``F`` (the previous level's :attr:`AdaptiveLevel.green`); none if omitted.
-
-    Returns
-    -------
-    AdaptiveLevel
-
-    Raises
-    ------
-    nmr_lite.arguments.ArgumentError
-        If ``F`` is no non-empty (nF, 3) array, ``marked`` has another length or ``green`` names no face of ``F``.
+def level_red_green(mesh, marked):
+    """:func:`red_green` of a :class:`CoarseLevel` ``mesh`` and ``marked`` (nF,) bool, from its topology.
 
     Examples
     --------
-    >>> tet = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
-    >>> level = red_green(tet, [True, False, False, False])  # one red face, three green ones
-    >>> len(level.faces), len(level.green), level.flaps[0, :, 1].tolist()  # vertex 4 on (0, 1): green side 0, 3, -1
-    (10, 3, [0, 3, -1, 1, 6, 5])
-    >>> red_green(tet, [True])
-    Traceback (most recent call last):
-    ...
-    nmr_lite.arguments.ArgumentError: marked: a face mask needs one entry per face, 4; got shape (1,)
+    >>> level_red_green(coarse_level([[0, 1, 2], [0, 2, 3]]), [True, False]).green.tolist()
+    [[4, 5]]
     """
-    closure = _closure(F, marked, green)
-    n, Fc, E, FE, red, split, vertex = (closure.n_coarse, closure.faces, closure.edges, closure.face_edges,
-                                        closure.red, closure.split, closure.vertex)
-    prow, sub = closure.parents, closure.halves
+    closure, coarse = _closure(mesh, marked), mesh.coarse
+    n, Fc, E, FE, origin, prow, sub = (coarse.n_coarse, coarse.faces, coarse.edges, coarse.face_edges,
+                                       coarse.origin, coarse.parents, coarse.halves)
+    red, split, vertex = closure.red, closure.split, closure.vertex
     new = split & (vertex < 0)
     vertex[new] = n + np.arange(new.sum())
     mid = np.where(split[FE], vertex[FE], -1)  # (nFc, 3): the vertex on edges ab, bc, ca
@@ -203,7 +236,53 @@ def red_green(F, marked, green=None):
     e, forward, nxt, prv = vertex[s[on]] - n, (src < dst)[on], nxt[on], prv[on]
     ring[e[~forward], 1], ring[e[~forward], 2] = nxt[~forward], prv[~forward]
     ring[e[forward], 4], ring[e[forward], 5] = nxt[forward], prv[forward]
-    return AdaptiveLevel(E[new], faces, ring_half_flaps(ring, n), n, pair, closure.origin[source])
+    return AdaptiveLevel(E[new], faces, ring_half_flaps(ring, n), n, pair, origin[source])
+
+
+def output_faces(F, marked, green=None):
+    """How many faces :func:`red_green` gives (an int), without building them; takes and refuses what it does.
+
+    Examples
+    --------
+    >>> output_faces([[0, 1, 2], [0, 2, 3]], [True, False])
+    6
+    """
+    return level_output_faces(coarse_level(F, green), marked)
+
+
+def red_green(F, marked, green=None):
+    """One level of conforming red-green refinement (vectorized).
+
+    Parameters
+    ----------
+    F : (nF, 3) int array
+        Edge-manifold, consistently oriented faces; boundaries allowed.
+    marked : (nF,) bool array
+        The faces to split red.
+    green : (nG, 2) int array, optional
+        The green pairs of ``F`` (the previous level's :attr:`AdaptiveLevel.green`); none if omitted.
+
+    Returns
+    -------
+    AdaptiveLevel
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        If ``F`` is no non-empty (nF, 3) array, ``marked`` has another length or ``green`` names no face of ``F``.
+
+    Examples
+    --------
+    >>> tet = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
+    >>> level = red_green(tet, [True, False, False, False])  # one red face, three green ones
+    >>> len(level.faces), len(level.green), level.flaps[0, :, 1].tolist()  # vertex 4 on (0, 1): green side 0, 3, -1
+    (10, 3, [0, 3, -1, 1, 6, 5])
+    >>> red_green(tet, [True])
+    Traceback (most recent call last):
+    ...
+    nmr_lite.arguments.ArgumentError: marked: a face mask needs one entry per face, 4; got shape (1,)
+    """
+    return level_red_green(coarse_level(F, green), marked)
 
 
 def red_green_explicit(F, marked, green=None):
@@ -223,7 +302,8 @@ def red_green_explicit(F, marked, green=None):
     >>> all(np.array_equal(x, y) for x, y in zip(a, b))
     True
     """
-    F, marked, green = _checked(F, marked, green)
+    F, green = _checked(F, green)
+    marked = _checked_marks(marked, len(F))
     F = [tuple(f) for f in F.tolist()]
     n = max(max(f) for f in F) + 1
     pairs = [tuple(g) for g in green.tolist()]

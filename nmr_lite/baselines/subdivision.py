@@ -450,8 +450,8 @@ def iter_subdivide(V, F, levels, method="midpoint", where=None):
         raise ValueError(f"unknown subdivision method {method!r}; choose one of {sorted(SCHEMES)}")
     V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
     if where is not None:
-        place = functools.partial(adaptive_positions, method=method)
-        for P, level in iter_adaptive(V, F, levels, check_where(where, len(F)), place):
+        where, place = check_where(where, len(F)), functools.partial(adaptive_positions, method=method)
+        for P, level in iter_adaptive(V, F, levels, where, place):
             yield P, level.faces
         return
     for _ in range(levels):

@@ -110,18 +110,18 @@ def iter_refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000,
     where : optional
         Refine adaptively, with conforming red-green refinement
         (:mod:`nmr_lite.adaptive.red_green`; ``docs/reference.md``, "Adaptive
-        refinement"): a bool mask of the input's faces (every level refines
-        the faces inside marked ones), a callable ``(V_l, F_l) -> mask`` called
-        before every level with that level's mesh in the input's coordinates
-        (``(V_l, F_l, offsets) -> mask`` if it needs three arguments: each
-        face's largest predicted offset, how far one uniform step would move
-        the new vertices on its edges from their midpoints,
-        :func:`nmr_lite.adaptive.policy.predicted_offsets`), or a face budget (int): at most that many faces at the last level,
-        spent where :func:`nmr_lite.adaptive.policy.dihedral_indicator` is highest.
-        None (the default) refines every face. A network needs boundary
-        support (``NMR(boundary=True)``, the shipped ``nmr-open``): the new
-        vertices next to green faces have masked ring slots, read as on a
-        boundary.
+        refinement"): a bool mask of the input's faces or their 0-based indices
+        (every level refines the faces inside marked ones), a callable
+        ``(V_l, F_l) -> mask`` called before every level with that level's mesh
+        in the input's coordinates (``(V_l, F_l, offsets) -> mask`` if it needs
+        three arguments: each face's largest predicted offset, how far one
+        uniform step would move the new vertices on its edges from their
+        midpoints, :func:`nmr_lite.adaptive.policy.predicted_offsets`), or a
+        face budget (int): at most that many faces at the last level, spent
+        where :func:`nmr_lite.adaptive.policy.dihedral_indicator` is highest.
+        None (the default) refines every face. A network needs boundary support
+        (``NMR(boundary=True)``, the shipped ``nmr-open``): the new vertices
+        next to green faces have masked ring slots, read as on a boundary.
     rules : "all", "none", str or list of str
         The rules on top of the network (:data:`nmr_lite.rules.layer.RULES`):
         ``"all"``, every rule its checkpoint records (none for the authors'

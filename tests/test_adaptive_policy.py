@@ -82,6 +82,28 @@ def test_where_is_checked():
         list(iter_adaptive(V, F, 1, lambda V, F: np.ones(len(F)), midpoint_place))
 
 
+def test_where_takes_face_indices_as_the_mask_of_those_faces():
+    expected = [True, False, True, False, False]
+    for indices in ([2, 0, 2], np.array([0, 2], dtype=np.uint8), np.array([2, 0], dtype=np.int32)):  # repeats allowed
+        assert check_where(indices, 5).tolist() == expected
+    assert check_where(np.array(expected), 5).tolist() == expected  # a bool mask stays a mask
+    assert check_where([1, 0, 1, 0, 0], 5).tolist() == [True, True, False, False, False]  # ints are indices
+    assert check_where(3, 5) == 3 and check_where(np.int64(3), 5) == 3  # a plain int stays a budget
+    with pytest.raises(ArgumentError, match="face index 5 is out of range for the input's 5 faces "
+                                            "\\(face indices are 0-based: 0 to 4\\)"):
+        check_where([0, 5, 7], 5)
+    with pytest.raises(ArgumentError, match="face index -1 is out of range"):
+        check_where(np.array([1, -1]), 5)
+    with pytest.raises(ArgumentError, match="where must be a face mask of bool.*face indices, a 1-D int array"):
+        check_where(np.zeros((2, 2), dtype=int), 5)  # indices are 1-D
+    V, F = adaptive_shapes()["test/gear_coarse"]
+    mask = np.arange(len(F)) % 4 == 1
+    for method in ("midpoint", "loop"):
+        by_index = refine(V, F, 2, method=method, where=np.flatnonzero(mask))
+        for (Vi, Fi), (Vm, Fm) in zip(by_index, refine(V, F, 2, method=method, where=mask)):
+            assert np.array_equal(Vi, Vm) and np.array_equal(Fi, Fm)
+
+
 def test_each_level_builds_its_topology_once(monkeypatch):
     calls = []
 

@@ -1,7 +1,7 @@
 """Where to refine: ``where=`` checked, the marks of every adaptive level, and the levels driven from them.
 
-``where``: a face mask, a callable or a face budget (:func:`~nmr_lite.adaptive.policy.check_where`). Why the
-budget is spent as it is: ``docs/reference.md``, "Adaptive refinement".
+``where``: a face mask or face indices, a callable or a face budget (:func:`~nmr_lite.adaptive.policy.check_where`).
+Why the budget is spent as it is: ``docs/reference.md``, "Adaptive refinement".
 """
 
 import inspect
@@ -75,26 +75,33 @@ def _budget_marks(mesh, indicator, target):
 
 
 def check_where(where, n_faces):
-    """``where`` checked: None, a callable, a face budget (int) or a (``n_faces``,) bool mask of the input's faces.
+    """``where`` checked: None, a callable, a face budget (int), a (``n_faces``,) bool mask of the input's faces, or
+    a 1-D int array (or list) of their 0-based indices, repeats allowed, returned as the mask of those faces.
 
     Raises
     ------
     nmr_lite.arguments.ArgumentError
-        For anything else, a mask of another length, or a budget below 1.
+        For anything else, a mask of another length, an index out of range (naming the first), or a budget below 1.
 
     Examples
     --------
-    >>> check_where(500, 20), check_where([True, False], 2).tolist()
-    (500, [True, False])
+    >>> check_where(500, 20), check_where([True, False], 2).tolist(), check_where([2, 0, 2], 4).tolist()
+    (500, [True, False], [True, False, True, False])
     """
     if where is None or callable(where):
         return where
     if isinstance(where, (int, np.integer)) and not isinstance(where, (bool, np.bool_)):
         return check_int("where", where, minimum=1)
     mask = np.asarray(where)
+    if mask.dtype.kind in "iu" and mask.ndim == 1:
+        outside = (mask < 0) | (mask >= n_faces)
+        if outside.any():
+            raise ArgumentError(f"where: face index {mask[outside][0]} is out of range for the input's {n_faces} "
+                                f"faces (face indices are 0-based: 0 to {n_faces - 1})")
+        mask = np.isin(np.arange(n_faces), mask)
     if mask.dtype != bool:
-        raise ArgumentError("where must be a face mask of bool, a callable or a face budget (int), "
-                            f"got {mask.dtype} array")
+        raise ArgumentError("where must be a face mask of bool, a callable or a face budget (int); face indices, a 1-D "
+                            f"int array (0-based); got {mask.dtype} array of shape {mask.shape}")
     if mask.shape != (n_faces,):
         raise ArgumentError(f"where: a face mask needs one entry per input face, {n_faces}; got shape {mask.shape}")
     return mask

@@ -250,7 +250,7 @@ def refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000, name
     >>> V_cap, F_cap = ico.vertices[used], cap.reshape(-1, 3)  # an open cap
     >>> [len(Fl) for _, Fl in refine(V_cap, F_cap, 2)], [len(Fl) for _, Fl in refine(V_cap, F_cap, 2, method="butterfly")]
     ([88, 352], [88, 352])
-    >>> [len(Fl) for _, Fl in refine(V_cap, F_cap, 1, where=np.arange(len(F_cap)) < 2)]  # faces 0 and 1, red-green
+    >>> [len(Fl) for _, Fl in refine(V_cap, F_cap, 1, where=[0, 1])]  # faces 0 and 1 (0-based), red-green
     [34]
     """
     return list(iter_refine(V, F, levels, model, device=device, chunk_size=chunk_size, name=name,

@@ -115,6 +115,9 @@ def iter_refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000,
     F = _integral_faces(F, name)
     V, F = check_arrays(V, F, name)
     where = check_where(where, len(F))
+    if isinstance(where, int) and where <= len(F):  # a split adds faces: within the budget, none is split
+        warnings.warn(Note(f"{name}: a budget of {where} faces is at most the input's {len(F)}: every level is the "
+                           "input as it is"), stacklevel=2)
     check_refinement_size(len(F), levels, "network" if scheme == "nmr" else "scheme", force, name)
     # midpoint subdivision splits every edge of any triangle soup; the others read each edge's two faces
     user = (f"{label}'s half-flaps need" if scheme == "nmr" else "red-green refinement (where=) needs"
@@ -132,17 +135,7 @@ def iter_refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000,
     else:
         steps = _network_levels(V, F, levels, model.to(device), device=device, chunk_size=chunk_size, name=name,
                                 normalization=normalization, where=where)
-    budget = where if isinstance(where, int) and not isinstance(where, bool) else None
-    return steps if budget is None else _noting_budget(steps, budget, len(F), name)
-
-
-def _noting_budget(steps, budget, n_faces, name):
-    """``steps``, then a :class:`Note` if the face budget left the mesh as it was (no face fits in it)."""
-    for V_l, F_l in steps:
-        yield V_l, F_l
-    if len(F_l) == n_faces:
-        warnings.warn(Note(f"{name}: a budget of {budget} faces has no room to split any of the input's {n_faces} "
-                           f"faces: every level is the input as it is"), stacklevel=2)
+    return steps
 
 
 def _network_levels(V, F, levels, model, *, device, chunk_size, name, normalization, where):
@@ -212,7 +205,7 @@ def refine(V, F, levels=3, model=None, *, device="cpu", chunk_size=200_000, name
         coordinates (``(V_l, F_l, offsets) -> mask`` with three parameters: each face's largest predicted
         offset, :func:`nmr_lite.adaptive.policy.predicted_offsets`); or a face budget (int): at most that many
         faces at the last level, spent where :func:`nmr_lite.adaptive.policy.dihedral_indicator` is highest
-        (a budget with no room for one split returns the input unchanged, with a :class:`~nmr_lite.mesh.checks.Note`).
+        (a budget at most the input's face count returns the input unchanged, with a :class:`~nmr_lite.mesh.checks.Note`).
         None (the default) refines every face. A network needs boundary support (``NMR(boundary=True)``).
     rules : "all", "none", str or list of str
         The project's rules on top of the network (:data:`nmr_lite.rules.layer.RULES`): ``"all"``, every rule

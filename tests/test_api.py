@@ -61,6 +61,6 @@ def test_midpoint_refines_a_non_manifold_non_orientable_soup_and_the_others_refu
 
 def test_a_budget_with_no_room_returns_the_input_with_a_note():
     V, F = SQUARE
-    with pytest.warns(Note, match="a budget of 2 faces has no room to split any of the input's 2 faces"):
+    with pytest.warns(Note, match="a budget of 2 faces is at most the input's 2: every level is the input as it is"):
         levels = refine(V, F, 2, method="loop", where=2)
     assert all(np.array_equal(Fl, F) for _, Fl in levels)

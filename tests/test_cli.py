@@ -157,5 +157,5 @@ def test_a_budget_with_no_room_writes_the_input_with_a_note(tmp_path, capsys):
     assert main(["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--levels", "2",
                  "--method", "loop", "--budget", "12"]) == 0
     out = capsys.readouterr().out
-    assert "note: " in out and "a budget of 12 faces has no room to split any of the input's 12 faces" in out
+    assert "note: " in out and "a budget of 12 faces is at most the input's 12: every level is the input as it is" in out
     assert len(load_mesh(tmp_path / "o.obj")[1]) == 12

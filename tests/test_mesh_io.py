@@ -136,12 +136,15 @@ def test_a_triangle_mesh_reads_without_a_note(tmp_path):
 ICO = trimesh.creation.icosphere(2)
 
 
-@pytest.mark.parametrize("kind", ["ascii PLY", "binary PLY", "OFF"])
-@pytest.mark.parametrize("change", [-1, +1, 10 ** 12])
+@pytest.mark.parametrize("kind", ["ascii PLY", "binary PLY", "OFF", "binary STL"])
+@pytest.mark.parametrize("change", [-1, +1, 10 ** 9])
 def test_declared_counts_are_checked_in_both_directions(tmp_path, kind, change):
     """A header that declares fewer faces than the file holds, more, or far more: refused, naming the file."""
-    path = tmp_path / ("m.off" if kind == "OFF" else "m.ply")
-    if kind == "OFF":
+    path = tmp_path / {"OFF": "m.off", "binary STL": "m.stl"}.get(kind, "m.ply")
+    if kind == "binary STL":
+        data = trimesh.exchange.stl.export_stl(ICO)
+        path.write_bytes(data[:80] + (len(ICO.faces) + change).to_bytes(4, "little") + data[84:])
+    elif kind == "OFF":
         text = trimesh.exchange.off.export_off(ICO)
         path.write_text(text.replace(f" {len(ICO.faces)} ", f" {len(ICO.faces) + change} ", 1))
     else:

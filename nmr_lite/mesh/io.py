@@ -279,6 +279,23 @@ def _read_ply(path, triangulate):
     return V, F, note, dropped
 
 
+def _check_stl_size(path):
+    """Refuse a binary STL whose size is not what its triangle count declares (84 + 50 bytes a triangle).
+
+    A file of another size is read as ASCII STL if it begins with ``solid`` (as ASCII STL does, and some
+    binary headers too), and refused otherwise: trimesh would read a cut or extended binary file as an
+    empty ASCII one.
+    """
+    with open(path, "rb") as fh:
+        head = fh.read(84)
+    size = path.stat().st_size
+    declared = int.from_bytes(head[80:84], "little") if len(head) == 84 else None
+    if declared is not None and size == 84 + 50 * declared or head.lstrip().startswith(b"solid"):
+        return
+    raise MeshError(f"{path}: binary STL of {size:,} bytes; its header declares {declared or 0:,} triangles "
+                    f"({84 + 50 * (declared or 0):,} bytes): truncated or extended")
+
+
 STL_MERGE_TOLERANCE = 1e-8
 """STL corners closer than this times the mesh's largest extent are one vertex (STL stores no shared vertices):
 at a unit extent, trimesh's fixed grid of 1e-8, and below float32's resolution at that size."""
@@ -384,6 +401,7 @@ def load_mesh(path, validate=True, triangulate=True):
     if suffix not in SUPPORTED_SUFFIXES:
         raise MeshError(f"{path}: unsupported format {path.suffix!r}; use one of {', '.join(SUPPORTED_SUFFIXES)}")
     if suffix == ".stl":
+        _check_stl_size(path)
         try:
             with warnings.catch_warnings():  # trimesh warns of a NaN it reads; check_arrays names it below
                 warnings.simplefilter("ignore", RuntimeWarning)

@@ -35,7 +35,16 @@ def _fan(polygons, path, triangulate, where=lambda i: f"face {i}"):
     without ``triangulate`` it is refused, and so is a face of fewer than three corners. ``where(i)`` names
     face ``i`` in a message (an OBJ line, say).
     """
-    sizes = np.fromiter((len(p) for p in polygons), dtype=np.int64, count=len(polygons))
+    try:
+        uniform = np.asarray(polygons, dtype=np.int64)  # every face with as many corners: one array, no loop
+    except OverflowError:
+        raise MeshError(f"{path}: a face index is out of range") from None
+    except ValueError:
+        uniform = None
+    if uniform is not None and uniform.ndim == 2:
+        sizes = np.full(len(uniform), uniform.shape[1])
+    else:
+        sizes = np.fromiter((len(p) for p in polygons), dtype=np.int64, count=len(polygons))
     small = np.flatnonzero(sizes < 3)
     if len(small):
         raise MeshError(f"{path}:{where(int(small[0]))}: a face needs 3 corners, got {int(sizes[small[0]])}")
@@ -43,13 +52,18 @@ def _fan(polygons, path, triangulate, where=lambda i: f"face {i}"):
     if len(split) and not triangulate:
         raise MeshError(f"{path}:{where(int(split[0]))}: non-triangle face ({int(sizes[split[0]])} corners); "
                         "NMR refines triangle meshes only")
-    if any(abs(c) >= 2 ** 62 for p in polygons for c in p):  # past any vertex count and what int64 holds
-        raise MeshError(f"{path}: a face index is out of range")
     if not len(split):
-        return np.asarray(polygons, dtype=np.int64).reshape(-1, 3), None
+        return (uniform if uniform is not None else np.empty((0, 3), dtype=np.int64)).reshape(-1, 3), None
+    note = (f"{len(split)} of {len(polygons)} faces had more than 3 corners: fanned into "
+            f"{int(sizes[split].sum() - 2 * len(split))} triangles")
+    if uniform is not None and uniform.ndim == 2:
+        k = uniform.shape[1]
+        return np.stack([uniform[:, [0, j, j + 1]] for j in range(1, k - 1)], axis=1).reshape(-1, 3), note
     F = [(p[0], p[j], p[j + 1]) for p in polygons for j in range(1, len(p) - 1)]
-    return np.asarray(F, dtype=np.int64).reshape(-1, 3), (
-        f"{len(split)} of {len(polygons)} faces had more than 3 corners: fanned into {int(sizes[split].sum() - 2 * len(split))} triangles")
+    try:
+        return np.asarray(F, dtype=np.int64).reshape(-1, 3), note
+    except OverflowError:
+        raise MeshError(f"{path}: a face index is out of range") from None
 
 
 def _read_obj(path, triangulate):
@@ -130,16 +144,25 @@ def _read_off(path, triangulate):
                         f"{len(body)} records")
     try:
         V = np.array([r[:3] for r in body[:n_vertices]], dtype=np.float64).reshape(-1, 3)
-        corners = [int(r[0]) for r in body[n_vertices:]]
-        faces = [[int(c) for c in r[1:1 + k]] for r, k in zip(body[n_vertices:], corners)]
+        try:  # every face a triangle without colour, as most files: one array, no loop
+            block = np.array(body[n_vertices:], dtype=np.int64).reshape(n_faces, -1)
+        except ValueError:
+            block = None
+        triangles = block is not None and block.shape[1] == 4 and bool((block[:, 0] == 3).all())
+        if not triangles:
+            corners = [int(r[0]) for r in body[n_vertices:]]
+            faces = [[int(c) for c in r[1:1 + k]] for r, k in zip(body[n_vertices:], corners)]
     except (ValueError, OverflowError):
         raise MeshError(f"{path}: a vertex needs 3 numbers, a face its corner count and as many indices") from None
+    dropped = [name for letter, name in (("ST", "texture coordinates"), ("C", "vertex colours"), ("N", "normals"))
+               if letter in prefix]
+    if triangles:
+        F, note = _fan(block[:, 1:], path, triangulate)
+        return V, F, note, dropped
     short = [i for i, k in enumerate(corners) if len(faces[i]) != k]
     if short:
         raise MeshError(f"{path}: face {short[0]} declares {corners[short[0]]} corners and has "
                         f"{len(faces[short[0]])} indices")
-    dropped = [name for letter, name in (("ST", "texture coordinates"), ("C", "vertex colours"), ("N", "normals"))
-               if letter in prefix]
     if any(len(r) > 1 + k for r, k in zip(body[n_vertices:], corners)):
         dropped.append("face colours")
     F, note = _fan(faces, path, triangulate)
@@ -271,10 +294,10 @@ def _read_ply(path, triangulate):
     column = next((face[c] for c in PLY_FACE_LISTS if c in (face if isinstance(face, dict) else face.dtype.names or ())),
                   None)
     if column is None:
-        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3).tolist()
+        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
     else:
         column = column[column.dtype.names[1]] if column.dtype.names else column  # binary: (count, indices) records
-        faces = [list(p) for p in column] if column.dtype == object else column.reshape(len(column), -1).tolist()
+        faces = [list(p) for p in column] if column.dtype == object else column.reshape(len(column), -1)
     F, note = _fan(faces, path, triangulate)
     return V, F, note, dropped
 

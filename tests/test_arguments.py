@@ -55,7 +55,7 @@ def _refusal(call):
     ({"normalization": "float32"}, "unknown normalization 'float32'"),
     ({"method": "catmull"}, "unknown method 'catmull'"),
     ({"method": 3}, r"method must be a string, got 3 \(int\)"),
-    ({"model": 3}, "model must be a network, a checkpoint file or a shipped model's name, got int"),
+    ({"model": 3}, "model must be a refinement network .*, a checkpoint file or a shipped model's name, got int"),
     ({"model": "nmr-fish", "method": "loop"}, "model= applies to the networks"),
     ({"force": "yes"}, "force must be True or False, got 'yes'"),
     ({"name": 7}, r"name must be a string, got 7 \(int\)"),

@@ -714,7 +714,7 @@ def test_coordinates_beyond_float64_refinement_are_named(tmp_path):
     for method in ("nmr", "loop", "butterfly", "modified-butterfly", "midpoint"):
         (V1, _), = refine(V * 1e149, F, 1, method=method)  # near the largest scale refined: as at scale 1
         assert np.isfinite(V1).all() and np.abs(V1 / 1e149 - refine(V, F, 1, method=method)[0][0]).max() < 1e-9
-        with pytest.raises(MeshError, match=r"m\.obj: coordinates too large \(vertex \d+ is"):
+        with pytest.raises(MeshError, match=r"m\.obj: coordinates too large \(vertex \d+, 0-based, is"):
             refine(V * 1e151, F, 1, method=method, name="m.obj")
     validate_mesh(V * 1e-200, F)  # tiny: the unit cube of validation does not underflow
     (tmp_path / "big.obj").write_text("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in (V * 1e200).tolist())

@@ -98,7 +98,8 @@ def check_where(where, n_faces):
         if outside.any():
             raise ArgumentError(f"where: face index {mask[outside][0]} is out of range for the input's {n_faces} "
                                 f"faces (face indices are 0-based: 0 to {n_faces - 1})")
-        mask = np.isin(np.arange(n_faces), mask)
+        mask, indices = np.zeros(n_faces, dtype=bool), mask
+        mask[indices] = True
     if mask.dtype != bool:
         raise ArgumentError("where must be a face mask of bool, a callable or a face budget (int); face indices, a 1-D "
                             f"int array (0-based); got {mask.dtype} array of shape {mask.shape}")

@@ -25,12 +25,12 @@ from nmr_lite.checkpoints.files import CheckpointError
 from nmr_lite.checkpoints.format import load_checkpoint
 from nmr_lite.checkpoints.shipped import DEFAULT_INPUT, INPUT_KINDS, MADE_FOR, PRETRAINED
 from nmr_lite.data.pairs import COARSE_STYLES, PLACEMENTS, make_training_set
-from nmr_lite.data.datasets import DATA_SMALL_SETS, REAL_SETS, SETS, make_data_small, make_real_data
+from nmr_lite.data.datasets import DATA_SMALL_SETS, REAL_DEFAULT, REAL_SETS, SETS, make_data_small, make_real_data
 from nmr_lite.mesh.checks import MeshError, Note, RefinementError
 from nmr_lite.mesh.io import STL_NOTE, check_output_path, load_mesh, save_mesh
 from nmr_lite.baselines.subdivision import SCHEMES
 from nmr_lite.rules.layer import RULES
-from nmr_lite.training.train import train
+from nmr_lite.training.train import TrainingError, train
 from nmr_lite.training.config import TrainConfig
 
 clock = time.perf_counter
@@ -290,14 +290,12 @@ def _eval_command(args):
 def _make_data_command(args):
     """``nmr-lite make-data``: the built-in dataset, pairs from the user's own fine mesh, or the real-mesh dataset."""
     start = time.perf_counter()
-    if args.source and args.from_mesh:
-        raise ValueError("--source (the real-mesh dataset) and --from-mesh (one mesh of yours) exclude each other")
     if not args.source and (args.styles or args.test_faces or args.split):
-        raise ValueError("--styles, --test-faces and --split apply to the real-mesh dataset (--source) only")
+        raise ArgumentError("--styles, --test-faces and --split apply to the real-mesh dataset (--source) only")
     parts = REAL_SETS if args.source else SETS
     wrong = [name for name in args.only or () if name not in parts]
     if wrong:
-        raise ValueError(f"--only {' '.join(wrong)}: not a part of this dataset; choose from {', '.join(parts)}")
+        raise ArgumentError(f"--only {' '.join(wrong)}: not a part of this dataset; choose from {', '.join(parts)}")
     for flag, value in (("--pairs", args.pairs), ("--faces", args.faces), ("--test-faces", args.test_faces),
                         ("--levels", args.levels), ("--workers", args.workers)):
         if value is not None:
@@ -309,20 +307,21 @@ def _make_data_command(args):
         print(f"wrote {len(paths)} training pairs ({args.method}) to {args.out} in {time.perf_counter() - start:.1f} s")
         return
     if args.method != "ssp":
-        raise ValueError("--method project applies to --from-mesh only; the datasets use SSP")
+        raise ArgumentError("--method project applies to --from-mesh only; the datasets use SSP")
     if args.source:
         counts, skipped = make_real_data(args.out, args.source, n_faces=args.faces, test_faces=args.test_faces or 800,
                                          pairs=2 if args.pairs is None else args.pairs, levels=args.levels,
                                          placements=args.placement or PLACEMENTS, styles=args.styles or COARSE_STYLES,
-                                         sets=args.only or tuple(REAL_SETS), split=args.split, workers=args.workers,
+                                         sets=args.only or REAL_DEFAULT, split=args.split, workers=args.workers,
                                          seed=args.seed, overwrite=args.overwrite)
         for where, why in skipped:
             print(f"skipped {where}: {why}")
-        print(f"skipped {len(skipped)}; listed with the meshes used in {args.out}/real_pairs.csv and real_test.csv")
+        listed = " and ".join(f"{part}.csv" for part in REAL_SETS if part in (args.only or REAL_DEFAULT))
+        print(f"skipped {len(skipped)}; listed with the meshes used in {args.out}/{listed}")
     else:
         if args.placement:
-            raise ValueError("--placement applies to --from-mesh and --source; the built-in dataset's pairs lie on the "
-                             "surface")
+            raise ArgumentError("--placement applies to --from-mesh and --source; the built-in dataset's pairs lie on "
+                                "the surface")
         counts = make_data_small(args.out, n_faces=args.faces, levels=args.levels, sets=args.only or DATA_SMALL_SETS,
                                  workers=args.workers, seed=args.seed, overwrite=args.overwrite)
     print(f"wrote {counts} to {args.out} in {time.perf_counter() - start:.1f} s")
@@ -418,10 +417,12 @@ def build_parser():
     p = sub.add_parser("make-data", help="make training pairs with SSP: the built-in fish dataset, from your own fine "
                                          "mesh, or from installed real meshes")
     p.add_argument("out", help="output folder (e.g. data_small)")
-    p.add_argument("--from-mesh", help="a closed fine mesh of yours: write --pairs random decimations of it to OUT")
-    p.add_argument("--source", action="append", metavar="PATH",
-                   help="a folder or .tar.gz of real meshes (e.g. /usr/share/doc/libcgal-dev/data.tar.gz of "
-                        "libcgal-demo; repeatable): make the real-mesh dataset of nmr_lite/data/real_split.csv")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--from-mesh", help="a closed fine mesh of yours: write --pairs random decimations of it to "
+                                            "OUT")
+    source.add_argument("--source", action="append", metavar="PATH",
+                        help="a folder or .tar.gz of real meshes (e.g. /usr/share/doc/libcgal-dev/data.tar.gz of "
+                             "libcgal-demo; repeatable): make the real-mesh dataset of nmr_lite/data/real_split.csv")
     p.add_argument("--split", help="with --source: a split table of your own (CSV laid out as nmr_lite/data/real_split.csv)")
     p.add_argument("--pairs", type=int, help="pairs to make with --from-mesh (default 10); decimations per training "
                                              "and validation mesh with --source (default 2)")
@@ -435,11 +436,12 @@ def build_parser():
                    help="where the pairs' coarse vertices sit: on the fine surface, or at the decimation's quadric "
                         "optimum (default: surface with --from-mesh, both with --source)")
     p.add_argument("--styles", nargs="+", choices=COARSE_STYLES,
-                   help="decimation styles of the real test inputs (default: all)")
+                   help="decimation styles of the real test (and validation) inputs (default: all)")
     p.add_argument("--workers", type=int, default=2, help="processes for the datasets")
     p.add_argument("--only", nargs="+", choices=[*SETS, *REAL_SETS],
                    help=f"make only these parts: of the built-in dataset ({', '.join(SETS)}) or, with --source, of the "
-                        f"real one ({', '.join(REAL_SETS)}); default: all (of the built-in dataset, all but cad_pairs)")
+                        f"real one ({', '.join(REAL_SETS)}); default: of the built-in dataset all but cad_pairs, "
+                        f"of the real one {' and '.join(REAL_DEFAULT)}")
     p.add_argument("--overwrite", action="store_true", help="replace what is already in OUT")
     p.set_defaults(func=_make_data_command)
 
@@ -508,7 +510,7 @@ def main(argv=None):
             warnings.simplefilter("always", Note)
             warnings.showwarning = _show_note
             args.func(args)
-    except (MeshError, CheckpointError, RefinementError, OSError, ValueError) as exc:
+    except (MeshError, CheckpointError, RefinementError, TrainingError, OSError, ValueError) as exc:
         print(f"nmr-lite: error: {exc}", file=sys.stderr)
         return 1
     except MemoryError:

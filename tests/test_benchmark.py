@@ -21,6 +21,7 @@ from nmr_lite.evaluation.benchmark import (
 from nmr_lite.checkpoints.files import CheckpointError
 from nmr_lite.cli import main
 from nmr_lite.mesh.io import save_mesh
+from nmr_lite.mesh.checks import MeshError
 from nmr_lite.evaluation.metrics import METRICS, RIM, SHARPNESS
 from nmr_lite.baselines.subdivision import SCHEMES, subdivide
 from tests.fixtures import grid
@@ -46,12 +47,12 @@ def test_find_pairs(data_dir, tmp_path):
     assert [(n, c.name, g.name) for n, c, g in pairs] == [
         ("ellipsoid", "ellipsoid_coarse.ply", "ellipsoid_gt.obj"), ("sphere", "sphere_coarse.obj", "sphere_gt.obj")]
     (data_dir / "sphere_gt.obj").unlink()
-    with pytest.raises(FileNotFoundError, match=r"sphere_coarse\.obj: no ground truth"):
+    with pytest.raises(MeshError, match=r"sphere_coarse\.obj: no ground truth"):
         find_pairs(data_dir)
     (tmp_path / "empty").mkdir()
-    with pytest.raises(FileNotFoundError, match="no NAME_coarse"):
+    with pytest.raises(MeshError, match="no NAME_coarse"):
         find_pairs(tmp_path / "empty")
-    with pytest.raises(FileNotFoundError, match="no such folder"):
+    with pytest.raises(MeshError, match="no such folder"):
         find_pairs(tmp_path / "missing")
 
 

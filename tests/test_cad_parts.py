@@ -35,6 +35,7 @@ from nmr_lite.checkpoints.format import load_checkpoint
 from nmr_lite.checkpoints.shipped import PRETRAINED
 from nmr_lite.mesh.checks import validate_mesh
 from nmr_lite.mesh.io import load_mesh
+from nmr_lite.mesh.files import WriteError
 from nmr_lite.nmr.topology import midpoint_subdivide
 
 DATA = Path(__file__).resolve().parents[1] / "data_small" / "test_cad"
@@ -154,7 +155,7 @@ def test_make_data_makes_the_cad_set(tmp_path, monkeypatch):
         "nut_coarse.ply", "nut_gt.ply", "shaft_coarse.ply", "shaft_gt.ply"]
     Vc, Fc = load_mesh(tmp_path / "test_cad" / "nut_coarse.ply")
     assert np.array_equal(Vc, cad_pair("nut")[0]) and np.array_equal(Fc, cad_pair("nut")[1])
-    with pytest.raises(ValueError, match="already holds 4 file"):
+    with pytest.raises(WriteError, match="already holds 4 file"):
         datasets.make_data_small(tmp_path, sets=["cad"], workers=1)
 
 

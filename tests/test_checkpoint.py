@@ -120,7 +120,7 @@ def test_a_checkpoint_that_describes_no_network_of_its_weights_is_refused(change
 
 
 def test_a_closed_network_warm_starts_only_its_own_settings():
-    with pytest.raises(ValueError, match="nmr-fish: holds NMR with aggregation='attention', not the aggregation='max'"):
+    with pytest.raises(CheckpointError, match="nmr-fish: holds NMR with aggregation='attention', not the aggregation='max'"):
         warm_start(NMR(aggregation="max"), "nmr-fish")
 
 

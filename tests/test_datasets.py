@@ -6,11 +6,13 @@ import igl
 import numpy as np
 import pytest
 
+from nmr_lite.arguments import ArgumentError
 from nmr_lite.data import datasets, families
 from nmr_lite.data.pairs import load_pair
 from nmr_lite.data.datasets import OPEN_SETS, STYLE_SETS
 from nmr_lite.mesh.checks import boundary_loops, validate_mesh
 from nmr_lite.mesh.io import load_mesh
+from nmr_lite.mesh.files import WriteError
 from nmr_lite.data.open_shapes import OPEN_TEST_SHAPES
 from nmr_lite.data.shapes import TEST_SHAPES
 from tests.fixtures import OPEN_SHAPE_LOOPS
@@ -32,12 +34,12 @@ def test_make_data_makes_only_the_sets_asked_for(tmp_path, monkeypatch):
     pair = load_pair(tmp_path / "part_train" / "part0_000.npz")
     assert pair.levels == 1 and len(pair.F) <= 180 and not (tmp_path / "test").exists()
     assert (tmp_path / "mix_val" / "vase0_100.npz").is_file()  # validation pairs take seeds from 100
-    with pytest.raises(ValueError, match="already holds 2 file"):
+    with pytest.raises(WriteError, match="already holds 2 file"):
         datasets.make_data_small(tmp_path, **kwargs)
     again = datasets.make_data_small(tmp_path, **{**kwargs, "workers": 2}, overwrite=True)
     assert again == counts and np.array_equal(load_pair(tmp_path / "part_train" / "part0_000.npz").gt, pair.gt)
     assert (tmp_path / "fish_fine.ply").read_bytes().startswith(b"an earlier fish")
-    with pytest.raises(ValueError, match="unknown dataset part"):
+    with pytest.raises(ArgumentError, match="unknown dataset part"):
         datasets.make_data_small(tmp_path, sets=["fishes"])
 
 
@@ -50,7 +52,7 @@ def test_make_data_writes_the_closed_test_shapes_as_binary_ply(tmp_path, monkeyp
         assert (tmp_path / "test" / f"blob_{part}.ply").read_bytes().startswith(b"ply\nformat binary_little_endian")
     _, F = load_mesh(tmp_path / "test" / "blob_coarse.ply")  # closed, so it passes validation
     assert len(F) == 150 and 1000 < len(load_mesh(tmp_path / "test" / "blob_gt.ply", validate=False)[1]) < 2000
-    with pytest.raises(ValueError, match=r"already holds 2 file\(s\)"):  # SETS["test"] names the PLY pair
+    with pytest.raises(WriteError, match=r"already holds 2 file\(s\)"):  # SETS["test"] names the PLY pair
         datasets.make_data_small(tmp_path, **kwargs)
 
 
@@ -69,7 +71,7 @@ def test_make_data_makes_the_open_set(tmp_path, monkeypatch):
         validate_mesh(V, F, part, allow_boundary=True)
         assert len(boundary_loops(F)) == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["open_train", "open_val", "test_open"]
-    with pytest.raises(ValueError, match="already holds 4 file"):
+    with pytest.raises(WriteError, match="already holds 4 file"):
         datasets.make_data_small(tmp_path, **kwargs)
 
 

@@ -7,8 +7,11 @@ valid files that are truncated, bit-flipped, or have one field, token or
 array swapped for one of another type, dtype or shape. Every result must be
 what the reader promises (a validated mesh, a checked pair, a network), and
 every refusal the package's error naming the file (``MeshError``,
-``CheckpointError``, or the ``ValueError`` of a resume that does not match):
-never another exception. About a minute in all.
+``CheckpointError``, or the ``ArgumentError`` of a resume that does not match):
+never another exception. Each field of a PLY, OFF and binary STL header is
+also truncated, extended and corrupted in turn: the file reads as the same
+mesh where the change is harmless (a comment, an unused edge count, STL's
+free header text) and is refused otherwise. About a minute in all.
 """
 
 import io
@@ -22,6 +25,7 @@ import trimesh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from nmr_lite.arguments import ArgumentError
 from nmr_lite.checkpoints.files import CheckpointError, read_checkpoint
 from nmr_lite.checkpoints.format import load_checkpoint, save_checkpoint
 from nmr_lite.checkpoints.resume import read_resume
@@ -235,11 +239,11 @@ def _resume_swaps(state):
 def _resumed(folder, config, data, epochs):
     """Resume the run from ``data`` as its resume.pt: the run's result, or None for a refusal naming the file.
 
-    A resume of other settings or data is a ValueError naming the file, a damaged one a CheckpointError.
+    A resume of other settings or data is an ArgumentError naming the file, a damaged one a CheckpointError.
     """
     return read_damaged(lambda path: train(replace(config, epochs=epochs), folder / "data", out_dir=path.parent,
                                            resume=True, progress=False),
-                        folder / "run" / "resume.pt", data, (CheckpointError, ValueError))
+                        folder / "run" / "resume.pt", data, (CheckpointError, ArgumentError))
 
 
 def test_damaged_resume_files_are_read_or_named(run):
@@ -263,3 +267,140 @@ def test_damaged_resume_files_are_read_or_named(run):
 
     resume()
     assert len(_resumed(folder, config, valid, epochs=2).history) == 2  # the valid file resumes
+
+
+# ---------------------------------------------------------------- every header field
+
+
+ICO2 = trimesh.creation.icosphere(2)  # 320 faces, 162 vertices
+COUNTS = ["{n}", "{n_minus}", "{n_plus}", "0", "-1", "1000000000", "99999999999999999999", "x", "1.5", ""]
+"""What a declared count is replaced by: itself (the control), one less or more, none, negative, huge, not an int."""
+
+
+def _header_variants(text, field, value, replacements):
+    """``text`` with the ``field``-th header line's ``value`` replaced by each of ``replacements`` (one text each)."""
+    lines = text.split("\n")
+    assert value in lines[field].split(), (lines[field], value)
+    out = []
+    for new in replacements:
+        words = [new if word == value else word for word in lines[field].split()]
+        out.append("\n".join(lines[:field] + [" ".join(w for w in words if w)] + lines[field + 1:]))
+    return out
+
+
+def _read_as_declared_or_named(path, data, same):
+    """load_mesh of ``data``: the icosphere itself, or (``same=False`` allows nothing else) a MeshError naming the file."""
+    read = read_damaged(load_mesh, path, data, MeshError)
+    if read is not None:
+        assert same, f"{path.name}: a changed header field was read as a mesh"
+        V, F = read
+        assert np.array_equal(F, ICO2.faces) and np.allclose(V, ICO2.vertices, atol=1e-6), path.name
+    return read
+
+
+def _count_variants(text, field, n):
+    subs = [c.format(n=n, n_minus=n - 1, n_plus=n + 1) for c in COUNTS]
+    return list(zip(subs, _header_variants(text, field, str(n), subs)))
+
+
+@pytest.mark.parametrize("encoding", ["ascii", "binary"])
+def test_every_ply_header_field_is_read_as_declared_or_refused(tmp_path, encoding):
+    """Each PLY header field truncated, extended or corrupted: the same mesh when the change is harmless, else refused."""
+    data = trimesh.exchange.ply.export_ply(ICO2, encoding=encoding)
+    header, _, body = data.partition(b"end_header\n")
+    text = header.decode() + "end_header"
+    lines = text.split("\n")
+    nV, nF = len(ICO2.vertices), len(ICO2.faces)
+    vertex, face = lines.index(f"element vertex {nV}"), lines.index(f"element face {nF}")
+    cases = []  # (what changed, file bytes, may it read as the same mesh)
+    for field, n in ((vertex, nV), (face, nF)):
+        for sub, variant in _count_variants(text, field, n):
+            cases.append((f"{lines[field]} -> {sub!r}", variant, sub == str(n)))
+    fmt = lines.index(next(line for line in lines if line.startswith("format ")))
+    other = "binary_little_endian" if encoding == "ascii" else "ascii"
+    for sub, same in ((other, False), ("binary_big_endian", False), ("x", False), ("", False)):
+        cases += [(f"format -> {sub!r}", v, same) for v in _header_variants(text, fmt, lines[fmt].split()[1], [sub])]
+    for sub, same in (("2.0", False), ("x", False), ("1.0", True)):
+        cases += [(f"version -> {sub!r}", v, same) for v in _header_variants(text, fmt, "1.0", [sub])]
+    x = lines.index(next(line for line in lines if line.endswith(" x")))
+    typ = lines[x].split()[1]
+    wider = {"float": "double", "double": "float"}[typ]
+    for sub, same in ((wider, encoding == "ascii"), ("x", False), ("", False)):
+        cases += [(f"x type -> {sub!r}", v, same) for v in _header_variants(text, x, typ, [sub])]
+    cases += [(f"x name -> {sub!r}", v, False) for sub, v in zip(("q", "y", ""), _header_variants(text, x, "x", ["q", "y", ""]))]
+    faces = lines.index(next(line for line in lines if line.startswith("property list")))
+    _, _, count_type, index_type, name = lines[faces].split()
+    for field_value, subs in ((count_type, [("ushort", encoding == "ascii"), ("float", False), ("x", False)]),
+                              (index_type, [("uint", True), ("double", encoding == "ascii"), ("x", False)]),
+                              (name, [("vertex_index", True), ("colors", False)])):
+        cases += [(f"{field_value} -> {sub!r}", v, same)
+                  for (sub, same), v in zip(subs, _header_variants(text, faces, field_value, [s for s, _ in subs]))]
+    for k in range(1, len(lines) - 1):  # each header line deleted, then doubled
+        cases.append((f"line {lines[k]!r} deleted", "\n".join(lines[:k] + lines[k + 1:]), lines[k].startswith("comment")))
+        cases.append((f"line {lines[k]!r} doubled", "\n".join(lines[:k + 1] + lines[k:]), lines[k].startswith("comment")))
+    cases.append(("magic -> 'plx'", text.replace("ply", "plx", 1), False))
+    wrong = [what for what, variant, same in cases
+             if not _case_holds(tmp_path / "m.ply", variant.encode() + b"\n" + body, same)]
+    assert not wrong, wrong
+
+
+def _case_holds(path, data, same):
+    try:
+        _read_as_declared_or_named(path, data, same)
+    except AssertionError:
+        return False
+    return True
+
+
+def test_every_off_header_field_is_read_as_declared_or_refused(tmp_path):
+    text = trimesh.exchange.off.export_off(ICO2)
+    lines = text.split("\n")
+    nV, nF = len(ICO2.vertices), len(ICO2.faces)
+    counts = next(k for k, line in enumerate(lines) if line.split()[:2] == [str(nV), str(nF)])
+    cases = []
+    for position, n in ((0, nV), (1, nF)):
+        subs = [c.format(n=n, n_minus=n - 1, n_plus=n + 1) for c in COUNTS]
+        for sub in subs:
+            words = lines[counts].split()
+            words[position] = sub
+            changed = "\n".join(lines[:counts] + [" ".join(w for w in words if w)] + lines[counts + 1:])
+            cases.append((f"count {position} -> {sub!r}", changed, sub == str(n)))
+    edges = lines[counts].split()[2]
+    for sub in ("0", "480", "99999999999999999999"):  # the edge count: read, never used
+        cases += [(f"edges -> {sub!r}", v, True) for v in _header_variants(text, counts, edges, [sub])]
+    cases += [(f"edges -> {sub!r}", v, False) for sub, v in zip(("x", "-1"), _header_variants(text, counts, edges, ["x", "-1"]))]
+    for sub, same in (("COFF", False), ("NOFF", False), ("OF", False), ("off", False), ("4OFF", False)):
+        cases.append((f"keyword -> {sub!r}", text.replace("OFF", sub, 1), same))
+    cases.append(("counts line deleted", "\n".join(lines[:counts] + lines[counts + 1:]), False))
+    cases.append(("counts line doubled", "\n".join(lines[:counts + 1] + lines[counts:]), False))
+    cases.append(("last face deleted", text.rstrip("\n").rsplit("\n", 1)[0], False))
+    cases.append(("a face added", text.rstrip("\n") + "\n3 0 1 2\n", False))
+    wrong = [what for what, variant, same in cases if not _case_holds(tmp_path / "m.off", variant.encode(), same)]
+    assert not wrong, wrong
+
+
+def test_every_binary_stl_header_field_is_read_as_declared_or_refused(tmp_path):
+    data = trimesh.exchange.stl.export_stl(ICO2)
+    n = len(ICO2.faces)
+    cases = [(f"count -> {m}", data[:80] + m.to_bytes(4, "little") + data[84:], m == n)
+             for m in (n, n - 1, n + 1, 0, 2 ** 32 - 1, 10 ** 9)]
+    for label, head in (("solid header", b"solid " + b"x" * 74), ("zero header", bytes(80)), ("ff header", b"\xff" * 80)):
+        cases.append((label, head + data[80:], True))  # the 80 header bytes are free text, "solid" included
+    cases += [("truncated by one triangle", data[:-50], False), ("extended by one triangle", data + data[-50:], False),
+              ("truncated inside the count", data[:82], False), ("header only", data[:80], False)]
+    wrong = []
+    for what, variant, same in cases:
+        path = tmp_path / "m.stl"
+        read = None
+        try:
+            read = read_damaged(load_mesh, path, variant, MeshError)
+        except AssertionError:
+            wrong.append(what)
+            continue
+        if read is not None and not same:
+            wrong.append(what)
+        elif read is not None:  # STL stores every corner: the mesh comes back welded, in the file's face order
+            V, F = read
+            if not np.allclose(V[F], ICO2.vertices[ICO2.faces], atol=1e-6):
+                wrong.append(what)
+    assert not wrong, wrong

@@ -161,7 +161,9 @@ def test_declared_counts_are_checked_in_both_directions(tmp_path, kind, change):
     ("OFF\n", "needs the vertex and face counts"),
     ("OFF\n3 x 0\n", "needs the vertex and face counts"),
     ("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n", "declares 4 corners and has 3 indices"),
-    ("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1\n3 0 1 2\n", "a vertex needs 3 numbers"),
+    ("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1\n3 0 1 2\n", r"vertex 2 \(0-based\) has 2 numbers; OFF vertices have 3"),
+    ("COFF\n3 1 0\n0 0 0 1 1 1\n1 0 0 1 1 1\n0 1 0\n3 0 1 2\n", "has 3 numbers; COFF vertices have 6 or 7"),
+    ("OFF\n3 1 x\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "at most the edge count"),
     ("4OFF\n3 1 0\n", "not an OFF file"),
 ])
 def test_broken_off_files_are_named(tmp_path, text, message):

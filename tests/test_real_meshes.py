@@ -5,6 +5,7 @@ import tarfile
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial import cKDTree
 
 from nmr_lite.evaluation.benchmark import find_pairs
 from nmr_lite.cli import main
@@ -12,6 +13,7 @@ from nmr_lite.data.pairs import COARSE_STYLES, load_training_set, make_placed_pa
 from nmr_lite.data.datasets import make_real_data
 from nmr_lite.mesh.io import load_mesh, save_mesh
 from nmr_lite.mesh.checks import MeshError
+from nmr_lite.mesh.files import WriteError
 from nmr_lite.data.real_meshes import (
     CGAL_DATA,
     HELD_OUT,
@@ -126,7 +128,7 @@ def test_an_archive_reads_as_its_folder_does(source, tmp_path):
         f"{tmp_path / 'meshes.tar.gz'}:data/meshes/square.obj:5: non-triangle face")  # the member, not a scratch file
     _, twice = read_corpus([folder, folder], split=split)
     assert sum("a second file named ball.off" in why for _, why in twice) == 1
-    with pytest.raises(FileNotFoundError, match="not a folder or a tar archive"):
+    with pytest.raises(MeshError, match="not a folder or a tar archive"):
         read_corpus([tmp_path / "split.csv"], split=split)
 
 
@@ -151,7 +153,7 @@ def test_make_real_data_writes_pairs_in_both_placements_and_test_inputs_in_every
     listed = (out / "real_pairs.csv").read_text()
     assert "twins.off,,2 connected components" in listed and "ball.off,train," in listed
     assert "bunny_ball.obj,test," in (out / "real_test.csv").read_text() and "bunny_ball.obj" not in listed
-    with pytest.raises(ValueError, match="already holds"):
+    with pytest.raises(WriteError, match="already holds"):
         make_real_data(out, [folder], split=table, workers=1)
     assert main(["make-data", str(tmp_path / "cli"), "--source", str(folder), "--split", str(table), "--faces", "100",
                  "--test-faces", "200", "--pairs", "1", "--levels", "1", "--workers", "1", "--only", "real_pairs",
@@ -166,6 +168,21 @@ def test_make_real_data_writes_pairs_in_both_placements_and_test_inputs_in_every
     assert "--only fish: not a part of this dataset" in capsys.readouterr().err
     assert main(["make-data", str(tmp_path / "x"), "--styles", "qslim"]) == 1
     assert "apply to the real-mesh dataset (--source) only" in capsys.readouterr().err
+
+
+def test_the_validation_inputs_are_the_validation_meshes_in_each_style(source, tmp_path):
+    folder, table = source
+    out = tmp_path / "val"
+    counts, _ = make_real_data(out, [folder], n_faces=40, test_faces=40, split=table, workers=1,
+                               sets=["real_val_inputs"], styles=["qslim", "subset"])
+    assert counts == {"real_val_inputs_qslim": 1, "real_val_inputs_subset": 1}
+    [(name, coarse, gt)] = find_pairs(out / "real_val_inputs_subset")
+    (Vc, Fc), (Vg, Fg) = load_mesh(coarse), load_mesh(gt)
+    assert name == "small" and abs(len(Fc) - 40) <= 1 and len(Fg) == 80
+    assert cKDTree(Vg).query(Vc)[0].max() < 1e-6  # the subset style keeps fine vertices (PLY stores float32)
+    assert "small.off,val," in (out / "real_val_inputs.csv").read_text()
+    assert sorted(p.name for p in out.iterdir()) == ["real_val_inputs.csv", "real_val_inputs_qslim",
+                                                     "real_val_inputs_subset"]  # nothing of the other parts
 
 
 def test_a_decimation_that_stops_short_is_refused_before_its_ground_truth_is_mapped(tmp_path):

@@ -32,7 +32,11 @@ from nmr_lite.api import iter_refine
 from nmr_lite.checkpoints.files import CheckpointError
 from nmr_lite.checkpoints.format import load_checkpoint, save_checkpoint
 from nmr_lite.cli import main
+from nmr_lite.arguments import ArgumentError
+from nmr_lite.data.datasets import make_data_small
 from nmr_lite.data.pairs import load_pair, make_training_set
+from nmr_lite.evaluation.benchmark import run_benchmark
+from nmr_lite.evaluation.metrics import evaluate
 from nmr_lite.data.real_meshes import SPLIT_COLUMNS
 from nmr_lite.nmr.descriptor import local_frames, local_frames_explicit
 from nmr_lite.mesh.checks import (
@@ -41,13 +45,14 @@ from nmr_lite.mesh.checks import (
     MeshError,
     Note,
     RefinementError,
-    refinement_size,
     validate_mesh,
 )
 from nmr_lite.mesh.files import WriteError, stale_temporaries
 from nmr_lite.mesh.io import load_mesh, save_mesh
 from nmr_lite.nmr.model import NMR
 from nmr_lite.baselines.subdivision import subdivide
+from nmr_lite.training.config import TrainConfig
+from nmr_lite.training.train import TrainingError, train
 from tests.fixtures import write_set  # the small ellipsoid pairs of the training tests
 
 ICO = trimesh.creation.icosphere(2)
@@ -207,7 +212,6 @@ def test_levels_past_any_index_are_refused_at_once_even_with_force(levels, tmp_p
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "more than 2^62 faces" in err[0] and not (tmp_path / "out.obj").exists()
     assert time.process_time() - start < 2
-    assert [f for f, _ in refinement_size(1280, 2)] == [5120, 20480]
 
 
 def test_each_level_time_is_taken_around_that_level_s_work(tmp_path, capsys, monkeypatch):
@@ -388,7 +392,7 @@ def test_make_data_refuses_a_folder_with_earlier_pairs(tmp_path):
     box = trimesh.creation.icosphere(3)
     kwargs = dict(n_pairs=1, n_faces=200, levels=1, progress=False)
     make_training_set((box.vertices, box.faces), tmp_path, prefix="old", **kwargs)
-    with pytest.raises(ValueError, match=r"already holds 1 file\(s\) this would replace \(old_000\.npz\)"):
+    with pytest.raises(WriteError, match=r"already holds 1 file\(s\) this would replace \(old_000\.npz\)"):
         make_training_set((box.vertices, box.faces), tmp_path, prefix="new", **kwargs)
     make_training_set((box.vertices, box.faces), tmp_path, prefix="new", overwrite=True, **kwargs)
     assert sorted(p.name for p in tmp_path.glob("*.npz")) == ["new_000.npz"]  # no stale pair left mixed in
@@ -974,3 +978,75 @@ def test_every_typed_flag_of_every_sub_command_refuses_a_bad_value_in_one_line(c
         main([command, *positional, flag, "not-a-value"])
     err = capsys.readouterr().err
     assert info.value.code == 2 and err.count("\n") == 1 and err.startswith(f"nmr-lite {command}: error: argument {flag}"), err
+
+
+# ---------------------------------------------------------------- every failure of the library functions, named
+
+PACKAGE_ERRORS = (MeshError, CheckpointError, ArgumentError, RefinementError, TrainingError, WriteError)
+
+
+@pytest.fixture(scope="module")
+def audit(tmp_path_factory):
+    """Folders for the audit: a pair, an empty folder, junk, a benchmark folder, a run, a file where a folder goes."""
+    tmp = tmp_path_factory.mktemp("audit")
+    make_training_set((ICO_1.vertices, ICO_1.faces), tmp / "good", n_pairs=1, n_faces=40, levels=1, progress=False)
+    (tmp / "empty").mkdir()
+    (tmp / "junk").mkdir()
+    (tmp / "junk" / "a.npz").write_bytes(b"junk")
+    (tmp / "afile").write_text("x")
+    for name, parts in (("bench", ("coarse", "gt")), ("lonely", ("coarse",))):
+        (tmp / name).mkdir()
+        for part in parts:
+            save_mesh(tmp / name / f"b_{part}.obj", ICO_1.vertices, ICO_1.faces)
+    train(TrainConfig(epochs=1, levels=1), tmp / "good", out_dir=tmp / "ran", progress=False)
+    return tmp
+
+
+def _config(**changes):
+    return TrainConfig(**{"epochs": 1, "levels": 1, **changes})
+
+
+V1, F1 = np.asarray(ICO_1.vertices), np.asarray(ICO_1.faces)
+AUDIT = {  # what is called -> what the message must name
+    "evaluate: ground truth of zero extent": (lambda t: evaluate(V1, F1, np.zeros_like(V1), F1, n_samples=10), "zero extent"),
+    "evaluate: more samples than memory": (lambda t: evaluate(V1, F1, V1, F1, n_samples=10**15), "n_samples="),
+    "eval: no folder": (lambda t: run_benchmark(t / "nope", ["midpoint"], [1], t / "o", progress=False), "nope: no such folder"),
+    "eval: no pairs": (lambda t: run_benchmark(t / "empty", ["midpoint"], [1], t / "o", progress=False), "empty: no NAME_coarse"),
+    "eval: no ground truth": (lambda t: run_benchmark(t / "lonely", ["midpoint"], [1], t / "o", progress=False), "b_coarse.obj"),
+    "eval: no methods": (lambda t: run_benchmark(t / "bench", [], [1], t / "o", progress=False), "methods"),
+    "eval: a label twice": (lambda t: run_benchmark(t / "bench", ["loop", "loop"], [1], t / "o", progress=False), "share a label"),
+    "eval: a file for the report": (lambda t: run_benchmark(t / "bench", ["loop"], [1], t / "afile", progress=False), "afile"),
+    "eval: too many samples": (lambda t: run_benchmark(t / "bench", ["loop"], [1], t / "o", n_samples=10**15, progress=False), "n_samples="),
+    "train: a run in the folder": (lambda t: train(_config(), t / "good", out_dir=t / "ran", progress=False), "ran: already holds"),
+    "train: nothing to resume": (lambda t: train(_config(), t / "good", out_dir=t / "fresh", resume=True, progress=False), "resume.pt"),
+    "train: resumed with another lr": (lambda t: train(_config(lr=0.1), t / "good", out_dir=t / "ran", resume=True, progress=False), "lr=0.002"),
+    "train: a file for the run": (lambda t: train(_config(), t / "good", out_dir=t / "afile", progress=False), "afile"),
+    "train: another network to start from": (lambda t: train(_config(init="ns-fish"), t / "good", out_dir=t / "r1", progress=False), "ns-fish"),
+    "train: an unknown aggregation": (lambda t: train(_config(model_kwargs={"aggregation": "mean"}), t / "good", out_dir=t / "r2", progress=False), "aggregation"),
+    "train: junk pairs": (lambda t: train(_config(), t / "junk", out_dir=t / "r3", progress=False), "a.npz"),
+    "make_training_set: a file for the folder": (lambda t: make_training_set((V1, F1), t / "afile", n_faces=40, levels=1, n_pairs=1, progress=False), "afile"),
+    "make_training_set: pairs in the folder": (lambda t: make_training_set((V1, F1), t / "good", n_faces=40, levels=1, n_pairs=1, progress=False), "good: already holds"),
+    "make_training_set: 0 levels": (lambda t: make_training_set((V1, F1), t / "m0", n_faces=40, levels=0, progress=False), "levels"),
+    "make_training_set: levels past any index": (lambda t: make_training_set((V1, F1), t / "m1", n_faces=40, levels=40, progress=False), "level 40"),
+    "make_training_set: a count SSP cannot reach": (lambda t: make_training_set((V1, F1), t / "m2", n_faces=2, levels=1, n_pairs=1, progress=False), "stopped at"),
+    "make_data_small: an unknown part": (lambda t: make_data_small(t / "m3", sets=["fishes"]), "fishes"),
+}
+
+
+@pytest.mark.parametrize("case", list(AUDIT))
+def test_every_failure_of_the_library_functions_is_a_named_package_error(audit, case):
+    call, named = AUDIT[case]
+    start = time.process_time()
+    with pytest.raises(PACKAGE_ERRORS) as info:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # SSP's "decimation stopped" precedes its refusal
+            call(audit)
+    assert named in str(info.value), info.value
+    assert time.process_time() - start < 10  # refused before the work, not after
+
+
+def test_a_loss_that_is_not_finite_stops_the_run_with_a_training_error(audit, monkeypatch):
+    monkeypatch.setattr("nmr_lite.training.train.run_epoch", lambda *args, **kwargs: torch.full((2,), float("nan")))
+    with pytest.raises(TrainingError, match="epoch 1: training loss is not finite; lower lr or check the data"):
+        train(_config(), audit / "good", out_dir=audit / "nan", progress=False)
+    assert main(["train", str(audit / "good"), "-o", str(audit / "nan2"), "--epochs", "1", "--levels", "1"]) == 1

@@ -8,6 +8,7 @@ import igl
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial import cKDTree
 
 from nmr_lite.data import datasets, ssp
 from nmr_lite.data.shapes import POSES
@@ -268,6 +269,15 @@ def test_outside_decimators_give_valid_inputs_near_the_fine_surface(style):
         assert np.median(d) > 1e-3 * edge and d.max() < 0.2 * edge, (style, name)  # off the surface, near it
     with pytest.raises(ValueError, match="unknown style"):
         coarse_mesh(V, F, 300, style="blender")
+
+
+def test_the_subset_style_keeps_fine_vertices_where_they_were():
+    for name, (V, F) in MESHES.items():
+        Vc, Fc, Vn = coarse_mesh(V, F, 300, style="subset")
+        validate_mesh(Vc, Fc, f"subset {name}")
+        assert abs(len(Fc) - 300) <= 6
+        d, _ = cKDTree(Vn).query(Vc)
+        assert d.max() < 1e-12, name  # every coarse vertex is a fine vertex: on the surface
 
 
 # ---------------------------------------------------------------- meshes with boundary

@@ -130,7 +130,7 @@ def test_bfloat16_trains_in_mixed_precision_and_repeats_bit_for_bit(data, tmp_pa
     resumed = train(small(epochs=3, model=kind, precision="bfloat16"), *data, tmp_path / "split", resume=True,
                     progress=False)
     assert same(weights(resumed.model), weights(a.model))  # --resume continues exactly in bfloat16 too
-    with pytest.raises(ValueError, match="precision='bfloat16', resuming with 'float32'"):
+    with pytest.raises(ArgumentError, match="precision='bfloat16', resuming with 'float32'"):
         train(small(epochs=4, model=kind), *data, tmp_path / "split", resume=True, progress=False)
     with pytest.raises(ValueError, match="unknown precision 'float16'"):
         train(small(precision="float16"), *data, tmp_path / "c", progress=False)
@@ -142,12 +142,12 @@ def test_resume_continues_exactly(data, tmp_path):
     resumed = train(small(epochs=4), *data, tmp_path / "split", resume=True, progress=False)
     assert same(weights(straight.model), weights(resumed.model))
     assert [r["train"] for r in straight.history] == [r["train"] for r in resumed.history]
-    with pytest.raises(ValueError, match="lr=0.005"):
+    with pytest.raises(ArgumentError, match="lr=0.005"):
         train(small(epochs=6, lr=0.1), *data, tmp_path / "split", resume=True, progress=False)
     save_pair(data[0] / "e9.npz", ellipsoid_pair("e9", 9))
-    with pytest.raises(ValueError, match="the data changed"):
+    with pytest.raises(ArgumentError, match="the data changed"):
         train(small(epochs=6), *data, tmp_path / "split", resume=True, progress=False)
-    with pytest.raises(FileNotFoundError, match="nothing to resume"):
+    with pytest.raises(CheckpointError, match="nothing to resume"):
         train(small(), *data, tmp_path / "never", resume=True, progress=False)
 
 
@@ -277,7 +277,7 @@ def test_ablation_smoke_run_writes_the_tables(data, tmp_path):
     assert text == tables["loss"] and "Table 7" in text and "| L2 |" in text and "| Charbonnier |" in text
     assert load_checkpoint(tmp_path / "abl" / "runs" / "loss-l2" / "best.pt").metadata["train_config"]["loss"] == "l2"
     assert variant_config(TrainConfig(), {"aggregation": "max"}).model_kwargs == {"aggregation": "max"}
-    with pytest.raises(ValueError, match="unknown ablation tables"):
+    with pytest.raises(ArgumentError, match="unknown ablation tables"):
         run_ablations(*data, test, tmp_path / "abl", tables=["dropout"])
 
 
@@ -300,7 +300,7 @@ def test_training_on_open_pairs_needs_a_boundary_network(open_pairs, tmp_path):
     config = TrainConfig(epochs=2, levels=2, batch_meshes=2, model_kwargs={"boundary": True}, lr=0.004)
     result = train(config, open_pairs, out_dir=tmp_path / "run", progress=False)
     assert len(result.history) == 2 and all(np.isfinite(row["train"]) for row in result.history)
-    with pytest.raises(ValueError, match=r"have a boundary .*NMR\(boundary=True\)"):
+    with pytest.raises(MeshError, match=r"have a boundary .*NMR\(boundary=True\)"):
         train(TrainConfig(epochs=1, levels=2), open_pairs, out_dir=tmp_path / "closed", progress=False)
     assert not (tmp_path / "closed").exists()
     pair = load_pair(open_pairs / "cylinder.npz")
@@ -345,11 +345,11 @@ def test_warm_start_from_a_closed_model_keeps_its_closed_outputs_and_learns_the_
 
 
 def test_warm_start_refuses_another_network():
-    with pytest.raises(ValueError, match="ns-fish: holds NeuralSubdivision, not the NMR being trained"):
+    with pytest.raises(CheckpointError, match="ns-fish: holds NeuralSubdivision, not the NMR being trained"):
         build_model(TrainConfig(init="ns-fish"))
-    with pytest.raises(ValueError, match="holds NMR with features='p\\+l1\\+l2', not the features='p'"):
+    with pytest.raises(CheckpointError, match="holds NMR with features='p\\+l1\\+l2', not the features='p'"):
         build_model(TrainConfig(model_kwargs={"features": "p"}, init="nmr-fish"))
-    with pytest.raises(ValueError, match="nmr-open: holds NMR with boundary=True, not the boundary=False"):
+    with pytest.raises(CheckpointError, match="nmr-open: holds NMR with boundary=True, not the boundary=False"):
         build_model(TrainConfig(init="nmr-open"))
     with pytest.raises(CheckpointError, match="no such checkpoint"):
         build_model(TrainConfig(init="missing.pt"))

@@ -12,6 +12,7 @@ import functools
 
 import numpy as np
 
+from nmr_lite.arguments import ArgumentError
 from nmr_lite.adaptive.policy import check_where, iter_adaptive
 from nmr_lite.nmr.connectivity import (
     edge_rows,
@@ -113,7 +114,7 @@ def loop_beta(n, rule="loop"):
         return (5 / 8 - (3 / 8 + np.cos(2 * np.pi / n) / 4) ** 2) / n  # Loop (1987); v -> (1 - n beta) v + beta sum
     if rule == "warren":
         return np.where(n == 3, 3 / 16, 3 / (8 * n))  # Warren's simplification, igl.loop's
-    raise ValueError(f"unknown Loop weight rule {rule!r}; choose 'loop' or 'warren'")
+    raise ArgumentError(f"unknown Loop weight rule {rule!r}; choose 'loop' or 'warren'")
 
 
 def loop_subdivide(V, F, rule="loop"):
@@ -447,7 +448,7 @@ def iter_subdivide(V, F, levels, method="midpoint", where=None):
     [(32, 3), (56, 3)]
     """
     if method not in SCHEMES:
-        raise ValueError(f"unknown subdivision method {method!r}; choose one of {sorted(SCHEMES)}")
+        raise ArgumentError(f"unknown subdivision method {method!r}; choose one of {sorted(SCHEMES)}")
     V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
     if where is not None:
         where, place = check_where(where, len(F)), functools.partial(adaptive_positions, method=method)

@@ -258,7 +258,7 @@ def warm_start(model, path_or_name):
     """Copy the weights of the checkpoint ``path_or_name`` into ``model`` (changed in place and returned).
 
     ``model`` (NMR or NeuralSubdivision) must be the checkpoint's network, but a boundary NMR may
-    start from a closed one. Raises ``ValueError`` for another network (type or settings), and
+    start from a closed one. Raises ``CheckpointError`` for another network (type or settings), and
     refuses as :func:`load_checkpoint`.
 
     Examples
@@ -270,17 +270,18 @@ def warm_start(model, path_or_name):
     >>> warm_start(NMR(), "nmr-open")  # a boundary network does not start a closed one
     Traceback (most recent call last):
     ...
-    ValueError: nmr-open: holds NMR with boundary=True, not the boundary=False being trained
+    nmr_lite.checkpoints.files.CheckpointError: nmr-open: holds NMR with boundary=True, not the boundary=False being trained
     """
     source = load_checkpoint(path_or_name, rules="none")
     if type(source) is not type(model):
-        raise ValueError(f"{path_or_name}: holds {type(source).__name__}, not the {type(model).__name__} being trained")
+        raise CheckpointError(f"{path_or_name}: holds {type(source).__name__}, not the {type(model).__name__} being "
+                              "trained")
     # every setting, boundary spelled out (a closed NMR's config leaves it out); a closed network may start a boundary one
     theirs, ours = ({**net.config, "boundary": getattr(net, "boundary", False)} for net in (source, model))
     if not theirs["boundary"]:
         theirs["boundary"] = ours["boundary"]
     if theirs != ours:
-        raise ValueError(f"{path_or_name}: holds {type(source).__name__} with "
+        raise CheckpointError(f"{path_or_name}: holds {type(source).__name__} with "
                          f"{', '.join(f'{k}={v!r}' for k, v in theirs.items() if v != ours[k])}, not the "
                          f"{', '.join(f'{k}={v!r}' for k, v in ours.items() if v != theirs[k])} being trained")
     state, target = source.state_dict(), model.state_dict()

@@ -72,7 +72,8 @@ def load_resume(path, state, model, optimizer, scheduler):
     wrong = [key for key, value in fresh.items() if type(state["scheduler"].get(key)) is not type(value)]
     try:
         if wrong:
-            raise ValueError(f"scheduler field {wrong[0]!r} holds {type(state['scheduler'].get(wrong[0])).__name__}")
+            raise CheckpointError(f"scheduler field {wrong[0]!r} holds "
+                                  f"{type(state['scheduler'].get(wrong[0])).__name__}")
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         scheduler.load_state_dict(state["scheduler"])

@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from nmr_lite.arguments import ArgumentError
 from nmr_lite.adaptive.policy import dihedral_indicator
 from nmr_lite.adaptive.red_green import red_green
 from nmr_lite.nmr.connectivity import edge_rows
@@ -73,7 +74,7 @@ def adaptive_sample(sample, marks, seed):
     ('ico~random0', 2, True)
     """
     if marks not in ADAPTIVE_MARKS:
-        raise ValueError(f"marks must be one of {ADAPTIVE_MARKS}, got {marks!r}")
+        raise ArgumentError(f"marks must be one of {ADAPTIVE_MARKS}, got {marks!r}")
     rng = np.random.default_rng(seed)
     device = sample.V.device
     uniform = [ops.level for ops in sample.topology]

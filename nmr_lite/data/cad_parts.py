@@ -10,6 +10,7 @@ import importlib
 import numpy as np
 import scipy.spatial
 
+from nmr_lite.arguments import ArgumentError
 from nmr_lite.mesh.checks import normalize_unit_cube, validate_mesh
 
 COARSE_SEGMENTS = 14
@@ -198,7 +199,7 @@ def part_mesh(name, segments):
     (dtype('float64'), dtype('int64'), 312)
     """
     if name not in CAD_PARTS:
-        raise ValueError(f"unknown CAD part {name!r}; choose from {', '.join(CAD_PARTS)}")
+        raise ArgumentError(f"unknown CAD part {name!r}; choose from {', '.join(CAD_PARTS)}")
     return solid_mesh(CAD_PARTS[name](segments), f"CAD part {name} of {segments} segments")
 
 
@@ -311,7 +312,7 @@ def cad_pair(name, coarse=COARSE_SEGMENTS, fine=FINE_SEGMENTS):
     (1.0, True)
     """
     if name not in CAD_PARTS:
-        raise ValueError(f"unknown CAD part {name!r}; choose from {', '.join(CAD_PARTS)}")
+        raise ArgumentError(f"unknown CAD part {name!r}; choose from {', '.join(CAD_PARTS)}")
     return solid_pair(CAD_PARTS[name], f"CAD part {name}", coarse, fine)
 
 

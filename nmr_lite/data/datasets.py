@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from nmr_lite.arguments import check_bool, check_int, check_path, check_paths, check_str
+from nmr_lite.arguments import ArgumentError, check_bool, check_int, check_path, check_paths, check_str
 from nmr_lite.data.cad_parts import CAD_PARTS, TRAINING_SEGMENTS, cad_pair, solid_pair, training_part
 from nmr_lite.data.pairs import (
     COARSE_STYLES,
@@ -193,9 +193,10 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
 
     Raises
     ------
-    ValueError
-        For an unknown set, or ``out_dir`` holding files of the sets asked for without
-        ``overwrite``; checked before any work.
+    nmr_lite.arguments.ArgumentError
+        For an unknown set, checked before any work.
+    nmr_lite.mesh.files.WriteError
+        For ``out_dir`` holding files of the sets asked for without ``overwrite``, checked before any work.
 
     Examples
     --------
@@ -205,11 +206,11 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
     >>> make_data_small(folder)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: ...: already holds 1 file(s) this would replace (fish_fine.ply); pass --overwrite ...
+    nmr_lite.mesh.files.WriteError: ...: already holds 1 file(s) this would replace (fish_fine.ply); pass --overwrite ...
     """
     unknown = sorted(set(sets) - set(SETS))
     if unknown:
-        raise ValueError(f"unknown dataset part(s) {', '.join(unknown)}; choose from {', '.join(SETS)}")
+        raise ArgumentError(f"unknown dataset part(s) {', '.join(unknown)}; choose from {', '.join(SETS)}")
     out = Path(out_dir)
     claim_output_folder(out, [pattern for name in sets for pattern in SETS[name]], overwrite)
     jobs, counts = [], {}
@@ -265,8 +266,15 @@ REAL_SETS = {
     "real_pairs": ("real_train/*.npz", "real_val/*.npz", "real_open_train/*.npz", "real_open_val/*.npz",
                    "real_pairs.csv"),
     "real_test": ("real_test_*/*.ply", "real_test.csv"),
+    "real_val_inputs": ("real_val_inputs_*/*.ply", "real_val_inputs.csv"),
 }
 """The parts of the real-mesh dataset :func:`make_real_data` can make, and what each writes (globs under its folder)."""
+
+REAL_DEFAULT = ("real_pairs", "real_test")
+"""The parts :func:`make_real_data` makes unless asked: ``real_val_inputs`` only serves comparing models per style."""
+
+REAL_SPLITS = {"real_pairs": ("train", "val"), "real_test": ("test",), "real_val_inputs": ("val",)}
+"""The sets of the split table (``nmr_lite/data/real_split.csv``) each part of :data:`REAL_SETS` is made from."""
 
 
 MAX_MISS = 0.02
@@ -327,7 +335,7 @@ def _real_test_job(job):
 
 
 def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, levels=3, *, placements=PLACEMENTS,
-                   styles=COARSE_STYLES, sets=tuple(REAL_SETS), split=None, workers=2, seed=0, overwrite=False):
+                   styles=COARSE_STYLES, sets=REAL_DEFAULT, split=None, workers=2, seed=0, overwrite=False):
     """Build the real-mesh dataset (``nmr-lite make-data OUT --source PATH``) in ``out_dir``.
 
     :func:`nmr_lite.data.real_meshes.read_corpus` reads, checks and splits the meshes of
@@ -336,8 +344,10 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
     per placement as ``NAME_PLACEMENT_SEED.npz``; a decimation missing its count by more than
     :data:`MAX_MISS` is skipped. ``real_test`` writes ``real_test_STYLE/`` and
     ``real_test_open_STYLE/``: a ``test_faces``-face input per style (``NAME_coarse.ply``) and the
-    whole mesh (``NAME_gt.ply``). Each part writes a CSV of every mesh file read and its set, or
-    why it was skipped. Everything is in its mesh's unit cube.
+    whole mesh (``NAME_gt.ply``); ``real_val_inputs`` writes the same of the validation meshes, in
+    ``real_val_inputs_STYLE/`` and ``real_val_inputs_open_STYLE/``, to compare models per style. Each
+    part writes a CSV of every mesh file read and its set, or why it was skipped. Everything is in its
+    mesh's unit cube.
 
     Parameters
     ----------
@@ -360,11 +370,12 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
 
     Raises
     ------
-    nmr_lite.arguments.ArgumentError, ValueError
-        For a bad argument; for a bad split table or an earlier dataset without ``overwrite``.
-        Both before any work.
-    FileNotFoundError
-        For a source that is neither a folder nor a tar archive.
+    nmr_lite.arguments.ArgumentError
+        For a bad argument or a bad split table, before any work.
+    nmr_lite.mesh.files.WriteError
+        For an earlier dataset in ``out_dir`` without ``overwrite``, before any work.
+    MeshError
+        For a source that is neither a folder nor a tar archive, or holds no mesh file.
 
     Examples
     --------
@@ -388,35 +399,39 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
     claim_output_folder(out, [pattern for name in sets for pattern in REAL_SETS[name]], overwrite)
     needs = {"train": 2 * n_faces, "val": 2 * n_faces, "test": 2 * test_faces}
     meshes, skipped = read_corpus(sources, needs, table)
-    jobs, folders = [], set()
+    jobs, parts, folders = [], [], set()  # parts[k]: the part job k makes
     for mesh in meshes:
-        kind = "" if mesh.closed else "open_"
-        if mesh.entry.split == "test" and "real_test" in sets:
-            made = {style: out / f"real_test_{kind}{style}" for style in styles}
-            jobs.append((_real_test_job, (mesh.V, mesh.F, mesh.name, made, test_faces, seed + 1000)))
-        elif mesh.entry.split in ("train", "val") and "real_pairs" in sets:
-            made = {"pairs": out / f"real_{kind}{mesh.entry.split}"}
-            first = seed + 100 if mesh.entry.split == "val" else seed
+        kind, split = "" if mesh.closed else "open_", mesh.entry.split
+        for part, first in (("real_test", 1000), ("real_val_inputs", 2000)):  # first: the decimations' seed
+            if split in REAL_SPLITS[part] and part in sets:
+                made = {style: out / f"{part}_{kind}{style}" for style in styles}
+                jobs.append((_real_test_job, (mesh.V, mesh.F, mesh.name, made, test_faces, seed + first)))
+                parts.append(part)
+                folders.update(made.values())
+        if split in REAL_SPLITS["real_pairs"] and "real_pairs" in sets:
+            folder = out / f"real_{kind}{split}"
+            first = seed + 100 if split == "val" else seed
             sizes = face_counts(n_faces, 0.2, pairs, np.random.default_rng([seed, zlib.crc32(mesh.name.encode())]))
-            jobs += [(_placed_pairs_job, (mesh.V, mesh.F, made["pairs"], mesh.name, int(sizes[k]), levels, first + k,
+            jobs += [(_placed_pairs_job, (mesh.V, mesh.F, folder, mesh.name, int(sizes[k]), levels, first + k,
                                           tuple(placements))) for k in range(pairs)]
-        else:
-            continue
-        folders.update(made.values())
+            parts += ["real_pairs"] * pairs
+            folders.add(folder)
     for folder in folders:
         folder.mkdir(parents=True, exist_ok=True)
-    failed = [why for found in _run_jobs(jobs, workers, "make-data real") for why in found]
-    for part, splits in (("real_pairs", ("train", "val")), ("real_test", ("test",))):
+    results = _run_jobs(jobs, workers, "make-data real")
+    failed = [(part, why) for part, found in zip(parts, results) for why in found]
+    for part, splits in REAL_SPLITS.items():
         if part in sets:
             text = io.StringIO()
             writer = csv.writer(text, lineterminator="\n")
             writer.writerow(["where", "set", "skipped because"])
             writer.writerows([(m.source, m.entry.split, "") for m in meshes if m.entry.split in splits]
-                             + [(where, "", why) for where, why in skipped + failed * (part == "real_test")])
+                             + [(where, "", why) for where, why in skipped]
+                             + [(where, "", why) for made_by, (where, why) in failed if made_by == part])
             atomic_write(out / f"{part}.csv", text.getvalue().encode(), overwrite=False)
     counts = {f.name: len(list(f.glob("*.npz" if f.name.endswith(("train", "val")) else "*_coarse.ply")))
               for f in sorted(folders)}
-    return counts, skipped + failed
+    return counts, skipped + [why for _, why in failed]
 
 
 def _run_jobs(jobs, workers, desc):

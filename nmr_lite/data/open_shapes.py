@@ -9,6 +9,7 @@ import functools
 
 import numpy as np
 
+from nmr_lite.arguments import ArgumentError
 from nmr_lite.data.open_surfaces import _ellipse, _polygon, _sphere, _tube, _waves, open_patch
 
 
@@ -83,7 +84,7 @@ def open_test_shape(name, n_faces=20000):
             z += 0.04 * np.exp(-0.5 * ((y - 0.36 - 0.1 * x**2) / 0.05) ** 2 - (x / 0.45) ** 2)  # brows
             return np.c_[x, y, z - 0.03 * np.exp(-0.5 * ((y + 0.5) / 0.04) ** 2 - 0.5 * (x / 0.18) ** 2)]  # mouth
     else:
-        raise ValueError(f"unknown open test shape {name!r}; choose from {', '.join(OPEN_TEST_SHAPES)}")
+        raise ArgumentError(f"unknown open test shape {name!r}; choose from {', '.join(OPEN_TEST_SHAPES)}")
     return open_patch(surface, disc, n_faces, name, loops)
 
 

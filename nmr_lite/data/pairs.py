@@ -17,7 +17,14 @@ import igl
 import numpy as np
 
 from nmr_lite.arguments import ArgumentError, check_bool, check_int, check_path, check_real, check_str
-from nmr_lite.mesh.checks import MeshError, check_arrays, edge_face_incidence, normalize_unit_cube, validate_mesh
+from nmr_lite.mesh.checks import (
+    MeshError,
+    check_arrays,
+    check_refinement_size,
+    edge_face_incidence,
+    normalize_unit_cube,
+    validate_mesh,
+)
 from nmr_lite.mesh.files import atomic_write, claim_output_folder
 from nmr_lite.mesh.io import load_mesh
 from nmr_lite.data.ssp import decimate, map_to_fine
@@ -26,8 +33,9 @@ from nmr_lite.nmr.topology import subdivision_barycentric
 PLACEMENTS = ("surface", "quadric")
 """Where a pair's coarse vertices sit: on the fine surface (``V == gt[:nV0]``), or where SSP's quadrics put them."""
 
-COARSE_STYLES = (*PLACEMENTS, "qslim", "meshlab")
-"""Decimation styles of a coarse test input: the SSP :data:`PLACEMENTS`, ``igl.qslim``, PyMeshLab's quadric collapse."""
+COARSE_STYLES = (*PLACEMENTS, "qslim", "meshlab", "subset")
+"""Decimation styles of a coarse test input: the SSP :data:`PLACEMENTS`, ``igl.qslim``, PyMeshLab's quadric collapse
+(optimal placement, or keeping a subset of the fine vertices)."""
 
 
 class TrainingPair(NamedTuple):
@@ -281,6 +289,8 @@ def make_placed_pairs(V_fine, F_fine, n_faces, levels=3, seed=0, method="ssp", *
     method, progress = check_str("method", method, ("ssp", "project")), check_bool("progress", progress)
     placements = _check_placements(placements)
     max_miss = None if max_miss is None else check_real("max_miss", max_miss, minimum=0)
+    if levels:
+        check_refinement_size(n_faces, levels, kind="scheme", name=name)  # the ground truth of every level, before SSP
     Vn = normalize_unit_cube(V_fine, authors=True)[0].astype(np.float64)  # as data_small was made
     dec = decimate(Vn, F_fine, n_faces, seed=seed, progress=progress)
     if max_miss is not None and abs(len(dec.F) - n_faces) > max(max_miss * n_faces, 1):  # one below: an open mesh
@@ -357,7 +367,11 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     Raises
     ------
     MeshError, nmr_lite.arguments.ArgumentError
-        For an invalid fine mesh or ``n_faces`` not below its face count; for another bad argument.
+        For an invalid fine mesh, ``n_faces`` not below its face count, or a decimation that stops
+        short of its face count (no collapse left that SSP's checks pass); for another bad argument
+        (``levels`` is at least 1).
+    nmr_lite.mesh.checks.RefinementError
+        For ground truth of more levels than memory holds (before any decimation).
     nmr_lite.mesh.files.WriteError
         If a pair cannot be written, or another run wrote one of its names.
 
@@ -371,7 +385,7 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     ['ico_000.npz', 'ico_001.npz']
     """
     n_pairs, n_faces = check_int("n_pairs", n_pairs, minimum=1), check_int("n_faces", n_faces, minimum=1)
-    levels, seed = check_int("levels", levels, minimum=0), check_int("seed", seed, minimum=0)
+    levels, seed = check_int("levels", levels, minimum=1), check_int("seed", seed, minimum=0)  # 0: no ground truth
     face_spread = check_real("face_spread", face_spread, minimum=0, maximum=0.99)
     prefix = None if prefix is None else check_str("prefix", prefix)
     progress, overwrite = check_bool("progress", progress), check_bool("overwrite", overwrite)
@@ -393,8 +407,10 @@ def make_training_set(fine_mesh, out_dir, n_pairs=10, n_faces=500, levels=3, see
     paths = []
     for k in range(n_pairs):
         name = f"{prefix}_{k:03d}"
-        pair = make_pair(V, F, int(counts[k]), levels, seed=seed + k, method=method, name=name, progress=progress,
-                         placement=placements[k % len(placements)])
+        chosen = placements[k % len(placements)]
+        pair = make_placed_pairs(V, F, int(counts[k]), levels, seed=seed + k, method=method, name=name,
+                                 progress=progress, placements=(chosen,),
+                                 max_miss=0)[chosen]  # a decimation that stops short is refused, not written
         path = out_dir / f"{name}.npz"
         save_pair(path, pair, overwrite=False)  # the folder was claimed: a pair another run writes is an error
         paths.append(path)
@@ -406,7 +422,9 @@ def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False, style="surface"
 
     ``"surface"``, ``"quadric"``: :func:`make_pair`'s decimation (``seed`` orders it) and placement;
     ``"qslim"``: ``igl.qslim``; ``"meshlab"``: PyMeshLab's quadric edge collapse (topology and
-    orientations kept, optimal placement; the ``data`` extra, else ``ImportError``).
+    orientations kept, optimal placement; the ``data`` extra, else ``ImportError``); ``"subset"``: the
+    same collapse keeping every vertex where it was (``optimalplacement=False``), so the coarse
+    vertices are a subset of the fine ones, on the surface.
 
     Returns
     -------
@@ -444,7 +462,7 @@ def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False, style="surface"
         meshes = pymeshlab.MeshSet()
         meshes.add_mesh(pymeshlab.Mesh(Vn, F_fine))
         meshes.meshing_decimation_quadric_edge_collapse(targetfacenum=n_faces, preservetopology=True,
-                                                        preservenormal=True, optimalplacement=True)
+                                                        preservenormal=True, optimalplacement=style == "meshlab")
         V, F = meshes.current_mesh().vertex_matrix(), meshes.current_mesh().face_matrix()
     V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
     validate_mesh(V, F, f"{style} decimation to {n_faces} faces", allow_boundary=True)

@@ -34,6 +34,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.csgraph
 
+from nmr_lite.arguments import ArgumentError
 from nmr_lite.mesh.checks import MeshError, Note, edge_face_incidence
 from nmr_lite.mesh.io import SUPPORTED_SUFFIXES, load_mesh
 
@@ -125,8 +126,8 @@ def read_split(path=None):
 
     Raises
     ------
-    ValueError
-        For an unknown set, a file named twice, a shape in two of train / val /
+    nmr_lite.arguments.ArgumentError
+        For a table that is not a split table, an unknown set, a file named twice, a shape in two of train / val /
         test, or a held-out shape (:func:`is_held_out`) in train or val.
 
     Examples
@@ -141,23 +142,24 @@ def read_split(path=None):
     where = path or "nmr_lite/data/real_split.csv"
     rows = csv.DictReader(text.splitlines())
     if rows.fieldnames != list(SPLIT_COLUMNS):
-        raise ValueError(f"{where}: not a split table: its columns are {rows.fieldnames}, expected {list(SPLIT_COLUMNS)}")
+        raise ArgumentError(f"{where}: not a split table: its columns are {rows.fieldnames}, "
+                            f"expected {list(SPLIT_COLUMNS)}")
     table, sets = {}, {}
     for number, row in enumerate(rows, 2):
         try:
             entry = SplitEntry(row["file"], row["shape"], row["set"], int(row["faces"]), int(row["boundary_edges"]),
                                row["note"] or "")
         except (TypeError, ValueError):
-            raise ValueError(f"{where}:{number}: face and boundary-edge counts must be integers: {row}") from None
+            raise ArgumentError(f"{where}:{number}: face and boundary-edge counts must be integers: {row}") from None
         if entry.split not in SPLITS:
-            raise ValueError(f"{where}: {entry.file}: unknown set {entry.split!r}; choose from {', '.join(SPLITS)}")
+            raise ArgumentError(f"{where}: {entry.file}: unknown set {entry.split!r}; choose from {', '.join(SPLITS)}")
         if entry.file in table:
-            raise ValueError(f"{where}: {entry.file} is named twice")
+            raise ArgumentError(f"{where}: {entry.file} is named twice")
         if entry.split in ("train", "val") and is_held_out(entry.file + " " + entry.shape):
-            raise ValueError(f"{where}: {entry.file} ({entry.shape}) is a held-out shape of a published test set; "
+            raise ArgumentError(f"{where}: {entry.file} ({entry.shape}) is a held-out shape of a published test set; "
                              f"it may be in the test set only")
         if entry.split != "unused" and sets.setdefault(entry.shape, entry.split) != entry.split:
-            raise ValueError(f"{where}: shape {entry.shape} is in both {sets[entry.shape]} and {entry.split}")
+            raise ArgumentError(f"{where}: shape {entry.shape} is in both {sets[entry.shape]} and {entry.split}")
         table[entry.file] = entry
     return table
 
@@ -186,7 +188,7 @@ def default_sources():
 def _members(source):
     """``(label, file name, read)`` for every mesh file of a folder or a ``.tar.gz``; ``read()`` gives ``(V, F)``.
 
-    Raises FileNotFoundError for a source that is neither, or that holds no mesh file.
+    Raises ``MeshError`` for a source that is neither, or that holds no mesh file.
     """
     source, found = Path(source), 0
     if source.is_dir():
@@ -205,9 +207,9 @@ def _members(source):
                 found += 1
                 yield label, name, lambda copy=copy, label=label: _read_copy(copy, label)
     else:
-        raise FileNotFoundError(f"{source}: not a folder or a tar archive of meshes")
+        raise MeshError(f"{source}: not a folder or a tar archive of meshes")
     if not found:
-        raise FileNotFoundError(f"{source}: holds no mesh file ({', '.join(SUPPORTED_SUFFIXES)}) at any depth")
+        raise MeshError(f"{source}: holds no mesh file ({', '.join(SUPPORTED_SUFFIXES)}) at any depth")
 
 
 def _positions_and_triangles(path):
@@ -269,8 +271,8 @@ def read_corpus(sources, min_faces=None, split=None):
 
     Raises
     ------
-    FileNotFoundError
-        For a source that is neither a folder nor a tar archive.
+    MeshError
+        For a source that is neither a folder nor a tar archive, or holds no mesh file.
 
     Examples
     --------

@@ -41,6 +41,7 @@ import igl
 import numpy as np
 from tqdm.auto import tqdm
 
+from nmr_lite.arguments import ArgumentError
 from nmr_lite.nmr.connectivity import edge_topology, half_edge_twins, half_edges
 from nmr_lite.mesh.checks import boundary_loops, triangle_quality, validate_mesh
 from nmr_lite.nmr.topology import subdivision_barycentric
@@ -464,7 +465,7 @@ def decimate(V, F, n_faces, seed=None, pool=8, min_quality=0.2, *, min_normal_do
     F = np.asarray(F, dtype=np.int64)
     validate_mesh(V, F, "decimate input", allow_boundary=True)
     if n_faces >= len(F):
-        raise ValueError(f"target of {n_faces} faces is not below the mesh's {len(F)} faces")
+        raise ArgumentError(f"target of {n_faces} faces is not below the mesh's {len(F)} faces")
     rng = np.random.default_rng(seed) if seed is not None else None
     mesh = _Mesh(V, F)
     Q = vertex_quadrics(V, F, boundary_weight)

@@ -23,10 +23,10 @@ from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_in
 from nmr_lite.checkpoints.format import load_checkpoint
 from nmr_lite.checkpoints.shipped import MADE_FOR, PRETRAINED
 from nmr_lite.rules.layer import with_rules
-from nmr_lite.mesh.checks import validate_mesh
+from nmr_lite.mesh.checks import MeshError, validate_mesh
 from nmr_lite.mesh.files import atomic_write, claim_output_folder
 from nmr_lite.mesh.io import SUPPORTED_SUFFIXES, load_mesh
-from nmr_lite.evaluation.metrics import METRICS, RIM, SHARPNESS, evaluate
+from nmr_lite.evaluation.metrics import METRICS, RIM, SHARPNESS, check_n_samples, evaluate
 from nmr_lite.baselines.subdivision import SCHEMES, iter_subdivide
 
 COLUMNS = (  # (metric key, table header, scale, higher is better)
@@ -118,7 +118,7 @@ def find_pairs(data_dir):
 
     Raises
     ------
-    FileNotFoundError
+    MeshError
         If the folder is missing or holds no pair, a coarse mesh has no ground truth, or a name has two.
 
     Examples
@@ -132,7 +132,7 @@ def find_pairs(data_dir):
     """
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
-        raise FileNotFoundError(f"{data_dir}: no such folder")
+        raise MeshError(f"{data_dir}: no such folder")
     meshes = [p for p in sorted(data_dir.iterdir()) if p.suffix.lower() in SUPPORTED_SUFFIXES]
     coarse = {p.stem[: -len("_coarse")]: p for p in meshes if p.stem.endswith("_coarse")}
     gt = {}
@@ -140,13 +140,13 @@ def find_pairs(data_dir):
         if p.stem.endswith("_gt"):
             name = p.stem[: -len("_gt")]
             if name in gt:
-                raise FileNotFoundError(f"{data_dir}: two ground truths for {name!r}: {gt[name].name} and {p.name}")
+                raise MeshError(f"{data_dir}: two ground truths for {name!r}: {gt[name].name} and {p.name}")
             gt[name] = p
     if not coarse:
-        raise FileNotFoundError(f"{data_dir}: no NAME_coarse.* / NAME_gt.* mesh pairs ({', '.join(SUPPORTED_SUFFIXES)})")
+        raise MeshError(f"{data_dir}: no NAME_coarse.* / NAME_gt.* mesh pairs ({', '.join(SUPPORTED_SUFFIXES)})")
     missing = sorted(set(coarse) - set(gt))
     if missing:
-        raise FileNotFoundError(f"{coarse[missing[0]]}: no ground truth {missing[0]}_gt.* beside it")
+        raise MeshError(f"{coarse[missing[0]]}: no ground truth {missing[0]}_gt.* beside it")
     return [(name, coarse[name], gt[name]) for name in sorted(coarse)]
 
 
@@ -165,7 +165,7 @@ def resolve_methods(methods, device="cpu", rules="all"):
 
     Raises
     ------
-    ValueError
+    nmr_lite.arguments.ArgumentError
         If no method is given or two share a label.
     nmr_lite.checkpoints.files.CheckpointError
         For a name that is neither a scheme nor a loadable checkpoint.
@@ -192,9 +192,9 @@ def resolve_methods(methods, device="cpu", rules="all"):
             out.append(Method(label, model=model))
     labels = [m.label for m in out]
     if len(set(labels)) < len(labels):
-        raise ValueError(f"two methods share a label: {labels}; rename a checkpoint file")
+        raise ArgumentError(f"two methods share a label: {labels}; rename a checkpoint file")
     if not out:
-        raise ValueError("no methods given")
+        raise ArgumentError("methods: none given")
     return out
 
 
@@ -450,9 +450,9 @@ def run_benchmark(data_dir, methods, levels, out_dir, *, n_samples=100_000, devi
     ------
     nmr_lite.arguments.ArgumentError
         For an argument of the wrong type or out of range (a level of 2.5, ``device="cuda"`` without a GPU).
-    ValueError
-        If ``out_dir`` holds an earlier report and ``overwrite`` is False.
-    FileNotFoundError, MeshError, CheckpointError
+    nmr_lite.mesh.files.WriteError
+        If ``out_dir`` holds an earlier report and ``overwrite`` is False, or cannot be written.
+    MeshError, CheckpointError
         For a folder without pairs, or a mesh or checkpoint that cannot be used. All are raised before any mesh
         is refined: every file is read and every argument checked first.
 
@@ -476,7 +476,7 @@ def run_benchmark(data_dir, methods, levels, out_dir, *, n_samples=100_000, devi
     if not isinstance(methods, (list, tuple)) or not all(isinstance(m, (str, Path)) for m in methods):
         raise ArgumentError(f"methods must be a list of scheme names and checkpoints (str or Path), got {methods!r}")
     out_dir = check_path("out_dir", out_dir)
-    n_samples, seed = check_int("n_samples", n_samples, minimum=1), check_int("seed", seed, minimum=0)
+    n_samples, seed = check_n_samples(n_samples), check_int("seed", seed, minimum=0)
     check_device("device", device, used=any(str(m) not in SCHEMES for m in methods))
     progress, overwrite = check_bool("progress", progress), check_bool("overwrite", overwrite)
     pairs = find_pairs(check_path("data_dir", data_dir))
@@ -496,8 +496,8 @@ def run_benchmark(data_dir, methods, levels, out_dir, *, n_samples=100_000, devi
                 Vl, Fl, seconds = refined[level - 1]
                 try:
                     metrics = evaluate(Vl, Fl, V_gt, F_gt, n_samples, seed)
-                except ValueError as exc:
-                    raise ValueError(f"{name} ({method.label}, level {level}; ground truth {gt_path}): {exc}") from exc
+                except MeshError as exc:
+                    raise MeshError(f"{name} ({method.label}, level {level}; ground truth {gt_path}): {exc}") from exc
                 rows.append({"mesh": name, "method": method.label, "level": level, **metrics, "seconds": seconds})
     summary, tables, files = write_report(rows, out_dir, overwrite=False)  # the folder was claimed above
     return Benchmark(rows, summary, tables, files)

@@ -10,9 +10,9 @@ import igl
 import numpy as np
 from scipy.spatial import cKDTree
 
-from nmr_lite.arguments import check_int, check_real
+from nmr_lite.arguments import ArgumentError, check_int, check_real
 from nmr_lite.nmr.connectivity import edge_topology
-from nmr_lite.mesh.checks import check_arrays, edge_face_incidence
+from nmr_lite.mesh.checks import MeshError, available_memory, check_arrays, edge_face_incidence
 
 METRICS = ("HD", "CD", "P2P", "P2F", "P2P_PSNR", "P2F_PSNR")
 """Keys of :func:`evaluate`, in the column order of Table 2."""
@@ -63,7 +63,7 @@ def unit_cube(V_gt):
     offset = V_gt.min(axis=0)
     scale = float((V_gt.max(axis=0) - offset).max())
     if not scale > 0:
-        raise ValueError("the ground-truth mesh has zero extent: all its vertices coincide")
+        raise MeshError("the ground-truth mesh has zero extent: all its vertices coincide")
     return offset, scale
 
 
@@ -82,7 +82,7 @@ def psnr(mse):
 def vertex_distances(V, V_gt, F_gt):
     """Unsquared distance of every vertex of ``V`` (nV, 3) to the surface ``(V_gt, F_gt)``, in its unit cube.
 
-    Returns an (nV,) float64 array; refuses (``ValueError``) non-finite or misshapen ``V``.
+    Returns an (nV,) float64 array; refuses (``MeshError``) non-finite or misshapen ``V``.
 
     Examples
     --------
@@ -93,7 +93,7 @@ def vertex_distances(V, V_gt, F_gt):
     """
     V = np.asarray(V, dtype=np.float64)
     if V.ndim != 2 or V.shape[1] != 3 or not np.all(np.isfinite(V)):
-        raise ValueError(f"vertices to score: need finite (nV, 3) coordinates, got shape {V.shape}")
+        raise MeshError(f"vertices to score: need finite (nV, 3) coordinates, got shape {V.shape}")
     V_gt, F_gt = check_arrays(V_gt, F_gt, "ground-truth mesh")
     offset, scale = unit_cube(V_gt)
     return np.sqrt(igl.point_mesh_squared_distance((V - offset) / scale, (V_gt - offset) / scale, F_gt)[0])
@@ -291,6 +291,33 @@ def _mean_or_none(x):
     return float(x.mean()) if len(x) else None
 
 
+BYTES_PER_SAMPLE = 400
+"""Peak memory per surface sample of :func:`evaluate`, rounded up from a measurement (200 bytes traced by
+``tracemalloc`` at 100,000 and 400,000 samples; the KD-trees' and libigl's arrays are not traced)."""
+
+
+def check_n_samples(n_samples):
+    """``n_samples`` as ``int``: at least 1, and no more than this machine's memory holds (:data:`BYTES_PER_SAMPLE`).
+
+    Raises ``nmr_lite.arguments.ArgumentError`` naming it, the memory it needs and the memory available.
+
+    Examples
+    --------
+    >>> check_n_samples(np.int64(1000))
+    1000
+    >>> check_n_samples(10**15)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    nmr_lite.arguments.ArgumentError: n_samples=1,000,000,000,000,000 needs about 372,529,029.8 GiB, but ... is available
+    """
+    n_samples = check_int("n_samples", n_samples, minimum=1)
+    need, free = n_samples * BYTES_PER_SAMPLE, available_memory()
+    if need > free:
+        raise ArgumentError(f"n_samples={n_samples:,} needs about {need / 2**30:,.1f} GiB, but "
+                            f"{free / 2**30:,.1f} GiB is available")
+    return n_samples
+
+
 def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, *, feature_angle=30.0, feature_radius=0.01):
     """Score a mesh against its ground truth: :data:`METRICS`, then :data:`SHARPNESS` and :data:`RIM`.
 
@@ -300,8 +327,9 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, *, feature_angle=30.0,
         The mesh to score; neither mesh needs to be closed.
     V_gt, F_gt : (mV, 3) float array, (mF, 3) int array
     n_samples, seed : int
-        Points per surface (at least 1); the mesh's samples use ``seed``, the ground truth's
-        ``seed + 1``, the rims ``seed + 2`` (:func:`boundary_errors`).
+        Points per surface (at least 1, and at most what memory holds: :data:`BYTES_PER_SAMPLE`); the
+        mesh's samples use ``seed``, the ground truth's ``seed + 1``, the rims ``seed + 2``
+        (:func:`boundary_errors`).
     feature_angle : float
         :func:`feature_edges` threshold on the ground truth, in degrees (0 to 180).
     feature_radius : float
@@ -329,7 +357,7 @@ def evaluate(V, F, V_gt, F_gt, n_samples=100_000, seed=0, *, feature_angle=30.0,
     """
     V, F = check_arrays(V, F, "mesh to evaluate")
     V_gt, F_gt = check_arrays(V_gt, F_gt, "ground-truth mesh")
-    n_samples, seed = check_int("n_samples", n_samples, minimum=1), check_int("seed", seed, minimum=0)
+    n_samples, seed = check_n_samples(n_samples), check_int("seed", seed, minimum=0)
     feature_angle = check_real("feature_angle", feature_angle, minimum=0, maximum=180)
     feature_radius = check_real("feature_radius", feature_radius, minimum=0)
     offset, scale = unit_cube(V_gt)

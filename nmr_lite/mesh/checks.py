@@ -327,10 +327,10 @@ def available_memory():
     return psutil.virtual_memory().available
 
 
-def refinement_size(n_faces, levels, kind="network"):
-    """Faces and estimated peak memory of every level of a refinement, before doing it.
+def check_refinement_size(n_faces, levels, kind="network", force=False, name="<array>"):
+    """Refuse, before any work, a refinement whose finest level needs more memory than the machine has.
 
-    :func:`check_refinement_size` calls it.
+    :func:`nmr_lite.api.iter_refine`, ``nmr-lite refine`` and :func:`nmr_lite.data.pairs.make_placed_pairs` call it.
 
     Parameters
     ----------
@@ -340,34 +340,6 @@ def refinement_size(n_faces, levels, kind="network"):
     kind : {"network", "scheme"}
         A network (:func:`nmr_lite.api.iter_refine`) or a classic scheme
         (:func:`nmr_lite.baselines.subdivision.iter_subdivide`); see :data:`BYTES_PER_FACE`.
-
-    Returns
-    -------
-    list of (int, int)
-        ``(faces, bytes)`` for levels 1..levels, in order.
-
-    Examples
-    --------
-    >>> refinement_size(20, 3)
-    [(80, 320000), (320, 1280000), (1280, 5120000)]
-    >>> refinement_size(20, 1, kind="scheme")
-    [(80, 32000)]
-    """
-    return [(n_faces * 4**l, BYTES_PER_FACE[kind] * n_faces * 4**l) for l in range(1, levels + 1)]
-
-
-def check_refinement_size(n_faces, levels, kind="network", force=False, name="<array>"):
-    """Refuse, before any work, a refinement whose finest level needs more memory than the machine has.
-
-    :func:`nmr_lite.api.iter_refine` and ``nmr-lite refine`` call it.
-
-    Parameters
-    ----------
-    n_faces : int
-        Faces of the coarse mesh.
-    levels : int
-    kind : {"network", "scheme"}
-        As :func:`refinement_size`.
     force : bool
         Skip the memory check (``levels`` is still checked).
     name : str

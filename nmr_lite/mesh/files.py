@@ -214,9 +214,10 @@ def claim_output_folder(folder, patterns, overwrite):
 
     Raises
     ------
-    ValueError
-        Naming what would be replaced, when something matches and ``overwrite``
-        is False; for a ``folder`` that is a file, or one that cannot be written.
+    WriteError
+        Naming what would be replaced (``errno.EEXIST``), when something matches and
+        ``overwrite`` is False; for a ``folder`` that is a file (``ENOTDIR``), or one
+        that cannot be written (``EACCES``).
 
     Examples
     --------
@@ -226,22 +227,22 @@ def claim_output_folder(folder, patterns, overwrite):
     >>> claim_output_folder(folder, ["*.npz"], overwrite=False)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: ...: already holds 1 file(s) this would replace (old.npz); pass --overwrite ...
+    nmr_lite.mesh.files.WriteError: ...: already holds 1 file(s) this would replace (old.npz); pass --overwrite ...
     """
     folder = check_path("folder", folder)
     if folder.exists() and not folder.is_dir():
-        raise ValueError(f"{folder}: is a file, not a folder; give a folder for the results")
+        raise WriteError(errno.ENOTDIR, f"{folder}: is a file, not a folder; give a folder for the results")
     parent = folder.resolve()
     while not parent.exists():
         parent = parent.parent
     if not parent.is_dir() or not os.access(parent, os.W_OK):
-        raise ValueError(f"{folder}: cannot write in {parent}")
+        raise WriteError(errno.EACCES, f"{folder}: cannot write in {parent}")
     found = sorted(p for pattern in patterns for p in folder.glob(pattern) if p.is_file())
     if not found:
         return
     if not overwrite:
         names = ", ".join(str(p.relative_to(folder)) for p in found[:5]) + (", ..." if len(found) > 5 else "")
-        raise ValueError(f"{folder}: already holds {len(found)} file(s) this would replace ({names}); "
+        raise WriteError(errno.EEXIST, f"{folder}: already holds {len(found)} file(s) this would replace ({names}); "
                          "pass --overwrite (overwrite=True) to replace them")
     for p in found:
         p.unlink()

@@ -133,8 +133,9 @@ def _read_off(path, triangulate):
         raise MeshError(f"{path}: not an OFF file (the first word is {keyword[:20]!r}, not OFF)")
     counts = rows[0][1:] or (rows[1] if len(rows) > 1 else [])
     body = rows[1:] if len(rows[0]) > 1 else rows[2:]
-    if len(counts) < 2 or not all(c.isdigit() for c in counts[:2]):
-        raise MeshError(f"{path}: the OFF header needs the vertex and face counts, got {' '.join(counts)[:40]!r}")
+    if len(counts) not in (2, 3) or not all(c.isdigit() for c in counts):  # the edge count, if given, is read too
+        raise MeshError(f"{path}: the OFF header needs the vertex and face counts (and at most the edge count), "
+                        f"got {' '.join(counts)[:40]!r}")
     n_vertices, n_faces = int(counts[0]), int(counts[1])
     if len(body) < n_vertices + n_faces:
         raise MeshError(f"{path}: truncated: the header declares {n_vertices} vertices and {n_faces} faces, the file "
@@ -142,6 +143,12 @@ def _read_off(path, triangulate):
     if len(body) > n_vertices + n_faces:
         raise MeshError(f"{path}: holds more than its header declares ({n_vertices} vertices and {n_faces} faces): "
                         f"{len(body)} records")
+    numbers = 3 + 2 * ("ST" in prefix) + 3 * ("N" in prefix) + 3 * ("C" in prefix)  # RGB; RGBA has one more
+    wrong = next((i for i, r in enumerate(body[:n_vertices]) if len(r) - numbers not in ((0, 1) if "C" in prefix
+                                                                                         else (0,))), None)
+    if wrong is not None:
+        raise MeshError(f"{path}: vertex {wrong} (0-based) has {len(body[wrong])} numbers; {keyword} vertices have "
+                        f"{numbers}{' or ' + str(numbers + 1) if 'C' in prefix else ''}")
     try:
         V = np.array([r[:3] for r in body[:n_vertices]], dtype=np.float64).reshape(-1, 3)
         try:  # every face a triangle without colour, as most files: one array, no loop
@@ -183,25 +190,51 @@ PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": 
              "float32": "f4", "double": "f8", "float64": "f8"}
 """PLY's scalar types as numpy type codes (without the byte order)."""
 
+PLY_FORMATS = ("ascii", "binary_little_endian", "binary_big_endian")
+
 
 def _ply_header(path, header):
     """The elements of a PLY header: ``[(name, count, [(property, type code or (count code, index code))])]``.
 
-    Type codes carry the byte order of a binary file. Raises :class:`MeshError` for a line it cannot read.
+    Type codes carry the byte order of a binary file. The header is read as the PLY format defines it: one
+    ``format`` line of a known encoding and version 1.0, elements of distinct names and counts of 0 or more,
+    properties of known types and distinct names, list counts and face indices of integer types, and a
+    vertex element with x, y and z. Raises :class:`MeshError` for anything else, naming the line.
     """
-    order = "<" if "binary_little_endian" in header else ">"
+    lines = [line.strip() for line in header.splitlines()[1:] if line.strip()]
+    formats = [line.split() for line in lines if line.startswith("format")]
+    if len(formats) != 1 or len(formats[0]) != 3 or formats[0][1] not in PLY_FORMATS or formats[0][2] != "1.0":
+        raise MeshError(f"{path}: a PLY header needs one 'format ascii|binary_little_endian|binary_big_endian 1.0' "
+                        f"line, got {[' '.join(f) for f in formats]}"[:200])
+    order = "<" if formats[0][1] == "binary_little_endian" else ">"
     elements = []
-    for line in header.splitlines()[1:]:
+    for line in lines:
         words = line.split()
-        try:
-            if words[:1] == ["element"]:
-                elements.append((words[1], int(words[2]), []))
-            elif words[:2] == ["property", "list"]:
-                elements[-1][2].append((words[4], (order + PLY_TYPES[words[2]], order + PLY_TYPES[words[3]])))
-            elif words[:1] == ["property"]:
-                elements[-1][2].append((words[2], order + PLY_TYPES[words[1]]))
-        except (IndexError, KeyError, ValueError):
-            raise MeshError(f"{path}: PLY header line {line.strip()[:60]!r} cannot be read") from None
+        problem = None
+        if words[0] in ("comment", "obj_info", "format"):
+            continue
+        if words[0] == "element" and len(words) == 3 and words[2].isdigit():
+            problem = "repeats an element name" if words[1] in [e[0] for e in elements] else None
+            elements.append((words[1], int(words[2]), []))
+        elif words[0] == "property" and elements and len(words) == 5 and words[1] == "list" \
+                and PLY_TYPES.get(words[2], "f")[0] in "iu" and words[3] in PLY_TYPES \
+                and (words[4] not in PLY_FACE_LISTS or PLY_TYPES[words[3]][0] in "iu"):
+            elements[-1][2].append((words[4], (order + PLY_TYPES[words[2]], order + PLY_TYPES[words[3]])))
+        elif words[0] == "property" and elements and len(words) == 3 and words[1] in PLY_TYPES:
+            elements[-1][2].append((words[2], order + PLY_TYPES[words[1]]))
+        else:
+            problem = "cannot be read"
+        names = [p for p, _ in elements[-1][2]] if elements else []
+        if problem is None and len(set(names)) < len(names):
+            problem = "repeats a property name"
+        if problem:
+            raise MeshError(f"{path}: PLY header line {line[:60]!r} {problem}")
+    vertex = next((properties for name, _, properties in elements if name == "vertex"), None)
+    if vertex is None or not set(PLY_POSITIONS) <= {p for p, _ in vertex}:
+        raise MeshError(f"{path}: the PLY header declares no vertex element with x, y and z")
+    face = next((properties for name, _, properties in elements if name == "face"), [])
+    if face and not any(p in PLY_FACE_LISTS for p, _ in face):
+        raise MeshError(f"{path}: the PLY header's face element has no {' or '.join(PLY_FACE_LISTS)} list")
     return elements
 
 

@@ -17,6 +17,7 @@ folder, and per variant its run folder under ``runs/``.
 from dataclasses import replace
 from pathlib import Path
 
+from nmr_lite.arguments import ArgumentError
 from nmr_lite.evaluation.benchmark import markdown_table, run_benchmark
 from nmr_lite.mesh.files import atomic_write
 from nmr_lite.training.train import train
@@ -114,7 +115,7 @@ def run_ablations(train_dir, val_dir, test_dir, out_dir, base=None, *, tables=tu
 
     Raises
     ------
-    ValueError
+    nmr_lite.arguments.ArgumentError
         For an unknown table name (before anything is trained).
 
     ``nmr-lite ablations`` runs it.
@@ -129,13 +130,13 @@ def run_ablations(train_dir, val_dir, test_dir, out_dir, base=None, *, tables=tu
     >>> run_ablations("train", None, "test", "out", tables=["losses"])
     Traceback (most recent call last):
         ...
-    ValueError: unknown ablation tables ['losses']; choose from ['features', 'aggregation', 'loss']
+    nmr_lite.arguments.ArgumentError: unknown ablation tables ['losses']; choose from ['features', 'aggregation', 'loss']
     """
     base = base or TrainConfig(**SHORT_SCHEDULE)
     epochs, step, device = base.epochs, base.step, base.device
     unknown = set(tables) - set(TABLES)
     if unknown:
-        raise ValueError(f"unknown ablation tables {sorted(unknown)}; choose from {list(TABLES)}")
+        raise ArgumentError(f"unknown ablation tables {sorted(unknown)}; choose from {list(TABLES)}")
     out_dir = Path(out_dir)
     checkpoints = {}  # slug -> best.pt, each variant trained once even if several tables show it
     markdown = {}

@@ -14,6 +14,8 @@ For short runs (notebooks, CI with ``NMR_LITE_QUICK=1``) use :func:`quick_config
 import inspect
 from dataclasses import dataclass, field
 
+import torch
+
 from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_real, check_str
 from nmr_lite.checkpoints.format import warm_start
 from nmr_lite.nmr.loss import LOSSES
@@ -162,6 +164,11 @@ class TrainConfig:
                 (check_bool if isinstance(defaults[key], bool) else check_str)(f"model_kwargs[{key!r}]", value)
             else:  # the sizes: channels, hidden, latent
                 check_int(f"model_kwargs[{key!r}]", value, minimum=1)
+        try:  # the settings together (an unknown aggregation, features that exclude each other): the network knows
+            with torch.random.fork_rng(devices=[]):  # its initial weights draw from torch's generator: give it back
+                network(**self.model_kwargs)
+        except ValueError as exc:
+            raise ArgumentError(f"model_kwargs: {exc}") from None
         if self.adaptive and not (self.model == "nmr" and self.model_kwargs.get("boundary")):
             raise ArgumentError(f"adaptive={self.adaptive} needs NMR(boundary=True) (model='nmr', model_kwargs="
                                 "{'boundary': True}; nmr-lite train --boundary): the new vertices next to green "

@@ -27,6 +27,7 @@ epoch, gradients are averaged, and only rank 0 validates and writes files::
 """
 
 import csv
+import errno
 import hashlib
 import io
 import json
@@ -45,13 +46,24 @@ from tqdm.auto import tqdm
 
 from nmr_lite.arguments import ArgumentError, check_bool, check_path, check_paths
 from nmr_lite.data.batches import collate, load_samples
-from nmr_lite.checkpoints.files import read_checkpoint, save_torch
+from nmr_lite.checkpoints.files import CheckpointError, read_checkpoint, save_torch
 from nmr_lite.checkpoints.format import save_checkpoint
 from nmr_lite.checkpoints.resume import load_resume, read_resume
 from nmr_lite.data.pairs import pair_files
 from nmr_lite.nmr.loss import LOSSES, deep_supervision
-from nmr_lite.mesh.files import atomic_write
+from nmr_lite.mesh.checks import MeshError
+from nmr_lite.mesh.files import WriteError, atomic_write, claim_output_folder
 from nmr_lite.training.config import TrainConfig, build_model
+
+
+class TrainingError(RuntimeError):
+    """A run that cannot go on correctly (a loss that is not finite); the message names the epoch.
+
+    Examples
+    --------
+    >>> str(TrainingError("epoch 3: training loss is not finite; lower lr or check the data"))
+    'epoch 3: training loss is not finite; lower lr or check the data'
+    """
 
 # ---------------------------------------------------------------- data
 
@@ -69,7 +81,7 @@ def refuse_open_pairs(model, samples):
 
     Raises
     ------
-    ValueError
+    MeshError
         Naming how many pairs are open and the first.
 
     Examples
@@ -84,11 +96,11 @@ def refuse_open_pairs(model, samples):
     >>> refuse_open_pairs(NMR(), [tri])  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: 1 training pair(s) have a boundary (first: tri): this network trains on closed meshes only; ...
+    nmr_lite.mesh.checks.MeshError: 1 training pair(s) have a boundary (first: tri): this network trains on closed meshes only; ...
     """
     open_pairs = [s.name for s in samples if s.topology and s.topology[0].used is not None]
     if open_pairs and not getattr(model, "boundary", False):
-        raise ValueError(f"{len(open_pairs)} training pair(s) have a boundary (first: {open_pairs[0]}): this network "
+        raise MeshError(f"{len(open_pairs)} training pair(s) have a boundary (first: {open_pairs[0]}): this network "
                          "trains on closed meshes only; build NMR(boundary=True) (model_kwargs={'boundary': True}; "
                          "nmr-lite train --boundary)")
 
@@ -301,19 +313,19 @@ def _resume_state(run_dir, config, data):
     """Load ``resume.pt`` (every field checked) and check it belongs to the same run (all settings but ``epochs``, ``patience`` and ``device``)."""
     path = Path(run_dir) / "resume.pt"
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: nothing to resume (no resume.pt in the run folder)")
+        raise CheckpointError(f"{path}: nothing to resume (no resume.pt in the run folder)")
     state = read_resume(path)
     saved = state["train_config"]
     for f in fields(TrainConfig):
         before = saved.get(f.name, f.default)  # a field added since the run started has its default
         if f.name not in ("epochs", "patience", "device") and before != getattr(config, f.name):
-            raise ValueError(f"{path}: run was trained with {f.name}={before!r}, "
+            raise ArgumentError(f"{path}: run was trained with {f.name}={before!r}, "
                              f"resuming with {getattr(config, f.name)!r}")
     def contents(fingerprints):  # what the data is, not where it lies: a moved folder still resumes
         return {split: d and (d["sha256"], d["files"]) for split, d in fingerprints.items()}
 
     if contents(state["data"]) != contents(data):
-        raise ValueError(f"{path}: run was trained on other data ({state['data']['train']['path']}, "
+        raise ArgumentError(f"{path}: run was trained on other data ({state['data']['train']['path']}, "
                          f"sha256 {state['data']['train']['sha256'][:12]}); the data changed")
     return state
 
@@ -336,12 +348,13 @@ RUN_FILES = ("best.pt", "last.pt", "resume.pt", "history.csv", "history.json")
 
 def _claim_run_folder(run_dir, resume, overwrite):
     """Refuse to write over an earlier run unless asked to; with ``overwrite``, clear its files first."""
+    claim_output_folder(run_dir, (), overwrite)  # a file, or a folder that cannot be written, is refused here
     existing = [name for name in RUN_FILES if (Path(run_dir) / name).exists()]
     if not existing or resume:
         return
     if not overwrite:
-        raise ValueError(f"{run_dir}: already holds a training run ({', '.join(existing)}); pass --overwrite "
-                         "(overwrite=True) to replace it, or --resume to continue it")
+        raise WriteError(errno.EEXIST, f"{run_dir}: already holds a training run ({', '.join(existing)}); pass "
+                         "--overwrite (overwrite=True) to replace it, or --resume to continue it")
     for name in existing:
         (Path(run_dir) / name).unlink()
 
@@ -383,15 +396,20 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
     nmr_lite.arguments.ArgumentError
         For an argument or a config field of the wrong type or out of range
         (:meth:`TrainConfig.check`), ``device="cuda"`` without a GPU included.
-    ValueError
-        For an earlier run in ``out_dir``, a resume with other settings or
-        data, open pairs for a network without boundary support
-        (:func:`refuse_open_pairs`), or a non-finite loss.
-    MeshError, FileNotFoundError, CheckpointError
-        For bad pairs (a pair file missing a field, or holding one of the
-        wrong type, dtype or shape), or ``resume=True`` without a usable
-        ``resume.pt`` (every field of it is checked:
-        :data:`nmr_lite.checkpoints.resume.RESUME_FIELDS`).
+        A resume with other settings or data is an ``ArgumentError`` too.
+    MeshError
+        For bad pairs (a folder without pairs, a pair file missing a field, or holding one
+        of the wrong type, dtype or shape), and open pairs for a network without boundary
+        support (:func:`refuse_open_pairs`).
+    CheckpointError
+        For ``resume=True`` without a usable ``resume.pt`` (every field of it is checked:
+        :data:`nmr_lite.checkpoints.resume.RESUME_FIELDS`), or an ``init`` checkpoint that
+        cannot start this network.
+    nmr_lite.mesh.files.WriteError
+        For an earlier run in ``out_dir`` (``errno.EEXIST``), or an ``out_dir`` that is a
+        file or cannot be written.
+    TrainingError
+        For a loss that is not finite.
 
     Examples
     --------
@@ -456,7 +474,7 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
                 if world > 1:
                     dist.all_reduce(totals)
                 if not torch.isfinite(totals).all():
-                    raise ValueError(f"epoch {epoch + 1}: training loss is not finite; lower lr or check the data")
+                    raise TrainingError(f"epoch {epoch + 1}: training loss is not finite; lower lr or check the data")
                 row = {"epoch": epoch + 1, "lr": optimizer.param_groups[0]["lr"], **_means(totals, "train")}
                 scheduler.step()
                 if rank != 0:

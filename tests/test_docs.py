@@ -31,6 +31,7 @@ commands write, and are not checked.
 """
 
 import argparse
+import importlib
 import itertools
 import re
 import shlex
@@ -303,6 +304,35 @@ def test_the_commands_are_found():
 def test_every_named_file_exists(doc):
     problems = path_problems(doc.read_text(), doc, _name(doc))
     assert not problems, "\n".join(problems)
+
+
+PYTHON_IMPORT = re.compile(r"from (nmr_lite(?:\.\w+)*) import ([\w, ]+)")
+
+
+def import_problems(text, where):
+    """The ``from nmr_lite... import name`` of a doc (its snippets and ``python -c`` lines) that name nothing."""
+    problems = []
+    for module, names in PYTHON_IMPORT.findall(text):
+        try:
+            loaded = importlib.import_module(module)
+        except ImportError:
+            problems.append(f"{where}: no module {module}")
+            continue
+        problems += [f"{where}: {module} has no {name.strip()}" for name in names.split(",")
+                     if name.strip() and not hasattr(loaded, name.strip())]
+    return problems
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=_name)
+def test_every_import_a_doc_shows_exists(doc):
+    problems = import_problems(doc.read_text(), _name(doc))
+    assert not problems, "\n".join(problems)
+
+
+def test_the_import_check_finds_a_stale_import():
+    assert import_problems("python -c \"from nmr_lite.api import record_domain\"", "x.md") == [
+        "x.md: nmr_lite.api has no record_domain"]
+    assert import_problems("from nmr_lite.rules.record import record_domain", "x.md") == []
 
 
 def test_the_readme_is_short():

@@ -942,6 +942,7 @@ def test_a_pair_of_zero_levels_is_refused(tmp_path):
     ["eval", "DIR", "--methods", "loop", "-o", "ev", "--samples", "abc"],
     ["train", "DIR", "-o", "run", "--epochs", "abc"],
     ["make-data", "OUT", "--pairs", "two"],
+    ["make-data", "OUT", "--source", "S", "--from-mesh", "m.obj"],
     ["ablations", "DIR", "--test", "T", "-o", "run", "--eval-level", "x"],
     ["refine"],
 ])

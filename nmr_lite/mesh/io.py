@@ -143,12 +143,12 @@ def _read_off(path, triangulate):
     if len(body) > n_vertices + n_faces:
         raise MeshError(f"{path}: holds more than its header declares ({n_vertices} vertices and {n_faces} faces): "
                         f"{len(body)} records")
-    numbers = 3 + 2 * ("ST" in prefix) + 3 * ("N" in prefix) + 3 * ("C" in prefix)  # RGB; RGBA has one more
-    wrong = next((i for i, r in enumerate(body[:n_vertices]) if len(r) - numbers not in ((0, 1) if "C" in prefix
-                                                                                         else (0,))), None)
+    numbers = 3 + 2 * ("ST" in prefix) + 3 * ("N" in prefix) + 3 * ("C" in prefix)
+    allowed = (numbers, numbers + 1) if "C" in prefix else (numbers,)  # a colour is RGB or RGBA
+    wrong = next((i for i, r in enumerate(body[:n_vertices]) if len(r) not in allowed), None)
     if wrong is not None:
         raise MeshError(f"{path}: vertex {wrong} (0-based) has {len(body[wrong])} numbers; {keyword} vertices have "
-                        f"{numbers}{' or ' + str(numbers + 1) if 'C' in prefix else ''}")
+                        f"{' or '.join(map(str, allowed))}")
     try:
         V = np.array([r[:3] for r in body[:n_vertices]], dtype=np.float64).reshape(-1, 3)
         try:  # every face a triangle without colour, as most files: one array, no loop
@@ -191,6 +191,7 @@ PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": 
 """PLY's scalar types as numpy type codes (without the byte order)."""
 
 PLY_FORMATS = ("ascii", "binary_little_endian", "binary_big_endian")
+"""The encodings a PLY ``format`` line may name (version 1.0, the only one)."""
 
 
 def _ply_header(path, header):
@@ -199,7 +200,7 @@ def _ply_header(path, header):
     Type codes carry the byte order of a binary file. The header is read as the PLY format defines it: one
     ``format`` line of a known encoding and version 1.0, elements of distinct names and counts of 0 or more,
     properties of known types and distinct names, list counts and face indices of integer types, and a
-    vertex element with x, y and z. Raises :class:`MeshError` for anything else, naming the line.
+    vertex element with x, y and z. Raises :class:`MeshError` for anything else, naming the line or the name.
     """
     lines = [line.strip() for line in header.splitlines()[1:] if line.strip()]
     formats = [line.split() for line in lines if line.startswith("format")]
@@ -207,28 +208,27 @@ def _ply_header(path, header):
         raise MeshError(f"{path}: a PLY header needs one 'format ascii|binary_little_endian|binary_big_endian 1.0' "
                         f"line, got {[' '.join(f) for f in formats]}"[:200])
     order = "<" if formats[0][1] == "binary_little_endian" else ">"
+    integer = {name for name, code in PLY_TYPES.items() if code[0] in "iu"}
     elements = []
     for line in lines:
         words = line.split()
-        problem = None
         if words[0] in ("comment", "obj_info", "format"):
             continue
         if words[0] == "element" and len(words) == 3 and words[2].isdigit():
-            problem = "repeats an element name" if words[1] in [e[0] for e in elements] else None
             elements.append((words[1], int(words[2]), []))
-        elif words[0] == "property" and elements and len(words) == 5 and words[1] == "list" \
-                and PLY_TYPES.get(words[2], "f")[0] in "iu" and words[3] in PLY_TYPES \
-                and (words[4] not in PLY_FACE_LISTS or PLY_TYPES[words[3]][0] in "iu"):
+        elif elements and words[:2] == ["property", "list"] and len(words) == 5 and words[2] in integer \
+                and words[3] in (integer if words[4] in PLY_FACE_LISTS else PLY_TYPES):
             elements[-1][2].append((words[4], (order + PLY_TYPES[words[2]], order + PLY_TYPES[words[3]])))
-        elif words[0] == "property" and elements and len(words) == 3 and words[1] in PLY_TYPES:
+        elif elements and words[0] == "property" and len(words) == 3 and words[1] in PLY_TYPES:
             elements[-1][2].append((words[2], order + PLY_TYPES[words[1]]))
         else:
-            problem = "cannot be read"
-        names = [p for p, _ in elements[-1][2]] if elements else []
-        if problem is None and len(set(names)) < len(names):
-            problem = "repeats a property name"
-        if problem:
-            raise MeshError(f"{path}: PLY header line {line[:60]!r} {problem}")
+            raise MeshError(f"{path}: PLY header line {line[:60]!r} cannot be read")
+    named = [("element", [e for e, _, _ in elements])]
+    named += [(f"property of element {e!r}", [p for p, _ in properties]) for e, _, properties in elements]
+    for what, names in named:  # a second x, or a second vertex element: which one would be read?
+        repeated = sorted({name for name in names if names.count(name) > 1})
+        if repeated:
+            raise MeshError(f"{path}: the PLY header declares the {what} {repeated[0][:40]!r} twice")
     vertex = next((properties for name, _, properties in elements if name == "vertex"), None)
     if vertex is None or not set(PLY_POSITIONS) <= {p for p, _ in vertex}:
         raise MeshError(f"{path}: the PLY header declares no vertex element with x, y and z")

@@ -66,6 +66,37 @@ def check_real(name, value, positive=False, minimum=None, maximum=None):
     return float(value)
 
 
+def check_reals(name, value, length=None, minimum=None):
+    """A tuple or list of finite reals (:func:`check_real`), of ``length`` items if given, as a tuple of floats.
+
+    Examples
+    --------
+    >>> check_reals("level_weights", [1, 0.5], length=2, minimum=0)
+    (1.0, 0.5)
+    """
+    if not isinstance(value, (tuple, list)):
+        raise ArgumentError(f"{name} must be a tuple of numbers, got {_got(value)}")
+    if length is not None and len(value) != length:
+        raise ArgumentError(f"{name} must have {length} numbers, got {len(value)}: {_got(value)}")
+    return tuple(check_real(f"{name}[{i}]", v, minimum=minimum) for i, v in enumerate(value))
+
+
+def real_list(text):
+    """Parse a command line's comma-separated numbers (``"1,0.5"``) into a tuple of floats; ``""`` is ``()``.
+
+    For argparse's ``type=``: a ValueError names the text.
+
+    Examples
+    --------
+    >>> real_list("1, 0.5"), real_list("")
+    ((1.0, 0.5), ())
+    """
+    try:
+        return tuple(float(item) for item in text.split(",")) if text.strip() else ()
+    except ValueError:
+        raise ValueError(f"not comma-separated numbers: {text!r}") from None
+
+
 def check_bool(name, value):
     """A Python or numpy bool (not 0, 1 or a string), as ``bool``.
 

@@ -226,8 +226,8 @@ def add_config_arguments(parser, config_class):
                                     const=True, help=help_text)
             continue
         default = f.default if f.default is not MISSING else f.default_factory()
-        parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(default), default=default,
-                            choices=f.metadata.get("choices"), help=f.metadata.get("help", ""))
+        parser.add_argument(f"--{f.name.replace('_', '-')}", type=f.metadata.get("type", type(default)),
+                            default=default, choices=f.metadata.get("choices"), help=f.metadata.get("help", ""))
 
 
 def config_from_arguments(args, config_class):

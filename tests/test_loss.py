@@ -45,3 +45,14 @@ def test_deep_supervision_sums_levels_against_prefixes():
     assert total.item() == pytest.approx(3.75)
     with pytest.raises(ValueError, match="ground truth has 4 vertices"):
         deep_supervision(levels, gt[:4], l2)
+
+
+def test_deep_supervision_weighs_each_level_and_returns_them_unweighted():
+    gt = torch.randn(10, 3)
+    levels = [gt[:4] + 1.0, gt[:10] + 0.5]  # level losses 3 and 0.75, as above
+    total, per_level = deep_supervision(levels, gt, l2, level_weights=[2.0, 0.0])
+    assert total.item() == pytest.approx(6.0) and [t.item() for t in per_level] == pytest.approx([3.0, 0.75])
+    plain, ones = deep_supervision(levels, gt, l2)[0], deep_supervision(levels, gt, l2, level_weights=[1, 1])[0]
+    assert torch.equal(plain, ones)  # weights of 1 are eq. 11 exactly
+    with pytest.raises(ValueError, match="1 level weights for 2 levels"):
+        deep_supervision(levels, gt, l2, level_weights=[1.0])

@@ -205,6 +205,39 @@ def test_bad_data_and_config_are_named(data, tmp_path):
         train(small(batch_meshes=0), *data, tmp_path / "run", progress=False)
 
 
+def test_level_weights_weigh_the_levels_in_the_loss_and_the_choice_of_best(data, tmp_path, capsys):
+    plain = train(small(), *data, tmp_path / "plain", progress=False)
+    ones = train(small(level_weights=(1, 1)), *data, tmp_path / "ones", progress=False)
+    def losses(history):
+        return [{k: v for k, v in row.items() if k != "seconds"} for row in history]
+
+    assert same(weights(plain.model), weights(ones.model)) and losses(plain.history) == losses(ones.history)  # eq. 11
+    weighed = train(small(level_weights=(0.0, 2.0)), *data, tmp_path / "weighed", progress=False)
+    for row in weighed.history:  # level 1 weighs nothing: the sum that is minimised and followed is level 2's, twice
+        assert row["train"] == pytest.approx(2 * row["train_L2"]) and row["val"] == pytest.approx(2 * row["val_L2"])
+        assert row["train_L1"] > 0
+    assert weighed.best_loss == min(row["val"] for row in weighed.history)
+    assert not same(weights(plain.model), weights(weighed.model))
+    for bad, message in (((1.0,), "level_weights must have 2 numbers"), ((0, 0), "level_weights are all 0"),
+                         ((1, -1), r"level_weights\[1\] must be at least 0"), ((1, float("nan")), "finite"),
+                         ("1,1", "level_weights must be a tuple")):
+        with pytest.raises(ArgumentError, match=message):
+            train(small(level_weights=bad), *data, tmp_path / "bad", progress=False)
+    run = tmp_path / "cli"
+    common = ["train", str(data[0]), "--val", str(data[1]), "-o", str(run), "--epochs", "1", "--levels", "2"]
+    assert main([*common, "--level-weights", "0.5, 2"]) == 0
+    assert load_checkpoint(run / "best.pt").metadata["train_config"]["level_weights"] == (0.5, 2.0)
+    assert main([*common, "--level-weights", "0.5, 2", "--epochs", "2", "--resume"]) == 0
+    capsys.readouterr()
+    assert main([*common, "--level-weights", "1,2", "--epochs", "3", "--resume"]) == 1
+    assert "run was trained with level_weights=(0.5, 2.0), resuming with (1.0, 2.0)" in capsys.readouterr().err
+    assert main([*common, "--level-weights", "1", "--overwrite"]) == 1
+    assert "level_weights must have 2 numbers" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main([*common, "--level-weights", "1;2", "--overwrite"])
+    assert exit_info.value.code == 2 and "--level-weights" in capsys.readouterr().err
+
+
 def test_cli_trains_with_l2_and_average_pooling(data, tmp_path, capsys):
     run = tmp_path / "cli"
     args = ["train", str(data[0]), "--val", str(data[1]), "-o", str(run), "--epochs", "1", "--levels", "1",

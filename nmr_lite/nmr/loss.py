@@ -36,19 +36,27 @@ def l2(pred, target, weight=None):
 LOSSES = {"charbonnier": charbonnier, "l2": l2}  # the losses of the Table 7 ablation, by name
 
 
-def deep_supervision(levels_pred, gt, loss=charbonnier, weights=None):
-    """Sum over levels of ``loss(P_l, gt[:nV_l], weight=weights[l])`` (eq. 11) -> (total, per-level list).
+def deep_supervision(levels_pred, gt, loss=charbonnier, weights=None, level_weights=None):
+    """Sum over levels of ``lambda_l * loss(P_l, gt[:nV_l], weight=weights[l])`` (eq. 11) -> (total, per-level list).
 
     ``levels_pred``: (nV_l, 3) float tensors of levels 1..L; ``gt``: the finest level's ground truth (old
-    vertices first, so level ``l``'s is its first ``nV_l`` rows). Raises ValueError if ``gt`` is too short.
+    vertices first, so level ``l``'s is its first ``nV_l`` rows); ``level_weights``: L floats ``lambda_l``,
+    every one 1 if None (eq. 11 as written). The per-level losses are returned unweighted. Raises ValueError
+    if ``gt`` is too short or ``level_weights`` has another length than ``levels_pred``.
 
     Examples
     --------
     >>> float(deep_supervision([torch.zeros(3, 3), torch.zeros(5, 3)], torch.ones(5, 3), loss=l2)[0])  # 3 + 3
     6.0
+    >>> float(deep_supervision([torch.zeros(3, 3), torch.zeros(5, 3)], torch.ones(5, 3), l2, level_weights=[0.5, 2])[0])
+    7.5
     """
     if len(gt) < len(levels_pred[-1]):
         raise ValueError(f"ground truth has {len(gt)} vertices, the finest predicted level {len(levels_pred[-1])}")
+    if level_weights is not None and len(level_weights) != len(levels_pred):
+        raise ValueError(f"{len(level_weights)} level weights for {len(levels_pred)} levels")
     weights = weights or [None] * len(levels_pred)
     per_level = [loss(P, gt[: len(P)], weight=w) for P, w in zip(levels_pred, weights)]
-    return sum(per_level), per_level
+    if level_weights is None:
+        return sum(per_level), per_level
+    return sum(lam * term for lam, term in zip(level_weights, per_level)), per_level

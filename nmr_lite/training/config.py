@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 
 import torch
 
-from nmr_lite.arguments import ArgumentError, check_bool, check_device, check_int, check_real, check_str
+from nmr_lite.arguments import (ArgumentError, check_bool, check_device, check_int, check_real, check_reals, check_str,
+                                real_list)
 from nmr_lite.checkpoints.format import warm_start
 from nmr_lite.nmr.loss import LOSSES
 from nmr_lite.nmr.model import NMR
@@ -77,6 +78,12 @@ class TrainConfig:
         refinement only; more needs ``NMR(boundary=True)``, whose masked rings
         hold the new vertices next to green faces.
     loss : {"charbonnier", "l2"}
+    level_weights : tuple of float
+        The weight of each level's loss in the sum of eq. 11, ``levels``
+        numbers of at least 0, not all 0; ``()`` (the default) weighs every
+        level 1, as the paper does. The weighted sum is what is minimised and
+        what ``patience`` and ``best.pt`` follow; the history keeps each
+        level's loss unweighted beside it.
     batch_meshes : int
         Meshes per step, joined into one disjoint union.
     seed : int
@@ -119,6 +126,9 @@ class TrainConfig:
     adaptive: int = field(default=0, metadata={"help": "adaptive copies of every pair: red-green refinement under "
                                                         "random or curvature marks (needs --boundary)"})
     loss: str = field(default="charbonnier", metadata={"help": "eq. 11's per-vertex loss", "choices": tuple(LOSSES)})
+    level_weights: tuple = field(default=(), metadata={
+        "help": "comma-separated weights of the levels' losses in eq. 11, one per level ('': all 1)",
+        "type": real_list})
     batch_meshes: int = field(default=1, metadata={"help": "meshes joined into one step"})
     seed: int = field(default=0, metadata={"help": "initialisation and mesh order"})
     device: str = field(default="cpu", metadata={"help": "where to train", "choices": ("cpu", "cuda")})
@@ -152,6 +162,10 @@ class TrainConfig:
         check_int("adaptive", self.adaptive, minimum=0)
         check_real("lr", self.lr, positive=True)
         check_real("gamma", self.gamma, positive=True)
+        if self.level_weights != ():
+            weights = check_reals("level_weights", self.level_weights, length=self.levels, minimum=0)
+            if not any(weights):
+                raise ArgumentError(f"level_weights are all 0: {self.level_weights!r}; nothing would be trained")
         check_str("init", self.init)
         if not isinstance(self.model_kwargs, dict):
             raise ArgumentError(f"model_kwargs must be a dict, got {type(self.model_kwargs).__name__}")

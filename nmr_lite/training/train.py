@@ -232,18 +232,19 @@ def _distributed(device):
     return dist.get_rank(), world, device, started
 
 
-def run_epoch(model, batches, loss, levels, optimizer=None, precision="float32"):
+def run_epoch(model, batches, loss, levels, optimizer=None, *, precision="float32", level_weights=()):
     """One pass over ``batches``; a training step per batch when ``optimizer`` is given.
 
     Without ``optimizer``, no gradients (validation); ``loss`` is a value of
     :data:`nmr_lite.nmr.loss.LOSSES`; ``precision`` is :attr:`TrainConfig.precision`
     (``"bfloat16"``: the forward pass under ``torch.autocast``, the loss
-    outside it). :func:`train` calls it.
+    outside it); ``level_weights`` is :attr:`TrainConfig.level_weights`, the
+    weights of the levels' losses in the step's sum. :func:`train` calls it.
 
     Returns
     -------
     (levels + 1,) float64 tensor
-        Sum over meshes of each level's loss, then the mesh count.
+        Sum over meshes of each level's loss (unweighted), then the mesh count.
 
     Examples
     --------
@@ -262,7 +263,7 @@ def run_epoch(model, batches, loss, levels, optimizer=None, precision="float32")
         with torch.set_grad_enabled(optimizer is not None):
             with torch.autocast(batch.V.device.type, dtype=torch.bfloat16, enabled=precision == "bfloat16"):
                 pred = model(batch.V, batch.F, levels, topology=batch.topology)
-            total, per_level = deep_supervision(pred, batch.gt, loss, batch.weights)  # eq. 11
+            total, per_level = deep_supervision(pred, batch.gt, loss, batch.weights, level_weights or None)  # eq. 11
         if optimizer is not None:
             optimizer.zero_grad()
             total.backward()
@@ -272,9 +273,11 @@ def run_epoch(model, batches, loss, levels, optimizer=None, precision="float32")
     return totals
 
 
-def _means(totals, prefix):
+def _means(totals, prefix, level_weights=()):
+    """A history row's losses: the levels' mean losses summed with ``level_weights`` (all 1 if ``()``), then each."""
     per_level = (totals[:-1] / totals[-1]).tolist()
-    return {prefix: sum(per_level), **{f"{prefix}_L{l}": v for l, v in enumerate(per_level, 1)}}
+    total = sum(w * v for w, v in zip(level_weights, per_level)) if level_weights else sum(per_level)
+    return {prefix: total, **{f"{prefix}_L{l}": v for l, v in enumerate(per_level, 1)}}
 
 
 def write_history(run_dir, history, overwrite=True):
@@ -470,19 +473,21 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
                 batches = (collate([train_set[i] for i in order[j:j + config.batch_meshes]])
                            for j in range(0, len(order), config.batch_meshes))
                 model.train()
-                totals = run_epoch(net, batches, loss, config.levels, optimizer, config.precision)
+                totals = run_epoch(net, batches, loss, config.levels, optimizer, precision=config.precision,
+                                   level_weights=config.level_weights)
                 if world > 1:
                     dist.all_reduce(totals)
                 if not torch.isfinite(totals).all():
                     raise TrainingError(f"epoch {epoch + 1}: training loss is not finite; lower lr or check the data")
-                row = {"epoch": epoch + 1, "lr": optimizer.param_groups[0]["lr"], **_means(totals, "train")}
+                row = {"epoch": epoch + 1, "lr": optimizer.param_groups[0]["lr"],
+                       **_means(totals, "train", config.level_weights)}
                 scheduler.step()
                 if rank != 0:
                     continue
                 if val_batches:
                     model.eval()
-                    row.update(_means(run_epoch(model, val_batches, loss, config.levels, precision=config.precision),
-                                      "val"))
+                    row.update(_means(run_epoch(model, val_batches, loss, config.levels, precision=config.precision,
+                                                level_weights=config.level_weights), "val", config.level_weights))
                 row["seconds"] = time.perf_counter() - tic
                 history.append(row)
                 score = row["val"] if val_batches else row["train"]

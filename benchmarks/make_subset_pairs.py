@@ -1,16 +1,21 @@
 """Training pairs whose coarse vertices are a subset of the fine ones, for the on-surface experiments of docs/training.md.
 
     python benchmarks/make_subset_pairs.py OUT [--cad-seeds 40] [--cad-val-seeds 6] [--levels 3]
+        [--cad-mesh remeshed|tessellated] [--ground-truth closest|normal] [--no-real]
 
 Writes, each pair a decimation by PyMeshLab's quadric collapse that keeps the fine vertices where they were
-(``nmr_lite.data.pairs.coarse_mesh(style="subset")``) to 500 +-20% faces, with the closest points on the fine
-surface of its midpoint subdivisions as ground truth (``projected_ground_truth``; no SSP: the decimator keeps no map):
+(``nmr_lite.data.pairs.coarse_mesh(style="subset")``), with the closest points on the fine surface of its
+midpoint subdivisions as ground truth (``projected_ground_truth``; no SSP: the decimator keeps no map) or, with
+``--ground-truth normal``, where the line along the coarse surface's normal meets it (:func:`normal_ground_truth`):
 
 * ``OUT/real/{train,val,open_train,open_val}/``: 2 pairs of every training and validation mesh of the real-mesh
-  split (``nmr_lite/data/real_split.csv``), read from CGAL's data set and PyMeshLab's sample meshes;
-* ``OUT/cad/{train,val}/``: 2 pairs of each random CAD part ``training_part(seed)`` (seeds 0.. and 100..), at 256
-  segments to a circle, remeshed by PyMeshLab's isotropic remeshing (0.8% of the diagonal, creases of 30 degrees
-  kept) into the even sampling of a scanned or remeshed part.
+  split (``nmr_lite/data/real_split.csv``), read from CGAL's data set and PyMeshLab's sample meshes, each to
+  500 +-20% faces (none with ``--no-real``);
+* ``OUT/cad/{train,val}/``: 2 pairs of each random CAD part ``training_part(seed)`` (seeds 0.. and 100..):
+  ``remeshed``, at 256 segments to a circle, remeshed by PyMeshLab's isotropic remeshing (0.8% of the diagonal,
+  creases of 30 degrees kept) into the even sampling of a scanned or remeshed part, to 500 +-20% faces;
+  ``tessellated``, at 32 or 64 segments as a coarse CAD export tessellates it, decimated 4 to 8 times (at least
+  60 faces), so that coarse edges cut across its holes, steps and grooves.
 
 Deterministic: the same files on every run. Nothing here ships; it feeds the experiments until one pays.
 """
@@ -20,6 +25,7 @@ import warnings
 import zlib
 from pathlib import Path
 
+import igl
 import numpy as np
 import pymeshlab
 
@@ -27,18 +33,49 @@ from nmr_lite.data.cad_parts import solid_mesh, training_part
 from nmr_lite.data.pairs import TrainingPair, coarse_mesh, face_counts, projected_ground_truth, save_pair
 from nmr_lite.data.real_meshes import default_sources, read_corpus
 from nmr_lite.mesh.checks import MeshError, validate_mesh
+from nmr_lite.nmr.topology import subdivision_barycentric
 
 
-def subset_pairs(V, F, name, folder, seed, levels):
-    """Two subset-style pairs of the fine mesh ``(V, F)`` in ``folder``; the number written (a decimation may stop short)."""
+def normal_ground_truth(V, F, V_fine, F_fine, levels, max_ratio=4.0):
+    """Where the line along the coarse surface's normal through every subdivision vertex meets ``(V_fine, F_fine)``.
+
+    The normal is the barycentric blend of the coarse mesh's angle-weighted vertex normals; of the hits in
+    both directions the nearer is kept, and a vertex whose hit is more than ``max_ratio`` times farther than
+    its closest point (or that has none) keeps the closest point. Returns an (nV_levels, 3) float64 array in the
+    vertex order of :func:`nmr_lite.nmr.topology.subdivision_barycentric`.
+    """
+    V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+    V_fine, F_fine = np.asarray(V_fine, dtype=np.float64), np.asarray(F_fine, dtype=np.int64)
+    face_ids, W, _, _ = subdivision_barycentric(F, levels)
+    P = np.einsum("kc,kcd->kd", W, V[F[face_ids]])
+    N = np.einsum("kc,kcd->kd", W, igl.per_vertex_normals(V, F)[F[face_ids]])
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    d2, _, closest = igl.point_mesh_squared_distance(P, V_fine, F_fine)
+    tree = igl.AABB()
+    tree.init(V_fine, F_fine)
+    best_t = np.full(len(P), np.inf)
+    gt = closest.copy()
+    for sign in (1.0, -1.0):
+        hit, t, _ = tree.intersect_ray_first(V_fine, F_fine, P, sign * N)
+        t = np.where(hit >= 0, np.abs(t), np.inf)
+        take = (t < best_t) & (t <= max_ratio * np.sqrt(d2) + 1e-12)
+        gt[take] = P[take] + sign * t[take, None] * N[take]
+        best_t = np.where(take, t, best_t)
+    return gt
+
+
+def subset_pairs(V, F, name, folder, seed, levels, ground_truth="closest", n_faces=500):
+    """Two subset-style pairs of the fine mesh ``(V, F)`` in ``folder``, of ``n_faces`` +-20% faces each.
+
+    Returns the number written (a decimation may stop short of its count)."""
     written = 0
-    for k, n_faces in enumerate(face_counts(500, 0.2, 2, np.random.default_rng(seed))):
+    for k, n_faces in enumerate(face_counts(n_faces, 0.2, 2, np.random.default_rng(seed))):
         try:
             Vc, Fc, Vn = coarse_mesh(V, F, int(n_faces), style="subset")
         except MeshError as exc:
             print(f"skipped {name} ({n_faces} faces): {exc}")
             continue
-        gt = projected_ground_truth(Vc, Fc, Vn, F, levels)
+        gt = (projected_ground_truth if ground_truth == "closest" else normal_ground_truth)(Vc, Fc, Vn, F, levels)
         gt[:len(Vc)] = Vc  # the coarse vertices are fine vertices: their own ground truth
         save_pair(folder / f"{name}_subset_{k:03d}.npz",
                   TrainingPair(f"{name}_subset", Vc.astype(np.float32), Fc, gt.astype(np.float32), levels),
@@ -58,32 +95,45 @@ def remeshed_part(seed):
     return V, F
 
 
+def tessellated_part(seed):
+    """The CAD training part of ``seed`` as a coarse CAD export tessellates it (long thin faces): 32 or 64 segments."""
+    return solid_mesh(training_part(seed)(32 * (1 + seed % 2)), f"part {seed}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out")
     parser.add_argument("--cad-seeds", type=int, default=40, help="CAD training parts (seeds 0..N-1)")
     parser.add_argument("--cad-val-seeds", type=int, default=6, help="CAD validation parts (seeds 100..)")
     parser.add_argument("--levels", type=int, default=3)
+    parser.add_argument("--no-real", dest="real", action="store_false", help="CAD parts only")
+    parser.add_argument("--cad-mesh", choices=("remeshed", "tessellated"), default="remeshed",
+                        help="CAD parts remeshed evenly, or as tessellated and decimated 4 to 8 times")
+    parser.add_argument("--ground-truth", choices=("closest", "normal"), default="closest",
+                        help="closest points, or where the coarse normal's line meets the fine surface")
     args = parser.parse_args()
     out = Path(args.out)
     warnings.simplefilter("ignore")  # trimesh's and PyMeshLab's chatter while the corpus is read
-    meshes, _ = read_corpus(default_sources(), {"train": 1000, "val": 1000, "test": 1600})
+    meshes, _ = read_corpus(default_sources(), {"train": 1000, "val": 1000, "test": 1600}) if args.real else ([], None)
     count = 0
     for mesh in meshes:
         if mesh.entry.split in ("train", "val"):
             folder = out / "real" / f"{'' if mesh.closed else 'open_'}{mesh.entry.split}"
             folder.mkdir(parents=True, exist_ok=True)
-            count += subset_pairs(mesh.V, mesh.F, mesh.name, folder, [0, zlib.crc32(mesh.name.encode())], args.levels)
+            count += subset_pairs(mesh.V, mesh.F, mesh.name, folder, [0, zlib.crc32(mesh.name.encode())], args.levels,
+                                  args.ground_truth)
     for split, seeds in (("train", range(args.cad_seeds)), ("val", range(100, 100 + args.cad_val_seeds))):
         folder = out / "cad" / split
         folder.mkdir(parents=True, exist_ok=True)
         for seed in seeds:
             try:
-                V, F = remeshed_part(seed)
+                V, F = (remeshed_part if args.cad_mesh == "remeshed" else tessellated_part)(seed)
             except MeshError as exc:
                 print(f"skipped part {seed}: {exc}")
                 continue
-            count += subset_pairs(V, F, f"part{seed:03d}", folder, seed, args.levels)
+            # a tessellation loses its features to a decimation by 4 to 8, as a CAD export decimated to 800 faces does
+            n_faces = 500 if args.cad_mesh == "remeshed" else max(60, int(len(F) / (4 + 4 * (seed % 5) / 4)))
+            count += subset_pairs(V, F, f"part{seed:03d}", folder, seed, args.levels, args.ground_truth, n_faces)
     print(f"wrote {count} pairs to {out}")
 
 

@@ -2,6 +2,7 @@
 
     python benchmarks/make_subset_pairs.py OUT [--cad-seeds 40] [--cad-val-seeds 6] [--levels 3]
         [--cad-mesh remeshed|tessellated] [--ground-truth closest|normal] [--no-real]
+        [--real-pairs 2] [--real-faces 500] [--real-spread 0.2]
 
 Writes, each pair a decimation by PyMeshLab's quadric collapse that keeps the fine vertices where they were
 (``nmr_lite.data.pairs.coarse_mesh(style="subset")``), with the closest points on the fine surface of its
@@ -10,7 +11,7 @@ midpoint subdivisions as ground truth (``projected_ground_truth``; no SSP: the d
 
 * ``OUT/real/{train,val,open_train,open_val}/``: 2 pairs of every training and validation mesh of the real-mesh
   split (``nmr_lite/data/real_split.csv``), read from CGAL's data set and PyMeshLab's sample meshes, each to
-  500 +-20% faces (none with ``--no-real``);
+  500 +-20% faces (``--real-pairs``, ``--real-faces``, ``--real-spread``; none with ``--no-real``);
 * ``OUT/cad/{train,val}/``: 2 pairs of each random CAD part ``training_part(seed)`` (seeds 0.. and 100..):
   ``remeshed``, at 256 segments to a circle, remeshed by PyMeshLab's isotropic remeshing (0.8% of the diagonal,
   creases of 30 degrees kept) into the even sampling of a scanned or remeshed part, to 500 +-20% faces;
@@ -64,12 +65,12 @@ def normal_ground_truth(V, F, V_fine, F_fine, levels, max_ratio=4.0):
     return gt
 
 
-def subset_pairs(V, F, name, folder, seed, levels, ground_truth="closest", n_faces=500):
-    """Two subset-style pairs of the fine mesh ``(V, F)`` in ``folder``, of ``n_faces`` +-20% faces each.
+def subset_pairs(V, F, name, folder, seed, levels, *, ground_truth="closest", n_faces=500, count=2, spread=0.2):
+    """``count`` subset-style pairs of the fine mesh ``(V, F)`` in ``folder``, of ``n_faces`` +-``spread`` faces each.
 
     Returns the number written (a decimation may stop short of its count)."""
     written = 0
-    for k, n_faces in enumerate(face_counts(n_faces, 0.2, 2, np.random.default_rng(seed))):
+    for k, n_faces in enumerate(face_counts(n_faces, spread, count, np.random.default_rng(seed))):
         try:
             Vc, Fc, Vn = coarse_mesh(V, F, int(n_faces), style="subset")
         except MeshError as exc:
@@ -107,6 +108,9 @@ def main():
     parser.add_argument("--cad-val-seeds", type=int, default=6, help="CAD validation parts (seeds 100..)")
     parser.add_argument("--levels", type=int, default=3)
     parser.add_argument("--no-real", dest="real", action="store_false", help="CAD parts only")
+    parser.add_argument("--real-pairs", type=int, default=2, help="pairs of each real mesh")
+    parser.add_argument("--real-faces", type=int, default=500, help="their mean face count")
+    parser.add_argument("--real-spread", type=float, default=0.2, help="their face counts' spread, a fraction")
     parser.add_argument("--cad-mesh", choices=("remeshed", "tessellated"), default="remeshed",
                         help="CAD parts remeshed evenly, or as tessellated and decimated 4 to 8 times")
     parser.add_argument("--ground-truth", choices=("closest", "normal"), default="closest",
@@ -121,7 +125,8 @@ def main():
             folder = out / "real" / f"{'' if mesh.closed else 'open_'}{mesh.entry.split}"
             folder.mkdir(parents=True, exist_ok=True)
             count += subset_pairs(mesh.V, mesh.F, mesh.name, folder, [0, zlib.crc32(mesh.name.encode())], args.levels,
-                                  args.ground_truth)
+                                  ground_truth=args.ground_truth, n_faces=args.real_faces, count=args.real_pairs,
+                                  spread=args.real_spread)
     for split, seeds in (("train", range(args.cad_seeds)), ("val", range(100, 100 + args.cad_val_seeds))):
         folder = out / "cad" / split
         folder.mkdir(parents=True, exist_ok=True)
@@ -133,7 +138,8 @@ def main():
                 continue
             # a tessellation loses its features to a decimation by 4 to 8, as a CAD export decimated to 800 faces does
             n_faces = 500 if args.cad_mesh == "remeshed" else max(60, int(len(F) / (4 + 4 * (seed % 5) / 4)))
-            count += subset_pairs(V, F, f"part{seed:03d}", folder, seed, args.levels, args.ground_truth, n_faces)
+            count += subset_pairs(V, F, f"part{seed:03d}", folder, seed, args.levels, ground_truth=args.ground_truth,
+                                  n_faces=n_faces)
     print(f"wrote {count} pairs to {out}")
 
 

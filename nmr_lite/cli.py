@@ -218,9 +218,9 @@ def add_config_arguments(parser, config_class):
     """
     for f in fields(config_class):
         if "options" in f.metadata:
-            for key, help_text in f.metadata["options"].items():
+            for key, (kind, help_text) in f.metadata["options"].items():
                 parser.add_argument(f"--{key.replace('_', '-')}", dest=f"{f.name}.{key}", metavar=key.upper(),
-                                    help=help_text)
+                                    type=kind, help=help_text)
             for key, help_text in f.metadata.get("flags", {}).items():
                 parser.add_argument(f"--{key.replace('_', '-')}", dest=f"{f.name}.{key}", action="store_const",
                                     const=True, help=help_text)

@@ -238,13 +238,14 @@ def test_level_weights_weigh_the_levels_in_the_loss_and_the_choice_of_best(data,
     assert exit_info.value.code == 2 and "--level-weights" in capsys.readouterr().err
 
 
-def test_cli_trains_with_l2_and_average_pooling(data, tmp_path, capsys):
+def test_cli_trains_with_l2_average_pooling_and_another_width(data, tmp_path, capsys):
     run = tmp_path / "cli"
     args = ["train", str(data[0]), "--val", str(data[1]), "-o", str(run), "--epochs", "1", "--levels", "1",
-            "--loss", "l2", "--aggregation", "average", "--batch-meshes", "3"]
+            "--loss", "l2", "--aggregation", "average", "--batch-meshes", "3", "--channels", "16"]
     assert main(args) == 0
     model = load_checkpoint(run / "best.pt")
     assert model.config["aggregation"] == "average" and model.metadata["train_config"]["loss"] == "l2"
+    assert model.config["channels"] == 16 and sum(p.numel() for p in model.parameters()) < 25_891 / 4
     assert "best epoch 1" in capsys.readouterr().out
     assert main(["train", str(tmp_path / "nowhere"), "-o", str(run)]) == 1
     assert "no training pairs" in capsys.readouterr().err

@@ -30,11 +30,12 @@ NETWORKS = {"nmr": NMR, "ns": NeuralSubdivision}
 """The class each of :data:`MODELS` names."""
 
 NETWORK_OPTIONS = {
-    "features": "vertex features, e.g. p, p+l1, p+l1+l2 (the network's default if omitted)",
-    "aggregation": "attention, average, max or concat (the network's default if omitted)",
-    "attention_input": "v_j (the paper's eq. 7) or centre_l2 (the released code's)",
+    "features": (str, "vertex features, e.g. p, p+l1, p+l1+l2 (the network's default if omitted)"),
+    "aggregation": (str, "attention, average, max or concat (the network's default if omitted)"),
+    "attention_input": (str, "v_j (the paper's eq. 7) or centre_l2 (the released code's)"),
+    "channels": (int, "NMR's hidden width (64 if omitted: the paper's filter, about 25,900 parameters)"),
 }
-"""The keys of :attr:`TrainConfig.model_kwargs` the command line sets, with their help."""
+"""The keys of :attr:`TrainConfig.model_kwargs` the command line sets, with their type and help."""
 
 NETWORK_FLAGS = {
     "boundary": "accept meshes with boundary: NMR(boundary=True), which reads a boundary flag per half-flap",

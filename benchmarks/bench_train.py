@@ -4,6 +4,7 @@
     python benchmarks/bench_train.py --meshes 12 --batch 1 4 12       # a fish-sized set
     python benchmarks/bench_train.py --data data_small/fish_train      # real pairs instead
     python benchmarks/bench_train.py --data data_small/fish_train --batch 1 --precision float32 bfloat16 --repeat 3
+    python benchmarks/bench_train.py --data data_small/fish_train --batch 1 --channels 64 128   # a wider filter's cost
     python benchmarks/bench_train.py --data data_small/fish_train --val data_small/fish_val --target nmr-fish \
         --epochs 500 --patience 30 --batch 1 --threads 1 --precision bfloat16   # time to the shipped model's loss
 
@@ -17,7 +18,7 @@ this is the figure that does not depend on what else runs; with ``--threads 1``
 it is what an idle core would take), the CPU microseconds per supervised vertex
 (every vertex of levels 1..L of every pair: comparable across data sets) and
 the wall time extrapolated to 500 epochs. Several ``--precision`` values
-(:attr:`nmr_lite.training.config.TrainConfig.precision`) and ``--repeat`` take turns, so
+(:attr:`nmr_lite.training.config.TrainConfig.precision`), ``--channels`` (NMR's width) and ``--repeat`` take turns, so
 on a shared machine their ratio is measured under the same load.
 
 With ``--target MODEL`` (and ``--val``) it trains the recipe once per setting,
@@ -97,6 +98,8 @@ def main():
     parser.add_argument("--threads", type=int, help="torch intra-op threads (torch's default if omitted)")
     parser.add_argument("--precision", nargs="+", default=[TrainConfig.precision], choices=PRECISIONS,
                         help="TrainConfig.precision; several take turns")
+    parser.add_argument("--channels", type=int, nargs="+", default=[None],
+                        help="NMR's hidden width (the network's default if omitted); several take turns")
     parser.add_argument("--repeat", type=int, default=1, help="measure every setting this many times, in turn")
     parser.add_argument("--val", help="a folder of validation pairs, validated every epoch as in the recipe")
     parser.add_argument("--target", help="a shipped name or checkpoint: time the training to its validation loss")
@@ -121,11 +124,12 @@ def main():
               f"device {args.device}, torch threads {torch.get_num_threads()}, torch {torch.__version__}, "
               f"validation {args.val or 'none'}")
         if not args.target:
-            print(f"{'precision':>9} {'meshes/step':>11} {'wall s/epoch':>12} {'CPU s/epoch':>11} {'CPU us/vertex':>13} "
+            print(f"{'precision':>9} {'channels':>8} {'meshes/step':>11} {'wall s/epoch':>12} {'CPU s/epoch':>11} {'CPU us/vertex':>13} "
                   f"{'wall ms/mesh':>12} {'500 epochs':>10}")
-        for _, precision, k in itertools.product(range(args.repeat), args.precision, args.batch):
+        for _, precision, width, k in itertools.product(range(args.repeat), args.precision, args.channels, args.batch):
             config = TrainConfig(model=args.model, epochs=args.epochs, levels=args.levels, batch_meshes=k,
-                                 device=args.device, precision=precision, patience=args.patience)
+                                 device=args.device, precision=precision, patience=args.patience,
+                                 model_kwargs={} if width is None else {"channels": width})
             if args.target:
                 time_to_target(config, data, args.val, Path(tmp) / "run", args.target)
                 continue
@@ -133,7 +137,7 @@ def main():
             result = train(config, data, args.val, Path(tmp) / "run", progress=False, overwrite=True)
             cpu = (time.process_time() - cpu) / args.epochs
             wall = statistics.median(row["seconds"] for row in result.history)
-            print(f"{precision:>9} {k:>11} {wall:>12.2f} {cpu:>11.2f} {1e6 * cpu / supervised:>13.2f} "
+            print(f"{precision:>9} {width or 'default':>8} {k:>11} {wall:>12.2f} {cpu:>11.2f} {1e6 * cpu / supervised:>13.2f} "
                   f"{1000 * wall / n:>12.1f} {500 * wall / 3600:>9.2f}h", flush=True)
 
 

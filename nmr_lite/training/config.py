@@ -33,7 +33,7 @@ NETWORK_OPTIONS = {
     "features": (str, "vertex features, e.g. p, p+l1, p+l1+l2 (the network's default if omitted)"),
     "aggregation": (str, "attention, average, max or concat (the network's default if omitted)"),
     "attention_input": (str, "v_j (the paper's eq. 7) or centre_l2 (the released code's)"),
-    "channels": (int, "NMR's hidden width (64 if omitted: the paper's filter, about 25,900 parameters)"),
+    "channels": (int, "NMR's hidden width (64 if omitted: the paper's filter of 25,827 parameters)"),
 }
 """The keys of :attr:`TrainConfig.model_kwargs` the command line sets, with their type and help."""
 

@@ -486,8 +486,8 @@ def train(config, train_dir, val_dir=None, out_dir="run", resume=False, progress
                     continue
                 if val_batches:
                     model.eval()
-                    row.update(_means(run_epoch(model, val_batches, loss, config.levels, precision=config.precision,
-                                                level_weights=config.level_weights), "val", config.level_weights))
+                    row.update(_means(run_epoch(model, val_batches, loss, config.levels, precision=config.precision),
+                                      "val", config.level_weights))
                 row["seconds"] = time.perf_counter() - tic
                 history.append(row)
                 score = row["val"] if val_batches else row["train"]

@@ -55,7 +55,7 @@ def normal_ground_truth(V, F, V_fine, F_fine, levels, max_ratio=4.0):
     tree = igl.AABB()
     tree.init(V_fine, F_fine)
     best_t = np.full(len(P), np.inf)
-    gt = closest.copy()
+    gt = closest
     for sign in (1.0, -1.0):
         hit, t, _ = tree.intersect_ray_first(V_fine, F_fine, P, sign * N)
         t = np.where(hit >= 0, np.abs(t), np.inf)
@@ -137,7 +137,7 @@ def main():
                 print(f"skipped part {seed}: {exc}")
                 continue
             # a tessellation loses its features to a decimation by 4 to 8, as a CAD export decimated to 800 faces does
-            n_faces = 500 if args.cad_mesh == "remeshed" else max(60, int(len(F) / (4 + 4 * (seed % 5) / 4)))
+            n_faces = 500 if args.cad_mesh == "remeshed" else max(60, len(F) // (4 + seed % 5))
             count += subset_pairs(V, F, f"part{seed:03d}", folder, seed, args.levels, ground_truth=args.ground_truth,
                                   n_faces=n_faces)
     print(f"wrote {count} pairs to {out}")

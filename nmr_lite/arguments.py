@@ -3,6 +3,7 @@
 Each check returns the value in the type the package works with, or raises :class:`ArgumentError`.
 """
 
+import argparse
 import math
 import numbers
 import os
@@ -84,7 +85,7 @@ def check_reals(name, value, length=None, minimum=None):
 def real_list(text):
     """Parse a command line's comma-separated numbers (``"1,0.5"``) into a tuple of floats; ``""`` is ``()``.
 
-    For argparse's ``type=``: a ValueError names the text.
+    For argparse's ``type=``: an ``argparse.ArgumentTypeError``, which argparse prints as it is, names the text.
 
     Examples
     --------
@@ -94,7 +95,7 @@ def real_list(text):
     try:
         return tuple(float(item) for item in text.split(",")) if text.strip() else ()
     except ValueError:
-        raise ValueError(f"not comma-separated numbers: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not comma-separated numbers: {text!r}") from None
 
 
 def check_bool(name, value):

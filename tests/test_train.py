@@ -235,7 +235,7 @@ def test_level_weights_weigh_the_levels_in_the_loss_and_the_choice_of_best(data,
     assert "level_weights must have 2 numbers" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exit_info:
         main([*common, "--level-weights", "1;2", "--overwrite"])
-    assert exit_info.value.code == 2 and "--level-weights" in capsys.readouterr().err
+    assert exit_info.value.code == 2 and "--level-weights: not comma-separated numbers: '1;2'" in capsys.readouterr().err
 
 
 def test_cli_trains_with_l2_average_pooling_and_another_width(data, tmp_path, capsys):

@@ -56,7 +56,6 @@ def deep_supervision(levels_pred, gt, loss=charbonnier, weights=None, level_weig
     if level_weights is not None and len(level_weights) != len(levels_pred):
         raise ValueError(f"{len(level_weights)} level weights for {len(levels_pred)} levels")
     weights = weights or [None] * len(levels_pred)
+    level_weights = [1.0] * len(levels_pred) if level_weights is None else level_weights  # 1.0 * x is x exactly
     per_level = [loss(P, gt[: len(P)], weight=w) for P, w in zip(levels_pred, weights)]
-    if level_weights is None:
-        return sum(per_level), per_level
     return sum(lam * term for lam, term in zip(level_weights, per_level)), per_level

@@ -1,24 +1,25 @@
-"""Training pairs whose coarse vertices are a subset of the fine ones, for the on-surface experiments of docs/training.md.
+"""Variants of ``nmr-subset``'s training pairs, for the on-surface experiments of docs/training.md.
 
     python benchmarks/make_subset_pairs.py OUT [--cad-seeds 40] [--cad-val-seeds 6] [--levels 3]
         [--cad-mesh remeshed|tessellated] [--ground-truth closest|normal] [--no-real]
         [--real-pairs 2] [--real-faces 500] [--real-spread 0.2]
 
-Writes, each pair a decimation by PyMeshLab's quadric collapse that keeps the fine vertices where they were
-(``nmr_lite.data.pairs.coarse_mesh(style="subset")``), with the closest points on the fine surface of its
-midpoint subdivisions as ground truth (``projected_ground_truth``; no SSP: the decimator keeps no map) or, with
-``--ground-truth normal``, where the line along the coarse surface's normal meets it (:func:`normal_ground_truth`):
+``nmr-lite make-data --only real_subset_pairs`` and ``--only cad_subset_pairs`` make the pairs ``nmr-subset`` was
+trained on; this script makes the variants its table compares. Each pair is a decimation by PyMeshLab's quadric
+collapse that keeps the fine vertices where they were (``nmr_lite.data.pairs.make_subset_pair``), with the closest
+points on the fine surface of its midpoint subdivisions as ground truth or, with ``--ground-truth normal``, where
+the line along the coarse surface's normal meets it (:func:`normal_ground_truth`):
 
 * ``OUT/real/{train,val,open_train,open_val}/``: 2 pairs of every training and validation mesh of the real-mesh
   split (``nmr_lite/data/real_split.csv``), read from CGAL's data set and PyMeshLab's sample meshes, each to
   500 +-20% faces (``--real-pairs``, ``--real-faces``, ``--real-spread``; none with ``--no-real``);
 * ``OUT/cad/{train,val}/``: 2 pairs of each random CAD part ``training_part(seed)`` (seeds 0.. and 100..):
-  ``remeshed``, at 256 segments to a circle, remeshed by PyMeshLab's isotropic remeshing (0.8% of the diagonal,
-  creases of 30 degrees kept) into the even sampling of a scanned or remeshed part, to 500 +-20% faces;
+  ``remeshed`` (``nmr_lite.data.cad_parts.remeshed_part``), to 500 +-20% faces;
   ``tessellated``, at 32 or 64 segments as a coarse CAD export tessellates it, decimated 4 to 8 times (at least
   60 faces), so that coarse edges cut across its holes, steps and grooves.
 
-Deterministic: the same files on every run. Nothing here ships; it feeds the experiments until one pays.
+Deterministic: the same files on every run. With ``--real-pairs 6 --real-faces 800 --real-spread 0.5`` it writes the
+files of ``make-data``'s two parts.
 """
 
 import argparse
@@ -28,12 +29,11 @@ from pathlib import Path
 
 import igl
 import numpy as np
-import pymeshlab
 
-from nmr_lite.data.cad_parts import solid_mesh, training_part
-from nmr_lite.data.pairs import TrainingPair, coarse_mesh, face_counts, projected_ground_truth, save_pair
+from nmr_lite.data.cad_parts import remeshed_part, solid_mesh, training_part
+from nmr_lite.data.pairs import face_counts, make_subset_pair, projected_ground_truth, save_pair
 from nmr_lite.data.real_meshes import default_sources, read_corpus
-from nmr_lite.mesh.checks import MeshError, validate_mesh
+from nmr_lite.mesh.checks import MeshError
 from nmr_lite.nmr.topology import subdivision_barycentric
 
 
@@ -70,30 +70,16 @@ def subset_pairs(V, F, name, folder, seed, levels, *, ground_truth="closest", n_
 
     Returns the number written (a decimation may stop short of its count)."""
     written = 0
+    truth = projected_ground_truth if ground_truth == "closest" else normal_ground_truth
     for k, n_faces in enumerate(face_counts(n_faces, spread, count, np.random.default_rng(seed))):
         try:
-            Vc, Fc, Vn = coarse_mesh(V, F, int(n_faces), style="subset")
+            pair = make_subset_pair(V, F, int(n_faces), levels, name=f"{name}_subset", ground_truth=truth)
         except MeshError as exc:
             print(f"skipped {name} ({n_faces} faces): {exc}")
             continue
-        gt = (projected_ground_truth if ground_truth == "closest" else normal_ground_truth)(Vc, Fc, Vn, F, levels)
-        gt[:len(Vc)] = Vc  # the coarse vertices are fine vertices: their own ground truth
-        save_pair(folder / f"{name}_subset_{k:03d}.npz",
-                  TrainingPair(f"{name}_subset", Vc.astype(np.float32), Fc, gt.astype(np.float32), levels),
-                  overwrite=False)
+        save_pair(folder / f"{name}_subset_{k:03d}.npz", pair, overwrite=False)
         written += 1
     return written
-
-
-def remeshed_part(seed):
-    """The CAD training part of ``seed`` at 256 segments, remeshed isotropically: ``(V, F)``, closed and valid."""
-    V, F = solid_mesh(training_part(seed)(256), f"part {seed}")
-    meshes = pymeshlab.MeshSet()
-    meshes.add_mesh(pymeshlab.Mesh(V, F))
-    meshes.meshing_isotropic_explicit_remeshing(iterations=6, targetlen=pymeshlab.PercentageValue(0.8), featuredeg=30)
-    V, F = meshes.current_mesh().vertex_matrix(), meshes.current_mesh().face_matrix().astype(np.int64)
-    validate_mesh(V, F, f"remeshed part {seed}")
-    return V, F
 
 
 def tessellated_part(seed):

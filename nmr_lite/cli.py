@@ -122,9 +122,9 @@ def _refine_command(args):
         label = (f"{model.name}{f', for {made_for} inputs' if made_for else ''}, "
                  f"rules: {', '.join(getattr(model, 'rules', ())) or 'none (as published)'}")
         if args.checkpoint is None and args.input_kind is None:
-            other = next(k for k in INPUT_KINDS if k != kind)
-            print(f"note: {model.name} is for {kind} inputs ({INPUT_KINDS[kind][1]}); --input {other} picks "
-                  f"{INPUT_KINDS[other][0]}, for inputs with {INPUT_KINDS[other][1]}")
+            others = "; ".join(f"--input {other} picks {name}, for inputs with {vertices}"
+                               for other, (name, vertices, _) in INPUT_KINDS.items() if other != kind)
+            print(f"note: {model.name} is for {kind} inputs ({INPUT_KINDS[kind][1]}); {others}")
     else:
         given = [flag for flag, value in (("--checkpoint", args.checkpoint), ("--input", args.input_kind),
                                           ("--rules", None if args.rules == "all" else args.rules)) if value]
@@ -425,7 +425,8 @@ def build_parser():
                              "libcgal-demo; repeatable): make the real-mesh dataset of nmr_lite/data/real_split.csv")
     p.add_argument("--split", help="with --source: a split table of your own (CSV laid out as nmr_lite/data/real_split.csv)")
     p.add_argument("--pairs", type=int, help="pairs to make with --from-mesh (default 10); decimations per training "
-                                             "and validation mesh with --source (default 2)")
+                                             "and validation mesh of real_pairs with --source (default 2; "
+                                             "real_subset_pairs: nmr_lite.data.datasets.REAL_SUBSET_PAIRS)")
     p.add_argument("--faces", type=int, default=500, help="coarse face count (pairs spread it by +-10%%, the fish set and "
                                                           "the real pairs by +-20%%)")
     p.add_argument("--test-faces", type=int, help="coarse face count of the real test inputs (default 800)")
@@ -440,7 +441,8 @@ def build_parser():
     p.add_argument("--workers", type=int, default=2, help="processes for the datasets")
     p.add_argument("--only", nargs="+", choices=[*SETS, *REAL_SETS],
                    help=f"make only these parts: of the built-in dataset ({', '.join(SETS)}) or, with --source, of the "
-                        f"real one ({', '.join(REAL_SETS)}); default: of the built-in dataset all but cad_pairs, "
+                        f"real one ({', '.join(REAL_SETS)}); default: of the built-in dataset all but "
+                        f"{' and '.join(name for name in SETS if name not in DATA_SMALL_SETS)}, "
                         f"of the real one {' and '.join(REAL_DEFAULT)}")
     p.add_argument("--overwrite", action="store_true", help="replace what is already in OUT")
     p.set_defaults(func=_make_data_command)

@@ -13,6 +13,7 @@ import igl
 import numpy as np
 import pytest
 import scipy.sparse.csgraph
+import scipy.spatial
 
 from nmr_lite.data import datasets
 from nmr_lite.api import refine
@@ -27,13 +28,14 @@ from nmr_lite.data.cad_parts import (
     flat_faces,
     part_mesh,
     plane_distances,
+    remeshed_part,
     solid_mesh,
     training_part,
 )
 from nmr_lite.data.pairs import load_pair
 from nmr_lite.checkpoints.format import load_checkpoint
 from nmr_lite.checkpoints.shipped import PRETRAINED
-from nmr_lite.mesh.checks import validate_mesh
+from nmr_lite.mesh.checks import normalize_unit_cube, validate_mesh
 from nmr_lite.mesh.io import load_mesh
 from nmr_lite.mesh.files import WriteError
 from nmr_lite.nmr.topology import midpoint_subdivide
@@ -197,6 +199,32 @@ def test_make_data_makes_the_cad_training_pairs_only_when_asked(tmp_path, monkey
     assert again == {"cad_train": 2, "cad_val": 1}
     twin = load_pair(tmp_path / "again" / "cad_train" / "cad_001.npz")
     assert np.array_equal(twin.V, pair.V) and np.array_equal(twin.gt, pair.gt)  # deterministic
+
+
+def test_a_remeshed_part_samples_the_same_solid_evenly():
+    V, F = remeshed_part(2, segments=64, edge=2)  # validated inside: closed, manifold, oriented
+    Vs, Fs = solid_mesh(training_part(2)(64), "part 2")
+    assert signed_volume(V, F) == pytest.approx(signed_volume(Vs, Fs), rel=0.01)
+    assert np.sqrt(igl.point_mesh_squared_distance(V, Vs, Fs)[0]).max() < 1e-9 * np.ptp(Vs, axis=0).max()  # on it
+    assert np.percentile(aspect_ratios(V, F), 95) < 4 < np.median(aspect_ratios(Vs, Fs))  # even, not slivers
+
+
+def test_make_data_makes_the_cad_subset_pairs_of_remeshed_parts_only_when_asked(tmp_path, monkeypatch):
+    assert "cad_subset_pairs" in datasets.SETS and "cad_subset_pairs" not in datasets.DATA_SMALL_SETS
+    monkeypatch.setattr(datasets, "CAD_SUBSET_PAIRS", {"cad_subset_train": (0, 1), "cad_subset_val": (100, 1)})
+    counts = datasets.make_data_small(tmp_path, sets=["cad_subset_pairs"], levels=1, workers=1)
+    assert counts == {"cad_subset_train": 2, "cad_subset_val": 2}
+    assert sorted(p.name for p in (tmp_path / "cad_subset_val").iterdir()) == ["part100_subset_000.npz",
+                                                                               "part100_subset_001.npz"]
+    Vg, Fg = remeshed_part(0)
+    Vg = normalize_unit_cube(Vg, authors=True)[0]
+    for k in range(2):
+        pair = load_pair(tmp_path / "cad_subset_train" / f"part000_subset_{k:03d}.npz")
+        assert 400 <= len(pair.F) <= 600 and np.array_equal(pair.gt[:len(pair.V)], pair.V)
+        assert scipy.spatial.cKDTree(Vg).query(pair.V)[0].max() < 1e-6  # fine vertices (float32)
+        assert np.sqrt(igl.point_mesh_squared_distance(pair.gt.astype(np.float64), Vg, Fg)[0]).max() < 1e-6
+    with pytest.raises(WriteError, match="already holds 4 file"):
+        datasets.make_data_small(tmp_path, sets=["cad_subset_pairs"], levels=1, workers=1)
 
 
 @pytest.fixture(scope="module")

@@ -98,11 +98,15 @@ def test_refine_names_the_input_kind_of_its_model_and_input_picks_the_model(tmp_
     args = ["refine", str(tmp_path / "box.obj"), "-o", str(tmp_path / "o.obj"), "--levels", "1", "--overwrite"]
     assert main(args) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith("note: nmr-real is for decimated inputs (vertices off the surface") and "--input sampled" in out[0]
+    assert out[0].startswith("note: nmr-real is for decimated inputs (vertices off the surface")
+    assert "; --input sampled picks nmr-open, for inputs with vertices on the fine surface; --input subset picks " \
+           "nmr-subset, for inputs with vertices a subset of the fine mesh's, where they were" in out[0]
     assert "(nmr-real, for decimated inputs, rules: " in out[1]
     assert main(args + ["--input", "sampled"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("level 1: 48 faces") and "(nmr-open, for sampled inputs, rules: " in out[0]
+    assert main(args + ["--input", "subset"]) == 0
+    assert "(nmr-subset, for subset inputs, rules: " in capsys.readouterr().out.splitlines()[0]
     assert main(args + ["--checkpoint", "nmr-fish"]) == 0 and "(nmr-fish, for sampled inputs" in capsys.readouterr().out
     with pytest.raises(SystemExit):  # one or the other
         build_parser().parse_args(args + ["--input", "sampled", "--checkpoint", "nmr-fish"])

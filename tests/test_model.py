@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 from nmr_lite import load_checkpoint, refine
 from nmr_lite.checkpoints.files import CheckpointError
 from nmr_lite.checkpoints.format import model_from_checkpoint_dict, save_checkpoint
-from nmr_lite.checkpoints.shipped import DEFAULT_MODEL, PRETRAINED, checkpoint_path
+from nmr_lite.checkpoints.shipped import DEFAULT_MODEL, INPUT_KINDS, MADE_FOR, PRETRAINED, checkpoint_path
 from nmr_lite.nmr.descriptor import local_frames
 from nmr_lite.nmr.meshcnn_features import meshcnn_features
 from nmr_lite.nmr.model import (
@@ -119,7 +119,7 @@ def test_released_attention_input_needs_l2():
 
 def test_shipped_models_load_and_refine():
     nmr, ns = load_checkpoint("nmr-fish"), load_checkpoint("ns-fish")  # the networks with their rules on top
-    assert set(PRETRAINED) == {"nmr-fish", "ns-fish", "nmr-part", "nmr-mix", "nmr-open", "nmr-real"}
+    assert set(PRETRAINED) == {"nmr-fish", "ns-fish", "nmr-part", "nmr-mix", "nmr-open", "nmr-real", "nmr-subset"}
     assert isinstance(nmr.network, NMR) and count_parameters(nmr) == 25_827 and nmr.network.attention_input == "v_j"
     assert isinstance(ns.network, NeuralSubdivision)
     assert nmr.metadata["train_config"]["epochs"] == 500 and nmr.metadata["seed"] == 0
@@ -134,6 +134,11 @@ def test_shipped_models_load_and_refine():
     real = load_checkpoint(DEFAULT_MODEL)
     assert real.boundary and count_parameters(real) == 25_891 and real.metadata["train_config"]["init"] == "nmr-open"
     assert real.domain is not None and checkpoint_path("nmr-real").stat().st_size < 1_000_000
+    subset = load_checkpoint(INPUT_KINDS["subset"][0])  # nmr-open trained further on subset-style pairs
+    assert subset.name == "nmr-subset" and MADE_FOR["nmr-subset"] == "subset"
+    assert subset.boundary and count_parameters(subset) == 25_891 and subset.metadata["train_config"]["init"] == "nmr-open"
+    assert subset.domain is not None and checkpoint_path("nmr-subset").stat().st_size < 1_000_000
+    assert subset.metadata["data"]["train"]["files"] == 283  # real_subset_pairs' and cad_subset_pairs' training pairs
     mesh = trimesh.creation.icosphere(1)
     for model in (None, nmr, ns):  # None: the default, nmr-real
         (V1, F1), (V2, F2) = refine(mesh.vertices, mesh.faces, 2, model=model)

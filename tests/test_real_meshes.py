@@ -10,9 +10,10 @@ from scipy.spatial import cKDTree
 from nmr_lite.evaluation.benchmark import find_pairs
 from nmr_lite.cli import main
 from nmr_lite.data.pairs import COARSE_STYLES, load_training_set, make_placed_pairs
+from nmr_lite.data import datasets
 from nmr_lite.data.datasets import make_real_data
 from nmr_lite.mesh.io import load_mesh, save_mesh
-from nmr_lite.mesh.checks import MeshError
+from nmr_lite.mesh.checks import MeshError, normalize_unit_cube
 from nmr_lite.mesh.files import WriteError
 from nmr_lite.data.real_meshes import (
     CGAL_DATA,
@@ -183,6 +184,30 @@ def test_the_validation_inputs_are_the_validation_meshes_in_each_style(source, t
     assert "small.off,val," in (out / "real_val_inputs.csv").read_text()
     assert sorted(p.name for p in out.iterdir()) == ["real_val_inputs.csv", "real_val_inputs_qslim",
                                                      "real_val_inputs_subset"]  # nothing of the other parts
+
+
+def test_make_real_data_writes_subset_pairs_whose_coarse_vertices_are_fine_vertices(source, tmp_path, monkeypatch):
+    folder, table = source
+    monkeypatch.setattr(datasets, "REAL_SUBSET_PAIRS", (3, 600, 0.2))
+    counts, _ = make_real_data(tmp_path / "subset", [folder], levels=1, split=table, workers=1,
+                               sets=["real_subset_pairs"])
+    assert counts == {"real_subset_train": 3}  # the ball; the val mesh is too small for any set
+    Vn = normalize_unit_cube(load_mesh(folder / "ball.off")[0], authors=True)[0]
+    sizes = []
+    for k in range(3):
+        pair = load_training_set(tmp_path / "subset" / "real_subset_train" / f"ball_subset_{k:03d}.npz")[0]
+        assert np.array_equal(pair.gt[:len(pair.V)], pair.V) and len(pair.gt) == len(pair.gt_level(1))
+        assert cKDTree(Vn).query(pair.V)[0].max() < 1e-6  # fine vertices, in the fine mesh's unit cube
+        sizes.append(len(pair.F))
+    assert all(480 <= n <= 720 for n in sizes) and len(set(sizes)) == 3
+    assert "ball.off,train," in (tmp_path / "subset" / "real_subset_pairs.csv").read_text()
+    monkeypatch.setattr(datasets, "REAL_SUBSET_PAIRS", (1, 2000, 0.0))  # more faces than the ball has
+    counts, skipped = make_real_data(tmp_path / "more", [folder], levels=1, split=table, workers=1,
+                                     sets=["real_subset_pairs"])
+    assert counts == {"real_subset_train": 0}
+    assert ("ball (2000 faces)", "subset decimation to 2000 faces stopped at 1280 faces; no pair of this decimation "
+            "is written") in skipped
+    assert "ball (2000 faces),,subset decimation" in (tmp_path / "more" / "real_subset_pairs.csv").read_text()
 
 
 def test_a_decimation_that_stops_short_is_refused_before_its_ground_truth_is_mapped(tmp_path):

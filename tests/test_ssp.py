@@ -21,7 +21,9 @@ from nmr_lite.data.pairs import (
     load_training_set,
     make_pair,
     make_placed_pairs,
+    make_subset_pair,
     make_training_set,
+    projected_ground_truth,
 )
 from nmr_lite.mesh.checks import boundary_loops, MeshError, normalize_unit_cube, validate_mesh
 from nmr_lite.mesh.io import load_mesh, save_mesh
@@ -278,6 +280,22 @@ def test_the_subset_style_keeps_fine_vertices_where_they_were():
         assert abs(len(Fc) - 300) <= 6
         d, _ = cKDTree(Vn).query(Vc)
         assert d.max() < 1e-12, name  # every coarse vertex is a fine vertex: on the surface
+
+
+def test_a_subset_pair_has_its_coarse_vertices_as_their_truth_and_the_closest_points_for_the_rest():
+    V, F = MESHES["torus"]
+    pair = make_subset_pair(V, F, 300, levels=2, name="p")
+    Vn = normalize_unit_cube(V, authors=True)[0]
+    assert pair.V.dtype == pair.gt.dtype == np.float32 and len(pair.gt) == len(pair.gt_level(2))
+    assert np.array_equal(pair.gt[:len(pair.V)], pair.V) and cKDTree(Vn).query(pair.V)[0].max() < 1e-6
+    assert np.sqrt(igl.point_mesh_squared_distance(pair.gt.astype(np.float64), Vn, F)[0]).max() < 1e-6  # on it
+    seen = []
+    moved = make_subset_pair(V, F, 300, levels=1, ground_truth=lambda *args: seen.append(args) or
+                             projected_ground_truth(*args) + 1)  # another ground truth, called once
+    assert len(seen) == 1 and seen[0][4] == 1 and np.array_equal(moved.gt[:len(moved.V)], moved.V)
+    assert np.allclose(moved.gt[len(moved.V):], pair.gt[len(pair.V):len(moved.gt)] + 1, atol=1e-6)
+    with pytest.raises(MeshError, match=f"subset decimation to {2 * len(F)} faces stopped at {len(F)} faces"):
+        make_subset_pair(V, F, 2 * len(F))
 
 
 # ---------------------------------------------------------------- meshes with boundary

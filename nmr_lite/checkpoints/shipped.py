@@ -7,20 +7,22 @@ from pathlib import Path
 from nmr_lite.checkpoints.files import CheckpointError
 
 PRETRAINED = {"nmr-fish": "nmr-fish.pt", "ns-fish": "ns-fish.pt", "nmr-part": "nmr-part.pt", "nmr-mix": "nmr-mix.pt",
-              "nmr-open": "nmr-open.pt", "nmr-real": "nmr-real.pt"}
+              "nmr-open": "nmr-open.pt", "nmr-real": "nmr-real.pt", "nmr-subset": "nmr-subset.pt"}
 """Shipped model name -> file in ``nmr_lite/weights``; what each was trained on: ``docs/results.md``."""
 
 INPUT_KINDS = {
     "decimated": ("nmr-real", "vertices off the surface, where a quadric decimator puts them",
                   "qslim, MeshLab's quadric edge collapse, Blender's Decimate, trimesh; the choice when unsure"),
-    "sampled": ("nmr-open", "vertices on the fine surface",
-                "a vertex-subset decimation, SSP, a remesher, a scan, a CAD export"),
+    "sampled": ("nmr-open", "vertices on the fine surface", "SSP, a remesher, a scan, a CAD export"),
+    "subset": ("nmr-subset", "vertices a subset of the fine mesh's, where they were",
+               "a decimator that keeps vertices: MeshLab's quadric edge collapse without optimal placement, "
+               "vertex removal"),
 }
 """How the coarse mesh was made -> (the shipped model for it, where its vertices are, what makes it).
 
 ``nmr-lite refine --input KIND`` picks the model.
 
-Why these two: ``docs/results.md``, "Which model for which input"."""
+Why these three: ``docs/results.md``, "Which model for which input"."""
 
 DEFAULT_INPUT = "decimated"
 """The input kind assumed when none is given: its model never loses much to midpoint subdivision on either kind."""
@@ -29,7 +31,7 @@ DEFAULT_MODEL = INPUT_KINDS[DEFAULT_INPUT][0]
 """What :func:`nmr_lite.api.refine` and ``nmr-lite refine`` use when no model is given."""
 
 MADE_FOR = {"nmr-fish": "sampled", "ns-fish": "sampled", "nmr-part": "sampled", "nmr-mix": "sampled",
-            "nmr-open": "sampled", "nmr-real": "decimated"}
+            "nmr-open": "sampled", "nmr-real": "decimated", "nmr-subset": "subset"}
 """Shipped model name -> the input kind (a key of :data:`INPUT_KINDS`) its training pairs had."""
 
 AUTHORS_RELEASE_ENV = "NMR_LITE_AUTHORS_RELEASE"

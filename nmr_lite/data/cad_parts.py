@@ -333,6 +333,31 @@ def solid_pair(build, label, coarse, fine=FINE_SEGMENTS):
     return (Vc - offset) / scale, Fc, Vg, Fg
 
 
+def remeshed_part(seed, segments=FINE_SEGMENTS, edge=0.8):
+    """The training part of ``seed`` as a scan or a remesher samples it: evenly, its creases kept.
+
+    ``training_part(seed)`` at ``segments`` segments, remeshed by PyMeshLab's isotropic explicit
+    remeshing (6 iterations, target edge ``edge`` % of the bounding-box diagonal, edges sharper than
+    30 degrees kept; the ``data`` extra, else ``ImportError``). Returns ``V`` (nV, 3) float64 and
+    ``F`` (nF, 3) int64 in the part's own frame; a :class:`nmr_lite.mesh.checks.MeshError` naming the
+    seed for a remeshing that is not a closed, manifold, oriented mesh.
+
+    Examples
+    --------
+    >>> V, F = remeshed_part(3, segments=32, edge=4)
+    >>> V.dtype, F.dtype, F.shape[1]
+    (dtype('float64'), dtype('int64'), 3)
+    """
+    import pymeshlab  # the data extra: imported only where it is used
+    V, F = solid_mesh(training_part(seed)(segments), f"part {seed}")
+    meshes = pymeshlab.MeshSet()
+    meshes.add_mesh(pymeshlab.Mesh(V, F))
+    meshes.meshing_isotropic_explicit_remeshing(iterations=6, targetlen=pymeshlab.PercentageValue(edge), featuredeg=30)
+    V, F = meshes.current_mesh().vertex_matrix(), meshes.current_mesh().face_matrix().astype(np.int64)
+    validate_mesh(V, F, f"remeshed part {seed}")
+    return V, F
+
+
 def aspect_ratios(V, F):
     """Each face's longest edge over its height on that edge, (nF,) float64: 2/sqrt(3) for an equilateral face.
 

@@ -18,7 +18,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from nmr_lite.arguments import ArgumentError, check_bool, check_int, check_path, check_paths, check_str
-from nmr_lite.data.cad_parts import CAD_PARTS, TRAINING_SEGMENTS, cad_pair, solid_pair, training_part
+from nmr_lite.data.cad_parts import CAD_PARTS, TRAINING_SEGMENTS, cad_pair, remeshed_part, solid_pair, training_part
 from nmr_lite.data.pairs import (
     COARSE_STYLES,
     PLACEMENTS,
@@ -27,6 +27,7 @@ from nmr_lite.data.pairs import (
     face_counts,
     make_pair,
     make_placed_pairs,
+    make_subset_pair,
     projected_ground_truth,
     save_pair,
 )
@@ -63,14 +64,18 @@ SETS = {
     "open": (*(f"{folder}/*.npz" for folder in OPEN_SETS), "test_open/*.ply"),
     "cad": ("test_cad/*.ply",),
     "cad_pairs": ("cad_train/*.npz", "cad_val/*.npz"),
+    "cad_subset_pairs": ("cad_subset_train/*.npz", "cad_subset_val/*.npz"),
 }
 """The parts of the dataset :func:`make_data_small` can make, and what each writes (globs under its folder)."""
 
-DATA_SMALL_SETS = tuple(name for name in SETS if name != "cad_pairs")
-"""The parts ``data_small/`` holds: all but ``cad_pairs``, the CAD training pairs, which are made where they are trained."""
+DATA_SMALL_SETS = tuple(name for name in SETS if name not in ("cad_pairs", "cad_subset_pairs"))
+"""The parts ``data_small/`` holds: all but the CAD training pairs, which are made where they are trained."""
 
 CAD_PAIRS = {"cad_train": (0, 24), "cad_val": (100, 6)}
 """The CAD training pairs: folder -> (first seed, count) of :func:`nmr_lite.data.cad_parts.training_part`."""
+
+CAD_SUBSET_PAIRS = {"cad_subset_train": (0, 40), "cad_subset_val": (100, 6)}
+"""``nmr-subset``'s CAD pairs: folder -> (first seed, count) of the parts, each remeshed evenly and decimated twice."""
 
 DATASET_FILES = tuple(pattern for name in DATA_SMALL_SETS for pattern in SETS[name])
 """What ``data_small/`` holds, as glob patterns under its folder."""
@@ -110,6 +115,32 @@ def _cad_training_pair_job(job):
     Vc, Fc, Vg, Fg = solid_pair(build, f"CAD training part {seed}", segments)
     gt = projected_ground_truth(Vc, Fc, Vg, Fg, levels)
     save_pair(path, TrainingPair(f"cad_{seed:03d}", Vc, Fc, gt, levels), overwrite=False)
+    return seed
+
+
+def _subset_pairs(V, F, name, folder, sizes, levels):
+    """Write a subset-style pair of ``(V, F)`` per face count of ``sizes`` as ``NAME_subset_K.npz`` in ``folder``.
+
+    Returns ``[(decimation, why)]`` for each decimation that failed (nothing written for it).
+    """
+    failed = []
+    for k, n_faces in enumerate(sizes):
+        try:
+            pair = make_subset_pair(V, F, int(n_faces), levels, name=f"{name}_subset")
+        except MeshError as exc:
+            failed.append((f"{name} ({n_faces} faces)", f"{exc}; no pair of this decimation is written"))
+            continue
+        save_pair(Path(folder) / f"{name}_subset_{k:03d}.npz", pair, overwrite=False)
+    return failed
+
+
+def _cad_subset_pairs_job(job):
+    """Worker: two subset-style pairs of ``500 * (1 +- 0.2)`` faces of the CAD training part of ``seed``, remeshed."""
+    seed, levels, folder = job
+    failed = _subset_pairs(*remeshed_part(seed), f"part{seed:03d}", folder,
+                           face_counts(500, 0.2, 2, np.random.default_rng(seed)), levels)
+    if failed:  # the recipe of a shipped model: every part must make its pairs
+        raise MeshError("; ".join(f"{where}: {why}" for where, why in failed))
     return seed
 
 
@@ -168,8 +199,11 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
     :data:`nmr_lite.data.shapes.POSES`), ``styles`` (:data:`STYLE_SETS` from ``style_fine_faces``
     shapes to ``style_faces``, grid step ``style_spacing``), ``open`` (:data:`OPEN_SETS` from
     ``open_fine_faces`` shapes, and ``test_open/``), ``cad`` (``test_cad/``,
-    :func:`nmr_lite.data.cad_parts.cad_pair`) and ``cad_pairs`` (:data:`CAD_PAIRS`, truth by
-    :func:`nmr_lite.data.pairs.projected_ground_truth`). Training pairs use decimation seeds
+    :func:`nmr_lite.data.cad_parts.cad_pair`), ``cad_pairs`` (:data:`CAD_PAIRS`, truth by
+    :func:`nmr_lite.data.pairs.projected_ground_truth`) and ``cad_subset_pairs``
+    (:data:`CAD_SUBSET_PAIRS`: :func:`nmr_lite.data.cad_parts.remeshed_part` decimated twice by
+    :func:`nmr_lite.data.pairs.make_subset_pair`, as ``PARTSEED_subset_K.npz``; a decimation that
+    fails is a ``MeshError``). Training pairs use decimation seeds
     ``seed + k``, validation ones ``seed + 100 + k``; every file but ``fish_fine.ply`` is in its
     fine mesh's unit cube. ``data_small/README.md`` describes every file.
 
@@ -258,6 +292,11 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
             jobs += [(_cad_training_pair_job, (first + k, levels, out / folder / f"cad_{first + k:03d}.npz"))
                      for k in range(count)]
             counts[folder] = count
+    if "cad_subset_pairs" in sets:
+        for folder, (first, count) in CAD_SUBSET_PAIRS.items():
+            (out / folder).mkdir(parents=True, exist_ok=True)
+            jobs += [(_cad_subset_pairs_job, (first + k, levels, out / folder)) for k in range(count)]
+            counts[folder] = 2 * count
     _run_jobs(jobs, workers, "make-data")
     return counts
 
@@ -267,15 +306,21 @@ REAL_SETS = {
                    "real_pairs.csv"),
     "real_test": ("real_test_*/*.ply", "real_test.csv"),
     "real_val_inputs": ("real_val_inputs_*/*.ply", "real_val_inputs.csv"),
+    "real_subset_pairs": ("real_subset_train/*.npz", "real_subset_val/*.npz", "real_subset_open_train/*.npz",
+                          "real_subset_open_val/*.npz", "real_subset_pairs.csv"),
 }
 """The parts of the real-mesh dataset :func:`make_real_data` can make, and what each writes (globs under its folder)."""
 
 REAL_DEFAULT = ("real_pairs", "real_test")
 """The parts :func:`make_real_data` makes unless asked: ``real_val_inputs`` only serves comparing models per style."""
 
-REAL_SPLITS = {"real_pairs": ("train", "val"), "real_test": ("test",), "real_val_inputs": ("val",)}
+REAL_SPLITS = {"real_pairs": ("train", "val"), "real_test": ("test",), "real_val_inputs": ("val",),
+               "real_subset_pairs": ("train", "val")}
 """The sets of the split table (``nmr_lite/data/real_split.csv``) each part of :data:`REAL_SETS` is made from."""
 
+
+REAL_SUBSET_PAIRS = (6, 800, 0.5)
+"""``real_subset_pairs``: decimations of each mesh, their mean face count and its spread (400 to 1200 faces)."""
 
 MAX_MISS = 0.02
 """How far (a fraction of the face count asked for) a real mesh's decimation may stop from it; farther, it is skipped."""
@@ -303,6 +348,12 @@ def _placed_pairs_job(job):
         save_pair(Path(folder) / f"{name}_{placement}_{seed:03d}.npz", pair._replace(name=f"{name}_{placement}"),
                   overwrite=False)
     return []
+
+
+def _real_subset_pairs_job(job):
+    """Worker: a real mesh's subset-style pairs, one per face count; ``[(decimation, why)]`` for those not made."""
+    V, F, folder, name, sizes, levels = job
+    return _subset_pairs(V, F, name, folder, sizes, levels)
 
 
 def _real_test_job(job):
@@ -345,7 +396,10 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
     :data:`MAX_MISS` is skipped. ``real_test`` writes ``real_test_STYLE/`` and
     ``real_test_open_STYLE/``: a ``test_faces``-face input per style (``NAME_coarse.ply``) and the
     whole mesh (``NAME_gt.ply``); ``real_val_inputs`` writes the same of the validation meshes, in
-    ``real_val_inputs_STYLE/`` and ``real_val_inputs_open_STYLE/``, to compare models per style. Each
+    ``real_val_inputs_STYLE/`` and ``real_val_inputs_open_STYLE/``, to compare models per style.
+    ``real_subset_pairs`` writes ``real_subset_train/``, ``real_subset_val/``, ``real_subset_open_train/``
+    and ``real_subset_open_val/``: :data:`REAL_SUBSET_PAIRS` decimations of each training and validation
+    mesh by :func:`nmr_lite.data.pairs.make_subset_pair`, as ``NAME_subset_K.npz``. Each
     part writes a CSV of every mesh file read and its set, or why it was skipped. Everything is in its
     mesh's unit cube.
 
@@ -415,6 +469,13 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
             jobs += [(_placed_pairs_job, (mesh.V, mesh.F, folder, mesh.name, int(sizes[k]), levels, first + k,
                                           tuple(placements))) for k in range(pairs)]
             parts += ["real_pairs"] * pairs
+            folders.add(folder)
+        if split in REAL_SPLITS["real_subset_pairs"] and "real_subset_pairs" in sets:
+            folder = out / f"real_subset_{kind}{split}"
+            count, faces, spread = REAL_SUBSET_PAIRS
+            sizes = face_counts(faces, spread, count, np.random.default_rng([seed, zlib.crc32(mesh.name.encode())]))
+            jobs.append((_real_subset_pairs_job, (mesh.V, mesh.F, folder, mesh.name, sizes.tolist(), levels)))
+            parts.append("real_subset_pairs")
             folders.add(folder)
     for folder in folders:
         folder.mkdir(parents=True, exist_ok=True)

@@ -469,3 +469,35 @@ def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False, style="surface"
     if abs(len(F) - n_faces) > 0.02 * n_faces:
         raise MeshError(f"{style} decimation to {n_faces} faces stopped at {len(F)} faces")
     return V, F, Vn
+
+
+def make_subset_pair(V_fine, F_fine, n_faces, levels=3, *, name="pair", ground_truth=projected_ground_truth):
+    """A pair whose coarse vertices are fine vertices, where they were: :func:`coarse_mesh`'s ``"subset"`` style.
+
+    The decimator keeps no map, so the ground truth is ``ground_truth(V, F, V_fine, F_fine, levels)`` of
+    the coarse mesh (:func:`projected_ground_truth`: the closest points of its midpoint subdivisions),
+    both in the fine mesh's unit cube; the coarse vertices are their own truth.
+
+    Returns
+    -------
+    TrainingPair
+        ``V`` (nV0, 3) float32 with ``V == gt[:nV0]``, ``F`` (nF0, 3) int64, ``gt`` (nV_levels, 3) float32.
+
+    Raises
+    ------
+    MeshError
+        As :func:`coarse_mesh`: a decimation that is not manifold and oriented or misses ``n_faces`` by more
+        than 2%.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> ico = trimesh.creation.icosphere(3)
+    >>> pair = make_subset_pair(ico.vertices, ico.faces, 80, levels=1, name="ball")
+    >>> pair.F.shape, pair.gt.shape, bool((pair.gt[:len(pair.V)] == pair.V).all())
+    ((80, 3), (162, 3), True)
+    """
+    V, F, Vn = coarse_mesh(V_fine, F_fine, n_faces, style="subset")
+    gt = ground_truth(V, F, Vn, np.asarray(F_fine), levels)
+    gt[: len(V)] = V
+    return TrainingPair(name, V.astype(np.float32), F, gt.astype(np.float32), levels)

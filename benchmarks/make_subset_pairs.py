@@ -31,7 +31,8 @@ import igl
 import numpy as np
 
 from nmr_lite.data.cad_parts import remeshed_part, solid_mesh, training_part
-from nmr_lite.data.pairs import face_counts, make_subset_pair, projected_ground_truth, save_pair
+from nmr_lite.data.datasets import write_subset_pairs
+from nmr_lite.data.pairs import face_counts, projected_ground_truth
 from nmr_lite.data.real_meshes import default_sources, read_corpus
 from nmr_lite.mesh.checks import MeshError
 from nmr_lite.nmr.topology import subdivision_barycentric
@@ -69,17 +70,12 @@ def subset_pairs(V, F, name, folder, seed, levels, *, ground_truth="closest", n_
     """``count`` subset-style pairs of the fine mesh ``(V, F)`` in ``folder``, of ``n_faces`` +-``spread`` faces each.
 
     Returns the number written (a decimation may stop short of its count)."""
-    written = 0
-    truth = projected_ground_truth if ground_truth == "closest" else normal_ground_truth
-    for k, n_faces in enumerate(face_counts(n_faces, spread, count, np.random.default_rng(seed))):
-        try:
-            pair = make_subset_pair(V, F, int(n_faces), levels, name=f"{name}_subset", ground_truth=truth)
-        except MeshError as exc:
-            print(f"skipped {name} ({n_faces} faces): {exc}")
-            continue
-        save_pair(folder / f"{name}_subset_{k:03d}.npz", pair, overwrite=False)
-        written += 1
-    return written
+    sizes = face_counts(n_faces, spread, count, np.random.default_rng(seed))
+    failed = write_subset_pairs(V, F, name, folder, sizes, levels,
+                                ground_truth=projected_ground_truth if ground_truth == "closest" else normal_ground_truth)
+    for where, why in failed:
+        print(f"skipped {where}: {why}")
+    return count - len(failed)
 
 
 def tessellated_part(seed):

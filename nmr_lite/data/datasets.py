@@ -75,7 +75,10 @@ CAD_PAIRS = {"cad_train": (0, 24), "cad_val": (100, 6)}
 """The CAD training pairs: folder -> (first seed, count) of :func:`nmr_lite.data.cad_parts.training_part`."""
 
 CAD_SUBSET_PAIRS = {"cad_subset_train": (0, 40), "cad_subset_val": (100, 6)}
-"""``nmr-subset``'s CAD pairs: folder -> (first seed, count) of the parts, each remeshed evenly and decimated twice."""
+"""``nmr-subset``'s CAD pairs: folder -> (first seed, count) of the parts, each remeshed evenly."""
+
+CAD_SUBSET_DECIMATIONS = (2, 500, 0.2)
+"""``cad_subset_pairs``: decimations of each part, their mean face count and its spread (400 to 600 faces)."""
 
 DATASET_FILES = tuple(pattern for name in DATA_SMALL_SETS for pattern in SETS[name])
 """What ``data_small/`` holds, as glob patterns under its folder."""
@@ -118,15 +121,25 @@ def _cad_training_pair_job(job):
     return seed
 
 
-def _subset_pairs(V, F, name, folder, sizes, levels):
+def write_subset_pairs(V, F, name, folder, sizes, levels, *, ground_truth=projected_ground_truth):
     """Write a subset-style pair of ``(V, F)`` per face count of ``sizes`` as ``NAME_subset_K.npz`` in ``folder``.
 
+    Each is :func:`nmr_lite.data.pairs.make_subset_pair` (``ground_truth`` passed on), never replacing a file.
     Returns ``[(decimation, why)]`` for each decimation that failed (nothing written for it).
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> ico, folder = trimesh.creation.icosphere(3), Path(tempfile.mkdtemp())
+    >>> write_subset_pairs(ico.vertices, ico.faces, "ball", folder, [80, 4000], 1)
+    [('ball (4000 faces)', 'subset decimation to 4000 faces stopped at 1280 faces; no pair of this decimation is written')]
+    >>> [p.name for p in folder.iterdir()]
+    ['ball_subset_000.npz']
     """
     failed = []
     for k, n_faces in enumerate(sizes):
         try:
-            pair = make_subset_pair(V, F, int(n_faces), levels, name=f"{name}_subset")
+            pair = make_subset_pair(V, F, int(n_faces), levels, name=f"{name}_subset", ground_truth=ground_truth)
         except MeshError as exc:
             failed.append((f"{name} ({n_faces} faces)", f"{exc}; no pair of this decimation is written"))
             continue
@@ -135,10 +148,11 @@ def _subset_pairs(V, F, name, folder, sizes, levels):
 
 
 def _cad_subset_pairs_job(job):
-    """Worker: two subset-style pairs of ``500 * (1 +- 0.2)`` faces of the CAD training part of ``seed``, remeshed."""
+    """Worker: the subset-style pairs (:data:`CAD_SUBSET_DECIMATIONS`) of the CAD training part of ``seed``, remeshed."""
     seed, levels, folder = job
-    failed = _subset_pairs(*remeshed_part(seed), f"part{seed:03d}", folder,
-                           face_counts(500, 0.2, 2, np.random.default_rng(seed)), levels)
+    count, faces, spread = CAD_SUBSET_DECIMATIONS
+    failed = write_subset_pairs(*remeshed_part(seed), f"part{seed:03d}", folder,
+                                face_counts(faces, spread, count, np.random.default_rng(seed)), levels)
     if failed:  # the recipe of a shipped model: every part must make its pairs
         raise MeshError("; ".join(f"{where}: {why}" for where, why in failed))
     return seed
@@ -201,9 +215,9 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
     ``open_fine_faces`` shapes, and ``test_open/``), ``cad`` (``test_cad/``,
     :func:`nmr_lite.data.cad_parts.cad_pair`), ``cad_pairs`` (:data:`CAD_PAIRS`, truth by
     :func:`nmr_lite.data.pairs.projected_ground_truth`) and ``cad_subset_pairs``
-    (:data:`CAD_SUBSET_PAIRS`: :func:`nmr_lite.data.cad_parts.remeshed_part` decimated twice by
-    :func:`nmr_lite.data.pairs.make_subset_pair`, as ``PARTSEED_subset_K.npz``; a decimation that
-    fails is a ``MeshError``). Training pairs use decimation seeds
+    (:data:`CAD_SUBSET_PAIRS`: :func:`nmr_lite.data.cad_parts.remeshed_part` decimated by
+    :func:`nmr_lite.data.pairs.make_subset_pair` (:data:`CAD_SUBSET_DECIMATIONS`), as
+    ``PARTSEED_subset_K.npz``; a decimation that fails is a ``MeshError``). Training pairs use decimation seeds
     ``seed + k``, validation ones ``seed + 100 + k``; every file but ``fish_fine.ply`` is in its
     fine mesh's unit cube. ``data_small/README.md`` describes every file.
 
@@ -296,7 +310,7 @@ def make_data_small(out_dir, n_train=12, n_val=3, n_faces=500, levels=3, fine_fa
         for folder, (first, count) in CAD_SUBSET_PAIRS.items():
             (out / folder).mkdir(parents=True, exist_ok=True)
             jobs += [(_cad_subset_pairs_job, (first + k, levels, out / folder)) for k in range(count)]
-            counts[folder] = 2 * count
+            counts[folder] = CAD_SUBSET_DECIMATIONS[0] * count
     _run_jobs(jobs, workers, "make-data")
     return counts
 
@@ -353,7 +367,7 @@ def _placed_pairs_job(job):
 def _real_subset_pairs_job(job):
     """Worker: a real mesh's subset-style pairs, one per face count; ``[(decimation, why)]`` for those not made."""
     V, F, folder, name, sizes, levels = job
-    return _subset_pairs(V, F, name, folder, sizes, levels)
+    return write_subset_pairs(V, F, name, folder, sizes, levels)
 
 
 def _real_test_job(job):

@@ -2,7 +2,7 @@
 
     python benchmarks/make_subset_pairs.py OUT [--cad-seeds 40] [--cad-val-seeds 6] [--levels 3]
         [--cad-mesh remeshed|tessellated] [--ground-truth closest|normal] [--no-real]
-        [--real-pairs 2] [--real-faces 500] [--real-spread 0.2]
+        [--real-pairs 2] [--real-faces 500] [--real-spread 0.2] [--warped-copies 0] [--warp-bends 2]
 
 ``nmr-lite make-data --only real_subset_pairs`` and ``--only cad_subset_pairs`` make the pairs ``nmr-subset`` was
 trained on; this script makes the variants its table compares. Each pair is a decimation by PyMeshLab's quadric
@@ -13,13 +13,15 @@ the line along the coarse surface's normal meets it (:func:`normal_ground_truth`
 * ``OUT/real/{train,val,open_train,open_val}/``: 2 pairs of every training and validation mesh of the real-mesh
   split (``nmr_lite/data/real_split.csv``), read from CGAL's data set and PyMeshLab's sample meshes, each to
   500 +-20% faces (``--real-pairs``, ``--real-faces``, ``--real-spread``; none with ``--no-real``);
+* ``OUT/real/{warped_train,warped_open_train}/``: with ``--warped-copies N``, the pairs of N warped copies of
+  every training mesh (``nmr_lite.data.datasets.write_warped_subset_pairs``, its waves ``--warp-bends``);
 * ``OUT/cad/{train,val}/``: 2 pairs of each random CAD part ``training_part(seed)`` (seeds 0.. and 100..):
   ``remeshed`` (``nmr_lite.data.cad_parts.remeshed_part``), to 500 +-20% faces;
   ``tessellated``, at 32 or 64 segments as a coarse CAD export tessellates it, decimated 4 to 8 times (at least
   60 faces), so that coarse edges cut across its holes, steps and grooves.
 
-Deterministic: the same files on every run. With ``--real-pairs 6 --real-faces 800 --real-spread 0.5`` it writes the
-files of ``make-data``'s two parts.
+Deterministic: the same files on every run. With ``--real-pairs 6 --real-faces 800 --real-spread 0.5
+--warped-copies 1`` it writes the files of ``make-data``'s two parts.
 """
 
 import argparse
@@ -31,7 +33,7 @@ import igl
 import numpy as np
 
 from nmr_lite.data.cad_parts import remeshed_part, solid_mesh, training_part
-from nmr_lite.data.datasets import write_subset_pairs
+from nmr_lite.data.datasets import REAL_WARPED_PAIRS, write_subset_pairs, write_warped_subset_pairs
 from nmr_lite.data.pairs import face_counts, projected_ground_truth
 from nmr_lite.data.real_meshes import default_sources, read_corpus
 from nmr_lite.mesh.checks import MeshError
@@ -93,6 +95,8 @@ def main():
     parser.add_argument("--real-pairs", type=int, default=2, help="pairs of each real mesh")
     parser.add_argument("--real-faces", type=int, default=500, help="their mean face count")
     parser.add_argument("--real-spread", type=float, default=0.2, help="their face counts' spread, a fraction")
+    parser.add_argument("--warped-copies", type=int, default=0, help="warped copies of each real training mesh")
+    parser.add_argument("--warp-bends", type=int, default=2, help="their waves after the stretch (0: stretch only)")
     parser.add_argument("--cad-mesh", choices=("remeshed", "tessellated"), default="remeshed",
                         help="CAD parts remeshed evenly, or as tessellated and decimated 4 to 8 times")
     parser.add_argument("--ground-truth", choices=("closest", "normal"), default="closest",
@@ -109,6 +113,15 @@ def main():
             count += subset_pairs(mesh.V, mesh.F, mesh.name, folder, [0, zlib.crc32(mesh.name.encode())], args.levels,
                                   ground_truth=args.ground_truth, n_faces=args.real_faces, count=args.real_pairs,
                                   spread=args.real_spread)
+        if mesh.entry.split == "train" and args.warped_copies:
+            folder = out / "real" / f"warped_{'' if mesh.closed else 'open_'}train"
+            folder.mkdir(parents=True, exist_ok=True)
+            for copy in range(args.warped_copies):
+                failed = write_warped_subset_pairs(mesh.V, mesh.F, mesh.name, folder, copy, args.levels,
+                                                   bends=args.warp_bends)
+                for where, why in failed:
+                    print(f"skipped {where}: {why}")
+                count += REAL_WARPED_PAIRS[1] - len(failed)
     for split, seeds in (("train", range(args.cad_seeds)), ("val", range(100, 100 + args.cad_val_seeds))):
         folder = out / "cad" / split
         folder.mkdir(parents=True, exist_ok=True)

@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -138,7 +140,9 @@ def test_shipped_models_load_and_refine():
     assert subset.name == "nmr-subset" and MADE_FOR["nmr-subset"] == "subset"
     assert subset.boundary and count_parameters(subset) == 25_891 and subset.metadata["train_config"]["init"] == "nmr-open"
     assert subset.domain is not None and checkpoint_path("nmr-subset").stat().st_size < 1_000_000
-    assert subset.metadata["data"]["train"]["files"] == 283  # real_subset_pairs' and cad_subset_pairs' training pairs
+    assert subset.metadata["data"]["train"]["files"] == 385  # real_subset_pairs' (warped copies too) and cad_subset_pairs'
+    assert [Path(p).name for p in subset.metadata["data"]["train"]["path"]][-2:] == ["real_subset_warped_train",
+                                                                                   "real_subset_warped_open_train"]
     mesh = trimesh.creation.icosphere(1)
     for model in (None, nmr, ns):  # None: the default, nmr-real
         (V1, F1), (V2, F2) = refine(mesh.vertices, mesh.faces, 2, model=model)

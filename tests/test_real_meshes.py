@@ -1,6 +1,7 @@
 """The real-mesh corpus: the split table, the checks, and the dataset made from it."""
 
 import tarfile
+import zlib
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ from scipy.spatial import cKDTree
 
 from nmr_lite.evaluation.benchmark import find_pairs
 from nmr_lite.cli import main
-from nmr_lite.data.pairs import COARSE_STYLES, load_training_set, make_placed_pairs
+from nmr_lite.data.pairs import COARSE_STYLES, load_training_set, make_placed_pairs, warped_copy
 from nmr_lite.data import datasets
 from nmr_lite.data.datasets import make_real_data
 from nmr_lite.mesh.io import load_mesh, save_mesh
@@ -189,10 +190,12 @@ def test_the_validation_inputs_are_the_validation_meshes_in_each_style(source, t
 def test_make_real_data_writes_subset_pairs_whose_coarse_vertices_are_fine_vertices(source, tmp_path, monkeypatch):
     folder, table = source
     monkeypatch.setattr(datasets, "REAL_SUBSET_PAIRS", (3, 600, 0.2))
+    monkeypatch.setattr(datasets, "REAL_WARPED_PAIRS", (2, 1))
     counts, _ = make_real_data(tmp_path / "subset", [folder], levels=1, split=table, workers=1,
                                sets=["real_subset_pairs"])
-    assert counts == {"real_subset_train": 3}  # the ball; the val mesh is too small for any set
-    Vn = normalize_unit_cube(load_mesh(folder / "ball.off")[0], authors=True)[0]
+    assert counts == {"real_subset_train": 3, "real_subset_warped_train": 2}  # the ball; the val mesh is too small
+    V_ball, F_ball = load_mesh(folder / "ball.off")
+    Vn = normalize_unit_cube(V_ball, authors=True)[0]
     sizes = []
     for k in range(3):
         pair = load_training_set(tmp_path / "subset" / "real_subset_train" / f"ball_subset_{k:03d}.npz")[0]
@@ -200,11 +203,16 @@ def test_make_real_data_writes_subset_pairs_whose_coarse_vertices_are_fine_verti
         assert cKDTree(Vn).query(pair.V)[0].max() < 1e-6  # fine vertices, in the fine mesh's unit cube
         sizes.append(len(pair.F))
     assert all(480 <= n <= 720 for n in sizes) and len(set(sizes)) == 3
+    for copy in range(2):  # a warped copy's pairs: vertices of that copy of the ball, in its unit cube
+        pair = load_training_set(tmp_path / "subset" / "real_subset_warped_train" / f"ball_warp{copy}_subset_000.npz")[0]
+        W = warped_copy(V_ball, np.random.default_rng([copy, zlib.crc32(b"ball")]))
+        assert cKDTree(normalize_unit_cube(W, authors=True)[0]).query(pair.V)[0].max() < 1e-6
+        assert cKDTree(Vn).query(pair.V)[0].max() > 1e-2 and 480 <= len(pair.F) <= 720  # not the ball's own
     assert "ball.off,train," in (tmp_path / "subset" / "real_subset_pairs.csv").read_text()
     monkeypatch.setattr(datasets, "REAL_SUBSET_PAIRS", (1, 2000, 0.0))  # more faces than the ball has
     counts, skipped = make_real_data(tmp_path / "more", [folder], levels=1, split=table, workers=1,
                                      sets=["real_subset_pairs"])
-    assert counts == {"real_subset_train": 0}
+    assert counts == {"real_subset_train": 0, "real_subset_warped_train": 0}
     assert ("ball (2000 faces)", "subset decimation to 2000 faces stopped at 1280 faces; no pair of this decimation "
             "is written") in skipped
     assert "ball (2000 faces),,subset decimation" in (tmp_path / "more" / "real_subset_pairs.csv").read_text()

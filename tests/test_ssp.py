@@ -10,6 +10,7 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
+from nmr_lite.arguments import ArgumentError
 from nmr_lite.data import datasets, ssp
 from nmr_lite.data.shapes import POSES
 from nmr_lite.data.ssp import flipped_fractions  # what benchmarks/bench_ssp.py prints, the share per level
@@ -24,6 +25,7 @@ from nmr_lite.data.pairs import (
     make_subset_pair,
     make_training_set,
     projected_ground_truth,
+    warped_copy,
 )
 from nmr_lite.mesh.checks import boundary_loops, MeshError, normalize_unit_cube, validate_mesh
 from nmr_lite.mesh.io import load_mesh, save_mesh
@@ -296,6 +298,28 @@ def test_a_subset_pair_has_its_coarse_vertices_as_their_truth_and_the_closest_po
     assert np.allclose(moved.gt[len(moved.V):], pair.gt[len(pair.V):len(moved.gt)] + 1, atol=1e-6)
     with pytest.raises(MeshError, match=f"subset decimation to {2 * len(F)} faces stopped at {len(F)} faces"):
         make_subset_pair(V, F, 2 * len(F))
+
+
+def test_a_warped_copy_is_a_stretch_then_waves_that_keep_the_mesh_a_volume():
+    V, F = MESHES["torus"]
+    far = V * 1e3 + 5e4  # far from the origin and large: the copy is made about the centroid, in extent units
+    stretched = warped_copy(far, np.random.default_rng(3), bends=0)
+    A, residual = np.linalg.lstsq(np.c_[far - far.mean(0), np.ones(len(V))], stretched - far.mean(0), rcond=None)[:2]
+    assert residual.max() < 1e-12 * np.abs(stretched).max() ** 2  # affine
+    assert np.allclose(A[:3], A[:3].T) and np.allclose(A[3], 0, atol=1e-9)  # a stretch about the centroid
+    assert np.all((np.linalg.eigvalsh(A[:3]) > np.exp(-0.4) - 1e-12) & (np.linalg.eigvalsh(A[:3]) < np.exp(0.4) + 1e-12))
+    W = warped_copy(far, np.random.default_rng(3))  # the same stretch, then two waves
+    assert np.array_equal(W, warped_copy(far, np.random.default_rng(3))) and not np.allclose(W, stretched)
+    assert not np.allclose(W, warped_copy(far, np.random.default_rng(4)))
+    copy = trimesh.Trimesh(W, F, process=False)
+    assert copy.volume > 0 and 0.5 < np.ptp(W, 0).max() / np.ptp(far, 0).max() < 2  # not turned inside out
+    assert not np.allclose(copy.face_normals, trimesh.Trimesh(stretched, F, process=False).face_normals, atol=0.05)
+    for bad in (dict(stretch=-0.1), dict(stretch=float("nan")), dict(bends=-1), dict(bends=1.5)):
+        with pytest.raises(ArgumentError, match=next(iter(bad))):
+            warped_copy(V, np.random.default_rng(0), **bad)
+    for bad in (np.zeros((4, 3)), np.r_[V[:-1], [[np.inf, 0, 0]]]):
+        with pytest.raises(ArgumentError, match="finite vertices that are not all at one point"):
+            warped_copy(bad, np.random.default_rng(0))
 
 
 # ---------------------------------------------------------------- meshes with boundary

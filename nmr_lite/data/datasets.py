@@ -30,6 +30,7 @@ from nmr_lite.data.pairs import (
     make_subset_pair,
     projected_ground_truth,
     save_pair,
+    warped_copy,
 )
 from nmr_lite.data.families import FAMILIES
 from nmr_lite.mesh.checks import MeshError, denormalize, normalize_unit_cube
@@ -321,7 +322,8 @@ REAL_SETS = {
     "real_test": ("real_test_*/*.ply", "real_test.csv"),
     "real_val_inputs": ("real_val_inputs_*/*.ply", "real_val_inputs.csv"),
     "real_subset_pairs": ("real_subset_train/*.npz", "real_subset_val/*.npz", "real_subset_open_train/*.npz",
-                          "real_subset_open_val/*.npz", "real_subset_pairs.csv"),
+                          "real_subset_open_val/*.npz", "real_subset_warped_train/*.npz",
+                          "real_subset_warped_open_train/*.npz", "real_subset_pairs.csv"),
 }
 """The parts of the real-mesh dataset :func:`make_real_data` can make, and what each writes (globs under its folder)."""
 
@@ -335,6 +337,10 @@ REAL_SPLITS = {"real_pairs": ("train", "val"), "real_test": ("test",), "real_val
 
 REAL_SUBSET_PAIRS = (6, 800, 0.5)
 """``real_subset_pairs``: decimations of each mesh, their mean face count and its spread (400 to 1200 faces)."""
+
+REAL_WARPED_PAIRS = (1, 3)
+"""``real_subset_pairs``: warped copies of each training mesh (:func:`nmr_lite.data.pairs.warped_copy`), and
+decimations of each copy at :data:`REAL_SUBSET_PAIRS`' face counts."""
 
 MAX_MISS = 0.02
 """How far (a fraction of the face count asked for) a real mesh's decimation may stop from it; farther, it is skipped."""
@@ -368,6 +374,35 @@ def _real_subset_pairs_job(job):
     """Worker: a real mesh's subset-style pairs, one per face count; ``[(decimation, why)]`` for those not made."""
     V, F, folder, name, sizes, levels = job
     return write_subset_pairs(V, F, name, folder, sizes, levels)
+
+
+def write_warped_subset_pairs(V, F, name, folder, copy, levels, *, seed=0, bends=2):
+    """Write the subset-style pairs of one warped copy of ``(V, F)`` as ``NAME_warpC_subset_K.npz`` in ``folder``.
+
+    The copy is :func:`nmr_lite.data.pairs.warped_copy` (``bends`` passed on), then :data:`REAL_WARPED_PAIRS`
+    decimations at :data:`REAL_SUBSET_PAIRS`' face counts by :func:`write_subset_pairs`, each pair in the copy's unit
+    cube. Both are drawn from ``default_rng([seed + copy, crc32(name)])``. Returns the decimations that failed.
+
+    Examples
+    --------
+    >>> import tempfile, trimesh
+    >>> ico, folder = trimesh.creation.icosphere(3), Path(tempfile.mkdtemp())
+    >>> write_warped_subset_pairs(ico.vertices, ico.faces, "ball", folder, 0, 1)
+    []
+    >>> sorted(p.name for p in folder.iterdir())
+    ['ball_warp0_subset_000.npz', 'ball_warp0_subset_001.npz', 'ball_warp0_subset_002.npz']
+    """
+    _, faces, spread = REAL_SUBSET_PAIRS
+    rng = np.random.default_rng([seed + copy, zlib.crc32(name.encode())])
+    W = warped_copy(V, rng, bends=bends)  # drawn before the face counts, from the same rng
+    sizes = face_counts(faces, spread, REAL_WARPED_PAIRS[1], rng)
+    return write_subset_pairs(W, F, f"{name}_warp{copy}", folder, sizes.tolist(), levels)
+
+
+def _warped_subset_pairs_job(job):
+    """Worker: :func:`write_warped_subset_pairs` of one copy of a real mesh."""
+    V, F, folder, name, copy, levels, seed = job
+    return write_warped_subset_pairs(V, F, name, folder, copy, levels, seed=seed)
 
 
 def _real_test_job(job):
@@ -413,7 +448,9 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
     ``real_val_inputs_STYLE/`` and ``real_val_inputs_open_STYLE/``, to compare models per style.
     ``real_subset_pairs`` writes ``real_subset_train/``, ``real_subset_val/``, ``real_subset_open_train/``
     and ``real_subset_open_val/``: :data:`REAL_SUBSET_PAIRS` decimations of each training and validation
-    mesh by :func:`nmr_lite.data.pairs.make_subset_pair`, as ``NAME_subset_K.npz``. Each
+    mesh by :func:`nmr_lite.data.pairs.make_subset_pair`, as ``NAME_subset_K.npz``; and
+    ``real_subset_warped_train/`` and ``real_subset_warped_open_train/``: those of :data:`REAL_WARPED_PAIRS`
+    warped copies of each training mesh, as ``NAME_warpC_subset_K.npz``. Each
     part writes a CSV of every mesh file read and its set, or why it was skipped. Everything is in its
     mesh's unit cube.
 
@@ -491,6 +528,12 @@ def make_real_data(out_dir, sources, n_faces=500, test_faces=800, pairs=2, level
             jobs.append((_real_subset_pairs_job, (mesh.V, mesh.F, folder, mesh.name, sizes.tolist(), levels)))
             parts.append("real_subset_pairs")
             folders.add(folder)
+            if split == "train":  # warped copies train only: the validation meshes stay as they are
+                folder = out / f"real_subset_warped_{kind}train"
+                jobs += [(_warped_subset_pairs_job, (mesh.V, mesh.F, folder, mesh.name, copy, levels, seed))
+                         for copy in range(REAL_WARPED_PAIRS[0])]
+                parts += ["real_subset_pairs"] * REAL_WARPED_PAIRS[0]
+                folders.add(folder)
     for folder in folders:
         folder.mkdir(parents=True, exist_ok=True)
     results = _run_jobs(jobs, workers, "make-data real")

@@ -471,6 +471,60 @@ def coarse_mesh(V_fine, F_fine, n_faces, seed=0, progress=False, style="surface"
     return V, F, Vn
 
 
+def warped_copy(V, rng, *, stretch=0.4, bends=2):
+    """``V`` stretched along a random frame and bent by smooth waves: a new shape of the same mesh's faces.
+
+    In units of the largest extent about the centroid, the copy is ``X S`` with ``S = Q diag(exp(s)) Q^T``
+    (``Q`` a random orthonormal frame, ``s`` uniform in ``+-stretch``), then ``bends`` times
+    ``x + a sin(w . x + phi) d`` (``d`` a random unit direction, ``|w|`` between pi and 3 pi, ``a |w|`` between
+    0.2 and 0.5). Each wave is one-to-one (its Jacobian's determinant ``1 + a cos(.) w . d`` stays at least
+    0.5), so the copy of a valid mesh neither folds nor intersects itself. The draws come from ``rng``.
+
+    Parameters
+    ----------
+    V : (nV, 3) float array
+    rng : numpy.random.Generator
+    stretch : float
+        Largest log-stretch of an axis.
+    bends : int
+        Waves after the stretch (0: the stretch alone).
+
+    Returns
+    -------
+    (nV, 3) float64 array, about where ``V`` is and of about its size.
+
+    Raises
+    ------
+    nmr_lite.arguments.ArgumentError
+        For a ``stretch`` that is negative or not finite, a ``bends`` that is not a non-negative integer, or a ``V``
+        that is not finite or all at one point.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> ball = trimesh.creation.icosphere(2)
+    >>> W = warped_copy(ball.vertices, np.random.default_rng(0))
+    >>> trimesh.Trimesh(W, ball.faces).is_volume, bool(np.ptp(W, axis=0).std() > 0.1)
+    (True, True)
+    """
+    stretch, bends = check_real("stretch", stretch, minimum=0.0), check_int("bends", bends, minimum=0)
+    V = np.asarray(V, dtype=np.float64)
+    centre, extent = V.mean(axis=0), np.ptp(V, axis=0).max()
+    if not np.isfinite(V).all() or not extent > 0:
+        raise ArgumentError("V: warped_copy needs finite vertices that are not all at one point")
+    X = (V - centre) / extent
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    X = X @ Q @ np.diag(np.exp(rng.uniform(-stretch, stretch, 3))) @ Q.T
+    for _ in range(bends):
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        w = rng.normal(size=3)
+        w *= 2 * np.pi * rng.uniform(0.5, 1.5) / np.linalg.norm(w)
+        a = rng.uniform(0.2, 0.5) / np.linalg.norm(w)  # a |w| <= 0.5: the wave stays one-to-one
+        X = X + a * np.sin(X @ w + rng.uniform(0, 2 * np.pi))[:, None] * d
+    return X * extent + centre
+
+
 def make_subset_pair(V_fine, F_fine, n_faces, levels=3, *, name="pair", ground_truth=projected_ground_truth):
     """A pair whose coarse vertices are fine vertices, where they were: :func:`coarse_mesh`'s ``"subset"`` style.
 

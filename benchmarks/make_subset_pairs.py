@@ -73,11 +73,15 @@ def subset_pairs(V, F, name, folder, seed, levels, *, ground_truth="closest", n_
 
     Returns the number written (a decimation may stop short of its count)."""
     sizes = face_counts(n_faces, spread, count, np.random.default_rng(seed))
-    failed = write_subset_pairs(V, F, name, folder, sizes, levels,
-                                ground_truth=projected_ground_truth if ground_truth == "closest" else normal_ground_truth)
+    truth = projected_ground_truth if ground_truth == "closest" else normal_ground_truth
+    return written(write_subset_pairs(V, F, name, folder, sizes, levels, ground_truth=truth), count)
+
+
+def written(failed, asked):
+    """Print the decimations that ``failed`` (``[(decimation, why)]``); the number of the ``asked`` ones written."""
     for where, why in failed:
         print(f"skipped {where}: {why}")
-    return count - len(failed)
+    return asked - len(failed)
 
 
 def tessellated_part(seed):
@@ -117,11 +121,8 @@ def main():
             folder = out / "real" / f"warped_{'' if mesh.closed else 'open_'}train"
             folder.mkdir(parents=True, exist_ok=True)
             for copy in range(args.warped_copies):
-                failed = write_warped_subset_pairs(mesh.V, mesh.F, mesh.name, folder, copy, args.levels,
-                                                   bends=args.warp_bends)
-                for where, why in failed:
-                    print(f"skipped {where}: {why}")
-                count += REAL_WARPED_PAIRS[1] - len(failed)
+                count += written(write_warped_subset_pairs(mesh.V, mesh.F, mesh.name, folder, copy, args.levels,
+                                                           bends=args.warp_bends), REAL_WARPED_PAIRS[1])
     for split, seeds in (("train", range(args.cad_seeds)), ("val", range(100, 100 + args.cad_val_seeds))):
         folder = out / "cad" / split
         folder.mkdir(parents=True, exist_ok=True)

@@ -1,9 +1,11 @@
 """How far each model moves the new vertices of a coarse mesh's sharp edges, against how far they should move.
 
-    python benchmarks/sharp_edges.py out/real/real_val_inputs_subset couplingdown MODEL [MODEL ...] [--rules none]
+    python benchmarks/sharp_edges.py out/real/real_val_inputs_subset/couplingdown MODEL [MODEL ...] [--rules none]
+    python benchmarks/sharp_edges.py out/subset/real_subset_train/turbine_subset_000.npz MODEL [MODEL ...]
 
-Reads ``NAME_coarse.ply`` and ``NAME_gt.ply`` from the folder (what ``make-data --only real_val_inputs`` and
-``eval`` use), refines the coarse mesh one level with every model and, for the new vertices of the coarse edges
+Reads ``FOLDER/NAME_coarse.ply`` and ``FOLDER/NAME_gt.ply`` (what ``make-data --only real_val_inputs`` and
+``eval`` use), or a training pair, whose fine surface is its level-3 ground truth (to see whether a model fits
+its own training pairs). It refines the coarse mesh one level with every model and, for the new vertices of the coarse edges
 whose dihedral angle is above ``--angle`` (45 degrees), binned by how far the closest point of the fine surface
 lies from the edge's midpoint (in edge lengths), prints: the count, the share whose closest point lies outward
 (along the two faces' normals), the median angle, and per model the median move in edge lengths, the median
@@ -20,6 +22,7 @@ import trimesh
 
 from nmr_lite.api import refine
 from nmr_lite.checkpoints.format import load_checkpoint
+from nmr_lite.data.pairs import load_pair
 from nmr_lite.mesh.io import load_mesh
 from nmr_lite.nmr.topology import subdivision_levels
 
@@ -64,15 +67,18 @@ def sharp_edge_table(V, F, V_fine, F_fine, models, angle=45.0, rules="all"):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("folder")
-    parser.add_argument("name")
+    parser.add_argument("source", help="FOLDER/NAME of a coarse and fine mesh, or a training pair (.npz)")
     parser.add_argument("models", nargs="+", help="checkpoint files or shipped names")
     parser.add_argument("--angle", type=float, default=45.0, help="dihedral angle above which an edge is sharp")
     parser.add_argument("--rules", default="all", help="the rules the models refine with (all, none, names)")
     args = parser.parse_args()
     warnings.simplefilter("ignore")  # trimesh's chatter on reading
-    V, F = load_mesh(f"{args.folder}/{args.name}_coarse.ply")
-    V_fine, F_fine = load_mesh(f"{args.folder}/{args.name}_gt.ply")
+    if args.source.endswith(".npz"):
+        pair = load_pair(args.source)
+        V, F, V_fine, F_fine = pair.V, pair.F, pair.gt_level(3), subdivision_levels(pair.F, 3)[-1].faces
+    else:
+        V, F = load_mesh(f"{args.source}_coarse.ply")
+        V_fine, F_fine = load_mesh(f"{args.source}_gt.ply")
     models = {str(path).split("/")[-1].removesuffix(".pt"): path for path in args.models}
     print("\n".join(sharp_edge_table(V, F, V_fine, F_fine, models, args.angle, args.rules)))
 

@@ -4,13 +4,13 @@
     python benchmarks/sharp_edges.py out/subset/real_subset_train/turbine_subset_000.npz MODEL [MODEL ...]
 
 Reads ``FOLDER/NAME_coarse.ply`` and ``FOLDER/NAME_gt.ply`` (what ``make-data --only real_val_inputs`` and
-``eval`` use), or a training pair, whose fine surface is its level-3 ground truth (to see whether a model fits
-its own training pairs). It refines the coarse mesh one level with every model and, for the new vertices of the coarse edges
-whose dihedral angle is above ``--angle`` (45 degrees), binned by how far the closest point of the fine surface
-lies from the edge's midpoint (in edge lengths), prints: the count, the share whose closest point lies outward
-(along the two faces' normals), the median angle, and per model the median move in edge lengths, the median
-cosine between the move and the way to the closest point, and the mean squared distance left to the fine surface
-(units of the fine mesh's largest extent, squared, x 1e-6), beside midpoint subdivision's.
+``eval`` use), or a training pair, whose fine surface is the ground truth of its last level (to see whether a
+model fits its own training pairs). It refines the coarse mesh one level with every model and, for the new
+vertices of the coarse edges whose dihedral angle is above ``--angle`` (45 degrees), binned by how far the closest
+point of the fine surface lies from the edge's midpoint (in edge lengths), prints: the count, the share whose
+closest point lies outward (along the two faces' normals), the median angle, and per model the median move in edge
+lengths, the median cosine between the move and the way to the closest point, and the mean squared distance left
+to the fine surface (units of the fine mesh's largest extent, squared, x 1e-6), beside midpoint subdivision's.
 """
 
 import argparse
@@ -75,7 +75,8 @@ def main():
     warnings.simplefilter("ignore")  # trimesh's chatter on reading
     if args.source.endswith(".npz"):
         pair = load_pair(args.source)
-        V, F, V_fine, F_fine = pair.V, pair.F, pair.gt_level(3), subdivision_levels(pair.F, 3)[-1].faces
+        V, F = pair.V, pair.F
+        V_fine, F_fine = pair.gt_level(pair.levels), subdivision_levels(F, pair.levels)[-1].faces
     else:
         V, F = load_mesh(f"{args.source}_coarse.ply")
         V_fine, F_fine = load_mesh(f"{args.source}_gt.ply")

@@ -140,9 +140,12 @@ def test_shipped_models_load_and_refine():
     assert subset.name == "nmr-subset" and MADE_FOR["nmr-subset"] == "subset"
     assert subset.boundary and count_parameters(subset) == 25_891 and subset.metadata["train_config"]["init"] == "nmr-open"
     assert subset.domain is not None and checkpoint_path("nmr-subset").stat().st_size < 1_000_000
-    assert subset.metadata["data"]["train"]["files"] == 385  # real_subset_pairs' (warped copies too) and cad_subset_pairs'
-    assert [Path(p).name for p in subset.metadata["data"]["train"]["path"]][-2:] == ["real_subset_warped_train",
-                                                                                   "real_subset_warped_open_train"]
+    train = subset.metadata["data"]["train"]  # real_subset_pairs' (three warped copies too) and cad_subset_pairs'
+    assert train["files"] == 586 and [Path(p).name for p in train["path"][:3]] == ["real_subset_train",
+                                                                                   "real_subset_open_train",
+                                                                                   "cad_subset_train"]
+    copies = [int(Path(p).name.split("_warp")[1][0]) for p in train["path"][3:]]  # the warped pairs, file by file
+    assert len(copies) == 586 - 283 and set(copies[:102]) == {0} and set(copies[102:]) == {1, 2}  # copy 0 first
     mesh = trimesh.creation.icosphere(1)
     for model in (None, nmr, ns):  # None: the default, nmr-real
         (V1, F1), (V2, F2) = refine(mesh.vertices, mesh.faces, 2, model=model)

@@ -338,7 +338,7 @@ REAL_SPLITS = {"real_pairs": ("train", "val"), "real_test": ("test",), "real_val
 REAL_SUBSET_PAIRS = (6, 800, 0.5)
 """``real_subset_pairs``: decimations of each mesh, their mean face count and its spread (400 to 1200 faces)."""
 
-REAL_WARPED_PAIRS = (1, 3)
+REAL_WARPED_PAIRS = (3, 3)
 """``real_subset_pairs``: warped copies of each training mesh (:func:`nmr_lite.data.pairs.warped_copy`), and
 decimations of each copy at :data:`REAL_SUBSET_PAIRS`' face counts."""
 

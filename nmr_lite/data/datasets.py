@@ -557,13 +557,29 @@ def _run_jobs(jobs, workers, desc):
 
     The workers ignore Ctrl-C; the parent takes it, and leaving the pool's block terminates them.
     """
-    with multiprocessing.Pool(workers, signal.signal, (signal.SIGINT, signal.SIG_IGN)) if workers > 1 \
-            else contextlib.nullcontext() as pool:
-        results = pool.imap(_run_job, jobs) if pool else map(_run_job, jobs)
+    # The workers keep the jobs from their start and the pool sends indices: a job's arrays sent through the
+    # pool's pipe can leave Pool.terminate() waiting for ever on a half-sent task after Ctrl-C.
+    with multiprocessing.Pool(workers, _start_worker, (jobs,)) if workers > 1 else contextlib.nullcontext() as pool:
+        results = pool.imap(_run_kept_job, range(len(jobs))) if pool else map(_run_job, jobs)
         return list(tqdm(results, total=len(jobs), desc=desc, unit="job"))
 
 
+_KEPT_JOBS = []
+"""A pool worker's jobs (:func:`_start_worker`)."""
+
+
+def _start_worker(jobs):
+    """Pool initializer: ignore Ctrl-C (the parent takes it) and keep ``jobs`` for :func:`_run_kept_job`."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _KEPT_JOBS[:] = jobs
+
+
+def _run_kept_job(index):
+    """Worker entry: job ``index`` of those :func:`_start_worker` kept."""
+    return _run_job(_KEPT_JOBS[index])
+
+
 def _run_job(job):
-    """Worker entry: ``(function, arguments)``."""
+    """Run one ``(function, arguments)`` job."""
     fn, args = job
     return fn(args)

@@ -3,7 +3,7 @@ import math
 import pytest
 import torch
 
-from nmr_lite.nmr.loss import charbonnier, deep_supervision, l2
+from nmr_lite.nmr.loss import charbonnier, charbonnier_l2, deep_supervision, l2, log_l2
 
 
 def test_charbonnier_squares_the_l1_norm():
@@ -20,7 +20,42 @@ def test_l2_is_mean_squared_distance():
     assert l2(pred, pred.clone()).item() == 0.0
 
 
-@pytest.mark.parametrize("loss", [charbonnier, l2])
+def test_log_l2_is_the_log_of_l2_floored_by_eps():
+    pred = torch.tensor([[1.0, -2.0, 2.0], [0.0, 3.0, 0.0]])
+    assert log_l2(pred, torch.zeros(2, 3)).item() == pytest.approx(math.log(9 + 1e-8), rel=1e-6)
+    assert log_l2(pred, pred.clone()).item() == pytest.approx(math.log(1e-8), rel=1e-6)
+
+
+def test_log_l2_weighs_a_mesh_by_the_inverse_of_its_error():
+    # an error c times smaller: L2's gradient c times smaller, log_l2's c times larger (eps aside)
+    target, error = torch.zeros(6, 3), torch.randn(6, 3)
+    norms = {}
+    for loss in (l2, log_l2):
+        for c in (1.0, 0.1):
+            pred = (c * error).requires_grad_(True)
+            loss(pred, target).backward()
+            norms[loss, c] = pred.grad.norm().item()
+    assert norms[l2, 0.1] / norms[l2, 1.0] == pytest.approx(0.1, rel=1e-5)
+    assert norms[log_l2, 0.1] / norms[log_l2, 1.0] == pytest.approx(10.0, rel=1e-4)
+
+
+def test_charbonnier_l2_adds_the_squared_error_over_twice_the_scale():
+    pred, target = torch.randn(5, 3), torch.randn(5, 3)
+    expected = charbonnier(pred, target) + l2(pred, target) / (2 * 3e-3)
+    assert charbonnier_l2(pred, target).item() == pytest.approx(expected.item(), rel=1e-6)
+
+
+def test_charbonnier_l2_follows_charbonnier_below_the_scale_and_l2_above():
+    # one vertex's gradient, its error along x: Charbonnier's is 1 at any error, the squared term's error / scale
+    def grad(loss, error):
+        pred = torch.tensor([[error, 0.0, 0.0]], requires_grad=True)
+        loss(pred, torch.zeros(1, 3)).backward()
+        return pred.grad[0, 0].item()
+    assert grad(charbonnier_l2, 3e-5) == pytest.approx(grad(charbonnier, 3e-5) + 0.01, rel=1e-4)
+    assert grad(charbonnier_l2, 0.3) == pytest.approx(1.0 + 100.0, rel=1e-4)  # the squared term leads
+
+
+@pytest.mark.parametrize("loss", [charbonnier, l2, log_l2, charbonnier_l2])
 def test_weights_replace_the_mean(loss):
     pred, target = torch.randn(4, 3), torch.randn(4, 3)
     uniform = torch.full((4,), 0.25)
@@ -29,7 +64,7 @@ def test_weights_replace_the_mean(loss):
     assert loss(pred, target, weight=first).item() == pytest.approx(loss(pred[:1], target[:1]).item(), rel=1e-6)
 
 
-@pytest.mark.parametrize("loss", [charbonnier, l2])
+@pytest.mark.parametrize("loss", [charbonnier, l2, log_l2, charbonnier_l2])
 def test_gradient_is_finite_at_zero_error(loss):
     target = torch.randn(5, 3)
     pred = target.clone().requires_grad_(True)

@@ -8,6 +8,17 @@ def _reduce(per_vertex, weight):
     return per_vertex.mean() if weight is None else (weight * per_vertex).sum()
 
 
+def _rho(d, eps):
+    """Eq. (11)'s ``sqrt(||d||_1^2 + eps^2)`` of each row of ``d`` (n, 3) -> (n,)."""
+    l1 = d.abs().sum(dim=1)  # the L1 norm, squared, under the root
+    return torch.sqrt(l1 * l1 + eps * eps)
+
+
+def _squared(d):
+    """``||d||_2^2`` of each row of ``d`` (n, 3) -> (n,)."""
+    return (d**2).sum(dim=1)
+
+
 def charbonnier(pred, target, eps=1e-3, weight=None):
     """``sqrt(||x||_1^2 + eps^2)`` per vertex, averaged: (n, 3), (n, 3) float tensors -> scalar tensor.
 
@@ -18,8 +29,7 @@ def charbonnier(pred, target, eps=1e-3, weight=None):
     >>> float(charbonnier(torch.zeros(1, 3), torch.tensor([[1.0, 2.0, -2.0]]), eps=0.0))  # L1 error 5
     5.0
     """
-    l1 = (pred - target).abs().sum(dim=1)  # Eq. (11): the L1 norm, squared, under the root
-    return _reduce(torch.sqrt(l1 * l1 + eps * eps), weight)
+    return _reduce(_rho(pred - target, eps), weight)
 
 
 def l2(pred, target, weight=None):
@@ -30,10 +40,44 @@ def l2(pred, target, weight=None):
     >>> float(l2(torch.zeros(2, 3), torch.tensor([[1.0, 2.0, -2.0], [0.0, 0.0, 0.0]])))  # (9 + 0) / 2
     4.5
     """
-    return _reduce(((pred - target) ** 2).sum(dim=1), weight)
+    return _reduce(_squared(pred - target), weight)
 
 
-LOSSES = {"charbonnier": charbonnier, "l2": l2}  # the losses of the Table 7 ablation, by name
+def log_l2(pred, target, eps=1e-4, weight=None):
+    """``log(mean squared distance + eps^2)``: the log of :func:`l2`'s value; as :func:`charbonnier`.
+
+    Not the paper's. A level's mean P2F-PSNR over meshes is the mean of ``-10 log10`` of each mesh's mean
+    squared distance, so with one mesh a step (``batch_meshes=1``) this loss, averaged over the steps of an
+    epoch, has its shape: a mesh whose error is small weighs as much as one whose error is large (in L2 and
+    Charbonnier the large errors lead), and within a mesh the large errors lead, as in L2. With several meshes
+    a step it is the log of their mean. ``eps`` (in the pair's units) floors the log where the error vanishes.
+
+    Examples
+    --------
+    >>> round(float(log_l2(torch.zeros(2, 3), torch.tensor([[1.0, 2.0, -2.0], [0.0, 0.0, 0.0]]), eps=0.0)), 4)  # log 4.5
+    1.5041
+    """
+    return torch.log(l2(pred, target, weight) + eps * eps)
+
+
+def charbonnier_l2(pred, target, eps=1e-3, scale=3e-3, weight=None):
+    """:func:`charbonnier` plus ``||x||^2 / (2 scale)`` per vertex, averaged; as :func:`charbonnier`.
+
+    Not the paper's. Below an error of about ``scale`` (in the pair's units) Charbonnier's gradient leads, which
+    has the same size at every vertex and so holds the vertices where the truth is the midpoint; above it the
+    squared term's, which grows with the error, as L2's does, and so weighs the few large errors (sharp
+    edges that need a long move) more than Charbonnier alone.
+
+    Examples
+    --------
+    >>> float(charbonnier_l2(torch.zeros(1, 3), torch.tensor([[1.0, 2.0, -2.0]]), eps=0.0, scale=0.5))  # 5 + 9
+    14.0
+    """
+    return _reduce(_rho(pred - target, eps) + _squared(pred - target) / (2 * scale), weight)
+
+
+# by name: Table 7's losses (eq. 11's Charbonnier, neural subdivision's L2), then the project's
+LOSSES = {"charbonnier": charbonnier, "l2": l2, "log_l2": log_l2, "charbonnier_l2": charbonnier_l2}
 
 
 def deep_supervision(levels_pred, gt, loss=charbonnier, weights=None, level_weights=None):

@@ -78,7 +78,8 @@ class TrainConfig:
         truth that of the uniform levels. 0 (the default) trains on uniform
         refinement only; more needs ``NMR(boundary=True)``, whose masked rings
         hold the new vertices next to green faces.
-    loss : {"charbonnier", "l2"}
+    loss : {"charbonnier", "l2", "log_l2", "charbonnier_l2"}
+        Eq. 11's per-vertex loss (:data:`nmr_lite.nmr.loss.LOSSES`); the last two are the project's, not the paper's.
     level_weights : tuple of float
         The weight of each level's loss in the sum of eq. 11, ``levels``
         numbers of at least 0, not all 0; ``()`` (the default) weighs every

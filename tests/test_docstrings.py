@@ -25,6 +25,7 @@ from pathlib import Path
 import pytest
 
 import nmr_lite
+from nmr_lite.training.config import TrainConfig
 
 MODULES = sorted(info.name.partition(".")[2] for info in pkgutil.walk_packages(nmr_lite.__path__, "nmr_lite."))
 """Every module of ``nmr_lite``: all are held to the rule."""
@@ -163,3 +164,12 @@ def test_a_stale_cross_reference_does_not_resolve():
     assert not resolves("nmr_lite.training.train.load_samples", ["nmr_lite.mesh.checks"])
     assert not resolves("load_mesh", ["nmr_lite.mesh.checks"])
     assert resolves("validate_mesh", ["nmr_lite.data.shapes"])  # imported there: a short name reads as that import
+
+
+def test_train_config_docstring_lists_each_fields_choices():
+    # the docstring writes ``name : {"a", "b"}`` by hand; the field's ``choices`` are what the command line takes
+    documented = dict(re.findall(r"^    (\w+) : \{(.*)\}$", TrainConfig.__doc__, flags=re.M))
+    with_choices = {f.name: f.metadata["choices"] for f in dataclasses.fields(TrainConfig) if "choices" in f.metadata}
+    assert with_choices and documented.keys() == with_choices.keys()
+    for name, choices in with_choices.items():
+        assert re.findall(r'"(\w+)"', documented[name]) == list(choices), name

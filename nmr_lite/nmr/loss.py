@@ -73,7 +73,8 @@ def charbonnier_l2(pred, target, eps=1e-3, scale=3e-3, weight=None):
     >>> float(charbonnier_l2(torch.zeros(1, 3), torch.tensor([[1.0, 2.0, -2.0]]), eps=0.0, scale=0.5))  # 5 + 9
     14.0
     """
-    return _reduce(_rho(pred - target, eps) + _squared(pred - target) / (2 * scale), weight)
+    d = pred - target
+    return _reduce(_rho(d, eps) + _squared(d) / (2 * scale), weight)
 
 
 # by name: Table 7's losses (eq. 11's Charbonnier, neural subdivision's L2), then the project's
